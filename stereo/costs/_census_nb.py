@@ -5,7 +5,10 @@ import numpy as np
 from numba import types
 from numba.extending import intrinsic
 
-from stereo._config import PJIT
+from stereo._config import JIT, PJIT
+
+_U64 = np.uint64
+_U16 = np.uint16
 
 
 @intrinsic
@@ -25,20 +28,33 @@ def _popcount64(typingctx, x):
 def _census_kernel(P, hr, hc, out):
     """Census codes of the image padded by (hr, hc) pixels of border replication (``P``, float32): one bit
     per window neighbour in row-major order (first neighbour = most significant bit), bit = 1 when the
-    neighbour is darker than the centre. The inner loop runs over contiguous row slices and vectorises."""
+    neighbour is darker than the centre.
+
+    The bits are gathered eight at a time in a uint8 row (32 lanes per AVX2 register instead of 4 for
+    uint64) and each full byte is or-ed into the 64-bit codes at its place: neighbour ``n`` (0-based) ends
+    at bit ``nbits - 1 - n``."""
     H, W = out.shape
-    one = np.uint64(1)
-    zero = np.uint64(0)
+    nbits = (2 * hr + 1) * (2 * hc + 1) - 1
     for r in nb.prange(H):
+        # constants stay literals inside the parallel loop: a captured variable would make the byte shift
+        # a variable-count shift, which AVX2 does not have for bytes
         code = np.zeros(W, dtype=np.uint64)
+        byte = np.zeros(W, dtype=np.uint8)
         ctr = P[r + hr, hc:hc + W]
+        n = 0
         for dy in range(-hr, hr + 1):
             for dx in range(-hc, hc + 1):
                 if dy == 0 and dx == 0:
                     continue
                 row = P[r + hr + dy, hc + dx:hc + dx + W]
                 for c in range(W):
-                    code[c] = (code[c] << one) + (one if row[c] < ctr[c] else zero)
+                    byte[c] = np.uint8(np.uint8(byte[c] << np.uint8(1)) | (np.uint8(1) if row[c] < ctr[c] else np.uint8(0)))
+                n += 1
+                if n % 8 == 0 or n == nbits:
+                    shift = _U64(nbits - n)
+                    for c in range(W):
+                        code[c] |= _U64(byte[c]) << shift
+                        byte[c] = np.uint8(0)
         out[r, :] = code
 
 
@@ -47,21 +63,39 @@ def _hamming_kernel(CL, CRrev, md, nbits, out):
     """out[r, c, k] = popcount(CL[r, c] ^ CR[r, c - md - k]) (uint8); nbits where c - md - k < 0.
 
     ``CRrev`` is the right code image with its columns reversed (``CR[:, ::-1]``), so the inner loop over k
-    reads increasing addresses and vectorises."""
+    reads increasing addresses and vectorises. The column index is unsigned: a signed computed index gets
+    a negative-index fix-up that halves the speed of the loop."""
     H, W = CL.shape
     D = out.shape[2]
     fill = np.uint8(nbits)
     for r in nb.prange(H):
         for c in range(W):
-            kmax = min(D, c - md + 1)
-            if kmax < 0:
-                kmax = 0
+            kmax = max(0, min(D, c - md + 1))
             a = CL[r, c]
-            base = W - 1 - c + md
+            base = _U64(W - 1 - c + md)
             for k in range(kmax):
-                out[r, c, k] = np.uint8(_popcount64(a ^ CRrev[r, base + k]))
+                out[r, c, k] = np.uint8(_popcount64(a ^ CRrev[r, base + _U64(k)]))
             for k in range(kmax, D):
                 out[r, c, k] = fill
+
+
+@nb.njit(**PJIT)
+def _planar_u8_kernel(img, reverse, out):
+    """(H, W, C) float image -> planar uint8 ``out`` (3, H, W): rounded half to even and clipped to
+    [0, 255]; a single channel is repeated; ``reverse`` reverses the columns."""
+    H, W, C = img.shape
+    for r in nb.prange(H):
+        for ch in range(3):
+            src = min(ch, C - 1)
+            for c in range(W):
+                v = min(max(np.rint(img[r, c, src]), np.float32(0.0)), np.float32(255.0))
+                out[ch, r, W - 1 - c if reverse else c] = np.uint8(v)
+
+
+@nb.njit(inline="always", **JIT)
+def _absdiff_u8(a, b):
+    """|a - b| of two uint8 values, computed in uint8 (numba widens a plain subtraction to 64 bits)."""
+    return np.uint8(max(a, b) - min(a, b))
 
 
 @nb.njit(**PJIT)
@@ -71,23 +105,30 @@ def _ad_census_kernel(Lp, Rrev, CL, CRrev, md, lut, fill, out):
 
     ``Lp`` is the left image as planar uint8 ``(3, H, W)``; ``Rrev`` the right image planar with its columns
     reversed and ``CRrev`` the right census codes reversed, so that the loop over k reads increasing
-    addresses. ``sad_rgb`` is the sum of the three absolute channel differences (0..765)."""
+    addresses. ``sad_rgb`` is the sum of the three absolute channel differences (0..765).
+
+    Three loops per pixel, each vectorising on its own: the Hamming distances (64-bit lanes), the table
+    index in 8/16-bit arithmetic (every intermediate cast back, else numba computes it in 64 bits), and the
+    table gather. Column indices are unsigned (no negative-index fix-up)."""
     C, H, W = Lp.shape
     D = out.shape[2]
     for r in nb.prange(H):
-        idx = np.empty(D, np.int32)
+        ham = np.empty(D, np.uint8)
+        idx = np.empty(D, np.uint16)
         for c in range(W):
             kmax = max(0, min(D, c - md + 1))
             a = CL[r, c]
-            base = W - 1 - c + md
-            l0 = np.int32(Lp[0, r, c])
-            l1 = np.int32(Lp[1, r, c])
-            l2 = np.int32(Lp[2, r, c])
+            base = _U64(W - 1 - c + md)
             for k in range(kmax):
-                j = base + k
-                s = (abs(l0 - np.int32(Rrev[0, r, j])) + abs(l1 - np.int32(Rrev[1, r, j]))
-                     + abs(l2 - np.int32(Rrev[2, r, j])))
-                idx[k] = np.int32(_popcount64(a ^ CRrev[r, j])) * np.int32(768) + s
+                ham[k] = np.uint8(_popcount64(a ^ CRrev[r, base + _U64(k)]))
+            l0 = Lp[0, r, c]
+            l1 = Lp[1, r, c]
+            l2 = Lp[2, r, c]
+            for k in range(kmax):
+                j = base + _U64(k)
+                s = _U16(_U16(_U16(_absdiff_u8(l0, Rrev[0, r, j])) + _U16(_absdiff_u8(l1, Rrev[1, r, j])))
+                         + _U16(_absdiff_u8(l2, Rrev[2, r, j])))
+                idx[k] = _U16(_U16(_U16(ham[k]) * _U16(768)) + s)
             for k in range(kmax):
                 out[r, c, k] = lut[idx[k]]
             for k in range(kmax, D):

@@ -89,12 +89,14 @@ def census_volume(left: Any, right: Any, *, window: Any = (7, 9), min_disp: int 
 _DTYPES = {"uint8": np.uint8, "float32": np.float32}
 
 
-def _planar_u8(img: np.ndarray) -> np.ndarray:
-    """(H, W, C) float image -> planar uint8 (3, H, W), rounded; a single channel is repeated."""
-    q = np.clip(np.rint(img), 0, 255).astype(np.uint8)
-    if q.shape[2] == 1:
-        q = np.repeat(q, 3, axis=2)
-    return np.ascontiguousarray(q.transpose(2, 0, 1))
+def _planar_u8(img: np.ndarray, reverse: bool = False) -> np.ndarray:
+    """(H, W, C) float image -> planar uint8 (3, H, W), rounded; a single channel is repeated;
+    ``reverse``: columns reversed."""
+    from ._census_nb import _planar_u8_kernel
+
+    out = np.empty((3,) + img.shape[:2], np.uint8)
+    _planar_u8_kernel(np.ascontiguousarray(img, dtype=np.float32), bool(reverse), out)
+    return out
 
 #: the AD term is tabulated at steps of 1/48 intensity: exact for 8-bit gray (multiples of 1) and 8-bit
 #: RGB (channel means are multiples of 1/3)
@@ -137,7 +139,7 @@ def ad_census_volume(left: Any, right: Any, *, min_disp: int = 0, ndisp: int, wi
         both = (1.0 - np.exp(-h / lam_c)) + (1.0 - np.exp(-(sad / 3.0) / lam_ad))
         lut = np.minimum(np.rint(127.5 * both), 255).astype(np.uint8).ravel()
         Lp = _planar_u8(L)
-        Rrev = np.ascontiguousarray(_planar_u8(R)[:, :, ::-1])
+        Rrev = _planar_u8(R, reverse=True)
         _ad_census_kernel(Lp, Rrev, CL, np.ascontiguousarray(CR[:, ::-1]), md, lut, np.uint8(255), out)
     else:
         _ad_census_f32_kernel(L, R, CL, CR, md, lut_c, lut_a, np.float32(_AD_STEP), np.float32(2.0), out)
