@@ -45,7 +45,8 @@ quarter-size training scenes: the optimum is broad (P1 = 0.35..0.5 R, P2 = 0.9..
 of a percent of bad-1), so they are not fitted to one scene.
 
 Memory: the output S is ``H*W*D*2`` bytes; the two-thread mode needs a second buffer of the same size for
-the rotated pass. When both do not fit in the available memory (``check_memory``) the passes run one
+the rotated pass and, for volumes up to 256 MiB, a rotated copy of the uint8 volume (``H*W*D`` bytes:
+the rotated pass then walks memory forwards, which is about 1.4x faster than through reversed indices). When both do not fit in the available memory (``check_memory``) the passes run one
 after the other into the one output (same result, one thread); when even S does not fit, the call is
 refused up front with the estimate. There is no strip mode: SGM's vertical paths make strips approximate,
 and S itself is the result. A small second buffer (up to 256 MiB) is kept between calls so that repeated
@@ -77,7 +78,7 @@ P2_GAMMA = 16.0
 
 _SCRATCH_KEEP = 256 << 20
 _scratch_lock = threading.Lock()
-_scratch: dict[str, Any] = {"S0": None, "S1": None}
+_scratch: dict[str, Any] = {"S0": None, "S1": None, "rot": None}
 
 
 def quantize_volume(volume: np.ndarray, cost_scale: float | None = None) -> tuple[np.ndarray, float, float]:
@@ -175,14 +176,27 @@ def _two_threads(n: int, extra: int) -> bool:
     return True
 
 
-def _cached(key: str, shape: tuple, locked: bool) -> np.ndarray:
-    """The kept scratch buffer ``key`` if it has this shape (only while holding the lock), else a new one."""
+def _rotate(n: int) -> bool:
+    """Whether the second pass runs on a rotated copy of the volume (fast path, one more volume of
+    memory; used up to 256 MiB and while memory allows) rather than through reversed indices."""
+    if n > _SCRATCH_KEEP:
+        return False
+    try:
+        check_memory(n * 5, "a rotated copy of the cost volume")
+    except InputError:
+        return False
+    return True
+
+
+def _cached(key: str, shape: tuple, locked: bool, dtype=np.uint16) -> np.ndarray:
+    """The kept scratch buffer ``key`` if it has this shape and dtype (only while holding the lock), else a
+    new one."""
     if locked:
         c = _scratch[key]
-        if c is not None and c.shape == shape:
+        if c is not None and c.shape == shape and c.dtype == dtype:
             return c
         _scratch[key] = None
-    return np.empty(shape, np.uint16)
+    return np.empty(shape, dtype)
 
 
 def _keep(key: str, buf: np.ndarray, locked: bool) -> None:
@@ -222,8 +236,8 @@ def sgm(volume: Any, *, paths: int = 8, p1: int | None = None, p2: int | None = 
         locked = _scratch_lock.acquire(blocking=False)
         try:
             S1 = _cached("S1", shape, locked)
-            _two_passes(q, g, lut, p1, paths, S0, S1, pad)
-            np.add(S0, S1, out=S0)  # bounded: paths * (Cmax + P2) < 65536
+            rotated = _two_passes(q, g, lut, p1, paths, S0, S1, pad, locked)
+            np.add(S0, S1[::-1, ::-1] if rotated else S1, out=S0)  # bounded: paths * (Cmax + P2) < 65536
             _keep("S1", S1, locked)
         finally:
             if locked:
@@ -233,43 +247,60 @@ def sgm(volume: Any, *, paths: int = 8, p1: int | None = None, p2: int | None = 
     return S0
 
 
-def _two_passes(q, g, lut, p1, paths, S0, S1, pad) -> None:
-    """Pass 1 (top-left to bottom-right) into S0 and pass 2 (the image rotated by 180 degrees) into S1, on
-    two threads when numba may use two (the kernel releases the GIL). Each pass owns its output, so the
-    result does not depend on the number of threads. Python threads rather than a numba parallel loop: the
-    large pass kernel is compiled once, not again inside a parallel region (seconds of first-run time)."""
+def _two_passes(q, g, lut, p1, paths, S0, S1, pad, locked) -> bool:
+    """Pass 1 (top-left to bottom-right) into S0 and pass 2 into S1, on two threads when numba may use two
+    (the kernel releases the GIL). Returns whether S1 is in the rotated frame.
+
+    Pass 2 is pass 1 on the volume and guide rotated by 180 degrees: on a copy made by the second thread
+    (S1 then holds its path costs in the rotated frame) when :func:`_rotate` allows, else through reversed
+    indices (S1 in the image frame; slower, no copy). Each pass owns its output, so the result does not
+    depend on the number of threads. Python threads rather than a numba parallel loop: the large pass
+    kernel is compiled once, not again inside a parallel region (seconds of first-run time)."""
     import numba
 
     from . import _sgm_nb as k
 
-    if numba.get_num_threads() < 2:
-        k.sgm_pass(q, g, lut, p1, paths, False, S0, False, pad)
-        k.sgm_pass(q, g, lut, p1, paths, True, S1, False, pad)
-        return
-    errors = []
+    rotated = _rotate(q.size)
 
     def second():
+        if not rotated:
+            k.sgm_pass_general(q, g, lut, p1, paths, True, S1, False, pad)
+            return
+        qr = _cached("rot", q.shape, locked, np.uint8)
+        np.copyto(qr, q[::-1, ::-1])
+        k.sgm_pass(qr, np.ascontiguousarray(g[::-1, ::-1]), lut, p1, paths, S1, pad)
+        _keep("rot", qr, locked)
+
+    if numba.get_num_threads() < 2:
+        k.sgm_pass(q, g, lut, p1, paths, S0, pad)
+        second()
+        return rotated
+    errors = []
+
+    def run_second():
         try:
-            k.sgm_pass(q, g, lut, p1, paths, True, S1, False, pad)
+            second()
         except BaseException as e:  # pragma: no cover - re-raised below
             errors.append(e)
 
-    t = threading.Thread(target=second, name="sgm-pass-2")
+    t = threading.Thread(target=run_second, name="sgm-pass-2")
     t.start()
     try:
-        k.sgm_pass(q, g, lut, p1, paths, False, S0, False, pad)
+        k.sgm_pass(q, g, lut, p1, paths, S0, pad)
     finally:
         t.join()
     if errors:
         raise errors[0]
+    return rotated
 
 
 def _sequential_passes(q, g, lut, p1, paths, S, pad) -> None:
-    """Both passes into one output (the second adds): half the memory, one thread."""
+    """Both passes into one output in the image frame (the second adds): half the memory, no rotated
+    copy, one thread."""
     from . import _sgm_nb as k
 
-    k.sgm_pass(q, g, lut, p1, paths, False, S, False, pad)
-    k.sgm_pass(q, g, lut, p1, paths, True, S, True, pad)
+    k.sgm_pass_general(q, g, lut, p1, paths, False, S, False, pad)
+    k.sgm_pass_general(q, g, lut, p1, paths, True, S, True, pad)
 
 
 #: subpixel method -> code of stereo._nbmath (PARABOLA = 0, EQUIANGULAR = 1), as stereo.refine.subpixel names them
@@ -314,13 +345,14 @@ def sgm_disparities(volume: Any, *, paths: int = 8, p1: int | None = None, p2: i
         S0 = _cached("S0", shape, locked)
         if two:
             S1 = _cached("S1", shape, locked)
-            _two_passes(q, g, lut, p1, paths, S0, S1, pad)
+            rotated = _two_passes(q, g, lut, p1, paths, S0, S1, pad, locked)
         else:
+            rotated = False
             S1 = S0  # read with weight 0 by the fused pass
             if locked:
-                _scratch["S1"] = None  # memory is short: do not keep the other half
+                _scratch["S1"] = _scratch["rot"] = None  # memory is short: do not keep the other buffers
             _sequential_passes(q, g, lut, p1, paths, S0, pad)
-        row_threads(k.fused_disparities, H, S0, S1, two, factor, md, method, right, out_l, out_r)
+        row_threads(k.fused_disparities, H, S0, S1, two, rotated, factor, md, method, right, out_l, out_r)
         _keep("S0", S0, locked)
         if two:
             _keep("S1", S1, locked)

@@ -48,10 +48,13 @@ def _row_buffer(W, D, pad):
     return b
 
 
-@nb.njit(**JIT)
+@nb.njit(inline="always", **JIT)
 def _pass(vol, guide, lut, p1, paths, rev, S, acc_, pad):
     """One pass of 2 (paths=4), 4 (paths=8) or 8 (paths=16) directions, in the frame rotated by 180
     degrees when ``rev``. Writes (``acc_``: adds) the sum of its path costs into ``S``.
+
+    Inlined into the two entry points below, so that ``rev`` and ``acc_`` are constants there: with them
+    as run-time flags, or with the pixel order reversed in memory, the pass is about 1.5x slower.
 
     Each direction keeps its previous-row and current-row buffers as separately allocated arrays that
     swap roles after each row (the knight moves from two rows up keep three). Distinct arrays (rather
@@ -218,14 +221,26 @@ def _pass(vol, guide, lut, p1, paths, rev, S, acc_, pad):
         M70, M71, M72 = M71, M72, M70
 
 
-#: one aggregation pass (``rev``: the image rotated by 180 degrees; ``acc``: add into S instead of
-#: writing it); releases the GIL, so the two passes run on two Python threads
-sgm_pass = _pass
+@nb.njit(**JIT)
+def sgm_pass(vol, guide, lut, p1, paths, S, pad):
+    """The forward aggregation pass (top-left to bottom-right) into ``S``. The second pass is this one
+    on the cost volume and guide rotated by 180 degrees, its ``S`` then in the rotated frame. Releases
+    the GIL, so the two passes run on two Python threads."""
+    _pass(vol, guide, lut, p1, paths, False, S, False, pad)
 
 
 @nb.njit(**JIT)
-def _left_row(S0, S1, m, y, R, factor, min_disp, method, out):
-    """Sums row y of S = S0 + m * S1 into ``R`` (W, D) and writes the left disparities of that row: WTA
+def sgm_pass_general(vol, guide, lut, p1, paths, rev, S, acc, pad):
+    """Either pass in the image frame (``rev``: the rotated pass, read and written through reversed
+    indices; ``acc``: add into ``S``): one output buffer and no rotated copy, for when memory is short.
+    Compiled only when used."""
+    _pass(vol, guide, lut, p1, paths, rev, S, acc, pad)
+
+
+@nb.njit(**JIT)
+def _left_row(S0, S1, m, rot, y, R, factor, min_disp, method, out):
+    """Sums row y of S = S0 + m * S1 into ``R`` (W, D), with ``S1`` in the frame rotated by 180 degrees
+    (the second pass's own frame) when ``rot``, and writes the left disparities of that row: WTA
     with uniqueness ``factor`` (exactly as ``_wta_nb.wta_left``) and the subpixel fit (as refine's
     ``_subpixel_left``; ``method < 0``: none).
 
@@ -235,11 +250,12 @@ def _left_row(S0, S1, m, y, R, factor, min_disp, method, out):
     """
     W = R.shape[0]
     D = R.shape[1]
+    H = S0.shape[0]
     Du = _U16(D)
     for x in range(W):
         r = R[x]
         s0 = S0[y, x]
-        s1 = S1[y, x]
+        s1 = S1[H - 1 - y, W - 1 - x] if rot else S1[y, x]
         best = _U16(0xFFFF)
         for d in range(D):
             v = _U16(s0[d] + _U16(s1[d] * m))
@@ -307,9 +323,9 @@ def _right_row(R, y, min_disp, method, best, lab, out):
 
 
 @nb.njit(**JIT)
-def fused_disparities(S0, S1, two, factor, min_disp, method, right, out_left, out_right, y0, y1):
-    """Left (and, if ``right``, right) disparities of rows ``y0 .. y1 - 1`` from ``S = S0 + S1`` (``two``
-    false: ``S = S0``) without materialising S: each row of S is summed into a small buffer (in cache) and
+def fused_disparities(S0, S1, two, rot, factor, min_disp, method, right, out_left, out_right, y0, y1):
+    """Left (and, if ``right``, right) disparities of rows ``y0 .. y1 - 1`` from ``S = S0 + S1`` (``S1``
+    rotated by 180 degrees when ``rot``; ``two`` false: ``S = S0``) without materialising S: each row of S is summed into a small buffer (in cache) and
     the WTA and subpixel steps of both views read it there. Releases the GIL: disjoint row ranges run on
     Python threads."""
     H, W, D = S0.shape
@@ -318,6 +334,6 @@ def fused_disparities(S0, S1, two, factor, min_disp, method, right, out_left, ou
     best = np.empty(W, np.uint16)
     lab = np.empty(W, np.uint16)
     for y in range(y0, y1):
-        _left_row(S0, S1, m, y, R, factor, min_disp, method, out_left)
+        _left_row(S0, S1, m, rot, y, R, factor, min_disp, method, out_left)
         if right:
             _right_row(R, y, min_disp, method, best, lab, out_right)

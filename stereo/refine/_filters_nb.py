@@ -46,6 +46,66 @@ def _nan_median(disp, radius, fill_invalid, out):
                 out[r, c] = _window_median(disp, r, c, radius, buf)
 
 
+@nb.njit(inline="always", **JIT)
+def _sort2(a, b):
+    return min(a, b), max(a, b)
+
+
+@nb.njit(inline="always", **JIT)
+def _median9(p0, p1, p2, p3, p4, p5, p6, p7, p8):
+    """Median of nine numbers by a 19 compare-exchange network (Paeth, Graphics Gems 1990)."""
+    p1, p2 = _sort2(p1, p2)
+    p4, p5 = _sort2(p4, p5)
+    p7, p8 = _sort2(p7, p8)
+    p0, p1 = _sort2(p0, p1)
+    p3, p4 = _sort2(p3, p4)
+    p6, p7 = _sort2(p6, p7)
+    p1, p2 = _sort2(p1, p2)
+    p4, p5 = _sort2(p4, p5)
+    p7, p8 = _sort2(p7, p8)
+    p3 = max(p0, p3)
+    p5 = min(p5, p8)
+    p4, p7 = _sort2(p4, p7)
+    p6 = max(p3, p6)
+    p4 = max(p1, p4)
+    p2 = min(p2, p5)
+    p4 = min(p4, p7)
+    p4, p2 = _sort2(p4, p2)
+    p4 = max(p6, p4)
+    return min(p4, p2)
+
+
+@nb.njit(**PJIT)
+def _nan_median3(disp, fill_invalid, out):
+    """``_nan_median`` with radius 1: interior pixels whose 3x3 window is all valid go through the
+    compare-exchange network, the others through the general routine."""
+    h, w = disp.shape
+    for r in nb.prange(h):
+        buf = np.empty(9, np.float32)
+        for c in range(w):
+            if r == 0 or r == h - 1 or c == 0 or c == w - 1:
+                if math.isnan(disp[r, c]) and not fill_invalid:
+                    out[r, c] = np.nan
+                else:
+                    out[r, c] = _window_median(disp, r, c, 1, buf)
+                continue
+            a0 = disp[r - 1, c - 1]
+            a1 = disp[r - 1, c]
+            a2 = disp[r - 1, c + 1]
+            a3 = disp[r, c - 1]
+            a4 = disp[r, c]
+            a5 = disp[r, c + 1]
+            a6 = disp[r + 1, c - 1]
+            a7 = disp[r + 1, c]
+            a8 = disp[r + 1, c + 1]
+            if not math.isnan(a0 + a1 + a2 + a3 + a4 + a5 + a6 + a7 + a8):
+                out[r, c] = _median9(a0, a1, a2, a3, a4, a5, a6, a7, a8)
+            elif math.isnan(a4) and not fill_invalid:
+                out[r, c] = np.nan
+            else:
+                out[r, c] = _window_median(disp, r, c, 1, buf)
+
+
 @nb.njit(**JIT)
 def _nan_median_at(disp, radius, rows, cols, out):
     # _nan_median at the listed pixels only (serial: few pixels, and a parallel kernel compiles slower)
@@ -53,3 +113,35 @@ def _nan_median_at(disp, radius, rows, cols, out):
     buf = np.empty(n, np.float32)
     for i in range(rows.shape[0]):
         out[rows[i], cols[i]] = _window_median(disp, rows[i], cols[i], radius, buf)
+
+
+@nb.njit(**JIT)
+def _valid_range(d):
+    """(min, max) of the non-NaN values of ``d`` ((inf, -inf) when there is none)."""
+    lo = np.inf
+    hi = -np.inf
+    for v in d.ravel():
+        if not math.isnan(v):
+            lo = min(lo, v)
+            hi = max(hi, v)
+    return lo, hi
+
+
+@nb.njit(**JIT)
+def _to_fixed(d, lo, scale, invalid, out):
+    """``out = rint((d - lo) * scale)`` as int16, ``invalid`` where d is NaN."""
+    dv = d.ravel()
+    ov = out.ravel()
+    for i in range(dv.shape[0]):
+        v = dv[i]
+        ov[i] = invalid if math.isnan(v) else np.int16(np.rint((v - lo) * scale))
+
+
+@nb.njit(**JIT)
+def _clear_marked(d, fixed, invalid):
+    """``d[fixed == invalid] = NaN`` in place."""
+    dv = d.ravel()
+    fv = fixed.ravel()
+    for i in range(dv.shape[0]):
+        if fv[i] == invalid:
+            dv[i] = np.nan

@@ -25,17 +25,22 @@ def median_filter(disp: Any, *, size: int = 3, fill_invalid: bool = False) -> np
     if k == 1:
         return d.copy()
     fill_invalid = bool(fill_invalid)
+    out = np.empty_like(d)
+    if k == 3:
+        from ._filters_nb import _nan_median3
+
+        _nan_median3(d, fill_invalid, out)
+        return out
     if k <= 5 and min(d.shape) > k:
         return _median_small(d, k, fill_invalid)
     from ._filters_nb import _nan_median
 
-    out = np.empty_like(d)
     _nan_median(d, k // 2, fill_invalid, out)
     return out
 
 
 def _median_small(d: np.ndarray, k: int, fill_invalid: bool) -> np.ndarray:
-    """3x3 / 5x5: cv2.medianBlur (float32 supports these sizes) where the whole window is valid and inside
+    """5x5: cv2.medianBlur (float32 supports these sizes) where the whole window is valid and inside
     the image, the NaN-aware kernel at the other pixels; same result as the kernel everywhere."""
     import cv2
 

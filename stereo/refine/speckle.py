@@ -34,18 +34,19 @@ def remove_speckles(disp: Any, *, max_size: int = 100, max_diff: float = 2.0) ->
     d = as_disparity(disp, "disparity")
     size = check_int(max_size, "max_size", minimum=0)
     md = check_float(max_diff, "max_diff", minimum=0.0)
-    valid = ~np.isnan(d)
+    from ._filters_nb import _clear_marked, _to_fixed, _valid_range
+
     out = d.copy()
-    if size == 0 or not valid.any():
+    lo, hi = _valid_range(d)
+    if size == 0 or lo > hi:
         return out
-    lo = float(d[valid].min())
-    span = float(d[valid].max()) - lo
+    span = float(hi) - float(lo)
     scale = 16.0
     if span * scale > _TOP - 1:
         scale = (_TOP - 1) / span
-    fixed = np.full(d.shape, _INVALID, np.int16)
-    fixed[valid] = np.rint((d[valid] - lo) * scale).astype(np.int16)
+    fixed = np.empty(d.shape, np.int16)
+    _to_fixed(d, np.float32(lo), np.float32(scale), np.int16(_INVALID), fixed)  # float32 arithmetic
     diff = int(np.floor(md * scale + 1e-6))
     cv2.filterSpeckles(fixed, _INVALID, size, diff)
-    out[fixed == _INVALID] = np.nan
+    _clear_marked(out, fixed, np.int16(_INVALID))
     return out

@@ -70,8 +70,10 @@ def test_sgm_errors(rng):
         sgm(np.zeros((4, 5), np.uint8))
 
 
-def test_sgm_thread_count_does_not_matter(rng):
+def test_sgm_thread_count_does_not_matter(rng, monkeypatch):
     import numba
+
+    from stereo.optimize import _sgm
 
     C = rng.integers(0, 256, (9, 11, 8)).astype(np.uint8)
     g = rng.integers(0, 256, (9, 11)).astype(np.float32)
@@ -84,3 +86,8 @@ def test_sgm_thread_count_does_not_matter(rng):
     finally:
         numba.set_num_threads(n)
     np.testing.assert_array_equal(a, b)
+    # without the rotated copy of the volume, and in the one-buffer low-memory mode
+    monkeypatch.setattr(_sgm, "_rotate", lambda *a: False)
+    np.testing.assert_array_equal(sgm(C, paths=8, guide=g), a)
+    monkeypatch.setattr(_sgm, "_two_threads", lambda *a: False)
+    np.testing.assert_array_equal(sgm(C, paths=8, guide=g), a)

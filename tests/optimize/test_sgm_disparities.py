@@ -125,10 +125,13 @@ def test_thread_count_and_memory_mode_independent(rng, monkeypatch):
         one = sgm_disparities(C, **kw)
     finally:
         numba.set_num_threads(n)
+    # two threads without the rotated copy (the second pass through reversed indices)
+    monkeypatch.setattr(_sgm, "_rotate", lambda *a: False)
+    unrot = sgm_disparities(C, **kw)
     # the low-memory mode: both passes into one buffer, one thread
     monkeypatch.setattr(_sgm, "_two_threads", lambda *a: False)
     seq = sgm_disparities(C, **kw)
-    for a, b in ((one, ref), (seq, ref)):
+    for a, b in ((one, ref), (unrot, ref), (seq, ref)):
         assert_same(a[0], b[0])
         assert_same(a[1], b[1])
 
