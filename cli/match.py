@@ -29,7 +29,7 @@ def match_options(f):
     opts = [
         click.option("--preset", type=click.Choice(PRESET_NAMES, case_sensitive=False), default="default",
                      show_default=True,
-                     help="Method preset: fast (AD+census 5x5 + 4-path SGM), default (AD+census 7x9 + 8-path SGM), "
+                     help="Method preset: fast (AD+census 5x5 + 4-path SGM), default (AD+census 7x9 + 4-path SGM), "
                           "quality (default + weighted median), local (guided-filtered census + WTA). "
                           "Options below override single settings of the preset."),
         click.option("--cost", type=click.Choice(COST_NAMES, case_sensitive=False), default=None,
@@ -41,8 +41,9 @@ def match_options(f):
                      help="wta = winner-take-all, dp = scanline dynamic programming, sgm = semi-global matching."),
         click.option("--paths", type=click.Choice(["4", "8", "16"]), default=None,
                      help="SGM path directions (default: the preset's)."),
-        click.option("--p1", type=float, default=None, help="SGM penalty for a disparity change of 1 (cost units)."),
-        click.option("--p2", type=float, default=None, help="SGM penalty for larger jumps (cost units, >= P1)."),
+        click.option("--p1", type=float, default=None, help="SGM penalty for a disparity change of 1, in cost units (the presets' AD+census "
+                          "costs run 0..31; default: 0.4 of the cost range)."),
+        click.option("--p2", type=float, default=None, help="SGM penalty for larger jumps, in cost units, >= P1 (default: 1.2 of the cost range)."),
         click.option("--lambda-ad", "lambda_ad", type=click.FloatRange(min=0, min_open=True), default=None,
                      help="AD+census: scale of the AD term, rho(c) = 1 - exp(-c / lambda) (presets: 30; Mei et al. "
                           "10; larger = less weight on colour differences)."),

@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-from .._validate import as_gray, as_image, check_choice, check_float
+from .._validate import as_gray, as_image, check_choice, check_float, check_int
 from ..errors import InputError
 from ._common import alloc_volume, check_window2, check_window_fits, prepare_pair
 
@@ -104,16 +104,19 @@ _AD_STEP = 48
 
 
 def ad_census_volume(left: Any, right: Any, *, min_disp: int = 0, ndisp: int, window: Any = (7, 9),
-                     lambda_ad: float = 10.0, lambda_census: float = 30.0, dtype: str = "uint8") -> np.ndarray:
+                     lambda_ad: float = 10.0, lambda_census: float = 30.0, dtype: str = "uint8",
+                     max_cost: int = 255) -> np.ndarray:
     """AD-census hybrid cost of Mei et al. (2011):
     ``C = rho(C_census, lambda_census) + rho(C_AD, lambda_ad)`` with ``rho(c, lam) = 1 - exp(-c / lam)``,
     ``C_AD`` the mean absolute RGB difference (gray if either image is gray) and ``C_census`` the Hamming
     distance of the census codes (``window`` as in :func:`census_volume`; Mei et al. use 9x7, lambda_AD =
     10, lambda_census = 30, the defaults here).
 
-    ``dtype="uint8"`` (default, fastest input for SGM): ``round(127.5 * C)`` in ``[0, 255]``, computed on
-    the images rounded to 8 bits through one table over (Hamming distance, sum of the channel differences);
-    out-of-image hypotheses (``c - d < 0``) get 255. ``dtype="float32"``: ``C`` in ``[0, 2)``;
+    ``dtype="uint8"`` (default, fastest input for SGM): ``round(max_cost / 2 * C)`` in ``[0, max_cost]``
+    (``max_cost`` 1..255, default 255), computed on the images rounded to 8 bits through one table over
+    (Hamming distance, sum of the channel differences); out-of-image hypotheses (``c - d < 0``) get
+    ``max_cost``. A small ``max_cost`` (e.g. 31) lets 4-path SGM run in 8-bit arithmetic
+    (:func:`stereo.optimize.sgm_disparities`). ``dtype="float32"``: ``C`` in ``[0, 2)``;
     out-of-image hypotheses get 2.0. The AD term is tabulated at 1/48 intensity steps (exact for 8-bit
     input, within 0.001 of the formula otherwise).
     """
@@ -121,6 +124,9 @@ def ad_census_volume(left: Any, right: Any, *, min_disp: int = 0, ndisp: int, wi
 
     rows, cols = _census_window(window)
     out_dtype = check_choice(dtype, "dtype", _DTYPES)
+    top = check_int(max_cost, "max_cost", minimum=1)
+    if top > 255:
+        raise InputError(f"max_cost must be at most 255 (uint8 costs), got {top}")
     lam_ad = check_float(lambda_ad, "lambda_ad", minimum=0.0, strict_min=True)
     lam_c = check_float(lambda_census, "lambda_census", minimum=0.0, strict_min=True)
     L, R, md, nd = prepare_pair(left, right, min_disp, ndisp)
@@ -137,10 +143,10 @@ def ad_census_volume(left: Any, right: Any, *, min_disp: int = 0, ndisp: int, wi
         h = np.arange(MAX_BITS + 1, dtype=np.float64)[:, None]
         sad = np.arange(768, dtype=np.float64)[None, :]
         both = (1.0 - np.exp(-h / lam_c)) + (1.0 - np.exp(-(sad / 3.0) / lam_ad))
-        lut = np.minimum(np.rint(127.5 * both), 255).astype(np.uint8).ravel()
+        lut = np.minimum(np.rint(top / 2.0 * both), top).astype(np.uint8).ravel()
         Lp = _planar_u8(L)
         Rrev = _planar_u8(R, reverse=True)
-        _ad_census_kernel(Lp, Rrev, CL, np.ascontiguousarray(CR[:, ::-1]), md, lut, np.uint8(255), out)
+        _ad_census_kernel(Lp, Rrev, CL, np.ascontiguousarray(CR[:, ::-1]), md, lut, np.uint8(top), out)
     else:
         _ad_census_f32_kernel(L, R, CL, CR, md, lut_c, lut_a, np.float32(_AD_STEP), np.float32(2.0), out)
     return out

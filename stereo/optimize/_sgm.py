@@ -132,7 +132,8 @@ def _guide_u8(guide: Any, shape: tuple[int, int]) -> np.ndarray:
 
 
 def _setup(volume: Any, paths: Any, p1: Any, p2: Any, guide: Any, p2_gamma: Any, cost_scale: Any):
-    """Validated kernel inputs ``(q, g, lut, p1, paths, pad, extra)`` (``extra``: bytes of the quantised copy)."""
+    """Validated kernel inputs ``(q, g, lut, p1, p2, paths, pad, extra, cmax)`` (``extra``: bytes of the
+    quantised copy; ``cmax``: an upper bound of the uint8 costs)."""
     paths = check_int(paths, "paths")
     if paths not in (4, 8, 16):
         raise InputError(f"paths must be 4, 8 or 16, got {paths}")
@@ -144,8 +145,10 @@ def _setup(volume: Any, paths: Any, p1: Any, p2: Any, guide: Any, p2_gamma: Any,
                  hint="reduce the number of disparities or the image size")
     q, _, _ = quantize_volume(v, cost_scale)
     if p1 is None or p2 is None:
-        cmax = int(q.max())
-        d1, d2 = default_penalties(cmax - int(q.min()))
+        from ._sgm_nb import min_max
+
+        lo, cmax = (int(v) for v in min_max(q.reshape(-1)))
+        d1, d2 = default_penalties(cmax - lo)
     else:
         cmax = 255  # the bound below then holds for any uint8 costs, without a pass over the volume
         d1 = d2 = 0
@@ -163,7 +166,7 @@ def _setup(volume: Any, paths: Any, p1: Any, p2: Any, guide: Any, p2_gamma: Any,
         g = _guide_u8(guide, (H, W))
         gamma = check_float(p2_gamma, "p2_gamma", minimum=0, strict_min=True)
         lut = _p2_lut(p1, p2, gamma)
-    return q, g, lut, p1, paths, np.uint16(65535 - p1), extra
+    return q, g, lut, p1, p2, paths, np.uint16(65535 - p1), extra, cmax
 
 
 def _two_threads(n: int, extra: int) -> bool:
@@ -222,7 +225,7 @@ def sgm(volume: Any, *, paths: int = 8, p1: int | None = None, p2: int | None = 
     Labels are then ``wta(S)``; ``S`` is itself a cost volume (lower = better) usable by any optimiser.
     When only disparities are wanted, :func:`sgm_disparities` gives the same result faster.
     """
-    q, g, lut, p1, paths, pad, extra = _setup(volume, paths, p1, p2, guide, p2_gamma, cost_scale)
+    q, g, lut, p1, _, paths, pad, extra, _ = _setup(volume, paths, p1, p2, guide, p2_gamma, cost_scale)
     shape = q.shape
     if out is None:
         S0 = np.empty(shape, np.uint16)
@@ -247,7 +250,7 @@ def sgm(volume: Any, *, paths: int = 8, p1: int | None = None, p2: int | None = 
     return S0
 
 
-def _two_passes(q, g, lut, p1, paths, S0, S1, pad, locked) -> bool:
+def _two_passes(q, g, lut, p1, paths, S0, S1, pad, locked, narrow=False) -> bool:
     """Pass 1 (top-left to bottom-right) into S0 and pass 2 into S1, on two threads when numba may use two
     (the kernel releases the GIL). Returns whether S1 is in the rotated frame.
 
@@ -255,12 +258,14 @@ def _two_passes(q, g, lut, p1, paths, S0, S1, pad, locked) -> bool:
     (S1 then holds its path costs in the rotated frame) when :func:`_rotate` allows, else through reversed
     indices (S1 in the image frame; slower, no copy). Each pass owns its output, so the result does not
     depend on the number of threads. Python threads rather than a numba parallel loop: the large pass
-    kernel is compiled once, not again inside a parallel region (seconds of first-run time)."""
+    kernel is compiled once, not again inside a parallel region (seconds of first-run time).
+    ``narrow``: the uint8 kernel of 4 paths (the caller checked its bound and that the copy fits)."""
     import numba
 
     from . import _sgm_nb as k
 
-    rotated = _rotate(q.size)
+    rotated = narrow or _rotate(q.size)
+    pass_fn = k.sgm_pass4_u8 if narrow else k.sgm_pass
 
     def second():
         if not rotated:
@@ -268,11 +273,11 @@ def _two_passes(q, g, lut, p1, paths, S0, S1, pad, locked) -> bool:
             return
         qr = _cached("rot", q.shape, locked, np.uint8)
         np.copyto(qr, q[::-1, ::-1])
-        k.sgm_pass(qr, np.ascontiguousarray(g[::-1, ::-1]), lut, p1, paths, S1, pad)
+        pass_fn(qr, np.ascontiguousarray(g[::-1, ::-1]), lut, p1, paths, S1, pad)
         _keep("rot", qr, locked)
 
     if numba.get_num_threads() < 2:
-        k.sgm_pass(q, g, lut, p1, paths, S0, pad)
+        pass_fn(q, g, lut, p1, paths, S0, pad)
         second()
         return rotated
     errors = []
@@ -286,7 +291,7 @@ def _two_passes(q, g, lut, p1, paths, S0, S1, pad, locked) -> bool:
     t = threading.Thread(target=run_second, name="sgm-pass-2")
     t.start()
     try:
-        k.sgm_pass(q, g, lut, p1, paths, S0, pad)
+        pass_fn(q, g, lut, p1, paths, S0, pad)
     finally:
         t.join()
     if errors:
@@ -332,7 +337,7 @@ def sgm_disparities(volume: Any, *, paths: int = 8, p1: int | None = None, p2: i
     md = check_int(min_disp, "min_disp", minimum=0)
     method = -1 if subpixel is None else check_choice(subpixel, "subpixel method", SUBPIXEL_METHODS)
     right = bool(right)
-    q, g, lut, p1, paths, pad, extra = _setup(volume, paths, p1, p2, guide, p2_gamma, cost_scale)
+    q, g, lut, p1, p2, paths, pad, extra, cmax = _setup(volume, paths, p1, p2, guide, p2_gamma, cost_scale)
     shape = q.shape
     H, W, D = shape
     if D > 65535:  # the kernel keeps right-view labels in uint16
@@ -340,13 +345,23 @@ def sgm_disparities(volume: Any, *, paths: int = 8, p1: int | None = None, p2: i
     out_l = np.empty((H, W), np.float32)
     out_r = np.empty((H, W), np.float32) if right else out_l  # not written when right is false
     two = _two_threads(q.size, extra)
+    # 4 paths with small costs and penalties: uint8 passes (same results, see _sgm_nb.sgm_pass4_u8)
+    narrow = two and paths == 4 and 2 * p2 < 255 and _rotate(q.size)
+    if narrow and cmax == 255:  # given penalties: _setup did not look at the costs
+        cmax = int(k.min_max(q.reshape(-1))[1])
+    narrow = narrow and 2 * (cmax + p2) <= 255
     locked = _scratch_lock.acquire(blocking=False)
     try:
-        S0 = _cached("S0", shape, locked)
-        if two:
+        if narrow:
+            S0 = _cached("S0", shape, locked, np.uint8)
+            S1 = _cached("S1", shape, locked, np.uint8)
+            rotated = _two_passes(q, g, lut, p1, paths, S0, S1, np.uint8(255 - p1), locked, narrow=True)
+        elif two:
+            S0 = _cached("S0", shape, locked)
             S1 = _cached("S1", shape, locked)
             rotated = _two_passes(q, g, lut, p1, paths, S0, S1, pad, locked)
         else:
+            S0 = _cached("S0", shape, locked)
             rotated = False
             S1 = S0  # read with weight 0 by the fused pass
             if locked:

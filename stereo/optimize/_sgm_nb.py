@@ -18,6 +18,7 @@ from .._config import JIT
 from .._nbmath import subpixel_offset
 
 _U16 = np.uint16
+_U8 = np.uint8
 
 
 @nb.njit(inline="always", **JIT)
@@ -235,6 +236,72 @@ def sgm_pass_general(vol, guide, lut, p1, paths, rev, S, acc, pad):
     indices; ``acc``: add into ``S``): one output buffer and no rotated copy, for when memory is short.
     Compiled only when used."""
     _pass(vol, guide, lut, p1, paths, rev, S, acc, pad)
+
+
+@nb.njit(**JIT)
+def min_max(v):
+    """(min, max) of a non-empty 1-D array in one vectorised pass."""
+    lo = v[0]
+    hi = v[0]
+    for x in v:
+        lo = min(lo, x)
+        hi = max(hi, x)
+    return lo, hi
+
+
+@nb.njit(**JIT)
+def sgm_pass4_u8(vol, guide, lut, p1, paths, S, pad):
+    """The forward pass of ``paths=4`` (left-to-right and top-to-bottom) in uint8 arithmetic, writing the
+    uint8 sum of its two path costs into ``S``: twice the lanes of the uint16 kernel and half its output.
+
+    The same recursion and the same results as :func:`sgm_pass` with ``paths=4`` whenever nothing can
+    exceed 255, i.e. ``2 * (max cost + P2) <= 255`` (then ``L <= max cost + P2``, ``m + P2'`` and
+    ``L + P1`` stay below 256 and so does the sum of the two paths); ``pad = 255 - p1``. The caller checks
+    the bound. ``paths`` (always 4) keeps the signature of :func:`sgm_pass`."""
+    H = vol.shape[0]
+    W = vol.shape[1]
+    D = vol.shape[2]
+    p1 = _U8(p1)
+    A = np.zeros(D + 2, np.uint8)
+    B = np.zeros(D + 2, np.uint8)
+    A[0] = pad
+    A[D + 1] = pad
+    B[0] = pad
+    B[D + 1] = pad
+    P = np.zeros((W + 4, D + 2), np.uint8)
+    Q = np.zeros((W + 4, D + 2), np.uint8)
+    for i in range(W + 4):
+        P[i, 0] = pad
+        P[i, D + 1] = pad
+        Q[i, 0] = pad
+        Q[i, D + 1] = pad
+    MP = np.zeros(W + 4, np.uint8)
+    MQ = np.zeros(W + 4, np.uint8)
+    for y in range(H):
+        for d in range(1, D + 1):
+            A[d] = 0
+        m0 = _U8(0)
+        for x in range(W):
+            xp = x + 2
+            b0 = _U8(m0 + _U8(_q(guide, lut, y, x, 0, -1, False)))
+            m2 = MP[xp]
+            b2 = _U8(m2 + _U8(_q(guide, lut, y, x, -1, 0, False)))
+            n0 = _U8(0xFF)
+            n2 = _U8(0xFF)
+            for d in range(D):
+                c = vol[y, x, d]
+                v0 = _U8(c + _U8(min(min(A[d + 1], _U8(min(A[d], A[d + 2]) + p1)), b0) - m0))
+                v2 = _U8(c + _U8(min(min(P[xp, d + 1], _U8(min(P[xp, d], P[xp, d + 2]) + p1)), b2) - m2))
+                B[d + 1] = v0
+                Q[xp, d + 1] = v2
+                S[y, x, d] = _U8(v0 + v2)
+                n0 = min(n0, v0)
+                n2 = min(n2, v2)
+            MQ[xp] = n2
+            m0 = n0
+            A, B = B, A
+        P, Q = Q, P
+        MP, MQ = MQ, MP
 
 
 @nb.njit(**JIT)

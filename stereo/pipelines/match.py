@@ -23,7 +23,7 @@ from ._range import estimate_disparity_range
 #:
 #: ``fast``     AD + census hybrid (Mei et al. 2011) over a 5x5 census window + 4-path SGM + left-right check
 #:              + subpixel + 3x3 median: the quickest setting that still beats OpenCV's StereoBM.
-#: ``default``  AD + census hybrid over a 7x9 census window + 8-path SGM with P2 adapted to the image
+#: ``default``  AD + census hybrid over a 7x9 census window + 4-path SGM with P2 adapted to the image
 #:              gradient (Hirschmüller 2008) + left-right check + subpixel + speckle removal + 3x3 median: the
 #:              balance of accuracy and speed.
 #: ``quality``  ``default`` followed by a weighted median guided by the left image (opencv-contrib ximgproc,
@@ -34,20 +34,28 @@ from ._range import estimate_disparity_range
 #: and KITTI scenes (radiometric differences between the views) it lowered the error of ``default`` from
 #: 9.0 to 6.5 (bad-1), 13.2 to 11.2 (bad-2), 7.1 / 9.7 to 4.9 / 7.8 (D1), at a small cost on the clean
 #: Middlebury v2 images (where 10 is best: pass ``lambda_ad=10`` there).
+#:
+#: ``paths=4`` (horizontal and vertical paths) rather than 8: with the same penalty rule it was the more
+#: accurate on three of the four shared benchmarks (``default``, dense: Middlebury v2 bad-1 average of nine
+#: cells 7.28 against 8.31 with 8 paths, MiddEval3 bad-2 11.02 / 11.21, KITTI D1 5.34 / 5.84; Middlebury
+#: 2005/2006 bad-1 6.76 / 6.52) and it is twice as fast. ``max_cost=31`` quantises the AD + census cost to
+#: 5 bits, which lets 4-path SGM run in 8-bit arithmetic (1.4x faster); accuracy moved by at most 0.1 point
+#: on those benchmarks.
 #: ``local``    a purely local method: 7x9 census filtered by a guided filter (Hosni et al. 2011) +
 #:              winner-take-all + left-right check + subpixel + weighted median.
 PRESETS: dict[str, dict[str, Any]] = {
     "fast": dict(cost="ad-census", window=(5, 5), optimizer="sgm", paths=4, uniqueness=5.0, lr_check=True,
-                 subpixel=True, speckle_size=0, median=3, weighted_median=False, cost_filter=None, lambda_ad=30.0),
-    "default": dict(cost="ad-census", window=None, optimizer="sgm", paths=8, uniqueness=5.0, lr_check=True,
+                 subpixel=True, speckle_size=0, median=3, weighted_median=False, cost_filter=None, lambda_ad=30.0,
+                 max_cost=31),
+    "default": dict(cost="ad-census", window=None, optimizer="sgm", paths=4, uniqueness=5.0, lr_check=True,
                     subpixel=True, speckle_size=100, median=3, weighted_median=False, cost_filter=None,
-                    lambda_ad=30.0),
-    "quality": dict(cost="ad-census", window=None, optimizer="sgm", paths=8, uniqueness=5.0, lr_check=True,
+                    lambda_ad=30.0, max_cost=31),
+    "quality": dict(cost="ad-census", window=None, optimizer="sgm", paths=4, uniqueness=5.0, lr_check=True,
                     subpixel=True, speckle_size=100, median=3, weighted_median=True, cost_filter=None,
-                    lambda_ad=30.0),
+                    lambda_ad=30.0, max_cost=31),
     "local": dict(cost="census", window=(7, 9), optimizer="wta", paths=8, uniqueness=0.0, lr_check=True,
                   subpixel=True, speckle_size=100, median=0, weighted_median=True, cost_filter="guided",
-                  lambda_ad=None),
+                  lambda_ad=None, max_cost=None),
 }
 
 _OPTIMIZERS = {"wta": "wta", "dp": "dp", "sgm": "sgm"}
@@ -132,7 +140,7 @@ def match(left, right, *, ndisp: int | None = None, min_disp: int | None = None,
           lr_check: bool | None = None, lr_max_diff: float = 1.0, subpixel: bool | None = None,
           speckle_size: int | None = None, speckle_range: float = 2.0, median: int | None = None,
           weighted_median: bool | None = None, cost_filter: str | None = None, lambda_ad: float | None = None,
-          fill: bool = False,
+          max_cost: int | None = None, fill: bool = False,
           calib: Any = None, progress: Callable[[str], None] | None = None) -> MatchResult:
     """Disparity map of a rectified pair.
 
@@ -141,14 +149,16 @@ def match(left, right, *, ndisp: int | None = None, min_disp: int | None = None,
     (a :class:`stereo.io.calib.Calib` or a calib.txt path) when given, else estimated from the images
     (:func:`estimate_disparity_range`). ``preset`` picks the method (see :data:`PRESETS`); every other
     keyword overrides one setting of it (None keeps the preset's; ``cost_filter="none"`` or False switches
-    the preset's cost filter off). ``fill`` makes the map dense (background-favouring hole filling).
+    the preset's cost filter off; ``max_cost`` is the top of the uint8 AD-census scale, 255 for full
+    precision). ``fill`` makes the map dense (background-favouring hole filling).
     ``progress`` is called with the name of each stage as it starts.
     """
     t_all = time.perf_counter()
     timings: dict[str, float] = {}
     opts = _resolve(preset, dict(cost=cost, window=window, optimizer=optimizer, paths=paths, uniqueness=uniqueness,
                                  lr_check=lr_check, subpixel=subpixel, speckle_size=speckle_size, median=median,
-                                 weighted_median=weighted_median, cost_filter=cost_filter, lambda_ad=lambda_ad))
+                                 weighted_median=weighted_median, cost_filter=cost_filter, lambda_ad=lambda_ad,
+                                 max_cost=max_cost))
     opts.update(p1=p1, p2=p2, lr_max_diff=lr_max_diff, speckle_range=speckle_range, fill=bool(fill))
     opt_name = check_choice(opts["optimizer"], "optimizer", _OPTIMIZERS)
 
@@ -191,8 +201,11 @@ def match(left, right, *, ndisp: int | None = None, min_disp: int | None = None,
 
     t0 = stage("cost")
     cost_kw = {}
-    if str(opts["cost"]).lower() == "ad-census" and opts.get("lambda_ad"):
-        cost_kw["lambda_ad"] = check_float(opts["lambda_ad"], "lambda_ad", minimum=0, strict_min=True)
+    if str(opts["cost"]).lower() == "ad-census":
+        if opts.get("lambda_ad"):
+            cost_kw["lambda_ad"] = check_float(opts["lambda_ad"], "lambda_ad", minimum=0, strict_min=True)
+        if opts.get("max_cost"):
+            cost_kw["max_cost"] = check_int(opts["max_cost"], "max_cost", minimum=1)
     vol = build_volume(lf, rt, cost=opts["cost"], min_disp=min_disp, ndisp=ndisp, window=opts["window"], **cost_kw)
     guide = as_gray(lf)
     cfilter = opts["cost_filter"]

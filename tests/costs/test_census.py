@@ -60,6 +60,17 @@ def test_ad_census_matches_formula(rng, md, colour):
     np.testing.assert_allclose(f[~oob], ref[~oob], atol=2e-6)
     assert np.all(f[oob] == 2.0) and np.all(u[oob] == 255)
     np.testing.assert_array_equal(u[~oob], np.round(127.5 * ref[~oob]).astype(np.uint8))
+    # a smaller uint8 scale: round(max_cost / 2 * C), out-of-image hypotheses at max_cost
+    u31 = ad_census_volume(L, R, min_disp=md, ndisp=5, max_cost=31)
+    assert u31.max() <= 31 and np.all(u31[oob] == 31)
+    np.testing.assert_array_equal(u31[~oob], np.minimum(np.round(15.5 * ref[~oob]), 31).astype(np.uint8))
+
+
+@pytest.mark.parametrize("bad", [0, 256, 2.5, -1])
+def test_ad_census_bad_max_cost(rng, bad):
+    L = rng.integers(0, 256, (8, 9)).astype(np.float32)
+    with pytest.raises(InputError, match="max_cost"):
+        ad_census_volume(L, L, ndisp=3, max_cost=bad)
 
 
 def test_ad_census_float_input_close(rng):

@@ -157,3 +157,27 @@ def test_method_codes_match_the_shared_kernel():
     assert _sgm.SUBPIXEL_METHODS == REFINE_METHODS
     assert _sgm.SUBPIXEL_METHODS["parabola"] == _nbmath.PARABOLA
     assert _sgm.SUBPIXEL_METHODS["equiangular"] == _nbmath.EQUIANGULAR
+
+
+@pytest.mark.parametrize("guided", [False, True], ids=["const-p2", "guided"])
+def test_uint8_passes_equal_the_modular_chain(guided, rng, monkeypatch):
+    """Small costs and 4 paths take the uint8 kernel; its result is the uint16 chain's, bit for bit,
+    including costs and penalties right at the bound 2 * (max cost + P2) = 254."""
+    calls = []
+    from stereo.optimize import _sgm_nb
+
+    real = _sgm_nb.sgm_pass4_u8
+    monkeypatch.setattr(_sgm_nb, "sgm_pass4_u8", lambda *a: (calls.append(1), real(*a))[1])
+    for shape, cmax, p in [((23, 31, 13), 31, None), ((9, 40, 17), 60, (20, 67)), ((6, 8, 5), 2, None)]:
+        C = rng.integers(0, cmax + 1, shape).astype(np.uint8)
+        C[0, 0, 0] = cmax
+        g = rng.random(shape[:2]) * 255 if guided else None
+        kw = dict(paths=4, guide=g)
+        if p is not None:
+            kw.update(p1=p[0], p2=p[1])
+        n = len(calls)
+        got = sgm_disparities(C, uniqueness=5.0, min_disp=1, **kw)
+        assert len(calls) > n  # the uint8 kernel ran
+        ref = chain(C, uniqueness=5.0, min_disp=1, **kw)
+        assert_same(got[0], ref[0])
+        assert_same(got[1], ref[1])
