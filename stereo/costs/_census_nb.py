@@ -24,8 +24,8 @@ def _popcount64(typingctx, x):
     return sig, codegen
 
 
-@nb.njit(**PJIT)
-def _census_kernel(P, hr, hc, out):
+@nb.njit(**JIT)
+def _census_kernel(P, hr, hc, out, y0, y1):
     """Census codes of the image padded by (hr, hc) pixels of border replication (``P``, float32): one bit
     per window neighbour in row-major order (first neighbour = most significant bit), bit = 1 when the
     neighbour is darker than the centre.
@@ -35,11 +35,11 @@ def _census_kernel(P, hr, hc, out):
     at bit ``nbits - 1 - n``."""
     H, W = out.shape
     nbits = (2 * hr + 1) * (2 * hc + 1) - 1
-    for r in nb.prange(H):
-        # constants stay literals inside the parallel loop: a captured variable would make the byte shift
-        # a variable-count shift, which AVX2 does not have for bytes
-        code = np.zeros(W, dtype=np.uint64)
-        byte = np.zeros(W, dtype=np.uint8)
+    code = np.zeros(W, dtype=np.uint64)
+    byte = np.zeros(W, dtype=np.uint8)
+    for r in range(y0, y1):
+        # the constants are literals: a variable shift count has no AVX2 instruction for bytes
+        code[:] = 0
         ctr = P[r + hr, hc:hc + W]
         n = 0
         for dy in range(-hr, hr + 1):
@@ -58,8 +58,8 @@ def _census_kernel(P, hr, hc, out):
         out[r, :] = code
 
 
-@nb.njit(**PJIT)
-def _hamming_kernel(CL, CRrev, md, nbits, out):
+@nb.njit(**JIT)
+def _hamming_kernel(CL, CRrev, md, nbits, out, y0, y1):
     """out[r, c, k] = popcount(CL[r, c] ^ CR[r, c - md - k]) (uint8); nbits where c - md - k < 0.
 
     ``CRrev`` is the right code image with its columns reversed (``CR[:, ::-1]``), so the inner loop over k
@@ -68,7 +68,7 @@ def _hamming_kernel(CL, CRrev, md, nbits, out):
     H, W = CL.shape
     D = out.shape[2]
     fill = np.uint8(nbits)
-    for r in nb.prange(H):
+    for r in range(y0, y1):
         for c in range(W):
             kmax = max(0, min(D, c - md + 1))
             a = CL[r, c]
@@ -79,12 +79,12 @@ def _hamming_kernel(CL, CRrev, md, nbits, out):
                 out[r, c, k] = fill
 
 
-@nb.njit(**PJIT)
-def _planar_u8_kernel(img, reverse, out):
+@nb.njit(**JIT)
+def _planar_u8_kernel(img, reverse, out, y0, y1):
     """(H, W, C) float image -> planar uint8 ``out`` (3, H, W): rounded half to even and clipped to
     [0, 255]; a single channel is repeated; ``reverse`` reverses the columns."""
     H, W, C = img.shape
-    for r in nb.prange(H):
+    for r in range(y0, y1):
         for ch in range(3):
             src = min(ch, C - 1)
             for c in range(W):
@@ -99,7 +99,7 @@ def _absdiff_u8(a, b):
 
 
 @nb.njit(**PJIT)
-def _ad_census_kernel(Lp, Rrev, CL, CRrev, md, lut, fill, out):
+def _ad_census_kernel(Lp, Rrev, CL, CRrev, md, lut, fill, out, y0, y1):
     """Mei et al. hybrid through one table: ``out = lut[hamming * 768 + sad_rgb]`` (uint8), ``fill`` where
     ``c - md - k < 0``.
 
@@ -112,7 +112,7 @@ def _ad_census_kernel(Lp, Rrev, CL, CRrev, md, lut, fill, out):
     table gather. Column indices are unsigned (no negative-index fix-up)."""
     C, H, W = Lp.shape
     D = out.shape[2]
-    for r in nb.prange(H):
+    for r in nb.prange(y0, y1):  # run by stereo._parallel.row_threads (a team of one per thread)
         ham = np.empty(D, np.uint8)
         idx = np.empty(D, np.uint16)
         for c in range(W):

@@ -17,6 +17,7 @@ import numpy as np
 
 from .._validate import as_gray, as_image, check_choice, check_float, check_int
 from ..errors import InputError
+from .._parallel import row_threads
 from ._common import alloc_volume, check_window2, check_window_fits, prepare_pair
 
 __all__ = ["census_transform", "census_volume", "ad_census_volume", "census_bits"]
@@ -45,7 +46,7 @@ def _codes(gray: np.ndarray, rows: int, cols: int) -> np.ndarray:
     hr, hc = rows // 2, cols // 2
     padded = np.pad(gray, ((hr, hr), (hc, hc)), mode="edge")
     out = np.empty(gray.shape, dtype=np.uint64)
-    _census_kernel(padded, hr, hc, out)
+    row_threads(_census_kernel, gray.shape[0], padded, hr, hc, out)
     return out
 
 
@@ -82,7 +83,7 @@ def census_volume(left: Any, right: Any, *, window: Any = (7, 9), min_disp: int 
     CL = _codes(lg, rows, cols)
     CR = _codes(rg, rows, cols)
     out = alloc_volume(H, W, nd, np.uint8, "the census cost volume")
-    _hamming_kernel(CL, np.ascontiguousarray(CR[:, ::-1]), md, rows * cols - 1, out)
+    row_threads(_hamming_kernel, H, CL, np.ascontiguousarray(CR[:, ::-1]), md, rows * cols - 1, out)
     return out
 
 
@@ -95,7 +96,7 @@ def _planar_u8(img: np.ndarray, reverse: bool = False) -> np.ndarray:
     from ._census_nb import _planar_u8_kernel
 
     out = np.empty((3,) + img.shape[:2], np.uint8)
-    _planar_u8_kernel(np.ascontiguousarray(img, dtype=np.float32), bool(reverse), out)
+    row_threads(_planar_u8_kernel, img.shape[0], np.ascontiguousarray(img, dtype=np.float32), bool(reverse), out)
     return out
 
 #: the AD term is tabulated at steps of 1/48 intensity: exact for 8-bit gray (multiples of 1) and 8-bit
@@ -146,7 +147,7 @@ def ad_census_volume(left: Any, right: Any, *, min_disp: int = 0, ndisp: int, wi
         lut = np.minimum(np.rint(top / 2.0 * both), top).astype(np.uint8).ravel()
         Lp = _planar_u8(L)
         Rrev = _planar_u8(R, reverse=True)
-        _ad_census_kernel(Lp, Rrev, CL, np.ascontiguousarray(CR[:, ::-1]), md, lut, np.uint8(top), out)
+        row_threads(_ad_census_kernel, H, Lp, Rrev, CL, np.ascontiguousarray(CR[:, ::-1]), md, lut, np.uint8(top), out)
     else:
         _ad_census_f32_kernel(L, R, CL, CR, md, lut_c, lut_a, np.float32(_AD_STEP), np.float32(2.0), out)
     return out

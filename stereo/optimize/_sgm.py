@@ -254,9 +254,9 @@ def _two_passes(q, g, lut, p1, paths, S0, S1, pad, locked, narrow=False) -> bool
     """Pass 1 (top-left to bottom-right) into S0 and pass 2 into S1, on two threads when numba may use two
     (the kernel releases the GIL). Returns whether S1 is in the rotated frame.
 
-    Pass 2 is pass 1 on the volume and guide rotated by 180 degrees: on a copy made by the second thread
-    (S1 then holds its path costs in the rotated frame) when :func:`_rotate` allows, else through reversed
-    indices (S1 in the image frame; slower, no copy). Each pass owns its output, so the result does not
+    Pass 2 is pass 1 on the volume and guide rotated by 180 degrees: on a copy (made by both threads
+    first; S1 then holds its path costs in the rotated frame) when :func:`_rotate` allows, else through
+    reversed indices (S1 in the image frame; slower, no copy). Each pass owns its output, so the result does not
     depend on the number of threads. Python threads rather than a numba parallel loop: the large pass
     kernel is compiled once, not again inside a parallel region (seconds of first-run time).
     ``narrow``: the uint8 kernel of 4 paths (the caller checked its bound and that the copy fits)."""
@@ -266,14 +266,16 @@ def _two_passes(q, g, lut, p1, paths, S0, S1, pad, locked, narrow=False) -> bool
 
     rotated = narrow or _rotate(q.size)
     pass_fn = k.sgm_pass4_u8 if narrow else k.sgm_pass
+    if rotated:
+        qr = _cached("rot", q.shape, locked, np.uint8)
+        row_threads(k.rotate_rows, q.shape[0], q, qr)
+        gr = np.ascontiguousarray(g[::-1, ::-1])
 
     def second():
         if not rotated:
             k.sgm_pass_general(q, g, lut, p1, paths, True, S1, False, pad)
             return
-        qr = _cached("rot", q.shape, locked, np.uint8)
-        np.copyto(qr, q[::-1, ::-1])
-        pass_fn(qr, np.ascontiguousarray(g[::-1, ::-1]), lut, p1, paths, S1, pad)
+        pass_fn(qr, gr, lut, p1, paths, S1, pad)
         _keep("rot", qr, locked)
 
     if numba.get_num_threads() < 2:
@@ -367,7 +369,8 @@ def sgm_disparities(volume: Any, *, paths: int = 8, p1: int | None = None, p2: i
             if locked:
                 _scratch["S1"] = _scratch["rot"] = None  # memory is short: do not keep the other buffers
             _sequential_passes(q, g, lut, p1, paths, S0, pad)
-        row_threads(k.fused_disparities, H, S0, S1, two, rotated, factor, md, method, right, out_l, out_r)
+        fused = k.fused_disparities_packed if narrow and D <= 128 else k.fused_disparities
+        row_threads(fused, H, S0, S1, two, rotated, factor, md, method, right, out_l, out_r)
         _keep("S0", S0, locked)
         if two:
             _keep("S1", S1, locked)

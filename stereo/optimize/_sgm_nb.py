@@ -239,6 +239,19 @@ def sgm_pass_general(vol, guide, lut, p1, paths, rev, S, acc, pad):
 
 
 @nb.njit(**JIT)
+def rotate_rows(q, out, y0, y1):
+    """Rows ``y0 .. y1 - 1`` of ``q`` rotated by 180 degrees in the image plane: ``out[y, x] = q[H-1-y,
+    W-1-x]`` (the last axis is kept). Releases the GIL: run on two threads by row ranges."""
+    H, W, D = q.shape
+    for y in range(y0, y1):
+        for x in range(W):
+            src = q[H - 1 - y, W - 1 - x]
+            dst = out[y, x]
+            for d in range(D):
+                dst[d] = src[d]
+
+
+@nb.njit(**JIT)
 def min_max(v):
     """(min, max) of a non-empty 1-D array in one vectorised pass."""
     lo = v[0]
@@ -305,9 +318,10 @@ def sgm_pass4_u8(vol, guide, lut, p1, paths, S, pad):
 
 
 @nb.njit(**JIT)
-def _left_row(S0, S1, m, rot, y, R, factor, min_disp, method, out):
+def _left_row(S0, S1, m, rot, packed, y, R, factor, min_disp, method, out):
     """Sums row y of S = S0 + m * S1 into ``R`` (W, D), with ``S1`` in the frame rotated by 180 degrees
-    (the second pass's own frame) when ``rot``, and writes the left disparities of that row: WTA
+    (the second pass's own frame) when ``rot``, and writes the left disparities of that row (``packed``:
+    the halves are uint8, so sums stay below 512, and D <= 128): WTA
     with uniqueness ``factor`` (exactly as ``_wta_nb.wta_left``) and the subpixel fit (as refine's
     ``_subpixel_left``; ``method < 0``: none).
 
@@ -323,14 +337,25 @@ def _left_row(S0, S1, m, rot, y, R, factor, min_disp, method, out):
         r = R[x]
         s0 = S0[y, x]
         s1 = S1[H - 1 - y, W - 1 - x] if rot else S1[y, x]
-        best = _U16(0xFFFF)
-        for d in range(D):
-            v = _U16(s0[d] + _U16(s1[d] * m))
-            r[d] = v
-            best = min(best, v)
-        kb16 = Du
-        for d in range(D):
-            kb16 = min(kb16, _U16(d) if r[d] == best else Du)
+        if packed:
+            # sums < 512 and D <= 128: (sum << 7 | d) in 16 bits, whose minimum gives both the best sum and
+            # its first index in one pass
+            bk = _U16(0xFFFF)
+            for d in range(D):
+                v = _U16(s0[d] + _U16(s1[d] * m))
+                r[d] = v
+                bk = min(bk, _U16(_U16(v << _U16(7)) | _U16(d)))
+            best = _U16(bk >> _U16(7))
+            kb16 = _U16(bk & _U16(127))
+        else:
+            best = _U16(0xFFFF)
+            for d in range(D):
+                v = _U16(s0[d] + _U16(s1[d] * m))
+                r[d] = v
+                best = min(best, v)
+            kb16 = Du
+            for d in range(D):
+                kb16 = min(kb16, _U16(d) if r[d] == best else Du)
         kb = np.int64(kb16)
         if factor > 0.0 and (kb >= 2 or kb + 2 < D):
             other = _U16(0xFFFF)
@@ -389,18 +414,31 @@ def _right_row(R, y, min_disp, method, best, lab, out):
         out[y, x] = np.float32(min_disp + kb + off)
 
 
-@nb.njit(**JIT)
-def fused_disparities(S0, S1, two, rot, factor, min_disp, method, right, out_left, out_right, y0, y1):
-    """Left (and, if ``right``, right) disparities of rows ``y0 .. y1 - 1`` from ``S = S0 + S1`` (``S1``
-    rotated by 180 degrees when ``rot``; ``two`` false: ``S = S0``) without materialising S: each row of S is summed into a small buffer (in cache) and
-    the WTA and subpixel steps of both views read it there. Releases the GIL: disjoint row ranges run on
-    Python threads."""
+@nb.njit(inline="always", **JIT)
+def _fused(S0, S1, two, rot, packed, factor, min_disp, method, right, out_left, out_right, y0, y1):
     H, W, D = S0.shape
     m = _U16(1) if two else _U16(0)
     R = np.empty((W, D), np.uint16)
     best = np.empty(W, np.uint16)
     lab = np.empty(W, np.uint16)
     for y in range(y0, y1):
-        _left_row(S0, S1, m, rot, y, R, factor, min_disp, method, out_left)
+        _left_row(S0, S1, m, rot, packed, y, R, factor, min_disp, method, out_left)
         if right:
             _right_row(R, y, min_disp, method, best, lab, out_right)
+
+
+@nb.njit(**JIT)
+def fused_disparities(S0, S1, two, rot, factor, min_disp, method, right, out_left, out_right, y0, y1):
+    """Left (and, if ``right``, right) disparities of rows ``y0 .. y1 - 1`` from ``S = S0 + S1`` (``S1``
+    rotated by 180 degrees when ``rot``; ``two`` false: ``S = S0``) without materialising S: each row of
+    S is summed into a small buffer (in cache) and the WTA and subpixel steps of both views read it there.
+    Releases the GIL: disjoint row ranges run on Python threads."""
+    _fused(S0, S1, two, rot, False, factor, min_disp, method, right, out_left, out_right, y0, y1)
+
+
+@nb.njit(**JIT)
+def fused_disparities_packed(S0, S1, two, rot, factor, min_disp, method, right, out_left, out_right, y0, y1):
+    """:func:`fused_disparities` for uint8 halves and at most 128 hypotheses (sums below 512): the minimum
+    and its index come from one pass over packed ``sum << 7 | d`` keys. A separate entry point (the
+    packing as a constant) because as a run-time flag it slowed both variants."""
+    _fused(S0, S1, two, rot, True, factor, min_disp, method, right, out_left, out_right, y0, y1)

@@ -75,13 +75,13 @@ def _median9(p0, p1, p2, p3, p4, p5, p6, p7, p8):
     return min(p4, p2)
 
 
-@nb.njit(**PJIT)
-def _nan_median3(disp, fill_invalid, out):
+@nb.njit(**JIT)
+def _nan_median3(disp, fill_invalid, out, y0, y1):
     """``_nan_median`` with radius 1: interior pixels whose 3x3 window is all valid go through the
     compare-exchange network, the others through the general routine."""
     h, w = disp.shape
-    for r in nb.prange(h):
-        buf = np.empty(9, np.float32)
+    buf = np.empty(9, np.float32)
+    for r in range(y0, y1):
         for c in range(w):
             if r == 0 or r == h - 1 or c == 0 or c == w - 1:
                 if math.isnan(disp[r, c]) and not fill_invalid:

@@ -27,9 +27,10 @@ def median_filter(disp: Any, *, size: int = 3, fill_invalid: bool = False) -> np
     fill_invalid = bool(fill_invalid)
     out = np.empty_like(d)
     if k == 3:
+        from .._parallel import row_threads
         from ._filters_nb import _nan_median3
 
-        _nan_median3(d, fill_invalid, out)
+        row_threads(_nan_median3, d.shape[0], d, fill_invalid, out)
         return out
     if k <= 5 and min(d.shape) > k:
         return _median_small(d, k, fill_invalid)
