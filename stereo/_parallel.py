@@ -9,7 +9,43 @@ on the number of threads: each call writes only its rows.
 from __future__ import annotations
 
 import threading
+from concurrent.futures import Future, ThreadPoolExecutor
 from typing import Callable
+
+_POOL_NAME = "stereo-worker"
+_pool: ThreadPoolExecutor | None = None
+_pool_lock = threading.Lock()
+
+
+def _second_thread() -> ThreadPoolExecutor | None:
+    """The one persistent helper thread (starting a thread per call costs about 0.1 ms), or None when
+    called from that thread itself (work is then done serially, never queued behind itself)."""
+    global _pool
+    if threading.current_thread().name.startswith(_POOL_NAME):
+        return None
+    with _pool_lock:
+        if _pool is None:
+            _pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix=_POOL_NAME)
+    return _pool
+
+
+def run_pair(first: Callable[[], object], second: Callable[[], object]) -> None:
+    """Run ``first()`` here and ``second()`` on the helper thread at the same time (one after the other
+    when numba is limited to one thread); exceptions of either are re-raised here."""
+    import numba
+
+    pool = _second_thread() if numba.get_num_threads() >= 2 else None
+    if pool is None:
+        first()
+        second()
+        return
+    fut: Future = pool.submit(second)
+    try:
+        first()
+    finally:
+        err = fut.exception()
+    if err is not None:
+        raise err
 
 
 def _one_numba_thread(kernel: Callable, *args) -> None:
@@ -34,25 +70,9 @@ def row_threads(kernel: Callable, rows: int, *args) -> None:
     function, which LLVM optimises better: 14 ms against 17 ms for the AD-census volume on one core), and
     run this way it leaves no OpenMP worker spinning after it: those spin for milliseconds after a parallel
     loop and took a core from the next two-thread stage (SGM's passes ran 1.5x slower)."""
-    import numba
-
-    if numba.get_num_threads() < 2 or rows < 2:
+    if rows < 2:
         kernel(*args, 0, rows)
         return
     half = rows // 2
-    errors = []
-
-    def lower():
-        try:
-            _one_numba_thread(kernel, *args, half, rows)
-        except BaseException as e:  # re-raised in the calling thread
-            errors.append(e)
-
-    t = threading.Thread(target=lower, name="stereo-rows")
-    t.start()
-    try:
-        _one_numba_thread(kernel, *args, 0, half)
-    finally:
-        t.join()
-    if errors:
-        raise errors[0]
+    run_pair(lambda: _one_numba_thread(kernel, *args, 0, half),
+             lambda: _one_numba_thread(kernel, *args, half, rows))

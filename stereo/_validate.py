@@ -153,8 +153,23 @@ def check_volume(volume: Any, name: str = "cost volume") -> np.ndarray:
     return v
 
 
+_MEM_CACHE = [0.0, 0]  # (monotonic time, bytes) of the last reading
+
+
 def available_memory() -> int:
-    """Bytes of memory this process can reasonably use (MemAvailable, else 80 % of physical)."""
+    """Bytes of memory this process can reasonably use (MemAvailable, else 80 % of physical). Readings
+    less than 20 ms old are reused (one call of ``match`` asks several times)."""
+    import time
+
+    now = time.monotonic()
+    if now - _MEM_CACHE[0] < 0.02:
+        return _MEM_CACHE[1]
+    _MEM_CACHE[1] = _read_available_memory()
+    _MEM_CACHE[0] = now
+    return _MEM_CACHE[1]
+
+
+def _read_available_memory() -> int:
     try:
         with open("/proc/meminfo") as f:
             for line in f:

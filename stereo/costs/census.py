@@ -17,7 +17,7 @@ import numpy as np
 
 from .._validate import as_gray, as_image, check_choice, check_float, check_int
 from ..errors import InputError
-from .._parallel import row_threads
+from .._parallel import row_threads, run_pair
 from ._common import alloc_volume, check_window2, check_window_fits, prepare_pair
 
 __all__ = ["census_transform", "census_volume", "ad_census_volume", "census_bits"]
@@ -40,14 +40,28 @@ def census_bits(window: Any = (7, 9)) -> int:
     return rows * cols - 1
 
 
-def _codes(gray: np.ndarray, rows: int, cols: int) -> np.ndarray:
+def _codes(gray: np.ndarray, rows: int, cols: int, threads: bool = True) -> np.ndarray:
     from ._census_nb import _census_kernel
 
     hr, hc = rows // 2, cols // 2
     padded = np.pad(gray, ((hr, hr), (hc, hc)), mode="edge")
     out = np.empty(gray.shape, dtype=np.uint64)
-    row_threads(_census_kernel, gray.shape[0], padded, hr, hc, out)
+    if threads:
+        row_threads(_census_kernel, gray.shape[0], padded, hr, hc, out)
+    else:
+        _census_kernel(padded, hr, hc, out, 0, gray.shape[0])
     return out
+
+
+def _code_pair(L: np.ndarray, R: np.ndarray, rows: int, cols: int) -> tuple[np.ndarray, np.ndarray]:
+    """Census codes of the gray versions of the two (H, W, C) images, one image per thread."""
+    res = {}
+
+    def one(key, img):
+        res[key] = _codes(as_gray(img[:, :, 0] if img.shape[2] == 1 else img), rows, cols, threads=False)
+
+    run_pair(lambda: one("L", L), lambda: one("R", R))
+    return res["L"], res["R"]
 
 
 def census_transform(img: Any, *, window: Any = (7, 9)) -> np.ndarray:
@@ -78,10 +92,7 @@ def census_volume(left: Any, right: Any, *, window: Any = (7, 9), min_disp: int 
     L, R, md, nd = prepare_pair(left, right, min_disp, ndisp)
     H, W = L.shape[:2]
     check_window_fits(rows, cols, H, W, "census window")
-    lg = as_gray(L[:, :, 0] if L.shape[2] == 1 else L)
-    rg = as_gray(R[:, :, 0] if R.shape[2] == 1 else R)
-    CL = _codes(lg, rows, cols)
-    CR = _codes(rg, rows, cols)
+    CL, CR = _code_pair(L, R, rows, cols)
     out = alloc_volume(H, W, nd, np.uint8, "the census cost volume")
     row_threads(_hamming_kernel, H, CL, np.ascontiguousarray(CR[:, ::-1]), md, rows * cols - 1, out)
     return out
@@ -133,12 +144,8 @@ def ad_census_volume(left: Any, right: Any, *, min_disp: int = 0, ndisp: int, wi
     L, R, md, nd = prepare_pair(left, right, min_disp, ndisp)
     H, W = L.shape[:2]
     check_window_fits(rows, cols, H, W, "census window")
-    CL = _codes(as_gray(L[:, :, 0] if L.shape[2] == 1 else L), rows, cols)
-    CR = _codes(as_gray(R[:, :, 0] if R.shape[2] == 1 else R), rows, cols)
-    lut_c = (1.0 - np.exp(-np.arange(MAX_BITS + 1, dtype=np.float64) / lam_c)).astype(np.float32)
-    lut_a = (1.0 - np.exp(-np.arange(255 * _AD_STEP + 1, dtype=np.float64) / (_AD_STEP * lam_ad))
-             ).astype(np.float32)
     out = alloc_volume(H, W, nd, out_dtype, "the AD-census cost volume")
+    CL, CR = _code_pair(L, R, rows, cols)
     if out_dtype == np.uint8:
         # one table over (hamming, sum of |dR|+|dG|+|dB| of the images rounded to 8 bits)
         h = np.arange(MAX_BITS + 1, dtype=np.float64)[:, None]
@@ -149,5 +156,8 @@ def ad_census_volume(left: Any, right: Any, *, min_disp: int = 0, ndisp: int, wi
         Rrev = _planar_u8(R, reverse=True)
         row_threads(_ad_census_kernel, H, Lp, Rrev, CL, np.ascontiguousarray(CR[:, ::-1]), md, lut, np.uint8(top), out)
     else:
+        lut_c = (1.0 - np.exp(-np.arange(MAX_BITS + 1, dtype=np.float64) / lam_c)).astype(np.float32)
+        lut_a = (1.0 - np.exp(-np.arange(255 * _AD_STEP + 1, dtype=np.float64) / (_AD_STEP * lam_ad))
+                 ).astype(np.float32)
         _ad_census_f32_kernel(L, R, CL, CR, md, lut_c, lut_a, np.float32(_AD_STEP), np.float32(2.0), out)
     return out

@@ -68,7 +68,7 @@ from typing import Any
 import numpy as np
 
 from .._validate import as_gray, as_image, check_choice, check_float, check_int, check_memory, check_volume
-from .._parallel import row_threads
+from .._parallel import row_threads, run_pair
 from ..errors import InputError
 
 __all__ = ["sgm", "sgm_disparities", "quantize_volume", "default_penalties", "P2_GAMMA"]
@@ -114,6 +114,16 @@ def default_penalties(cost_range: int) -> tuple[int, int]:
     return p1, p2
 
 
+def _min_max(q: np.ndarray) -> tuple[int, int]:
+    """Minimum and maximum of a uint8 volume (two threads)."""
+    from ._sgm_nb import row_min_max
+
+    lo = np.empty(q.shape[0], np.uint8)
+    hi = np.empty(q.shape[0], np.uint8)
+    row_threads(row_min_max, q.shape[0], q, lo, hi)
+    return int(lo.min()), int(hi.max())
+
+
 def _p2_lut(p1: int, p2: int, gamma: float | None) -> np.ndarray:
     t = np.arange(256, dtype=np.float64)
     if gamma is None:
@@ -128,7 +138,9 @@ def _guide_u8(guide: Any, shape: tuple[int, int]) -> np.ndarray:
     if g.shape != shape:
         raise InputError(f"guide must have the volume's height and width {shape[1]}x{shape[0]}, "
                          f"got {g.shape[1]}x{g.shape[0]}")
-    return np.clip(np.rint(g), 0, 255).astype(np.uint8)
+    t = np.rint(g)
+    np.clip(t, 0, 255, out=t)
+    return t.astype(np.uint8)
 
 
 def _setup(volume: Any, paths: Any, p1: Any, p2: Any, guide: Any, p2_gamma: Any, cost_scale: Any):
@@ -145,9 +157,7 @@ def _setup(volume: Any, paths: Any, p1: Any, p2: Any, guide: Any, p2_gamma: Any,
                  hint="reduce the number of disparities or the image size")
     q, _, _ = quantize_volume(v, cost_scale)
     if p1 is None or p2 is None:
-        from ._sgm_nb import min_max
-
-        lo, cmax = (int(v) for v in min_max(q.reshape(-1)))
+        lo, cmax = _min_max(q)
         d1, d2 = default_penalties(cmax - lo)
     else:
         cmax = 255  # the bound below then holds for any uint8 costs, without a pass over the volume
@@ -260,8 +270,6 @@ def _two_passes(q, g, lut, p1, paths, S0, S1, pad, locked, narrow=False) -> bool
     depend on the number of threads. Python threads rather than a numba parallel loop: the large pass
     kernel is compiled once, not again inside a parallel region (seconds of first-run time).
     ``narrow``: the uint8 kernel of 4 paths (the caller checked its bound and that the copy fits)."""
-    import numba
-
     from . import _sgm_nb as k
 
     rotated = narrow or _rotate(q.size)
@@ -278,26 +286,7 @@ def _two_passes(q, g, lut, p1, paths, S0, S1, pad, locked, narrow=False) -> bool
         pass_fn(qr, gr, lut, p1, paths, S1, pad)
         _keep("rot", qr, locked)
 
-    if numba.get_num_threads() < 2:
-        pass_fn(q, g, lut, p1, paths, S0, pad)
-        second()
-        return rotated
-    errors = []
-
-    def run_second():
-        try:
-            second()
-        except BaseException as e:  # pragma: no cover - re-raised below
-            errors.append(e)
-
-    t = threading.Thread(target=run_second, name="sgm-pass-2")
-    t.start()
-    try:
-        pass_fn(q, g, lut, p1, paths, S0, pad)
-    finally:
-        t.join()
-    if errors:
-        raise errors[0]
+    run_pair(lambda: pass_fn(q, g, lut, p1, paths, S0, pad), second)
     return rotated
 
 
@@ -350,7 +339,7 @@ def sgm_disparities(volume: Any, *, paths: int = 8, p1: int | None = None, p2: i
     # 4 paths with small costs and penalties: uint8 passes (same results, see _sgm_nb.sgm_pass4_u8)
     narrow = two and paths == 4 and 2 * p2 < 255 and _rotate(q.size)
     if narrow and cmax == 255:  # given penalties: _setup did not look at the costs
-        cmax = int(k.min_max(q.reshape(-1))[1])
+        cmax = _min_max(q)[1]
     narrow = narrow and 2 * (cmax + p2) <= 255
     locked = _scratch_lock.acquire(blocking=False)
     try:

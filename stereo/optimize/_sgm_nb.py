@@ -252,14 +252,18 @@ def rotate_rows(q, out, y0, y1):
 
 
 @nb.njit(**JIT)
-def min_max(v):
-    """(min, max) of a non-empty 1-D array in one vectorised pass."""
-    lo = v[0]
-    hi = v[0]
-    for x in v:
-        lo = min(lo, x)
-        hi = max(hi, x)
-    return lo, hi
+def row_min_max(q, lo, hi, y0, y1):
+    """``lo[y]``, ``hi[y]``: minimum and maximum of row ``y`` of ``q`` (rows ``y0 .. y1 - 1``), each in one
+    vectorised pass. Releases the GIL: run on two threads by row ranges."""
+    for y in range(y0, y1):
+        v = q[y].ravel()
+        a = v[0]
+        b = v[0]
+        for x in v:
+            a = min(a, x)
+            b = max(b, x)
+        lo[y] = a
+        hi[y] = b
 
 
 @nb.njit(**JIT)

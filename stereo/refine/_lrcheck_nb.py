@@ -1,7 +1,7 @@
 """Numba kernel of :mod:`stereo.refine.lrcheck` (the wrapper validates; this never raises).
 
-Serial on purpose: one memory-bound pass (about 2 ms for 450x375x64 on this machine); a parallel
-region compiled about 1 s slower cold and ran slower on the busy shared 2-core machine."""
+A serial kernel over a row range: ``stereo._parallel.row_threads`` runs it on two threads (a numba
+parallel region compiled about 1 s slower cold)."""
 
 import math
 
@@ -16,11 +16,11 @@ MISMATCH = 2
 
 
 @nb.njit(**JIT)
-def _lr_check(dl, dr, max_diff, classify, tol, qlo_off, qhi_off, out, cls):
+def _lr_check(dl, dr, max_diff, classify, tol, qlo_off, qhi_off, out, cls, y0, y1):
     # out/cls are written for every pixel. For classification, right pixels q in
     # [c - qhi_off, c - qlo_off] are the only ones whose disparity can be within tol of c - q.
     h, w = dl.shape
-    for r in range(h):
+    for r in range(y0, y1):
         for c in range(w):
             d = dl[r, c]
             ok = False

@@ -58,11 +58,12 @@ def lr_check(disp_left: Any, disp_right: Any, *, max_diff: float = 1.0, classify
             qhi_off = max(min(qhi_off, w), -w)
         else:
             qlo_off, qhi_off = w, -w  # empty range: everything occluded
+    from .._parallel import row_threads
     from ._lrcheck_nb import _lr_check
 
     out = np.empty(dl.shape, np.float32)
     cls = np.empty(dl.shape, np.uint8)
-    _lr_check(dl, dr, np.float32(md), classify, np.float32(tol), qlo_off, qhi_off, out, cls)
+    row_threads(_lr_check, dl.shape[0], dl, dr, np.float32(md), classify, np.float32(tol), qlo_off, qhi_off, out, cls)
     if classify:
         return out, cls
     return out
