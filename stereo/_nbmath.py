@@ -1,13 +1,30 @@
-"""Numba device functions shared by kernels of different layers (bottom layer, next to ``_validate``).
+"""Numba device functions shared by kernels of different layers (bottom layer, below ``_validate``, which
+uses :func:`luma`).
 
-Only ``_*_nb.py`` kernel modules import this module (it imports numba). A formula that two layers need
+Only ``_*_nb.py`` kernel modules import this module at import time (it imports numba); ``_validate``
+imports it inside ``as_gray``. A formula that two layers need
 (e.g. :mod:`stereo.refine`'s subpixel fit and :mod:`stereo.optimize`'s fused SGM pass) lives here once, so
 both compute the same bits.
 """
 
 import numba as nb
+import numpy as np
 
 from ._config import JIT
+
+@nb.njit(cache=True, nogil=True)
+def luma(img, out):
+    """``out = 0.299 R + 0.587 G + 0.114 B`` of a float32 (H, W, 3) image, evaluated in the order and
+    float32 rounding of the NumPy expression in ``stereo._validate.as_gray`` (no fused multiply-add), so
+    both give the same bits; about 4x faster than NumPy's strided passes."""
+    H, W = out.shape
+    w0 = np.float32(0.299)
+    w1 = np.float32(0.587)
+    w2 = np.float32(0.114)
+    for y in range(H):
+        for x in range(W):
+            out[y, x] = (img[y, x, 0] * w0 + img[y, x, 1] * w1) + img[y, x, 2] * w2
+
 
 #: subpixel fit codes (the registries of stereo.refine.subpixel and stereo.optimize map names to these)
 PARABOLA = 0

@@ -40,6 +40,12 @@ def as_gray(img: np.ndarray) -> np.ndarray:
     """Luma of a float32 image (ITU-R BT.601 weights), C-contiguous float32 ``(H, W)``."""
     if img.ndim == 2:
         return np.ascontiguousarray(img, dtype=np.float32)
+    if img.ndim == 3 and img.shape[2] == 3 and img.shape[0] * img.shape[1] >= 1 << 16:
+        from ._nbmath import luma  # the same bits as the expression below, faster on large images
+
+        out = np.empty(img.shape[:2], np.float32)
+        luma(np.ascontiguousarray(img, dtype=np.float32), out)
+        return out
     g = img[..., 0] * np.float32(0.299) + img[..., 1] * np.float32(0.587) + img[..., 2] * np.float32(0.114)
     return np.ascontiguousarray(g, dtype=np.float32)
 

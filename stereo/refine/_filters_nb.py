@@ -75,10 +75,36 @@ def _median9(p0, p1, p2, p3, p4, p5, p6, p7, p8):
     return min(p4, p2)
 
 
+@nb.njit(inline="always", **JIT)
+def _inf_for_nan(v, j, n):
+    """(v, j) with a NaN ``v`` replaced by -inf if it is one of the first ``n`` NaNs seen, else +inf
+    (``j`` counts the NaNs seen so far)."""
+    if math.isnan(v):
+        return (-np.inf if j < n else np.inf), j + 1
+    return v, j
+
+
+@nb.njit(inline="always", **JIT)
+def _median9_nan(a0, a1, a2, a3, a4, a5, a6, a7, a8, n):
+    """Median of nine values whose NaNs are replaced by -inf (the first ``n``) and +inf (the others)."""
+    j = 0
+    a0, j = _inf_for_nan(a0, j, n)
+    a1, j = _inf_for_nan(a1, j, n)
+    a2, j = _inf_for_nan(a2, j, n)
+    a3, j = _inf_for_nan(a3, j, n)
+    a4, j = _inf_for_nan(a4, j, n)
+    a5, j = _inf_for_nan(a5, j, n)
+    a6, j = _inf_for_nan(a6, j, n)
+    a7, j = _inf_for_nan(a7, j, n)
+    a8, j = _inf_for_nan(a8, j, n)
+    return _median9(np.float32(a0), np.float32(a1), np.float32(a2), np.float32(a3), np.float32(a4),
+                    np.float32(a5), np.float32(a6), np.float32(a7), np.float32(a8))
+
+
 @nb.njit(**JIT)
 def _nan_median3(disp, fill_invalid, out, y0, y1):
-    """``_nan_median`` with radius 1: interior pixels whose 3x3 window is all valid go through the
-    compare-exchange network, the others through the general routine."""
+    """``_nan_median`` with radius 1: interior pixels go through the compare-exchange network (windows
+    with invalid values twice at most, see below), border pixels through the general routine."""
     h, w = disp.shape
     buf = np.empty(9, np.float32)
     for r in range(y0, y1):
@@ -100,10 +126,24 @@ def _nan_median3(disp, fill_invalid, out, y0, y1):
             a8 = disp[r + 1, c + 1]
             if not math.isnan(a0 + a1 + a2 + a3 + a4 + a5 + a6 + a7 + a8):
                 out[r, c] = _median9(a0, a1, a2, a3, a4, a5, a6, a7, a8)
-            elif math.isnan(a4) and not fill_invalid:
+                continue
+            if math.isnan(a4) and not fill_invalid:
                 out[r, c] = np.nan
+                continue
+            k = (math.isnan(a0) + math.isnan(a1) + math.isnan(a2) + math.isnan(a3) + math.isnan(a4)
+                 + math.isnan(a5) + math.isnan(a6) + math.isnan(a7) + math.isnan(a8))
+            if k == 9:
+                out[r, c] = np.nan
+                continue
+            # k invalid values: with n of them as -inf and k - n as +inf, the median of the nine is the
+            # (4 - n)-th smallest valid value; n = k/2 gives the median of the 9 - k valid values when k
+            # is even, n = (k -+ 1)/2 the two middle ones (averaged) when k is odd
+            lo = _median9_nan(a0, a1, a2, a3, a4, a5, a6, a7, a8, (k + 1) // 2)
+            if k % 2 == 0:
+                out[r, c] = lo
             else:
-                out[r, c] = _window_median(disp, r, c, 1, buf)
+                hi = _median9_nan(a0, a1, a2, a3, a4, a5, a6, a7, a8, (k - 1) // 2)
+                out[r, c] = np.float32(0.5) * (lo + hi)
 
 
 @nb.njit(**JIT)
