@@ -39,7 +39,8 @@ def _census_kernel(P, hr, hc, out, y0, y1):
     byte = np.zeros(W, dtype=np.uint8)
     for r in range(y0, y1):
         # the constants are literals: a variable shift count has no AVX2 instruction for bytes
-        code[:] = 0
+        for c in range(W):
+            code[c] = 0
         ctr = P[r + hr, hc:hc + W]
         n = 0
         for dy in range(-hr, hr + 1):
@@ -55,7 +56,8 @@ def _census_kernel(P, hr, hc, out, y0, y1):
                     for c in range(W):
                         code[c] |= _U64(byte[c]) << shift
                         byte[c] = np.uint8(0)
-        out[r, :] = code
+        for c in range(W):
+            out[r, c] = code[c]
 
 
 @nb.njit(**JIT)

@@ -46,12 +46,12 @@ def _nan_median(disp, radius, fill_invalid, out):
                 out[r, c] = _window_median(disp, r, c, radius, buf)
 
 
-@nb.njit(inline="always", **JIT)
+@nb.njit(**JIT)
 def _sort2(a, b):
     return min(a, b), max(a, b)
 
 
-@nb.njit(inline="always", **JIT)
+@nb.njit(**JIT)
 def _median9(p0, p1, p2, p3, p4, p5, p6, p7, p8):
     """Median of nine numbers by a 19 compare-exchange network (Paeth, Graphics Gems 1990)."""
     p1, p2 = _sort2(p1, p2)
@@ -75,7 +75,7 @@ def _median9(p0, p1, p2, p3, p4, p5, p6, p7, p8):
     return min(p4, p2)
 
 
-@nb.njit(inline="always", **JIT)
+@nb.njit(**JIT)
 def _inf_for_nan(v, j, n):
     """(v, j) with a NaN ``v`` replaced by -inf if it is one of the first ``n`` NaNs seen, else +inf
     (``j`` counts the NaNs seen so far)."""
@@ -84,7 +84,7 @@ def _inf_for_nan(v, j, n):
     return v, j
 
 
-@nb.njit(inline="always", **JIT)
+@nb.njit(**JIT)
 def _median9_nan(a0, a1, a2, a3, a4, a5, a6, a7, a8, n):
     """Median of nine values whose NaNs are replaced by -inf (the first ``n``) and +inf (the others)."""
     j = 0
