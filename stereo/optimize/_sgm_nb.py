@@ -325,7 +325,7 @@ def sgm_pass4_u8(vol, guide, lut, p1, paths, S, pad):
 def _left_row(S0, S1, m, rot, packed, y, R, factor, min_disp, method, out):
     """Sums row y of S = S0 + m * S1 into ``R`` (W, D), with ``S1`` in the frame rotated by 180 degrees
     (the second pass's own frame) when ``rot``, and writes the left disparities of that row (``packed``:
-    the halves are uint8, so sums stay below 512, and D <= 128): WTA
+    the halves are uint8, so sums stay below 512, and D <= 128; R then holds ``sum << 7 | d``): WTA
     with uniqueness ``factor`` (exactly as ``_wta_nb.wta_left``) and the subpixel fit (as refine's
     ``_subpixel_left``; ``method < 0``: none).
 
@@ -344,11 +344,12 @@ def _left_row(S0, S1, m, rot, packed, y, R, factor, min_disp, method, out):
         if packed:
             # sums < 512 and D <= 128: (sum << 7 | d) in 16 bits, whose minimum gives both the best sum and
             # its first index in one pass
+            # its first index in one pass; R keeps the keys (the right view then needs no labels)
             bk = _U16(0xFFFF)
             for d in range(D):
-                v = _U16(s0[d] + _U16(s1[d] * m))
-                r[d] = v
-                bk = min(bk, _U16(_U16(v << _U16(7)) | _U16(d)))
+                key = _U16(_U16(_U16(s0[d] + _U16(s1[d] * m)) << _U16(7)) | _U16(d))
+                r[d] = key
+                bk = min(bk, key)
             best = _U16(bk >> _U16(7))
             kb16 = _U16(bk & _U16(127))
         else:
@@ -361,11 +362,12 @@ def _left_row(S0, S1, m, rot, packed, y, R, factor, min_disp, method, out):
             for d in range(D):
                 kb16 = min(kb16, _U16(d) if r[d] == best else Du)
         kb = np.int64(kb16)
+        sh = _U16(7) if packed else _U16(0)  # R holds sum << sh
         if factor > 0.0 and (kb >= 2 or kb + 2 < D):
             other = _U16(0xFFFF)
             k1 = _U16(kb16 - _U16(1))
             for d in range(D):
-                v = r[d]
+                v = _U16(r[d] >> sh)
                 pen = _U16(_U16(0) - _U16(_U16(_U16(d) - k1) <= _U16(2)))  # 0xFFFF where |d - kb| <= 1
                 other = min(other, max(v, pen))
             if np.float64(other) <= np.float64(best) * factor:
@@ -373,7 +375,8 @@ def _left_row(S0, S1, m, rot, packed, y, R, factor, min_disp, method, out):
                 continue
         off = 0.0
         if method >= 0 and kb > 0 and kb < D - 1:
-            off = subpixel_offset(np.float64(r[kb - 1]), np.float64(r[kb]), np.float64(r[kb + 1]), method)
+            off = subpixel_offset(np.float64(r[kb - 1] >> sh), np.float64(r[kb] >> sh), np.float64(r[kb + 1] >> sh),
+                                  method)
         out[y, x] = np.float32(min_disp + kb + off)
 
 
@@ -418,6 +421,33 @@ def _right_row(R, y, min_disp, method, best, lab, out):
         out[y, x] = np.float32(min_disp + kb + off)
 
 
+@nb.njit(**JIT)
+def _right_row_packed(R, y, min_disp, method, best, out):
+    """:func:`_right_row` on the packed keys ``sum << 7 | k`` of :func:`_left_row`: the minimum key along
+    each diagonal is the best sum and its lowest k at once (one min per hypothesis, no label select)."""
+    W = R.shape[0]
+    D = R.shape[1]
+    for c in range(min_disp, W):
+        r = R[c]
+        j0 = W - 1 - c + min_disp
+        kk = min(D, c - min_disp + 1)
+        bj = best[j0:j0 + kk]
+        bj[0] = r[0]
+        for k in range(1, kk):
+            bj[k] = min(bj[k], r[k])
+    for x in range(W):
+        if x >= W - min_disp:
+            out[y, x] = np.nan
+            continue
+        kb = np.int64(best[W - 1 - x] & _U16(127))
+        c = x + min_disp + kb
+        off = 0.0
+        if method >= 0 and kb > 0 and kb < D - 1 and c + 1 < W:
+            off = subpixel_offset(np.float64(R[c - 1, kb - 1] >> _U16(7)), np.float64(R[c, kb] >> _U16(7)),
+                                  np.float64(R[c + 1, kb + 1] >> _U16(7)), method)
+        out[y, x] = np.float32(min_disp + kb + off)
+
+
 @nb.njit(inline="always", **JIT)
 def _fused(S0, S1, two, rot, packed, factor, min_disp, method, right, out_left, out_right, y0, y1):
     H, W, D = S0.shape
@@ -428,7 +458,10 @@ def _fused(S0, S1, two, rot, packed, factor, min_disp, method, right, out_left, 
     for y in range(y0, y1):
         _left_row(S0, S1, m, rot, packed, y, R, factor, min_disp, method, out_left)
         if right:
-            _right_row(R, y, min_disp, method, best, lab, out_right)
+            if packed:
+                _right_row_packed(R, y, min_disp, method, best, out_right)
+            else:
+                _right_row(R, y, min_disp, method, best, lab, out_right)
 
 
 @nb.njit(**JIT)
