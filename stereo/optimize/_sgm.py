@@ -189,16 +189,19 @@ def _two_threads(n: int, extra: int) -> bool:
     return True
 
 
-def _rotate(n: int) -> bool:
-    """Whether the second pass runs on a rotated copy of the volume (fast path, one more volume of
-    memory; used up to 256 MiB and while memory allows) rather than through reversed indices."""
-    if n > _SCRATCH_KEEP:
-        return False
+def _fits(nbytes: int) -> bool:
+    """Whether ``nbytes`` more fit in the available memory."""
     try:
-        check_memory(n * 5, "a rotated copy of the cost volume")
+        check_memory(nbytes, "SGM scratch buffers")
     except InputError:
         return False
     return True
+
+
+def _rotate(n: int) -> bool:
+    """Whether the second pass runs on a rotated copy of the volume (fast path, one more volume of
+    memory; used up to 256 MiB and while memory allows) rather than through reversed indices."""
+    return n <= _SCRATCH_KEEP and _fits(n * 5)
 
 
 def _cached(key: str, shape: tuple, locked: bool, dtype=np.uint16) -> np.ndarray:
@@ -269,7 +272,8 @@ def _two_passes(q, g, lut, p1, paths, S0, S1, pad, locked, narrow=False) -> bool
     reversed indices (S1 in the image frame; slower, no copy). Each pass owns its output, so the result does not
     depend on the number of threads. Python threads rather than a numba parallel loop: the large pass
     kernel is compiled once, not again inside a parallel region (seconds of first-run time).
-    ``narrow``: the uint8 kernel of 4 paths (the caller checked its bound and that the copy fits)."""
+    ``narrow``: the uint8 kernel of 4 paths, always on a rotated copy (the caller checked its bound and
+    that the copy fits; the copy is kept between calls only up to 256 MiB)."""
     from . import _sgm_nb as k
 
     rotated = narrow or _rotate(q.size)
@@ -335,12 +339,13 @@ def sgm_disparities(volume: Any, *, paths: int = 8, p1: int | None = None, p2: i
         raise InputError(f"the number of hypotheses must be at most 65535 for sgm_disparities, got {D}")
     out_l = np.empty((H, W), np.float32)
     out_r = np.empty((H, W), np.float32) if right else out_l  # not written when right is false
-    two = _two_threads(q.size, extra)
-    # 4 paths with small costs and penalties: uint8 passes (same results, see _sgm_nb.sgm_pass4_u8)
-    narrow = two and paths == 4 and 2 * p2 < 255 and _rotate(q.size)
+    # 4 paths with small costs and penalties: uint8 passes (same results, see _sgm_nb.sgm_pass4_u8), on a
+    # rotated copy; with the two uint8 halves that is 3 bytes per entry, less than the uint16 halves' 4
+    narrow = paths == 4 and 2 * p2 < 255 and _fits(3 * q.size + extra)
     if narrow and cmax == 255:  # given penalties: _setup did not look at the costs
         cmax = _min_max(q)[1]
     narrow = narrow and 2 * (cmax + p2) <= 255
+    two = narrow or _two_threads(q.size, extra)
     locked = _scratch_lock.acquire(blocking=False)
     try:
         if narrow:
