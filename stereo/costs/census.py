@@ -53,14 +53,20 @@ def _codes(gray: np.ndarray, rows: int, cols: int, threads: bool = True) -> np.n
     return out
 
 
-def _code_pair(L: np.ndarray, R: np.ndarray, rows: int, cols: int) -> tuple[np.ndarray, np.ndarray]:
-    """Census codes of the gray versions of the two (H, W, C) images, one image per thread."""
+def _code_pair(L: np.ndarray, R: np.ndarray, rows: int, cols: int, planar: bool = False):
+    """Census codes of the gray versions of the two (H, W, C) images, one image per thread; with
+    ``planar`` also the planar uint8 images (the right one with its columns reversed):
+    ``(CL, CR)`` or ``(CL, CR, Lp, Rrev)``."""
     res = {}
 
-    def one(key, img):
+    def one(key, img, reverse):
         res[key] = _codes(as_gray(img[:, :, 0] if img.shape[2] == 1 else img), rows, cols, threads=False)
+        if planar:
+            res[key + "p"] = _planar_u8(img, reverse=reverse, threads=False)
 
-    run_pair(lambda: one("L", L), lambda: one("R", R))
+    run_pair(lambda: one("L", L, False), lambda: one("R", R, True))
+    if planar:
+        return res["L"], res["R"], res["Lp"], res["Rp"]
     return res["L"], res["R"]
 
 
@@ -101,13 +107,17 @@ def census_volume(left: Any, right: Any, *, window: Any = (7, 9), min_disp: int 
 _DTYPES = {"uint8": np.uint8, "float32": np.float32}
 
 
-def _planar_u8(img: np.ndarray, reverse: bool = False) -> np.ndarray:
+def _planar_u8(img: np.ndarray, reverse: bool = False, threads: bool = True) -> np.ndarray:
     """(H, W, C) float image -> planar uint8 (3, H, W), rounded; a single channel is repeated;
     ``reverse``: columns reversed."""
     from ._census_nb import _planar_u8_kernel
 
     out = np.empty((3,) + img.shape[:2], np.uint8)
-    row_threads(_planar_u8_kernel, img.shape[0], np.ascontiguousarray(img, dtype=np.float32), bool(reverse), out)
+    args = (np.ascontiguousarray(img, dtype=np.float32), bool(reverse), out)
+    if threads:
+        row_threads(_planar_u8_kernel, img.shape[0], *args)
+    else:
+        _planar_u8_kernel(*args, 0, img.shape[0])
     return out
 
 #: the AD term is tabulated at steps of 1/48 intensity: exact for 8-bit gray (multiples of 1) and 8-bit
@@ -145,17 +155,16 @@ def ad_census_volume(left: Any, right: Any, *, min_disp: int = 0, ndisp: int, wi
     H, W = L.shape[:2]
     check_window_fits(rows, cols, H, W, "census window")
     out = alloc_volume(H, W, nd, out_dtype, "the AD-census cost volume")
-    CL, CR = _code_pair(L, R, rows, cols)
     if out_dtype == np.uint8:
+        CL, CR, Lp, Rrev = _code_pair(L, R, rows, cols, planar=True)
         # one table over (hamming, sum of |dR|+|dG|+|dB| of the images rounded to 8 bits)
         h = np.arange(MAX_BITS + 1, dtype=np.float64)[:, None]
         sad = np.arange(768, dtype=np.float64)[None, :]
         both = (1.0 - np.exp(-h / lam_c)) + (1.0 - np.exp(-(sad / 3.0) / lam_ad))
         lut = np.minimum(np.rint(top / 2.0 * both), top).astype(np.uint8).ravel()
-        Lp = _planar_u8(L)
-        Rrev = _planar_u8(R, reverse=True)
         row_threads(_ad_census_kernel, H, Lp, Rrev, CL, np.ascontiguousarray(CR[:, ::-1]), md, lut, np.uint8(top), out)
     else:
+        CL, CR = _code_pair(L, R, rows, cols)
         lut_c = (1.0 - np.exp(-np.arange(MAX_BITS + 1, dtype=np.float64) / lam_c)).astype(np.float32)
         lut_a = (1.0 - np.exp(-np.arange(255 * _AD_STEP + 1, dtype=np.float64) / (_AD_STEP * lam_ad))
                  ).astype(np.float32)
