@@ -4,9 +4,12 @@ Prints, for Middlebury v2 Teddy (450x375, 64 disparities):
 - warm time of each preset (cost + optimiser + refinement, median of repeats) and OpenCV StereoSGBM MODE_HH /
   StereoBM on the same pair, with the ratio ours / OpenCV HH (target for `default`: <= 0.5);
 - a cold first run (empty numba cache, new process) and a warm CLI run (`stereo match`, new process);
-- `stereo --help` wall time (must not import numba).
+- `stereo --help` wall time (must not import numba);
+- with ``--growth``: `default` against OpenCV HH as the image grows (0.25 to 4 MP, Teddy resized, D=64)
+  and as the disparity range grows (64 to 512 at 1 MP), with ns per W*H*D (flat = linear growth);
+- with ``--big``: a 3000x2000 pair with 256 disparities, time and peak resident memory (separate processes).
 
-Usage: python bench/bench_match.py [--data DIR] [--repeat N]
+Usage: python bench/bench_match.py [--data DIR] [--repeat N] [--growth] [--big]
 """
 
 from __future__ import annotations
@@ -33,6 +36,9 @@ def main():
     ap.add_argument("--big", action="store_true",
                     help="also match a 3000x2000 pair (Motorcycle upscaled) with 256 disparities in separate "
                          "processes and print the peak resident memory of ours and of OpenCV MODE_HH")
+    ap.add_argument("--growth", action="store_true",
+                    help="also print the time of `default` against image size (0.25..4 MP) and disparity range "
+                         "(64..512), next to OpenCV MODE_HH")
     args = ap.parse_args()
     root = data_dir(args.data)
     scene = root / "middlebury_v2eval" / "teddy"
@@ -62,6 +68,8 @@ def main():
             print(f"{name:<28}{t * 1e3:9.1f}{t / t_hh:13.2f}")
     res = stereo.match(left, right, ndisp=ndisp, preset="default", fill=True)
     print("default stage times (ms): " + ", ".join(f"{k} {v * 1e3:.1f}" for k, v in res.timings.items()))
+    if args.growth:
+        growth(left, right)
 
     # cold run: new process with an empty numba cache
     with tempfile.TemporaryDirectory() as cache, tempfile.TemporaryDirectory() as out:
@@ -108,6 +116,31 @@ dt = time.perf_counter() - t
 hwm = [x for x in open('/proc/self/status') if x.startswith('VmHWM')][0].split()[1]
 print(dt, int(hwm) / 2**20)
 """
+
+
+def growth(left, right):
+    """`default` and OpenCV HH on Teddy resized to 0.25..4 MP (D=64) and at 1 MP with D=64..512 (at 0.25 MP
+    a range of 512 would cover nearly the whole width, which OpenCV then skips)."""
+    import cv2
+
+    import stereo
+    from stereo.pipelines.baselines import opencv_sgbm
+
+    H, W = left.shape[:2]
+    print("\ngrowth of `default` (Teddy resized; ns per W*H*D should stay flat), OpenCV HH beside it")
+    print(f"{'size':>11}{'MP':>6}{'D':>5}{'ours ms':>10}{'ns/eval':>9}{'HH ms':>10}{'ratio':>7}")
+    for mp, nd in [(0.25, 64), (1.0, 64), (2.0, 64), (4.0, 64), (1.0, 128), (1.0, 256), (1.0, 512)]:
+        s = np.sqrt(mp * 1e6 / (W * H))
+        w, h = int(round(W * s)), int(round(H * s))
+        lr = np.ascontiguousarray(cv2.resize(left, (w, h), interpolation=cv2.INTER_CUBIC))
+        rr = np.ascontiguousarray(cv2.resize(right, (w, h), interpolation=cv2.INTER_CUBIC))
+        reps = 2 if mp >= 2 or nd >= 256 else 3
+        fn = lambda: stereo.match(lr, rr, ndisp=nd, preset="default")  # noqa: E731
+        fn()
+        t = median_time(fn, reps)
+        th = median_time(lambda: opencv_sgbm(lr, rr, ndisp=nd), reps)
+        print(f"{w:5d}x{h:<5d}{w * h / 1e6:6.2f}{nd:5d}{t * 1e3:10.1f}{t / (w * h * nd) * 1e9:9.2f}"
+              f"{th * 1e3:10.1f}{t / th:7.2f}")
 
 
 def big_run():
