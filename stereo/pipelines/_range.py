@@ -16,7 +16,7 @@ def estimate_disparity_range(left: np.ndarray, right: np.ndarray) -> tuple[int, 
     """``(min_disp, ndisp)`` covering the disparities of a rectified pair, from a coarse match.
 
     The pair is reduced to about 200 pixels wide and matched over every disparity up to half that width
-    with a 5x5 census cost, 8-path SGM and a left-right check; the disparities that survive the check, in
+    with a 5x5 census cost, 4-path SGM and a left-right check; the disparities that survive the check, in
     connected regions larger than 1/400 of the coarse image (speckles removed), are the evidence. The range spans their 0.2nd..99.8th percentiles, scaled back to full size, with a margin of
     15 % of the span plus two coarse pixels above and twice that below, rounded outward to multiples of 16 (as most peers expect) and
     clipped to the image width. Sparse feature matches were tried first and missed the nearest surfaces
@@ -43,7 +43,7 @@ def estimate_disparity_range(left: np.ndarray, right: np.ndarray) -> tuple[int, 
     if ws < 8 or hs < 5:
         return fallback
     vol = census_volume(gl, gr, window=(5, 5), ndisp=nd)
-    dl, dr = sgm_disparities(vol, paths=8, guide=gl, min_disp=0, subpixel=None, right=True)
+    dl, dr = sgm_disparities(vol, paths=4, guide=gl, min_disp=0, subpixel=None, right=True)
     cols = np.arange(ws)[None, :]
     ok = np.isfinite(dl) & (dl > 0) & (dl < nd - 1)
     xr = np.clip(np.rint(cols - np.nan_to_num(dl)).astype(int), 0, ws - 1)
