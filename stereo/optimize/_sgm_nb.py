@@ -40,12 +40,22 @@ def _q(guide, lut, y, x, dy, dx, rev):
 
 
 @nb.njit(**JIT)
+def _path_row(D, pad):
+    """A zeroed path-cost vector of D + 2 entries of ``pad``'s type, d = -1 and d = D set to ``pad``."""
+    b = np.full(D + 2, pad)
+    for d in range(1, D + 1):
+        b[d] = 0
+    return b
+
+
+@nb.njit(**JIT)
 def _row_buffer(W, D, pad):
-    """A zeroed path-cost row (W + 4 columns, D + 2 entries), d = -1 and d = D set to ``pad``."""
-    b = np.zeros((W + 4, D + 2), np.uint16)
+    """A zeroed path-cost row (W + 4 columns, D + 2 entries, ``pad``'s type), d = -1 and d = D set to
+    ``pad``."""
+    b = np.full((W + 4, D + 2), pad)
     for i in range(W + 4):
-        b[i, 0] = pad
-        b[i, D + 1] = pad
+        for d in range(1, D + 1):
+            b[i, d] = 0
     return b
 
 
@@ -67,12 +77,8 @@ def _pass(vol, guide, lut, p1, paths, rev, S, acc_, pad):
     p1 = _U16(p1)
     acc = _U16(1) if acc_ else _U16(0)
     # left direction (0, -1): previous pixel A, current B
-    A = np.zeros(D + 2, np.uint16)
-    B = np.zeros(D + 2, np.uint16)
-    A[0] = pad
-    A[D + 1] = pad
-    B[0] = pad
-    B[D + 1] = pad
+    A = _path_row(D, pad)
+    B = _path_row(D, pad)
     # (-1, 0) for every mode; (-1, -1), (-1, +1) for 8 and 16; (-1, -2), (-1, +2) for 16: prev P*, cur Q*
     P2 = _row_buffer(W, D, pad)
     Q2 = _row_buffer(W, D, pad)
@@ -279,19 +285,10 @@ def sgm_pass4_u8(vol, guide, lut, p1, paths, S, pad):
     W = vol.shape[1]
     D = vol.shape[2]
     p1 = _U8(p1)
-    A = np.zeros(D + 2, np.uint8)
-    B = np.zeros(D + 2, np.uint8)
-    A[0] = pad
-    A[D + 1] = pad
-    B[0] = pad
-    B[D + 1] = pad
-    P = np.zeros((W + 4, D + 2), np.uint8)
-    Q = np.zeros((W + 4, D + 2), np.uint8)
-    for i in range(W + 4):
-        P[i, 0] = pad
-        P[i, D + 1] = pad
-        Q[i, 0] = pad
-        Q[i, D + 1] = pad
+    A = _path_row(D, pad)
+    B = _path_row(D, pad)
+    P = _row_buffer(W, D, pad)
+    Q = _row_buffer(W, D, pad)
     MP = np.zeros(W + 4, np.uint8)
     MQ = np.zeros(W + 4, np.uint8)
     for y in range(H):
