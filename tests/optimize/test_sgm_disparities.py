@@ -168,7 +168,9 @@ def test_uint8_passes_equal_the_modular_chain(guided, rng, monkeypatch):
 
     real = _sgm_nb.sgm_pass4_u8
     monkeypatch.setattr(_sgm_nb, "sgm_pass4_u8", lambda *a: (calls.append(1), real(*a))[1])
-    for shape, cmax, p in [((23, 31, 13), 31, None), ((9, 40, 17), 60, (20, 67)), ((6, 8, 5), 2, None)]:
+    # the last one has more than 128 hypotheses: uint8 passes, unpacked argmin
+    for shape, cmax, p in [((23, 31, 13), 31, None), ((9, 40, 17), 60, (20, 67)), ((6, 8, 5), 2, None),
+                           ((4, 150, 140), 20, None)]:
         C = rng.integers(0, cmax + 1, shape).astype(np.uint8)
         C[0, 0, 0] = cmax
         g = rng.random(shape[:2]) * 255 if guided else None
