@@ -39,7 +39,8 @@ sees (for a uint8 volume, the volume's own units).
 
 Default penalties (derived from the 8-bit cost range, ``R = max(q) - min(q)`` of the quantised volume,
 at least 1): ``p1 = max(1, round(0.4 R))``, ``p2 = max(p1 + 1, round(1.2 R))``; e.g. a 7x9 census
-volume (R = 62) gets P1 = 25, P2 = 74 and the uint8 AD-census volume (R = 255) P1 = 102, P2 = 306. The
+volume (R = 62) gets P1 = 25, P2 = 74, the uint8 AD-census volume (R = 255) P1 = 102, P2 = 306 and the
+presets' 5-bit AD-census volume (R = 31) P1 = 12, P2 = 37. The
 ratios were chosen on Middlebury v2 (Tsukuba, Venus, Teddy) for both costs and checked on the MiddEval3
 quarter-size training scenes: the optimum is broad (P1 = 0.35..0.5 R, P2 = 0.9..1.3 R within a few tenths
 of a percent of bad-1), so they are not fitted to one scene.
@@ -51,6 +52,11 @@ after the other into the one output (same result, one thread); when even S does 
 refused up front with the estimate. There is no strip mode: SGM's vertical paths make strips approximate,
 and S itself is the result. A small second buffer (up to 256 MiB) is kept between calls so that repeated
 calls of one size do not pay page faults again; ``out=`` reuses the output.
+
+uint8 mode (:func:`sgm_disparities`, 4 paths): when ``2 * (max cost + P2) <= 255`` (e.g. the presets'
+5-bit costs) and memory allows, both passes run in uint8 arithmetic and write uint8 per-pass sums (3 bytes
+per entry with the rotated copy, against 4 for the uint16 halves). Nothing can overflow under that bound,
+so the result is the uint16 kernel's, bit for bit.
 
 Fused fast path (:func:`sgm_disparities`): when only disparities are wanted, the two pass halves are not
 added into S; one row-parallel pass sums each row of S into a small buffer (W x D uint16, in cache) and
