@@ -40,15 +40,15 @@ sees (for a uint8 volume, the volume's own units).
 Default penalties (derived from the 8-bit cost range, ``R = max(q) - min(q)`` of the quantised volume,
 at least 1): ``p1 = max(1, round(0.4 R))``, ``p2 = max(p1 + 1, round(1.2 R))``; e.g. a 7x9 census
 volume (R = 62) gets P1 = 25, P2 = 74, the uint8 AD-census volume (R = 255) P1 = 102, P2 = 306 and the
-presets' 5-bit AD-census volume (R = 31) P1 = 12, P2 = 37. The
-ratios were chosen on Middlebury v2 (Tsukuba, Venus, Teddy) for both costs and checked on the MiddEval3
-quarter-size training scenes: the optimum is broad (P1 = 0.35..0.5 R, P2 = 0.9..1.3 R within a few tenths
-of a percent of bad-1), so they are not fitted to one scene.
+presets' 5-bit AD-census volume (R = 31) P1 = 12, P2 = 37. The ratios were chosen on Middlebury v2
+(Tsukuba, Venus, Teddy) for both costs and checked on the MiddEval3 quarter-size training scenes: the
+optimum is broad (P1 = 0.35..0.5 R, P2 = 0.9..1.3 R within a few tenths of a percent of bad-1), so they
+are not fitted to one scene.
 
 Memory: the output S is ``H*W*D*2`` bytes; the two-thread mode needs a second buffer of the same size for
 the rotated pass and, for volumes up to 256 MiB, a rotated copy of the uint8 volume (``H*W*D`` bytes:
-the rotated pass then walks memory forwards, which is about 1.4x faster than through reversed indices). When both do not fit in the available memory (``check_memory``) the passes run one
-after the other into the one output (same result, one thread); when even S does not fit, the call is
+the rotated pass then walks memory forwards, which is about 1.4x faster than through reversed indices).
+When both do not fit in the available memory (``check_memory``) the passes run one after the other into the one output (same result, one thread); when even S does not fit, the call is
 refused up front with the estimate. There is no strip mode: SGM's vertical paths make strips approximate,
 and S itself is the result. A small second buffer (up to 256 MiB) is kept between calls so that repeated
 calls of one size do not pay page faults again; ``out=`` reuses the output.
