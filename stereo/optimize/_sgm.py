@@ -48,8 +48,9 @@ are not fitted to one scene.
 Memory: the output S is ``H*W*D*2`` bytes; the two-thread mode needs a second buffer of the same size for
 the rotated pass and, for volumes up to 256 MiB, a rotated copy of the uint8 volume (``H*W*D`` bytes:
 the rotated pass then walks memory forwards, which is about 1.4x faster than through reversed indices).
-When both do not fit in the available memory (``check_memory``) the passes run one after the other into the one output (same result, one thread); when even S does not fit, the call is
-refused up front with the estimate. There is no strip mode: SGM's vertical paths make strips approximate,
+When both do not fit in the available memory (``check_memory``) the passes run one after the other
+into the one output (same result, one thread); when even S does not fit, the call is refused up front
+with the estimate. There is no strip mode: SGM's vertical paths make strips approximate,
 and S itself is the result. A small second buffer (up to 256 MiB) is kept between calls so that repeated
 calls of one size do not pay page faults again; ``out=`` reuses the output.
 
