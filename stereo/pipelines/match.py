@@ -202,9 +202,9 @@ def match(left, right, *, ndisp: int | None = None, min_disp: int | None = None,
     t0 = stage("cost")
     cost_kw = {}
     if str(opts["cost"]).lower() == "ad-census":
-        if opts.get("lambda_ad"):
+        if opts.get("lambda_ad") is not None:
             cost_kw["lambda_ad"] = check_float(opts["lambda_ad"], "lambda_ad", minimum=0, strict_min=True)
-        if opts.get("max_cost"):
+        if opts.get("max_cost") is not None:
             cost_kw["max_cost"] = check_int(opts["max_cost"], "max_cost", minimum=1)
     vol = build_volume(lf, rt, cost=opts["cost"], min_disp=min_disp, ndisp=ndisp, window=opts["window"], **cost_kw)
     guide = as_gray(lf)

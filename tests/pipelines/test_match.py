@@ -98,3 +98,10 @@ def test_memory_estimate_refuses_before_allocating(planes_scene, monkeypatch):
     monkeypatch.setattr(v, "available_memory", lambda: 1 << 20)
     with pytest.raises(InputError, match=r"GiB of memory"):
         stereo.match(left, right, ndisp=64)
+
+
+@pytest.mark.parametrize("kw", [dict(max_cost=0), dict(max_cost=300), dict(lambda_ad=0.0), dict(lambda_ad=-1.0)])
+def test_bad_ad_census_options_are_refused(kw):
+    left = np.random.default_rng(0).uniform(0, 255, (20, 30)).astype(np.float32)
+    with pytest.raises(InputError, match=next(iter(kw))):
+        stereo.match(left, left, ndisp=8, **kw)
