@@ -7,6 +7,8 @@ imports it inside ``as_gray``. A formula that two layers need
 both compute the same bits.
 """
 
+import math
+
 import numba as nb
 import numpy as np
 
@@ -24,6 +26,20 @@ def luma(img, out):
     for y in range(H):
         for x in range(W):
             out[y, x] = (img[y, x, 0] * w0 + img[y, x, 1] * w1) + img[y, x, 2] * w2
+
+
+@nb.njit(**JIT)
+def lr_consistent(d, dr, r, c, max_diff):
+    """Whether the left disparity ``d`` of pixel (r, c) passes the left-right check against the right
+    disparity map ``dr``: the right pixel ``c - round(d)`` (half up) lies in the image, is valid and its
+    disparity differs from ``d`` by at most ``max_diff`` (float32 arithmetic). NaN ``d``: False."""
+    if math.isnan(d):
+        return False
+    x = c - int(math.floor(d + 0.5))
+    if x < 0 or x >= dr.shape[1]:
+        return False
+    e = dr[r, x]
+    return not math.isnan(e) and abs(d - e) <= max_diff
 
 
 #: subpixel fit codes (the registries of stereo.refine.subpixel and stereo.optimize map names to these)

@@ -317,7 +317,7 @@ SUBPIXEL_METHODS = {"parabola": 0, "equiangular": 1, "equal-angle": 1, "equal_an
 def sgm_disparities(volume: Any, *, paths: int = 8, p1: int | None = None, p2: int | None = None,
                     guide: Any = None, p2_gamma: float = P2_GAMMA, cost_scale: float | None = None,
                     uniqueness: float = 0.0, min_disp: int = 0, subpixel: str | None = "equiangular",
-                    right: bool = True) -> tuple[np.ndarray, np.ndarray | None]:
+                    right: bool = True, lr_max_diff: float | None = None) -> tuple[np.ndarray, np.ndarray | None]:
     """SGM disparities of the left and right views, without materialising the aggregated volume.
 
     Returns ``(disp_left, disp_right)``: float32 ``(H, W)`` maps, NaN = invalid; ``disp_right`` is None
@@ -331,6 +331,9 @@ def sgm_disparities(volume: Any, *, paths: int = 8, p1: int | None = None, p2: i
     ``subpixel=None``: integer disparities ``min_disp + label`` (NaN where the label is -1). ``uniqueness``
     applies to the left view only (the right view is used for the left-right check). ``min_disp`` is the
     disparity of hypothesis 0 (the volume does not know it). The SGM keywords are those of :func:`sgm`.
+    ``lr_max_diff`` (needs ``right``): the left map comes back left-right checked, equal to
+    ``stereo.refine.lr_check(disp_left, disp_right, max_diff=lr_max_diff)`` (each row is checked while it
+    is in cache); the right map is returned unchanged.
     """
     from . import _sgm_nb as k
     from ._wta import _factor
@@ -339,6 +342,12 @@ def sgm_disparities(volume: Any, *, paths: int = 8, p1: int | None = None, p2: i
     md = check_int(min_disp, "min_disp", minimum=0)
     method = -1 if subpixel is None else check_choice(subpixel, "subpixel method", SUBPIXEL_METHODS)
     right = bool(right)
+    if lr_max_diff is None:
+        lr_max = np.float32(-1.0)
+    else:
+        if not right:
+            raise InputError("lr_max_diff needs right=True (the check compares the two views)")
+        lr_max = np.float32(check_float(lr_max_diff, "lr_max_diff", minimum=0.0))
     q, g, lut, p1, p2, paths, pad, extra, cmax = _setup(volume, paths, p1, p2, guide, p2_gamma, cost_scale)
     shape = q.shape
     H, W, D = shape
@@ -371,7 +380,7 @@ def sgm_disparities(volume: Any, *, paths: int = 8, p1: int | None = None, p2: i
                 _scratch["S1"] = _scratch["rot"] = None  # memory is short: do not keep the other buffers
             _sequential_passes(q, g, lut, p1, paths, S0, pad)
         fused = k.fused_disparities_packed if narrow and D <= 128 else k.fused_disparities
-        row_threads(fused, H, S0, S1, two, rotated, factor, md, method, right, out_l, out_r)
+        row_threads(fused, H, S0, S1, two, rotated, factor, md, method, right, lr_max, out_l, out_r)
         _keep("S0", S0, locked)
         if two:
             _keep("S1", S1, locked)

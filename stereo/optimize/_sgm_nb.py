@@ -15,7 +15,7 @@ import numba as nb
 import numpy as np
 
 from .._config import JIT
-from .._nbmath import subpixel_offset
+from .._nbmath import lr_consistent, subpixel_offset
 
 _U16 = np.uint16
 _U8 = np.uint8
@@ -446,7 +446,7 @@ def _right_row_packed(R, y, min_disp, method, best, out):
 
 
 @nb.njit(inline="always", **JIT)
-def _fused(S0, S1, two, rot, packed, factor, min_disp, method, right, out_left, out_right, y0, y1):
+def _fused(S0, S1, two, rot, packed, factor, min_disp, method, right, lr_max, out_left, out_right, y0, y1):
     H, W, D = S0.shape
     m = _U16(1) if two else _U16(0)
     R = np.empty((W, D), np.uint16)
@@ -459,20 +459,26 @@ def _fused(S0, S1, two, rot, packed, factor, min_disp, method, right, out_left, 
                 _right_row_packed(R, y, min_disp, method, best, out_right)
             else:
                 _right_row(R, y, min_disp, method, best, lab, out_right)
+            if lr_max >= 0:  # the left-right check of this row, while it is in cache
+                for x in range(W):
+                    if not lr_consistent(out_left[y, x], out_right, y, x, lr_max):
+                        out_left[y, x] = np.nan
 
 
 @nb.njit(**JIT)
-def fused_disparities(S0, S1, two, rot, factor, min_disp, method, right, out_left, out_right, y0, y1):
+def fused_disparities(S0, S1, two, rot, factor, min_disp, method, right, lr_max, out_left, out_right, y0, y1):
     """Left (and, if ``right``, right) disparities of rows ``y0 .. y1 - 1`` from ``S = S0 + S1`` (``S1``
     rotated by 180 degrees when ``rot``; ``two`` false: ``S = S0``) without materialising S: each row of
-    S is summed into a small buffer (in cache) and the WTA and subpixel steps of both views read it there.
-    Releases the GIL: disjoint row ranges run on Python threads."""
-    _fused(S0, S1, two, rot, False, factor, min_disp, method, right, out_left, out_right, y0, y1)
+    S is summed into a small buffer (in cache) and the WTA and subpixel steps of both views read it there;
+    with ``right`` and ``lr_max >= 0`` the left row is then left-right checked (float32 ``lr_max``, as
+    ``stereo.refine.lr_check``). Releases the GIL: disjoint row ranges run on Python threads."""
+    _fused(S0, S1, two, rot, False, factor, min_disp, method, right, lr_max, out_left, out_right, y0, y1)
 
 
 @nb.njit(**JIT)
-def fused_disparities_packed(S0, S1, two, rot, factor, min_disp, method, right, out_left, out_right, y0, y1):
+def fused_disparities_packed(S0, S1, two, rot, factor, min_disp, method, right, lr_max, out_left, out_right, y0,
+                             y1):
     """:func:`fused_disparities` for uint8 halves and at most 128 hypotheses (sums below 512): the minimum
     and its index come from one pass over packed ``sum << 7 | d`` keys. A separate entry point (the
     packing as a constant) because as a run-time flag it slowed both variants."""
-    _fused(S0, S1, two, rot, True, factor, min_disp, method, right, out_left, out_right, y0, y1)
+    _fused(S0, S1, two, rot, True, factor, min_disp, method, right, lr_max, out_left, out_right, y0, y1)

@@ -226,9 +226,11 @@ def match(left, right, *, ndisp: int | None = None, min_disp: int | None = None,
     agg = labels = disp_r = None
     if opt_name == "sgm":
         # SGM + WTA (both views) + subpixel in one pass, without materialising the aggregated volume
+        # with the left-right check done row by row inside the fused pass
         disp, disp_r = opt.sgm_disparities(vol, paths=paths_, p1=opts["p1"], p2=opts["p2"], guide=guide,
                                            uniqueness=float(opts["uniqueness"]), min_disp=min_disp,
-                                           subpixel=method if opts["subpixel"] else None, right=use_lr)
+                                           subpixel=method if opts["subpixel"] else None, right=use_lr,
+                                           lr_max_diff=lr_max if use_lr else None)
         del vol
     elif opt_name == "dp":
         agg = vol
@@ -250,7 +252,7 @@ def match(left, right, *, ndisp: int | None = None, min_disp: int | None = None,
                 disp_r = refine.subpixel_right(agg, labels_r, method=method, min_disp=min_disp)
             else:
                 disp_r = _label_disparity(labels_r, min_disp)
-    if use_lr:
+    if use_lr and opt_name != "sgm":
         disp = refine.lr_check(disp, disp_r, max_diff=lr_max)
     del agg
     if opts["speckle_size"]:

@@ -9,6 +9,7 @@ import numba as nb
 import numpy as np
 
 from .._config import JIT
+from .._nbmath import lr_consistent
 
 VALID = 0
 OCCLUDED = 1
@@ -23,14 +24,7 @@ def _lr_check(dl, dr, max_diff, classify, tol, qlo_off, qhi_off, out, cls, y0, y
     for r in range(y0, y1):
         for c in range(w):
             d = dl[r, c]
-            ok = False
-            if not math.isnan(d):
-                x = c - int(math.floor(d + 0.5))
-                if x >= 0 and x < w:
-                    e = dr[r, x]
-                    if not math.isnan(e) and abs(d - e) <= max_diff:
-                        ok = True
-            if ok:
+            if lr_consistent(d, dr, r, c, max_diff):
                 out[r, c] = d
                 cls[r, c] = VALID
                 continue

@@ -183,3 +183,23 @@ def test_uint8_passes_equal_the_modular_chain(guided, rng, monkeypatch):
         ref = chain(C, uniqueness=5.0, min_disp=1, **kw)
         assert_same(got[0], ref[0])
         assert_same(got[1], ref[1])
+
+
+@pytest.mark.parametrize("max_diff", [0.0, 1.0, 2.5])
+@pytest.mark.parametrize("cmax", [30, 200], ids=["uint8-passes", "uint16-passes"])
+def test_in_pass_lr_check_equals_refine_lr_check(rng, max_diff, cmax):
+    C = rng.integers(0, cmax + 1, (13, 37, 9)).astype(np.uint8)
+    g = rng.random((13, 37)) * 255
+    kw = dict(paths=4, guide=g, uniqueness=5.0, min_disp=2)
+    left, right = sgm_disparities(C, **kw)
+    checked, right2 = sgm_disparities(C, lr_max_diff=max_diff, **kw)
+    assert_same(right2, right)
+    assert_same(checked, refine.lr_check(left, right, max_diff=max_diff))
+
+
+def test_lr_check_needs_the_right_view(rng):
+    C = rng.integers(0, 60, (4, 5, 3)).astype(np.uint8)
+    with pytest.raises(InputError, match="lr_max_diff"):
+        sgm_disparities(C, right=False, lr_max_diff=1.0)
+    with pytest.raises(InputError, match="lr_max_diff"):
+        sgm_disparities(C, lr_max_diff=-1.0)
