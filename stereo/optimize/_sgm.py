@@ -150,9 +150,12 @@ def _guide_u8(guide: Any, shape: tuple[int, int]) -> np.ndarray:
     return t.astype(np.uint8)
 
 
-def _setup(volume: Any, paths: Any, p1: Any, p2: Any, guide: Any, p2_gamma: Any, cost_scale: Any):
-    """Validated kernel inputs ``(q, g, lut, p1, p2, paths, pad, extra, cmax)`` (``extra``: bytes of the
-    quantised copy; ``cmax``: an upper bound of the uint8 costs)."""
+def _setup(volume: Any, paths: Any, p1: Any, p2: Any, guide: Any, p2_gamma: Any, cost_scale: Any,
+           locked: bool = False):
+    """Validated kernel inputs ``(q, g, lut, p1, p2, paths, pad, extra, cmax, qr)`` (``extra``: bytes of
+    the quantised copy; ``cmax``: an upper bound of the uint8 costs; ``qr``: the volume rotated by 180
+    degrees when the passes will use a rotated copy, else None: made here because the copy yields the
+    cost range on the way)."""
     paths = check_int(paths, "paths")
     if paths not in (4, 8, 16):
         raise InputError(f"paths must be 4, 8 or 16, got {paths}")
@@ -163,11 +166,16 @@ def _setup(volume: Any, paths: Any, p1: Any, p2: Any, guide: Any, p2_gamma: Any,
     check_memory(n * 2 + extra, f"SGM over a {W}x{H}x{D} cost volume",
                  hint="reduce the number of disparities or the image size")
     q, _, _ = quantize_volume(v, cost_scale)
-    if p1 is None or p2 is None:
+    qr = None
+    if (paths == 4 and _fits(3 * n + extra)) or _rotate(n):
+        qr, lo, cmax = _rotated(q, locked)  # the passes' rotated copy, and the cost range on the way
+    elif p1 is None or p2 is None:
         lo, cmax = _min_max(q)
+    else:
+        lo, cmax = 0, 255  # the bound below then holds for any uint8 costs, without a pass over the volume
+    if p1 is None or p2 is None:
         d1, d2 = default_penalties(cmax - lo)
     else:
-        cmax = 255  # the bound below then holds for any uint8 costs, without a pass over the volume
         d1 = d2 = 0
     p1 = d1 if p1 is None else check_int(p1, "p1", minimum=0)
     p2 = d2 if p2 is None else check_int(p2, "p2", minimum=0)
@@ -183,7 +191,18 @@ def _setup(volume: Any, paths: Any, p1: Any, p2: Any, guide: Any, p2_gamma: Any,
         g = _guide_u8(guide, (H, W))
         gamma = check_float(p2_gamma, "p2_gamma", minimum=0, strict_min=True)
         lut = _p2_lut(p1, p2, gamma)
-    return q, g, lut, p1, p2, paths, np.uint16(65535 - p1), extra, cmax
+    return q, g, lut, p1, p2, paths, np.uint16(65535 - p1), extra, cmax, qr
+
+
+def _rotated(q: np.ndarray, locked: bool) -> tuple[np.ndarray, int, int]:
+    """``(q rotated by 180 degrees in the image plane, min(q), max(q))``, on two threads."""
+    from ._sgm_nb import rotate_rows
+
+    qr = _cached("rot", q.shape, locked, np.uint8)
+    lo = np.empty(q.shape[0], np.uint8)
+    hi = np.empty(q.shape[0], np.uint8)
+    row_threads(rotate_rows, q.shape[0], q, qr, lo, hi)
+    return qr, int(lo.min()), int(hi.max())
 
 
 def _two_threads(n: int, extra: int) -> bool:
@@ -245,60 +264,59 @@ def sgm(volume: Any, *, paths: int = 8, p1: int | None = None, p2: int | None = 
     Labels are then ``wta(S)``; ``S`` is itself a cost volume (lower = better) usable by any optimiser.
     When only disparities are wanted, :func:`sgm_disparities` gives the same result faster.
     """
-    q, g, lut, p1, _, paths, pad, extra, _ = _setup(volume, paths, p1, p2, guide, p2_gamma, cost_scale)
-    shape = q.shape
-    if out is None:
-        S0 = np.empty(shape, np.uint16)
-    else:
-        if not (isinstance(out, np.ndarray) and out.dtype == np.uint16 and out.shape == shape
-                and out.flags.c_contiguous and out.flags.writeable):
-            raise InputError(f"out must be a writeable C-contiguous uint16 array of shape {shape}, got "
-                             f"{getattr(out, 'dtype', type(out).__name__)} {getattr(out, 'shape', '')}")
-        S0 = out
-    if _two_threads(q.size, extra):
-        locked = _scratch_lock.acquire(blocking=False)
-        try:
+    locked = _scratch_lock.acquire(blocking=False)
+    try:
+        q, g, lut, p1, _, paths, pad, extra, _, qr = _setup(volume, paths, p1, p2, guide, p2_gamma, cost_scale,
+                                                            locked)
+        shape = q.shape
+        if out is None:
+            S0 = np.empty(shape, np.uint16)
+        else:
+            if not (isinstance(out, np.ndarray) and out.dtype == np.uint16 and out.shape == shape
+                    and out.flags.c_contiguous and out.flags.writeable):
+                raise InputError(f"out must be a writeable C-contiguous uint16 array of shape {shape}, got "
+                                 f"{getattr(out, 'dtype', type(out).__name__)} {getattr(out, 'shape', '')}")
+            S0 = out
+        if _two_threads(q.size, extra):
             S1 = _cached("S1", shape, locked)
-            rotated = _two_passes(q, g, lut, p1, paths, S0, S1, pad, locked)
-            np.add(S0, S1[::-1, ::-1] if rotated else S1, out=S0)  # bounded: paths * (Cmax + P2) < 65536
+            _two_passes(q, qr, g, lut, p1, paths, S0, S1, pad)
+            np.add(S0, S1[::-1, ::-1] if qr is not None else S1, out=S0)  # bounded: paths * (Cmax + P2) < 65536
             _keep("S1", S1, locked)
-        finally:
+        else:
+            qr = None  # memory is short: the passes run through reversed indices
             if locked:
-                _scratch_lock.release()
-    else:
-        _sequential_passes(q, g, lut, p1, paths, S0, pad)
+                _scratch["S1"] = _scratch["rot"] = None
+            _sequential_passes(q, g, lut, p1, paths, S0, pad)
+        if qr is not None:
+            _keep("rot", qr, locked)
+    finally:
+        if locked:
+            _scratch_lock.release()
     return S0
 
 
-def _two_passes(q, g, lut, p1, paths, S0, S1, pad, locked, narrow=False) -> bool:
+def _two_passes(q, qr, g, lut, p1, paths, S0, S1, pad, narrow=False) -> None:
     """Pass 1 (top-left to bottom-right) into S0 and pass 2 into S1, on two threads when numba may use two
-    (the kernel releases the GIL). Returns whether S1 is in the rotated frame.
+    (the kernel releases the GIL).
 
-    Pass 2 is pass 1 on the volume and guide rotated by 180 degrees: on a copy (made by both threads
-    first; S1 then holds its path costs in the rotated frame) when :func:`_rotate` allows, else through
-    reversed indices (S1 in the image frame; slower, no copy). Each pass owns its output, so the result does not
-    depend on the number of threads. Python threads rather than a numba parallel loop: the large pass
-    kernel is compiled once, not again inside a parallel region (seconds of first-run time).
-    ``narrow``: the uint8 kernel of 4 paths, always on a rotated copy (the caller checked its bound and
-    that the copy fits; the copy is kept between calls only up to 256 MiB)."""
+    Pass 2 is pass 1 on the volume and guide rotated by 180 degrees: on the rotated copy ``qr`` when given
+    (S1 then holds its path costs in the rotated frame), else through reversed indices (S1 in the image
+    frame; slower, no copy). Each pass owns its output, so the result does not depend on the number of
+    threads. Python threads rather than a numba parallel loop: the large pass kernel is compiled once, not
+    again inside a parallel region (seconds of first-run time). ``narrow``: the uint8 kernel of 4 paths
+    (the caller checked its bound; it needs ``qr``)."""
     from . import _sgm_nb as k
 
-    rotated = narrow or _rotate(q.size)
     pass_fn = k.sgm_pass4_u8 if narrow else k.sgm_pass
-    if rotated:
-        qr = _cached("rot", q.shape, locked, np.uint8)
-        row_threads(k.rotate_rows, q.shape[0], q, qr)
-        gr = np.ascontiguousarray(g[::-1, ::-1])
+    gr = None if qr is None else np.ascontiguousarray(g[::-1, ::-1])
 
     def second():
-        if not rotated:
+        if qr is None:
             k.sgm_pass_general(q, g, lut, p1, paths, True, S1, False, pad)
-            return
-        pass_fn(qr, gr, lut, p1, paths, S1, pad)
-        _keep("rot", qr, locked)
+        else:
+            pass_fn(qr, gr, lut, p1, paths, S1, pad)
 
     run_pair(lambda: pass_fn(q, g, lut, p1, paths, S0, pad), second)
-    return rotated
 
 
 def _sequential_passes(q, g, lut, p1, paths, S, pad) -> None:
@@ -348,42 +366,42 @@ def sgm_disparities(volume: Any, *, paths: int = 8, p1: int | None = None, p2: i
         if not right:
             raise InputError("lr_max_diff needs right=True (the check compares the two views)")
         lr_max = np.float32(check_float(lr_max_diff, "lr_max_diff", minimum=0.0))
-    q, g, lut, p1, p2, paths, pad, extra, cmax = _setup(volume, paths, p1, p2, guide, p2_gamma, cost_scale)
-    shape = q.shape
-    H, W, D = shape
-    if D > 65535:  # the kernel keeps right-view labels in uint16
-        raise InputError(f"the number of hypotheses must be at most 65535 for sgm_disparities, got {D}")
-    out_l = np.empty((H, W), np.float32)
-    out_r = np.empty((H, W), np.float32) if right else out_l  # not written when right is false
-    # 4 paths with small costs and penalties: uint8 passes (same results, see _sgm_nb.sgm_pass4_u8), on a
-    # rotated copy; with the two uint8 halves that is 3 bytes per entry, less than the uint16 halves' 4
-    narrow = paths == 4 and 2 * p2 < 255 and _fits(3 * q.size + extra)
-    if narrow and cmax == 255:  # given penalties: _setup did not look at the costs
-        cmax = _min_max(q)[1]
-    narrow = narrow and 2 * (cmax + p2) <= 255
-    two = narrow or _two_threads(q.size, extra)
     locked = _scratch_lock.acquire(blocking=False)
     try:
+        q, g, lut, p1, p2, paths, pad, extra, cmax, qr = _setup(volume, paths, p1, p2, guide, p2_gamma,
+                                                                cost_scale, locked)
+        shape = q.shape
+        H, W, D = shape
+        if D > 65535:  # the kernel keeps right-view labels in uint16
+            raise InputError(f"the number of hypotheses must be at most 65535 for sgm_disparities, got {D}")
+        out_l = np.empty((H, W), np.float32)
+        out_r = np.empty((H, W), np.float32) if right else out_l  # not written when right is false
+        # 4 paths with small costs and penalties: uint8 passes on the rotated copy (the same results, see
+        # _sgm_nb.sgm_pass4_u8); with two uint8 halves that is 3 bytes per entry against the uint16 halves' 4
+        narrow = qr is not None and paths == 4 and 2 * (cmax + p2) <= 255
+        two = narrow or _two_threads(q.size, extra)
         if narrow:
             S0 = _cached("S0", shape, locked, np.uint8)
             S1 = _cached("S1", shape, locked, np.uint8)
-            rotated = _two_passes(q, g, lut, p1, paths, S0, S1, np.uint8(255 - p1), locked, narrow=True)
+            _two_passes(q, qr, g, lut, p1, paths, S0, S1, np.uint8(255 - p1), narrow=True)
         elif two:
             S0 = _cached("S0", shape, locked)
             S1 = _cached("S1", shape, locked)
-            rotated = _two_passes(q, g, lut, p1, paths, S0, S1, pad, locked)
+            _two_passes(q, qr, g, lut, p1, paths, S0, S1, pad)
         else:
             S0 = _cached("S0", shape, locked)
-            rotated = False
             S1 = S0  # read with weight 0 by the fused pass
+            qr = None
             if locked:
                 _scratch["S1"] = _scratch["rot"] = None  # memory is short: do not keep the other buffers
             _sequential_passes(q, g, lut, p1, paths, S0, pad)
         fused = k.fused_disparities_packed if narrow and D <= 128 else k.fused_disparities
-        row_threads(fused, H, S0, S1, two, rotated, factor, md, method, right, lr_max, out_l, out_r)
+        row_threads(fused, H, S0, S1, two, qr is not None, factor, md, method, right, lr_max, out_l, out_r)
         _keep("S0", S0, locked)
         if two:
             _keep("S1", S1, locked)
+        if qr is not None:
+            _keep("rot", qr, locked)
     finally:
         if locked:
             _scratch_lock.release()

@@ -245,16 +245,24 @@ def sgm_pass_general(vol, guide, lut, p1, paths, rev, S, acc, pad):
 
 
 @nb.njit(**JIT)
-def rotate_rows(q, out, y0, y1):
+def rotate_rows(q, out, lo, hi, y0, y1):
     """Rows ``y0 .. y1 - 1`` of ``q`` rotated by 180 degrees in the image plane: ``out[y, x] = q[H-1-y,
-    W-1-x]`` (the last axis is kept). Releases the GIL: run on two threads by row ranges."""
+    W-1-x]`` (the last axis is kept), and ``lo[y]``, ``hi[y]``: the minimum and maximum of the row
+    copied. Releases the GIL: run on two threads by row ranges."""
     H, W, D = q.shape
     for y in range(y0, y1):
+        a = q[H - 1 - y, W - 1, 0]
+        b = a
         for x in range(W):
             src = q[H - 1 - y, W - 1 - x]
             dst = out[y, x]
             for d in range(D):
-                dst[d] = src[d]
+                v = src[d]
+                dst[d] = v
+                a = min(a, v)
+                b = max(b, v)
+        lo[y] = a
+        hi[y] = b
 
 
 @nb.njit(**JIT)
