@@ -145,9 +145,11 @@ def _guide_u8(guide: Any, shape: tuple[int, int]) -> np.ndarray:
     if g.shape != shape:
         raise InputError(f"guide must have the volume's height and width {shape[1]}x{shape[0]}, "
                          f"got {g.shape[1]}x{g.shape[0]}")
-    t = np.rint(g)
-    np.clip(t, 0, 255, out=t)
-    return t.astype(np.uint8)
+    from ._sgm_nb import guide_u8
+
+    out = np.empty(g.shape, np.uint8)
+    guide_u8(g, out)
+    return out
 
 
 def _setup(volume: Any, paths: Any, p1: Any, p2: Any, guide: Any, p2_gamma: Any, cost_scale: Any,

@@ -266,6 +266,15 @@ def rotate_rows(q, out, lo, hi, y0, y1):
 
 
 @nb.njit(**JIT)
+def guide_u8(g, out):
+    """``out = clip(rint(g), 0, 255)`` as uint8 (round half to even, as NumPy)."""
+    gv = g.ravel()
+    ov = out.ravel()
+    for i in range(gv.shape[0]):
+        ov[i] = np.uint8(min(max(np.rint(gv[i]), np.float32(0.0)), np.float32(255.0)))
+
+
+@nb.njit(**JIT)
 def row_min_max(q, lo, hi, y0, y1):
     """``lo[y]``, ``hi[y]``: minimum and maximum of row ``y`` of ``q`` (rows ``y0 .. y1 - 1``), each in one
     vectorised pass. Releases the GIL: run on two threads by row ranges."""
