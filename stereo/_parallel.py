@@ -1,9 +1,11 @@
-"""Two-thread row parallelism without numba parallel loops.
+"""Two-thread stages on Python threads: :func:`run_pair` (two jobs) and :func:`row_threads` (two row halves).
 
-A numba parallel loop costs a second or more of compile time per kernel on the first run of a command;
-a serial kernel that releases the GIL (``nogil=True``, as ``stereo._config.JIT`` sets) run on two Python
-threads over disjoint row ranges does the same work on two cores and compiles once. Results do not depend
-on the number of threads: each call writes only its rows.
+A kernel that releases the GIL (``nogil=True``, as ``stereo._config.JIT`` sets) run on two Python threads
+does the work of a numba parallel loop on two cores. The second thread is one persistent helper. Serial
+kernels compile faster than parallel ones (a numba parallel region costs a second or more on the first run
+of a command); a kernel that does use ``prange`` over its row range is run with numba limited to each
+calling thread, so no OpenMP worker is woken (see :func:`row_threads`). Results do not depend on the
+number of threads: each call writes only its rows.
 """
 
 from __future__ import annotations
