@@ -65,6 +65,9 @@ def _median_small(d: np.ndarray, k: int, fill_invalid: bool) -> np.ndarray:
     return out
 
 
+#: seed of OpenCV's random generator set before a weighted median with a colour guide
+_WMF_SEED = 20140623
+
 #: weight name -> cv2.ximgproc.WMFWeightType attribute
 WMF_WEIGHTS = {"exp": "WMF_EXP", "iv1": "WMF_IV1", "iv2": "WMF_IV2", "cos": "WMF_COS", "jac": "WMF_JAC",
                "off": "WMF_OFF"}
@@ -82,6 +85,9 @@ def weighted_median(disp: Any, guide: Any, *, radius: int = 5, sigma: float = 25
 
     NaN handling: invalid pixels are excluded through OpenCV's mask (they do not vote). They stay NaN in the
     output unless ``fill_invalid``; a pixel whose window holds no valid pixel is NaN either way.
+
+    With an RGB guide OpenCV quantises its colours with its random generator; the generator of the calling
+    thread is reseeded (``cv2.setRNGSeed``) before each call, so the result is the same on every call.
     """
     import cv2
 
@@ -94,6 +100,11 @@ def weighted_median(disp: Any, guide: Any, *, radius: int = 5, sigma: float = 25
     s = check_float(sigma, "sigma", minimum=0.0, strict_min=True)
     wt = getattr(cv2.ximgproc, check_choice(weight, "weighted-median weight", WMF_WEIGHTS))
     joint = np.ascontiguousarray(np.clip(np.rint(g), 0, 255).astype(np.uint8))
+    if joint.ndim == 3:
+        # ximgproc clusters the colours of a 3-channel guide with OpenCV's random generator, so the same
+        # call gave different results (on ~5 % of Teddy's pixels, OpenCV 5.1): fix the seed of the calling
+        # thread's generator first
+        cv2.setRNGSeed(_WMF_SEED)
     invalid = np.isnan(d)
     if invalid.all():
         return d.copy()

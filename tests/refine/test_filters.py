@@ -123,3 +123,13 @@ def test_weighted_median_bad_input():
 def test_median_bad_input(kwargs, arr):
     with pytest.raises(InputError):
         median_filter(arr, **kwargs)
+
+
+def test_weighted_median_with_colour_guide_is_repeatable(rng):
+    # OpenCV clusters a colour guide's colours with its random generator; the filter reseeds it
+    d = rng.uniform(0, 40, (60, 80)).astype(np.float32)
+    d[rng.random(d.shape) < 0.1] = np.nan
+    guide = rng.integers(0, 256, (60, 80, 3)).astype(np.float32)
+    first = weighted_median(d, guide)
+    for _ in range(3):
+        np.testing.assert_array_equal(weighted_median(d, guide), first)
