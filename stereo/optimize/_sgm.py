@@ -208,13 +208,9 @@ def _rotated(q: np.ndarray, locked: bool) -> tuple[np.ndarray, int, int]:
 
 
 def _two_threads(n: int, extra: int) -> bool:
-    """Whether both pass halves (two S-sized buffers) fit in the available memory."""
-    try:
-        # the output is not touched yet, so the available memory does not show it: ask for both halves
-        check_memory(n * 4 + extra, "two-thread SGM (two S buffers)")
-    except InputError:
-        return False
-    return True
+    """Whether both uint16 pass halves (two S-sized buffers) fit in the available memory (the output is not
+    touched yet, so the available memory does not show it: ask for both halves)."""
+    return _fits(n * 4 + extra)
 
 
 def _fits(nbytes: int) -> bool:
@@ -285,10 +281,8 @@ def sgm(volume: Any, *, paths: int = 8, p1: int | None = None, p2: int | None = 
             np.add(S0, S1[::-1, ::-1] if qr is not None else S1, out=S0)  # bounded: paths * (Cmax + P2) < 65536
             _keep("S1", S1, locked)
         else:
-            qr = None  # memory is short: the passes run through reversed indices
-            if locked:
-                _scratch["S1"] = _scratch["rot"] = None
-            _sequential_passes(q, g, lut, p1, paths, S0, pad)
+            qr = None  # not used: the passes run through reversed indices
+            _sequential_passes(q, g, lut, p1, paths, S0, pad, locked)
         if qr is not None:
             _keep("rot", qr, locked)
     finally:
@@ -321,11 +315,13 @@ def _two_passes(q, qr, g, lut, p1, paths, S0, S1, pad, narrow=False) -> None:
     run_pair(lambda: pass_fn(q, g, lut, p1, paths, S0, pad), second)
 
 
-def _sequential_passes(q, g, lut, p1, paths, S, pad) -> None:
+def _sequential_passes(q, g, lut, p1, paths, S, pad, locked) -> None:
     """Both passes into one output in the image frame (the second adds): half the memory, no rotated
-    copy, one thread."""
+    copy, one thread. For when memory is short: the other scratch buffers are dropped, not kept."""
     from . import _sgm_nb as k
 
+    if locked:
+        _scratch["S1"] = _scratch["rot"] = None
     k.sgm_pass_general(q, g, lut, p1, paths, False, S, False, pad)
     k.sgm_pass_general(q, g, lut, p1, paths, True, S, True, pad)
 
@@ -393,10 +389,8 @@ def sgm_disparities(volume: Any, *, paths: int = 8, p1: int | None = None, p2: i
         else:
             S0 = _cached("S0", shape, locked)
             S1 = S0  # read with weight 0 by the fused pass
-            qr = None
-            if locked:
-                _scratch["S1"] = _scratch["rot"] = None  # memory is short: do not keep the other buffers
-            _sequential_passes(q, g, lut, p1, paths, S0, pad)
+            qr = None  # not used: the passes run through reversed indices
+            _sequential_passes(q, g, lut, p1, paths, S0, pad, locked)
         fused = k.fused_disparities_packed if narrow and D <= 128 else k.fused_disparities
         row_threads(fused, H, S0, S1, two, qr is not None, factor, md, method, right, lr_max, out_l, out_r)
         _keep("S0", S0, locked)

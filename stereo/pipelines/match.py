@@ -201,6 +201,9 @@ def match(left, right, *, ndisp: int | None = None, min_disp: int | None = None,
 
     t0 = stage("cost")
     cost_kw = {}
+    for name, given in (("lambda_ad", lambda_ad), ("max_cost", max_cost)):
+        if given is not None and str(opts["cost"]).lower() != "ad-census":
+            raise InputError(f"{name} applies to the ad-census cost only, not to cost {opts['cost']!r}")
     if str(opts["cost"]).lower() == "ad-census":
         if opts.get("lambda_ad") is not None:
             cost_kw["lambda_ad"] = check_float(opts["lambda_ad"], "lambda_ad", minimum=0, strict_min=True)

@@ -105,3 +105,12 @@ def test_bad_ad_census_options_are_refused(kw):
     left = np.random.default_rng(0).uniform(0, 255, (20, 30)).astype(np.float32)
     with pytest.raises(InputError, match=next(iter(kw))):
         stereo.match(left, left, ndisp=8, **kw)
+
+
+def test_ad_census_options_with_another_cost_are_refused():
+    left = np.random.default_rng(0).uniform(0, 255, (20, 30)).astype(np.float32)
+    for kw in (dict(max_cost=31), dict(lambda_ad=10.0)):
+        with pytest.raises(InputError, match="ad-census cost only"):
+            stereo.match(left, left, ndisp=8, cost="census", **kw)
+    # the presets' own settings do not get in the way of another cost
+    assert stereo.match(left, left, ndisp=8, cost="census").disparity.shape == (20, 30)
