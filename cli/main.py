@@ -16,6 +16,8 @@ COMMANDS = {
     "fuse": ("cli.fuse", "fuse", "Fuse depth maps into a mesh (TSDF)."),
     "hull": ("cli.hull", "hull", "Visual hull / space carving from posed silhouettes."),
     "denoise": ("cli.denoise", "denoise", "Denoise a depth or disparity map (quadratic, TV, Huber)."),
+    "calibrate": ("cli.calibrate", "calibrate", "Calibrate a stereo rig from views of a chessboard or ChArUco board."),
+    "rectify": ("cli.rectify", "rectify", "Rectify a stereo pair with a rig file, or without one (uncalibrated)."),
 }
 
 

@@ -1,0 +1,96 @@
+"""``stereo calibrate``: a stereo rig file (OpenCV YAML) from pairs of views of a chessboard or ChArUco board."""
+
+from __future__ import annotations
+
+import click
+
+from ._common import handle_errors, info, overwrite_option, quiet_option
+
+
+class done_total_bar:
+    """A ``progress(done, total, label)`` callback drawing a click progress bar on a terminal (else nothing)."""
+
+    def __init__(self, quiet: bool, label: str):
+        self.quiet, self.label, self.bar, self.pos = quiet, label, None, 0
+
+    def __enter__(self):
+        import sys
+
+        if self.quiet or not sys.stderr.isatty():
+            return None
+
+        def on_progress(done, total, label):
+            if self.bar is None:
+                self.bar = click.progressbar(length=max(int(total), 1), label=self.label, file=sys.stderr,
+                                             item_show_func=lambda s: s)
+                self.bar.__enter__()
+            self.bar.length = max(int(total), 1)
+            self.bar.update(max(int(done) - self.pos, 0), label)
+            self.pos = int(done)
+
+        return on_progress
+
+    def __exit__(self, *exc):
+        if self.bar is not None:
+            self.bar.__exit__(*exc)
+        return False
+
+
+@click.command("calibrate", context_settings={"help_option_names": ["-h", "--help"]})
+@click.option("--left", required=True, metavar="PATTERN",
+              help="Left images: a quoted glob pattern like 'L*.png' (paired with --right in sorted order).")
+@click.option("--right", required=True, metavar="PATTERN", help="Right images: a quoted glob pattern like 'R*.png'.")
+@click.option("--board", default="9x6", show_default=True, metavar="COLSxROWS",
+              help="Chessboard: inner corners per row x per column (a 10x7-square board is 9x6). ChArUco: squares.")
+@click.option("--square", required=True, type=float,
+              help="Side of one square, in the units of the rig's T (e.g. 0.025 for 25 mm in metres).")
+@click.option("--pattern", "kind", type=click.Choice(["chessboard", "charuco"]), default="chessboard",
+              show_default=True, help="Calibration target.")
+@click.option("--marker", type=float, default=None, help="ChArUco: marker side (default 0.7 x --square).")
+@click.option("--dictionary", default="DICT_5X5_100", show_default=True, help="ChArUco: ArUco dictionary.")
+@click.option("--rational", is_flag=True, default=False,
+              help="OpenCV's rational distortion model (k1..k6; wide-angle lenses). Default: k1 k2 p1 p2.")
+@click.option("-o", "--output", required=True, type=click.Path(dir_okay=False),
+              help="Rig file: .yaml/.yml/.xml (OpenCV FileStorage, keys K1 D1 K2 D2 R T image_size) or .json.")
+@overwrite_option
+@quiet_option
+@handle_errors
+def calibrate(left, right, board, square, kind, marker, dictionary, rational, output, overwrite, quiet):
+    """Calibrate a stereo rig from views of a calibration board.
+
+    \b
+    stereo calibrate --left 'L*.png' --right 'R*.png' --board 9x6 --square 0.025 -o rig.yaml
+
+    Prints the RMS reprojection error, the error of every view and names the worst views (retake or
+    drop those above about 1 px).
+    """
+    from stereo.errors import InputError
+    from stereo.geometry.calibration import parse_board
+    from stereo.io._atomic import check_output_path
+
+    if not square > 0:
+        raise InputError(f"--square must be positive (the side of one square), got {square:g}")
+    cols, rows = parse_board(board)
+    check_output_path(output, overwrite=overwrite, what="output")
+    ext = str(output).lower().rsplit(".", 1)[-1]
+    if ext not in ("yaml", "yml", "xml", "json"):
+        raise InputError(f"output {output!r}: rig files are .yaml, .yml, .xml or .json")
+
+    from stereo.io.rig import write_rig
+    from stereo.pipelines.calibrate import calibrate as run
+
+    with done_total_bar(quiet, "calibrating") as on_progress:
+        res = run(left, right, board=(cols, rows), square=square, kind=kind, marker=marker, dictionary=dictionary,
+                  rational=rational, progress=on_progress)
+    for name, why in res.skipped:
+        info(f"skipped {name}: {why}", quiet)
+    r = res.rig
+    info(f"{len(res.views)} of {res.options['pairs']} pairs used; RMS reprojection error {res.rms:.3f} px "
+         f"(left alone {res.rms_left:.3f}, right alone {res.rms_right:.3f})", quiet)
+    for name, (el, er) in zip(res.views, res.view_errors):
+        info(f"  {name}: {el:.3f} / {er:.3f} px", quiet)
+    worst = ", ".join(f"{n} ({e:.3f} px)" for n, e in res.worst_views(3))
+    info(f"worst views: {worst}", quiet)
+    info(f"f = {r.K1[0, 0]:.2f} / {r.K2[0, 0]:.2f} px, baseline {r.baseline:.6g} (units of --square)", quiet)
+    write_rig(output, r, overwrite=overwrite)
+    info(f"wrote {output}", quiet)

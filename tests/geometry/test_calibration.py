@@ -1,0 +1,87 @@
+"""Stereo calibration on chessboard views rendered through a known rig (distortion included)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from stereo.errors import InputError
+from stereo.geometry.calibration import Board, board_points, calibrate_rig, calibrate_rig_points, parse_board
+from stereo.geometry.synthetic_rig import board_poses, example_rig, project_board, render_board_views
+
+
+@pytest.fixture(scope="module")
+def views():
+    rig = example_rig(640, 480, baseline=0.1)
+    board = Board(9, 6, 0.025)
+    poses = board_poses(rig, board, 15, seed=1)
+    left, right = render_board_views(rig, board, poses, supersample=2, noise=1.0, seed=1)
+    return rig, board, poses, left, right
+
+
+def test_rendered_views_recover_the_rig(views):
+    rig, board, poses, left, right = views
+    res = calibrate_rig(left, right, board)
+    assert res.skipped == [] and len(res.views) == 15
+    r = res.rig
+    assert abs(r.K1[0, 0] / rig.K1[0, 0] - 1) < 0.003
+    assert abs(r.K2[1, 1] / rig.K2[1, 1] - 1) < 0.003
+    assert abs(r.baseline / rig.baseline - 1) < 0.005
+    assert np.degrees(np.arccos((np.trace(r.R @ rig.R.T) - 1) / 2)) < 0.1
+    assert res.rms < 0.5 and res.view_errors.shape == (15, 2)
+    worst = res.worst_views(2)
+    assert worst[0][1] >= worst[1][1] and worst[0][0] in res.views
+    # the detected corners are where the true rig projects them (independent of the detector's order)
+    _, lp, _ = project_board(rig, board, poses[:1])
+    from stereo.geometry.calibration import find_corners
+
+    c = find_corners(left[0], board)[0]
+    d = np.sqrt(((c[:, None, :] - lp[0][None, :, :]) ** 2).sum(-1)).min(axis=1)
+    assert np.median(d) < 0.15
+
+
+def test_points_with_noise():
+    rig = example_rig()
+    board = Board(9, 6, 0.025)
+    poses = board_poses(rig, board, 15, seed=2)
+    obj, lp, rp = project_board(rig, board, poses)
+    g = np.random.default_rng(0)
+    lp = [p + g.normal(0, 0.2, p.shape).astype(np.float32) for p in lp]
+    rp = [p + g.normal(0, 0.2, p.shape).astype(np.float32) for p in rp]
+    res = calibrate_rig_points(obj, lp, rp, rig.image_size)
+    assert abs(res.rig.focal / rig.focal - 1) < 0.003
+    assert abs(res.rig.baseline / rig.baseline - 1) < 0.005
+    assert 0.15 < res.rms < 0.3  # the noise we added, less the fitted degrees of freedom
+
+
+def test_board_not_found_named(views):
+    rig, board, poses, left, right = views
+    with pytest.raises(InputError, match="no 7x5 chessboard .* found in any of the 8 images"):
+        calibrate_rig(left[:4], right[:4], Board(7, 5, 0.025))
+
+
+def test_bad_inputs():
+    with pytest.raises(InputError, match="square size must be"):
+        Board(9, 6, 0.0)
+    with pytest.raises(InputError, match="square size must be"):
+        Board(9, 6, -1)
+    with pytest.raises(InputError, match="COLSxROWS"):
+        parse_board("9by6")
+    assert parse_board("9x6") == (9, 6)
+    with pytest.raises(InputError, match="as many left as right"):
+        calibrate_rig([np.zeros((10, 10))], [], Board(9, 6, 0.02))
+    assert board_points(Board(9, 6, 0.5)).shape == (54, 3)
+
+
+def test_charuco_detected():
+    import cv2
+
+    board = Board(7, 5, 0.04, kind="charuco")
+    img = board._charuco().generateImage((700, 500), marginSize=20)
+    H = np.array([[0.8, 0.1, 40], [-0.05, 0.85, 30], [1e-5, 2e-5, 1]])
+    warped = cv2.warpPerspective(img, H, (640, 480), borderValue=255).astype(np.float32)
+    from stereo.geometry.calibration import find_corners
+
+    c, ids = find_corners(warped, board)
+    assert len(ids) == 24  # every inner corner of a 7x5-square board
+    assert board_points(board).shape == (24, 3)
