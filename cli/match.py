@@ -83,6 +83,25 @@ def match_kwargs(preset, cost, window, optimizer, paths, p1, p2, lambda_ad, uniq
 @click.option("--baseline", type=float, default=None,
               help="Baseline (for --depth/--ply without --calib); depth comes out in its units.")
 @match_options
+@click.option("--rig", type=click.Path(dir_okay=False), default=None,
+              help="Rig file (OpenCV YAML/XML with K1 D1 K2 D2 R T image_size, JSON, Middlebury calib.txt, KITTI "
+                   "calibration): the pair is rectified first; the disparity is in the rectified left frame and "
+                   "--depth/--ply use the rectified Q (units of T).")
+@click.option("--alpha", type=click.FloatRange(0, 1), default=1.0, show_default=True,
+              help="With --rig: 0 keeps only pixels valid in both rectified views, 1 every original pixel.")
+@click.option("--frame", type=click.Choice(["rectified", "original"]), default="rectified", show_default=True,
+              help="With --rig: 'original' writes --depth on the original left image's pixel grid (Z in that "
+                   "camera's frame) and --ply points in that camera's frame.")
+@click.option("--refine-rectification/--no-refine-rectification", "refine_rect", default=None,
+              help="Correct the residual vertical disparity (row offset, rotation, scale) measured from feature "
+                   "matches before matching (default: on with --rig).")
+@click.option("--mask", "mask_path", type=click.Path(dir_okay=False), default=None,
+              help="Image of the left view's size: pixels where it is 0 are not matched and invalid in the output.")
+@click.option("--roi", type=int, nargs=4, default=None, metavar="X Y W H",
+              help="Match only this rectangle of the left image (pixels); the rest is invalid.")
+@click.option("--confidence", "confidence_path", type=click.Path(dir_okay=False), default=None,
+              help="Write the confidence in [0, 1] of every pixel of the disparity (.pfm with inf = invalid, or .npy "
+                   "with NaN): left-right difference, peak ratio and curvature of the aggregated cost, combined.")
 @click.option("--depth", type=click.Path(dir_okay=False), default=None,
               help="Write the depth map (PFM; Z = baseline * f / (d + doffs), inf = invalid).")
 @click.option("--ply", type=click.Path(dir_okay=False), default=None, help="Write a coloured point cloud (binary PLY).")
@@ -99,13 +118,14 @@ def match_kwargs(preset, cost, window, optimizer, paths, p1, p2, lambda_ad, uniq
 @quiet_option
 @handle_errors
 def match(left, right, output, ndisp, min_disp, calib, focal, baseline, preset, cost, window, optimizer, paths, p1,
-          p2, lambda_ad, uniqueness, no_lr_check, no_subpixel, fill, depth, ply, preview, scale, gt, gt_scale, overwrite,
-          quiet):
+          p2, lambda_ad, uniqueness, no_lr_check, no_subpixel, fill, rig, alpha, frame, refine_rect, mask_path, roi,
+          confidence_path, depth, ply, preview, scale, gt, gt_scale, overwrite, quiet):
     """Disparity map of the rectified pair LEFT, RIGHT (left pixel (r, c) matches right (r, c - d))."""
     from stereo.errors import InputError
     from stereo.io._atomic import check_output_path
 
-    outputs = [("output", output), ("--depth", depth), ("--ply", ply), ("--preview", preview)]
+    outputs = [("output", output), ("--depth", depth), ("--ply", ply), ("--preview", preview),
+               ("--confidence", confidence_path)]
     seen = {}
     for what, path in outputs:
         if path is None:
@@ -116,13 +136,35 @@ def match(left, right, output, ndisp, min_disp, calib, focal, baseline, preset, 
             raise InputError(f"{what} and {seen[key]} name the same file {path!r}")
         seen[key] = what
     _check_disparity_extension(output)
-    if (depth or ply) and calib is None and (focal is None or baseline is None):
-        raise InputError("--depth and --ply need --calib FILE (or both --focal and --baseline)")
+    if (depth or ply) and calib is None and rig is None and (focal is None or baseline is None):
+        raise InputError("--depth and --ply need --rig FILE or --calib FILE (or both --focal and --baseline)")
+    if rig is not None and calib is not None:
+        raise InputError("give --rig or --calib, not both (a Middlebury calib.txt can be passed as --rig)")
+    if frame == "original" and rig is None:
+        raise InputError("--frame original needs --rig (the original frame is the unrectified left camera's)")
+    if confidence_path is not None and not str(confidence_path).lower().endswith((".pfm", ".npy")):
+        raise InputError(f"--confidence {confidence_path!r}: the confidence map is written as .pfm or .npy")
+    for p in (left, right):
+        for what, path in outputs:
+            if path is not None and click.format_filename(path) == click.format_filename(p):
+                raise InputError(f"{what} {path!r} is also an input image")
 
     from stereo.io.images import read_image
 
     left_img = read_image(left)
     right_img = read_image(right)
+    rig_obj = mask = None
+    if rig is not None:
+        from stereo.io.rig import read_rig
+
+        rig_obj = read_rig(rig, image_size=(left_img.shape[1], left_img.shape[0]))
+        rig_obj.check_size(left_img.shape[1], left_img.shape[0])
+    if mask_path is not None:
+        m = read_image(mask_path, gray=True)
+        if m.shape != left_img.shape[:2]:
+            raise InputError(f"--mask {mask_path!r} is {m.shape[1]}x{m.shape[0]}, the left image is "
+                             f"{left_img.shape[1]}x{left_img.shape[0]}")
+        mask = m > 0
     cal = None
     if calib is not None:
         from stereo.io.calib import read_calib
@@ -142,14 +184,38 @@ def match(left, right, output, ndisp, min_disp, calib, focal, baseline, preset, 
     kw = match_kwargs(preset, cost, window, optimizer, paths, p1, p2, lambda_ad, uniqueness, no_lr_check, no_subpixel,
                       fill)
     with stage_bar(quiet) as on_stage:
-        res = stereo.match(left_img, right_img, ndisp=ndisp, min_disp=min_disp, calib=cal, progress=on_stage, **kw)
+        res = stereo.match(left_img, right_img, ndisp=ndisp, min_disp=min_disp, calib=cal, progress=on_stage,
+                           rig=rig_obj, alpha=alpha, refine_rectification=refine_rect, mask=mask, roi=roi,
+                           confidence=confidence_path is not None, **kw)
     info(f"disparity range [{res.min_disp}, {res.min_disp + res.ndisp}), {res.options['cost']} + "
          f"{res.options['optimizer']}, {res.timings['total']:.2f} s", quiet)
+    if "rectification" in res.report:
+        info(f"rectification: {res.report['rectification']}; disparity in the rectified left frame "
+             f"{res.disparity.shape[1]}x{res.disparity.shape[0]}", quiet)
+    if "row_correction" in res.report:
+        from .rectify import format_row_correction
+
+        info(format_row_correction(res.report["row_correction"]), quiet)
 
     from stereo.io.disparity import write_disparity
 
     write_disparity(output, res.disparity, scale=scale, overwrite=overwrite)
-    cam = dict(focal=focal, baseline=baseline) if cal is None else {}
+    cam = dict(focal=focal, baseline=baseline) if cal is None and rig_obj is None else {}
+    if rig_obj is not None:
+        cam = dict(frame=frame)
+    if confidence_path:
+        if str(confidence_path).lower().endswith(".npy"):
+            import numpy as np
+
+            from stereo.io._atomic import atomic_path
+
+            with atomic_path(confidence_path, overwrite=overwrite, what="--confidence") as tmp:
+                with open(tmp, "wb") as fh:
+                    np.save(fh, res.confidence)
+        else:
+            from stereo.io.disparity import write_pfm
+
+            write_pfm(confidence_path, _nan_to_inf(res.confidence), overwrite=overwrite)
     if depth:
         from stereo.io.disparity import write_pfm
 

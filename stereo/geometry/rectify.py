@@ -112,6 +112,8 @@ class Rectification:
         v = np.asarray(v, dtype=np.float64)
         shape = u.shape
         pts = np.stack([u.ravel(), v.ravel()], axis=-1)
+        if self.method == "identity":
+            return u.copy(), v.copy()
         if self.method == "uncalibrated":
             q = np.column_stack([pts, np.ones(len(pts))]) @ self.H1.T
             out = q[:, :2] / q[:, 2:3]
@@ -157,7 +159,8 @@ class Rectification:
             hom = np.stack([ur, vr, ds.astype(np.float64), np.ones_like(ur)], axis=-1) @ Q.T
             with np.errstate(divide="ignore", invalid="ignore"):
                 Xr = hom[..., :3] / hom[..., 3:4]
-            X = Xr @ self.R1  # R1^T applied to row vectors
+            with np.errstate(invalid="ignore"):
+                X = Xr @ self.R1  # R1^T applied to row vectors
             bad = ~np.isfinite(X).all(axis=-1) | (X[..., 2] <= 0)
             X[bad] = np.nan
             out["points"] = X.astype(np.float32)
@@ -176,10 +179,10 @@ def _sample_disparity(d: np.ndarray, ur: np.ndarray, vr: np.ndarray) -> np.ndarr
     x0c, x1c = np.clip(x0, 0, w - 1), np.clip(x0 + 1, 0, w - 1)
     y0c, y1c = np.clip(y0, 0, h - 1), np.clip(y0 + 1, 0, h - 1)
     a, b, c, e = d[y0c, x0c], d[y0c, x1c], d[y1c, x0c], d[y1c, x1c]
-    quad = np.stack([a, b, c, e])
     with np.errstate(invalid="ignore"):
-        agree = np.isfinite(quad).all(axis=0) & ((np.nanmax(quad, axis=0) - np.nanmin(quad, axis=0)) <= 1.0) \
-            if quad.size else np.zeros(ur.shape, bool)
+        hi = np.maximum(np.maximum(a, b), np.maximum(c, e))  # NaN if any is NaN
+        lo = np.minimum(np.minimum(a, b), np.minimum(c, e))
+        agree = (hi - lo) <= 1.0
     bil = (a * (1 - fx) + b * fx) * (1 - fy) + (c * (1 - fx) + e * fx) * fy
     xn = np.clip(np.rint(ur).astype(np.int64), 0, w - 1)
     yn = np.clip(np.rint(vr).astype(np.int64), 0, h - 1)

@@ -27,7 +27,7 @@ import numpy as np
 
 from ..errors import InputError
 
-__all__ = ["Rig", "rectified_q"]
+__all__ = ["Rig", "rectified_q", "reproject"]
 
 
 def _mat(a, shape, name, where) -> np.ndarray:
@@ -219,3 +219,36 @@ class Rig:
                    (int(calib.width), int(calib.height)), Q=rectified_q(float(K1[0, 0]), float(K1[0, 2]),
                                                                        float(K1[1, 2]), float(K2[0, 2]), B),
                    extra=extra)
+
+
+def reproject(disparity, Q) -> np.ndarray:
+    """3-D points of a disparity map through ``Q`` (OpenCV's ``reprojectImageTo3D`` convention).
+
+    ``[X Y Z W]^T = Q [c r d 1]^T`` for pixel (row ``r``, column ``c``) and the point is ``(X, Y, Z) / W``.
+    Unlike ``cv2.reprojectImageTo3D`` invalid disparities (NaN) and points at or behind infinity
+    (``W <= 0``) come out NaN rather than as a large sentinel depth.
+
+    Parameters
+    ----------
+    disparity : numpy.ndarray
+        ``(H, W)`` disparity, NaN = invalid.
+    Q : numpy.ndarray
+        ``(4, 4)`` disparity-to-depth matrix.
+
+    Returns
+    -------
+    numpy.ndarray
+        ``(H, W, 3)`` float32 points in the rectified left camera's frame.
+    """
+    d = np.asarray(disparity, dtype=np.float64)
+    if d.ndim != 2:
+        raise InputError(f"disparity must have shape (H, W), got {d.shape}")
+    Q = _mat(Q, (4, 4), "Q", "reproject")
+    h, w = d.shape
+    r, c = np.mgrid[0:h, 0:w].astype(np.float64)
+    hom = (c[..., None] * Q[:, 0] + r[..., None] * Q[:, 1] + d[..., None] * Q[:, 2] + Q[:, 3])
+    with np.errstate(divide="ignore", invalid="ignore"):
+        pts = hom[..., :3] / hom[..., 3:4]
+    bad = ~np.isfinite(d) | ~(hom[..., 3] > 0) | ~np.isfinite(pts).all(axis=-1)
+    pts[bad] = np.nan
+    return pts.astype(np.float32)

@@ -333,7 +333,8 @@ SUBPIXEL_METHODS = {"parabola": 0, "equiangular": 1, "equal-angle": 1, "equal_an
 def sgm_disparities(volume: Any, *, paths: int = 8, p1: int | None = None, p2: int | None = None,
                     guide: Any = None, p2_gamma: float = P2_GAMMA, cost_scale: float | None = None,
                     uniqueness: float = 0.0, min_disp: int = 0, subpixel: str | None = "equiangular",
-                    right: bool = True, lr_max_diff: float | None = None) -> tuple[np.ndarray, np.ndarray | None]:
+                    right: bool = True, lr_max_diff: float | None = None,
+                    measures_out: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray | None]:
     """SGM disparities of the left and right views, without materialising the aggregated volume.
 
     Returns ``(disp_left, disp_right)``: float32 ``(H, W)`` maps, NaN = invalid; ``disp_right`` is None
@@ -350,6 +351,12 @@ def sgm_disparities(volume: Any, *, paths: int = 8, p1: int | None = None, p2: i
     ``lr_max_diff`` (needs ``right``): the left map comes back left-right checked, equal to
     ``stereo.refine.lr_check(disp_left, disp_right, max_diff=lr_max_diff)`` (each row is checked while it
     is in cache); the right map is returned unchanged.
+
+    ``measures_out``: a C-contiguous float32 ``(H, W, 3)`` array that receives, per pixel and in the units of
+    the aggregated cost S, the best sum ``S(kb)``, the best sum outside ``kb-1 .. kb+1`` (the second peak of
+    Hu & Mordohai's PKRN, NaN when the range has no such hypothesis) and the curvature ``S(kb-1) - 2 S(kb) +
+    S(kb+1)`` (NaN at the ends of the range), the inputs of :mod:`stereo.refine.confidence`. Computed in
+    the fused pass (no aggregated volume is kept); without it the pass does no extra work.
     """
     from . import _sgm_nb as k
     from ._wta import _factor
@@ -391,8 +398,15 @@ def sgm_disparities(volume: Any, *, paths: int = 8, p1: int | None = None, p2: i
             S1 = S0  # read with weight 0 by the fused pass
             qr = None  # not used: the passes run through reversed indices
             _sequential_passes(q, g, lut, p1, paths, S0, pad, locked)
+        if measures_out is None:
+            conf = np.empty((0, 0, 3), np.float32)
+        else:
+            conf = measures_out
+            if not (isinstance(conf, np.ndarray) and conf.dtype == np.float32 and conf.shape == (H, W, 3)
+                    and conf.flags.c_contiguous):
+                raise InputError(f"measures_out must be a C-contiguous float32 array of shape {(H, W, 3)}")
         fused = k.fused_disparities_packed if narrow and D <= 128 else k.fused_disparities
-        row_threads(fused, H, S0, S1, two, qr is not None, factor, md, method, right, lr_max, out_l, out_r)
+        row_threads(fused, H, S0, S1, two, qr is not None, factor, md, method, right, lr_max, out_l, out_r, conf)
         _keep("S0", S0, locked)
         if two:
             _keep("S1", S1, locked)

@@ -336,7 +336,7 @@ def sgm_pass4_u8(vol, guide, lut, p1, paths, S, pad):
 
 
 @nb.njit(**JIT)
-def _left_row(S0, S1, m, rot, packed, y, R, factor, min_disp, method, out):
+def _left_row(S0, S1, m, rot, packed, y, R, factor, min_disp, method, out, conf):
     """Sums row y of S = S0 + m * S1 into ``R`` (W, D), with ``S1`` in the frame rotated by 180 degrees
     (the second pass's own frame) when ``rot``, and writes the left disparities of that row (``packed``:
     the halves are uint8, so sums stay below 512, and D <= 128; R then holds ``sum << 7 | d``): WTA
@@ -346,7 +346,13 @@ def _left_row(S0, S1, m, rot, packed, y, R, factor, min_disp, method, out):
     Branch-free d-loops (they vectorise): the minimum; its first index as a min over ``d`` or D; the
     runner-up outside ``kb-1 .. kb+1`` as a min over max(cost, 0xFFFF next to kb, else 0). The runner-up
     is used only when some k lies outside that neighbourhood, so the 0xFFFF entries never decide.
+
+    ``conf`` (H, W, 3) float32, or (0, 0, 3) for none, receives the confidence measures of each pixel in
+    S's units, before the uniqueness test (one predictable branch per pixel, outside the d-loops): the best
+    sum, the runner-up outside ``kb-1 .. kb+1`` (NaN when there is none) and the curvature
+    ``S(kb-1) - 2 S(kb) + S(kb+1)`` (NaN at the ends of the range).
     """
+    want = conf.shape[0] > 0
     W = R.shape[0]
     D = R.shape[1]
     H = S0.shape[0]
@@ -377,14 +383,23 @@ def _left_row(S0, S1, m, rot, packed, y, R, factor, min_disp, method, out):
                 kb16 = min(kb16, _U16(d) if r[d] == best else Du)
         kb = np.int64(kb16)
         sh = _U16(7) if packed else _U16(0)  # R holds sum << sh
-        if factor > 0.0 and (kb >= 2 or kb + 2 < D):
+        if want:
+            conf[y, x, 0] = np.float32(best)
+            conf[y, x, 1] = np.float32(np.nan)
+            conf[y, x, 2] = np.float32(np.nan)
+            if kb > 0 and kb < D - 1:
+                conf[y, x, 2] = np.float32(np.float64(r[kb - 1] >> sh) + np.float64(r[kb + 1] >> sh)
+                                           - 2.0 * np.float64(best))
+        if (factor > 0.0 or want) and (kb >= 2 or kb + 2 < D):
             other = _U16(0xFFFF)
             k1 = _U16(kb16 - _U16(1))
             for d in range(D):
                 v = _U16(r[d] >> sh)
                 pen = _U16(_U16(0) - _U16(_U16(_U16(d) - k1) <= _U16(2)))  # 0xFFFF where |d - kb| <= 1
                 other = min(other, max(v, pen))
-            if np.float64(other) <= np.float64(best) * factor:
+            if want:
+                conf[y, x, 1] = np.float32(other)
+            if factor > 0.0 and np.float64(other) <= np.float64(best) * factor:
                 out[y, x] = np.nan
                 continue
         off = 0.0
@@ -463,14 +478,14 @@ def _right_row_packed(R, y, min_disp, method, best, out):
 
 
 @nb.njit(inline="always", **JIT)
-def _fused(S0, S1, two, rot, packed, factor, min_disp, method, right, lr_max, out_left, out_right, y0, y1):
+def _fused(S0, S1, two, rot, packed, factor, min_disp, method, right, lr_max, out_left, out_right, conf, y0, y1):
     H, W, D = S0.shape
     m = _U16(1) if two else _U16(0)
     R = np.empty((W, D), np.uint16)
     best = np.empty(W, np.uint16)
     lab = np.empty(W, np.uint16)
     for y in range(y0, y1):
-        _left_row(S0, S1, m, rot, packed, y, R, factor, min_disp, method, out_left)
+        _left_row(S0, S1, m, rot, packed, y, R, factor, min_disp, method, out_left, conf)
         if right:
             if packed:
                 _right_row_packed(R, y, min_disp, method, best, out_right)
@@ -483,19 +498,20 @@ def _fused(S0, S1, two, rot, packed, factor, min_disp, method, right, lr_max, ou
 
 
 @nb.njit(**JIT)
-def fused_disparities(S0, S1, two, rot, factor, min_disp, method, right, lr_max, out_left, out_right, y0, y1):
+def fused_disparities(S0, S1, two, rot, factor, min_disp, method, right, lr_max, out_left, out_right, conf, y0, y1):
     """Left (and, if ``right``, right) disparities of rows ``y0 .. y1 - 1`` from ``S = S0 + S1`` (``S1``
     rotated by 180 degrees when ``rot``; ``two`` false: ``S = S0``) without materialising S: each row of
     S is summed into a small buffer (in cache) and the WTA and subpixel steps of both views read it there;
     with ``right`` and ``lr_max >= 0`` the left row is then left-right checked (float32 ``lr_max``, as
-    ``stereo.refine.lr_check``). Releases the GIL: disjoint row ranges run on Python threads."""
-    _fused(S0, S1, two, rot, False, factor, min_disp, method, right, lr_max, out_left, out_right, y0, y1)
+    ``stereo.refine.lr_check``). ``conf``: (H, W, 3) float32 confidence measures to write (see
+    :func:`_left_row`), or (0, 0, 3) for none. Releases the GIL: disjoint row ranges run on Python threads."""
+    _fused(S0, S1, two, rot, False, factor, min_disp, method, right, lr_max, out_left, out_right, conf, y0, y1)
 
 
 @nb.njit(**JIT)
-def fused_disparities_packed(S0, S1, two, rot, factor, min_disp, method, right, lr_max, out_left, out_right, y0,
-                             y1):
+def fused_disparities_packed(S0, S1, two, rot, factor, min_disp, method, right, lr_max, out_left, out_right, conf,
+                             y0, y1):
     """:func:`fused_disparities` for uint8 halves and at most 128 hypotheses (sums below 512): the minimum
     and its index come from one pass over packed ``sum << 7 | d`` keys. A separate entry point (the
     packing as a constant) because as a run-time flag it slowed both variants."""
-    _fused(S0, S1, two, rot, True, factor, min_disp, method, right, lr_max, out_left, out_right, y0, y1)
+    _fused(S0, S1, two, rot, True, factor, min_disp, method, right, lr_max, out_left, out_right, conf, y0, y1)

@@ -68,7 +68,14 @@ class MatchResult:
     """Result of :func:`match`.
 
     ``disparity`` is the float32 ``(H, W)`` left disparity (NaN = invalid); ``timings`` holds seconds per
-    stage; ``options`` the settings actually used (preset resolved).
+    stage; ``options`` the settings actually used (preset resolved). ``confidence`` (with
+    ``match(..., confidence=True)``) is float32 ``(H, W)`` in [0, 1], NaN where the disparity is invalid
+    (:mod:`stereo.refine.confidence`), and ``confidence_measures`` the single measures it combines.
+
+    With a rig (``match(..., rig=...)``) the disparity is in the *rectified* left frame: ``rig`` is the
+    rectified rig (its ``Q`` gives depth, OpenCV's ``reprojectImageTo3D`` convention), ``rectification`` the
+    way back to the original left image (``depth(frame="original")``), ``original_left`` that image and
+    ``report`` what the rectification measured and corrected.
     """
 
     disparity: np.ndarray
@@ -78,18 +85,50 @@ class MatchResult:
     timings: dict = field(default_factory=dict)
     calib: Any = None
     left: np.ndarray | None = field(default=None, repr=False)
+    confidence: np.ndarray | None = field(default=None, repr=False)
+    confidence_measures: dict | None = field(default=None, repr=False)
+    rig: Any = None
+    rectification: Any = field(default=None, repr=False)
+    original_left: np.ndarray | None = field(default=None, repr=False)
+    report: dict = field(default_factory=dict)
 
-    def depth(self, *, focal: float | None = None, baseline: float | None = None, doffs: float | None = None):
-        """Depth map (units of the baseline; millimetres for Middlebury calib.txt), NaN = invalid."""
+    def depth(self, *, focal: float | None = None, baseline: float | None = None, doffs: float | None = None,
+              frame: str = "rectified"):
+        """Depth map (units of the baseline; millimetres for Middlebury calib.txt), NaN = invalid.
+
+        With a rig: Z from ``Q``; ``frame="original"`` gives Z in the original left camera's frame on the
+        original left image's pixel grid (see :meth:`original_frame`).
+        """
         from ..geometry.disparity import disparity_to_depth
 
+        if self.rig is not None and focal is None and baseline is None:
+            if _frame(frame) == "original":
+                return self.original_frame()["depth"]
+            from ..geometry.rig import reproject
+
+            return reproject(self.disparity, self.rig.disparity_to_depth_matrix())[..., 2].copy()
         f, b, o = self._camera(focal, baseline, doffs)
         return disparity_to_depth(self.disparity, focal=f, baseline=b, doffs=o)
 
     def points(self, *, focal: float | None = None, baseline: float | None = None, doffs: float | None = None,
-               cx: float | None = None, cy: float | None = None):
-        """Coloured point cloud ``(points (N, 3) float32, colours (N, 3) uint8)`` of the valid pixels."""
-        from ..geometry.disparity import disparity_to_points
+               cx: float | None = None, cy: float | None = None, frame: str = "rectified"):
+        """Coloured point cloud ``(points (N, 3) float32, colours (N, 3) uint8)`` of the valid pixels.
+
+        With a rig: points from ``Q`` in the rectified left camera's frame, or (``frame="original"``) in the
+        original left camera's frame coloured from the original left image.
+        """
+        from ..geometry.disparity import _colors, disparity_to_points
+
+        if self.rig is not None and focal is None and baseline is None:
+            if _frame(frame) == "original":
+                pts, img = self.original_frame()["points"], self.original_left
+            else:
+                from ..geometry.rig import reproject
+
+                pts, img = reproject(self.disparity, self.rig.disparity_to_depth_matrix()), self.left
+            ok = np.isfinite(pts).all(axis=-1)
+            cols = None if img is None else _colors(img, ok.shape, ok)
+            return np.ascontiguousarray(pts[ok], dtype=np.float32), cols
 
         f, b, o = self._camera(focal, baseline, doffs)
         h, w = self.disparity.shape
@@ -99,6 +138,22 @@ class MatchResult:
         cx = (w - 1) / 2 if cx is None else cx
         cy = (h - 1) / 2 if cy is None else cy
         return disparity_to_points(self.disparity, focal=f, baseline=b, doffs=o, cx=cx, cy=cy, image=self.left)
+
+    def original_frame(self) -> dict:
+        """The disparity resampled once onto the original left pixel grid, with ``depth`` and ``points`` in
+        the original left camera's frame (:meth:`stereo.geometry.rectify.Rectification.disparity_to_original`);
+        computed on first use and kept."""
+        if self.rectification is None:
+            if self.rig is None:
+                raise InputError("frame='original' needs a match with a rig (match(..., rig=...))")
+            from ..geometry.rig import reproject
+
+            pts = reproject(self.disparity, self.rig.disparity_to_depth_matrix())
+            return {"disparity": self.disparity, "points": pts, "depth": pts[..., 2].copy()}
+        cache = self.report.setdefault("_original", {})
+        if not cache:
+            cache.update(self.rectification.disparity_to_original(self.disparity))
+        return cache
 
     def _camera(self, focal, baseline, doffs):
         if self.calib is not None:
@@ -111,6 +166,13 @@ class MatchResult:
         return (check_float(focal, "focal", minimum=0, strict_min=True),
                 check_float(baseline, "baseline", minimum=0, strict_min=True),
                 check_float(0.0 if doffs is None else doffs, "doffs"))
+
+
+_FRAMES = {"rectified": "rectified", "original": "original"}
+
+
+def _frame(frame):
+    return check_choice(frame, "frame", _FRAMES)
 
 
 def _load(img, name):
@@ -141,7 +203,9 @@ def match(left, right, *, ndisp: int | None = None, min_disp: int | None = None,
           speckle_size: int | None = None, speckle_range: float = 2.0, median: int | None = None,
           weighted_median: bool | None = None, cost_filter: str | None = None, lambda_ad: float | None = None,
           max_cost: int | None = None, fill: bool = False,
-          calib: Any = None, progress: Callable[[str], None] | None = None) -> MatchResult:
+          calib: Any = None, progress: Callable[[str], None] | None = None, confidence: bool = False,
+          rig: Any = None, alpha: float = 1.0, refine_rectification: bool | None = None, mask: Any = None,
+          roi: Any = None) -> MatchResult:
     """Disparity map of a rectified pair.
 
     ``left``, ``right``: arrays ``(H, W)`` / ``(H, W, 3)`` with intensities in [0, 255], or image paths.
@@ -151,8 +215,24 @@ def match(left, right, *, ndisp: int | None = None, min_disp: int | None = None,
     keyword overrides one setting of it (None keeps the preset's; ``cost_filter="none"`` or False switches
     the preset's cost filter off; ``max_cost`` is the top of the uint8 AD-census scale, 255 for full
     precision). ``fill`` makes the map dense (background-favouring hole filling).
-    ``progress`` is called with the name of each stage as it starts.
+    ``progress`` is called with the name of each stage as it starts. ``confidence=True`` adds
+    ``MatchResult.confidence`` (:mod:`stereo.refine.confidence`).
+
+    ``rig`` (a :class:`stereo.geometry.rig.Rig` or a rig file), ``alpha``, ``refine_rectification``, ``mask``
+    and ``roi``: the pair is rectified with the rig first (and its rows refined), pixels outside ``mask``
+    ((H, W) bool of the left image) or ``roi`` (``(x, y, width, height)``) come out invalid; see
+    :func:`stereo.pipelines.rigmatch.match_rig`.
     """
+    if rig is not None or mask is not None or roi is not None or refine_rectification:
+        from .rigmatch import match_rig
+
+        return match_rig(left, right, rig=rig, alpha=alpha, refine_rectification=refine_rectification, mask=mask,
+                         roi=roi, ndisp=ndisp, min_disp=min_disp, preset=preset, cost=cost, window=window,
+                         optimizer=optimizer, paths=paths, p1=p1, p2=p2, uniqueness=uniqueness, lr_check=lr_check,
+                         lr_max_diff=lr_max_diff, subpixel=subpixel, speckle_size=speckle_size,
+                         speckle_range=speckle_range, median=median, weighted_median=weighted_median,
+                         cost_filter=cost_filter, lambda_ad=lambda_ad, max_cost=max_cost, fill=fill, calib=calib,
+                         progress=progress, confidence=confidence)
     t_all = time.perf_counter()
     timings: dict[str, float] = {}
     opts = _resolve(preset, dict(cost=cost, window=window, optimizer=optimizer, paths=paths, uniqueness=uniqueness,
@@ -226,14 +306,15 @@ def match(left, right, *, ndisp: int | None = None, min_disp: int | None = None,
     method = _SUBPIXEL_METHOD.get(str(opts["cost"]).lower(), "parabola")
     use_lr = bool(opts["lr_check"]) and opt_name != "dp"
     t0 = stage("optimize")
-    agg = labels = disp_r = None
+    agg = labels = disp_r = meas = None
     if opt_name == "sgm":
+        meas = np.empty(vol.shape[:2] + (3,), np.float32) if confidence else None
         # SGM + WTA (both views) + subpixel in one pass, without materialising the aggregated volume
         # with the left-right check done row by row inside the fused pass
         disp, disp_r = opt.sgm_disparities(vol, paths=paths_, p1=opts["p1"], p2=opts["p2"], guide=guide,
                                            uniqueness=float(opts["uniqueness"]), min_disp=min_disp,
                                            subpixel=method if opts["subpixel"] else None, right=use_lr,
-                                           lr_max_diff=lr_max if use_lr else None)
+                                           lr_max_diff=lr_max if use_lr else None, measures_out=meas)
         del vol
     elif opt_name == "dp":
         agg = vol
@@ -257,6 +338,10 @@ def match(left, right, *, ndisp: int | None = None, min_disp: int | None = None,
                 disp_r = _label_disparity(labels_r, min_disp)
     if use_lr and opt_name != "sgm":
         disp = refine.lr_check(disp, disp_r, max_diff=lr_max)
+    if confidence:
+        if labels is not None:
+            meas = refine.cost_measures(agg, labels)
+        conf_maps = refine.confidence_maps(disp, measures=meas, disparity_right=disp_r if use_lr else None)
     del agg
     if opts["speckle_size"]:
         disp = refine.remove_speckles(disp, max_size=int(opts["speckle_size"]), max_diff=float(opts["speckle_range"]))
@@ -266,8 +351,15 @@ def match(left, right, *, ndisp: int | None = None, min_disp: int | None = None,
         disp = refine.fill_holes(disp, mode="background")
     if opts["weighted_median"]:
         disp = refine.weighted_median(disp, lf)
+    conf = None
+    if confidence:
+        for m in conf_maps.values():
+            m[~np.isfinite(disp)] = np.nan
+        conf = conf_maps["combined"]
     timings["refine"] = time.perf_counter() - t0
     timings["total"] = time.perf_counter() - t_all
-    opts.update(min_disp=min_disp, ndisp=ndisp, preset=preset, optimizer=opt_name, paths=paths_)
+    opts.update(min_disp=min_disp, ndisp=ndisp, preset=preset, optimizer=opt_name, paths=paths_,
+                confidence=bool(confidence))
     return MatchResult(disparity=np.ascontiguousarray(disp, dtype=np.float32), min_disp=min_disp, ndisp=ndisp,
-                       options=opts, timings=timings, calib=calib, left=lf)
+                       options=opts, timings=timings, calib=calib, left=lf, confidence=conf,
+                       confidence_measures=conf_maps if confidence else None)

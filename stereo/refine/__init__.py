@@ -5,6 +5,7 @@
 - :func:`remove_speckles`: small connected regions to NaN (cv2.filterSpeckles).
 - :func:`fill_holes`: dense map, occlusions filled from the background.
 - :func:`median_filter` (NaN-aware), :func:`weighted_median` (cv2.ximgproc, guided by the left image).
+- :func:`confidence_maps`, :func:`cost_measures`, :func:`sparsification`: confidence in [0, 1] and its AUC.
 
 Loaded lazily: importing this package imports neither numba nor OpenCV.
 """
@@ -24,6 +25,9 @@ _API = {
     "fill_holes": "fill",
     "median_filter": "filters",
     "weighted_median": "filters",
+    "cost_measures": "confidence",
+    "confidence_maps": "confidence",
+    "sparsification": "confidence",
 }
 
 __all__ = sorted(_API)
