@@ -45,6 +45,9 @@ def _parse_mask(value: str):
                    "file's stem. Default: one region 'all' = every pixel with known ground truth.")
 @click.option("--threshold", "thresholds", multiple=True, type=click.FloatRange(min=0),
               help="Error threshold in pixels for a bad-T percentage (repeatable; default 0.5, 1, 2 and 4).")
+@click.option("--confidence", "confidence_path", type=click.Path(dir_okay=False), default=None,
+              help="Confidence map of PRED (.pfm/.npy, from stereo match --confidence): print its sparsification "
+                   "AUC (Hu & Mordohai 2012) per region and threshold, next to the optimal and the random AUC.")
 @click.option("--dataset", type=click.Path(file_okay=False), default=None,
               help="Evaluate every scene found under this folder (Middlebury v2 / 2001 / 2003 / 2005-2006 / "
                    "MiddEval3, KITTI 2012 / 2015 layouts, searched recursively) instead of PRED GT.")
@@ -65,7 +68,7 @@ def _parse_mask(value: str):
 @overwrite_option
 @quiet_option
 @handle_errors
-def eval_cmd(pred, gt, gt_scale, pred_scale, masks, thresholds, dataset, preset, cost, window, optimizer, paths,
+def eval_cmd(pred, gt, gt_scale, pred_scale, masks, thresholds, confidence_path, dataset, preset, cost, window, optimizer, paths,
              p1, p2, lambda_ad, uniqueness, no_lr_check, no_subpixel, fill, compare, only_compare, scene_patterns, out, fmt,
              overwrite, quiet):
     """Evaluate disparity maps against ground truth.
@@ -83,8 +86,10 @@ def eval_cmd(pred, gt, gt_scale, pred_scale, masks, thresholds, dataset, preset,
     if dataset is None:
         if pred is None or gt is None:
             raise click.UsageError("give PRED and GT (one map), or --dataset DIR")
-        _single(pred, gt, gt_scale, pred_scale, masks, thresholds, fmt)
+        _single(pred, gt, gt_scale, pred_scale, masks, thresholds, fmt, confidence_path)
         return
+    if confidence_path is not None:
+        raise click.UsageError("--confidence applies to PRED GT, not to --dataset")
     if pred is not None or gt is not None:
         raise click.UsageError("give either PRED GT or --dataset DIR, not both")
     if masks or gt_scale is not None or pred_scale is not None:
@@ -96,7 +101,7 @@ def eval_cmd(pred, gt, gt_scale, pred_scale, masks, thresholds, dataset, preset,
     _dataset(dataset, kw, compare, only_compare, scene_patterns, thresholds, out, fmt, overwrite, quiet)
 
 
-def _single(pred, gt, gt_scale, pred_scale, masks, thresholds, fmt):
+def _single(pred, gt, gt_scale, pred_scale, masks, thresholds, fmt, confidence_path=None):
     from stereo.errors import InputError
     from stereo.evaluate.datasets import read_mask
     from stereo.evaluate.metrics import DEFAULT_THRESHOLDS, evaluate_regions
@@ -116,6 +121,29 @@ def _single(pred, gt, gt_scale, pred_scale, masks, thresholds, fmt):
         regions[name] = read_mask(path, shape=g.shape)
     res = evaluate_regions(p, g, regions, thresholds=tuple(thresholds) or DEFAULT_THRESHOLDS)
     click.echo(metrics_table(res, fmt=fmt), nl=False)
+    if confidence_path is not None:
+        click.echo(_confidence_report(confidence_path, p, g, regions, tuple(thresholds) or (2.0,)), nl=False)
+
+
+def _confidence_report(path, p, g, regions, thresholds) -> str:
+    """Sparsification AUC lines of a confidence map (one per region and threshold)."""
+    import numpy as np
+
+    from stereo.errors import InputError
+    from stereo.io.disparity import read_disparity
+    from stereo.refine.confidence import sparsification
+
+    c = read_disparity(path, scale=1.0)
+    if c.shape != g.shape:
+        raise InputError(f"--confidence {path!r} is {c.shape[1]}x{c.shape[0]} but GT is {g.shape[1]}x{g.shape[0]}")
+    err = np.abs(p.astype(np.float64) - g)
+    lines = []
+    for name, m in (regions or {"all": None}).items():
+        for t in thresholds:
+            s = sparsification(c, err, threshold=t, mask=m)
+            lines.append(f"confidence {name} bad-{t:g}: AUC {s['auc']:.4f} (optimal {s['optimal']:.4f}, random "
+                         f"{s['random']:.4f}) over {s['count']} pixels with a disparity and ground truth")
+    return "\n".join(lines) + "\n"
 
 
 def _method_name(kw):

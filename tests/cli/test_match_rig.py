@@ -102,3 +102,16 @@ def test_mask_and_roi(shared_data, tmp_path):
     res = stereo.match(L, R, ndisp=64, mask=mask, confidence=True)
     assert np.isnan(res.disparity[~mask]).all() and np.isfinite(res.disparity[mask]).mean() > 0.7
     assert np.isnan(res.confidence[~mask]).all()
+
+
+def test_eval_confidence(shared_data, tmp_path):
+    d = shared_data / "middlebury2014_evalQ" / "trainingQ" / "Teddy"
+    r = CliRunner().invoke(main, ["match", str(d / "im0.png"), str(d / "im1.png"), "--calib", str(d / "calib.txt"),
+                                  "-o", str(tmp_path / "d.pfm"), "--confidence", str(tmp_path / "c.npy")])
+    assert r.exit_code == 0, r.output
+    r = CliRunner().invoke(main, ["eval", str(tmp_path / "d.pfm"), str(d / "disp0GT.pfm"), "--confidence",
+                                  str(tmp_path / "c.npy")])
+    assert r.exit_code == 0, r.output
+    line = [ln for ln in r.output.splitlines() if ln.startswith("confidence all bad-2")][0]
+    auc, opt, rnd = (float(line.split(k)[1].split()[0].strip("(),")) for k in ("AUC", "optimal", "random"))
+    assert opt < auc < rnd  # better than a random order, worse than the ideal one
