@@ -67,15 +67,18 @@ class Rectification:
         """The 4x4 disparity-to-depth matrix of the rectified pair (None when uncalibrated)."""
         return None if self.rig is None else self.rig.disparity_to_depth_matrix()
 
-    def apply(self, left, right, *, interpolation: str = "cubic") -> tuple[np.ndarray, np.ndarray]:
+    def apply(self, left, right, *, interpolation: str = "linear") -> tuple[np.ndarray, np.ndarray]:
         """The rectified pair (float32, same channels as the inputs; 0 outside the original images).
 
         Parameters
         ----------
         left, right : numpy.ndarray
             Original images ``(H, W[, 3])`` of ``original_size``.
-        interpolation : {"cubic", "linear", "lanczos", "nearest"}
-            Image interpolation (one resampling from the original pixels).
+        interpolation : {"linear", "cubic", "lanczos", "nearest"}
+            Image interpolation (one resampling from the original pixels). Linear is the default: matching
+            the rectified pair with ``default`` scored better after it than after cubic or Lanczos on 3 of 4
+            synthetic unrectified pairs (MiddEval3 Adirondack 11.5 / 12.7 / 13.6 bad-2, Motorcycle
+            9.9 / 10.7 / 11.0, KITTI 2012 000070 13.7 / 15.0 / 15.4; Piano 23.9 / 23.7 / 24.2).
 
         Returns
         -------
@@ -200,6 +203,12 @@ def _canvas_size(fnew: float, fold: float, size: tuple[int, int]) -> tuple[int, 
 def rectify_rig(rig: Rig, *, alpha: float = 1.0, size: tuple[int, int] | None = None) -> Rectification:
     """Calibrated rectification of ``rig`` (``cv2.stereoRectify`` with ``CALIB_ZERO_DISPARITY``).
 
+    Bouguet's split (each camera turned by half the relative rotation) was measured against keeping the
+    left camera's orientation and turning only the right one (the left image then needs no resampling):
+    the split scored better on all five synthetic unrectified pairs tried (MiddEval3 Adirondack 11.5 / 13.0
+    bad-2, Jadeplant 21.4 / 57.0, Motorcycle 9.8 / 10.0, Piano 16.4 / 20.5, KITTI 2012 000070 15.1 / 16.2,
+    without row refinement), so only it is offered.
+
     Parameters
     ----------
     rig : Rig
@@ -273,6 +282,26 @@ def _apply_h(H, pts):
     return q[:, :2] / q[:, 2:3]
 
 
+def _shear_fix(H: np.ndarray, size) -> np.ndarray:
+    """Loop & Zhang's shearing transform ("Computing rectifying homographies for stereo vision", CVPR
+    1999, Section 5): ``x' = a x + b y``, rows unchanged (so a rectified pair stays rectified), chosen so
+    that the image's two midlines stay perpendicular and keep their length ratio."""
+    w, h = size
+    pts = np.array([[(w - 1) / 2, 0], [w - 1, (h - 1) / 2], [(w - 1) / 2, h - 1], [0, (h - 1) / 2]], np.float64)
+    a, b, c, d = _apply_h(H, pts)
+    x = b - d
+    y = c - a
+    den = h * w * (x[1] * y[0] - x[0] * y[1])
+    if abs(den) < 1e-12:
+        return H
+    sa = (h * h * x[1] ** 2 + w * w * y[1] ** 2) / den
+    sb = (h * h * x[0] * x[1] + w * w * y[0] * y[1]) / -den
+    if sa < 0:
+        sa, sb = -sa, -sb
+    S = np.array([[sa, sb, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]])
+    return S @ H
+
+
 def rectify_uncalibrated(left, right, *, ratio: float = 0.75, threshold: float = 1.0, min_inliers: int = 30,
                          rotation_fraction: float = 0.9, pts=None) -> Rectification:
     """Rectification of a pair without calibration, from the fundamental matrix of feature matches.
@@ -337,17 +366,23 @@ def rectify_uncalibrated(left, right, *, ratio: float = 0.75, threshold: float =
     if not ok:
         raise InputError("stereoRectifyUncalibrated failed on these matches (epipoles inside the images?)")
     H1, H2 = np.asarray(H1, np.float64), np.asarray(H2, np.float64)
-    # orientation: no mirror image, then positive disparities (a 180-degree turn of both flips their sign)
     c = np.array([[w / 2, h / 2], [w / 2 + 1, h / 2], [w / 2, h / 2 + 1]])
+    # a homography is defined up to scale: make w > 0 at the image centre (points in front)
+    H1 = H1 * np.sign(H1[2] @ [w / 2, h / 2, 1.0])
+    H2 = H2 * np.sign(H2[2] @ [w / 2, h / 2, 1.0])
+    # orientation: no mirror image (flip x of both), upright (turn both by 180 degrees). The sign of the
+    # baseline cannot be read from F (it is defined up to sign, and the chirality of an essential matrix
+    # with a guessed focal length flipped on KITTI pairs): LEFT is taken to be the left camera, as for a
+    # rectified pair, and the right image is shifted below so that disparities are positive
     q = _apply_h(H1, c)
-    jac = np.linalg.det(np.column_stack([q[1] - q[0], q[2] - q[0]]))
-    if jac < 0:
+    if np.linalg.det(np.column_stack([q[1] - q[0], q[2] - q[0]])) < 0:
         flip = np.diag([-1.0, 1.0, 1.0])
         H1, H2 = flip @ H1, flip @ H2
-    ql, qr = _apply_h(H1, pl_i), _apply_h(H2, pr_i)
-    if np.median(ql[:, 0] - qr[:, 0]) < 0:
+    q = _apply_h(H1, c)
+    if q[2, 1] < q[0, 1]:
         turn = np.diag([-1.0, -1.0, 1.0])
         H1, H2 = turn @ H1, turn @ H2
+    H1, H2 = _shear_fix(H1, (w, h)), _shear_fix(H2, (w, h))
     # one similarity for both: the left image keeps its area and lands on a canvas of the original size
     corners = np.array([[0, 0], [w - 1, 0], [w - 1, h - 1], [0, h - 1]], dtype=np.float64)
     cl = _apply_h(H1, corners)
@@ -387,19 +422,57 @@ def identity_rectification(size: tuple[int, int]) -> Rectification:
                          H1=np.eye(3), H2=np.eye(3))
 
 
-def _fit_rows(pr: np.ndarray, dy: np.ndarray, size) -> tuple[np.ndarray, np.ndarray]:
-    """Robust least squares of ``dy = c0 + c1 x' + c2 y'`` (x', y' centred and divided by the width): three
-    rounds dropping residuals above 3 scaled MADs (Huber-like trimming)."""
+#: the row models: (offset, tilt, vertical scale) columns of the fit used by each
+_ROW_MODELS = {"none": (), "offset": (0,), "rotation": (0, 1), "full": (0, 1, 2)}
+
+
+def _row_design(pr: np.ndarray, size) -> np.ndarray:
     w, h = size
-    A = np.column_stack([np.ones(len(dy)), (pr[:, 0] - w / 2) / w, (pr[:, 1] - h / 2) / w])
-    keep = np.ones(len(dy), bool)
+    return np.column_stack([np.ones(len(pr)), (pr[:, 0] - w / 2) / w, (pr[:, 1] - h / 2) / w])
+
+
+def _fit_rows(A: np.ndarray, dy: np.ndarray, cols) -> np.ndarray:
+    """Robust least squares of ``dy`` on the columns ``cols`` of ``A``: three rounds dropping residuals above
+    3 scaled MADs; the coefficients of the other columns are 0."""
     c = np.zeros(3)
+    if not cols:
+        return c
+    keep = np.ones(len(dy), bool)
     for _ in range(3):
-        c, *_ = np.linalg.lstsq(A[keep], dy[keep], rcond=None)
+        sol, *_ = np.linalg.lstsq(A[keep][:, list(cols)], dy[keep], rcond=None)
+        c[:] = 0.0
+        c[list(cols)] = sol
         res = dy - A @ c
         mad = 1.4826 * np.median(np.abs(res[keep] - np.median(res[keep]))) + 1e-3
         keep = np.abs(res) <= 3 * mad
-    return c, keep
+    return c
+
+
+def _choose_row_model(pr: np.ndarray, dy: np.ndarray, size) -> tuple[str, dict]:
+    """The row model that best predicts matches it was not fitted to: 4-fold cross-validation over spatial
+    blocks (a 4 x 4 grid of the image, folds interleaved), scored by the median absolute held-out residual.
+    A model must beat the simpler one by 2 % to be chosen, so a correction is applied only when it is
+    measurable."""
+    w, h = size
+    A = _row_design(pr, size)
+    bx = np.clip((pr[:, 0] / w * 4).astype(int), 0, 3)
+    by = np.clip((pr[:, 1] / h * 4).astype(int), 0, 3)
+    fold = (bx + 2 * (by % 2) + by // 2) % 4
+    scores = {}
+    for name, cols in _ROW_MODELS.items():
+        res = []
+        for k in range(4):
+            tr, te = fold != k, fold == k
+            if te.sum() == 0 or tr.sum() < 10:
+                continue
+            c = _fit_rows(A[tr], dy[tr], cols)
+            res.append(np.abs(dy[te] - A[te] @ c))
+        scores[name] = float(np.median(np.concatenate(res))) if res else float("inf")
+    best = "none"
+    for name in ("offset", "rotation", "full"):
+        if scores[name] < 0.98 * scores[best]:
+            best = name
+    return best, scores
 
 
 def refine_rows(rc: Rectification, left, right, *, interpolation: str = "linear", min_matches: int = 40,
@@ -448,14 +521,19 @@ def refine_rows(rc: Rectification, left, right, *, interpolation: str = "linear"
         out["reason"] = f"only {n} feature matches (need {min_matches})"
         return out
     w, h = rc.size
-    c, keep = _fit_rows(vd["pts_right"], vd["dy"], (w, h))
-    res = vd["dy"] - (c[0] + c[1] * (vd["pts_right"][:, 0] - w / 2) / w + c[2] * (vd["pts_right"][:, 1] - h / 2) / w)
+    model, scores = _choose_row_model(vd["pts_right"], vd["dy"], (w, h))
+    A = _row_design(vd["pts_right"], (w, h))
+    c = _fit_rows(A, vd["dy"], _ROW_MODELS[model])
+    res = vd["dy"] - A @ c
     corners = np.array([[0, 0], [w - 1, 0], [0, h - 1], [w - 1, h - 1]], dtype=np.float64)
-    model = c[0] + c[1] * (corners[:, 0] - w / 2) / w + c[2] * (corners[:, 1] - h / 2) / w
+    model_c = _row_design(corners, (w, h)) @ c
     # c1 pixels of row change over the width is a tilt of atan(c1 / W); c2 / W a relative vertical scale
-    out.update(offset=float(c[0]), rotation_deg=float(np.degrees(np.arctan2(c[1], w))), scale=float(c[2] / w),
-               max_correction=float(np.abs(model).max()), after=float(np.median(np.abs(res))),
-               coefficients=c.tolist())
+    out.update(model=model, scores=scores, offset=float(c[0]), rotation_deg=float(np.degrees(np.arctan2(c[1], w))),
+               scale=float(c[2] / w), max_correction=float(np.abs(model_c).max()),
+               after=float(np.median(np.abs(res))), coefficients=c.tolist())
+    if model == "none":
+        out["reason"] = "no row model predicts held-out matches better than none"
+        return out
     if out["max_correction"] < min_correction:
         out["reason"] = f"correction below {min_correction} px"
         return out

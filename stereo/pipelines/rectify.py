@@ -52,7 +52,7 @@ def _load_rig(rig, size):
 
 
 def rectify(left, right, *, rig: Rig | str | Path | None = None, alpha: float = 1.0,
-            interpolation: str = "cubic", refine_rows: bool | None = None, measure: bool = True,
+            interpolation: str = "linear", refine_rows: bool | None = None, measure: bool = True,
             progress: Callable[[int, int, str], None] | None = None) -> RectifyResult:
     """Rectify a stereo pair.
 
@@ -65,7 +65,7 @@ def rectify(left, right, *, rig: Rig | str | Path | None = None, alpha: float = 
         rectified from feature matches (uncalibrated; no metric depth).
     alpha : float
         Calibrated only: 0 keeps only pixels valid in both views, 1 every original pixel.
-    interpolation : {"cubic", "linear", "lanczos", "nearest"}
+    interpolation : {"linear", "cubic", "lanczos", "nearest"}
         Image resampling.
     refine_rows : bool, optional
         Correct the residual vertical disparity (offset + rotation + scale of the right image's rows) measured
