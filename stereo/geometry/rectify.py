@@ -282,6 +282,24 @@ def _apply_h(H, pts):
     return q[:, :2] / q[:, 2:3]
 
 
+def _jacobian(H: np.ndarray, x: float, y: float) -> np.ndarray:
+    q = _apply_h(H, np.array([[x, y], [x + 1.0, y], [x, y + 1.0]]))
+    return np.column_stack([q[1] - q[0], q[2] - q[0]])
+
+
+def _match_x_scale(H1: np.ndarray, H2: np.ndarray, size) -> np.ndarray:
+    """``H2`` followed by the x-only scaling (about the image centre's image) that gives the right image the
+    left one's aspect (x-column over y-column length of the Jacobian) at the centre."""
+    w, h = size
+    J1, J2 = _jacobian(H1, w / 2, h / 2), _jacobian(H2, w / 2, h / 2)
+    a1 = np.linalg.norm(J1[:, 0]) / np.linalg.norm(J1[:, 1])
+    a2 = np.linalg.norm(J2[:, 0]) / np.linalg.norm(J2[:, 1])
+    k = a1 / a2
+    x0 = _apply_h(H2, np.array([[w / 2, h / 2]]))[0, 0]
+    S = np.array([[k, 0.0, x0 * (1 - k)], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]])
+    return S @ H2
+
+
 def _shear_fix(H: np.ndarray, size) -> np.ndarray:
     """Loop & Zhang's shearing transform ("Computing rectifying homographies for stereo vision", CVPR
     1999, Section 5): ``x' = a x + b y``, rows unchanged (so a rectified pair stays rectified), chosen so
@@ -383,6 +401,9 @@ def rectify_uncalibrated(left, right, *, ratio: float = 0.75, threshold: float =
         turn = np.diag([-1.0, -1.0, 1.0])
         H1, H2 = turn @ H1, turn @ H2
     H1, H2 = _shear_fix(H1, (w, h)), _shear_fix(H2, (w, h))
+    # same horizontal scale in both images where they are looked at most (the centre): an x-only scaling
+    # of the right image keeps the rows, and windows then cover the same surface in both views
+    H2 = _match_x_scale(H1, H2, (w, h))
     # one similarity for both: the left image keeps its area and lands on a canvas of the original size
     corners = np.array([[0, 0], [w - 1, 0], [w - 1, h - 1], [0, h - 1]], dtype=np.float64)
     cl = _apply_h(H1, corners)
@@ -398,10 +419,11 @@ def rectify_uncalibrated(left, right, *, ratio: float = 0.75, threshold: float =
     size = (min(size[0], 2 * w), min(size[1], 2 * h))
     ql, qr = _apply_h(H1, pl_i), _apply_h(H2, pr_i)
     dx = ql[:, 0] - qr[:, 0]
-    lo = float(np.percentile(dx, 1))
-    if lo < 2.0:  # shift the right image so that the nearest-to-infinity matches keep a small positive disparity
+    lo, hi = (float(v) for v in np.percentile(dx, [1, 99]))
+    margin = 2.0 + 0.25 * (hi - lo)  # the farthest surfaces may have no feature: room below the matches
+    if lo < margin:  # shift the right image so that every disparity stays positive
         shift = np.eye(3)
-        shift[0, 2] = lo - 2.0
+        shift[0, 2] = lo - margin
         H2 = shift @ H2
         qr = _apply_h(H2, pr_i)
         dx = ql[:, 0] - qr[:, 0]
@@ -422,8 +444,11 @@ def identity_rectification(size: tuple[int, int]) -> Rectification:
                          H1=np.eye(3), H2=np.eye(3))
 
 
-#: the row models: (offset, tilt, vertical scale) columns of the fit used by each
-_ROW_MODELS = {"none": (), "offset": (0,), "rotation": (0, 1), "full": (0, 1, 2)}
+#: the row models: (offset, tilt, vertical scale) columns of the fit used by each. Offset + tilt without
+#: the scale term is not offered: on KITTI 2012 000070 (turned right camera, bench_rectify.py) the
+#: cross-validation picked it and bad-2 rose from 14.4 (no correction) to 18.4, against 16.3 with the full
+#: model; on the nine MiddEval3 scenes the full model was the best or within 0.1 of it.
+_ROW_MODELS = {"none": (), "offset": (0,), "full": (0, 1, 2)}
 
 
 def _row_design(pr: np.ndarray, size) -> np.ndarray:
@@ -469,7 +494,7 @@ def _choose_row_model(pr: np.ndarray, dy: np.ndarray, size) -> tuple[str, dict]:
             res.append(np.abs(dy[te] - A[te] @ c))
         scores[name] = float(np.median(np.concatenate(res))) if res else float("inf")
     best = "none"
-    for name in ("offset", "rotation", "full"):
+    for name in ("offset", "full"):
         if scores[name] < 0.98 * scores[best]:
             best = name
     return best, scores
