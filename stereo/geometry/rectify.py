@@ -420,12 +420,17 @@ def rectify_uncalibrated(left, right, *, ratio: float = 0.75, threshold: float =
     ql, qr = _apply_h(H1, pl_i), _apply_h(H2, pr_i)
     dx = ql[:, 0] - qr[:, 0]
     lo, hi = (float(v) for v in np.percentile(dx, [1, 99]))
-    margin = 2.0 + 0.25 * (hi - lo)  # the farthest surfaces may have no feature: room below the matches
-    if lo < margin:  # shift the right image so that every disparity stays positive
+    # the farthest surfaces may carry no feature (Jadeplant's background lay 40 px below the matches'
+    # 1st percentile): leave room of the matches' whole span below them. The left image moves right on a
+    # wider canvas (moving the right image left would push right pixels out of the canvas)
+    margin = 2.0 + (hi - lo)
+    if lo < margin:
+        s_ = float(np.ceil(margin - lo))
         shift = np.eye(3)
-        shift[0, 2] = lo - margin
-        H2 = shift @ H2
-        qr = _apply_h(H2, pr_i)
+        shift[0, 2] = s_
+        H1 = shift @ H1
+        size = (min(size[0] + int(s_), 3 * w), size[1])
+        ql = _apply_h(H1, pl_i)
         dx = ql[:, 0] - qr[:, 0]
     dy = ql[:, 1] - qr[:, 1]
     report = {"matches": int(len(pl)), "inliers": n_in, "residual_dy": float(np.median(np.abs(dy))),
