@@ -16,6 +16,7 @@ COMMANDS = {
     "fuse": ("cli.fuse", "fuse", "Fuse depth maps into a mesh (TSDF)."),
     "hull": ("cli.hull", "hull", "Visual hull / space carving from posed silhouettes."),
     "denoise": ("cli.denoise", "denoise", "Denoise a depth or disparity map (quadratic, TV, Huber)."),
+    "render": ("cli.render", "render", "Picture of a mesh or point cloud PLY (fuse, hull, sweep --ply)."),
 }
 
 

@@ -1,0 +1,184 @@
+"""numba kernels of :mod:`stereo.render`: triangle rasterisation and point splatting with a z-buffer.
+
+Both kernels work on row bands of the image (``prange`` over bands: every band owns its rows of ``depth``
+and ``image``, so results do not depend on the thread count). Inside a band the primitives are drawn in
+their input order; a pixel takes a primitive only when its depth is strictly smaller than the stored one,
+so ties keep the first primitive, in every band alike.
+
+Camera-frame vertices ``(x, y, z)`` project to pixel ``u = fx x / z + s y / z + cx``, ``v = fy y / z + cy``
+(the centre of the top-left pixel at (0, 0)). Triangles are two-sided. Depth and colour are interpolated
+perspective-correctly (barycentric weights over ``1 / z``). Triangles that cross the near plane
+``z = near`` are clipped against it (Sutherland-Hodgman with one plane: a triangle or a quad, drawn as
+one or two triangles); parts behind it are not drawn.
+"""
+
+from __future__ import annotations
+
+import numba as nb
+import numpy as np
+
+from .._config import JIT, PJIT
+
+
+@nb.njit(**JIT)
+def _fill_triangle(u0, v0, z0, c0r, c0g, c0b, u1, v1, z1, c1r, c1g, c1b, u2, v2, z2, c2r, c2g, c2b,
+                   r_lo, r_hi, depth, image):
+    """Draw one projected triangle into rows ``r_lo .. r_hi - 1`` (z-buffered, two-sided)."""
+    w = depth.shape[1]
+    area = (u1 - u0) * (v2 - v0) - (u2 - u0) * (v1 - v0)
+    if area == 0.0 or area != area:
+        return
+    umin = min(u0, min(u1, u2))
+    umax = max(u0, max(u1, u2))
+    vmin = min(v0, min(v1, v2))
+    vmax = max(v0, max(v1, v2))
+    c_lo = max(int(np.ceil(umin)), 0)
+    c_hi = min(int(np.floor(umax)), w - 1)
+    rr_lo = max(int(np.ceil(vmin)), r_lo)
+    rr_hi = min(int(np.floor(vmax)), r_hi - 1)
+    if c_lo > c_hi or rr_lo > rr_hi:
+        return
+    inv_area = 1.0 / area
+    # a pixel centre on a shared edge may fall a rounding error outside both triangles: accept that much
+    eps = -1e-9
+    iz0 = 1.0 / z0
+    iz1 = 1.0 / z1
+    iz2 = 1.0 / z2
+    for r in range(rr_lo, rr_hi + 1):
+        y = float(r)
+        for c in range(c_lo, c_hi + 1):
+            x = float(c)
+            w0 = ((u2 - u1) * (y - v1) - (v2 - v1) * (x - u1)) * inv_area
+            w1 = ((u0 - u2) * (y - v2) - (v0 - v2) * (x - u2)) * inv_area
+            w2 = 1.0 - w0 - w1
+            if w0 < eps or w1 < eps or w2 < eps:
+                continue
+            iz = w0 * iz0 + w1 * iz1 + w2 * iz2
+            if iz <= 0.0:
+                continue
+            z = 1.0 / iz
+            if z < depth[r, c]:
+                depth[r, c] = z
+                a0 = w0 * iz0 * z
+                a1 = w1 * iz1 * z
+                a2 = w2 * iz2 * z
+                image[r, c, 0] = a0 * c0r + a1 * c1r + a2 * c2r
+                image[r, c, 1] = a0 * c0g + a1 * c1g + a2 * c2g
+                image[r, c, 2] = a0 * c0b + a1 * c1b + a2 * c2b
+
+
+@nb.njit(**JIT)
+def _project(x, y, z, fx, fy, s, cx, cy):
+    return fx * x / z + s * y / z + cx, fy * y / z + cy
+
+
+@nb.njit(**JIT)
+def _clipped_triangle(xyz, rgb, i0, i1, i2, fx, fy, s, cx, cy, near, r_lo, r_hi, depth, image, poly):
+    """Clip triangle (i0, i1, i2) against ``z >= near`` into ``poly`` (4 x 6: x y z r g b) and draw it."""
+    n = 0
+    idx = (i0, i1, i2)
+    for k in range(3):
+        a = idx[k]
+        b = idx[(k + 1) % 3]
+        za = xyz[a, 2]
+        zb = xyz[b, 2]
+        if za >= near:
+            poly[n, 0] = xyz[a, 0]
+            poly[n, 1] = xyz[a, 1]
+            poly[n, 2] = za
+            poly[n, 3] = rgb[a, 0]
+            poly[n, 4] = rgb[a, 1]
+            poly[n, 5] = rgb[a, 2]
+            n += 1
+        if (za >= near) != (zb >= near):
+            t = (near - za) / (zb - za)
+            poly[n, 0] = xyz[a, 0] + t * (xyz[b, 0] - xyz[a, 0])
+            poly[n, 1] = xyz[a, 1] + t * (xyz[b, 1] - xyz[a, 1])
+            poly[n, 2] = near
+            for j in range(3):
+                poly[n, 3 + j] = rgb[a, j] + t * (rgb[b, j] - rgb[a, j])
+            n += 1
+    for k in range(1, n - 1):
+        ua, va = _project(poly[0, 0], poly[0, 1], poly[0, 2], fx, fy, s, cx, cy)
+        ub, vb = _project(poly[k, 0], poly[k, 1], poly[k, 2], fx, fy, s, cx, cy)
+        uc, vc = _project(poly[k + 1, 0], poly[k + 1, 1], poly[k + 1, 2], fx, fy, s, cx, cy)
+        _fill_triangle(ua, va, poly[0, 2], poly[0, 3], poly[0, 4], poly[0, 5],
+                       ub, vb, poly[k, 2], poly[k, 3], poly[k, 4], poly[k, 5],
+                       uc, vc, poly[k + 1, 2], poly[k + 1, 3], poly[k + 1, 4], poly[k + 1, 5],
+                       r_lo, r_hi, depth, image)
+
+
+@nb.njit(**PJIT)
+def raster_mesh(xyz, uv, rgb, faces, fx, fy, s, cx, cy, near, band, depth, image):
+    """Z-buffered triangles.
+
+    ``xyz`` (N, 3) float64 camera-frame vertices, ``uv`` (N, 2) float64 their projections (any value where
+    ``z < near``), ``rgb`` (N, 3) float64 vertex colours, ``faces`` (F, 3) int32; ``depth`` (H, W) float64
+    filled with +inf and ``image`` (H, W, 3) float32 are updated in place, rows in bands of ``band``.
+    """
+    h = depth.shape[0]
+    nb_bands = (h + band - 1) // band
+    for b in nb.prange(nb_bands):
+        r_lo = b * band
+        r_hi = min(r_lo + band, h)
+        poly = np.empty((4, 6))
+        for f in range(faces.shape[0]):
+            i0 = faces[f, 0]
+            i1 = faces[f, 1]
+            i2 = faces[f, 2]
+            z0 = xyz[i0, 2]
+            z1 = xyz[i1, 2]
+            z2 = xyz[i2, 2]
+            if z0 < near and z1 < near and z2 < near:
+                continue
+            if z0 >= near and z1 >= near and z2 >= near:
+                v0 = uv[i0, 1]
+                v1 = uv[i1, 1]
+                v2 = uv[i2, 1]
+                if max(v0, max(v1, v2)) < r_lo or min(v0, min(v1, v2)) > r_hi - 1:
+                    continue
+                _fill_triangle(uv[i0, 0], v0, z0, rgb[i0, 0], rgb[i0, 1], rgb[i0, 2],
+                               uv[i1, 0], v1, z1, rgb[i1, 0], rgb[i1, 1], rgb[i1, 2],
+                               uv[i2, 0], v2, z2, rgb[i2, 0], rgb[i2, 1], rgb[i2, 2],
+                               r_lo, r_hi, depth, image)
+            else:
+                _clipped_triangle(xyz, rgb, i0, i1, i2, fx, fy, s, cx, cy, near, r_lo, r_hi, depth, image, poly)
+
+
+@nb.njit(**PJIT)
+def splat_points(uv, z, rad, rgb, near, band, depth, image):
+    """Z-buffered flat discs: point ``i`` at pixel ``uv[i]`` (u, v), depth ``z[i]``, covers the pixel
+    centres within ``rad[i]`` pixels and always its nearest pixel. Points with ``z < near`` are skipped.
+    ``depth`` (H, W) float64 filled with +inf and ``image`` (H, W, 3) float32 are updated in place."""
+    h, w = depth.shape
+    nb_bands = (h + band - 1) // band
+    for b in nb.prange(nb_bands):
+        r_lo = b * band
+        r_hi = min(r_lo + band, h)
+        for i in range(uv.shape[0]):
+            zi = z[i]
+            if not (zi >= near):
+                continue
+            u = uv[i, 0]
+            v = uv[i, 1]
+            rr = rad[i]
+            if v + rr < r_lo - 0.5 or v - rr > r_hi - 0.5 or u + rr < -0.5 or u - rr > w - 0.5:
+                continue
+            rc = int(np.floor(v + 0.5))
+            cc = int(np.floor(u + 0.5))
+            ra = max(min(int(np.ceil(v - rr)), rc), r_lo)
+            rb = min(max(int(np.floor(v + rr)), rc), r_hi - 1)
+            ca = max(min(int(np.ceil(u - rr)), cc), 0)
+            cb = min(max(int(np.floor(u + rr)), cc), w - 1)
+            r2 = rr * rr
+            for r in range(ra, rb + 1):
+                dy = r - v
+                for c in range(ca, cb + 1):
+                    dx = c - u
+                    if dx * dx + dy * dy > r2 and not (r == rc and c == cc):
+                        continue
+                    if zi < depth[r, c]:
+                        depth[r, c] = zi
+                        image[r, c, 0] = rgb[i, 0]
+                        image[r, c, 1] = rgb[i, 1]
+                        image[r, c, 2] = rgb[i, 2]
