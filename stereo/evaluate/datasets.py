@@ -21,6 +21,10 @@ MiddEval3 (2014)                ``im0.png im1.png disp0GT.pfm [mask0nocc.png cal
 KITTI 2012 [``kitti-2012``]     a folder with ``colored_0/ colored_1/`` (or ``image_0/ 1/``)   value / 256, 0 =
                                 and ``disp_occ/ [disp_noc/] [calib/]``; frames ``NNNNNN_10``  unknown
 KITTI 2015 [``kitti-2015``]     ``image_2/ image_3/ disp_occ_0/ [disp_noc_0/]``              value / 256
+FlyingThings3D (SceneFlow)      a folder with ``frames_cleanpass/`` (else                    pixels (PFM),
+[``flyingthings3d``]            ``frames_finalpass/``) and ``disparity/``; frames            dense
+                                ``<split>/<letter>/<seq>/{left,right}/NNNN.png`` and
+                                ``disparity/<same>/left/NNNN.pfm`` [``right/NNNN.pfm``]
 ==============================  ===========================================================  ================
 
 Regions (``Scene.masks``, bool (H, W), always within the known ground truth): ``nonocc``, ``all`` and,
@@ -382,7 +386,8 @@ def _detect_folder(folder: Path, names: set[str], name: str) -> list[Scene]:
     l, r, g = f("scene1.row3.col3"), f("scene1.row3.col4"), f("truedisp.row3.col3")
     if l and r and g:
         return [Scene(name, "middlebury-2001", folder, {"left": l, "right": r, "gt": g}, gt_scale=16.0)]
-    return _detect_kitti(folder, names, name)
+    found = _detect_kitti(folder, names, name)
+    return found or _detect_flyingthings(folder, names, name)
 
 
 def _size_scale_2005(left: Path) -> float:
@@ -435,6 +440,43 @@ def _detect_kitti(folder: Path, names: set[str], name: str) -> list[Scene]:
     return []
 
 
+#: FlyingThings3D image passes, in order of preference (Mayer et al., CVPR 2016)
+_FT3D_PASSES = ("frames_cleanpass", "frames_finalpass")
+
+
+def _detect_flyingthings(folder: Path, names: set[str], name: str) -> list[Scene]:
+    """SceneFlow FlyingThings3D: ``frames_cleanpass/`` (or ``frames_finalpass/``) beside ``disparity/``,
+    one scene per ``disparity/**/left/NNNN.pfm`` whose two views exist (the right-view disparity
+    ``right/NNNN.pfm`` is used for the occlusions when present)."""
+    if "disparity" not in names or not (folder / "disparity").is_dir():
+        return []
+    frames = next((folder / p for p in _FT3D_PASSES if p in names and (folder / p).is_dir()), None)
+    if frames is None:
+        return []
+    scenes = []
+    for gt in sorted((folder / "disparity").rglob("left/*.pfm")):
+        rel = gt.parent.parent.relative_to(folder / "disparity")  # e.g. TRAIN/A/0000
+        seq = frames / rel
+        left = _find(seq / "left", _listdir(seq / "left"), gt.stem, (".png", ".webp", ".jpg"))
+        right = _find(seq / "right", _listdir(seq / "right"), gt.stem, (".png", ".webp", ".jpg"))
+        if left is None or right is None:
+            continue
+        files = {"left": left, "right": right, "gt": gt}
+        gt_r = gt.parent.parent / "right" / gt.name
+        if gt_r.is_file():
+            files["gt_right"] = gt_r
+        sname = "/".join(x for x in (name, rel.as_posix(), gt.stem) if x)
+        scenes.append(Scene(sname, "flyingthings3d", folder, files, gt_scale=1.0))
+    return scenes
+
+
+def _listdir(p: Path) -> set[str]:
+    try:
+        return set(os.listdir(p))
+    except OSError:
+        return set()
+
+
 def find_scenes(root: str | os.PathLike) -> list[Scene]:
     """Every scene under ``root`` (recursively, in sorted order), or FormatError if there is none.
 
@@ -454,14 +496,14 @@ def find_scenes(root: str | os.PathLike) -> list[Scene]:
         rel = d.relative_to(rp).as_posix()
         name = rp.resolve().name if rel == "." else rel
         found = _detect_folder(d, set(filenames) | set(dirnames), name)
-        if found and found[0].kind.startswith("kitti"):
+        if found and (found[0].kind.startswith("kitti") or found[0].kind == "flyingthings3d"):
             dirnames[:] = []  # the image / disparity subfolders hold no further scenes
         scenes.extend(found)
     if not scenes:
         raise FormatError(
             f"no recognisable stereo scene under {str(rp)!r}; expected Middlebury (imL/imR/groundtruth, im2/im6/disp2, "
-            f"view1/view5/disp1, im0/im1/disp0GT.pfm, Tsukuba scene1.row3.col3/truedisp) or KITTI "
-            f"(colored_0|image_2 + disp_occ|disp_occ_0) folders"
+            f"view1/view5/disp1, im0/im1/disp0GT.pfm, Tsukuba scene1.row3.col3/truedisp), KITTI "
+            f"(colored_0|image_2 + disp_occ|disp_occ_0) or FlyingThings3D (frames_cleanpass + disparity) folders"
         )
     return scenes
 

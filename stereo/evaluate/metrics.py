@@ -42,6 +42,7 @@ BENCHMARK_METRIC = {
     "middeval3": "bad-2",
     "kitti-2012": "D1",
     "kitti-2015": "D1",
+    "flyingthings3d": "bad-1",
 }
 
 

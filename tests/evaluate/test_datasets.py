@@ -210,3 +210,56 @@ def test_shared_data_scenes(shared_data):
                  "kitti2015/training/000000"):
         err = _photometric_error(by[name])
         assert err < 12, (name, err)
+
+
+def _flyingthings(root, writer, seq="TRAIN/A/0000", frame="0006", right_gt=False):
+    from stereo.io.disparity import write_pfm
+
+    for view, img in (("left", writer.left), ("right", writer.right)):
+        d = root / "frames_cleanpass" / seq / view
+        d.mkdir(parents=True, exist_ok=True)
+        cv2.imwrite(str(d / f"{frame}.png"), img[:, :, ::-1])
+    g = root / "disparity" / seq / "left"
+    g.mkdir(parents=True, exist_ok=True)
+    write_pfm(g / f"{frame}.pfm", np.where(np.isfinite(writer.dl), writer.dl, np.inf).astype(np.float32))
+    if right_gt:
+        (g.parent / "right").mkdir(exist_ok=True)
+        write_pfm(g.parent / "right" / f"{frame}.pfm",
+                  np.where(np.isfinite(writer.dr), writer.dr, np.inf).astype(np.float32))
+
+
+def test_flyingthings3d_layout(tmp_path, writer):
+    root = tmp_path / "ft3d"
+    _flyingthings(root, writer)
+    _flyingthings(root, writer, seq="TRAIN/B/0749", frame="0015", right_gt=True)
+    (root / "frames_cleanpass" / "TRAIN" / "B" / "0749" / "right" / "0015.png").rename(
+        root / "frames_cleanpass" / "TRAIN" / "B" / "0749" / "right" / "0016.png")  # one view missing: no scene
+    _flyingthings(root, writer, seq="TEST/C/0001", frame="0007", right_gt=True)
+    scs = find_scenes(tmp_path)
+    assert [s.name for s in scs] == ["ft3d/TEST/C/0001/0007", "ft3d/TRAIN/A/0000/0006"]
+    a, b = scs[1], scs[0]
+    assert a.kind == "flyingthings3d" and a.metric == "bad-1" and a.gt_scale == 1
+    assert np.array_equal(a.left, writer.left.astype(np.float32))
+    assert np.array_equal(a.right, writer.right.astype(np.float32))
+    assert _known_equal(a.gt, writer.dl)
+    assert "gt_right" not in a.files and b.files["gt_right"].name == "0007.pfm"
+    assert set(a.masks) == {"nonocc", "all", "disc"} and a.derived == ("nonocc", "all", "disc")
+    # the square at 7 px hides the background to its left in the right view (4 px; the one whose match
+    # lands exactly on the square's edge pixel counts as visible in the forward warp): occluded in both
+    occ = writer.dl.shape[1] // 3 - 3, writer.dl.shape[1] // 3
+    rows = slice(writer.dl.shape[0] // 4 + 1, 3 * writer.dl.shape[0] // 4 - 1)
+    for s in (a, b):
+        assert not s.masks["nonocc"][rows, occ[0]:occ[1]].any()
+        assert s.masks["nonocc"][rows, occ[1]:occ[1] + 10].all()
+    assert a.ndisp == 16 and a.min_disp == 0
+
+
+def test_shared_flyingthings3d(shared_data):
+    scs = find_scenes(shared_data / "flyingthings3d_samples")
+    assert [s.name for s in scs] == ["flyingthings3d_samples/TRAIN/A/0000/0006",
+                                     "flyingthings3d_samples/TRAIN/B/0749/0015"]
+    for s in scs:
+        assert s.left.shape == (540, 960, 3) and np.isfinite(s.gt).all() and s.gt.min() > 0
+        assert 0.7 < s.masks["nonocc"].mean() < 0.95
+        assert _photometric_error(s) < 12
+    assert scs[0].ndisp == 160 and scs[1].ndisp == 96  # GT maxima 152.1 and 94.9 px
