@@ -111,10 +111,14 @@ def _background(bg) -> np.ndarray:
     return b
 
 
-def _check_camera(camera) -> Camera:
+def _check_common(vertices, colors, normals, camera, color, supersample, background):
+    """The checks both drawing functions share: model arrays, camera, colour mode, supersampling, background."""
+    v, c, nr = _check_model(vertices, colors, normals)
     if not isinstance(camera, Camera):
         raise InputError(f"camera must be a stereo.geometry.camera.Camera, got {type(camera).__name__}")
-    return camera
+    color_mode = check_choice(color, "color", {k: k for k in COLOR_MODES})
+    ss = check_int(supersample, "supersample", minimum=1, maximum=8)
+    return v, c, nr, camera, color_mode, ss, _background(background)
 
 
 # ------------------------------------------------------------------------------------------ shading
@@ -281,11 +285,8 @@ def render_mesh(vertices: Any, faces: Any, camera: Camera, *, colors: Any = None
         ``image`` (H, W, 3) uint8, ``depth`` (H, W) float32 (NaN = background).
     """
     t0 = time.perf_counter()
-    v, c, nr = _check_model(vertices, colors, normals)
-    cam = _check_camera(camera)
-    color_mode = check_choice(color, "color", {k: k for k in COLOR_MODES})
-    ss = check_int(supersample, "supersample", minimum=1, maximum=8)
-    bg = _background(background)
+    v, c, nr, cam, color_mode, ss, bg = _check_common(vertices, colors, normals, camera, color, supersample,
+                                                      background)
     f = _triangles(faces, len(v))
     finite = np.isfinite(v).all(axis=1)
     if not finite.all():
@@ -340,11 +341,8 @@ def render_points(points: Any, camera: Camera, *, colors: Any = None, normals: A
         is the radius used.
     """
     t0 = time.perf_counter()
-    v, c, nr = _check_model(points, colors, normals)
-    cam = _check_camera(camera)
-    color_mode = check_choice(color, "color", {k: k for k in COLOR_MODES})
-    ss = check_int(supersample, "supersample", minimum=1, maximum=8)
-    bg = _background(background)
+    v, c, nr, cam, color_mode, ss, bg = _check_common(points, colors, normals, camera, color, supersample,
+                                                      background)
     finite = np.isfinite(v).all(axis=1)
     if not finite.all():
         v, c = v[finite], None if c is None else c[finite]
