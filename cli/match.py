@@ -75,8 +75,10 @@ def match_kwargs(preset, cost, window, optimizer, paths, p1, p2, lambda_ad, uniq
                    "value = disparity x --scale, 0 = invalid) or .npy (float32, NaN = invalid).")
 @click.option("--ndisp", type=int, default=None,
               help="Number of disparities searched, in pixels (default: from --calib, else estimated from "
-                   "sparse feature matches).")
-@click.option("--min-disp", type=int, default=None, help="Smallest disparity searched, in pixels (default 0).")
+                   "a coarse dense match of the pair reduced to about 200 px wide).")
+@click.option("--min-disp", type=int, default=None,
+              help="Smallest disparity searched, in pixels (default 0; with neither --ndisp nor --calib, "
+                   "from the same estimate).")
 @click.option("--calib", type=click.Path(dir_okay=False), default=None,
               help="Middlebury calib.txt: sets the disparity range and enables --depth/--ply in millimetres.")
 @click.option("--focal", type=float, default=None, help="Focal length in pixels (for --depth/--ply without --calib).")

@@ -13,10 +13,10 @@ BACKGROUNDS = {"white": (255, 255, 255), "black": (0, 0, 0), "gray": (128, 128, 
 
 
 @click.command("render")
-@click.argument("model", type=click.Path(exists=True, dir_okay=False))
+@click.argument("model", type=click.Path(dir_okay=False))
 @click.option("-o", "--output", required=True, type=click.Path(dir_okay=False),
               help="Picture to write (PNG, JPEG, ... by extension).")
-@click.option("--cameras", type=click.Path(exists=True), default=None,
+@click.option("--cameras", type=click.Path(), default=None,
               help="View from a camera of this file (Middlebury *_par.txt, COLMAP text model, cameras.json).")
 @click.option("--view", "view_name", default=None, metavar="NAME",
               help="Camera of --cameras to view from (image name or its stem; default: the first).")

@@ -65,7 +65,9 @@ def test_points_from_a_camera_file(files, tmp_path):
 def test_bad_inputs(files, tmp_path):
     out = tmp_path / "x.png"
     cases = [
-        ((tmp_path / "missing.ply", "-o", out), 2, "does not exist"),
+        ((tmp_path / "missing.ply", "-o", out), 1, "missing.ply"),
+        ((files / "cube.ply", "-o", out, "--cameras", tmp_path / "none.json"), 1, "does not exist"),
+        ((tmp_path, "-o", out), 2, "is a directory"),
         ((files / "empty.ply", "-o", out), 1, "no vertices"),
         ((files / "cube.ply", "-o", out, "--cameras", files / "cams.json", "--view", "side"), 1, "unknown camera 'side'"),
         ((files / "cube.ply", "-o", out, "--size", "0x10"), 1, "width must be at least 1"),
