@@ -152,8 +152,9 @@ def _vertex_rgb(v, colors, normals, camera: Camera, color: str, shading: bool) -
         raise InputError("color 'normal' needs normals, and the model has none (points without normals)")
     n = None
     if normals is not None:
-        ln = np.linalg.norm(normals, axis=1, keepdims=True)
-        n = np.divide(normals, ln, out=np.zeros_like(normals), where=ln > 0)
+        nf = np.where(np.isfinite(normals).all(axis=1, keepdims=True), normals, 0.0)  # bad normals: unlit
+        ln = np.linalg.norm(nf, axis=1, keepdims=True)
+        n = np.divide(nf, ln, out=np.zeros_like(nf), where=ln > 0)
         to_cam = camera.center - v
         lt = np.linalg.norm(to_cam, axis=1, keepdims=True)
         to_cam = np.divide(to_cam, lt, out=np.zeros_like(to_cam), where=lt > 0)

@@ -263,3 +263,17 @@ def test_point_spacing_of_a_grid():
     X, Y = np.meshgrid(g, g)
     pts = np.stack([X.ravel(), Y.ravel(), 0.3 * X.ravel()], 1)  # a slanted plane
     assert 0.008 < point_spacing(pts) < 0.016
+
+
+def test_non_finite_vertices_and_normals_are_skipped():
+    a, d = 0.2025, 1.0
+    v = np.array([[-a, -a, d], [a, -a, d], [a, a, d], [-a, a, d], [np.nan, 0, 1]])
+    n = np.array([[0, 0, -1.0]] * 4 + [[np.nan, 0, 0]])
+    res = render_mesh(v, [[0, 1, 2], [0, 2, 3], [0, 1, 4]], _cam(), normals=n)
+    ref = render_mesh(v[:4], [[0, 1, 2], [0, 2, 3]], _cam(), normals=n[:4])
+    np.testing.assert_array_equal(res.image, ref.image)
+    n[0] = np.nan  # an unusable normal leaves its vertex unlit (ambient), never NaN colours
+    dark = render_mesh(v[:4], [[0, 1, 2], [0, 2, 3]], _cam(), normals=n[:4])
+    assert dark.image.min() >= round(200 * 0.3) - 1
+    pts = render_points(v, _cam(), radius=0.01)
+    assert pts.options["points"] == 4
