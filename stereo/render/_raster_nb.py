@@ -7,9 +7,8 @@ so ties keep the first primitive, in every band alike.
 
 Camera-frame vertices ``(x, y, z)`` project to pixel ``u = fx x / z + s y / z + cx``, ``v = fy y / z + cy``
 (the centre of the top-left pixel at (0, 0)). Triangles are two-sided. Depth and colour are interpolated
-perspective-correctly (barycentric weights over ``1 / z``). Triangles that cross the near plane
-``z = near`` are clipped against it (Sutherland-Hodgman with one plane: a triangle or a quad, drawn as
-one or two triangles); parts behind it are not drawn.
+perspective-correctly (barycentric weights over ``1 / z``). Triangles reach the kernel in front of the
+near plane: :mod:`stereo.render.raster` clips the others first.
 """
 
 from __future__ import annotations
@@ -67,82 +66,32 @@ def _fill_triangle(u0, v0, z0, c0r, c0g, c0b, u1, v1, z1, c1r, c1g, c1b, u2, v2,
                 image[r, c, 2] = a0 * c0b + a1 * c1b + a2 * c2b
 
 
-@nb.njit(**JIT)
-def _project(x, y, z, fx, fy, s, cx, cy):
-    return fx * x / z + s * y / z + cx, fy * y / z + cy
-
-
-@nb.njit(**JIT)
-def _clipped_triangle(xyz, rgb, i0, i1, i2, fx, fy, s, cx, cy, near, r_lo, r_hi, depth, image, poly):
-    """Clip triangle (i0, i1, i2) against ``z >= near`` into ``poly`` (4 x 6: x y z r g b) and draw it."""
-    n = 0
-    idx = (i0, i1, i2)
-    for k in range(3):
-        a = idx[k]
-        b = idx[(k + 1) % 3]
-        za = xyz[a, 2]
-        zb = xyz[b, 2]
-        if za >= near:
-            poly[n, 0] = xyz[a, 0]
-            poly[n, 1] = xyz[a, 1]
-            poly[n, 2] = za
-            poly[n, 3] = rgb[a, 0]
-            poly[n, 4] = rgb[a, 1]
-            poly[n, 5] = rgb[a, 2]
-            n += 1
-        if (za >= near) != (zb >= near):
-            t = (near - za) / (zb - za)
-            poly[n, 0] = xyz[a, 0] + t * (xyz[b, 0] - xyz[a, 0])
-            poly[n, 1] = xyz[a, 1] + t * (xyz[b, 1] - xyz[a, 1])
-            poly[n, 2] = near
-            for j in range(3):
-                poly[n, 3 + j] = rgb[a, j] + t * (rgb[b, j] - rgb[a, j])
-            n += 1
-    for k in range(1, n - 1):
-        ua, va = _project(poly[0, 0], poly[0, 1], poly[0, 2], fx, fy, s, cx, cy)
-        ub, vb = _project(poly[k, 0], poly[k, 1], poly[k, 2], fx, fy, s, cx, cy)
-        uc, vc = _project(poly[k + 1, 0], poly[k + 1, 1], poly[k + 1, 2], fx, fy, s, cx, cy)
-        _fill_triangle(ua, va, poly[0, 2], poly[0, 3], poly[0, 4], poly[0, 5],
-                       ub, vb, poly[k, 2], poly[k, 3], poly[k, 4], poly[k, 5],
-                       uc, vc, poly[k + 1, 2], poly[k + 1, 3], poly[k + 1, 4], poly[k + 1, 5],
-                       r_lo, r_hi, depth, image)
-
-
 @nb.njit(**PJIT)
-def raster_mesh(xyz, uv, rgb, faces, fx, fy, s, cx, cy, near, band, depth, image):
-    """Z-buffered triangles.
+def raster_mesh(uv, z, rgb, faces, band, depth, image):
+    """Z-buffered triangles, every vertex in front of the near plane (the wrapper clips).
 
-    ``xyz`` (N, 3) float64 camera-frame vertices, ``uv`` (N, 2) float64 their projections (any value where
-    ``z < near``), ``rgb`` (N, 3) float64 vertex colours, ``faces`` (F, 3) int32; ``depth`` (H, W) float64
-    filled with +inf and ``image`` (H, W, 3) float32 are updated in place, rows in bands of ``band``.
+    ``uv`` (N, 2) float64 pixel positions, ``z`` (N,) float64 camera-frame depths (> 0), ``rgb`` (N, 3)
+    float64 vertex colours, ``faces`` (F, 3) int32; ``depth`` (H, W) float64 filled with +inf and ``image``
+    (H, W, 3) float32 are updated in place, rows in bands of ``band``.
     """
     h = depth.shape[0]
     nb_bands = (h + band - 1) // band
     for b in nb.prange(nb_bands):
         r_lo = b * band
         r_hi = min(r_lo + band, h)
-        poly = np.empty((4, 6))
         for f in range(faces.shape[0]):
             i0 = faces[f, 0]
             i1 = faces[f, 1]
             i2 = faces[f, 2]
-            z0 = xyz[i0, 2]
-            z1 = xyz[i1, 2]
-            z2 = xyz[i2, 2]
-            if z0 < near and z1 < near and z2 < near:
+            v0 = uv[i0, 1]
+            v1 = uv[i1, 1]
+            v2 = uv[i2, 1]
+            if max(v0, max(v1, v2)) < r_lo or min(v0, min(v1, v2)) > r_hi - 1:
                 continue
-            if z0 >= near and z1 >= near and z2 >= near:
-                v0 = uv[i0, 1]
-                v1 = uv[i1, 1]
-                v2 = uv[i2, 1]
-                if max(v0, max(v1, v2)) < r_lo or min(v0, min(v1, v2)) > r_hi - 1:
-                    continue
-                _fill_triangle(uv[i0, 0], v0, z0, rgb[i0, 0], rgb[i0, 1], rgb[i0, 2],
-                               uv[i1, 0], v1, z1, rgb[i1, 0], rgb[i1, 1], rgb[i1, 2],
-                               uv[i2, 0], v2, z2, rgb[i2, 0], rgb[i2, 1], rgb[i2, 2],
-                               r_lo, r_hi, depth, image)
-            else:
-                _clipped_triangle(xyz, rgb, i0, i1, i2, fx, fy, s, cx, cy, near, r_lo, r_hi, depth, image, poly)
+            _fill_triangle(uv[i0, 0], v0, z[i0], rgb[i0, 0], rgb[i0, 1], rgb[i0, 2],
+                           uv[i1, 0], v1, z[i1], rgb[i1, 0], rgb[i1, 1], rgb[i1, 2],
+                           uv[i2, 0], v2, z[i2], rgb[i2, 0], rgb[i2, 1], rgb[i2, 2],
+                           r_lo, r_hi, depth, image)
 
 
 @nb.njit(**PJIT)

@@ -220,6 +220,59 @@ def _triangles(faces: np.ndarray, n: int) -> np.ndarray:
     return np.ascontiguousarray(f, dtype=np.int32)
 
 
+def clip_near(xyz: np.ndarray, attr: np.ndarray, faces: np.ndarray, near: float):
+    """Clip triangles against the plane ``z = near`` of the camera frame (Sutherland & Hodgman, CACM 1974,
+    with one plane): a triangle with one vertex behind becomes a quad (two triangles), one with two behind a
+    smaller triangle, one with three is dropped. New vertices lie on the cut edges, with their attributes
+    interpolated linearly along them (exact for attributes linear in space).
+
+    Parameters
+    ----------
+    xyz : ndarray, (N, 3)
+        Camera-frame vertices.
+    attr : ndarray, (N, A)
+        Per-vertex attributes (e.g. colours).
+    faces : ndarray, (F, 3) int
+    near : float
+
+    Returns
+    -------
+    tuple
+        ``(xyz (N', 3), attr (N', A), faces (F', 3) int32)``: the input vertices followed by the new ones,
+        every face with all its vertices at ``z >= near``.
+    """
+    f = np.asarray(faces, dtype=np.int64)
+    front = xyz[f, 2] >= near
+    nf = front.sum(axis=1)
+    parts = [f[nf == 3]]
+    new_x, new_a = [xyz], [attr]
+    count = [len(xyz)]
+
+    def cut(p, q):  # vertices on the edges p -> q (p, q index arrays), at z = near
+        zp, zq = xyz[p, 2], xyz[q, 2]
+        t = ((near - zp) / (zq - zp))[:, None]
+        idx = count[0] + np.arange(len(p))
+        new_x.append(xyz[p] + t * (xyz[q] - xyz[p]))
+        new_a.append(attr[p] + t * (attr[q] - attr[p]))
+        count[0] += len(p)
+        return idx
+
+    for n_front, pick in ((2, np.argmin), (1, np.argmax)):
+        sel = f[nf == n_front]
+        if not len(sel):
+            continue
+        k = pick(xyz[sel, 2] >= near, axis=1)  # the lone vertex: behind (2 in front) or in front (1)
+        rows = np.arange(len(sel))
+        a, b, c = sel[rows, k], sel[rows, (k + 1) % 3], sel[rows, (k + 2) % 3]  # a -> b -> c keeps the winding
+        ab, ca = cut(a, b), cut(c, a)
+        if n_front == 2:  # a behind: the quad ab, b, c, ca
+            parts += [np.stack([ab, b, c], 1), np.stack([ab, c, ca], 1)]
+        else:  # only a in front: the triangle a, ab, ca
+            parts.append(np.stack([a, ab, ca], 1))
+    return (np.concatenate(new_x), np.concatenate(new_a),
+            np.ascontiguousarray(np.concatenate(parts), dtype=np.int32))
+
+
 def _near(xyz: np.ndarray) -> float:
     finite = xyz[np.isfinite(xyz).all(axis=1)]
     if len(finite) == 0:
@@ -295,19 +348,20 @@ def render_mesh(vertices: Any, faces: Any, camera: Camera, *, colors: Any = None
         v = np.where(finite[:, None], v, 0.0)
     if nr is None and len(f):
         nr = vertex_normals(v, f)
-    rgb = np.ascontiguousarray(_vertex_rgb(v, c, nr, cam, color_mode, shading))
+    rgb = _vertex_rgb(v, c, nr, cam, color_mode, shading)
     rc = cam.scaled(ss) if ss > 1 else cam
-    xyz = np.ascontiguousarray(rc.world_to_camera(v))
-    near = _near(xyz)
+    xyz = rc.world_to_camera(v)
+    xyz, rgb, f = clip_near(xyz, rgb, f, _near(xyz))
+    z = np.ascontiguousarray(xyz[:, 2])
     with np.errstate(divide="ignore", invalid="ignore"):
-        uv, _ = rc.project(v)
-    uv = np.ascontiguousarray(np.where(np.isfinite(uv), uv, 0.0))
+        uvw = xyz @ rc.K.T
+        uv = np.ascontiguousarray(uvw[:, :2] / uvw[:, 2:3])
+    uv[~np.isfinite(uv)] = 0.0  # vertices of no remaining face (behind the camera)
     depth, image = _buffers(rc)
     t1 = time.perf_counter()
     from ._raster_nb import raster_mesh
 
-    K = rc.K
-    raster_mesh(xyz, uv, rgb, f, K[0, 0], K[1, 1], K[0, 1], K[0, 2], K[1, 2], near, _BAND, depth, image)
+    raster_mesh(uv, z, np.ascontiguousarray(rgb), f, _BAND, depth, image)
     t2 = time.perf_counter()
     options = {"mode": "mesh", "color": color_mode, "shading": bool(shading), "supersample": ss,
                "background": tuple(float(x) for x in bg), "faces": int(len(f)), "vertices": int(len(v))}
