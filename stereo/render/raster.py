@@ -44,7 +44,6 @@ MODES = {
 }
 GRAY = 200.0
 AMBIENT = 0.3
-_BAND = 16  # rows per parallel band
 
 
 @dataclass
@@ -137,9 +136,8 @@ def vertex_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
     v = np.asarray(vertices, dtype=np.float64)
     f = np.asarray(faces, dtype=np.int64)
     fn = np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]])  # length = twice the area
-    n = np.zeros_like(v)
-    for k in range(3):
-        np.add.at(n, f[:, k], fn)
+    idx = f.T.ravel()  # the faces' first, second, third vertices
+    n = np.stack([np.bincount(idx, weights=np.tile(fn[:, j], 3), minlength=len(v)) for j in range(3)], axis=1)
     ln = np.linalg.norm(n, axis=1, keepdims=True)
     return np.divide(n, ln, out=np.zeros_like(n), where=ln > 0)
 
@@ -361,7 +359,7 @@ def render_mesh(vertices: Any, faces: Any, camera: Camera, *, colors: Any = None
     t1 = time.perf_counter()
     from ._raster_nb import raster_mesh
 
-    raster_mesh(uv, z, np.ascontiguousarray(rgb), f, _BAND, depth, image)
+    raster_mesh(uv, z, np.ascontiguousarray(rgb), f, depth, image)
     t2 = time.perf_counter()
     options = {"mode": "mesh", "color": color_mode, "shading": bool(shading), "supersample": ss,
                "background": tuple(float(x) for x in bg), "faces": int(len(f)), "vertices": int(len(v))}
@@ -420,7 +418,7 @@ def render_points(points: Any, camera: Camera, *, colors: Any = None, normals: A
     t1 = time.perf_counter()
     from ._raster_nb import splat_points
 
-    splat_points(uv, z, rad, rgb, near, _BAND, depth, image)
+    splat_points(uv, z, rad, rgb, near, depth, image)
     t2 = time.perf_counter()
     options = {"mode": "points", "color": color_mode, "shading": bool(shading and nr is not None),
                "supersample": ss, "background": tuple(float(x) for x in bg), "point_radius": float(r),
