@@ -38,7 +38,8 @@ BACKGROUNDS = {"white": (255, 255, 255), "black": (0, 0, 0), "gray": (128, 128, 
 @click.option("--color", type=click.Choice(list(COLOR_MODES)), default="auto", show_default=True,
               help="auto: the model's colours, else grey; rgb; gray; normal: normals as colours.")
 @click.option("--no-shading", is_flag=True, default=False, help="Flat colours (no headlight shading).")
-@click.option("--background", type=click.Choice(list(BACKGROUNDS)), default="white", show_default=True)
+@click.option("--background", type=click.Choice(list(BACKGROUNDS)), default="white", show_default=True,
+              help="Colour where nothing is drawn.")
 @click.option("--antialias", type=click.IntRange(1, 8), default=2, show_default=True,
               help="Samples per pixel along each axis (1 = none).")
 @click.option("--depth", type=click.Path(dir_okay=False), default=None,
