@@ -42,9 +42,14 @@ def lr_consistent(d, dr, r, c, max_diff):
     return not math.isnan(e) and abs(d - e) <= max_diff
 
 
-#: subpixel fit codes (the registries of stereo.refine.subpixel and stereo.optimize map names to these)
+#: subpixel fit codes
 PARABOLA = 0
 EQUIANGULAR = 1
+
+#: subpixel method name -> fit code: the one registry of :func:`stereo.refine.subpixel` and of
+#: :func:`stereo.optimize.sgm_disparities` (``subpixel=``)
+SUBPIXEL_METHODS = {"parabola": PARABOLA, "equiangular": EQUIANGULAR, "equal-angle": EQUIANGULAR,
+                    "equal_angle": EQUIANGULAR}
 
 
 @nb.njit(**JIT)

@@ -326,10 +326,6 @@ def _sequential_passes(q, g, lut, p1, paths, S, pad, locked) -> None:
     k.sgm_pass_general(q, g, lut, p1, paths, True, S, True, pad)
 
 
-#: subpixel method -> code of stereo._nbmath (PARABOLA = 0, EQUIANGULAR = 1), as stereo.refine.subpixel names them
-SUBPIXEL_METHODS = {"parabola": 0, "equiangular": 1, "equal-angle": 1, "equal_angle": 1}
-
-
 def sgm_disparities(volume: Any, *, paths: int = 8, p1: int | None = None, p2: int | None = None,
                     guide: Any = None, p2_gamma: float = P2_GAMMA, cost_scale: float | None = None,
                     uniqueness: float = 0.0, min_disp: int = 0, subpixel: str | None = "equiangular",
@@ -351,6 +347,7 @@ def sgm_disparities(volume: Any, *, paths: int = 8, p1: int | None = None, p2: i
     ``stereo.refine.lr_check(disp_left, disp_right, max_diff=lr_max_diff)`` (each row is checked while it
     is in cache); the right map is returned unchanged.
     """
+    from .._nbmath import SUBPIXEL_METHODS
     from . import _sgm_nb as k
     from ._wta import _factor
 

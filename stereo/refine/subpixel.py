@@ -26,13 +26,11 @@ from stereo._validate import check_choice, check_int, check_volume
 
 from ._checks import as_labels
 
-#: method name -> kernel code
-METHODS = {"parabola": 0, "equiangular": 1, "equal-angle": 1, "equal_angle": 1}
-
-
 def _prepare(volume: Any, labels: Any, method: str, min_disp: Any):
+    from stereo._nbmath import SUBPIXEL_METHODS
+
     vol = check_volume(volume)
-    code = check_choice(method, "subpixel method", METHODS)
+    code = check_choice(method, "subpixel method", SUBPIXEL_METHODS)
     md = check_int(min_disp, "min_disp", minimum=0)
     lab = as_labels(labels, vol.shape[:2], vol.shape[2])
     return vol, lab, code, md

@@ -150,13 +150,17 @@ def test_errors(rng):
         sgm_disparities(C[:, :, :0])
 
 
-def test_method_codes_match_the_shared_kernel():
-    from stereo import _nbmath
-    from stereo.refine.subpixel import METHODS as REFINE_METHODS
+def test_every_subpixel_name_means_the_same_fit_in_both_layers(rng):
+    from stereo._nbmath import SUBPIXEL_METHODS
 
-    assert _sgm.SUBPIXEL_METHODS == REFINE_METHODS
-    assert _sgm.SUBPIXEL_METHODS["parabola"] == _nbmath.PARABOLA
-    assert _sgm.SUBPIXEL_METHODS["equiangular"] == _nbmath.EQUIANGULAR
+    C = rng.integers(0, 60, (6, 12, 5)).astype(np.uint8)
+    for name in SUBPIXEL_METHODS:
+        ref_l, _ = chain(C, min_disp=1, uniqueness=0.0, subpixel=name)
+        got_l, _ = sgm_disparities(C, min_disp=1, subpixel=name)
+        assert_same(got_l, ref_l)
+    for fn in (lambda m: sgm_disparities(C, subpixel=m), lambda m: refine.subpixel(C, np.zeros((6, 12), np.int32), method=m)):
+        with pytest.raises(InputError, match="valid names: " + ", ".join(sorted(SUBPIXEL_METHODS))):
+            fn("cubic")
 
 
 @pytest.mark.parametrize("guided", [False, True], ids=["const-p2", "guided"])
