@@ -8,7 +8,6 @@ import click
 
 from ._common import handle_errors, info, overwrite_option, quiet_option
 
-IMAGE_EXTS = (".png", ".jpg", ".jpeg", ".ppm", ".pgm", ".bmp", ".tif", ".tiff")
 
 
 @click.command("hull")
@@ -53,7 +52,7 @@ def hull(cameras, images, output, masks, threshold, channel, min_luma, resolutio
     from stereo.fusion.hull import silhouette_iou, silhouettes_from_threshold, visual_hull
     from stereo.io._atomic import check_output_path
     from stereo.io.cameras import read_cameras
-    from stereo.io.images import read_image
+    from stereo.io.images import find_image, read_image
 
     check_output_path(output, overwrite=overwrite, what="output")
     cams = read_cameras(cameras)
@@ -61,20 +60,17 @@ def hull(cameras, images, output, masks, threshold, channel, min_luma, resolutio
     img_dir = Path(images)
     imgs = []
     for n in names:
-        p = img_dir / n
-        if not p.is_file():
-            cands = [q for q in img_dir.glob(Path(n).stem + ".*") if q.suffix.lower() in IMAGE_EXTS]
-            if not cands:
-                raise FormatError(f"no image for camera {n!r} in {str(img_dir)!r}")
-            p = cands[0]
+        p = find_image(img_dir, n)
+        if p is None:
+            raise FormatError(f"no image for camera {n!r} in {str(img_dir)!r}")
         imgs.append(read_image(p))
     if masks is not None:
         sil = []
         for n in names:
-            cands = [q for q in Path(masks).glob(Path(n).stem + ".*") if q.suffix.lower() in IMAGE_EXTS]
-            if not cands:
+            p = find_image(masks, n)
+            if p is None:
                 raise FormatError(f"no mask for camera {n!r} in {masks!r}")
-            sil.append(read_image(cands[0], gray=True) > 0)
+            sil.append(read_image(p, gray=True) > 0)
     else:
         sil = silhouettes_from_threshold(imgs, threshold, channel=channel, min_luma=min_luma)
     cam_list = [cams[n] for n in names]

@@ -10,7 +10,6 @@ import click
 from ._common import handle_errors, info, overwrite_option, progress, quiet_option
 
 COSTS = ["zncc", "sad", "ad", "ssd", "census"]
-_IMAGE_EXT = (".png", ".jpg", ".jpeg", ".ppm", ".pgm", ".pnm", ".tif", ".tiff", ".bmp")
 
 
 def _split_names(values) -> list[str]:
@@ -22,11 +21,11 @@ def _split_names(values) -> list[str]:
 
 def _default_images(cameras_path: Path, first: str) -> Path:
     """Folder of the images when --images is not given: the camera file's folder or an images/ beside it."""
+    from stereo.io.images import find_image
+
     base = cameras_path if cameras_path.is_dir() else cameras_path.parent
-    cands = [base, base / "images", base.parent / "images", base.parent.parent / "images"]
-    stem = Path(first).stem
-    for c in cands:
-        if (c / first).is_file() or any((c / (stem + e)).is_file() for e in _IMAGE_EXT):
+    for c in (base, base / "images", base.parent / "images", base.parent.parent / "images"):
+        if find_image(c, first) is not None:
             return c
     return base
 

@@ -38,44 +38,34 @@ __all__ = ["COSTS", "CostInfo", "build_volume"]
 
 
 class CostInfo(NamedTuple):
-    """Registry entry: builder location, its default ``window`` and what ``window`` means."""
+    """Registry entry: builder location, its default ``window``, what ``window`` means and the subpixel
+    fit that suits the cost's shape around its minimum (``"equiangular"`` for L1-like costs with a cusp,
+    ``"parabola"`` for squared or otherwise smooth ones; see :mod:`stereo.refine.subpixel`)."""
 
     module: str
     function: str
     default_window: Any
     window_meaning: str
+    subpixel: str
 
 
 COSTS: dict[str, CostInfo] = {
-    "ad": CostInfo("stereo.costs.pixel", "ad_volume", None, "none (pixel cost)"),
-    "sd": CostInfo("stereo.costs.pixel", "sd_volume", None, "none (pixel cost)"),
-    "bt": CostInfo("stereo.costs.pixel", "bt_volume", None, "none (pixel cost)"),
-    "census": CostInfo("stereo.costs.census", "census_volume", (7, 9), "census window (rows, cols) or odd k"),
-    "sad": CostInfo("stereo.costs.window", "sad_volume", 9, "aggregation window (odd k or (rows, cols))"),
-    "ssd": CostInfo("stereo.costs.window", "ssd_volume", 9, "aggregation window (odd k or (rows, cols))"),
-    "ncc": CostInfo("stereo.costs.window", "ncc_volume", 9, "correlation window (odd k or (rows, cols))"),
-    "zncc": CostInfo("stereo.costs.window", "zncc_volume", 9, "correlation window (odd k or (rows, cols))"),
-    "ad-census": CostInfo("stereo.costs.census", "ad_census_volume", (7, 9), "census window"),
-    "asw": CostInfo("stereo.costs", "_asw_volume", 35, "square support window (odd k)"),
+    "ad": CostInfo("stereo.costs.pixel", "ad_volume", None, "none (pixel cost)", "equiangular"),
+    "sd": CostInfo("stereo.costs.pixel", "sd_volume", None, "none (pixel cost)", "parabola"),
+    "bt": CostInfo("stereo.costs.pixel", "bt_volume", None, "none (pixel cost)", "equiangular"),
+    "census": CostInfo("stereo.costs.census", "census_volume", (7, 9), "census window (rows, cols) or odd k",
+                       "equiangular"),
+    "sad": CostInfo("stereo.costs.window", "sad_volume", 9, "aggregation window (odd k or (rows, cols))",
+                    "equiangular"),
+    "ssd": CostInfo("stereo.costs.window", "ssd_volume", 9, "aggregation window (odd k or (rows, cols))",
+                    "parabola"),
+    "ncc": CostInfo("stereo.costs.window", "ncc_volume", 9, "correlation window (odd k or (rows, cols))",
+                    "parabola"),
+    "zncc": CostInfo("stereo.costs.window", "zncc_volume", 9, "correlation window (odd k or (rows, cols))",
+                     "parabola"),
+    "ad-census": CostInfo("stereo.costs.census", "ad_census_volume", (7, 9), "census window", "equiangular"),
+    "asw": CostInfo("stereo.costs.asw", "asw_volume", 35, "square support window (odd k)", "parabola"),
 }
-
-#: Yoon & Kweon's truncation T = 40 on the RGB sum, as a threshold on the channel mean used here
-ASW_TRUNCATE = 40.0 / 3.0
-
-
-def _asw_volume(left, right, *, min_disp=0, ndisp, window=35, truncate=ASW_TRUNCATE, gamma_c=None,
-                gamma_p=17.5):
-    """Truncated AD (``truncate``, channel mean) aggregated with adaptive support weights (Yoon & Kweon).
-
-    ``gamma_c=None`` uses :data:`stereo.costs.asw.GAMMA_C` (20; the paper's 5 is too selective with
-    standard CIELab distances, see :mod:`stereo.costs.asw`)."""
-    from .asw import GAMMA_C, asw_aggregate
-    from .pixel import ad_volume
-
-    if gamma_c is None:
-        gamma_c = GAMMA_C
-    vol = ad_volume(left, right, min_disp=min_disp, ndisp=ndisp, truncate=truncate)
-    return asw_aggregate(vol, left, right, window=window, gamma_c=gamma_c, gamma_p=gamma_p, min_disp=min_disp)
 
 
 def build_volume(left: Any, right: Any, *, cost: str = "census", min_disp: int = 0, ndisp: int,
@@ -96,8 +86,7 @@ def build_volume(left: Any, right: Any, *, cost: str = "census", min_disp: int =
         args = {}
     else:
         args = {"window": info.default_window if window is None else window}
-    fn = globals()[info.function] if info.module == __name__ else getattr(
-        importlib.import_module(info.module), info.function)
+    fn = getattr(importlib.import_module(info.module), info.function)
     try:
         return fn(left, right, min_disp=min_disp, ndisp=ndisp, **args, **kw)
     except TypeError as exc:  # an unknown keyword for this builder

@@ -35,10 +35,13 @@ from .._validate import check_disparity_range, check_float, check_pair, check_wi
 from ..errors import InputError
 from ._common import alloc_volume, check_float_volume
 
-__all__ = ["GAMMA_C", "asw_aggregate", "lab_image"]
+__all__ = ["ASW_TRUNCATE", "GAMMA_C", "asw_aggregate", "asw_volume", "lab_image"]
 
 #: default colour bandwidth (see the module docstring; the paper uses 5)
 GAMMA_C = 20.0
+
+#: Yoon & Kweon's truncation T = 40 on the RGB sum, as a threshold on the channel mean used here
+ASW_TRUNCATE = 40.0 / 3.0
 
 
 def lab_image(img: np.ndarray) -> np.ndarray:
@@ -83,3 +86,32 @@ def asw_aggregate(volume: Any, left: Any, right: Any, *, window: int = 35, gamma
     nblk = min(H, 64)
     _asw_kernel(v, labL, labRrev, md, h, np.float32(1.0 / gc), spatial2, maxc, nblk, out)
     return out
+
+
+def asw_volume(left: Any, right: Any, *, min_disp: int = 0, ndisp: int, window: int = 35,
+               truncate: float = ASW_TRUNCATE, gamma_c: float = GAMMA_C, gamma_p: float = 17.5) -> np.ndarray:
+    """Truncated AD aggregated with adaptive support weights (Yoon & Kweon 2006): the ``asw`` cost.
+
+    Parameters
+    ----------
+    left, right : (H, W) or (H, W, 3) array
+        The rectified pair, intensities in [0, 255].
+    min_disp, ndisp : int
+        Hypothesis ``k`` is disparity ``min_disp + k``, ``0 <= k < ndisp``.
+    window : int
+        Odd side of the square support window (the paper's 35).
+    truncate : float
+        Truncation of the absolute difference (channel mean; :data:`ASW_TRUNCATE` = the paper's 40 on the
+        RGB sum).
+    gamma_c, gamma_p : float
+        Colour (CIELab units, :data:`GAMMA_C`) and spatial (pixels) bandwidths of the weights.
+
+    Returns
+    -------
+    (H, W, ndisp) float32
+        Weighted means of the truncated AD, lower = better; out-of-image hypotheses get ``truncate``.
+    """
+    from .pixel import ad_volume
+
+    vol = ad_volume(left, right, min_disp=min_disp, ndisp=ndisp, truncate=truncate)
+    return asw_aggregate(vol, left, right, window=window, gamma_c=gamma_c, gamma_p=gamma_p, min_disp=min_disp)

@@ -39,7 +39,7 @@ pixel; the slanted families only add evidence from windows aligned with slanted 
 from __future__ import annotations
 
 import math
-from typing import Callable, Sequence
+from typing import Callable, NamedTuple, Sequence
 
 import numpy as np
 
@@ -48,17 +48,27 @@ from ..errors import InputError
 from ..geometry.camera import Camera, relative_pose
 from ..geometry.homography import sweep_homographies
 
-__all__ = ["sweep_volume", "sweep_confidence", "SWEEP_COSTS", "SWEEP_AGGREGATES", "sweep_max_cost"]
+__all__ = ["sweep_volume", "sweep_confidence", "SWEEP_COSTS", "SweepCost", "SWEEP_AGGREGATES", "sweep_max_cost"]
 
-#: cost name -> kernel code (see the module docstring)
-SWEEP_COSTS = {"ad": 0, "sad": 0, "ssd": 1, "zncc": 2, "census": 3}
+class SweepCost(NamedTuple):
+    """Registry entry of a sweep cost: the kernel code and the subpixel fit that suits the cost's shape
+    around its minimum (see :mod:`stereo.refine.subpixel`)."""
+
+    code: int
+    subpixel: str
+
+
+#: cost name -> entry (see the module docstring); the one table of the sweep costs (the CLI's choices too)
+SWEEP_COSTS = {"zncc": SweepCost(2, "parabola"), "sad": SweepCost(0, "equiangular"),
+               "ad": SweepCost(0, "equiangular"), "ssd": SweepCost(1, "parabola"),
+               "census": SweepCost(3, "equiangular")}
 #: aggregation name -> kernel code
 SWEEP_AGGREGATES = {"sum": 0, "best-k": 1, "bestk": 1}
 
 
 def sweep_max_cost(cost: str, window: int) -> float:
     """The largest value of ``cost`` (given to hypotheses seen by too few views)."""
-    code = check_choice(cost, "cost", SWEEP_COSTS)
+    code = check_choice(cost, "cost", SWEEP_COSTS).code
     return [255.0, 65025.0, 2.0, float(window * window - 1)][code]
 
 
@@ -144,7 +154,7 @@ def sweep_volume(ref_image, src_images: Sequence, ref_cam: Camera, src_cams: Seq
     """
     from . import _sweep_nb as K
 
-    code = check_choice(cost, "cost", SWEEP_COSTS)
+    code = check_choice(cost, "cost", SWEEP_COSTS).code
     agg = check_choice(aggregate, "aggregate", SWEEP_AGGREGATES)
     win = check_window(window, "window")
     if cost.lower() == "ad":

@@ -63,6 +63,7 @@ import numpy as np
 from ..errors import FormatError, InputError
 from ..geometry.camera import Camera
 from ._atomic import atomic_path, check_output_path
+from .images import find_image
 
 __all__ = ["read_cameras", "read_par", "read_colmap", "read_vgg", "read_cameras_json", "write_cameras_json",
            "undistort_image", "COLMAP_MODELS"]
@@ -390,8 +391,8 @@ def read_vgg(folder: str | os.PathLike) -> dict[str, Camera]:
             R = -R  # P was given up to a negative scale
         C = (C[:3] / C[3]).ravel()
         t = -R @ C
-        imgs = sorted(q for q in idir.glob(pf.stem + ".*") if q.suffix.lower() in (".jpg", ".jpeg", ".png", ".ppm", ".pgm", ".tif", ".tiff"))
-        name = imgs[0].name if imgs else pf.stem + ".jpg"
+        img = find_image(idir, pf.stem)
+        name = img.name if img is not None else pf.stem + ".jpg"
         wh = _image_size(idir / name)
         extra = {}
         if wh is None:

@@ -24,6 +24,37 @@ from ._atomic import atomic_path, check_output_path
 
 _PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 
+#: file extensions of the image formats this package reads, in the order :func:`find_image` tries them
+IMAGE_EXTENSIONS = (".png", ".jpg", ".jpeg", ".ppm", ".pgm", ".pnm", ".tif", ".tiff", ".bmp")
+
+
+def find_image(folder: str | os.PathLike, name: str) -> Path | None:
+    """The image file of view ``name`` in ``folder``, or None.
+
+    Parameters
+    ----------
+    folder : path
+        Folder to look in.
+    name : str
+        A file name (``"im0.png"``) or a stem (``"im0"``).
+
+    Returns
+    -------
+    Path or None
+        ``folder / name`` when it is a file, else the first ``folder / (stem + ext)`` that is a file, ``ext``
+        taken from :data:`IMAGE_EXTENSIONS` in order (``stem`` is ``name`` without an image extension).
+    """
+    folder = Path(folder)
+    p = folder / name
+    if p.is_file():
+        return p
+    stem = Path(name).stem if Path(name).suffix.lower() in IMAGE_EXTENSIONS else name
+    for ext in IMAGE_EXTENSIONS:
+        q = folder / (stem + ext)
+        if q.is_file():
+            return q
+    return None
+
 # extensions write_image accepts -> (supports 16 bit, supports colour)
 _WRITE_FORMATS = {
     ".png": (True, True),

@@ -54,8 +54,9 @@ class FuseResult:
 
 
 def _stem(name: str) -> str:
-    return Path(name).stem if Path(name).suffix.lower() in (".png", ".jpg", ".jpeg", ".ppm", ".tif", ".tiff",
-                                                            ".bmp", ".pgm", ".pfm", ".npy") else name
+    from ..io.images import IMAGE_EXTENSIONS
+
+    return Path(name).stem if Path(name).suffix.lower() in IMAGE_EXTENSIONS + DEPTH_EXTS else name
 
 
 def _fit_camera(cam: Camera, shape: tuple[int, int], name: str) -> Camera:

@@ -59,8 +59,6 @@ PRESETS: dict[str, dict[str, Any]] = {
 }
 
 _OPTIMIZERS = {"wta": "wta", "dp": "dp", "sgm": "sgm"}
-_SUBPIXEL_METHOD = {"census": "equiangular", "ad": "equiangular", "sad": "equiangular", "bt": "equiangular",
-                    "ad-census": "equiangular"}
 
 
 @dataclass
@@ -223,7 +221,9 @@ def match(left, right, *, ndisp: int | None = None, min_disp: int | None = None,
     from .. import optimize as opt
     from .. import refine
 
-    method = _SUBPIXEL_METHOD.get(str(opts["cost"]).lower(), "parabola")
+    from ..costs import COSTS
+
+    method = check_choice(opts["cost"], "cost", COSTS).subpixel
     use_lr = bool(opts["lr_check"]) and opt_name != "dp"
     t0 = stage("optimize")
     agg = labels = disp_r = None

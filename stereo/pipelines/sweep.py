@@ -31,9 +31,6 @@ _OPTIMIZERS = {"wta": "wta", "sgm": "sgm"}
 #: P1 = 0.2 R, P2 = 1.5 R. Smoother than the pair default (0.4 R, 1.2 R): on Tsukuba's five views (bad-1
 #: nonocc, zncc best-k) 3.99 % against 4.81 % with the pair default.
 SWEEP_PENALTIES = (51, 382)
-_SUBPIXEL = {"ad": "equiangular", "sad": "equiangular", "census": "equiangular", "ssd": "parabola",
-             "zncc": "parabola"}
-_IMAGE_EXT = (".png", ".jpg", ".jpeg", ".ppm", ".pgm", ".pnm", ".tif", ".tiff", ".bmp")
 
 
 @dataclass
@@ -91,18 +88,6 @@ def _as_cameras(cameras) -> dict[str, Camera]:
     raise InputError(f"cameras must be a mapping name -> Camera or a camera file, got {type(cameras).__name__}")
 
 
-def _find_image(folder: Path, name: str) -> Path | None:
-    p = folder / name
-    if p.is_file():
-        return p
-    stem = Path(name).stem if Path(name).suffix.lower() in _IMAGE_EXT else name
-    for ext in _IMAGE_EXT:
-        q = folder / (stem + ext)
-        if q.is_file():
-            return q
-    return None
-
-
 class _Views:
     """Lazy access to the (undistorted) images of the camera set, checked against the cameras."""
 
@@ -115,9 +100,11 @@ class _Views:
             folder = Path(images)
             if not folder.is_dir():
                 raise FormatError(f"images folder {str(folder)!r} does not exist")
+            from ..io.images import find_image
+
             self.files = {}
             for name in cameras:
-                p = _find_image(folder, name)
+                p = find_image(folder, name)
                 if p is None:
                     raise FormatError(f"image missing for camera {name!r}: no such file in {str(folder)!r}")
                 self.files[name] = p
@@ -354,7 +341,7 @@ def sweep(images, cameras, ref: str, *, sources: Sequence[str] | None = None, nu
     opt = check_choice(optimizer, "optimizer", _OPTIMIZERS)
     from ..costs.sweep import SWEEP_COSTS
 
-    check_choice(cost, "cost", SWEEP_COSTS)
+    cost_info = check_choice(cost, "cost", SWEEP_COSTS)
     planes = check_int(planes, "planes", minimum=2, maximum=65535)
     min_confidence = check_float(min_confidence, "min_confidence", minimum=0.0, maximum=1.0)
     min_texture = check_float(min_texture, "min_texture", minimum=0.0)
@@ -406,7 +393,7 @@ def sweep(images, cameras, ref: str, *, sources: Sequence[str] | None = None, nu
     if subpixel:
         from ..refine.subpixel import subpixel as fit
 
-        frac = fit(agg, labels, method=_SUBPIXEL[cost.lower()]).astype(np.float64)
+        frac = fit(agg, labels, method=cost_info.subpixel).astype(np.float64)
     else:
         frac = labels.astype(np.float64)
     frac[bad] = np.nan
