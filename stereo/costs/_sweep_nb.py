@@ -476,29 +476,3 @@ def _merge_direction(vol, cnt, dvol, dcnt, avec, inv_labels, maxcost):
 def num_threads() -> int:
     """Number of numba threads (the number of plane groups run in parallel)."""
     return int(nb.get_num_threads())
-
-
-@nb.njit(**PJIT)
-def _wta_confidence(vol, labels, conf):
-    """Per pixel: the lowest-cost label and ``(c2 - c1) / c2`` with ``c2`` the best cost outside ``k +- 1``."""
-    H, W, D = vol.shape
-    for r in nb.prange(H):
-        for c in range(W):
-            best = vol[r, c, 0]
-            kb = 0
-            for k in range(1, D):
-                x = vol[r, c, k]
-                if x < best:
-                    best = x
-                    kb = k
-            second = np.inf
-            for k in range(D):
-                if k < kb - 1 or k > kb + 1:
-                    x = vol[r, c, k]
-                    if x < second:
-                        second = x
-            labels[r, c] = kb
-            if second == np.inf or second <= 0.0:
-                conf[r, c] = 0.0
-            else:
-                conf[r, c] = np.float32((second - best) / second)

@@ -48,7 +48,7 @@ from ..errors import InputError
 from ..geometry.camera import Camera, relative_pose
 from ..geometry.homography import sweep_homographies
 
-__all__ = ["sweep_volume", "sweep_confidence", "SWEEP_COSTS", "SweepCost", "SWEEP_AGGREGATES", "sweep_max_cost"]
+__all__ = ["sweep_volume", "SWEEP_COSTS", "SweepCost", "SWEEP_AGGREGATES", "sweep_max_cost"]
 
 class SweepCost(NamedTuple):
     """Registry entry of a sweep cost: the kernel code and the subpixel fit that suits the cost's shape
@@ -247,24 +247,3 @@ def sweep_volume(ref_image, src_images: Sequence, ref_cam: Camera, src_cams: Seq
         if fi > 0:
             K._merge_direction(vol, cnt, tv, tc, avec, np.ascontiguousarray(1.0 / d), maxcost)
     return vol, cnt
-
-
-def sweep_confidence(volume) -> tuple[np.ndarray, np.ndarray]:
-    """Winner labels (int32) and the peak-ratio confidence ``(c2 - c1) / c2`` in [0, 1] (float32).
-
-    ``c1`` is the lowest cost of a pixel, ``c2`` the lowest cost outside the winner's neighbours
-    ``k - 1 ... k + 1`` (a distinct second minimum; Hu & Mordohai 2012 review such measures). 0 where the
-    volume gives no second hypothesis or ``c2 <= 0``. Costs must be non-negative (true of every sweep cost
-    and of SGM sums).
-    """
-    from .._validate import check_volume
-    from . import _sweep_nb as K
-
-    vol = check_volume(volume, "volume")
-    if vol.dtype != np.float32:
-        vol = vol.astype(np.float32)
-    H, W, _ = vol.shape
-    labels = np.empty((H, W), dtype=np.int32)
-    conf = np.empty((H, W), dtype=np.float32)
-    K._wta_confidence(vol, labels, conf)
-    return labels, conf

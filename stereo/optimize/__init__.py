@@ -1,6 +1,7 @@
 """stereo.optimize: label selection on (H, W, D) cost volumes.
 
-- :func:`wta`, :func:`wta_right`: winner-take-all labels of the left / right view (OpenCV-style uniqueness).
+- :func:`wta`, :func:`wta_right`: winner-take-all labels of the left / right view (OpenCV-style uniqueness);
+  :func:`wta_confidence`: left labels with the peak-ratio confidence (the same runner-up rule).
 - :func:`dp`: scanline dynamic programming with an occlusion state (and :func:`dp_energy`).
 - :func:`sgm`: semi-global matching; returns the aggregated volume ``S``, which :func:`optimize` turns into
   labels with :func:`wta`.
@@ -30,6 +31,7 @@ OPTIMIZERS = {
 _API = {
     "wta": "_wta",
     "wta_right": "_wta",
+    "wta_confidence": "_wta",
     "dp": "_dp",
     "dp_energy": "_dp",
     "default_dp_penalties": "_dp",

@@ -19,7 +19,7 @@ import numpy as np
 
 from .._validate import check_float, check_int, check_volume
 
-__all__ = ["wta", "wta_right"]
+__all__ = ["wta", "wta_right", "wta_confidence"]
 
 
 def _factor(uniqueness: float) -> float:
@@ -56,3 +56,31 @@ def wta_right(volume: Any, *, uniqueness: float = 0.0, min_disp: int = 0) -> np.
     _wta_nb.wta_right(v, md, f, out)
     return out
 
+
+
+def wta_confidence(volume: Any) -> tuple[np.ndarray, np.ndarray]:
+    """Winner-take-all labels with the peak-ratio confidence of each winner.
+
+    The confidence is ``(c2 - c1) / c2`` with ``c1`` the lowest cost of a pixel and ``c2`` the lowest cost
+    outside the winner's neighbours ``k - 1 ... k + 1`` (the runner-up of the uniqueness test of :func:`wta`;
+    Hu & Mordohai 2012 review such measures); 0 where there is no such hypothesis or ``c2 <= 0``.
+
+    Parameters
+    ----------
+    volume : (H, W, D) uint8, uint16 or float32 array
+        Cost volume, lower = better, costs non-negative (true of every builder's costs and of SGM sums).
+
+    Returns
+    -------
+    labels : (H, W) int32
+        The first argmin over k (as :func:`wta` without uniqueness).
+    confidence : (H, W) float32
+        Peak ratio in [0, 1].
+    """
+    from . import _wta_nb
+
+    v = check_volume(volume)
+    labels = np.empty(v.shape[:2], np.int32)
+    conf = np.empty(v.shape[:2], np.float32)
+    _wta_nb.wta_confidence(v, labels, conf)
+    return labels, conf

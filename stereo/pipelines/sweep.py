@@ -38,7 +38,7 @@ class SweepResult:
     """Result of :func:`sweep`.
 
     ``depth``: float32 ``(H, W)`` reference-camera depth, NaN = invalid. ``confidence``: float32 ``(H, W)``
-    peak ratio in [0, 1] (:func:`stereo.costs.sweep.sweep_confidence`; 0 where invalid). ``depths``: the
+    peak ratio in [0, 1] (:func:`stereo.optimize.wta_confidence`; 0 where invalid). ``depths``: the
     plane depths swept. ``camera``: the reference camera. ``labels``: int32 winning plane per pixel
     (-1 = invalid). ``timings``: seconds per stage.
     """
@@ -328,7 +328,8 @@ def sweep(images, cameras, ref: str, *, sources: Sequence[str] | None = None, nu
         Called with the number of planes finished (increments).
     """
     t0 = time.perf_counter()
-    from ..costs.sweep import sweep_confidence, sweep_max_cost, sweep_volume
+    from ..costs.sweep import sweep_max_cost, sweep_volume
+    from ..optimize import wta_confidence
     from ..geometry.homography import depth_planes
 
     if _views is None:
@@ -380,7 +381,7 @@ def sweep(images, cameras, ref: str, *, sources: Sequence[str] | None = None, nu
         agg = sgm(vol, paths=paths, p1=p1, p2=p2, guide=as_gray(ref_img))
     else:
         agg = vol
-    labels, conf = sweep_confidence(agg)
+    labels, conf = wta_confidence(agg)
     t3 = time.perf_counter()
     H, W = labels.shape
     rr, cc = np.indices((H, W))

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 from scipy.ndimage import map_coordinates
 
-from stereo.costs.sweep import sweep_confidence, sweep_max_cost, sweep_volume
+from stereo.costs.sweep import sweep_max_cost, sweep_volume
 from stereo.errors import InputError
 from stereo.geometry.camera import Camera, relative_pose
 from stereo.geometry.homography import plane_homography
@@ -200,14 +200,6 @@ def test_slanted_family_helps_on_a_slanted_plane():
         z = planes[vol.argmin(2)]
         errs.append(np.nanmean(np.abs(1 / z - 1 / gt)[8:-8, 8:-8]))
     assert errs[1] < 0.7 * errs[0]
-
-
-def test_confidence_and_labels():
-    vol = np.array([[[5, 1, 2, 4, 3], [1, 1, 1, 1, 1]]], np.float32)
-    lab, conf = sweep_confidence(vol)
-    assert lab.tolist() == [[1, 0]]
-    assert conf[0, 0] == pytest.approx((3 - 1) / 3)  # second minimum outside labels 0..2 is 3
-    assert conf[0, 1] == 0.0
 
 
 def test_progress_called_per_block(rng):

@@ -8,7 +8,7 @@ import types
 
 import pytest
 
-NAMES = ["wta", "wta_right", "sgm", "sgm_disparities", "dp", "optimize", "quantize_volume", "default_penalties"]
+NAMES = ["wta", "wta_right", "wta_confidence", "sgm", "sgm_disparities", "dp", "optimize", "quantize_volume", "default_penalties"]
 
 
 @pytest.mark.parametrize("first", ["stereo.optimize._wta", "stereo.optimize._sgm", "stereo.optimize._dp", "stereo"])

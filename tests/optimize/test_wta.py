@@ -84,3 +84,42 @@ def test_import_is_light():
 
     code = "import sys, stereo.optimize; assert 'numba' not in sys.modules, 'numba imported'"
     subprocess.run([sys.executable, "-c", code], check=True)
+
+
+def _confidence_ref(C):
+    """Slow reference: first argmin and (c2 - c1) / c2 with c2 the best cost outside k* +- 1."""
+    H, W, D = C.shape
+    lab = np.zeros((H, W), np.int32)
+    conf = np.zeros((H, W), np.float32)
+    for y in range(H):
+        for x in range(W):
+            c = C[y, x].astype(np.float64)
+            k = int(np.argmin(c))
+            rest = [c[j] for j in range(D) if abs(j - k) > 1]
+            lab[y, x] = k
+            if rest and min(rest) > 0:
+                conf[y, x] = np.float32((min(rest) - c[k]) / min(rest))
+    return lab, conf
+
+
+@pytest.mark.parametrize("dtype", [np.uint8, np.uint16, np.float32])
+def test_wta_confidence_against_numpy(rng, dtype):
+    from stereo.optimize import wta_confidence
+
+    for D in (1, 2, 3, 4, 9):
+        C = rng.integers(0, 7, (5, 6, D)).astype(dtype)  # small range: many ties
+        lab, conf = wta_confidence(C)
+        ref_lab, ref_conf = _confidence_ref(C)
+        np.testing.assert_array_equal(lab, ref_lab)
+        np.testing.assert_array_equal(conf, ref_conf)
+        np.testing.assert_array_equal(lab, wta(C))  # the same winner as wta
+
+
+def test_wta_confidence_example():
+    from stereo.optimize import wta_confidence
+
+    vol = np.array([[[5, 1, 2, 4, 3], [1, 1, 1, 1, 1]]], np.float32)
+    lab, conf = wta_confidence(vol)
+    assert lab.tolist() == [[1, 0]]
+    assert conf[0, 0] == pytest.approx((3 - 1) / 3)  # second minimum outside labels 0..2 is 3
+    assert conf[0, 1] == 0.0
