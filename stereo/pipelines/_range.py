@@ -43,11 +43,8 @@ def estimate_disparity_range(left: np.ndarray, right: np.ndarray) -> tuple[int, 
     if ws < 8 or hs < 5:
         return fallback
     vol = census_volume(gl, gr, window=(5, 5), ndisp=nd)
-    dl, dr = sgm_disparities(vol, paths=4, guide=gl, min_disp=0, subpixel=None, right=True)
-    cols = np.arange(ws)[None, :]
+    dl, _ = sgm_disparities(vol, paths=4, guide=gl, min_disp=0, subpixel=None, right=True, lr_max_diff=1.0)
     ok = np.isfinite(dl) & (dl > 0) & (dl < nd - 1)
-    xr = np.clip(np.rint(cols - np.nan_to_num(dl)).astype(int), 0, ws - 1)
-    ok &= np.abs(dl - np.take_along_axis(dr, xr, axis=1)) <= 1.0
     # isolated consistent matches are mostly chance agreements (e.g. under a change of lighting): keep
     # only regions of a few dozen coarse pixels
     kept = remove_speckles(np.where(ok, dl, np.nan).astype(np.float32), max_size=max(8, hs * ws // 400),
