@@ -119,6 +119,21 @@ def check_disparity_range(min_disp: Any, ndisp: Any, width: int) -> tuple[int, i
     return md, nd
 
 
+def check_bbox(bbox: Any, name: str = "bbox") -> tuple[np.ndarray, np.ndarray]:
+    """A scene box ``((xmin, ymin, zmin), (xmax, ymax, zmax))`` with finite ``min < max`` on every axis.
+
+    Returns ``(lo, hi)``: float64 ``(3,)`` copies."""
+    try:
+        b = np.array(bbox, dtype=np.float64)
+    except (TypeError, ValueError):
+        b = None
+    if b is None or b.shape != (2, 3) or not np.isfinite(b).all() or (b[1] <= b[0]).any():
+        got = b.tolist() if b is not None else repr(bbox)
+        raise InputError(f"{name} must be ((xmin, ymin, zmin), (xmax, ymax, zmax)) with finite min < max on every "
+                         f"axis, got {got}")
+    return b[0].copy(), b[1].copy()
+
+
 def check_choice(value: Any, name: str, registry: Mapping[str, Any]) -> Any:
     """Resolve a string choice through ``registry``; the error lists the valid names."""
     if isinstance(value, str) and value.lower() in registry:
@@ -159,20 +174,9 @@ def check_volume(volume: Any, name: str = "cost volume") -> np.ndarray:
     return v
 
 
-_MEM_CACHE = [0.0, 0]  # (monotonic time, bytes) of the last reading
-
-
 def available_memory() -> int:
-    """Bytes of memory this process can reasonably use (MemAvailable, else 80 % of physical). Readings
-    less than 20 ms old are reused (one call of ``match`` asks several times)."""
-    import time
-
-    now = time.monotonic()
-    if now - _MEM_CACHE[0] < 0.02:
-        return _MEM_CACHE[1]
-    _MEM_CACHE[1] = _read_available_memory()
-    _MEM_CACHE[0] = now
-    return _MEM_CACHE[1]
+    """Bytes of memory this process can reasonably use (MemAvailable, else 80 % of physical)."""
+    return _read_available_memory()
 
 
 def _read_available_memory() -> int:
@@ -189,9 +193,10 @@ def _read_available_memory() -> int:
         return 8 << 30
 
 
-def check_memory(nbytes: float, what: str, *, hint: str = "") -> None:
-    """Refuse, before allocating, work whose estimate exceeds the available memory."""
-    avail = available_memory()
+def check_memory(nbytes: float, what: str, *, hint: str = "", available: int | None = None) -> None:
+    """Refuse, before allocating, work whose estimate exceeds the available memory (``available``: a
+    reading of :func:`available_memory` the caller made for several decisions; default: read now)."""
+    avail = available_memory() if available is None else available
     if nbytes > avail:
         msg = (f"{what} would need about {nbytes / 2**30:.1f} GiB of memory, more than the "
                f"{avail / 2**30:.1f} GiB available")

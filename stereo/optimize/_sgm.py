@@ -70,10 +70,12 @@ scratch, kept between calls (up to 256 MiB each); the memory rule is the one of 
 from __future__ import annotations
 
 import threading
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
+from .. import _validate
 from .._validate import as_gray, as_image, check_choice, check_float, check_int, check_memory, check_volume
 from .._parallel import row_threads, run_pair
 from ..errors import InputError
@@ -152,12 +154,44 @@ def _guide_u8(guide: Any, shape: tuple[int, int]) -> np.ndarray:
     return out
 
 
+@dataclass
+class _Plan:
+    """The checked inputs of one SGM call and the choices made for them (shared by :func:`sgm` and
+    :func:`sgm_disparities`).
+
+    ``q``: the uint8 volume; ``qr``: its copy rotated by 180 degrees when the second pass walks a rotated
+    copy, else None; ``guide``: the uint8 guide (zeros without one); ``lut``: P2 per guide difference;
+    ``p1``, ``p2``, ``paths``: the penalties and directions; ``pad``: the kernels' padding value
+    ``65535 - p1``; ``cmax``: an upper bound of the uint8 costs; ``extra``: bytes of the quantised copy;
+    ``available``: bytes of memory available, read once for every choice of this call.
+    """
+
+    q: np.ndarray
+    qr: np.ndarray | None
+    guide: np.ndarray
+    lut: np.ndarray
+    p1: int
+    p2: int
+    paths: int
+    pad: Any
+    cmax: int
+    extra: int
+    available: int
+
+    def fits(self, nbytes: float) -> bool:
+        """Whether ``nbytes`` more fit in the memory available at the start of the call."""
+        return nbytes <= self.available
+
+    def two_threads(self) -> bool:
+        """Whether both uint16 pass halves (two S-sized buffers) fit (the output is not touched yet, so the
+        reading does not show it: ask for both halves)."""
+        return self.fits(self.q.size * 4 + self.extra)
+
+
 def _setup(volume: Any, paths: Any, p1: Any, p2: Any, guide: Any, p2_gamma: Any, cost_scale: Any,
-           locked: bool = False):
-    """Validated kernel inputs ``(q, g, lut, p1, p2, paths, pad, extra, cmax, qr)`` (``extra``: bytes of
-    the quantised copy; ``cmax``: an upper bound of the uint8 costs; ``qr``: the volume rotated by 180
-    degrees when the passes will use a rotated copy, else None: made here because the copy yields the
-    cost range on the way)."""
+           locked: bool = False) -> _Plan:
+    """Check the inputs of one SGM call and make its :class:`_Plan` (the rotated copy is made here because
+    it yields the cost range on the way)."""
     paths = check_int(paths, "paths")
     if paths not in (4, 8, 16):
         raise InputError(f"paths must be 4, 8 or 16, got {paths}")
@@ -165,11 +199,12 @@ def _setup(volume: Any, paths: Any, p1: Any, p2: Any, guide: Any, p2_gamma: Any,
     H, W, D = v.shape
     n = H * W * D
     extra = n if v.dtype != np.uint8 else 0
+    available = _validate.available_memory()
     check_memory(n * 2 + extra, f"SGM over a {W}x{H}x{D} cost volume",
-                 hint="reduce the number of disparities or the image size")
+                 hint="reduce the number of disparities or the image size", available=available)
     q, _, _ = quantize_volume(v, cost_scale)
     qr = None
-    if (paths == 4 and _fits(3 * n + extra)) or _rotate(n):
+    if _rotate(n, extra, paths, available):
         qr, lo, cmax = _rotated(q, locked)  # the passes' rotated copy, and the cost range on the way
     elif p1 is None or p2 is None:
         lo, cmax = _min_max(q)
@@ -193,7 +228,14 @@ def _setup(volume: Any, paths: Any, p1: Any, p2: Any, guide: Any, p2_gamma: Any,
         g = _guide_u8(guide, (H, W))
         gamma = check_float(p2_gamma, "p2_gamma", minimum=0, strict_min=True)
         lut = _p2_lut(p1, p2, gamma)
-    return q, g, lut, p1, p2, paths, np.uint16(65535 - p1), extra, cmax, qr
+    return _Plan(q=q, qr=qr, guide=g, lut=lut, p1=p1, p2=p2, paths=paths, pad=np.uint16(65535 - p1), cmax=cmax,
+                 extra=extra, available=available)
+
+
+def _rotate(n: int, extra: int, paths: int, available: int) -> bool:
+    """Whether the second pass walks a rotated copy of the volume (the fast path, one more volume of
+    memory): up to 256 MiB while memory allows; with 4 paths whenever the uint8 halves and the copy fit."""
+    return (paths == 4 and 3 * n + extra <= available) or (n <= _SCRATCH_KEEP and n * 5 <= available)
 
 
 def _rotated(q: np.ndarray, locked: bool) -> tuple[np.ndarray, int, int]:
@@ -205,27 +247,6 @@ def _rotated(q: np.ndarray, locked: bool) -> tuple[np.ndarray, int, int]:
     hi = np.empty(q.shape[0], np.uint8)
     row_threads(rotate_rows, q.shape[0], q, qr, lo, hi)
     return qr, int(lo.min()), int(hi.max())
-
-
-def _two_threads(n: int, extra: int) -> bool:
-    """Whether both uint16 pass halves (two S-sized buffers) fit in the available memory (the output is not
-    touched yet, so the available memory does not show it: ask for both halves)."""
-    return _fits(n * 4 + extra)
-
-
-def _fits(nbytes: int) -> bool:
-    """Whether ``nbytes`` more fit in the available memory."""
-    try:
-        check_memory(nbytes, "SGM scratch buffers")
-    except InputError:
-        return False
-    return True
-
-
-def _rotate(n: int) -> bool:
-    """Whether the second pass runs on a rotated copy of the volume (fast path, one more volume of
-    memory; used up to 256 MiB and while memory allows) rather than through reversed indices."""
-    return n <= _SCRATCH_KEEP and _fits(n * 5)
 
 
 def _cached(key: str, shape: tuple, locked: bool, dtype=np.uint16) -> np.ndarray:
@@ -264,8 +285,8 @@ def sgm(volume: Any, *, paths: int = 8, p1: int | None = None, p2: int | None = 
     """
     locked = _scratch_lock.acquire(blocking=False)
     try:
-        q, g, lut, p1, _, paths, pad, extra, _, qr = _setup(volume, paths, p1, p2, guide, p2_gamma, cost_scale,
-                                                            locked)
+        plan = _setup(volume, paths, p1, p2, guide, p2_gamma, cost_scale, locked)
+        q, qr, g, lut, p1, paths, pad = plan.q, plan.qr, plan.guide, plan.lut, plan.p1, plan.paths, plan.pad
         shape = q.shape
         if out is None:
             S0 = np.empty(shape, np.uint16)
@@ -275,7 +296,7 @@ def sgm(volume: Any, *, paths: int = 8, p1: int | None = None, p2: int | None = 
                 raise InputError(f"out must be a writeable C-contiguous uint16 array of shape {shape}, got "
                                  f"{getattr(out, 'dtype', type(out).__name__)} {getattr(out, 'shape', '')}")
             S0 = out
-        if _two_threads(q.size, extra):
+        if plan.two_threads():
             S1 = _cached("S1", shape, locked)
             _two_passes(q, qr, g, lut, p1, paths, S0, S1, pad)
             np.add(S0, S1[::-1, ::-1] if qr is not None else S1, out=S0)  # bounded: paths * (Cmax + P2) < 65536
@@ -363,8 +384,8 @@ def sgm_disparities(volume: Any, *, paths: int = 8, p1: int | None = None, p2: i
         lr_max = np.float32(check_float(lr_max_diff, "lr_max_diff", minimum=0.0))
     locked = _scratch_lock.acquire(blocking=False)
     try:
-        q, g, lut, p1, p2, paths, pad, extra, cmax, qr = _setup(volume, paths, p1, p2, guide, p2_gamma,
-                                                                cost_scale, locked)
+        plan = _setup(volume, paths, p1, p2, guide, p2_gamma, cost_scale, locked)
+        q, qr, g, lut, p1, paths, pad = plan.q, plan.qr, plan.guide, plan.lut, plan.p1, plan.paths, plan.pad
         shape = q.shape
         H, W, D = shape
         if D > 65535:  # the kernel keeps right-view labels in uint16
@@ -373,8 +394,8 @@ def sgm_disparities(volume: Any, *, paths: int = 8, p1: int | None = None, p2: i
         out_r = np.empty((H, W), np.float32) if right else out_l  # not written when right is false
         # 4 paths with small costs and penalties: uint8 passes on the rotated copy (the same results, see
         # _sgm_nb.sgm_pass4_u8); with two uint8 halves that is 3 bytes per entry against the uint16 halves' 4
-        narrow = qr is not None and paths == 4 and 2 * (cmax + p2) <= 255
-        two = narrow or _two_threads(q.size, extra)
+        narrow = qr is not None and paths == 4 and 2 * (plan.cmax + plan.p2) <= 255
+        two = narrow or plan.two_threads()
         if narrow:
             S0 = _cached("S0", shape, locked, np.uint8)
             S1 = _cached("S1", shape, locked, np.uint8)

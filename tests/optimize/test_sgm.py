@@ -89,5 +89,5 @@ def test_sgm_thread_count_does_not_matter(rng, monkeypatch):
     # without the rotated copy of the volume, and in the one-buffer low-memory mode
     monkeypatch.setattr(_sgm, "_rotate", lambda *a: False)
     np.testing.assert_array_equal(sgm(C, paths=8, guide=g), a)
-    monkeypatch.setattr(_sgm, "_two_threads", lambda *a: False)
+    monkeypatch.setattr(_sgm._Plan, "two_threads", lambda self: False)
     np.testing.assert_array_equal(sgm(C, paths=8, guide=g), a)

@@ -129,7 +129,7 @@ def test_thread_count_and_memory_mode_independent(rng, monkeypatch):
     monkeypatch.setattr(_sgm, "_rotate", lambda *a: False)
     unrot = sgm_disparities(C, **kw)
     # the low-memory mode: both passes into one buffer, one thread
-    monkeypatch.setattr(_sgm, "_two_threads", lambda *a: False)
+    monkeypatch.setattr(_sgm._Plan, "two_threads", lambda self: False)
     seq = sgm_disparities(C, **kw)
     for a, b in ((one, ref), (unrot, ref), (seq, ref)):
         assert_same(a[0], b[0])
