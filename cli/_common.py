@@ -18,6 +18,12 @@ def quiet_option(f):
                         help="No progress bar and no summary lines on stderr.")(f)
 
 
+def bbox_option(help: str):
+    """``--bbox X0 Y0 Z0 X1 Y1 Z1``: a scene box, given to the library as ``((x0, y0, z0), (x1, y1, z1))``."""
+    return click.option("--bbox", nargs=6, type=float, default=None, metavar="X0 Y0 Z0 X1 Y1 Z1", help=help,
+                        callback=lambda ctx, p, v: (tuple(v[:3]), tuple(v[3:])) if v else None)
+
+
 def handle_errors(f):
     """Turn library errors into a one-line message and exit code 1 (no traceback for user mistakes)."""
 
@@ -38,65 +44,40 @@ def handle_errors(f):
     return wrapper
 
 
-def progress(iterable, *, label: str, quiet: bool, length: int | None = None):
-    """A click progress bar on stderr when stderr is a terminal and not quiet; else the bare iterable."""
-    if quiet or not sys.stderr.isatty():
-        return _NullBar(iterable)
-    return click.progressbar(iterable, label=label, length=length, file=sys.stderr)
-
-
-class _NullBar:
-    def __init__(self, iterable):
-        self.iterable = iterable
-
-    def __enter__(self):
-        return self.iterable
-
-    def __exit__(self, *exc):
-        return False
-
-    def update(self, n):
-        pass
-
-
 def info(msg: str, quiet: bool) -> None:
     """A summary line on stderr unless quiet."""
     if not quiet:
         click.echo(msg, err=True)
 
 
-class stage_bar:
-    """Context manager giving a ``progress(stage_name)`` callback for :func:`stereo.match`-like pipelines:
-    a progress bar over the stages on a terminal, nothing otherwise."""
+class progress_bar:
+    """Context manager giving the ``progress(done, total, label)`` callback every pipeline takes, drawn as
+    a click progress bar on stderr when stderr is a terminal and not ``quiet``; None otherwise (the
+    pipelines then skip reporting)."""
 
-    STAGES = ("cost", "optimize", "refine")
-
-    def __init__(self, quiet: bool, stages=STAGES, label: str = "matching"):
+    def __init__(self, quiet: bool, label: str):
         self.quiet = quiet
-        self.stages = list(stages)
         self.label = label
         self.bar = None
-        self.done = 0
 
     def __enter__(self):
         if self.quiet or not sys.stderr.isatty():
             return None
-        self.bar = click.progressbar(length=len(self.stages), label=self.label, file=sys.stderr,
-                                     item_show_func=lambda s: s)
-        self.bar.__enter__()
+        return self.update
 
-        def on_stage(name):
-            if self.done:
-                self.bar.update(1, name)
-            else:
-                self.bar.update(0, name)
-            self.done += 1
+    def update(self, done: int, total: int, label: str) -> None:
+        if self.bar is None or self.bar.length != max(1, total):
+            self._close(None)
+            self.bar = click.progressbar(length=max(1, total), label=self.label, file=sys.stderr,
+                                         item_show_func=lambda s: s)
+            self.bar.__enter__()
+        self.bar.update(max(0, done - self.bar.pos), label)
 
-        return on_stage
+    def _close(self, exc):
+        if self.bar is not None:
+            self.bar.__exit__(*(exc or (None, None, None)))
+            self.bar = None
 
     def __exit__(self, *exc):
-        if self.bar is not None:
-            if exc[0] is None:
-                self.bar.update(len(self.stages) - self.bar.pos)
-            self.bar.__exit__(*exc)
+        self._close(exc)
         return False

@@ -3,8 +3,9 @@
 from __future__ import annotations
 
 import click
+from stereo.pipelines.match import PRESETS
 
-from ._common import handle_errors, info, overwrite_option, quiet_option, stage_bar
+from ._common import handle_errors, info, overwrite_option, progress_bar, quiet_option
 
 # Calibration of scikit-image's quarter-size Motorcycle pair, as given in skimage.data.stereo_motorcycle's
 # documentation (Middlebury 2014, Scharstein et al., GCPR 2014).
@@ -17,7 +18,7 @@ MOTORCYCLE_BASELINE = 193.001  # mm
 @click.command(context_settings={"help_option_names": ["-h", "--help"]})
 @click.option("--out", "out", default="stereo-demo", show_default=True, type=click.Path(file_okay=False),
               help="Folder for the outputs (created if missing).")
-@click.option("--preset", type=click.Choice(["fast", "default", "quality", "local"]), default="default",
+@click.option("--preset", type=click.Choice(list(PRESETS)), default="default",
               show_default=True, help="Method preset (see `stereo match --help`).")
 @overwrite_option
 @quiet_option
@@ -33,7 +34,7 @@ def demo(out, preset, overwrite, quiet):
 
     import stereo
     from stereo.errors import FormatError
-    from stereo.io._atomic import check_output_path
+    from stereo.io import check_output_path
 
     folder = Path(out)
     if folder.exists() and not folder.is_dir():
@@ -48,8 +49,8 @@ def demo(out, preset, overwrite, quiet):
     finite = gt[np.isfinite(gt)]
     ndisp = int(16 * np.ceil((np.ceil(finite.max()) + 1) / 16))
     info(f"Motorcycle {left.shape[1]}x{left.shape[0]}, {ndisp} disparities, preset {preset}", quiet)
-    with stage_bar(quiet) as on_stage:
-        res = stereo.match(left, right, ndisp=ndisp, preset=preset, fill=True, progress=on_stage)
+    with progress_bar(quiet, "matching") as bar:
+        res = stereo.match(left, right, ndisp=ndisp, preset=preset, fill=True, progress=bar)
     folder.mkdir(parents=True, exist_ok=True)
 
     from stereo.io.disparity import write_disparity, write_pfm

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import click
+from stereo.refine.denoise import MODELS
 
 from ._common import handle_errors, info, overwrite_option, quiet_option
 
@@ -11,7 +12,7 @@ from ._common import handle_errors, info, overwrite_option, quiet_option
 @click.argument("input_path", metavar="IN", type=click.Path(exists=True, dir_okay=False))
 @click.option("-o", "--output", required=True, type=click.Path(dir_okay=False),
               help="Output map (.pfm float, .png 16-bit with --out-scale, .npy).")
-@click.option("--model", type=click.Choice(["quadratic", "tv", "huber"]), default="tv", show_default=True,
+@click.option("--model", type=click.Choice(list(MODELS)), default="tv", show_default=True,
               help="Prior |grad D|^p: quadratic (p = 2, conjugate gradients), tv (p = 1, Chambolle-Pock), huber.")
 @click.option("--lambda", "lam", type=click.FloatRange(min=0, min_open=True), required=True,
               help="lambda in E(D) = sum 1/2 (g - D)^2 + 1/(2 lambda) |grad D|^p: larger = closer to the data. "
@@ -37,7 +38,7 @@ def denoise(input_path, output, model, lam, epsilon, iterations, scale, out_scal
     """
     import numpy as np
 
-    from stereo.io._atomic import check_output_path
+    from stereo.io import check_output_path
     from stereo.io.disparity import read_disparity, write_disparity
     from stereo.refine.denoise import denoise as run
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import click
 
-from ._common import handle_errors, info, overwrite_option, progress, quiet_option
+from ._common import handle_errors, info, overwrite_option, progress_bar, quiet_option
 from .match import match_kwargs, match_options
 
 BASELINE_NAMES = ("opencv-sgbm", "opencv-bm")
@@ -124,12 +124,10 @@ def _method_name(kw):
 
 
 def _dataset(root, kw, compare, only_compare, patterns, thresholds, out, fmt, overwrite, quiet):
-    from pathlib import Path
-
     from stereo.evaluate.datasets import find_scenes
     from stereo.evaluate.metrics import DEFAULT_THRESHOLDS
-    from stereo.evaluate.run import check_outputs, evaluate_scene, method_table, select_scenes
-    from stereo.evaluate.tables import errors_of, format_table, to_csv, to_json, write_tables
+    from stereo.evaluate.run import evaluate_dataset, method_table, select_scenes
+    from stereo.evaluate.tables import errors_of, format_table, to_csv, to_json
     from stereo.pipelines.baselines import get_method
 
     fill = kw["fill"]
@@ -141,18 +139,12 @@ def _dataset(root, kw, compare, only_compare, patterns, thresholds, out, fmt, ov
         methods[name] = get_method(name, fill=fill)
     methods = method_table(methods)
     scenes = select_scenes(find_scenes(root), patterns)
-    if out is not None:
-        check_outputs(scenes, methods, out, overwrite=overwrite)
-        Path(out).mkdir(exist_ok=True)
     ts = tuple(thresholds) or DEFAULT_THRESHOLDS
     info(f"{len(scenes)} scene(s), method(s): {', '.join(methods)}", quiet)
-    rows = []
-    with progress(scenes, label="evaluating", quiet=quiet) as bar:
-        for sc in bar:
-            rows.extend(evaluate_scene(sc, methods, thresholds=ts, out=out, overwrite=overwrite))
+    with progress_bar(quiet, "evaluating") as bar:
+        rows = evaluate_dataset(scenes, methods, thresholds=ts, out=out, overwrite=overwrite, progress=bar)
     if out is not None:
-        written = write_tables(rows, out, overwrite=overwrite)
-        info(f"wrote disparities, error maps and {', '.join(p.name for p in written)} to {out}", quiet)
+        info(f"wrote disparities, error maps and results.csv, results.json, results.md to {out}", quiet)
     if fmt == "csv":
         click.echo(to_csv(rows), nl=False)
     elif fmt == "json":

@@ -5,25 +5,12 @@ from __future__ import annotations
 from pathlib import Path
 
 import click
+from stereo.fusion.tsdf import WEIGHTINGS
 
-from ._common import handle_errors, info, overwrite_option, progress, quiet_option
+from ._common import bbox_option, handle_errors, info, overwrite_option, progress_bar, quiet_option
 
 MESH_EXTS = (".ply",)
 DEPTH_EXTS = (".pfm", ".png", ".npy")
-
-
-def _parse_bounds(value):
-    if value is None:
-        return None
-    parts = value.replace(",", " ").split()
-    try:
-        nums = [float(p) for p in parts]
-    except ValueError:
-        nums = []
-    if len(nums) != 6:
-        raise click.BadParameter(f"expected 6 numbers XMIN YMIN ZMIN XMAX YMAX ZMAX, got {value!r}",
-                                 param_hint="--bounds")
-    return (tuple(nums[:3]), tuple(nums[3:]))
 
 
 @click.command("fuse")
@@ -46,12 +33,11 @@ def _parse_bounds(value):
                    "first frame.")
 @click.option("--trunc", type=click.FloatRange(min=0, min_open=True), default=None,
               help="Truncation distance mu in world units (default 4 voxels).")
-@click.option("--bounds", default=None, metavar="XMIN YMIN ZMIN XMAX YMAX ZMAX",
-              help="Clip the volume to this box (world units; default: whatever the depth maps see).",
-              callback=lambda ctx, p, v: _parse_bounds(v))
+@bbox_option("Clip the volume to this box (min and max corner, world units; default: whatever the depth maps "
+             "see).")
 @click.option("--weight-cap", type=click.FloatRange(min=0, min_open=True), default=64.0, show_default=True,
               help="Cap of the running weight per voxel (frames).")
-@click.option("--weighting", type=click.Choice(["constant", "angle", "depth", "angle+depth"]), default="angle",
+@click.option("--weighting", type=click.Choice(list(WEIGHTINGS)), default="angle",
               show_default=True, help="Per-measurement weight: viewing angle and/or inverse squared depth.")
 @click.option("--max-depth", type=click.FloatRange(min=0, min_open=True), default=None,
               help="Ignore depth beyond this (world units; default: none).")
@@ -66,7 +52,7 @@ def _parse_bounds(value):
 @overwrite_option
 @quiet_option
 @handle_errors
-def fuse(depths, cameras, images, rgbd, outputs, voxel_size, trunc, bounds, weight_cap, weighting, max_depth,
+def fuse(depths, cameras, images, rgbd, outputs, voxel_size, trunc, bbox, weight_cap, weighting, max_depth,
          step, max_frames, points, render_pose, overwrite, quiet):
     """Fuse depth maps into one surface (TSDF, Curless & Levoy 1996) and write its mesh.
 
@@ -94,31 +80,29 @@ def fuse(depths, cameras, images, rgbd, outputs, voxel_size, trunc, bounds, weig
     if render_pose is not None and not depth_out:
         raise click.UsageError("--render needs a depth map output: -o DEPTH.pfm")
 
-    from stereo.io._atomic import check_output_path
+    from stereo.io import check_output_path
     from stereo.pipelines.fuse import fuse as run, load_frames, read_render_camera
 
     for o in list(mesh_out) + list(depth_out) + ([points] if points else []):
         check_output_path(o, overwrite=overwrite, what="output")
-    n = len(load_frames(depths, cameras, rgbd=rgbd, step=step, max_frames=max_frames))
-    with progress(range(n), label="fusing frames", quiet=quiet, length=n) as bar:
-        step_bar = getattr(bar, "update", None)  # the null bar (no terminal, --quiet) yields the bare range
-        res = run(depths, cameras, rgbd=rgbd, images=images, voxel_size=voxel_size, trunc=trunc, bounds=bounds,
+    with progress_bar(quiet, "fusing frames") as bar:
+        res = run(depths, cameras, rgbd=rgbd, images=images, voxel_size=voxel_size, trunc=trunc, bbox=bbox,
                   weight_cap=weight_cap, weighting=weighting, max_depth=max_depth, step=step,
-                  max_frames=max_frames, mesh=bool(mesh_out or points), callback=lambda i, k, name: step_bar and step_bar(1))
+                  max_frames=max_frames, mesh=bool(mesh_out or points), progress=bar)
     vol = res.volume
     info(f"fused {len(res.frames)} frames at voxel {vol.voxel_size:g}, trunc {vol.trunc:g}: "
-         f"{res.seconds_per_frame * 1000:.0f} ms per frame; {res.memory}", quiet)
+         f"{res.timings['integrate'] / len(res.frames) * 1000:.0f} ms per frame; {res.memory}", quiet)
     if res.mesh is not None:
-        info(f"mesh: {res.mesh.n_vertices} vertices, {res.mesh.n_faces} faces ({res.mesh_seconds:.2f} s)", quiet)
+        info(f"mesh: {res.mesh.n_vertices} vertices, {res.mesh.n_faces} faces ({res.timings['mesh']:.2f} s)",
+             quiet)
     if mesh_out:
         res.mesh.write(mesh_out[0], overwrite=overwrite)
     if points:
         res.mesh.write_points(points, overwrite=overwrite)
     if render_pose is not None:
         from stereo.io.disparity import write_disparity
-        from stereo.pipelines.fuse import load_frames as _lf
 
-        like = _lf(depths, cameras, rgbd=rgbd, max_frames=1)[0].camera
+        like = load_frames(depths, cameras, rgbd=rgbd, max_frames=1)[0].camera
         cam = read_render_camera(render_pose, like=like)
         depth = vol.raycast(cam)
         ext = Path(depth_out[0]).suffix.lower()

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import click
 
-from ._common import handle_errors, info, overwrite_option, quiet_option
+from ._common import bbox_option, handle_errors, info, overwrite_option, quiet_option
 
 
 
@@ -27,9 +27,8 @@ from ._common import handle_errors, info, overwrite_option, quiet_option
 @click.option("--min-luma", type=click.FloatRange(0, 255), default=0.0, show_default=True,
               help="Also require this grey level.")
 @click.option("--resolution", type=click.IntRange(4, 2048), default=128, show_default=True,
-              help="Voxels along the longest side of the bounds (refined coarse to fine).")
-@click.option("--bounds", default=None, metavar="XMIN YMIN ZMIN XMAX YMAX ZMAX",
-              help="Box to carve (world units; default: found from the cameras and silhouettes).")
+              help="Voxels along the longest side of the box (refined coarse to fine).")
+@bbox_option("Box to carve (min and max corner, world units; default: found from the cameras and silhouettes).")
 @click.option("--carve", is_flag=True, default=False,
               help="Then remove photo-inconsistent voxels (space carving, Kutulakos & Seitz 2000; needs textured surfaces).")
 @click.option("--carve-threshold", type=click.FloatRange(min=0), default=20.0, show_default=True,
@@ -37,20 +36,16 @@ from ._common import handle_errors, info, overwrite_option, quiet_option
 @overwrite_option
 @quiet_option
 @handle_errors
-def hull(cameras, images, output, masks, threshold, channel, min_luma, resolution, bounds, carve, carve_threshold,
+def hull(cameras, images, output, masks, threshold, channel, min_luma, resolution, bbox, carve, carve_threshold,
          overwrite, quiet):
     """Visual hull of posed silhouettes, meshed with marching cubes.
 
     \b
     stereo hull --cameras templeSR_par.txt --images templeSparseRing/ -o hull.ply --channel chroma --threshold 25
     """
-    from cli.fuse import _parse_bounds
-
-    box = _parse_bounds(bounds)
-
     from stereo.errors import FormatError
     from stereo.fusion.hull import silhouette_iou, silhouettes_from_threshold, visual_hull
-    from stereo.io._atomic import check_output_path
+    from stereo.io import check_output_path
     from stereo.io.cameras import read_cameras
     from stereo.io.images import find_image, read_image
 
@@ -74,11 +69,11 @@ def hull(cameras, images, output, masks, threshold, channel, min_luma, resolutio
     else:
         sil = silhouettes_from_threshold(imgs, threshold, channel=channel, min_luma=min_luma)
     cam_list = [cams[n] for n in names]
-    res = visual_hull(cam_list, sil, resolution=resolution, bounds=box)
+    res = visual_hull(cam_list, sil, resolution=resolution, bbox=bbox)
     mesh = res.mesh
     iou = silhouette_iou(mesh, cam_list, sil)
-    lo, hi = mesh.bounds()
-    info(f"visual hull of {len(names)} views at voxel {res.voxel_size:.4g}: {mesh.n_faces} faces; bounds "
+    lo, hi = mesh.bbox()
+    info(f"visual hull of {len(names)} views at voxel {res.voxel_size:.4g}: {mesh.n_faces} faces; bbox "
          f"({', '.join(f'{v:.4f}' for v in lo)}) .. ({', '.join(f'{v:.4f}' for v in hi)}); silhouette IoU min {iou.min():.3f} "
          f"mean {iou.mean():.3f}", quiet)
     if carve:

@@ -4,10 +4,10 @@ from __future__ import annotations
 
 import click
 
-from ._common import handle_errors, info, overwrite_option, quiet_option, stage_bar
+from stereo.costs import COSTS
+from stereo.pipelines.match import METHODS, PRESETS
 
-PRESET_NAMES = ["fast", "default", "quality", "local"]
-COST_NAMES = ["ad", "sd", "bt", "census", "sad", "ssd", "ncc", "zncc", "ad-census", "asw"]
+from ._common import handle_errors, info, overwrite_option, progress_bar, quiet_option
 
 
 def parse_window(value):
@@ -27,23 +27,23 @@ def parse_window(value):
 def match_options(f):
     """Options that choose the method; shared by `stereo match` and `stereo eval --dataset`."""
     opts = [
-        click.option("--preset", type=click.Choice(PRESET_NAMES, case_sensitive=False), default="default",
+        click.option("--preset", type=click.Choice(list(PRESETS), case_sensitive=False), default="default",
                      show_default=True,
                      help="Method preset: fast (AD+census 5x5 + 4-path SGM), default (AD+census 7x9 + 4-path SGM), "
                           "quality (default + weighted median), local (guided-filtered census + WTA). "
                           "Options below override single settings of the preset."),
-        click.option("--cost", type=click.Choice(COST_NAMES, case_sensitive=False), default=None,
+        click.option("--cost", type=click.Choice(list(COSTS), case_sensitive=False), default=None,
                      help="Matching cost (default: the preset's)."),
         click.option("--window", default=None, metavar="K|HxW",
                      help="Cost window in pixels: odd K for a square, or HxW (e.g. 7x9 for census).",
                      callback=lambda ctx, p, v: parse_window(v)),
-        click.option("--optimizer", type=click.Choice(["wta", "dp", "sgm"], case_sensitive=False), default=None,
+        click.option("--optimizer", type=click.Choice(list(METHODS), case_sensitive=False), default=None,
                      help="wta = winner-take-all, dp = scanline dynamic programming, sgm = semi-global matching."),
         click.option("--paths", type=click.Choice(["4", "8", "16"]), default=None,
                      help="SGM path directions (default: the preset's)."),
-        click.option("--p1", type=float, default=None, help="SGM penalty for a disparity change of 1, in cost units (the presets' AD+census "
+        click.option("--p1", type=click.IntRange(min=0), default=None, help="SGM penalty for a disparity change of 1, in cost units (the presets' AD+census "
                           "costs run 0..31; default: 0.4 of the cost range)."),
-        click.option("--p2", type=float, default=None, help="SGM penalty for larger jumps, in cost units, >= P1 (default: 1.2 of the cost range)."),
+        click.option("--p2", type=click.IntRange(min=0), default=None, help="SGM penalty for larger jumps, in cost units, >= P1 (default: 1.2 of the cost range)."),
         click.option("--lambda-ad", "lambda_ad", type=click.FloatRange(min=0, min_open=True), default=None,
                      help="AD+census: scale of the AD term, rho(c) = 1 - exp(-c / lambda) (presets: 30; Mei et al. "
                           "10; larger = less weight on colour differences)."),
@@ -75,7 +75,7 @@ def match_kwargs(preset, cost, window, optimizer, paths, p1, p2, lambda_ad, uniq
                    "value = disparity x --scale, 0 = invalid) or .npy (float32, NaN = invalid).")
 @click.option("--ndisp", type=int, default=None,
               help="Number of disparities searched, in pixels (default: from --calib, else estimated from "
-                   "sparse feature matches).")
+                   "the images).")
 @click.option("--min-disp", type=int, default=None, help="Smallest disparity searched, in pixels (default 0).")
 @click.option("--calib", type=click.Path(dir_okay=False), default=None,
               help="Middlebury calib.txt: sets the disparity range and enables --depth/--ply in millimetres.")
@@ -103,7 +103,7 @@ def match(left, right, output, ndisp, min_disp, calib, focal, baseline, preset, 
           quiet):
     """Disparity map of the rectified pair LEFT, RIGHT (left pixel (r, c) matches right (r, c - d))."""
     from stereo.errors import InputError
-    from stereo.io._atomic import check_output_path
+    from stereo.io import check_output_path
 
     outputs = [("output", output), ("--depth", depth), ("--ply", ply), ("--preview", preview)]
     seen = {}
@@ -141,8 +141,8 @@ def match(left, right, output, ndisp, min_disp, calib, focal, baseline, preset, 
 
     kw = match_kwargs(preset, cost, window, optimizer, paths, p1, p2, lambda_ad, uniqueness, no_lr_check, no_subpixel,
                       fill)
-    with stage_bar(quiet) as on_stage:
-        res = stereo.match(left_img, right_img, ndisp=ndisp, min_disp=min_disp, calib=cal, progress=on_stage, **kw)
+    with progress_bar(quiet, "matching") as bar:
+        res = stereo.match(left_img, right_img, ndisp=ndisp, min_disp=min_disp, calib=cal, progress=bar, **kw)
     info(f"disparity range [{res.min_disp}, {res.min_disp + res.ndisp}), {res.options['cost']} + "
          f"{res.options['optimizer']}, {res.timings['total']:.2f} s", quiet)
 

@@ -6,10 +6,12 @@ import sys
 from pathlib import Path
 
 import click
+from stereo.costs.sweep import SWEEP_AGGREGATES, SWEEP_COSTS
+from stereo.geometry.homography import SPACINGS
+from stereo.pipelines.sweep import SWEEP_OPTIMIZERS
 
-from ._common import handle_errors, info, overwrite_option, progress, quiet_option
+from ._common import bbox_option, handle_errors, info, overwrite_option, progress_bar, quiet_option
 
-COSTS = ["zncc", "sad", "ad", "ssd", "census"]
 
 
 def _split_names(values) -> list[str]:
@@ -66,17 +68,16 @@ def _inverse(depth):
 @click.option("--depth-range", nargs=2, type=float, default=None, metavar="NEAR FAR",
               help="Depth range swept, in the units of the cameras' translation (default: from the camera "
                    "set's 3D points, else --bbox).")
-@click.option("--bbox", nargs=6, type=float, default=None, metavar="X0 Y0 Z0 X1 Y1 Z1",
-              help="World bounding box of the scene (min and max corner); gives each view's depth range.")
+@bbox_option("World bounding box of the scene (min and max corner); gives each view's depth range.")
 @click.option("--planes", type=click.IntRange(2, 65535), default=128, show_default=True,
               help="Number of sweep planes.")
-@click.option("--spacing", type=click.Choice(["inverse", "linear"]), default="inverse", show_default=True,
+@click.option("--spacing", type=click.Choice(list(SPACINGS)), default="inverse", show_default=True,
               help="Planes uniform in inverse depth (= in disparity) or in depth.")
-@click.option("--cost", type=click.Choice(COSTS, case_sensitive=False), default="zncc", show_default=True,
+@click.option("--cost", type=click.Choice(list(SWEEP_COSTS), case_sensitive=False), default="zncc", show_default=True,
               help="Photo-consistency: zncc (1 - ZNCC), sad (mean absolute difference), ad (single pixel), "
                    "ssd (mean squared difference), census (Hamming distance).")
 @click.option("--window", type=int, default=5, show_default=True, help="Odd window size in pixels.")
-@click.option("--aggregate", type=click.Choice(["sum", "best-k"], case_sensitive=False), default="sum",
+@click.option("--aggregate", type=click.Choice(list(SWEEP_AGGREGATES), case_sensitive=False), default="sum",
               show_default=True,
               help="Combination over source views: sum (mean of the views that see a point; Okutomi-Kanade) or "
                    "best-k (mean of the best half; occlusion-robust, Kang-Szeliski-Chai).")
@@ -86,7 +87,7 @@ def _inverse(depth):
               help="Hypotheses seen by fewer source views get the maximum cost.")
 @click.option("--normal", "normals", multiple=True, nargs=3, type=float, metavar="NX NY NZ",
               help="Also sweep planes with this normal (reference camera frame); repeatable.")
-@click.option("--optimizer", type=click.Choice(["wta", "sgm"], case_sensitive=False), default="wta",
+@click.option("--optimizer", type=click.Choice(list(SWEEP_OPTIMIZERS), case_sensitive=False), default="wta",
               show_default=True, help="Winner-take-all, or semi-global matching over the plane labels.")
 @click.option("--min-confidence", type=click.FloatRange(0, 1), default=0.0, show_default=True,
               help="Invalidate pixels whose peak-ratio confidence (c2 - c1) / c2 is lower.")
@@ -123,7 +124,7 @@ def sweep(cameras, images, refs, sources, num_sources, output, depth_range, bbox
 
     src_names = _split_names(sources)
     kw = dict(depth_range=tuple(depth_range) if depth_range else None,
-              bbox=(tuple(bbox[:3]), tuple(bbox[3:])) if bbox else None, planes=planes, spacing=spacing,
+              bbox=bbox, planes=planes, spacing=spacing,
               cost=cost.lower(), window=window, aggregate=aggregate.lower(), k=kbest, min_views=min_views,
               normals=[tuple(n) for n in normals] or None, optimizer=optimizer.lower(),
               min_confidence=min_confidence, min_texture=min_texture, scale=scale)
@@ -140,7 +141,7 @@ def sweep(cameras, images, refs, sources, num_sources, output, depth_range, bbox
     if len(refs) != 1:
         raise click.UsageError("give exactly one --ref NAME (or --all)")
     ref = refs[0]
-    from stereo.io._atomic import check_output_path
+    from stereo.io import check_output_path
 
     for p, what in ((output, "depth output"), (ply, "point cloud"), (preview, "preview"),
                     (confidence, "confidence output")):
@@ -148,17 +149,15 @@ def sweep(cameras, images, refs, sources, num_sources, output, depth_range, bbox
             check_output_path(p, overwrite=overwrite, what=what)
     from stereo.pipelines.sweep import sweep as run
 
-    total = planes * (1 + len(normals))
-    bar = progress(range(total), label=f"sweeping {ref}", quiet=quiet, length=total)
-    with bar:
-        res = run(img_dir, cams, ref, sources=src_names or None, num_sources=num_sources, progress=bar.update, **kw)
+    with progress_bar(quiet, f"sweeping {ref}") as bar:
+        res = run(img_dir, cams, ref, sources=src_names or None, num_sources=num_sources, progress=bar, **kw)
     _write_one(res, output, ply, preview, confidence, overwrite)
     import numpy as np
 
     ok = np.isfinite(res.depth)
     info(f"{ref}: {res.depth.shape[1]}x{res.depth.shape[0]}, {planes} planes "
          f"{res.depths[0]:.4g}..{res.depths[-1]:.4g}, sources {', '.join(res.sources)}; "
-         f"{100 * ok.mean():.1f} % valid; {sum(res.timings.values()):.1f} s", quiet)
+         f"{100 * ok.mean():.1f} % valid; {res.timings['total']:.1f} s", quiet)
     if not ok.any():
         raise InputError("no valid depth: check the depth range and the source views")
 
@@ -185,10 +184,10 @@ def _sweep_all(cams, img_dir, refs, out_dir: Path, kw, num_sources, ply, preview
 
     from stereo.errors import FormatError
     from stereo.geometry.camera import Camera
-    from stereo.io._atomic import check_output_path
+    from stereo.io import check_output_path
     from stereo.io.cameras import write_cameras_json
     from stereo.io.disparity import write_disparity
-    from stereo.pipelines.sweep import load_views, sweep as run
+    from stereo.pipelines.sweep import sweep_all
 
     names = refs or list(cams)
     for d in (out_dir, Path(preview) if preview else None, Path(confidence) if confidence else None):
@@ -215,37 +214,32 @@ def _sweep_all(cams, img_dir, refs, out_dir: Path, kw, num_sources, ply, preview
             d.mkdir(exist_ok=True)
     if ply:
         check_output_path(ply, overwrite=overwrite, what="point cloud")
-    scale = kw.pop("scale")
-    scams, views = load_views(img_dir, cams, scale=scale)
-    for r in names:
-        if r not in scams:
-            from stereo.errors import InputError
-
-            raise InputError(f"reference view {r!r} is not in the camera set")
     written = {}
     clouds, colours = [], []
-    with progress(names, label="sweeping views", quiet=quiet, length=len(names)) as bar:
-        for r in bar:
-            res = run(None, None, r, _views=(scams, views), num_sources=num_sources, **kw)
-            views.drop(set())
-            s = stems[r]
-            write_disparity(out_dir / f"{s}.pfm", res.depth, overwrite=overwrite)
-            if confidence:
-                write_disparity(Path(confidence) / f"{s}.pfm", res.confidence, overwrite=overwrite)
-            if preview:
-                from stereo.io.preview import write_preview
 
-                write_preview(Path(preview) / f"{s}.png", _inverse(res.depth), overwrite=overwrite)
-            if ply:
-                pts, cols = res.points()
-                clouds.append(pts.astype(np.float32))
-                colours.append(cols)
-            c = res.camera
-            written[r] = Camera(c.K, c.R, c.t, c.width, c.height, c.name,
-                                dict(c.extra, depth_range=(float(res.depths[0]), float(res.depths[-1]))))
-            # one line per view when there is no progress bar (stderr not a terminal)
-            info(f"{r}: sources {', '.join(res.sources)}; {100 * np.isfinite(res.depth).mean():.1f} % valid",
-                 quiet or sys.stderr.isatty())
+    def write(res):
+        s = stems[res.name]
+        write_disparity(out_dir / f"{s}.pfm", res.depth, overwrite=overwrite)
+        if confidence:
+            write_disparity(Path(confidence) / f"{s}.pfm", res.confidence, overwrite=overwrite)
+        if preview:
+            from stereo.io.preview import write_preview
+
+            write_preview(Path(preview) / f"{s}.png", _inverse(res.depth), overwrite=overwrite)
+        if ply:
+            pts, cols = res.points()
+            clouds.append(pts.astype(np.float32))
+            colours.append(cols)
+        c = res.camera
+        written[res.name] = Camera(c.K, c.R, c.t, c.width, c.height, c.name,
+                                   dict(c.extra, depth_range=(float(res.depths[0]), float(res.depths[-1]))))
+        # one line per view when there is no progress bar (stderr not a terminal)
+        info(f"{res.name}: sources {', '.join(res.sources)}; {100 * np.isfinite(res.depth).mean():.1f} % valid",
+             quiet or sys.stderr.isatty())
+
+    with progress_bar(quiet, "sweeping views") as bar:
+        sweep_all(img_dir, cams, refs=names, on_result=write, keep=False, progress=bar, num_sources=num_sources,
+                  **kw)
     write_cameras_json(out_dir / "cameras.json", written, overwrite=overwrite)
     if ply:
         from stereo.io.ply import write_ply

@@ -120,7 +120,7 @@ def _family(ref_cam: Camera, n, depths: np.ndarray) -> tuple[np.ndarray, np.ndar
 def sweep_volume(ref_image, src_images: Sequence, ref_cam: Camera, src_cams: Sequence[Camera], depths, *,
                  cost: str = "zncc", window: int = 5, aggregate: str = "sum", k: int | None = None,
                  min_views: int = 1, normals: Sequence | None = None,
-                 progress: Callable[[int], None] | None = None) -> tuple[np.ndarray, np.ndarray]:
+                 progress: Callable[[int, int, str], None] | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Plane-sweep cost volume of the reference view.
 
     Parameters
@@ -142,8 +142,8 @@ def sweep_volume(ref_image, src_images: Sequence, ref_cam: Camera, src_cams: Seq
     normals
         Extra plane families (reference-frame normals), besides fronto-parallel planes.
     progress
-        Called after each block of planes with the number of planes it finished (an increment, as for
-        ``click.progressbar.update``).
+        ``progress(done, total, label)``: called with 0 first, then after each block of planes with the
+        planes finished so far of ``total = D * (1 + len(normals))``.
 
     Returns
     -------
@@ -226,6 +226,9 @@ def sweep_volume(ref_image, src_images: Sequence, ref_cam: Camera, src_cams: Seq
     done = 0
     # blocks of planes between progress reports: multiples of 8 (half a cache line of the volume)
     block = D if progress is None else 8 * max(1, -(-D // 128))
+    total = D * len(fam_list)
+    if progress is not None:
+        progress(0, total, "sweeping planes")
     for fi, (n, off) in enumerate(fam_list):
         homs = np.empty((S, D, 3, 3), dtype=np.float64)
         for i, cam in enumerate(src_cams):
@@ -243,7 +246,7 @@ def sweep_volume(ref_image, src_images: Sequence, ref_cam: Camera, src_cams: Seq
                            nfull, rsum, rvar, tv, tc)
             done += k1 - k0
             if progress is not None:
-                progress(k1 - k0)
+                progress(done, total, "sweeping planes")
         if fi > 0:
             K._merge_direction(vol, cnt, tv, tc, avec, np.ascontiguousarray(1.0 / d), maxcost)
     return vol, cnt

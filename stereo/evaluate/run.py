@@ -175,13 +175,32 @@ def select_scenes(scenes: Sequence[Scene], patterns: Iterable[str] | None) -> li
 def evaluate_dataset(root: str | os.PathLike | Sequence[Scene], methods: Mapping[str, Method] | Sequence[Method],
                      *, thresholds: Iterable[float] = DEFAULT_THRESHOLDS, scenes: Iterable[str] | None = None,
                      out: str | os.PathLike | None = None, overwrite: bool = False,
-                     callback: Callable[[Scene, list[dict]], None] | None = None) -> list[dict]:
+                     callback: Callable[[Scene, list[dict]], None] | None = None,
+                     progress: Callable[[int, int, str], None] | None = None) -> list[dict]:
     """Evaluate ``methods`` on every scene under ``root`` (a folder, or a list of :class:`Scene`).
 
-    ``scenes``: shell patterns selecting scenes by name or kind (e.g. ``"middlebury_v2eval/*"``,
-    ``"kitti-*"``). ``out``: folder for the disparities, error maps and ``results.csv/json/md`` (refused up
-    front if any exists, unless ``overwrite``). ``callback(scene, rows)`` is called after each scene.
-    Returns the rows described in the module docstring (scenes in sorted order, methods in given order).
+    Parameters
+    ----------
+    root : path or sequence of Scene
+        A dataset folder (:func:`find_scenes`) or the scenes themselves.
+    methods : mapping name -> method, or sequence of methods
+        Each method maps ``(left, right, ndisp)`` to a disparity map (see :func:`method_table`).
+    thresholds : iterable of float
+        The bad-pixel thresholds of the metrics.
+    scenes : iterable of str, optional
+        Shell patterns selecting scenes by name or kind (e.g. ``"middlebury_v2eval/*"``, ``"kitti-*"``).
+    out : path, optional
+        Folder for the disparities, error maps and ``results.csv/json/md`` (refused up front if any exists,
+        unless ``overwrite``).
+    callback : callable, optional
+        ``callback(scene, rows)`` after each scene.
+    progress : callable, optional
+        ``progress(done, total, label)``: scenes finished so far of all, label = the scene now running.
+
+    Returns
+    -------
+    list of dict
+        The rows described in the module docstring (scenes in sorted order, methods in given order).
     """
     table = method_table(methods)
     found = list(root) if isinstance(root, (list, tuple)) else find_scenes(root)
@@ -190,11 +209,15 @@ def evaluate_dataset(root: str | os.PathLike | Sequence[Scene], methods: Mapping
         check_outputs(chosen, table, out, overwrite=overwrite)
         Path(out).mkdir(exist_ok=True)
     rows: list[dict] = []
-    for sc in chosen:
+    for i, sc in enumerate(chosen):
+        if progress is not None:
+            progress(i, len(chosen), sc.name)
         r = evaluate_scene(sc, table, thresholds=thresholds, out=out, overwrite=overwrite)
         rows.extend(r)
         if callback is not None:
             callback(sc, r)
+    if progress is not None:
+        progress(len(chosen), len(chosen), "done")
     if out is not None:
         from .tables import write_tables
 

@@ -162,7 +162,7 @@ def metrics_table(per_region: dict[str, dict], *, fmt: str = "table") -> str:
 
 def write_tables(rows: Sequence[dict], out: str | os.PathLike, *, overwrite: bool = False) -> list[Path]:
     """Write ``results.csv`` (long), ``results.json`` (long) and ``results.md`` (wide) into ``out``."""
-    from ..io._atomic import atomic_path
+    from ..io import atomic_path
 
     written = []
     for name, text in (("results.csv", to_csv(rows)), ("results.json", to_json(rows) + "\n"),

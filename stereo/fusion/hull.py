@@ -20,7 +20,7 @@ from typing import Mapping, Sequence
 
 import numpy as np
 
-from .._validate import check_float, check_int, check_memory
+from .._validate import check_bbox, check_float, check_int, check_memory
 from ..errors import InputError
 from ..geometry.camera import Camera
 from .mesh import Mesh, compact, marching_cubes_grid, vertex_normals
@@ -37,7 +37,7 @@ class HullResult:
     values: np.ndarray
     origin: np.ndarray
     voxel_size: float
-    bounds: tuple[np.ndarray, np.ndarray]
+    bbox: tuple[np.ndarray, np.ndarray]
     n_evaluated: int          # exact evaluations of f (the coarse-to-fine saving vs values.size)
 
     @property
@@ -160,7 +160,7 @@ def _cam_rows(cams: list[Camera]) -> np.ndarray:
                      for c in cams]).astype(np.float64)
 
 
-def _initial_bounds(cams: list[Camera]) -> tuple[np.ndarray, np.ndarray]:
+def _initial_bbox(cams: list[Camera]) -> tuple[np.ndarray, np.ndarray]:
     """A box around the point nearest to all optical axes, as large as the smallest field of view there."""
     A = np.zeros((3, 3))
     b = np.zeros(3)
@@ -171,7 +171,7 @@ def _initial_bounds(cams: list[Camera]) -> tuple[np.ndarray, np.ndarray]:
         b += P @ c.center
     if len(cams) < 2 or np.linalg.cond(A) > 1e8:
         raise InputError("cannot infer the object's bounds from the cameras (their optical axes do not "
-                         "converge); pass bounds")
+                         "converge); pass bbox")
     x = np.linalg.solve(A, b)
     rad = np.inf
     for c in cams:
@@ -229,12 +229,12 @@ def _carve(cams, sd, sizes, lo, hi, resolution):
     return grid, h, n_eval
 
 
-def visual_hull(cameras, silhouettes, *, resolution: int = 128, bounds=None, margin: float = 0.05) -> HullResult:
+def visual_hull(cameras, silhouettes, *, resolution: int = 128, bbox=None, margin: float = 0.05) -> HullResult:
     """Visual hull of posed silhouettes, meshed with marching cubes.
 
     ``cameras``: a sequence of :class:`Camera` (or a name -> Camera mapping) and ``silhouettes`` boolean
     masks in the same order (or a mapping with the same names). ``resolution``: cells along the longest side
-    of the bounds. ``bounds``: ((xmin, ymin, zmin), (xmax, ymax, zmax)); default: found by a first pass at
+    of the box. ``bbox``: ((xmin, ymin, zmin), (xmax, ymax, zmax)); default: found by a first pass at
     resolution 32 inside a box around the point the optical axes converge to, then enlarged by ``margin``
     of its size (and two coarse cells). Returns a :class:`HullResult`.
     """
@@ -243,8 +243,8 @@ def visual_hull(cameras, silhouettes, *, resolution: int = 128, bounds=None, mar
     if not any(m.any() for m in masks):
         raise InputError("every silhouette is empty: nothing to reconstruct (check the masks or threshold)")
     sd, sizes = _distance_maps(masks)
-    if bounds is None:
-        lo, hi = _initial_bounds(cams)
+    if bbox is None:
+        lo, hi = _initial_bbox(cams)
         g, h, _ = _carve(cams, sd, sizes, lo, hi, 32)
         occ = np.argwhere(g >= 0)
         if len(occ) == 0:
@@ -255,14 +255,10 @@ def visual_hull(cameras, silhouettes, *, resolution: int = 128, bounds=None, mar
         pad = margin * (hi2 - lo2)
         lo, hi = lo2 - pad, hi2 + pad
     else:
-        b = np.asarray(bounds, np.float64)
-        if b.shape != (2, 3) or not np.isfinite(b).all() or (b[1] <= b[0]).any():
-            raise InputError(f"bounds must be ((xmin, ymin, zmin), (xmax, ymax, zmax)) with max > min, "
-                             f"got {np.asarray(bounds).tolist()}")
-        lo, hi = b[0], b[1]
+        lo, hi = check_bbox(bbox)
     grid, h, n_eval = _carve(cams, sd, sizes, lo, hi, res)
     if not (grid >= 0).any():
-        raise InputError("the visual hull is empty: the silhouettes have no common 3D region inside the bounds")
+        raise InputError("the visual hull is empty: the silhouettes have no common 3D region inside the bbox")
     mesh = hull_mesh(grid, lo, h)
     return HullResult(mesh, grid, lo.copy(), h, (lo.copy(), lo + (np.array(grid.shape) - 1) * h), n_eval)
 

@@ -30,10 +30,10 @@ class Mesh:
     def n_faces(self) -> int:
         return int(self.faces.shape[0])
 
-    def bounds(self) -> tuple[np.ndarray, np.ndarray]:
-        """Axis-aligned bounds ``(lo, hi)`` of the vertices (raises for an empty mesh)."""
+    def bbox(self) -> tuple[np.ndarray, np.ndarray]:
+        """Axis-aligned box ``(lo, hi)`` of the vertices (raises for an empty mesh)."""
         if self.n_vertices == 0:
-            raise InputError("mesh is empty: it has no vertices, so it has no bounds")
+            raise InputError("mesh is empty: it has no vertices, so it has no bbox")
         return self.vertices.min(axis=0), self.vertices.max(axis=0)
 
     def write(self, path: str | os.PathLike, *, overwrite: bool = False) -> Path:

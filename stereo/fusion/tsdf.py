@@ -21,7 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .._validate import available_memory, check_float, check_memory
+from .._validate import available_memory, check_bbox, check_float, check_memory
 from ..errors import InputError
 from ..geometry.camera import Camera
 from .mesh import Mesh, compact, edge_keys, empty_mesh, marching_cubes_grid, merge_by_key
@@ -115,7 +115,7 @@ class TSDFVolume:
 
     Parameters (keyword-only): ``voxel_size`` (world units, > 0); ``trunc`` mu (default 4 voxels; at least
     one voxel); ``weight_cap`` (default 64; caps the running weight so the volume keeps adapting);
-    ``bounds`` ``((xmin, ymin, zmin), (xmax, ymax, zmax))`` to clip the volume (default: unbounded, i.e.
+    ``bbox`` ``((xmin, ymin, zmin), (xmax, ymax, zmax))`` to clip the volume (default: unbounded, i.e.
     whatever the depth maps see); ``max_depth`` ignores farther measurements (default: none).
 
     Memory grows with the observed surface: the block pool doubles when full, each growth checked against
@@ -123,7 +123,7 @@ class TSDFVolume:
     """
 
     def __init__(self, *, voxel_size: float, trunc: float | None = None, weight_cap: float = 64.0,
-                 bounds=None, max_depth: float | None = None, initial_blocks: int = 4096):
+                 bbox=None, max_depth: float | None = None, initial_blocks: int = 4096):
         self.voxel_size = check_float(voxel_size, "voxel_size", minimum=0.0, strict_min=True)
         mu = 4.0 * self.voxel_size if trunc is None else check_float(trunc, "trunc", minimum=0.0, strict_min=True)
         if mu < self.voxel_size:
@@ -132,17 +132,12 @@ class TSDFVolume:
         self.weight_cap = check_float(weight_cap, "weight_cap", minimum=0.0, strict_min=True)
         self.max_depth = np.inf if max_depth is None else check_float(max_depth, "max_depth", minimum=0.0,
                                                                       strict_min=True)
-        if bounds is None:
+        if bbox is None:
             self.lo = np.full(3, -np.inf)
             self.hi = np.full(3, np.inf)
         else:
-            b = np.asarray(bounds, dtype=np.float64)
-            if b.shape != (2, 3) or not np.isfinite(b).all() or (b[1] <= b[0]).any():
-                raise InputError(f"bounds must be ((xmin, ymin, zmin), (xmax, ymax, zmax)) with max > min, "
-                                 f"got {np.asarray(bounds).tolist()}")
-            self.lo, self.hi = b[0].copy(), b[1].copy()
-            # a dense grid over explicit bounds would be the upper limit of the memory; only warn by estimate
-        self.bounded = bounds is not None
+            self.lo, self.hi = check_bbox(bbox)
+        self.bounded = bbox is not None
         self.n_frames = 0
         self.has_color = False
         self._n_used = np.zeros(1, np.int64)
@@ -157,7 +152,7 @@ class TSDFVolume:
 
     def _alloc_pool(self, cap: int) -> None:
         check_memory(cap * self.block_bytes, f"TSDF block pool of {cap} blocks at voxel size {self.voxel_size:g}",
-                     hint="use a larger voxel size (--voxel-size) or tighter bounds")
+                     hint="use a larger voxel size (--voxel-size) or a tighter bbox")
         n = int(self._n_used[0]) if hasattr(self, "tsdf") else 0
         tsdf = np.ones((cap, BLOCK ** 3), np.float32)
         weight = np.zeros((cap, BLOCK ** 3), np.float32)
@@ -187,7 +182,7 @@ class TSDFVolume:
         """Block coordinates ``(N, 3)`` of the allocated blocks (block b covers voxels ``8 b .. 8 b + 7``)."""
         return self.coords[: self.n_blocks].copy()
 
-    def observed_bounds(self) -> tuple[np.ndarray, np.ndarray] | None:
+    def observed_bbox(self) -> tuple[np.ndarray, np.ndarray] | None:
         """World box of the allocated blocks, or None when nothing was observed."""
         if self.n_blocks == 0:
             return None
@@ -295,7 +290,7 @@ class TSDFVolume:
         if step > 1.0:
             raise InputError(f"step must be at most 1 (a fraction of the truncation), got {step:g}")
         out = np.full((camera.height, camera.width), np.nan, np.float32)
-        ob = self.observed_bounds()
+        ob = self.observed_bbox()
         if ob is None:
             return out
         lo, hi = ob

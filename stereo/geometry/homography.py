@@ -93,7 +93,8 @@ def plane_through_depth(K, n, depth, u, v) -> float:
     return float(depth) * float(n @ ray)
 
 
-_SPACING = {"inverse": "inverse", "linear": "linear"}
+#: plane spacing name -> itself (the one table of the choices; the CLI's --spacing)
+SPACINGS = {"inverse": "inverse", "linear": "linear"}
 
 
 def depth_planes(near, far, count, *, spacing: str = "inverse") -> np.ndarray:
@@ -107,7 +108,7 @@ def depth_planes(near, far, count, *, spacing: str = "inverse") -> np.ndarray:
     if not near < far:
         raise InputError(f"depth range must have near < far, got near={near:g}, far={far:g}")
     count = check_int(count, "planes", minimum=2)
-    sp = check_choice(spacing, "spacing", _SPACING)
+    sp = check_choice(spacing, "spacing", SPACINGS)
     if sp == "linear":
         return np.linspace(near, far, count)
     inv = np.linspace(1.0 / near, 1.0 / far, count)

@@ -23,7 +23,7 @@ __all__ = ["wta", "wta_right", "wta_confidence"]
 
 
 def _factor(uniqueness: float) -> float:
-    u = check_float(uniqueness, "uniqueness", minimum=0.0, maximum=1000.0)
+    u = check_float(uniqueness, "uniqueness", minimum=0.0, maximum=100.0)
     return 0.0 if u == 0 else 1.0 + u / 100.0
 
 

@@ -41,16 +41,21 @@ class Frame:
 
 @dataclass
 class FuseResult:
+    """Result of :func:`fuse`.
+
+    ``volume``: the :class:`~stereo.fusion.tsdf.TSDFVolume` (ray-cast it with :func:`render`); ``mesh``:
+    its zero level (None when ``mesh=False``); ``frames``: the names of the frames integrated, in order;
+    ``memory``: the volume's memory next to a dense grid's; ``options``: the settings used (voxel size and
+    truncation resolved); ``timings``: seconds of ``load`` (reading the depth maps), ``integrate`` (all
+    frames), ``mesh`` and ``total``.
+    """
+
     volume: TSDFVolume
     mesh: Mesh | None
     frames: list[str]
     memory: MemoryReport
-    integrate_seconds: list[float] = field(default_factory=list)
-    mesh_seconds: float = 0.0
-
-    @property
-    def seconds_per_frame(self) -> float:
-        return float(np.mean(self.integrate_seconds)) if self.integrate_seconds else 0.0
+    options: dict = field(default_factory=dict)
+    timings: dict[str, float] = field(default_factory=dict)
 
 
 def _stem(name: str) -> str:
@@ -169,40 +174,76 @@ def default_voxel_size(depth: np.ndarray, camera: Camera) -> float:
 
 
 def fuse(depths=None, cameras=None, *, rgbd=None, images=None, colors=None, voxel_size: float | None = None,
-         trunc: float | None = None, bounds=None, weight_cap: float = 64.0, weighting: str = "angle",
+         trunc: float | None = None, bbox=None, weight_cap: float = 64.0, weighting: str = "angle",
          max_depth: float | None = None, depth_scale: float | None = None, step: int = 1, start: int = 0,
          max_frames: int | None = None, mesh: bool = True, min_weight: float = 0.0,
-         callback: Callable[[int, int, str], None] | None = None) -> FuseResult:
-    """Fuse depth maps into a TSDF volume and extract its mesh.
+         progress: Callable[[int, int, str], None] | None = None) -> FuseResult:
+    """Fuse depth maps into a TSDF volume (Curless & Levoy 1996) and extract its mesh.
 
     Parameters
     ----------
-    depths, cameras : a depth folder and a camera file (or mapping), or sequences of depth arrays and Cameras.
-    rgbd : a 7-Scenes or TUM RGB-D folder instead of ``depths``/``cameras``.
-    images, colors : colour for the vertices (a folder with images named like the depth maps, or arrays).
-    voxel_size : world units; default three median pixel footprints of the first frame.
-    trunc : truncation mu, default 4 voxels. ``bounds``: ((xmin, ymin, zmin), (xmax, ymax, zmax)) clip box,
-        default unbounded (what the depth maps see). ``weight_cap``: cap of the running weight.
-    weighting : per-measurement weights: constant, angle, depth, angle+depth (see measurement_weights).
-    max_depth : ignore depth beyond this. ``step``/``start``/``max_frames``: frame subsampling.
-    callback : called as ``callback(i, n, name)`` after each frame (progress bars).
+    depths, cameras
+        A depth folder and a camera file (or mapping), or sequences of ``(H, W)`` float depth arrays (camera
+        z, NaN or 0 = invalid) and :class:`~stereo.geometry.camera.Camera` objects.
+    rgbd
+        A 7-Scenes or TUM RGB-D folder instead of ``depths``/``cameras``.
+    images, colors
+        Colour for the vertices: a folder with images named like the depth maps, or ``(H, W, 3)`` arrays.
+    voxel_size, trunc
+        Voxel edge in world units (default three median pixel footprints of the first frame) and the
+        truncation mu (default 4 voxels).
+    bbox
+        ``((xmin, ymin, zmin), (xmax, ymax, zmax))`` clip box; default unbounded (what the depth maps see).
+    weight_cap, weighting, max_depth, min_weight
+        Cap of the running weight; per-measurement weights (constant, angle, depth, angle+depth, see
+        :func:`stereo.fusion.tsdf.measurement_weights`); depth beyond ``max_depth`` is ignored; voxels
+        below ``min_weight`` are left out of the mesh.
+    depth_scale, step, start, max_frames
+        Scale of 16-bit PNG depth; frame subsampling.
+    mesh
+        Extract the mesh (False: only the volume).
+    progress
+        ``progress(done, total, label)``: frames integrated so far of all, label = the frame now running
+        (``"mesh"`` while meshing).
 
-    Raises InputError for mismatched depths/cameras, an empty volume (nothing observed inside the bounds),
+    Returns
+    -------
+    FuseResult
+        The volume, its mesh, the frames, ``options`` and ``timings``.
+
+    Raises InputError for mismatched depths/cameras, an empty volume (nothing observed inside the bbox),
     and ResourceError when the voxel size would need more memory than available (with the estimate).
+
+    Examples
+    --------
+    >>> from stereo.geometry.camera import Camera
+    >>> K = np.array([[60.0, 0, 32], [0, 60.0, 24], [0, 0, 1]])
+    >>> cams = [Camera(K, np.eye(3), np.array([-0.1 * i, 0, 0]), 64, 48, f"v{i}") for i in range(3)]
+    >>> res = fuse([np.full((48, 64), 2.0, np.float32)] * 3, cams, voxel_size=0.05)
+    >>> res.frames, bool(abs(np.median(res.mesh.vertices[:, 2]) - 2.0) < 0.05)
+    (['v0', 'v1', 'v2'], True)
     """
+    t_all = time.perf_counter()
     if weighting not in WEIGHTINGS:
         raise InputError(f"unknown weighting {weighting!r}; valid names: {', '.join(WEIGHTINGS)}")
     frames = load_frames(depths, cameras, rgbd=rgbd, images=images, colors=colors, depth_scale=depth_scale,
                          step=step, start=start, max_frames=max_frames)
+    t_load = 0.0
+    t0 = time.perf_counter()
     first = frames[0].load_depth()
+    t_load += time.perf_counter() - t0
     cam0 = _fit_camera(frames[0].camera, first.shape, frames[0].name)
     if voxel_size is None:
         voxel_size = default_voxel_size(first, cam0)
-    vol = TSDFVolume(voxel_size=voxel_size, trunc=trunc, weight_cap=weight_cap, bounds=bounds, max_depth=max_depth)
+    vol = TSDFVolume(voxel_size=voxel_size, trunc=trunc, weight_cap=weight_cap, bbox=bbox, max_depth=max_depth)
     d0 = np.where(np.isfinite(first) & (first > 0) & (first <= vol.max_depth), first, np.nan)
     check_fusion_memory(d0, cam0, vol.voxel_size, vol.trunc, len(frames))
-    times = []
+    t_int = 0.0
+    n = len(frames)
     for i, fr in enumerate(frames):
+        if progress is not None:
+            progress(i, n, fr.name)
+        t0 = time.perf_counter()
         d = first if i == 0 else fr.load_depth()
         cam = _fit_camera(fr.camera, d.shape, fr.name)
         col = fr.load_color()
@@ -210,22 +251,31 @@ def fuse(depths=None, cameras=None, *, rgbd=None, images=None, colors=None, voxe
             import cv2
 
             col = cv2.resize(np.asarray(col, np.float32), (d.shape[1], d.shape[0]), interpolation=cv2.INTER_AREA)
-        t0 = time.perf_counter()
+        t1 = time.perf_counter()
+        t_load += t1 - t0
         vol.integrate(d, cam, color=col, weighting=weighting)
-        times.append(time.perf_counter() - t0)
-        if callback is not None:
-            callback(i + 1, len(frames), fr.name)
+        t_int += time.perf_counter() - t1
     if vol.n_blocks == 0:
-        where = " inside the bounds" if bounds is not None else ""
+        where = " inside the bbox" if bbox is not None else ""
         raise InputError(f"empty volume: no valid depth of the {len(frames)} frames fell{where} within reach "
-                         f"(check the depth units, max_depth and bounds)")
+                         f"(check the depth units, max_depth and bbox)")
     m = None
     tm = 0.0
     if mesh:
+        if progress is not None:
+            progress(n, n, "mesh")
         t0 = time.perf_counter()
         m = vol.extract_mesh(min_weight=min_weight)
         tm = time.perf_counter() - t0
-    return FuseResult(vol, m, [f.name for f in frames], vol.memory(), times, tm)
+    if progress is not None:
+        progress(n, n, "done")
+    options = dict(voxel_size=vol.voxel_size, trunc=vol.trunc, bbox=None if bbox is None else
+                   tuple(tuple(map(float, c)) for c in (vol.lo, vol.hi)), weight_cap=vol.weight_cap,
+                   weighting=weighting, max_depth=None if max_depth is None else vol.max_depth,
+                   depth_scale=depth_scale, step=int(step), start=int(start), max_frames=max_frames, mesh=bool(mesh),
+                   min_weight=float(min_weight))
+    timings = {"load": t_load, "integrate": t_int, "mesh": tm, "total": time.perf_counter() - t_all}
+    return FuseResult(vol, m, [f.name for f in frames], vol.memory(), options, timings)
 
 
 def render(volume: TSDFVolume, camera: Camera, **kwargs) -> np.ndarray:

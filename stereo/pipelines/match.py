@@ -1,7 +1,16 @@
 """``match()``: disparity of a rectified pair, composed from costs -> optimiser -> refinement.
 
 Every stage is a public function of its layer; this module only chooses them (through named presets, each
-setting overridable by keyword) and passes the ``(H, W, D)`` cost volume between them.
+setting overridable by keyword) and passes the ``(H, W, D)`` cost volume between them. :func:`match` reads
+as the steps it runs::
+
+    plan = plan_match(left, right, ...)      # every input checked once; the steps trust the plan
+    plan_range(plan)                         # 1. disparity range (given, from calib, or estimated)
+    volume = cost_volume(plan)               # 2. cost volume (only for methods with needs_volume)
+    disp, disp_r, checked = METHODS[name].run(plan, volume)   # 3. optimiser (+ subpixel, right view)
+    disp = refine_disparity(disp, disparity_right=disp_r, ...)  # 4. map-only refinement
+
+A new method is one :data:`METHODS` entry; :func:`refine_disparity` runs on any disparity map.
 """
 
 from __future__ import annotations
@@ -58,15 +67,15 @@ PRESETS: dict[str, dict[str, Any]] = {
                   lambda_ad=None, max_cost=None),
 }
 
-_OPTIMIZERS = {"wta": "wta", "dp": "dp", "sgm": "sgm"}
-
-
 @dataclass
 class MatchResult:
     """Result of :func:`match`.
 
-    ``disparity`` is the float32 ``(H, W)`` left disparity (NaN = invalid); ``timings`` holds seconds per
-    stage; ``options`` the settings actually used (preset resolved).
+    ``disparity`` is the float32 ``(H, W)`` left disparity (NaN = invalid) and ``min_disp``, ``ndisp`` the
+    range searched; ``options`` holds the settings actually used (preset resolved, estimated range, the
+    left-right check as run); ``timings`` seconds per stage (``range`` when estimated, ``cost`` when the
+    method builds a volume, ``optimize``, ``refine``) and ``total``. What needs a camera is a method:
+    :meth:`depth`, :meth:`points`.
     """
 
     disparity: np.ndarray
@@ -78,7 +87,19 @@ class MatchResult:
     left: np.ndarray | None = field(default=None, repr=False)
 
     def depth(self, *, focal: float | None = None, baseline: float | None = None, doffs: float | None = None):
-        """Depth map (units of the baseline; millimetres for Middlebury calib.txt), NaN = invalid."""
+        """Depth map ``Z = focal * baseline / (d + doffs)``, float32 (H, W), NaN = invalid.
+
+        Parameters
+        ----------
+        focal, baseline, doffs : float, optional
+            Focal length (pixels), baseline (depth comes out in its units) and principal-point offset of
+            the two views; default from the ``calib`` given to :func:`match` (millimetres for Middlebury).
+
+        Returns
+        -------
+        (H, W) float32
+            Depth, NaN where the disparity is invalid.
+        """
         from ..geometry.disparity import disparity_to_depth
 
         f, b, o = self._camera(focal, baseline, doffs)
@@ -86,7 +107,22 @@ class MatchResult:
 
     def points(self, *, focal: float | None = None, baseline: float | None = None, doffs: float | None = None,
                cx: float | None = None, cy: float | None = None):
-        """Coloured point cloud ``(points (N, 3) float32, colours (N, 3) uint8)`` of the valid pixels."""
+        """Coloured point cloud of the valid pixels.
+
+        Parameters
+        ----------
+        focal, baseline, doffs : float, optional
+            As for :meth:`depth`.
+        cx, cy : float, optional
+            Principal point of the left view (default from ``calib``, else the image centre).
+
+        Returns
+        -------
+        points : (N, 3) float32
+            Left-camera coordinates of the valid pixels.
+        colours : (N, 3) uint8
+            Their colours in the left image.
+        """
         from ..geometry.disparity import disparity_to_points
 
         f, b, o = self._camera(focal, baseline, doffs)
@@ -111,12 +147,45 @@ class MatchResult:
                 check_float(0.0 if doffs is None else doffs, "doffs"))
 
 
-def _load(img, name):
-    if isinstance(img, (str, Path)):
-        from ..io.images import read_image
+# ------------------------------------------------------------------------------------------- the plan
 
-        return read_image(img)
-    return img
+@dataclass
+class MatchPlan:
+    """Everything :func:`match` checked at its edge: the steps below trust it and check nothing again.
+
+    ``left``/``right``: C-contiguous float32 ``(H, W)`` or ``(H, W, 3)`` (same rank), finite. ``min_disp``,
+    ``ndisp``: the range, None until :func:`plan_range` sets it. ``options``: every setting resolved and
+    checked (the keys of :data:`PRESETS` plus ``p1``, ``p2``, ``lr_max_diff``, ``speckle_range``,
+    ``fill``, ``preset``).
+    """
+
+    left: np.ndarray
+    right: np.ndarray
+    options: dict
+    min_disp: int | None = None
+    ndisp: int | None = None
+    calib: Any = None
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        return self.left.shape[:2]
+
+
+@dataclass(frozen=True)
+class Method:
+    """Registry entry of a matching method (an optimiser and what it needs).
+
+    ``run(plan, volume)`` returns ``(disparity, disparity_right, lr_checked)``: float32 ``(H, W)`` maps
+    (subpixel already fitted when ``options["subpixel"]``), the right view's map (None when the left-right
+    check is off) and whether ``disparity`` is already left-right checked (fused passes). ``needs_volume``:
+    whether :func:`cost_volume` is built first (``volume`` is None otherwise: a method that computes
+    disparities from ``plan.left``/``plan.right`` directly, e.g. PatchMatch). ``memory_per_entry``: bytes
+    per ``H * W * ndisp`` entry the method needs with its volume (the estimate checked up front).
+    """
+
+    run: Callable[..., tuple]
+    needs_volume: bool = True
+    memory_per_entry: Callable[[dict], float] = lambda options: 5.0
 
 
 def _label_disparity(labels: np.ndarray, min_disp: int) -> np.ndarray:
@@ -124,47 +193,150 @@ def _label_disparity(labels: np.ndarray, min_disp: int) -> np.ndarray:
     return np.where(labels >= 0, labels + np.float32(min_disp), np.float32(np.nan)).astype(np.float32)
 
 
-def _resolve(preset: str, overrides: dict) -> dict:
-    base = dict(check_choice(preset, "preset", PRESETS))
-    for k, v in overrides.items():
-        if v is not None:
-            base[k] = v
-    return base
+def _labels_to_maps(volume, labels, labels_right, plan):
+    """Left (and right) disparities of label maps: the subpixel fit of the cost's registry entry, or the
+    integer labels."""
+    from .. import refine
+    from ..costs import COSTS
+
+    md = plan.min_disp
+    if not plan.options["subpixel"]:
+        return (_label_disparity(labels, md),
+                None if labels_right is None else _label_disparity(labels_right, md))
+    method = COSTS[plan.options["cost"]].subpixel
+    disp = refine.subpixel(volume, labels, method=method, min_disp=md)
+    disp_r = None if labels_right is None else refine.subpixel_right(volume, labels_right, method=method,
+                                                                      min_disp=md)
+    return disp, disp_r
 
 
-def match(left, right, *, ndisp: int | None = None, min_disp: int | None = None, preset: str = "default",
-          cost: str | None = None, window: Any = None, optimizer: str | None = None, paths: int | None = None,
-          p1: float | None = None, p2: float | None = None, uniqueness: float | None = None,
-          lr_check: bool | None = None, lr_max_diff: float = 1.0, subpixel: bool | None = None,
-          speckle_size: int | None = None, speckle_range: float = 2.0, median: int | None = None,
-          weighted_median: bool | None = None, cost_filter: str | None = None, lambda_ad: float | None = None,
-          max_cost: int | None = None, fill: bool = False,
-          calib: Any = None, progress: Callable[[str], None] | None = None) -> MatchResult:
-    """Disparity map of a rectified pair.
+def _run_wta(plan: MatchPlan, volume: np.ndarray):
+    from .. import optimize as opt
 
-    ``left``, ``right``: arrays ``(H, W)`` / ``(H, W, 3)`` with intensities in [0, 255], or image paths.
-    ``ndisp``/``min_disp``: the disparity range ``[min_disp, min_disp + ndisp)``; taken from ``calib``
-    (a :class:`stereo.io.calib.Calib` or a calib.txt path) when given, else estimated from the images
-    (:func:`estimate_disparity_range`). ``preset`` picks the method (see :data:`PRESETS`); every other
-    keyword overrides one setting of it (None keeps the preset's; ``cost_filter="none"`` or False switches
-    the preset's cost filter off; ``max_cost`` is the top of the uint8 AD-census scale, 255 for full
-    precision). ``fill`` makes the map dense (background-favouring hole filling).
-    ``progress`` is called with the name of each stage as it starts.
+    o = plan.options
+    labels = opt.wta(volume, uniqueness=o["uniqueness"])
+    labels_r = opt.wta_right(volume, min_disp=plan.min_disp) if o["lr_check"] else None
+    return _labels_to_maps(volume, labels, labels_r, plan) + (False,)
+
+
+def _mirrored_right_volume(volume: np.ndarray, min_disp: int) -> np.ndarray:
+    """The right view's volume, columns mirrored: ``M[r, x, k] = volume[r, W - 1 - x + min_disp + k, k]``
+    (the volume's maximum where that left pixel is outside the image). Mirrored, the right view is a left
+    view again (its match lies ``d`` columns to the left), so a left-view optimiser with an ordering or
+    occlusion model (DP) applies unchanged."""
+    H, W, D = volume.shape
+    cols = (W - 1 - np.arange(W))[:, None] + min_disp + np.arange(D)[None, :]
+    inside = cols < W
+    out = volume[:, np.minimum(cols, W - 1), np.arange(D)[None, :]]
+    out[:, ~inside] = volume.max()
+    return np.ascontiguousarray(out)
+
+
+def _run_dp(plan: MatchPlan, volume: np.ndarray):
+    from .. import optimize as opt
+
+    labels = opt.dp(volume)
+    labels_r = None
+    if plan.options["lr_check"]:
+        labels_r = np.ascontiguousarray(opt.dp(_mirrored_right_volume(volume, plan.min_disp))[:, ::-1])
+    return _labels_to_maps(volume, labels, labels_r, plan) + (False,)
+
+
+def _run_sgm(plan: MatchPlan, volume: np.ndarray):
+    # SGM + WTA (both views) + subpixel in one pass, without materialising the aggregated volume, with
+    # the left-right check done row by row inside the fused pass
+    from ..costs import COSTS
+    from ..optimize import sgm_disparities
+
+    o = plan.options
+    lr = bool(o["lr_check"])
+    disp, disp_r = sgm_disparities(volume, paths=o["paths"], p1=o["p1"], p2=o["p2"], guide=as_gray(plan.left),
+                                   uniqueness=o["uniqueness"], min_disp=plan.min_disp,
+                                   subpixel=COSTS[o["cost"]].subpixel if o["subpixel"] else None, right=lr,
+                                   lr_max_diff=o["lr_max_diff"] if lr else None)
+    return disp, disp_r, lr
+
+
+#: matching method name -> :class:`Method`; the CLI's ``--optimizer`` choices. A new method is one entry.
+METHODS: dict[str, Method] = {
+    "wta": Method(_run_wta, memory_per_entry=lambda o: 5.0),
+    "dp": Method(_run_dp, memory_per_entry=lambda o: 9.0 + (4.0 if o["lr_check"] else 0.0)),
+    "sgm": Method(_run_sgm, memory_per_entry=lambda o: 1.0 + 4.0 + (2.0 if o["paths"] == 16 else 0.0) + 2.0),
+}
+
+
+def _load(img):
+    if isinstance(img, (str, Path)):
+        from ..io.images import read_image
+
+        return read_image(img)
+    return img
+
+
+def plan_match(left, right, *, ndisp: int | None = None, min_disp: int | None = None, preset: str = "default",
+               calib: Any = None, **overrides: Any) -> MatchPlan:
+    """Check every input of :func:`match` once and resolve the preset (same arguments, without
+    ``progress``). Raises :class:`~stereo.errors.InputError` naming the first bad one.
+
+    Returns
+    -------
+    MatchPlan
+        The checked images and settings; the range is set when given or taken from ``calib`` (else
+        :func:`plan_range` estimates it).
     """
-    t_all = time.perf_counter()
-    timings: dict[str, float] = {}
-    opts = _resolve(preset, dict(cost=cost, window=window, optimizer=optimizer, paths=paths, uniqueness=uniqueness,
-                                 lr_check=lr_check, subpixel=subpixel, speckle_size=speckle_size, median=median,
-                                 weighted_median=weighted_median, cost_filter=cost_filter, lambda_ad=lambda_ad,
-                                 max_cost=max_cost))
-    opts.update(p1=p1, p2=p2, lr_max_diff=lr_max_diff, speckle_range=speckle_range, fill=bool(fill))
-    opt_name = check_choice(opts["optimizer"], "optimizer", _OPTIMIZERS)
+    base = dict(check_choice(preset, "preset", PRESETS))
+    given = {k: v for k, v in overrides.items() if k in PRESETS[preset.lower()] and v is not None}
+    unknown = sorted(set(overrides) - set(PRESETS[preset.lower()]) - set(_EXTRA_DEFAULTS))
+    if unknown:
+        raise InputError(f"match got unknown keyword(s) {', '.join(unknown)}")
+    base.update(given)
+    for k, v in _EXTRA_DEFAULTS.items():
+        base[k] = v if overrides.get(k) is None else overrides[k]
+    o = base
+    o["preset"] = preset.lower()
+    o["optimizer"] = str(o["optimizer"]).lower()
+    check_choice(o["optimizer"], "optimizer", METHODS)
+    from ..costs import COSTS
+
+    o["cost"] = str(o["cost"]).lower()
+    if o["window"] is None:
+        o["window"] = check_choice(o["cost"], "cost", COSTS).default_window
+    o["paths"] = check_int(o["paths"], "paths")
+    if o["paths"] not in (4, 8, 16):
+        raise InputError(f"paths must be 4, 8 or 16, got {o['paths']}")
+    for name in ("p1", "p2"):
+        if o[name] is not None:
+            o[name] = check_int(o[name], name, minimum=0)
+    o["uniqueness"] = check_float(o["uniqueness"], "uniqueness", minimum=0.0, maximum=100.0)
+    o["lr_check"] = bool(o["lr_check"])
+    o["subpixel"] = bool(o["subpixel"])
+    o["lr_max_diff"] = check_float(o["lr_max_diff"], "lr_max_diff", minimum=0)
+    o["speckle_size"] = check_int(o["speckle_size"], "speckle_size", minimum=0)
+    o["speckle_range"] = check_float(o["speckle_range"], "speckle_range", minimum=0)
+    o["median"] = check_int(o["median"], "median", minimum=0)
+    o["weighted_median"] = bool(o["weighted_median"])
+    o["fill"] = bool(o["fill"])
+    cf = o["cost_filter"]
+    cf = None if (cf is False or cf is None or str(cf).lower() == "none") else str(cf).lower()
+    if cf not in (None, "guided"):
+        raise InputError(f"unknown cost_filter {o['cost_filter']!r}; valid names: guided, none")
+    o["cost_filter"] = cf
+    for name in ("lambda_ad", "max_cost"):
+        if given.get(name) is not None and o["cost"] != "ad-census":
+            raise InputError(f"{name} applies to the ad-census cost only, not to cost {o['cost']!r}")
+    if o["cost"] == "ad-census":
+        if o["lambda_ad"] is not None:
+            o["lambda_ad"] = check_float(o["lambda_ad"], "lambda_ad", minimum=0, strict_min=True)
+        if o["max_cost"] is not None:
+            o["max_cost"] = check_int(o["max_cost"], "max_cost", minimum=1, maximum=255)
+    else:
+        o["lambda_ad"] = o["max_cost"] = None
 
     if isinstance(calib, (str, Path)):
         from ..io.calib import read_calib
 
         calib = read_calib(calib)
-    lf, rt = check_pair(_load(left, "left image"), _load(right, "right image"))
+    lf, rt = check_pair(_load(left), _load(right))
     h, w = lf.shape[:2]
     if calib is not None:
         cw, ch = getattr(calib, "width", None), getattr(calib, "height", None)
@@ -172,102 +344,195 @@ def match(left, right, *, ndisp: int | None = None, min_disp: int | None = None,
             raise InputError(f"calib.txt is for {int(cw)}x{int(ch)} images, but the images are {w}x{h}")
         if ndisp is None and getattr(calib, "ndisp", None):
             ndisp = int(calib.ndisp)  # Middlebury's ndisp bounds disparities from 0
-    if ndisp is None:
-        t0 = time.perf_counter()
-        est_min, ndisp = estimate_disparity_range(lf, rt)
-        if min_disp is None:
-            min_disp = est_min
-        timings["range"] = time.perf_counter() - t0
-    if min_disp is None:
-        min_disp = 0
-    min_disp, ndisp = check_disparity_range(min_disp, ndisp, w)
-    paths_ = check_int(opts["paths"], "paths")
-    if paths_ not in (4, 8, 16):
-        raise InputError(f"paths must be 4, 8 or 16, got {paths_}")
-    lr_max = check_float(opts["lr_max_diff"], "lr_max_diff", minimum=0)
-    # cost volume + aggregated volume (uint16) + labels/maps; estimate before allocating anything large
-    per_px = {"wta": 5, "dp": 9, "sgm": 1 + 4 + (2 if paths_ == 16 else 0) + 2}[opt_name]
-    check_memory(h * w * ndisp * per_px + 64 * h * w, f"matching {w}x{h} pixels over {ndisp} disparities",
-                 hint="reduce ndisp or the image size")
+    plan = MatchPlan(lf, rt, o, calib=calib)
+    if ndisp is not None:
+        _set_range(plan, 0 if min_disp is None else min_disp, ndisp)
+    elif min_disp is not None:
+        plan.min_disp = check_int(min_disp, "min_disp", minimum=0)
+    return plan
 
-    def stage(name):
-        if progress is not None:
-            progress(name)
-        return time.perf_counter()
 
+#: settings of :func:`match` that are not preset keys, with their defaults
+_EXTRA_DEFAULTS = dict(p1=None, p2=None, lr_max_diff=1.0, speckle_range=2.0, fill=False)
+
+
+def _set_range(plan: MatchPlan, min_disp, ndisp) -> None:
+    h, w = plan.shape
+    plan.min_disp, plan.ndisp = check_disparity_range(min_disp, ndisp, w)
+    per_entry = METHODS[plan.options["optimizer"]].memory_per_entry(plan.options)
+    check_memory(h * w * plan.ndisp * per_entry + 64 * h * w,
+                 f"matching {w}x{h} pixels over {plan.ndisp} disparities", hint="reduce ndisp or the image size")
+
+
+# ------------------------------------------------------------------------------------------- the steps
+
+def plan_range(plan: MatchPlan) -> MatchPlan:
+    """Step 1: the disparity range, estimated from the images (:func:`estimate_disparity_range`) when the
+    plan has none; a ``min_disp`` given alone is kept."""
+    if plan.ndisp is None:
+        est_min, nd = estimate_disparity_range(plan.left, plan.right)
+        _set_range(plan, est_min if plan.min_disp is None else plan.min_disp, nd)
+    return plan
+
+
+def cost_volume(plan: MatchPlan) -> np.ndarray:
+    """Step 2: the ``(H, W, ndisp)`` cost volume of the plan's cost (then its cost filter)."""
     from ..costs import build_volume
 
-    t0 = stage("cost")
-    cost_kw = {}
-    for name, given in (("lambda_ad", lambda_ad), ("max_cost", max_cost)):
-        if given is not None and str(opts["cost"]).lower() != "ad-census":
-            raise InputError(f"{name} applies to the ad-census cost only, not to cost {opts['cost']!r}")
-    if str(opts["cost"]).lower() == "ad-census":
-        if opts.get("lambda_ad") is not None:
-            cost_kw["lambda_ad"] = check_float(opts["lambda_ad"], "lambda_ad", minimum=0, strict_min=True)
-        if opts.get("max_cost") is not None:
-            cost_kw["max_cost"] = check_int(opts["max_cost"], "max_cost", minimum=1)
-    vol = build_volume(lf, rt, cost=opts["cost"], min_disp=min_disp, ndisp=ndisp, window=opts["window"], **cost_kw)
-    guide = as_gray(lf)
-    cfilter = opts["cost_filter"]
-    if cfilter and str(cfilter).lower() != "none":
-        if str(cfilter).lower() != "guided":
-            raise InputError(f"unknown cost_filter {cfilter!r}; valid names: guided, none")
+    o = plan.options
+    kw = {k: o[k] for k in ("lambda_ad", "max_cost") if o[k] is not None}
+    vol = build_volume(plan.left, plan.right, cost=o["cost"], min_disp=plan.min_disp, ndisp=plan.ndisp,
+                       window=o["window"], **kw)
+    if o["cost_filter"] == "guided":
         from ..costs.guided import guided_filter_volume
 
-        vol = guided_filter_volume(vol, lf)
-    timings["cost"] = time.perf_counter() - t0
+        vol = guided_filter_volume(vol, plan.left)
+    return vol
 
-    from .. import optimize as opt
+
+def refine_disparity(disparity: np.ndarray, *, disparity_right: np.ndarray | None = None, left=None,
+                     lr_max_diff: float = 1.0, speckle_size: int = 0, speckle_range: float = 2.0,
+                     median: int = 0, fill: bool = False, weighted_median: bool = False) -> np.ndarray:
+    """Step 4: the refinements that need only disparity maps, in :func:`match`'s order.
+
+    Callable on its own, e.g. on a map stitched from tiles.
+
+    Parameters
+    ----------
+    disparity : (H, W) float32
+        Left disparity, NaN = invalid.
+    disparity_right : (H, W) float32, optional
+        Right disparity: the left-right check (``lr_max_diff``) runs when given.
+    left : (H, W) or (H, W, 3) array, optional
+        The left image (needed by ``weighted_median``).
+    lr_max_diff, speckle_size, speckle_range, median, fill, weighted_median
+        As for :func:`match` (0 / False = off).
+
+    Returns
+    -------
+    (H, W) float32
+        The refined disparity, NaN = invalid (none left with ``fill``).
+    """
     from .. import refine
 
-    from ..costs import COSTS
-
-    method = check_choice(opts["cost"], "cost", COSTS).subpixel
-    use_lr = bool(opts["lr_check"]) and opt_name != "dp"
-    t0 = stage("optimize")
-    agg = labels = disp_r = None
-    if opt_name == "sgm":
-        # SGM + WTA (both views) + subpixel in one pass, without materialising the aggregated volume
-        # with the left-right check done row by row inside the fused pass
-        disp, disp_r = opt.sgm_disparities(vol, paths=paths_, p1=opts["p1"], p2=opts["p2"], guide=guide,
-                                           uniqueness=float(opts["uniqueness"]), min_disp=min_disp,
-                                           subpixel=method if opts["subpixel"] else None, right=use_lr,
-                                           lr_max_diff=lr_max if use_lr else None)
-        del vol
-    elif opt_name == "dp":
-        agg = vol
-        labels = opt.dp(agg)
-    else:
-        agg = vol
-        labels = opt.wta(agg, uniqueness=float(opts["uniqueness"]))
-    timings["optimize"] = time.perf_counter() - t0
-
-    t0 = stage("refine")
-    if labels is not None:
-        if opts["subpixel"]:
-            disp = refine.subpixel(agg, labels, method=method, min_disp=min_disp)
-        else:
-            disp = _label_disparity(labels, min_disp)
-        if use_lr:
-            labels_r = opt.wta_right(agg, min_disp=min_disp)
-            if opts["subpixel"]:
-                disp_r = refine.subpixel_right(agg, labels_r, method=method, min_disp=min_disp)
-            else:
-                disp_r = _label_disparity(labels_r, min_disp)
-    if use_lr and opt_name != "sgm":
-        disp = refine.lr_check(disp, disp_r, max_diff=lr_max)
-    del agg
-    if opts["speckle_size"]:
-        disp = refine.remove_speckles(disp, max_size=int(opts["speckle_size"]), max_diff=float(opts["speckle_range"]))
-    if opts["median"]:
-        disp = refine.median_filter(disp, size=int(opts["median"]))
-    if opts["fill"]:
+    disp = disparity
+    if disparity_right is not None:
+        disp = refine.lr_check(disp, disparity_right, max_diff=lr_max_diff)
+    if speckle_size:
+        disp = refine.remove_speckles(disp, max_size=int(speckle_size), max_diff=float(speckle_range))
+    if median:
+        disp = refine.median_filter(disp, size=int(median))
+    if fill:
         disp = refine.fill_holes(disp, mode="background")
-    if opts["weighted_median"]:
-        disp = refine.weighted_median(disp, lf)
-    timings["refine"] = time.perf_counter() - t0
-    timings["total"] = time.perf_counter() - t_all
-    opts.update(min_disp=min_disp, ndisp=ndisp, preset=preset, optimizer=opt_name, paths=paths_)
-    return MatchResult(disparity=np.ascontiguousarray(disp, dtype=np.float32), min_disp=min_disp, ndisp=ndisp,
-                       options=opts, timings=timings, calib=calib, left=lf)
+    if weighted_median:
+        if left is None:
+            raise InputError("weighted_median needs the left image (left=)")
+        disp = refine.weighted_median(disp, left)
+    return np.ascontiguousarray(disp, dtype=np.float32)
+
+
+class _Stages:
+    """Times the steps into ``timings`` and reports them as ``progress(done, total, label)``."""
+
+    def __init__(self, progress, names):
+        self.progress = progress
+        self.names = list(names)
+        self.timings: dict[str, float] = {}
+        self.done = 0
+
+    def run(self, name, fn, *args):
+        if self.progress is not None:
+            self.progress(self.done, len(self.names), name)
+        t0 = time.perf_counter()
+        out = fn(*args)
+        self.timings[name] = time.perf_counter() - t0
+        self.done += 1
+        return out
+
+    def finish(self, t_all):
+        if self.progress is not None:
+            self.progress(self.done, len(self.names), "done")
+        self.timings["total"] = time.perf_counter() - t_all
+        return self.timings
+
+
+def match(left, right, *, ndisp: int | None = None, min_disp: int | None = None, preset: str = "default",
+          cost: str | None = None, window: Any = None, optimizer: str | None = None, paths: int | None = None,
+          p1: int | None = None, p2: int | None = None, uniqueness: float | None = None,
+          lr_check: bool | None = None, lr_max_diff: float = 1.0, subpixel: bool | None = None,
+          speckle_size: int | None = None, speckle_range: float = 2.0, median: int | None = None,
+          weighted_median: bool | None = None, cost_filter: str | None = None, lambda_ad: float | None = None,
+          max_cost: int | None = None, fill: bool = False, calib: Any = None,
+          progress: Callable[[int, int, str], None] | None = None) -> MatchResult:
+    """Disparity map of a rectified pair: range -> cost volume -> optimiser -> refinement.
+
+    Parameters
+    ----------
+    left, right : (H, W) or (H, W, 3) array, or path
+        The rectified pair, intensities in [0, 255] (files are read with :func:`stereo.io.read_image`).
+    ndisp, min_disp : int, optional
+        The disparity range ``[min_disp, min_disp + ndisp)``; default from ``calib`` (``ndisp``), else
+        estimated from the images (:func:`estimate_disparity_range`); ``min_disp`` alone keeps it.
+    preset : str
+        The method, a key of :data:`PRESETS`; every keyword below that is None keeps the preset's setting.
+    cost, window : str, int or (rows, cols)
+        Matching cost (:data:`stereo.costs.COSTS`) and its window.
+    optimizer : str
+        A key of :data:`METHODS`: ``wta``, ``dp`` or ``sgm``.
+    paths, p1, p2 : int
+        SGM path directions (4, 8, 16) and penalties in 8-bit cost units (None = derived from the costs,
+        :func:`stereo.optimize.default_penalties`).
+    uniqueness : float
+        WTA uniqueness margin in percent, 0..100 (0 = off).
+    lr_check, lr_max_diff : bool, float
+        Left-right consistency check (with every optimiser) and its tolerance in pixels.
+    subpixel : bool
+        Fit the costs around the winner (the fit of the cost's registry entry).
+    speckle_size, speckle_range, median, weighted_median, fill
+        Refinement (:func:`refine_disparity`); ``fill`` makes the map dense (background-favouring).
+    cost_filter : str
+        ``"guided"`` (Hosni et al. 2011) or ``"none"``/False.
+    lambda_ad, max_cost : float, int
+        AD-census only: scale of the AD term and top of the uint8 cost scale (255 = full precision).
+    calib : :class:`stereo.io.calib.Calib` or path, optional
+        Middlebury calib.txt: the range, and the camera for :meth:`MatchResult.depth`.
+    progress : callable, optional
+        ``progress(done, total, label)``: steps finished so far of all, label = the step now running.
+
+    Returns
+    -------
+    MatchResult
+        ``disparity`` float32 (H, W), NaN = invalid; ``options``; ``timings``.
+
+    Examples
+    --------
+    >>> from skimage import data
+    >>> left, right, _ = data.stereo_motorcycle()
+    >>> res = match(left[::4, ::4], right[::4, ::4], ndisp=64, preset="fast")
+    >>> res.disparity.shape, res.disparity.dtype
+    ((125, 185), dtype('float32'))
+    >>> res.options["cost"], res.options["optimizer"], res.options["lr_check"]
+    ('ad-census', 'sgm', True)
+    """
+    t_all = time.perf_counter()
+    plan = plan_match(left, right, ndisp=ndisp, min_disp=min_disp, preset=preset, calib=calib, cost=cost,
+                      window=window, optimizer=optimizer, paths=paths, p1=p1, p2=p2, uniqueness=uniqueness,
+                      lr_check=lr_check, lr_max_diff=lr_max_diff, subpixel=subpixel, speckle_size=speckle_size,
+                      speckle_range=speckle_range, median=median, weighted_median=weighted_median,
+                      cost_filter=cost_filter, lambda_ad=lambda_ad, max_cost=max_cost, fill=fill)
+    o = plan.options
+    method = METHODS[o["optimizer"]]
+    steps = _Stages(progress, (["range"] if plan.ndisp is None else []) + (["cost"] if method.needs_volume else [])
+                    + ["optimize", "refine"])
+    if plan.ndisp is None:
+        steps.run("range", plan_range, plan)
+    volume = steps.run("cost", cost_volume, plan) if method.needs_volume else None
+    disp, disp_r, checked = steps.run("optimize", method.run, plan, volume)
+    del volume
+    disp = steps.run("refine", lambda: refine_disparity(
+        disp, disparity_right=None if checked else disp_r, left=plan.left, lr_max_diff=o["lr_max_diff"],
+        speckle_size=o["speckle_size"], speckle_range=o["speckle_range"], median=o["median"], fill=o["fill"],
+        weighted_median=o["weighted_median"]))
+    o.update(min_disp=plan.min_disp, ndisp=plan.ndisp)
+    return MatchResult(disparity=disp, min_disp=plan.min_disp, ndisp=plan.ndisp, options=o,
+                       timings=steps.finish(t_all), calib=plan.calib, left=plan.left)

@@ -9,6 +9,7 @@ Depth is the reference camera's z in the units of the cameras' translation; NaN 
 
 from __future__ import annotations
 
+import inspect
 import math
 import os
 import time
@@ -22,10 +23,11 @@ from .._validate import as_gray, as_image, check_choice, check_float, check_int
 from ..errors import FormatError, InputError
 from ..geometry.camera import Camera
 
-__all__ = ["sweep", "sweep_all", "SweepResult", "select_sources", "resolve_depth_range", "load_views",
+__all__ = ["sweep", "sweep_all", "SweepResult", "SWEEP_OPTIMIZERS", "select_sources", "resolve_depth_range", "load_views",
            "bbox_depth_range"]
 
-_OPTIMIZERS = {"wta": "wta", "sgm": "sgm"}
+#: optimiser name -> itself (the one table of the choices; the CLI's --optimizer)
+SWEEP_OPTIMIZERS = {"wta": "wta", "sgm": "sgm"}
 
 #: SGM penalties for sweep volumes (float costs that sgm quantises to the full 8-bit range, R = 255):
 #: P1 = 0.2 R, P2 = 1.5 R. Smoother than the pair default (0.4 R, 1.2 R): on Tsukuba's five views (bad-1
@@ -40,7 +42,8 @@ class SweepResult:
     ``depth``: float32 ``(H, W)`` reference-camera depth, NaN = invalid. ``confidence``: float32 ``(H, W)``
     peak ratio in [0, 1] (:func:`stereo.optimize.wta_confidence`; 0 where invalid). ``depths``: the
     plane depths swept. ``camera``: the reference camera. ``labels``: int32 winning plane per pixel
-    (-1 = invalid). ``timings``: seconds per stage.
+    (-1 = invalid). ``options``: the settings used (depth range, sources, penalties resolved). ``timings``:
+    seconds per stage (``load``, ``volume``, ``optimize``, ``refine``) and ``total``.
     """
 
     depth: np.ndarray
@@ -51,6 +54,7 @@ class SweepResult:
     sources: list[str]
     labels: np.ndarray
     image: np.ndarray | None = field(default=None, repr=False)
+    options: dict = field(default_factory=dict)
     timings: dict[str, float] = field(default_factory=dict)
 
     def points(self) -> tuple[np.ndarray, np.ndarray | None]:
@@ -283,8 +287,8 @@ def sweep(images, cameras, ref: str, *, sources: Sequence[str] | None = None, nu
           window: int = 5, aggregate: str = "sum", k: int | None = None, min_views: int = 1,
           normals: Sequence | None = None, optimizer: str = "wta", paths: int = 8, p1: int | None = None,
           p2: int | None = None, subpixel: bool = True, min_confidence: float = 0.0, min_texture: float = 0.0,
-          drop_ends: bool = True, scale: float = 1.0, progress: Callable[[int], None] | None = None,
-          _views=None) -> SweepResult:
+          drop_ends: bool = True, scale: float = 1.0,
+          progress: Callable[[int, int, str], None] | None = None) -> SweepResult:
     """Plane-sweep depth map of view ``ref``.
 
     Parameters
@@ -325,21 +329,44 @@ def sweep(images, cameras, ref: str, *, sources: Sequence[str] | None = None, nu
         Resize the images (and cameras) by this factor first (e.g. 0.5 for a quick run); the depth map and
         ``result.camera`` are then at that size.
     progress
-        Called with the number of planes finished (increments).
+        ``progress(done, total, label)``: planes swept so far of all (0 first, ``total`` last).
+
+    Returns
+    -------
+    SweepResult
+        ``depth`` (H, W) float32 (NaN = invalid), ``confidence``, ``labels``, the planes and the cameras;
+        ``options`` the settings used and ``timings`` seconds per stage.
+
+    Examples
+    --------
+    >>> from stereo.geometry.synthetic import make_scene
+    >>> scene = make_scene(views=3, width=64, height=48)
+    >>> near, far = 0.9 * float(np.nanmin(scene.depths[scene.ref])), 1.1 * float(np.nanmax(scene.depths[scene.ref]))
+    >>> res = sweep(scene.images, scene.cameras, scene.ref, depth_range=(near, far), planes=32)
+    >>> res.depth.shape, res.depth.dtype
+    ((48, 64), dtype('float32'))
+    >>> bool(np.isfinite(res.depth).mean() > 0.8)
+    True
     """
     t0 = time.perf_counter()
+    cams, views = load_views(images, cameras, scale=scale)
+    res = _sweep_view(cams, views, ref, t0=t0, sources=sources, num_sources=num_sources, depth_range=depth_range, bbox=bbox, planes=planes, spacing=spacing, cost=cost, window=window, aggregate=aggregate, k=k, min_views=min_views, normals=normals, optimizer=optimizer, paths=paths, p1=p1, p2=p2, subpixel=subpixel, min_confidence=min_confidence, min_texture=min_texture, drop_ends=drop_ends, progress=progress)
+    res.options["scale"] = float(scale)
+    return res
+
+
+def _sweep_view(cams, views, ref, *, t0, sources, num_sources, depth_range, bbox, planes, spacing, cost, window,
+                aggregate, k, min_views, normals, optimizer, paths, p1, p2, subpixel, min_confidence, min_texture,
+                drop_ends, progress) -> SweepResult:
+    """:func:`sweep` of one view of loaded views (``cams``, ``views`` from :func:`load_views`)."""
     from ..costs.sweep import sweep_max_cost, sweep_volume
     from ..optimize import wta_confidence
     from ..geometry.homography import depth_planes
 
-    if _views is None:
-        cams, views = load_views(images, cameras, scale=scale)
-    else:
-        cams, views = _views
     if not isinstance(ref, str) or ref not in cams:
         raise InputError(f"reference view {ref!r} is not in the camera set ({len(cams)} views, e.g. "
                          f"{', '.join(list(cams)[:3])})")
-    opt = check_choice(optimizer, "optimizer", _OPTIMIZERS)
+    opt = check_choice(optimizer, "optimizer", SWEEP_OPTIMIZERS)
     from ..costs.sweep import SWEEP_COSTS
 
     cost_info = check_choice(cost, "cost", SWEEP_COSTS)
@@ -379,6 +406,7 @@ def sweep(images, cameras, ref: str, *, sources: Sequence[str] | None = None, nu
         if p1 is None and p2 is None:
             p1, p2 = SWEEP_PENALTIES
         agg = sgm(vol, paths=paths, p1=p1, p2=p2, guide=as_gray(ref_img))
+        p1, p2 = (None if p is None else int(p) for p in (p1, p2))
     else:
         agg = vol
     labels, conf = wta_confidence(agg)
@@ -402,32 +430,75 @@ def sweep(images, cameras, ref: str, *, sources: Sequence[str] | None = None, nu
     labels = np.where(bad, -1, labels).astype(np.int32)
     conf = np.where(bad, 0.0, conf).astype(np.float32)
     t4 = time.perf_counter()
+    options = dict(sources=list(src), depth_range=(float(near), float(far)), planes=planes, spacing=spacing,
+                   cost=cost.lower(), window=int(window), aggregate=aggregate, k=k, min_views=min_views,
+                   normals=None if not normals else [tuple(map(float, n)) for n in normals], optimizer=opt,
+                   paths=paths if opt == "sgm" else None, p1=p1 if opt == "sgm" else None,
+                   p2=p2 if opt == "sgm" else None, subpixel=bool(subpixel), min_confidence=min_confidence,
+                   min_texture=min_texture, drop_ends=bool(drop_ends))
     return SweepResult(depth=depth, confidence=conf, depths=depths, camera=rcam, name=ref, sources=src,
-                       labels=labels, image=ref_img,
-                       timings={"load": t1 - t0, "volume": t2 - t1, "optimize": t3 - t2, "refine": t4 - t3})
+                       labels=labels, image=ref_img, options=options,
+                       timings={"load": t1 - t0, "volume": t2 - t1, "optimize": t3 - t2, "refine": t4 - t3,
+                                "total": t4 - t0})
 
 
 def sweep_all(images, cameras, *, refs: Sequence[str] | None = None,
-              on_result: Callable[[SweepResult], None] | None = None, **kwargs) -> dict[str, SweepResult]:
+              on_result: Callable[[SweepResult], None] | None = None, keep: bool = True,
+              progress: Callable[[int, int, str], None] | None = None, **kwargs) -> dict[str, SweepResult]:
     """:func:`sweep` of every view (or of ``refs``), each against its own nearest sources.
 
-    ``on_result`` is called with each result as it is finished (e.g. to write it and free memory; the
-    returned dict then still holds every result). Other keywords go to :func:`sweep`; ``sources`` is not
-    allowed (each view picks its own).
+    Parameters
+    ----------
+    images, cameras
+        As for :func:`sweep` (the images are loaded once and dropped after each view).
+    refs : sequence of str, optional
+        The views to compute (default: every camera), checked before any work.
+    on_result : callable, optional
+        Called with each :class:`SweepResult` as it is finished (e.g. to write it).
+    keep : bool
+        Keep the results in the returned dict; False hands them only to ``on_result`` (memory stays that
+        of one view).
+    progress : callable, optional
+        ``progress(done, total, label)``: views finished so far of all, label = the view being computed.
+    **kwargs
+        Any keyword of :func:`sweep` except ``sources`` (each view picks its own) and ``progress``.
+
+    Returns
+    -------
+    dict
+        View name -> :class:`SweepResult` in the order computed (empty when ``keep`` is false).
     """
-    if "sources" in kwargs and kwargs["sources"] is not None:
+    if kwargs.get("sources") is not None:
         raise InputError("sweep_all chooses the sources of each view; do not pass sources")
     kwargs.pop("sources", None)
-    cams, views = load_views(images, cameras, scale=kwargs.pop("scale", 1.0))
+    unknown = sorted(set(kwargs) - set(_SWEEP_KNOBS) - {"scale"})
+    if unknown:
+        raise InputError(f"sweep_all got unknown keyword(s) {', '.join(unknown)}; valid: "
+                         f"{', '.join(sorted(set(_SWEEP_KNOBS) | {'scale'}))}")
+    scale = kwargs.pop("scale", 1.0)
+    settings = dict(_SWEEP_KNOBS, **kwargs)
+    cams, views = load_views(images, cameras, scale=scale)
     names = list(cams) if refs is None else [str(r) for r in refs]
     for r in names:
         if r not in cams:
             raise InputError(f"reference view {r!r} is not in the camera set")
     out: dict[str, SweepResult] = {}
-    for r in names:
-        res = sweep(None, None, r, _views=(cams, views), **kwargs)
+    for i, r in enumerate(names):
+        if progress is not None:
+            progress(i, len(names), r)
+        res = _sweep_view(cams, views, r, t0=time.perf_counter(), **settings)
+        res.options["scale"] = float(scale)
         views.drop(set())
-        out[r] = res
+        if keep:
+            out[r] = res
         if on_result is not None:
             on_result(res)
+    if progress is not None:
+        progress(len(names), len(names), "done")
     return out
+
+
+#: the keywords of one view's sweep (sweep's keyword-only parameters but scale) with their defaults
+_SWEEP_KNOBS = {n: p.default for n, p in inspect.signature(sweep).parameters.items()
+                if p.kind is inspect.Parameter.KEYWORD_ONLY and n not in ("scale", "progress", "sources")}
+_SWEEP_KNOBS.update(progress=None, sources=None)

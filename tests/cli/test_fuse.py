@@ -81,9 +81,9 @@ def test_fuse_bad_inputs(sweep_dir, tmp_path):
     r = _run("--depths", d, "--cameras", d / "cameras.json", "-o", tmp_path / "m.ply", "--voxel-size", 1e-5)
     assert r.exit_code == 1 and "GiB" in r.output and "voxel size" in r.output
     r = _run("--depths", d, "--cameras", d / "cameras.json", "-o", tmp_path / "m.ply",
-             "--bounds", "5 5 5 6 6 6")
+             "--bbox", 5, 5, 5, 6, 6, 6)
     assert r.exit_code == 1 and "empty volume" in r.output
-    r = _run("--depths", d, "--cameras", d / "cameras.json", "-o", tmp_path / "m.ply", "--bounds", "1 2 3")
+    r = _run("--depths", d, "--cameras", d / "cameras.json", "-o", tmp_path / "m.ply", "--bbox", 1, 2, 3)
     assert r.exit_code == 2
     sub = tmp_path / "few"
     sub.mkdir()

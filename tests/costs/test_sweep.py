@@ -205,8 +205,10 @@ def test_slanted_family_helps_on_a_slanted_plane():
 def test_progress_called_per_block(rng):
     ref, srcs, ref_cam, cams = _setup(rng)
     seen = []
-    sweep_volume(ref, srcs, ref_cam, cams, np.linspace(1, 5, 40), cost="sad", window=3, progress=seen.append)
-    assert sum(seen) == 40 and len(seen) > 1
+    sweep_volume(ref, srcs, ref_cam, cams, np.linspace(1, 5, 40), cost="sad", window=3,
+                 progress=lambda done, total, label: seen.append((done, total)))
+    assert seen[0] == (0, 40) and seen[-1] == (40, 40) and len(seen) > 2
+    assert all(a[0] < b[0] for a, b in zip(seen, seen[1:]))
 
 
 def test_bad_inputs(rng):
@@ -272,7 +274,7 @@ def test_same_volume_for_any_thread_count_and_plane_blocks(rng):
     n0 = numba.get_num_threads()
     out = []
     try:
-        for nt, prog in ((1, None), (min(2, numba.config.NUMBA_NUM_THREADS), None), (n0, [].append)):
+        for nt, prog in ((1, None), (min(2, numba.config.NUMBA_NUM_THREADS), None), (n0, lambda done, total, label: None)):
             numba.set_num_threads(nt)
             out.append(sweep_volume(ref, srcs, ref_cam, cams, d, cost="zncc", window=5, progress=prog))
     finally:

@@ -69,7 +69,7 @@ def _grid_points(h):
 def test_carving_recovers_the_cavity_the_hull_cannot_see():
     cams = orbit_cameras(12, radius=3.0, width=160, height=120, elevation=0.7)
     views = [_render(c, boxes=TRAY, seed=i) for i, c in enumerate(cams)]
-    hull = visual_hull(cams, [s for _, s in views], resolution=40, bounds=((-0.6, -0.6, -0.4), (0.6, 0.6, 0.3)))
+    hull = visual_hull(cams, [s for _, s in views], resolution=40, bbox=((-0.6, -0.6, -0.4), (0.6, 0.6, 0.3)))
     vs = hull.voxel_size
     P = _grid_points(hull)
     sdf = np.min([_box_sdf(P, lo, hi) for lo, hi in TRAY], axis=0).reshape(hull.occupancy.shape)

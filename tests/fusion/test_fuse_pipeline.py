@@ -21,7 +21,7 @@ def test_fuse_arrays():
     cams, depths = _scene()
     res = fuse(depths, cams, voxel_size=0.03, weighting="angle")
     assert res.frames == [c.name for c in cams]
-    assert len(res.integrate_seconds) == len(cams)
+    assert set(res.timings) == {"load", "integrate", "mesh", "total"} and res.options["voxel_size"] == 0.03
     err = np.abs(np.linalg.norm(res.mesh.vertices, axis=1) - 0.5)
     assert np.median(err) < 0.1 * 0.03 and np.percentile(err, 99) < 0.03
     assert res.memory.blocks_bytes < res.memory.dense_bytes
@@ -38,8 +38,8 @@ def test_fuse_sweep_folder(tmp_path):
         write_pfm(d / f"{c.name}.pfm", z)
     write_cameras_json(d / "cameras.json", {f"{c.name}.png": c for c in cams})
     seen = []
-    res = fuse(d, d / "cameras.json", voxel_size=0.03, callback=lambda i, n, name: seen.append((i, n, name)))
-    assert seen[-1] == (4, 4, cams[-1].name)
+    res = fuse(d, d / "cameras.json", voxel_size=0.03, progress=lambda i, n, name: seen.append((i, n, name)))
+    assert seen == [(i, 4, c.name) for i, c in enumerate(cams)] + [(4, 4, "mesh"), (4, 4, "done")]
     assert res.mesh.n_faces > 500
     # a camera file for --render: the first camera of cameras.json
     cam = read_render_camera(d / "cameras.json", like=cams[0])
@@ -57,7 +57,7 @@ def test_fuse_bad_inputs(tmp_path):
     with pytest.raises(InputError, match="either rgbd"):
         fuse(depths, cams, rgbd=tmp_path)
     with pytest.raises(InputError, match="empty volume"):
-        fuse(depths, cams, voxel_size=0.03, bounds=((5, 5, 5), (6, 6, 6)))
+        fuse(depths, cams, voxel_size=0.03, bbox=((5, 5, 5), (6, 6, 6)))
     with pytest.raises(InputError, match="empty volume"):
         fuse([np.full((72, 96), np.nan, np.float32)] * 3, cams, voxel_size=0.03)
     with pytest.raises(InputError, match="weighting"):

@@ -76,7 +76,7 @@ def test_hull_bad_inputs():
     shifted[0][:5, :5] = True
     shifted[1][-5:, -5:] = True
     with pytest.raises(InputError, match="empty"):
-        visual_hull(cams[:2], shifted[:2], bounds=((-1, -1, -1), (1, 1, 1)))
+        visual_hull(cams[:2], shifted[:2], bbox=((-1, -1, -1), (1, 1, 1)))
 
 
 def test_space_carve_stays_inside_the_hull():
@@ -106,7 +106,7 @@ def test_temple_sparse_ring(shared_data):
     h = visual_hull([cams[n] for n in names], sil, resolution=128)
     iou = silhouette_iou(h.mesh, [cams[n] for n in names], sil)
     assert iou.min() >= 0.95, iou
-    lo, hi = h.mesh.bounds()
+    lo, hi = h.mesh.bbox()
     bb_lo = np.array([-0.073568, 0.021728, -0.012445])
     bb_hi = np.array([0.028855, 0.181892, 0.062736])
     tol = 2 * h.voxel_size

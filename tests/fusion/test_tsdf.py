@@ -127,7 +127,7 @@ def test_sphere_mesh_within_half_a_voxel():
     assert err.max() < 0.5 * VOX
     assert np.median(err) < 0.1 * VOX
     # closed surface: bounds of the whole sphere, normals point outward, faces wound outward
-    lo, hi = m.bounds()
+    lo, hi = m.bbox()
     np.testing.assert_allclose(lo, C0 - R0, atol=0.5 * VOX)
     np.testing.assert_allclose(hi, C0 + R0, atol=0.5 * VOX)
     out = m.vertices - C0
@@ -192,14 +192,14 @@ def test_memory_report_blocks_smaller_than_dense():
     assert "blocks" in str(rep) and "dense" in str(rep)
 
 
-def test_bounds_clip_the_volume_and_mesh():
+def test_bbox_clips_the_volume_and_mesh():
     cams = orbit_cameras(6, radius=2.0, width=120, height=90)
-    vol = TSDFVolume(voxel_size=VOX, trunc=3 * VOX, bounds=((-1, -1, 0.0), (1, 1, 1)))
+    vol = TSDFVolume(voxel_size=VOX, trunc=3 * VOX, bbox=((-1, -1, 0.0), (1, 1, 1)))
     for cam in cams:
         vol.integrate(sphere_depth(cam, C0, R0), cam)
     m = vol.extract_mesh()
     assert m.vertices[:, 2].min() >= 0.0 and m.n_faces > 100
-    assert vol.observed_bounds()[0][2] >= -BLOCK * VOX
+    assert vol.observed_bbox()[0][2] >= -BLOCK * VOX
 
 
 def test_measurement_weights():
@@ -223,8 +223,8 @@ def test_bad_inputs():
         TSDFVolume(voxel_size=0)
     with pytest.raises(InputError, match="trunc"):
         TSDFVolume(voxel_size=0.1, trunc=0.05)
-    with pytest.raises(InputError, match="bounds"):
-        TSDFVolume(voxel_size=0.1, bounds=((0, 0, 0), (1, -1, 1)))
+    with pytest.raises(InputError, match="bbox"):
+        TSDFVolume(voxel_size=0.1, bbox=((0, 0, 0), (1, -1, 1)))
     vol = TSDFVolume(voxel_size=0.1)
     with pytest.raises(InputError, match="size"):
         vol.integrate(np.ones((11, 20)), cam)
