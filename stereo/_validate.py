@@ -6,12 +6,33 @@ message that names the parameter, what was expected and what was received.
 
 from __future__ import annotations
 
+import contextlib
+import contextvars
 import os
-from typing import Any, Mapping
+from typing import Any, Iterator, Mapping
 
 import numpy as np
 
 from .errors import InputError, ResourceError
+
+_TRUSTED = contextvars.ContextVar("stereo_trusted_inputs", default=False)
+
+
+@contextlib.contextmanager
+def trusted() -> Iterator[None]:
+    """The internal entry of the wrappers for a pipeline that checked its inputs once at its edge.
+
+    Inside the block, the full passes over already-converted arrays (finiteness of images, guides and
+    float cost volumes) are skipped: a pipeline enters it after :func:`check_pair` & co. have run on its
+    inputs, and everything it passes inward comes from those arrays or from the library's own builders
+    (finite by construction). Shapes, dtypes, ranges and scalar knobs are still checked (cheap), and
+    results are the same bits: the skipped checks only ever raise.
+    """
+    token = _TRUSTED.set(True)
+    try:
+        yield
+    finally:
+        _TRUSTED.reset(token)
 
 
 def as_image(img: Any, name: str = "image") -> np.ndarray:
@@ -30,8 +51,9 @@ def as_image(img: Any, name: str = "image") -> np.ndarray:
         raise InputError(f"{name} must have shape (H, W) or (H, W, 3), got {a.shape}")
     if a.shape[0] < 1 or a.shape[1] < 1:
         raise InputError(f"{name} must not be empty, got shape {a.shape}")
+    checked = _TRUSTED.get() and a.dtype == np.float32 and a.flags.c_contiguous
     a = np.ascontiguousarray(a, dtype=np.float32)
-    if not np.isfinite(a).all():
+    if not checked and not np.isfinite(a).all():
         raise InputError(f"{name} must contain only finite values (found NaN or inf)")
     return a
 
@@ -168,8 +190,9 @@ def check_volume(volume: Any, name: str = "cost volume") -> np.ndarray:
         if not (np.issubdtype(v.dtype, np.floating) or np.issubdtype(v.dtype, np.integer)):
             raise InputError(f"{name} must be numeric, got dtype {v.dtype}")
         v = v.astype(np.float32)
+    checked = _TRUSTED.get() and v.flags.c_contiguous
     v = np.ascontiguousarray(v)
-    if v.dtype == np.float32 and not np.isfinite(v).all():
+    if v.dtype == np.float32 and not checked and not np.isfinite(v).all():
         raise InputError(f"{name} must contain only finite costs (found NaN or inf)")
     return v
 

@@ -61,3 +61,26 @@ def test_as_gray_is_the_bt601_expression_bit_for_bit(rng, shape):
     got = as_gray(img)
     assert got.dtype == np.float32 and got.flags.c_contiguous
     assert got.tobytes() == want.astype(np.float32).tobytes()
+
+
+def test_trusted_skips_only_the_finiteness_passes():
+    import numpy as np
+    import pytest
+
+    from stereo._validate import as_image, check_volume, trusted
+    from stereo.errors import InputError
+
+    bad = np.full((3, 4), np.nan, np.float32)
+    with pytest.raises(InputError, match="finite"):
+        as_image(bad)
+    with pytest.raises(InputError, match="finite"):
+        check_volume(bad[:, :, None])
+    with trusted():
+        assert as_image(bad) is bad  # checked at the pipeline edge: no copy, no pass
+        check_volume(bad[:, :, None])
+        with pytest.raises(InputError, match="shape"):
+            as_image(np.zeros((2, 3, 5), np.float32))  # shapes are still checked
+        with pytest.raises(InputError, match="finite"):
+            as_image(bad.astype(np.float64))  # a conversion is not trusted
+    with pytest.raises(InputError, match="finite"):
+        as_image(bad)  # and the block ends

@@ -103,6 +103,16 @@ def evaluate_disparity(pred: Any, gt: Any, *, mask: Any = None, thresholds: Iter
     dict with ``n`` (evaluated pixels), ``bad-<t>`` for each threshold, ``avg``, ``rms``, ``A50``, ``A90``,
     ``A95``, ``A99``, ``invalid`` and ``D1``; percentages in [0, 100], errors in pixels. The conventions for
     invalid predictions are in this module's docstring and docs/evaluation.md.
+
+    Examples
+    --------
+    >>> gt = np.full((4, 5), 10.0, np.float32)
+    >>> pred = gt + np.float32(0.25)
+    >>> pred[0, 0] = 13.0            # one pixel 3 px off
+    >>> pred[1, 1] = np.nan          # one invalid prediction
+    >>> m = evaluate_disparity(pred, gt, thresholds=(1.0,))
+    >>> m["n"], round(m["bad-1"], 1), round(m["invalid"], 1)
+    (20, 10.0, 5.0)
     """
     p = _as_map(pred, "predicted disparity")
     g = _as_map(gt, "ground-truth disparity")

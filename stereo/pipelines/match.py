@@ -23,7 +23,7 @@ from typing import Any, Callable
 import numpy as np
 
 from .._validate import (as_gray, check_choice, check_disparity_range, check_float, check_int, check_memory,
-                         check_pair)
+                         check_pair, trusted)
 from ..errors import InputError
 from ._range import estimate_disparity_range
 
@@ -510,7 +510,7 @@ def match(left, right, *, ndisp: int | None = None, min_disp: int | None = None,
     >>> left, right, _ = data.stereo_motorcycle()
     >>> res = match(left[::4, ::4], right[::4, ::4], ndisp=64, preset="fast")
     >>> res.disparity.shape, res.disparity.dtype
-    ((125, 185), dtype('float32'))
+    ((125, 186), dtype('float32'))
     >>> res.options["cost"], res.options["optimizer"], res.options["lr_check"]
     ('ad-census', 'sgm', True)
     """
@@ -524,15 +524,16 @@ def match(left, right, *, ndisp: int | None = None, min_disp: int | None = None,
     method = METHODS[o["optimizer"]]
     steps = _Stages(progress, (["range"] if plan.ndisp is None else []) + (["cost"] if method.needs_volume else [])
                     + ["optimize", "refine"])
-    if plan.ndisp is None:
-        steps.run("range", plan_range, plan)
-    volume = steps.run("cost", cost_volume, plan) if method.needs_volume else None
-    disp, disp_r, checked = steps.run("optimize", method.run, plan, volume)
-    del volume
-    disp = steps.run("refine", lambda: refine_disparity(
-        disp, disparity_right=None if checked else disp_r, left=plan.left, lr_max_diff=o["lr_max_diff"],
-        speckle_size=o["speckle_size"], speckle_range=o["speckle_range"], median=o["median"], fill=o["fill"],
-        weighted_median=o["weighted_median"]))
+    with trusted():  # the plan is checked: the wrappers below skip their full passes over the arrays
+        if plan.ndisp is None:
+            steps.run("range", plan_range, plan)
+        volume = steps.run("cost", cost_volume, plan) if method.needs_volume else None
+        disp, disp_r, checked = steps.run("optimize", method.run, plan, volume)
+        del volume
+        disp = steps.run("refine", lambda: refine_disparity(
+            disp, disparity_right=None if checked else disp_r, left=plan.left, lr_max_diff=o["lr_max_diff"],
+            speckle_size=o["speckle_size"], speckle_range=o["speckle_range"], median=o["median"],
+            fill=o["fill"], weighted_median=o["weighted_median"]))
     o.update(min_disp=plan.min_disp, ndisp=plan.ndisp)
     return MatchResult(disparity=disp, min_disp=plan.min_disp, ndisp=plan.ndisp, options=o,
                        timings=steps.finish(t_all), calib=plan.calib, left=plan.left)

@@ -19,7 +19,7 @@ from typing import Callable, Mapping, Sequence
 
 import numpy as np
 
-from .._validate import as_gray, as_image, check_choice, check_float, check_int
+from .._validate import as_gray, as_image, check_choice, check_float, check_int, trusted
 from ..errors import FormatError, InputError
 from ..geometry.camera import Camera
 
@@ -396,39 +396,40 @@ def _sweep_view(cams, views, ref, *, t0, sources, num_sources, depth_range, bbox
     ref_img = views.get(ref)
     src_imgs = [views.get(s) for s in src]
     t1 = time.perf_counter()
-    vol, cnt = sweep_volume(ref_img, src_imgs, rcam, [cams[s] for s in src], depths, cost=cost, window=window,
-                            aggregate=aggregate, k=k, min_views=min_views, normals=normals, progress=progress)
-    t2 = time.perf_counter()
-    maxcost = sweep_max_cost(cost, 1 if cost.lower() == "ad" else window)
-    if opt == "sgm":
-        from ..optimize import sgm
+    with trusted():  # the images were checked on loading (views.get); the inner wrappers skip it
+        vol, cnt = sweep_volume(ref_img, src_imgs, rcam, [cams[s] for s in src], depths, cost=cost, window=window,
+                                aggregate=aggregate, k=k, min_views=min_views, normals=normals, progress=progress)
+        t2 = time.perf_counter()
+        maxcost = sweep_max_cost(cost, 1 if cost.lower() == "ad" else window)
+        if opt == "sgm":
+            from ..optimize import sgm
 
-        if p1 is None and p2 is None:
-            p1, p2 = SWEEP_PENALTIES
-        agg = sgm(vol, paths=paths, p1=p1, p2=p2, guide=as_gray(ref_img))
-        p1, p2 = (None if p is None else int(p) for p in (p1, p2))
-    else:
-        agg = vol
-    labels, conf = wta_confidence(agg)
-    t3 = time.perf_counter()
-    H, W = labels.shape
-    rr, cc = np.indices((H, W))
-    unseen = vol[rr, cc, labels] >= np.float32(maxcost)
-    bad = unseen | (conf < min_confidence)
-    if drop_ends:
-        bad |= (labels == 0) | (labels == planes - 1)
-    if min_texture > 0:
-        bad |= _local_std(as_gray(ref_img), max(3, int(window))) < min_texture
-    if subpixel:
-        from ..refine.subpixel import subpixel as fit
+            if p1 is None and p2 is None:
+                p1, p2 = SWEEP_PENALTIES
+            agg = sgm(vol, paths=paths, p1=p1, p2=p2, guide=as_gray(ref_img))
+            p1, p2 = (None if p is None else int(p) for p in (p1, p2))
+        else:
+            agg = vol
+        labels, conf = wta_confidence(agg)
+        t3 = time.perf_counter()
+        H, W = labels.shape
+        rr, cc = np.indices((H, W))
+        unseen = vol[rr, cc, labels] >= np.float32(maxcost)
+        bad = unseen | (conf < min_confidence)
+        if drop_ends:
+            bad |= (labels == 0) | (labels == planes - 1)
+        if min_texture > 0:
+            bad |= _local_std(as_gray(ref_img), max(3, int(window))) < min_texture
+        if subpixel:
+            from ..refine.subpixel import subpixel as fit
 
-        frac = fit(agg, labels, method=cost_info.subpixel).astype(np.float64)
-    else:
-        frac = labels.astype(np.float64)
-    frac[bad] = np.nan
-    depth = _labels_to_depth(frac, depths)
-    labels = np.where(bad, -1, labels).astype(np.int32)
-    conf = np.where(bad, 0.0, conf).astype(np.float32)
+            frac = fit(agg, labels, method=cost_info.subpixel).astype(np.float64)
+        else:
+            frac = labels.astype(np.float64)
+        frac[bad] = np.nan
+        depth = _labels_to_depth(frac, depths)
+        labels = np.where(bad, -1, labels).astype(np.int32)
+        conf = np.where(bad, 0.0, conf).astype(np.float32)
     t4 = time.perf_counter()
     options = dict(sources=list(src), depth_range=(float(near), float(far)), planes=planes, spacing=spacing,
                    cost=cost.lower(), window=int(window), aggregate=aggregate, k=k, min_views=min_views,

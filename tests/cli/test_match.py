@@ -174,3 +174,28 @@ def test_help_does_not_import_numba():
             "import stereo; assert 'numba' not in sys.modules\n")
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert r.returncode == 0, r.stderr
+
+
+def test_progress_bar_draws_the_pipeline_callback(monkeypatch):
+    """The one CLI helper turns progress(done, total, label) into a click bar on a terminal, and gives
+    None (no reporting) otherwise."""
+    import io
+    import sys
+
+    from cli._common import progress_bar
+
+    with progress_bar(False, "x") as cb:  # CliRunner / pytest: stderr is not a terminal
+        assert cb is None
+    buf = io.StringIO()
+    buf.isatty = lambda: True
+    monkeypatch.setattr(sys, "stderr", buf)
+    pb = progress_bar(False, "matching")
+    with pb as cb:
+        for i in range(4):
+            cb(i, 4, f"step{i}")
+            assert pb.bar.pos == i and pb.bar.length == 4
+        cb(4, 4, "done")
+        assert pb.bar.pos == 4
+    assert "matching" in buf.getvalue()
+    with progress_bar(True, "x") as cb:
+        assert cb is None

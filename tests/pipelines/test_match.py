@@ -114,3 +114,75 @@ def test_ad_census_options_with_another_cost_are_refused():
             stereo.match(left, left, ndisp=8, cost="census", **kw)
     # the presets' own settings do not get in the way of another cost
     assert stereo.match(left, left, ndisp=8, cost="census").disparity.shape == (20, 30)
+
+
+def test_dp_runs_the_left_right_check(planes_scene):
+    """dp with the left-right check: the right view's DP on the mirrored volume agrees with the left one
+    on the visible surfaces and removes pixels; the options say what ran."""
+    left, right, gt = planes_scene
+    on = stereo.match(left, right, ndisp=32, cost="census", window=5, optimizer="dp", lr_check=True,
+                      speckle_size=0, median=0)
+    off = stereo.match(left, right, ndisp=32, cost="census", window=5, optimizer="dp", lr_check=False,
+                       speckle_size=0, median=0)
+    assert on.options["lr_check"] is True and off.options["lr_check"] is False
+    kept = np.isfinite(on.disparity)
+    assert kept.sum() < np.isfinite(off.disparity).sum()  # the check removed some pixels
+    assert kept.mean() > 0.8
+    np.testing.assert_array_equal(on.disparity[kept], off.disparity[kept])  # and changed none
+    assert _interior_bad1(on.disparity, gt) < 5.0
+
+
+def test_mirrored_right_volume_against_a_loop(rng):
+    from stereo.pipelines.match import _mirrored_right_volume
+
+    C = rng.integers(0, 50, (3, 9, 4)).astype(np.uint8)
+    md = 2
+    M = _mirrored_right_volume(C, md)
+    H, W, D = C.shape
+    for y in range(H):
+        for x in range(W):
+            for k in range(D):
+                xl = (W - 1 - x) + md + k  # the left pixel of right pixel W - 1 - x at label k
+                assert M[y, x, k] == (C[y, xl, k] if xl < W else C.max())
+
+
+def test_refine_steps_run_on_any_map(planes_scene):
+    """refine_disparity is match's refinement, callable on its own: the same bits as inside match."""
+    from stereo.pipelines.match import refine_disparity
+
+    left, right, _ = planes_scene
+    raw = stereo.match(left, right, ndisp=32, preset="default", lr_check=False, speckle_size=0, median=0)
+    full = stereo.match(left, right, ndisp=32, preset="default", lr_check=False, fill=True)
+    got = refine_disparity(raw.disparity, left=left, speckle_size=100, median=3, fill=True)
+    np.testing.assert_array_equal(got, full.disparity)
+
+
+def test_progress_reports_every_step(planes_scene):
+    left, right, _ = planes_scene
+    seen = []
+    stereo.match(left, right, preset="fast", progress=lambda *a: seen.append(a))
+    assert seen == [(0, 4, "range"), (1, 4, "cost"), (2, 4, "optimize"), (3, 4, "refine"), (4, 4, "done")]
+
+
+def test_options_tell_the_truth(planes_scene):
+    left, right, _ = planes_scene
+    res = stereo.match(left, right, ndisp=32, cost="census")
+    o = res.options
+    assert o["window"] == (7, 9) and o["lambda_ad"] is None and o["max_cost"] is None  # census ignores them
+    assert set(res.timings) == {"cost", "optimize", "refine", "total"}
+    with pytest.raises(InputError, match="uniqueness"):
+        stereo.match(left, right, ndisp=32, uniqueness=150)
+    with pytest.raises(InputError, match="p1 must be an integer"):
+        stereo.match(left, right, ndisp=32, p1=2.5)
+
+
+def test_every_method_is_a_cli_choice():
+    import click
+
+    from cli.match import match as cmd
+    from stereo.costs import COSTS
+    from stereo.pipelines.match import METHODS, PRESETS
+
+    choices = {p.name: p.type.choices for p in cmd.params if isinstance(p.type, click.Choice)}
+    assert list(choices["optimizer"]) == list(METHODS)
+    assert list(choices["cost"]) == list(COSTS) and list(choices["preset"]) == list(PRESETS)
