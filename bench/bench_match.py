@@ -82,7 +82,8 @@ def main():
         if r.returncode:
             print(r.stderr)
         print(f"cold first run (empty numba cache, new process): {time.perf_counter() - t0:.2f} s")
-        cmd = ["stereo", "match", str(scene / "imL.png"), str(scene / "imR.png"), "-o", f"{out}/d.pfm",
+        stereo_cmd = [sys.executable, "-m", "cli.main"]  # the console script `stereo`, also from a source tree
+        cmd = stereo_cmd + ["match", str(scene / "imL.png"), str(scene / "imR.png"), "-o", f"{out}/d.pfm",
                "--ndisp", "64", "--fill", "--overwrite", "-q"]
         subprocess.run(cmd, env=env, check=True)  # populate this cache
         times = []
@@ -94,7 +95,7 @@ def main():
         times = []
         for _ in range(3):
             t0 = time.perf_counter()
-            subprocess.run(["stereo", "--help"], env=env, check=True, capture_output=True)
+            subprocess.run(stereo_cmd + ["--help"], env=env, check=True, capture_output=True)
             times.append(time.perf_counter() - t0)
         print(f"`stereo --help`: {min(times):.3f} s")
 
