@@ -39,7 +39,7 @@ pixel; the slanted families only add evidence from windows aligned with slanted 
 from __future__ import annotations
 
 import math
-from typing import Callable, Sequence
+from typing import Callable, NamedTuple, Sequence
 
 import numpy as np
 
@@ -48,17 +48,27 @@ from ..errors import InputError
 from ..geometry.camera import Camera, relative_pose
 from ..geometry.homography import sweep_homographies
 
-__all__ = ["sweep_volume", "sweep_confidence", "SWEEP_COSTS", "SWEEP_AGGREGATES", "sweep_max_cost"]
+__all__ = ["sweep_volume", "SWEEP_COSTS", "SweepCost", "SWEEP_AGGREGATES", "sweep_max_cost"]
 
-#: cost name -> kernel code (see the module docstring)
-SWEEP_COSTS = {"ad": 0, "sad": 0, "ssd": 1, "zncc": 2, "census": 3}
+class SweepCost(NamedTuple):
+    """Registry entry of a sweep cost: the kernel code and the subpixel fit that suits the cost's shape
+    around its minimum (see :mod:`stereo.refine.subpixel`)."""
+
+    code: int
+    subpixel: str
+
+
+#: cost name -> entry (see the module docstring); the one table of the sweep costs (the CLI's choices too)
+SWEEP_COSTS = {"zncc": SweepCost(2, "parabola"), "sad": SweepCost(0, "equiangular"),
+               "ad": SweepCost(0, "equiangular"), "ssd": SweepCost(1, "parabola"),
+               "census": SweepCost(3, "equiangular")}
 #: aggregation name -> kernel code
 SWEEP_AGGREGATES = {"sum": 0, "best-k": 1, "bestk": 1}
 
 
 def sweep_max_cost(cost: str, window: int) -> float:
     """The largest value of ``cost`` (given to hypotheses seen by too few views)."""
-    code = check_choice(cost, "cost", SWEEP_COSTS)
+    code = check_choice(cost, "cost", SWEEP_COSTS).code
     return [255.0, 65025.0, 2.0, float(window * window - 1)][code]
 
 
@@ -110,7 +120,7 @@ def _family(ref_cam: Camera, n, depths: np.ndarray) -> tuple[np.ndarray, np.ndar
 def sweep_volume(ref_image, src_images: Sequence, ref_cam: Camera, src_cams: Sequence[Camera], depths, *,
                  cost: str = "zncc", window: int = 5, aggregate: str = "sum", k: int | None = None,
                  min_views: int = 1, normals: Sequence | None = None,
-                 progress: Callable[[int], None] | None = None) -> tuple[np.ndarray, np.ndarray]:
+                 progress: Callable[[int, int, str], None] | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Plane-sweep cost volume of the reference view.
 
     Parameters
@@ -132,8 +142,8 @@ def sweep_volume(ref_image, src_images: Sequence, ref_cam: Camera, src_cams: Seq
     normals
         Extra plane families (reference-frame normals), besides fronto-parallel planes.
     progress
-        Called after each block of planes with the number of planes it finished (an increment, as for
-        ``click.progressbar.update``).
+        ``progress(done, total, label)``: called with 0 first, then after each block of planes with the
+        planes finished so far of ``total = D * (1 + len(normals))``.
 
     Returns
     -------
@@ -144,7 +154,7 @@ def sweep_volume(ref_image, src_images: Sequence, ref_cam: Camera, src_cams: Seq
     """
     from . import _sweep_nb as K
 
-    code = check_choice(cost, "cost", SWEEP_COSTS)
+    code = check_choice(cost, "cost", SWEEP_COSTS).code
     agg = check_choice(aggregate, "aggregate", SWEEP_AGGREGATES)
     win = check_window(window, "window")
     if cost.lower() == "ad":
@@ -216,6 +226,9 @@ def sweep_volume(ref_image, src_images: Sequence, ref_cam: Camera, src_cams: Seq
     done = 0
     # blocks of planes between progress reports: multiples of 8 (half a cache line of the volume)
     block = D if progress is None else 8 * max(1, -(-D // 128))
+    total = D * len(fam_list)
+    if progress is not None:
+        progress(0, total, "sweeping planes")
     for fi, (n, off) in enumerate(fam_list):
         homs = np.empty((S, D, 3, 3), dtype=np.float64)
         for i, cam in enumerate(src_cams):
@@ -233,28 +246,7 @@ def sweep_volume(ref_image, src_images: Sequence, ref_cam: Camera, src_cams: Seq
                            nfull, rsum, rvar, tv, tc)
             done += k1 - k0
             if progress is not None:
-                progress(k1 - k0)
+                progress(done, total, "sweeping planes")
         if fi > 0:
             K._merge_direction(vol, cnt, tv, tc, avec, np.ascontiguousarray(1.0 / d), maxcost)
     return vol, cnt
-
-
-def sweep_confidence(volume) -> tuple[np.ndarray, np.ndarray]:
-    """Winner labels (int32) and the peak-ratio confidence ``(c2 - c1) / c2`` in [0, 1] (float32).
-
-    ``c1`` is the lowest cost of a pixel, ``c2`` the lowest cost outside the winner's neighbours
-    ``k - 1 ... k + 1`` (a distinct second minimum; Hu & Mordohai 2012 review such measures). 0 where the
-    volume gives no second hypothesis or ``c2 <= 0``. Costs must be non-negative (true of every sweep cost
-    and of SGM sums).
-    """
-    from .._validate import check_volume
-    from . import _sweep_nb as K
-
-    vol = check_volume(volume, "volume")
-    if vol.dtype != np.float32:
-        vol = vol.astype(np.float32)
-    H, W, _ = vol.shape
-    labels = np.empty((H, W), dtype=np.int32)
-    conf = np.empty((H, W), dtype=np.float32)
-    K._wta_confidence(vol, labels, conf)
-    return labels, conf
