@@ -115,3 +115,14 @@ def test_eval_confidence(shared_data, tmp_path):
     line = [ln for ln in r.output.splitlines() if ln.startswith("confidence all bad-2")][0]
     auc, opt, rnd = (float(line.split(k)[1].split()[0].strip("(),")) for k in ("AUC", "optimal", "random"))
     assert opt < auc < rnd  # better than a random order, worse than the ideal one
+
+
+def test_refine_rectification_on_a_nominally_rectified_pair(shared_data, tmp_path):
+    d = shared_data / "middlebury2014_evalQ" / "trainingQ" / "Motorcycle"  # dyavg 0.23 in its calib.txt
+    r = CliRunner().invoke(main, ["match", str(d / "im0.png"), str(d / "im1.png"), "--calib", str(d / "calib.txt"),
+                                  "-o", str(tmp_path / "d.pfm"), "--refine-rectification", "--roi", "0", "0", "741",
+                                  "400"])
+    assert r.exit_code == 0, r.output
+    assert "rows corrected from" in r.output
+    disp = read_pfm(tmp_path / "d.pfm")[0]
+    assert disp.shape == (497, 741) and not np.isfinite(disp[400:]).any()
