@@ -75,12 +75,13 @@ def hull(cameras, images, output, masks, threshold, channel, min_luma, resolutio
     lo, hi = mesh.bbox()
     info(f"visual hull of {len(names)} views at voxel {res.voxel_size:.4g}: {mesh.n_faces} faces; bbox "
          f"({', '.join(f'{v:.4f}' for v in lo)}) .. ({', '.join(f'{v:.4f}' for v in hi)}); silhouette IoU min {iou.min():.3f} "
-         f"mean {iou.mean():.3f}", quiet)
+         f"mean {iou.mean():.3f} ({res.timings['total']:.1f} s)", quiet)
     if carve:
         from stereo.fusion.carve import space_carve
 
         cr = space_carve(cam_list, imgs, res, threshold=carve_threshold)
         info(f"space carving removed {cr.carved} voxels in {cr.passes} passes "
-             f"({cr.volume() / max(res.volume(), 1e-30):.1%} of the hull's volume left)", quiet)
+             f"({cr.volume() / max(res.volume(), 1e-30):.1%} of the hull's volume left; {cr.timings['total']:.1f} s)",
+             quiet)
         mesh = cr.mesh
     mesh.write(output, overwrite=overwrite)

@@ -21,7 +21,8 @@ colour test and at least ``min_views`` cameras see into them, and keeps the hull
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import time
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -33,14 +34,34 @@ from .mesh import Mesh
 
 @dataclass
 class CarveResult:
-    occupancy: np.ndarray      # bool grid of voxel centres origin + (i, j, k) * voxel_size
+    """Result of :func:`space_carve`.
+
+    ``occupancy``: bool ``(nx, ny, nz)`` grid of the kept voxels, voxel ``(i, j, k)`` centred at
+    ``origin + (i, j, k) * voxel_size``; ``origin``: float64 (3,); ``voxel_size``: world units; ``mesh``:
+    the surface of the kept voxels; ``carved``: voxels removed; ``passes``: rounds of six sweeps run;
+    ``options``: the settings used (``threshold``, ``spread_weight``, ``min_views``, ``max_passes`` and
+    ``start``: ``"hull"`` for a :class:`~stereo.fusion.hull.HullResult`, ``"grid"`` for a bool grid);
+    ``timings``: seconds of ``prepare`` (checks, image stack), ``carve`` (the sweeps), ``mesh`` and
+    ``total``.
+    """
+
+    occupancy: np.ndarray
     origin: np.ndarray
     voxel_size: float
     mesh: Mesh
-    carved: int                # voxels removed
+    carved: int
     passes: int
+    options: dict = field(default_factory=dict)
+    timings: dict[str, float] = field(default_factory=dict)
 
     def volume(self) -> float:
+        """Volume of the kept voxels.
+
+        Returns
+        -------
+        float
+            Kept voxels times ``voxel_size ** 3`` (world units cubed).
+        """
         return float(self.occupancy.sum()) * self.voxel_size ** 3
 
 
@@ -71,18 +92,50 @@ def _not_wrapped(shape, axis: int, shift: int) -> np.ndarray:
 def space_carve(cameras, images, hull: HullResult | np.ndarray, *, origin=None, voxel_size: float | None = None,
                 threshold: float = 20.0, min_views: int = 2, max_passes: int = 8,
                 spread_weight: float = 1.0) -> CarveResult:
-    """Carve ``hull`` (a :class:`HullResult`, or a bool grid with ``origin`` and ``voxel_size``) with the
-    photo-consistency of ``images`` (RGB or grey, [0, 255], one per camera, same order).
+    """Carve a visual hull with the photo-consistency of the images (Kutulakos & Seitz 2000).
 
-    ``threshold``: largest RMS standard deviation (grey levels) across the views that see a voxel of its
-    mean footprint colours, raised by ``spread_weight`` times the mean RMS standard deviation within the
-    footprints (fine texture or an outline inside the footprint tolerates larger differences);
-    ``min_views``: views needed to judge a voxel (fewer: kept); ``max_passes``: rounds of six sweeps
-    (stops earlier when a round removes nothing). Returns a :class:`CarveResult`; with a
-    :class:`HullResult` its mesh keeps the hull's sub-voxel outline where nothing was carved.
+    Parameters
+    ----------
+    cameras : sequence of Camera or mapping name -> Camera
+        The views, in the order of ``images``.
+    images : sequence or mapping of (H, W) or (H, W, 3) arrays
+        One image per camera, of the camera's size, RGB or grey in [0, 255] (grey is replicated to three
+        channels; a fourth channel is ignored).
+    hull : HullResult or (nx, ny, nz) bool array
+        The starting occupancy: a :class:`~stereo.fusion.hull.HullResult` (its ``occupancy``, ``origin`` and
+        ``voxel_size``), or a bool grid of voxel centres with ``origin`` and ``voxel_size``. Voxels are only
+        ever removed.
+    origin : (3,) array_like, optional
+        World position of voxel ``(0, 0, 0)``; needed with a bool grid, ignored with a HullResult.
+    voxel_size : float, optional
+        Voxel edge (world units, > 0); needed with a bool grid, ignored with a HullResult.
+    threshold : float, default 20
+        Largest RMS standard deviation (grey levels, >= 0) across the views that see a voxel of its mean
+        footprint colours, raised by ``spread_weight`` times the mean RMS standard deviation within the
+        footprints (fine texture or an outline inside a footprint tolerates larger differences).
+    min_views : int, default 2
+        Views needed to judge a voxel (>= 1); a voxel seen by fewer is kept.
+    max_passes : int, default 8
+        Rounds of six sweeps (+-x, +-y, +-z), >= 1; stops earlier when a round removes nothing.
+    spread_weight : float, default 1
+        Weight (>= 0) of the within-footprint spread in the threshold.
+
+    Returns
+    -------
+    CarveResult
+        ``occupancy`` bool of the grid's shape (the kept voxels), ``mesh`` (with a HullResult it keeps the
+        hull's sub-voxel outline where nothing was carved), ``carved`` voxel count, ``passes``, ``options``
+        and ``timings``.
+
+    Raises
+    ------
+    InputError
+        When cameras and images do not pair up (count, sizes), a knob is out of range, or a bool grid comes
+        without ``origin`` / ``voxel_size``.
     """
     from . import _hull_nb as K
 
+    t_all = time.perf_counter()
     cams, _ = _pairs(cameras, [np.ones((c.height, c.width), bool) for c in
                                (cameras.values() if isinstance(cameras, dict) else cameras)])
     imgs = list(images.values()) if isinstance(images, dict) else list(images)
@@ -119,6 +172,7 @@ def space_carve(cameras, images, hull: HullResult | np.ndarray, *, origin=None, 
     camr = _cam_rows(cams)
     centers = np.stack([c.center for c in cams]).astype(np.float64)
     marks = np.zeros((len(cams), hmax, wmax), np.uint8)
+    t_carve = time.perf_counter()
     total = 0
     passes = 0
     for passes in range(1, mp + 1):
@@ -131,11 +185,17 @@ def space_carve(cameras, images, hull: HullResult | np.ndarray, *, origin=None, 
         total += n_pass
         if n_pass == 0:
             break
+    t_mesh = time.perf_counter()
     if isinstance(hull, HullResult):
         vals = _carved_values(hull.values, occ)
     else:
         vals = np.where(occ, np.float32(1.0), np.float32(-1.0))
-    return CarveResult(occ, org, h, hull_mesh(vals, org, h), total, passes)
+    mesh = hull_mesh(vals, org, h)
+    t_end = time.perf_counter()
+    options = dict(threshold=thr, spread_weight=sw, min_views=mv, max_passes=mp,
+                   start="hull" if isinstance(hull, HullResult) else "grid")
+    timings = {"prepare": t_carve - t_all, "carve": t_mesh - t_carve, "mesh": t_end - t_mesh, "total": t_end - t_all}
+    return CarveResult(occ, org, h, mesh, total, passes, options, timings)
 
 
 __all__ = ["space_carve", "CarveResult"]

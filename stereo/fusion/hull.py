@@ -15,7 +15,8 @@ interpolation of ``f`` (sub-voxel outlines).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+import time
+from dataclasses import dataclass, field
 from typing import Mapping, Sequence
 
 import numpy as np
@@ -30,8 +31,18 @@ _BIG = np.float32(1e4)
 
 @dataclass
 class HullResult:
-    """``values``: ``f`` on the ``(nx+1, ny+1, nz+1)`` grid points ``origin + (i, j, k) * voxel_size``
-    (exact near the surface, +-1e4 deep inside / outside); ``mesh``: its zero level."""
+    """Result of :func:`visual_hull`.
+
+    ``values``: ``f`` (pixels of signed silhouette distance, positive inside) on the float32
+    ``(nx+1, ny+1, nz+1)`` grid points ``origin + (i, j, k) * voxel_size`` (exact near the surface, +-1e4
+    deep inside / outside); ``mesh``: its zero level; ``origin``: float64 (3,) world position of grid point
+    ``(0, 0, 0)``; ``voxel_size``: grid spacing (world units); ``bbox``: the grid's extent ``(lo, hi)``,
+    float64 (3,) each; ``n_evaluated``: exact evaluations of ``f`` (the coarse-to-fine saving against
+    ``values.size``); ``options``: the settings used (``resolution``, ``margin``, the resolved ``bbox`` and
+    ``bbox_source`` ``"given"`` or ``"estimated"``); ``timings``: seconds of ``silhouettes`` (distance
+    maps), ``bbox`` (the coarse pass that finds the box, 0 when given), ``carve`` (coarse-to-fine
+    classification), ``mesh`` and ``total``.
+    """
 
     mesh: Mesh
     values: np.ndarray
@@ -39,14 +50,22 @@ class HullResult:
     voxel_size: float
     bbox: tuple[np.ndarray, np.ndarray]
     n_evaluated: int          # exact evaluations of f (the coarse-to-fine saving vs values.size)
+    options: dict = field(default_factory=dict)
+    timings: dict[str, float] = field(default_factory=dict)
 
     @property
     def occupancy(self) -> np.ndarray:
-        """Boolean grid: grid point inside the hull."""
+        """bool, the shape of ``values``: grid point inside the hull (``values >= 0``)."""
         return self.values >= 0
 
     def volume(self) -> float:
-        """Volume inside the hull (grid points inside times the voxel volume)."""
+        """Volume inside the hull.
+
+        Returns
+        -------
+        float
+            Grid points inside times the voxel volume ``voxel_size ** 3`` (world units cubed).
+        """
         return float(self.occupancy.sum()) * self.voxel_size ** 3
 
 
@@ -91,11 +110,32 @@ def silhouettes_from_threshold(images: Sequence[np.ndarray], threshold: float = 
                                min_luma: float = 0.0, min_area: int = 64) -> list[np.ndarray]:
     """Silhouettes of an object on a dark background: ``channel`` above ``threshold`` (grey levels).
 
-    ``channel``: ``"luma"`` (BT.601 grey), ``"max"`` (brightest of R, G, B) or ``"chroma"`` (max - min of
-    R, G, B: a coloured object on a grey or black background, e.g. the Middlebury temple, whose dark grey
-    backdrop cloth is brighter than its own shadows but nearly colourless: ``chroma > 25``). ``min_luma``
-    additionally requires a minimum grey level. Connected specks smaller than ``min_area`` pixels are
-    removed and holes smaller than that filled.
+    Parameters
+    ----------
+    images : sequence of (H, W) or (H, W, 3) arrays
+        Images in [0, 255] (any numeric dtype; converted to float32). Sizes may differ between views.
+    threshold : float, default 40
+        Grey-level threshold in [0, 255]; a pixel is object when ``channel > threshold``.
+    channel : {"luma", "max", "chroma"}, default "luma"
+        ``"luma"`` (BT.601 grey), ``"max"`` (brightest of R, G, B) or ``"chroma"`` (max - min of R, G, B: a
+        coloured object on a grey or black background, e.g. the Middlebury temple, whose dark grey backdrop
+        cloth is brighter than its own shadows but nearly colourless: ``chroma > 25``). For grey images
+        ``"max"`` is the grey level and ``"chroma"`` is zero everywhere.
+    min_luma : float, default 0
+        Additionally require a grey level above this (in [0, 255]; 0 = no extra test).
+    min_area : int, default 64
+        8-connected object specks smaller than this many pixels are removed and background holes smaller
+        than it filled (0 = keep the raw threshold).
+
+    Returns
+    -------
+    list of (H, W) bool
+        One mask per image, True = object.
+
+    Raises
+    ------
+    InputError
+        For a threshold or ``min_luma`` outside [0, 255], a negative ``min_area`` or an unknown channel.
     """
     import cv2
 
@@ -232,17 +272,56 @@ def _carve(cams, sd, sizes, lo, hi, resolution):
 def visual_hull(cameras, silhouettes, *, resolution: int = 128, bbox=None, margin: float = 0.05) -> HullResult:
     """Visual hull of posed silhouettes, meshed with marching cubes.
 
-    ``cameras``: a sequence of :class:`Camera` (or a name -> Camera mapping) and ``silhouettes`` boolean
-    masks in the same order (or a mapping with the same names). ``resolution``: cells along the longest side
-    of the box. ``bbox``: ((xmin, ymin, zmin), (xmax, ymax, zmax)); default: found by a first pass at
-    resolution 32 inside a box around the point the optical axes converge to, then enlarged by ``margin``
-    of its size (and two coarse cells). Returns a :class:`HullResult`.
+    Parameters
+    ----------
+    cameras : sequence of Camera or mapping name -> Camera
+        The views (:class:`~stereo.geometry.camera.Camera`, ``x_cam = R @ x_world + t``).
+    silhouettes : sequence or mapping of (H, W) arrays
+        One mask per camera, in the same order (or a mapping with the same names), of the camera's size;
+        non-zero (or True) = object; a 3-channel mask is averaged first.
+    resolution : int, default 128
+        Cells along the longest side of the box, in [4, 2048]; the grid spacing is ``longest side /
+        resolution`` (cubic voxels).
+    bbox : ((xmin, ymin, zmin), (xmax, ymax, zmax)), optional
+        Box to carve, world units. Default: found by a first pass at resolution 32 inside a box around the
+        point the optical axes converge to, enlarged by two coarse cells and ``margin``.
+    margin : float, default 0.05
+        Fraction of the found box's size added on each side (only when ``bbox`` is None).
+
+    Returns
+    -------
+    HullResult
+        ``values`` float32 ``(nx+1, ny+1, nz+1)`` (``f`` in pixels, >= 0 inside), ``mesh`` (its zero level,
+        vertices float32 (V, 3) in world units, outward normals), grid ``origin`` and ``voxel_size``,
+        ``options`` and ``timings``.
+
+    Raises
+    ------
+    InputError
+        When cameras and silhouettes do not pair up (count, names, sizes), every silhouette is empty, the box
+        cannot be inferred (fewer than two cameras or non-converging axes), or the hull is empty.
+    ResourceError
+        When the grid would not fit in the available memory.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from stereo.fusion.synthetic import orbit_cameras, sphere_depth
+    >>> cams = orbit_cameras(4, radius=2.5, width=48, height=36)
+    >>> sil = [np.isfinite(sphere_depth(c, (0, 0, 0), 0.5)) for c in cams]
+    >>> hull = visual_hull(cams, sil, resolution=16)
+    >>> bool(hull.volume() > 4 / 3 * np.pi * 0.5 ** 3)   # the hull contains the sphere
+    True
+    >>> sorted(hull.timings)
+    ['bbox', 'carve', 'mesh', 'silhouettes', 'total']
     """
+    t_all = time.perf_counter()
     res = check_int(resolution, "resolution", minimum=4, maximum=2048)
     cams, masks = _pairs(cameras, silhouettes)
     if not any(m.any() for m in masks):
         raise InputError("every silhouette is empty: nothing to reconstruct (check the masks or threshold)")
     sd, sizes = _distance_maps(masks)
+    t_bbox = time.perf_counter()
     if bbox is None:
         lo, hi = _initial_bbox(cams)
         g, h, _ = _carve(cams, sd, sizes, lo, hi, 32)
@@ -256,15 +335,42 @@ def visual_hull(cameras, silhouettes, *, resolution: int = 128, bbox=None, margi
         lo, hi = lo2 - pad, hi2 + pad
     else:
         lo, hi = check_bbox(bbox)
+    t_carve = time.perf_counter()
     grid, h, n_eval = _carve(cams, sd, sizes, lo, hi, res)
     if not (grid >= 0).any():
         raise InputError("the visual hull is empty: the silhouettes have no common 3D region inside the bbox")
+    t_mesh = time.perf_counter()
     mesh = hull_mesh(grid, lo, h)
-    return HullResult(mesh, grid, lo.copy(), h, (lo.copy(), lo + (np.array(grid.shape) - 1) * h), n_eval)
+    t_end = time.perf_counter()
+    options = dict(resolution=res, margin=margin, bbox=(tuple(map(float, lo)), tuple(map(float, hi))),
+                   bbox_source="given" if bbox is not None else "estimated", voxel_size=float(h))
+    timings = {"silhouettes": t_bbox - t_all, "bbox": t_carve - t_bbox if bbox is None else 0.0,
+               "carve": t_mesh - t_carve, "mesh": t_end - t_mesh, "total": t_end - t_all}
+    return HullResult(mesh, grid, lo.copy(), h, (lo.copy(), lo + (np.array(grid.shape) - 1) * h), n_eval,
+                      options, timings)
 
 
 def hull_mesh(values: np.ndarray, origin, spacing: float, *, level: float = 0.0) -> Mesh:
-    """Marching cubes of an inside-positive grid, padded so the surface is closed at the grid's border."""
+    """Marching cubes of an inside-positive grid, padded so the surface is closed at the grid's border.
+
+    Parameters
+    ----------
+    values : (nx, ny, nz) array
+        Samples at ``origin + (i, j, k) * spacing``; above ``level`` = inside.
+    origin : (3,) array_like
+        World position of sample ``(0, 0, 0)``.
+    spacing : float
+        Grid spacing (world units).
+    level : float, default 0
+        Iso-level of the surface.
+
+    Returns
+    -------
+    Mesh
+        Vertices float32 (V, 3) in world units, faces int32 (F, 3) wound counter-clockwise seen from
+        outside, unit outward normals float32 (V, 3), no colours; empty when ``values`` never crosses
+        ``level``.
+    """
     v = np.pad(values, 1, constant_values=-_BIG)
     verts, faces = marching_cubes_grid(v, None, level=level, spacing=spacing,
                                        origin=np.asarray(origin, np.float64) - spacing, inside_positive=True)
@@ -273,7 +379,21 @@ def hull_mesh(values: np.ndarray, origin, spacing: float, *, level: float = 0.0)
 
 
 def project_mesh_mask(mesh: Mesh, camera: Camera) -> np.ndarray:
-    """Boolean image of the pixels whose centres the mesh's projected triangles cover."""
+    """Pixels whose centres the mesh's projected triangles cover.
+
+    Parameters
+    ----------
+    mesh : Mesh
+        Triangle mesh in world coordinates; triangles with a vertex at or behind the camera plane (z <= 0)
+        are skipped.
+    camera : Camera
+        The view to project into.
+
+    Returns
+    -------
+    (camera.height, camera.width) bool
+        True where a triangle covers the pixel centre (all False for a mesh without faces).
+    """
     from . import _hull_nb as K
 
     out = np.zeros((camera.height, camera.width), np.uint8)
@@ -286,7 +406,22 @@ def project_mesh_mask(mesh: Mesh, camera: Camera) -> np.ndarray:
 
 
 def silhouette_iou(mesh: Mesh, cameras: Sequence[Camera], silhouettes: Sequence[np.ndarray]) -> np.ndarray:
-    """Intersection over union of each view's silhouette and the projected mesh."""
+    """Intersection over union of each view's silhouette and the projected mesh.
+
+    Parameters
+    ----------
+    mesh : Mesh
+        The reconstructed surface (world coordinates).
+    cameras : sequence of Camera or mapping name -> Camera
+        The views.
+    silhouettes : sequence or mapping of (H, W) arrays
+        One mask per camera (non-zero = object), paired with the cameras as in :func:`visual_hull`.
+
+    Returns
+    -------
+    (n_views,) float64
+        IoU in [0, 1] per view (1 when both the silhouette and the projection are empty).
+    """
     cams, masks = _pairs(cameras, silhouettes)
     out = []
     for c, m in zip(cams, masks):

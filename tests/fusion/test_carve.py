@@ -234,3 +234,19 @@ def test_space_carve_bad_inputs():
     a = space_carve(cams, imgs, hull.occupancy, origin=hull.origin, voxel_size=hull.voxel_size)
     b = space_carve(cams, imgs, hull)
     np.testing.assert_array_equal(a.occupancy, b.occupancy)
+
+
+def test_space_carve_options_and_timings():
+    cams = orbit_cameras(4, radius=3.0, width=40, height=30, elevation=0.4)
+    sil = [np.isfinite(scene_depth(c, spheres=[((0, 0, 0), 0.5)])) for c in cams]
+    imgs = [np.where(s[..., None], 100.0, 0.0).astype(np.float32) * np.ones(3, np.float32) for s in sil]
+    hull = visual_hull(cams, sil, resolution=12)
+    res = space_carve(cams, imgs, hull, threshold=7, min_views=3, max_passes=2)
+    assert res.options == dict(threshold=7.0, spread_weight=1.0, min_views=3, max_passes=2, start="hull")
+    assert 1 <= res.passes <= 2
+    grid = space_carve(cams, imgs, hull.occupancy, origin=hull.origin, voxel_size=hull.voxel_size)
+    assert grid.options["start"] == "grid"
+    for t in (res.timings, grid.timings):
+        assert set(t) == {"prepare", "carve", "mesh", "total"} and all(v >= 0 for v in t.values())
+        assert t["total"] >= t["prepare"] + t["carve"] + t["mesh"] - 1e-6
+    assert not any(k.endswith("_seconds") for k in vars(res))

@@ -112,3 +112,21 @@ def test_temple_sparse_ring(shared_data):
     tol = 2 * h.voxel_size
     assert (lo <= bb_lo + tol).all() and (hi >= bb_hi - tol).all()   # contains the tight box
     assert (lo >= bb_lo - 0.15 * (bb_hi - bb_lo)).all() and (hi <= bb_hi + 0.15 * (bb_hi - bb_lo)).all()
+
+
+def test_hull_result_options_and_timings():
+    cams, sil = _views(4)
+    est = visual_hull(cams, sil, resolution=16)
+    assert est.options["bbox_source"] == "estimated" and est.options["resolution"] == 16
+    assert est.options["voxel_size"] == est.voxel_size
+    lo, hi = est.options["bbox"]
+    np.testing.assert_allclose(lo, est.origin)                 # the box the grid was built in
+    assert (np.asarray(hi) <= est.bbox[1] + 1e-9).all()
+    given = visual_hull(cams, sil, resolution=16, bbox=(lo, hi))
+    assert given.options["bbox_source"] == "given" and given.timings["bbox"] == 0.0
+    np.testing.assert_array_equal(given.values, est.values)    # the resolved box reproduces the hull
+    for t in (est.timings, given.timings):
+        assert set(t) == {"silhouettes", "bbox", "carve", "mesh", "total"}
+        assert all(v >= 0 for v in t.values())
+        assert t["total"] >= t["silhouettes"] + t["bbox"] + t["carve"] + t["mesh"] - 1e-6
+    assert not any(k.endswith("_seconds") for k in vars(est))
