@@ -24,33 +24,85 @@ class Mesh:
 
     @property
     def n_vertices(self) -> int:
+        """Number of vertices ``V`` (int)."""
         return int(self.vertices.shape[0])
 
     @property
     def n_faces(self) -> int:
+        """Number of triangles ``F`` (int)."""
         return int(self.faces.shape[0])
 
     def bbox(self) -> tuple[np.ndarray, np.ndarray]:
-        """Axis-aligned box ``(lo, hi)`` of the vertices (raises for an empty mesh)."""
+        """Axis-aligned box of the vertices.
+
+        Returns
+        -------
+        lo, hi : (3,) float32
+            Smallest and largest vertex coordinates (world units).
+
+        Raises
+        ------
+        InputError
+            For a mesh without vertices.
+        """
         if self.n_vertices == 0:
             raise InputError("mesh is empty: it has no vertices, so it has no bbox")
         return self.vertices.min(axis=0), self.vertices.max(axis=0)
 
     def write(self, path: str | os.PathLike, *, overwrite: bool = False) -> Path:
-        """Binary little-endian PLY (vertices, normals, colours, faces), readable by Open3D and MeshLab."""
+        """Write the mesh as a binary little-endian PLY (vertices, normals, colours, faces), readable by Open3D and
+        MeshLab.
+
+        Parameters
+        ----------
+        path : str or os.PathLike
+            Output file; written atomically (a temporary file in the same folder, then renamed).
+        overwrite : bool, default False
+            Replace an existing file; otherwise an existing ``path`` raises.
+
+        Returns
+        -------
+        pathlib.Path
+            The path written.
+        """
         from ..io.ply import write_ply
 
         return write_ply(path, self.vertices, self.colors, faces=self.faces, normals=self.normals,
                          overwrite=overwrite)
 
     def write_points(self, path: str | os.PathLike, *, overwrite: bool = False) -> Path:
-        """The vertices as a point cloud PLY (with normals and colours, no faces)."""
+        """Write the vertices as a point-cloud PLY (with normals and colours, no faces).
+
+        Parameters
+        ----------
+        path : str or os.PathLike
+            Output file; written atomically.
+        overwrite : bool, default False
+            Replace an existing file; otherwise an existing ``path`` raises.
+
+        Returns
+        -------
+        pathlib.Path
+            The path written.
+        """
         from ..io.ply import write_ply
 
         return write_ply(path, self.vertices, self.colors, normals=self.normals, overwrite=overwrite)
 
 
 def empty_mesh(color: bool = False) -> Mesh:
+    """A mesh with no vertices and no faces.
+
+    Parameters
+    ----------
+    color : bool, default False
+        Give it an empty ``(0, 3)`` uint8 colour array (else ``colors`` is None).
+
+    Returns
+    -------
+    Mesh
+        ``vertices`` float32 (0, 3), ``faces`` int32 (0, 3), ``normals`` float32 (0, 3).
+    """
     return Mesh(np.zeros((0, 3), np.float32), np.zeros((0, 3), np.int32),
                 np.zeros((0, 3), np.uint8) if color else None, np.zeros((0, 3), np.float32))
 
@@ -59,11 +111,31 @@ def marching_cubes_grid(values: np.ndarray, valid: np.ndarray | None, *, level: 
                         spacing: float = 1.0, origin=(0.0, 0.0, 0.0), inside_positive: bool = False):
     """Iso-surface of a dense grid ``values[i, j, k]`` (sample at ``origin + (i, j, k) * spacing``).
 
-    Uses :func:`skimage.measure.marching_cubes` (Lewiner et al. 2003). When ``valid`` is given, triangles
-    with a vertex on a grid edge that touches an invalid sample are dropped (the surface is extracted only
-    where both ends of every crossed edge are observed). ``inside_positive``: values above ``level`` are the
-    object's inside (visual hull); else below ``level`` is inside (a TSDF). Returns ``(verts float64 (V, 3)
-    world, faces int64 (F, 3))`` with faces wound counter-clockwise seen from outside.
+    Uses :func:`skimage.measure.marching_cubes` (Lewiner et al. 2003).
+
+    Parameters
+    ----------
+    values : (nx, ny, nz) array
+        Scalar samples (converted to float32).
+    valid : (nx, ny, nz) bool array or None
+        Observed samples. When given, triangles with a vertex on a grid edge that touches an invalid sample
+        are dropped (the surface is extracted only where both ends of every crossed edge are observed).
+    level : float, default 0
+        Iso-level.
+    spacing : float, default 1
+        Grid spacing (world units).
+    origin : (3,) array_like, default (0, 0, 0)
+        World position of sample ``(0, 0, 0)``.
+    inside_positive : bool, default False
+        Values above ``level`` are the object's inside (visual hull); else below ``level`` is inside (a TSDF).
+
+    Returns
+    -------
+    verts : (V, 3) float64
+        Vertex positions (world units).
+    faces : (F, 3) int64
+        Vertex indices, wound counter-clockwise seen from outside. Both are empty when a side of the grid is
+        shorter than 2 or ``level`` is not strictly between the grid's minimum and maximum.
     """
     from skimage.measure import marching_cubes
 
@@ -92,7 +164,24 @@ def marching_cubes_grid(values: np.ndarray, valid: np.ndarray | None, *, level: 
 def compact(verts: np.ndarray, faces: np.ndarray, *, merge_tol: float | None = None):
     """Drop unreferenced vertices and (with ``merge_tol``) merge vertices closer than it on a grid.
 
-    Returns ``(verts, faces, index)`` where ``index`` maps new vertices to the old ones they came from.
+    Parameters
+    ----------
+    verts : (V, 3) float array
+        Vertex positions.
+    faces : (F, 3) int array
+        Vertex indices.
+    merge_tol : float, optional
+        Merge vertices that round to the same cell of a grid of this spacing (keeping the first); faces that
+        become degenerate are dropped. None or 0: no merging.
+
+    Returns
+    -------
+    verts : (V', 3)
+        The referenced vertices, same dtype as the input.
+    faces : (F', 3) int64
+        Faces re-indexed into ``verts``.
+    index : (V',) int64
+        For each new vertex the index of the old vertex it came from.
     """
     if faces.size == 0:
         return np.zeros((0, 3), verts.dtype), np.zeros((0, 3), np.int64), np.zeros(0, np.int64)
@@ -113,9 +202,19 @@ def compact(verts: np.ndarray, faces: np.ndarray, *, merge_tol: float | None = N
 
 
 def edge_keys(verts: np.ndarray) -> np.ndarray:
-    """An int64 id of the grid edge each marching-cubes vertex lies on (vertices in grid units): the
-    vertex's integer corner and the axis along which it is fractional. Equal ids = the same vertex, also
-    across separately meshed chunks."""
+    """An id of the grid edge each marching-cubes vertex lies on: the vertex's integer corner and the axis along
+    which it is fractional. Equal ids = the same vertex, also across separately meshed chunks.
+
+    Parameters
+    ----------
+    verts : (V, 3) float array
+        Vertices in grid units (voxel indices), as marching cubes produces them.
+
+    Returns
+    -------
+    (V,) int64
+        The edge ids (relative to the smallest corner of ``verts``, so only comparable within one call).
+    """
     r = np.round(verts)
     frac = np.abs(verts - r)
     axis = np.argmax(frac, axis=1)
@@ -128,7 +227,24 @@ def edge_keys(verts: np.ndarray) -> np.ndarray:
 
 
 def merge_by_key(verts: np.ndarray, faces: np.ndarray, keys: np.ndarray):
-    """Merge vertices with equal ``keys`` and drop faces that became degenerate."""
+    """Merge vertices with equal ``keys`` and drop faces that became degenerate.
+
+    Parameters
+    ----------
+    verts : (V, 3) array
+        Vertex positions.
+    faces : (F, 3) int array
+        Vertex indices.
+    keys : (V,) array
+        One key per vertex (e.g. :func:`edge_keys`); the first vertex of each key is kept.
+
+    Returns
+    -------
+    verts : (V', 3)
+        One vertex per distinct key, in key order.
+    faces : (F', 3) int64
+        Faces re-indexed, without those that lost a corner to a merge.
+    """
     _, first, inv = np.unique(keys, return_index=True, return_inverse=True)
     faces = inv.reshape(-1)[faces]
     verts = verts[first]
@@ -137,7 +253,20 @@ def merge_by_key(verts: np.ndarray, faces: np.ndarray, keys: np.ndarray):
 
 
 def vertex_normals(verts: np.ndarray, faces: np.ndarray) -> np.ndarray:
-    """Area-weighted vertex normals (unit; zero where a vertex has no face), from the face winding."""
+    """Area-weighted vertex normals from the face winding (counter-clockwise seen from outside = outward).
+
+    Parameters
+    ----------
+    verts : (V, 3) float array
+        Vertex positions.
+    faces : (F, 3) int array
+        Vertex indices.
+
+    Returns
+    -------
+    (V, 3) float32
+        Unit normals, zero where a vertex has no face (or its faces cancel).
+    """
     n = np.zeros_like(verts, dtype=np.float64)
     if faces.size:
         v0, v1, v2 = verts[faces[:, 0]], verts[faces[:, 1]], verts[faces[:, 2]]

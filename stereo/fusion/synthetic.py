@@ -14,7 +14,26 @@ from ..geometry.camera import Camera
 
 def look_at(eye, target, *, up=(0.0, 0.0, 1.0), K=None, width: int = 160, height: int = 120,
             name: str = "") -> Camera:
-    """A camera at ``eye`` looking at ``target`` (image y axis roughly along ``-up``)."""
+    """A camera at ``eye`` looking at ``target`` (image y axis roughly along ``-up``).
+
+    Parameters
+    ----------
+    eye, target : (3,) array_like
+        Camera centre and the point it looks at (world units; must differ).
+    up : (3,) array_like, default (0, 0, 1)
+        World up direction; when parallel to the viewing direction another axis is used.
+    K : (3, 3) array_like, optional
+        Intrinsics; default focal ``width`` pixels, principal point at the image centre.
+    width, height : int, default 160, 120
+        Image size in pixels.
+    name : str, default ""
+        The camera's name.
+
+    Returns
+    -------
+    Camera
+        ``x_cam = R @ x_world + t`` with ``t = -R @ eye``.
+    """
     eye = np.asarray(eye, np.float64)
     z = np.asarray(target, np.float64) - eye
     if np.linalg.norm(z) == 0:
@@ -36,7 +55,32 @@ def look_at(eye, target, *, up=(0.0, 0.0, 1.0), K=None, width: int = 160, height
 def orbit_cameras(n: int, *, radius: float = 2.0, target=(0.0, 0.0, 0.0), elevation: float = 0.3,
                   width: int = 160, height: int = 120, focal: float | None = None, alternate: bool = True,
                   phase: float = 0.0) -> list[Camera]:
-    """``n`` cameras on a ring around ``target`` (elevation in radians, alternating +/- when ``alternate``)."""
+    """``n`` cameras on a ring around ``target``, all looking at it.
+
+    Parameters
+    ----------
+    n : int
+        Number of cameras.
+    radius : float, default 2
+        Distance from ``target`` (world units).
+    target : (3,) array_like, default (0, 0, 0)
+        The point every camera looks at.
+    elevation : float, default 0.3
+        Elevation above the ring's plane (radians); alternately +/- when ``alternate``.
+    width, height : int, default 160, 120
+        Image size (pixels).
+    focal : float, optional
+        Focal length (pixels); default ``width``.
+    alternate : bool, default True
+        Alternate the sign of the elevation from one camera to the next.
+    phase : float, default 0
+        Azimuth of the first camera (radians); camera ``i`` sits at ``phase + 2 pi i / n``.
+
+    Returns
+    -------
+    list of Camera
+        Named ``view000``, ``view001``, ...
+    """
     t = np.asarray(target, np.float64)
     f = float(width) if focal is None else float(focal)
     K = np.array([[f, 0, (width - 1) / 2], [0, f, (height - 1) / 2], [0, 0, 1]])
@@ -57,7 +101,22 @@ def _rays(camera: Camera):
 
 
 def sphere_depth(camera: Camera, center, radius: float) -> np.ndarray:
-    """Depth map (float32, NaN where the ray misses) of a sphere."""
+    """Depth map of a sphere.
+
+    Parameters
+    ----------
+    camera : Camera
+        The view (its size gives the map's shape).
+    center : (3,) array_like
+        Sphere centre (world units).
+    radius : float
+        Sphere radius.
+
+    Returns
+    -------
+    (H, W) float32
+        Camera-frame z of the nearest intersection in front of the camera, NaN where the ray misses.
+    """
     C, d = _rays(camera)
     oc = C - np.asarray(center, np.float64)
     a = (d * d).sum(-1)
@@ -71,7 +130,20 @@ def sphere_depth(camera: Camera, center, radius: float) -> np.ndarray:
 
 
 def box_depth(camera: Camera, lo, hi) -> np.ndarray:
-    """Depth map (float32, NaN where the ray misses) of an axis-aligned box."""
+    """Depth map of an axis-aligned box.
+
+    Parameters
+    ----------
+    camera : Camera
+        The view (its size gives the map's shape).
+    lo, hi : (3,) array_like
+        Minimum and maximum corner (world units).
+
+    Returns
+    -------
+    (H, W) float32
+        Camera-frame z of the entry point, NaN where the ray misses (or starts inside the box).
+    """
     C, d = _rays(camera)
     lo = np.asarray(lo, np.float64)
     hi = np.asarray(hi, np.float64)
@@ -85,7 +157,22 @@ def box_depth(camera: Camera, lo, hi) -> np.ndarray:
 
 
 def scene_depth(camera: Camera, *, spheres=(), boxes=()) -> np.ndarray:
-    """Nearest depth over several spheres ``(center, radius)`` and boxes ``(lo, hi)``."""
+    """Nearest depth over several spheres and boxes.
+
+    Parameters
+    ----------
+    camera : Camera
+        The view (its size gives the map's shape).
+    spheres : sequence of (center, radius), default ()
+        Spheres as for :func:`sphere_depth`.
+    boxes : sequence of (lo, hi), default ()
+        Boxes as for :func:`box_depth`.
+
+    Returns
+    -------
+    (H, W) float32
+        The smallest depth over all primitives, NaN where every ray misses.
+    """
     out = np.full((camera.height, camera.width), np.inf)
     for c, r in spheres:
         out = np.fmin(out, sphere_depth(camera, c, r))

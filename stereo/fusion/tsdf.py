@@ -59,13 +59,30 @@ def _check_depth(depth, camera: Camera, name: str = "depth") -> np.ndarray:
 
 
 def measurement_weights(depth: np.ndarray, camera: Camera, *, model: str = "angle") -> np.ndarray:
-    """Per-pixel measurement weights ``w_m`` for :meth:`TSDFVolume.integrate` (float32 ``(H, W)``, 0 = unused).
+    """Per-pixel measurement weights ``w_m`` for :meth:`TSDFVolume.integrate`.
 
-    ``"constant"``: 1 where the depth is valid. ``"angle"``: ``cos`` of the angle between the surface normal
-    (from depth-map finite differences) and the viewing ray, so grazing measurements count less.
-    ``"depth"``: ``(z_ref / z)^2`` with ``z_ref`` the median depth, the inverse of the quadratic growth of
-    structured-light / stereo depth noise (Khoshelham & Elberink 2012; Nguyen et al. 2012).
-    ``"angle+depth"``: the product.
+    Parameters
+    ----------
+    depth : (H, W) numeric array
+        Camera-frame z (world units); NaN, inf and values <= 0 are invalid.
+    camera : Camera
+        The view of ``depth`` (its size must match; no skew).
+    model : {"constant", "angle", "depth", "angle+depth"}, default "angle"
+        ``"constant"``: 1 where the depth is valid. ``"angle"``: ``cos`` of the angle between the surface
+        normal (from depth-map finite differences) and the viewing ray, so grazing measurements count less.
+        ``"depth"``: ``(z_ref / z)^2`` with ``z_ref`` the median depth, the inverse of the quadratic growth of
+        structured-light / stereo depth noise (Khoshelham & Elberink 2012; Nguyen et al. 2012).
+        ``"angle+depth"``: the product.
+
+    Returns
+    -------
+    (H, W) float32
+        Weights >= 0, 0 where the depth is invalid (unused).
+
+    Raises
+    ------
+    InputError
+        For an unknown model, a depth map of the wrong shape or dtype, or a skewed camera.
     """
     if model not in WEIGHTINGS:
         raise InputError(f"unknown weighting {model!r}; valid names: {', '.join(WEIGHTINGS)}")
@@ -113,13 +130,28 @@ class MemoryReport:
 class TSDFVolume:
     """A sparse TSDF volume with colour: 8^3-voxel blocks allocated where depth maps see surfaces.
 
-    Parameters (keyword-only): ``voxel_size`` (world units, > 0); ``trunc`` mu (default 4 voxels; at least
-    one voxel); ``weight_cap`` (default 64; caps the running weight so the volume keeps adapting);
-    ``bbox`` ``((xmin, ymin, zmin), (xmax, ymax, zmax))`` to clip the volume (default: unbounded, i.e.
-    whatever the depth maps see); ``max_depth`` ignores farther measurements (default: none).
+    Memory grows with the observed surface: the block pool doubles when full, each growth checked against the
+    available memory first (:class:`~stereo.errors.ResourceError` with the estimate otherwise).
 
-    Memory grows with the observed surface: the block pool doubles when full, each growth checked against
-    the available memory first (:class:`~stereo.errors.ResourceError` with the estimate otherwise).
+    Parameters
+    ----------
+    voxel_size : float
+        Voxel edge (world units, > 0); voxel ``(i, j, k)`` is the sample at ``(i, j, k) * voxel_size``.
+    trunc : float, optional
+        Truncation distance mu (world units, at least one voxel); default 4 voxels.
+    weight_cap : float, default 64
+        Cap of the running weight (> 0), so the volume keeps adapting.
+    bbox : ((xmin, ymin, zmin), (xmax, ymax, zmax)), optional
+        Clip the volume to this box; default unbounded (whatever the depth maps see).
+    max_depth : float, optional
+        Ignore measurements farther than this (> 0); default none.
+    initial_blocks : int, default 4096
+        Initial capacity of the block pool (at least 16).
+
+    Raises
+    ------
+    InputError
+        For a non-positive voxel size, trunc, weight cap or max depth, a trunc below one voxel, or a bad bbox.
     """
 
     def __init__(self, *, voxel_size: float, trunc: float | None = None, weight_cap: float = 64.0,
@@ -148,6 +180,9 @@ class TSDFVolume:
     # ------------------------------------------------------------------ storage
     @property
     def block_bytes(self) -> int:
+        """Bytes of one block in the pool (int): 8^3 voxels of TSDF, weight and colour, plus its coordinates and
+        stamp.
+        """
         return BLOCK ** 3 * _BYTES_PER_VOXEL + 3 * 4 + 4
 
     def _alloc_pool(self, cap: int) -> None:
@@ -176,14 +211,27 @@ class TSDFVolume:
 
     @property
     def n_blocks(self) -> int:
+        """Number of allocated blocks (int)."""
         return int(self._n_used[0])
 
     def block_coords(self) -> np.ndarray:
-        """Block coordinates ``(N, 3)`` of the allocated blocks (block b covers voxels ``8 b .. 8 b + 7``)."""
+        """Block coordinates of the allocated blocks.
+
+        Returns
+        -------
+        (N, 3) int32
+            A copy; block ``b`` covers voxels ``8 b .. 8 b + 7`` along each axis.
+        """
         return self.coords[: self.n_blocks].copy()
 
     def observed_bbox(self) -> tuple[np.ndarray, np.ndarray] | None:
-        """World box of the allocated blocks, or None when nothing was observed."""
+        """World box of the allocated blocks.
+
+        Returns
+        -------
+        (lo, hi) of (3,) float64, or None
+            Corners of the union of the allocated blocks' extents; None when nothing was observed.
+        """
         if self.n_blocks == 0:
             return None
         c = self.coords[: self.n_blocks]
@@ -191,7 +239,13 @@ class TSDFVolume:
         return c.min(axis=0) * e, (c.max(axis=0) + 1) * e
 
     def memory(self) -> MemoryReport:
-        """Memory in use next to that of a dense grid over the bounding box of the allocated blocks."""
+        """Memory in use next to that of a dense grid over the bounding box of the allocated blocks.
+
+        Returns
+        -------
+        MemoryReport
+            Blocks, bytes used and reserved (pool + hash table), the dense grid's bytes and shape.
+        """
         n = self.n_blocks
         table = self.keys.nbytes + self.vals.nbytes
         if n:
@@ -205,11 +259,32 @@ class TSDFVolume:
 
     # ------------------------------------------------------------------ integration
     def integrate(self, depth, camera: Camera, *, color=None, weights=None, weighting: str = "constant") -> int:
-        """Fuse one depth map (camera-frame z in world units; NaN / 0 = invalid) seen by ``camera``.
+        """Fuse one depth map seen by ``camera``.
 
-        ``color``: optional ``(H, W, 3)`` RGB in [0, 255] registered to the depth map. ``weights``: optional
-        per-pixel measurement weights ``(H, W)`` (>= 0); otherwise ``weighting`` computes them (see
-        :func:`measurement_weights`). Returns the number of blocks updated by this frame.
+        Parameters
+        ----------
+        depth : (H, W) numeric array
+            Camera-frame z in world units; NaN, inf and values <= 0 are invalid.
+        camera : Camera
+            The view of ``depth`` (same size; no skew).
+        color : (H, W, 3) or (H, W) array, optional
+            RGB in [0, 255] registered to the depth map (grey is replicated).
+        weights : (H, W) array, optional
+            Per-pixel measurement weights (finite, >= 0); otherwise ``weighting`` computes them.
+        weighting : {"constant", "angle", "depth", "angle+depth"}, default "constant"
+            Model of :func:`measurement_weights` when ``weights`` is None.
+
+        Returns
+        -------
+        int
+            The number of blocks updated by this frame.
+
+        Raises
+        ------
+        InputError
+            For shapes that do not match the camera, bad weights or an unknown weighting.
+        ResourceError
+            When the block pool would need to grow beyond the available memory.
         """
         from . import _tsdf_nb as K
 
@@ -266,8 +341,22 @@ class TSDFVolume:
 
     # ------------------------------------------------------------------ queries
     def sample(self, points) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Trilinear TSDF (in units of mu, NaN where a corner is unobserved), observed mask and colour at
-        world points ``(N, 3)``."""
+        """Trilinear TSDF, observed mask and colour at world points.
+
+        Parameters
+        ----------
+        points : (N, 3) array_like
+            World points (any shape reshaped to (N, 3); converted to float64).
+
+        Returns
+        -------
+        tsdf : (N,) float64
+            TSDF in units of the truncation mu (in [-1, 1]), NaN where a corner is unobserved.
+        observed : (N,) bool
+            All eight corners observed (weight > 0).
+        color : (N, 3) uint8
+            Colour, weighted over the observed corners (0 where none is).
+        """
         from . import _tsdf_nb as K
 
         p = np.ascontiguousarray(np.asarray(points, dtype=np.float64).reshape(-1, 3))
@@ -280,9 +369,29 @@ class TSDFVolume:
 
     def raycast(self, camera: Camera, *, near: float = 0.0, far: float | None = None,
                 step: float = 0.8, min_weight: float = 0.0) -> np.ndarray:
-        """Depth map (float32 ``(H, W)``, camera-frame z, NaN where no surface) of the fused surface seen by
-        ``camera``: rays march in steps of ``step * trunc`` with trilinear interpolation; the first crossing
-        from positive to negative is refined by regula falsi (KinectFusion's surface prediction)."""
+        """Depth map of the fused surface seen by ``camera`` (KinectFusion's surface prediction).
+
+        Rays march in steps of ``step * trunc`` with trilinear interpolation; the first crossing from positive to
+        negative is refined by regula falsi.
+
+        Parameters
+        ----------
+        camera : Camera
+            The view to render.
+        near : float, default 0
+            Start of the rays (camera-frame z, world units).
+        far : float, optional
+            End of the rays (> 0); default unlimited (the rays stop when they leave the observed blocks).
+        step : float, default 0.8
+            Step as a fraction of the truncation, in (0, 1].
+        min_weight : float, default 0
+            Voxels with weight at most this count as unobserved.
+
+        Returns
+        -------
+        (camera.height, camera.width) float32
+            Camera-frame z of the surface, NaN where no surface is hit.
+        """
         from . import _tsdf_nb as K
 
         camera = _check_camera(camera)
@@ -304,9 +413,21 @@ class TSDFVolume:
     def extract_mesh(self, *, min_weight: float = 0.0, color: bool | None = None) -> Mesh:
         """Marching cubes on the zero level of the TSDF where weights exceed ``min_weight``.
 
-        Works chunk by chunk (4^3 blocks plus a one-voxel border gathered from the neighbours), so memory
-        stays proportional to a chunk, not to the bounding box; vertices on chunk borders are merged.
-        Vertex colours are interpolated trilinearly; normals point toward free space.
+        Works chunk by chunk (4^3 blocks plus a one-voxel border gathered from the neighbours), so memory stays
+        proportional to a chunk, not to the bounding box; vertices on chunk borders are merged.
+
+        Parameters
+        ----------
+        min_weight : float, default 0
+            Only voxels with a larger weight count as observed.
+        color : bool, optional
+            Interpolate vertex colours trilinearly; default: when a frame was integrated with colour.
+
+        Returns
+        -------
+        Mesh
+            Vertices float32 (V, 3) in world units (clipped to ``bbox`` when the volume has one), faces int32
+            (F, 3), colours uint8 (V, 3) or None, unit normals float32 (V, 3) pointing toward free space.
         """
         from . import _tsdf_nb as K
 
@@ -364,8 +485,23 @@ class TSDFVolume:
 
 
 def estimate_blocks(depth: np.ndarray, camera: Camera, voxel_size: float, trunc: float) -> float:
-    """A quick estimate of the blocks one depth map allocates: its surface area (pixel footprints
-    ``(z / f)^2``) over the block face area, times the blocks the truncation band spans."""
+    """A quick estimate of the blocks one depth map allocates: its surface area (pixel footprints ``(z / f)^2``)
+    over the block face area, times the blocks the truncation band spans.
+
+    Parameters
+    ----------
+    depth : (H, W) float array
+        Camera-frame z (world units); NaN and values <= 0 are ignored.
+    camera : Camera
+        Its view (the focal lengths are used).
+    voxel_size, trunc : float
+        Voxel edge and truncation distance (world units).
+
+    Returns
+    -------
+    float
+        Estimated number of 8^3-voxel blocks (0 for an empty map).
+    """
     d = depth[np.isfinite(depth) & (depth > 0)]
     if d.size == 0:
         return 0.0
@@ -377,8 +513,29 @@ def estimate_blocks(depth: np.ndarray, camera: Camera, voxel_size: float, trunc:
 
 def check_fusion_memory(depth: np.ndarray, camera: Camera, voxel_size: float, trunc: float,
                         n_frames: int = 1) -> float:
-    """Refuse (:class:`~stereo.errors.ResourceError`, with the estimate) a voxel size whose blocks for the
-    first frame alone would not fit in memory; returns the estimated bytes for that frame."""
+    """Refuse a voxel size whose blocks for the first frame alone would not fit in memory.
+
+    Parameters
+    ----------
+    depth : (H, W) float array
+        The first depth map (camera-frame z, world units).
+    camera : Camera
+        Its view.
+    voxel_size, trunc : float
+        Voxel edge and truncation distance (world units).
+    n_frames : int, default 1
+        Not used by the estimate (the first frame decides).
+
+    Returns
+    -------
+    float
+        The estimated bytes for that frame (blocks of :func:`estimate_blocks`, 25% headroom).
+
+    Raises
+    ------
+    ResourceError
+        When the estimate exceeds the available memory (the message gives it).
+    """
     nb = estimate_blocks(depth, camera, voxel_size, trunc)
     nbytes = nb * (BLOCK ** 3 * _BYTES_PER_VOXEL + 16) * 1.25
     check_memory(nbytes, f"TSDF fusion at voxel size {voxel_size:g} (about {nb:.3g} blocks of {BLOCK}^3 voxels "
