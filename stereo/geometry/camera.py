@@ -15,7 +15,14 @@ from ..errors import InputError
 
 @dataclass(frozen=True)
 class Camera:
-    """A calibrated pinhole camera (no distortion: images are undistorted on reading)."""
+    """A calibrated pinhole camera (no distortion: images are undistorted on reading).
+
+    ``x_cam = R @ x_world + t``, ``x_img ~ K @ x_cam``; pixel ``(u, v)`` = (column, row), the centre of the
+    top-left pixel at (0, 0). ``K``, ``R`` are stored as float64 (3, 3), ``t`` as float64 (3,); ``width``,
+    ``height`` in pixels; ``extra`` holds format-specific data (e.g. distortion read from a file). Construction
+    raises :class:`~stereo.errors.InputError` for non-finite matrices, non-positive focal lengths, an ``R``
+    that is not a rotation or a non-positive size.
+    """
 
     K: np.ndarray
     R: np.ndarray
@@ -45,20 +52,44 @@ class Camera:
 
     @property
     def center(self) -> np.ndarray:
-        """Camera centre in world coordinates, ``C = -R^T t``."""
+        """Camera centre in world coordinates, ``C = -R^T t``: float64 (3,)."""
         return -self.R.T @ self.t
 
     @property
     def P(self) -> np.ndarray:
-        """3x4 projection matrix ``K [R | t]``."""
+        """Projection matrix ``K [R | t]``: float64 (3, 4)."""
         return self.K @ np.hstack([self.R, self.t[:, None]])
 
     def world_to_camera(self, X: np.ndarray) -> np.ndarray:
-        """``(N, 3)`` world points to camera coordinates."""
+        """World points to camera coordinates, ``R @ X + t``.
+
+        Parameters
+        ----------
+        X : (N, 3) array_like
+            World points.
+
+        Returns
+        -------
+        (N, 3) float64
+            Camera-frame points (z = depth).
+        """
         return np.asarray(X, dtype=np.float64) @ self.R.T + self.t
 
     def project(self, X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Project ``(N, 3)`` world points: returns pixel coordinates ``(N, 2)`` as (u, v) and depths ``(N,)``."""
+        """Project world points into the image.
+
+        Parameters
+        ----------
+        X : (N, 3) array_like
+            World points.
+
+        Returns
+        -------
+        uv : (N, 2) float64
+            Pixel coordinates (u, v) = (column, row); inf or NaN for points on the camera plane (z = 0).
+        z : (N,) float64
+            Camera-frame depths (negative behind the camera: check ``z > 0`` before using ``uv``).
+        """
         Xc = self.world_to_camera(X)
         z = Xc[:, 2]
         with np.errstate(divide="ignore", invalid="ignore"):
@@ -67,7 +98,18 @@ class Camera:
         return uv, z
 
     def backproject(self, depth: np.ndarray) -> np.ndarray:
-        """World points ``(H, W, 3)`` of a depth map (camera-frame z; NaN stays NaN)."""
+        """World points of a depth map seen by this camera.
+
+        Parameters
+        ----------
+        depth : (H, W) array_like
+            Camera-frame z per pixel (in the units of ``t``); NaN stays NaN.
+
+        Returns
+        -------
+        (H, W, 3) float64
+            World coordinates of each pixel's point.
+        """
         d = np.asarray(depth, dtype=np.float64)
         h, w = d.shape
         v, u = np.mgrid[0:h, 0:w].astype(np.float64)
@@ -76,7 +118,19 @@ class Camera:
         return ((Xc - self.t) @ self.R).astype(np.float64)
 
     def scaled(self, factor: float) -> "Camera":
-        """The camera of the image resized by ``factor`` (pixel centres kept consistent)."""
+        """The camera of the image resized by ``factor`` (pixel centres kept consistent).
+
+        Parameters
+        ----------
+        factor : float
+            Resize factor (0.5 = half size).
+
+        Returns
+        -------
+        Camera
+            Focal lengths times ``factor``, principal point ``(c + 0.5) * factor - 0.5``, size
+            ``round(width * factor) x round(height * factor)``; same pose, name and extra.
+        """
         S = np.diag([factor, factor, 1.0])
         K = S @ self.K
         K[0, 2] = (self.K[0, 2] + 0.5) * factor - 0.5
@@ -85,7 +139,20 @@ class Camera:
 
 
 def relative_pose(ref: Camera, src: Camera) -> tuple[np.ndarray, np.ndarray]:
-    """Pose of ``src`` relative to ``ref``: ``x_src = R_rel @ x_ref + t_rel`` (camera frames)."""
+    """Pose of ``src`` relative to ``ref``: ``x_src = R_rel @ x_ref + t_rel`` (camera frames).
+
+    Parameters
+    ----------
+    ref, src : Camera
+        The reference and the source camera.
+
+    Returns
+    -------
+    R_rel : (3, 3) float64
+        Rotation from the reference to the source camera frame.
+    t_rel : (3,) float64
+        Translation, in the units of the cameras' ``t``.
+    """
     R_rel = src.R @ ref.R.T
     t_rel = src.t - R_rel @ ref.t
     return R_rel, t_rel

@@ -38,9 +38,35 @@ def _camera(focal, baseline, doffs) -> tuple[float, float, float]:
 
 
 def disparity_to_depth(disp, *, focal: float, baseline: float, doffs: float = 0.0) -> np.ndarray:
-    """Depth ``Z = baseline * focal / (d + doffs)`` as float32 ``(H, W)``, in the units of ``baseline``.
+    """Depth ``Z = baseline * focal / (d + doffs)`` of a left disparity map.
 
-    NaN where the disparity is invalid (NaN/inf) or ``d + doffs <= 0`` (a point at or beyond infinity).
+    Parameters
+    ----------
+    disp : (H, W) numeric array
+        Left disparities in pixels; NaN / inf = invalid.
+    focal : float
+        Focal length in pixels (> 0).
+    baseline : float
+        Distance between the camera centres (> 0); depth comes out in its units.
+    doffs : float, default 0
+        ``cx1 - cx0``, the difference of the principal points' columns (Middlebury calib.txt; 0 for KITTI).
+
+    Returns
+    -------
+    (H, W) float32
+        Depth in the units of ``baseline``; NaN where the disparity is invalid or ``d + doffs <= 0`` (a point at
+        or beyond infinity).
+
+    Raises
+    ------
+    InputError
+        For a map that is not 2-D numeric, a non-positive focal or baseline, or a non-finite doffs.
+
+    Examples
+    --------
+    >>> d = np.array([[10.0, 0.0, np.nan]], np.float32)
+    >>> disparity_to_depth(d, focal=500.0, baseline=0.1)
+    array([[ 5., nan, nan]], dtype=float32)
     """
     d = _as_map(disp, "disparity")
     f, b, o = _camera(focal, baseline, doffs)
@@ -52,8 +78,28 @@ def disparity_to_depth(disp, *, focal: float, baseline: float, doffs: float = 0.
 
 
 def depth_to_disparity(depth, *, focal: float, baseline: float, doffs: float = 0.0) -> np.ndarray:
-    """Disparity ``d = baseline * focal / Z - doffs`` as float32 ``(H, W)``; the inverse of
-    :func:`disparity_to_depth`. NaN where the depth is invalid (NaN/inf) or ``Z <= 0``.
+    """Disparity ``d = baseline * focal / Z - doffs``; the inverse of :func:`disparity_to_depth`.
+
+    Parameters
+    ----------
+    depth : (H, W) numeric array
+        Depth in the units of ``baseline``; NaN / inf = invalid.
+    focal : float
+        Focal length in pixels (> 0).
+    baseline : float
+        Distance between the camera centres (> 0); depth comes out in its units.
+    doffs : float, default 0
+        ``cx1 - cx0``, the difference of the principal points' columns (Middlebury calib.txt; 0 for KITTI).
+
+    Returns
+    -------
+    (H, W) float32
+        Left disparities in pixels, NaN where the depth is invalid or ``Z <= 0``.
+
+    Raises
+    ------
+    InputError
+        As :func:`disparity_to_depth`.
     """
     z = _as_map(depth, "depth")
     f, b, o = _camera(focal, baseline, doffs)
@@ -88,13 +134,39 @@ def disparity_to_points(disp, *, focal: float, baseline: float, doffs: float = 0
     """Back-project the valid pixels of a left disparity map to 3-D points in the left camera frame.
 
     ``points[i] = ((c - cx) Z / f, (r - cy) Z / f, Z)`` with ``Z`` from :func:`disparity_to_depth`, for every
-    pixel ``(r, c)`` with a finite depth, in row-major order. ``cx``/``cy`` default to the image centre
-    ``((W - 1) / 2, (H - 1) / 2)``, so KITTI-style use needs only ``focal`` and ``baseline``. Giving
-    ``cx1`` (the right camera's principal point column) sets ``doffs = cx1 - cx``; a different non-zero
-    ``doffs`` given with it is an error.
+    pixel ``(r, c)`` with a finite depth, in row-major order (x right, y down, z forward).
 
-    ``image`` (``(H, W)`` or ``(H, W, 3)``, uint8 or values in [0, 255]) gives per-point colours.
-    Returns ``(points (N, 3) float32, colors (N, 3) uint8 or None)``.
+    Parameters
+    ----------
+    disp : (H, W) numeric array
+        Left disparities in pixels; NaN / inf = invalid.
+    focal : float
+        Focal length in pixels (> 0).
+    baseline : float
+        Distance between the camera centres (> 0); depth comes out in its units.
+    doffs : float, default 0
+        ``cx1 - cx0``, the difference of the principal points' columns (Middlebury calib.txt; 0 for KITTI).
+    cx, cy : float, optional
+        Principal point of the left view; default the image centre ``((W - 1) / 2, (H - 1) / 2)``, so
+        KITTI-style use needs only ``focal`` and ``baseline``.
+    cx1 : float, optional
+        The right camera's principal point column: sets ``doffs = cx1 - cx`` (a different non-zero ``doffs``
+        given with it is an error).
+    image : (H, W) or (H, W, 3) array, optional
+        Colours of the left view (uint8, or values in [0, 255], rounded and clipped; an alpha channel is
+        dropped).
+
+    Returns
+    -------
+    points : (N, 3) float32
+        Left-camera coordinates, in the units of ``baseline``.
+    colors : (N, 3) uint8 or None
+        Per-point RGB (grey replicated), None without ``image``.
+
+    Raises
+    ------
+    InputError
+        For bad maps or camera values, an image of another size, or ``doffs`` disagreeing with ``cx1``.
     """
     d = _as_map(disp, "disparity")
     h, w = d.shape

@@ -34,10 +34,38 @@ def _m(a, shape, name):
 
 
 def plane_homography(K_ref, K_src, R_rel, t_rel, n, d) -> np.ndarray:
-    """3x3 homography mapping reference pixels to source pixels through the plane ``n^T X = d``.
+    """Homography mapping reference pixels to source pixels through the plane ``n^T X = d``.
 
-    ``R_rel, t_rel``: ``X_src = R_rel X_ref + t_rel``; ``n`` (3,) need not be unit length (the plane is
-    ``n^T X = d`` as given); ``d`` must be non-zero. Pixels are ``(u, v, 1)`` = (column, row, 1).
+    Parameters
+    ----------
+    K_ref, K_src : (3, 3) array_like
+        Intrinsics of the reference and the source view.
+    R_rel : (3, 3) array_like
+        Rotation with ``X_src = R_rel X_ref + t_rel`` (:func:`~stereo.geometry.camera.relative_pose`).
+    t_rel : (3,) array_like
+        Translation of that pose.
+    n : (3,) array_like
+        Plane normal in the reference frame (need not be unit length: the plane is ``n^T X = d`` as given).
+    d : float
+        Plane offset, non-zero.
+
+    Returns
+    -------
+    (3, 3) float64
+        ``H = K_src (R + t n^T / d) K_ref^-1``; pixels are ``(u, v, 1)`` = (column, row, 1).
+
+    Raises
+    ------
+    InputError
+        For wrong shapes, non-finite values or ``d == 0``.
+
+    Examples
+    --------
+    >>> K = np.array([[100.0, 0, 50], [0, 100.0, 40], [0, 0, 1]])
+    >>> H = plane_homography(K, K, np.eye(3), [-0.1, 0, 0], [0, 0, 1], 2.0)
+    >>> x = H @ [60.0, 40.0, 1.0]
+    >>> x[:2] / x[2]            # 100 * 0.1 / 2 = 5 pixels of disparity at depth 2
+    array([55., 40.])
     """
     K_ref = _m(K_ref, (3, 3), "K_ref")
     K_src = _m(K_src, (3, 3), "K_src")
@@ -51,7 +79,26 @@ def plane_homography(K_ref, K_src, R_rel, t_rel, n, d) -> np.ndarray:
 
 
 def sweep_homographies(K_ref, K_src, R_rel, t_rel, n, offsets) -> np.ndarray:
-    """Homographies ``(D, 3, 3)`` of the planes ``n^T X = offsets[k]`` (vectorised :func:`plane_homography`)."""
+    """Homographies of the planes ``n^T X = offsets[k]`` (a vectorised :func:`plane_homography`).
+
+    Parameters
+    ----------
+    K_ref, K_src : (3, 3) array_like
+        Intrinsics of the reference and the source view.
+    R_rel : (3, 3) array_like
+        Rotation with ``X_src = R_rel X_ref + t_rel``.
+    t_rel : (3,) array_like
+        Translation of that pose.
+    n : (3,) array_like
+        Common plane normal in the reference frame.
+    offsets : (D,) array_like
+        Plane offsets, finite and non-zero.
+
+    Returns
+    -------
+    (D, 3, 3) float64
+        One reference-to-source homography per plane.
+    """
     K_ref = _m(K_ref, (3, 3), "K_ref")
     K_src = _m(K_src, (3, 3), "K_src")
     R = _m(R_rel, (3, 3), "R_rel")
@@ -66,14 +113,35 @@ def sweep_homographies(K_ref, K_src, R_rel, t_rel, n, offsets) -> np.ndarray:
 
 
 def fronto_parallel_normal() -> np.ndarray:
-    """The normal ``(0, 0, 1)`` of planes of constant depth in the reference frame."""
+    """The normal of planes of constant depth in the reference frame.
+
+    Returns
+    -------
+    (3,) float64
+        ``(0, 0, 1)``.
+    """
     return np.array([0.0, 0.0, 1.0])
 
 
 def plane_depth(K, n, d, u, v) -> np.ndarray:
     """Depth (camera z) where the rays of pixels ``(u, v)`` meet the plane ``n^T X = d``.
 
-    ``z = d / (n^T K^-1 (u, v, 1))``; ``inf`` where the ray is parallel to the plane, negative behind.
+    Parameters
+    ----------
+    K : (3, 3) array_like
+        Intrinsics.
+    n : (3,) array_like
+        Plane normal (camera frame).
+    d : float
+        Plane offset.
+    u, v : array_like
+        Pixel columns and rows (broadcast together).
+
+    Returns
+    -------
+    ndarray of float64 (the broadcast shape of ``u`` and ``v``)
+        ``z = d / (n^T K^-1 (u, v, 1))``; ``inf`` where the ray is parallel to the plane, negative where the
+        plane is behind the camera.
     """
     K = _m(K, (3, 3), "K")
     n = _m(n, (3,), "n")
@@ -86,7 +154,24 @@ def plane_depth(K, n, d, u, v) -> np.ndarray:
 
 
 def plane_through_depth(K, n, depth, u, v) -> float:
-    """Offset ``d`` of the plane with normal ``n`` through the point at ``depth`` on the ray of ``(u, v)``."""
+    """Offset ``d`` of the plane with normal ``n`` through the point at ``depth`` on the ray of ``(u, v)``.
+
+    Parameters
+    ----------
+    K : (3, 3) array_like
+        Intrinsics.
+    n : (3,) array_like
+        Plane normal (camera frame).
+    depth : float
+        Camera-frame z of the point.
+    u, v : float
+        Pixel column and row.
+
+    Returns
+    -------
+    float
+        ``depth * n^T K^-1 (u, v, 1)``.
+    """
     K = _m(K, (3, 3), "K")
     n = _m(n, (3,), "n")
     ray = np.linalg.inv(K) @ np.array([float(u), float(v), 1.0])
@@ -98,10 +183,32 @@ SPACINGS = {"inverse": "inverse", "linear": "linear"}
 
 
 def depth_planes(near, far, count, *, spacing: str = "inverse") -> np.ndarray:
-    """``count`` depths from ``near`` to ``far`` (increasing), float64.
+    """``count`` depths from ``near`` to ``far`` (increasing; the ends exact).
 
-    ``spacing="inverse"`` (default): uniform in inverse depth, i.e. uniform in disparity for any source
-    view, so distant planes are sparser (Collins 1996; Okutomi & Kanade 1993). ``"linear"``: uniform in depth.
+    Parameters
+    ----------
+    near, far : float
+        Nearest and farthest depth, ``0 < near < far``.
+    count : int
+        Number of planes (>= 2).
+    spacing : {"inverse", "linear"}, default "inverse"
+        ``"inverse"``: uniform in inverse depth, i.e. uniform in disparity for any source view, so distant
+        planes are sparser (Collins 1996; Okutomi & Kanade 1993). ``"linear"``: uniform in depth.
+
+    Returns
+    -------
+    (count,) float64
+        The plane depths.
+
+    Raises
+    ------
+    InputError
+        For ``near >= far``, non-positive depths, ``count < 2`` or an unknown spacing.
+
+    Examples
+    --------
+    >>> depth_planes(1.0, 4.0, 4)              # inverse depths 1, 0.75, 0.5, 0.25
+    array([1.        , 1.33333333, 2.        , 4.        ])
     """
     near = check_float(near, "near", minimum=0.0, strict_min=True)
     far = check_float(far, "far", minimum=0.0, strict_min=True)

@@ -35,7 +35,20 @@ class SyntheticScene:
     surfaces: dict = field(default_factory=dict, repr=False)
 
     def disparity(self, depth: np.ndarray, *, baseline: float | None = None) -> np.ndarray:
-        """Disparity-equivalent of a depth map of the reference view: ``f * B / z`` (B = ``baseline``)."""
+        """Disparity-equivalent of a depth map of the reference view: ``f * B / z``.
+
+        Parameters
+        ----------
+        depth : (H, W) array_like
+            Camera-frame z of the reference view.
+        baseline : float, optional
+            ``B``; default the scene's ``baseline`` (the spacing of its cameras).
+
+        Returns
+        -------
+        (H, W) float32
+            ``f * B / z`` with ``f`` the reference focal length (pixels); NaN stays NaN, ``z = 0`` gives inf.
+        """
         f = self.cameras[self.ref].K[0, 0]
         b = self.baseline if baseline is None else baseline
         with np.errstate(divide="ignore", invalid="ignore"):
@@ -43,7 +56,27 @@ class SyntheticScene:
 
 
 def look_at(center, target, up=(0.0, -1.0, 0.0)) -> tuple[np.ndarray, np.ndarray]:
-    """``(R, t)`` of a camera at ``center`` looking at ``target`` (image y along ``-up``)."""
+    """Pose of a camera at ``center`` looking at ``target`` (image y along ``-up``).
+
+    Parameters
+    ----------
+    center, target : (3,) array_like
+        Camera centre and the point it looks at (world units).
+    up : (3,) array_like, default (0, -1, 0)
+        World up direction (the world frame has y down).
+
+    Returns
+    -------
+    R : (3, 3) float64
+        World-to-camera rotation.
+    t : (3,) float64
+        ``-R @ center``.
+
+    Raises
+    ------
+    InputError
+        When the viewing direction is parallel to ``up``.
+    """
     c = np.asarray(center, dtype=np.float64)
     z = np.asarray(target, dtype=np.float64) - c
     z /= np.linalg.norm(z)
@@ -58,7 +91,14 @@ def look_at(center, target, up=(0.0, -1.0, 0.0)) -> tuple[np.ndarray, np.ndarray
 
 
 def default_surfaces() -> dict:
-    """The scene: a slanted back wall, a floor, a slanted side panel and a sphere (world = reference frame)."""
+    """The scene: a slanted back wall, a floor, a slanted side panel and a sphere (world = reference frame).
+
+    Returns
+    -------
+    dict
+        ``"planes"``: list of ``(n (3,), d, box)`` for planes ``n^T X = d``, ``box`` None or ``(lo, hi)``
+        limiting the visible patch; ``"spheres"``: list of ``(center (3,), radius)``.
+    """
     wall_n = np.array([0.12, -0.1, 1.0])
     wall_n /= np.linalg.norm(wall_n)
     panel_n = np.array([-0.6, 0.0, 1.0])
@@ -127,7 +167,28 @@ def _cast(cam: Camera, u: np.ndarray, v: np.ndarray, surfaces: dict) -> tuple[np
 
 def render(cameras: dict[str, Camera], *, surfaces: dict | None = None, seed: int = 0, supersample: int = 3,
            color: bool = False) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
-    """Render every camera: ``(images, depths)``; depth ``NaN`` where a ray hits nothing."""
+    """Render every camera of a scene of textured planes and spheres.
+
+    Parameters
+    ----------
+    cameras : dict name -> Camera
+        The views to render.
+    surfaces : dict, optional
+        Planes and spheres as :func:`default_surfaces` returns them (the default).
+    seed : int, default 0
+        Seed of the solid texture.
+    supersample : int, default 3
+        Rays per pixel along each axis (box-filtered), in [1, 8].
+    color : bool, default False
+        Render three independent texture channels instead of one.
+
+    Returns
+    -------
+    images : dict name -> (H, W) or (H, W, 3) float32
+        In [0, 255]; 0 where the rays hit nothing.
+    depths : dict name -> (H, W) float32
+        Camera-frame z through each pixel centre, NaN where the ray hits nothing.
+    """
     surfaces = default_surfaces() if surfaces is None else surfaces
     ss = check_int(supersample, "supersample", minimum=1, maximum=8)
     ch = 3 if color else 1
@@ -157,12 +218,33 @@ def make_scene(*, views: int = 5, width: int = 160, height: int = 120, layout: s
                baseline: float = 0.3, seed: int = 0, supersample: int = 3, color: bool = False) -> SyntheticScene:
     """A posed synthetic scene (depths about 4.5 ... 13 units) seen by ``views`` cameras.
 
-    Layouts: ``"line"`` cameras on the x axis ``baseline`` apart with R = I (reference in the middle);
-    ``"cross"`` the reference plus cameras ``baseline`` to its left, right, top and bottom (and further out
-    for more views), R = I; ``"arc"`` cameras on a horizontal arc ``baseline`` apart, all looking at the
-    point (0, 0, 8) (rotated views: general homographies). The focal length is ``width`` pixels.
-    Image names are ``view0.png`` ... in camera order; ``ref`` is the middle (reference) view, whose
-    camera is the world frame.
+    Parameters
+    ----------
+    views : int, default 5
+        Number of cameras, in [2, 25].
+    width, height : int, default 160, 120
+        Image size (pixels, >= 8); the focal length is ``width`` pixels.
+    layout : {"line", "cross", "arc"}, default "line"
+        ``"line"``: cameras on the x axis ``baseline`` apart with R = I (reference in the middle);
+        ``"cross"``: the reference plus cameras ``baseline`` to its left, right, top and bottom (and further
+        out for more views), R = I; ``"arc"``: cameras on a horizontal arc ``baseline`` apart, all looking at
+        the point (0, 0, 8) (rotated views: general homographies).
+    baseline : float, default 0.3
+        Camera spacing (world units, > 0).
+    seed, supersample, color
+        As for :func:`render`.
+
+    Returns
+    -------
+    SyntheticScene
+        Images named ``view0.png`` ... in camera order, their cameras and true depth maps; ``ref`` is the
+        reference view (the middle one; ``view0.png`` for ``"cross"``), whose camera is the world frame.
+
+    Examples
+    --------
+    >>> scene = make_scene(views=3, width=16, height=12, supersample=1)
+    >>> scene.ref, scene.images[scene.ref].shape, scene.depths[scene.ref].dtype
+    ('view1.png', (12, 16), dtype('float32'))
     """
     views = check_int(views, "views", minimum=2, maximum=25)
     width = check_int(width, "width", minimum=8)
