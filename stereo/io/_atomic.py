@@ -12,7 +12,27 @@ from ..errors import FormatError
 
 
 def check_output_path(path: str | os.PathLike, *, overwrite: bool = False, what: str = "output") -> Path:
-    """Refuse an output whose folder does not exist, or that exists without ``overwrite``."""
+    """Refuse an output whose folder does not exist, that is a folder, or that exists without ``overwrite``.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The output file to be written.
+    overwrite : bool, default False
+        Allow replacing an existing file.
+    what : str, default "output"
+        How the error messages name the output (e.g. ``"PLY output"``).
+
+    Returns
+    -------
+    pathlib.Path
+        ``path`` as a Path.
+
+    Raises
+    ------
+    FormatError
+        For a missing folder, a folder given as the file, or an existing file without ``overwrite``.
+    """
     p = Path(path)
     parent = p.parent if str(p.parent) else Path(".")
     if not parent.is_dir():
@@ -26,10 +46,29 @@ def check_output_path(path: str | os.PathLike, *, overwrite: bool = False, what:
 
 @contextlib.contextmanager
 def atomic_path(path: str | os.PathLike, *, overwrite: bool = True, what: str = "output") -> Iterator[Path]:
-    """Yield a temporary path next to ``path`` (same suffix); on success rename it onto ``path``.
+    """Context manager: a temporary path next to ``path`` (same suffix), renamed onto ``path`` on success.
 
-    If the body raises (or the process is interrupted), the temporary file is removed and an existing
-    ``path`` is left untouched.
+    If the body raises (or the process is interrupted), the temporary file is removed and an existing ``path``
+    is left untouched. The temporary file gets the usual permissions (0666 minus the umask).
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The final output file (checked with :func:`check_output_path` first).
+    overwrite : bool, default True
+        Allow replacing an existing file.
+    what : str, default "output"
+        How the error messages name the output.
+
+    Yields
+    ------
+    pathlib.Path
+        The temporary file to write to.
+
+    Raises
+    ------
+    FormatError
+        As :func:`check_output_path`.
     """
     p = check_output_path(path, overwrite=overwrite, what=what)
     fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", suffix=f".tmp{p.suffix}", dir=p.parent if str(p.parent) else ".")

@@ -115,9 +115,24 @@ def _parse_number(text: str, where: str, integer: bool):
 def read_calib(path: str | os.PathLike) -> Calib:
     """Read a Middlebury 2014 ``calib.txt``.
 
-    ``cam0`` and ``baseline`` are required; every other key is optional. Raises
-    :class:`~stereo.errors.FormatError` for a missing file, a malformed line (naming its number), a
-    repeated key, or values out of range (baseline, width, height, ndisp must be positive).
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The file; ``cam0`` and ``baseline`` are required, every other key is optional (``#`` comment lines
+        and blank lines are skipped).
+
+    Returns
+    -------
+    Calib
+        ``cam0`` / ``cam1`` float64 (3, 3), ``baseline`` (millimetres), ``doffs`` (pixels; from
+        ``cam1[0, 2] - cam0[0, 2]`` when the file has no ``doffs``, else 0), the optional integer and float
+        keys (None when absent) and unknown keys as strings in ``extra``.
+
+    Raises
+    ------
+    FormatError
+        For a missing or non-text file, a malformed line (naming its number), a repeated key, or values out of
+        range (baseline, width, height, ndisp must be positive).
     """
     p, data = read_bytes(path, "calib file")
     try:

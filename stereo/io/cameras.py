@@ -143,8 +143,26 @@ def read_par(path: str | os.PathLike, *, images_dir: str | os.PathLike | None = 
              size: tuple[int, int] | None = None) -> dict[str, Camera]:
     """Read a Middlebury multi-view ``*_par.txt`` file (format in the module docstring).
 
-    ``size=(width, height)`` gives the image size of every view; otherwise it is read from each image file
-    (in ``images_dir``, default the folder of ``path``), else estimated from the principal point.
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The ``*_par.txt`` file.
+    images_dir : str or os.PathLike, optional
+        Folder of the images, to read their sizes; default the folder of ``path``.
+    size : (width, height), optional
+        Image size of every view; otherwise read from each image file, else estimated as
+        ``2 * (c + 0.5)`` from the principal point (and ``extra["size_estimated"]`` set).
+
+    Returns
+    -------
+    dict name -> Camera
+        One camera per image, keyed by the image file name (see :mod:`stereo.geometry.camera`).
+
+    Raises
+    ------
+    FormatError
+        For a missing file, a wrong count, a line without 22 fields, non-numbers, a repeated name or an
+        invalid camera (naming the line).
     """
     p = Path(path)
     lines = _read_lines(p)
@@ -233,7 +251,27 @@ def _colmap_lines(path: Path) -> list[tuple[int, str]]:
 
 
 def read_colmap(folder: str | os.PathLike) -> dict[str, Camera]:
-    """Read a COLMAP text model folder (``cameras.txt``, ``images.txt``, optional ``points3D.txt``)."""
+    """Read a COLMAP text model folder (``cameras.txt``, ``images.txt``, optional ``points3D.txt``).
+
+    The principal point is shifted by -0.5 (COLMAP centres the top-left pixel at (0.5, 0.5)); distortion is
+    kept in ``extra["distortion"]``; with ``points3D.txt`` each camera gets ``extra["depth_range"]``.
+
+    Parameters
+    ----------
+    folder : str or os.PathLike
+        The model folder (or a file inside it).
+
+    Returns
+    -------
+    dict name -> Camera
+        One camera per image, keyed by the image file name (see :mod:`stereo.geometry.camera`).
+
+    Raises
+    ------
+    FormatError
+        For missing files, unsupported camera models, malformed lines (naming file and line) or repeated
+        image names.
+    """
     d = Path(folder)
     if d.is_file():
         d = d.parent
@@ -343,9 +381,21 @@ def read_colmap(folder: str | os.PathLike) -> dict[str, Camera]:
 
 
 def undistort_image(image: np.ndarray, camera: Camera) -> np.ndarray:
-    """Remove the lens distortion in ``camera.extra["distortion"]`` from ``image`` (OpenCV, same ``K``).
+    """Remove the lens distortion in ``camera.extra["distortion"]`` from ``image`` (``cv2.undistort``, same
+    ``K``, so the result is the pinhole image of ``camera.K``).
 
-    Returns ``image`` unchanged when the camera has no distortion.
+    Parameters
+    ----------
+    image : (H, W) or (H, W, 3) array
+        The image as read.
+    camera : Camera
+        Its camera.
+
+    Returns
+    -------
+    (H, W) or (H, W, 3) float32
+        The undistorted image; ``image`` itself (unchanged, not converted) when the camera has no
+        distortion.
     """
     dist = camera.extra.get("distortion") if camera.extra else None
     if not dist or not any(dist.get("coeffs", ())):
@@ -361,7 +411,26 @@ def undistort_image(image: np.ndarray, camera: Camera) -> np.ndarray:
 # ------------------------------------------------------------------------------------------------- VGG
 
 def read_vgg(folder: str | os.PathLike) -> dict[str, Camera]:
-    """Read a VGG multi-view folder: ``2D/NNN.P`` projection matrices and ``images/NNN.*`` images."""
+    """Read a VGG multi-view folder: ``2D/NNN.P`` projection matrices and ``images/NNN.*`` images.
+
+    Each ``P`` is decomposed into ``K [R | t]`` with positive focal lengths; with ``3D/p3d`` each camera gets
+    ``extra["depth_range"]``.
+
+    Parameters
+    ----------
+    folder : str or os.PathLike
+        The folder (with ``2D/`` and ``images/``, or holding the ``*.P`` files directly).
+
+    Returns
+    -------
+    dict name -> Camera
+        One camera per image, keyed by the image file name (see :mod:`stereo.geometry.camera`).
+
+    Raises
+    ------
+    FormatError
+        For a folder without ``*.P`` files or malformed matrices.
+    """
     d = Path(folder)
     pdir = d / "2D" if (d / "2D").is_dir() else d
     idir = d / "images" if (d / "images").is_dir() else d
@@ -431,7 +500,23 @@ def _mat(v, shape, where, what):
 
 
 def read_cameras_json(path: str | os.PathLike) -> dict[str, Camera]:
-    """Read the project's JSON camera format (see the module docstring)."""
+    """Read the project's JSON camera format (see the module docstring).
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The ``.json`` file.
+
+    Returns
+    -------
+    dict name -> Camera
+        One camera per image, keyed by the image file name (see :mod:`stereo.geometry.camera`).
+
+    Raises
+    ------
+    FormatError
+        For invalid JSON (naming the line), missing keys, wrong shapes, non-finite values or repeated names.
+    """
     p = Path(path)
     text = "\n".join(_read_lines(p))
     try:
@@ -475,7 +560,23 @@ def read_cameras_json(path: str | os.PathLike) -> dict[str, Camera]:
 
 def write_cameras_json(path: str | os.PathLike, cameras: Mapping[str, Camera] | Iterable[Camera], *,
                        overwrite: bool = False) -> Path:
-    """Write ``cameras`` (a name -> Camera mapping or a sequence of cameras) in the JSON format above."""
+    """Write cameras in the JSON format of the module docstring, atomically.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        Output file.
+    cameras : mapping name -> Camera or iterable of Camera
+        The cameras (a sequence uses each camera's ``name``); ``depth_range`` and ``distortion`` from
+        ``extra`` are written too.
+    overwrite : bool, default False
+        Replace an existing file.
+
+    Returns
+    -------
+    pathlib.Path
+        The path written.
+    """
     items = list(cameras.items()) if isinstance(cameras, Mapping) else [(c.name, c) for c in cameras]
     p = check_output_path(path, overwrite=overwrite, what="cameras file")
     out = []
@@ -498,12 +599,29 @@ def write_cameras_json(path: str | os.PathLike, cameras: Mapping[str, Camera] | 
 def read_cameras(path: str | os.PathLike, **kwargs) -> dict[str, Camera]:
     """Read a camera set, the format chosen from the path.
 
-    * a ``.json`` file: the JSON format;
-    * ``cameras.txt`` / ``images.txt`` or a folder holding them (also ``sparse/`` or ``sparse/0/`` below
-      it): a COLMAP text model;
+    * a ``.json`` file (or a folder with ``cameras.json``): the JSON format;
+    * ``cameras.txt`` / ``images.txt`` or a folder holding them (also ``sparse/`` or ``sparse/0/`` below it):
+      a COLMAP text model;
     * a ``*_par.txt`` file (or a ``.txt`` starting with an image count), or a folder holding exactly one
-      ``*_par.txt``: Middlebury; ``kwargs`` (``images_dir``, ``size``) go to :func:`read_par`;
-    * a folder with ``2D/*.P``: VGG.
+      ``*_par.txt``: Middlebury;
+    * a folder with ``2D/*.P`` (or a ``.P`` file): VGG.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        File or folder.
+    **kwargs
+        ``images_dir``, ``size`` for :func:`read_par` (Middlebury only).
+
+    Returns
+    -------
+    dict name -> Camera
+        One camera per image, keyed by the image file name (see :mod:`stereo.geometry.camera`).
+
+    Raises
+    ------
+    FormatError
+        For a missing path, a format that cannot be told, or the reader's errors.
     """
     p = Path(path)
     if not p.exists():

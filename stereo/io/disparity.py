@@ -42,13 +42,26 @@ _TOKEN = re.compile(rb"\s*(\S+)")
 
 
 def read_pfm(path: str | os.PathLike) -> tuple[np.ndarray, float]:
-    """Read a Portable Float Map: returns ``(array, scale)``.
+    """Read a Portable Float Map.
 
-    ``array`` is C-contiguous float32, ``(H, W)`` for ``Pf`` files and ``(H, W, 3)`` for ``PF`` files,
-    rows in the usual top-to-bottom order (the file stores them bottom-to-top). ``scale`` is the absolute
-    value of the header's scale field (its sign only gives the byte order: negative = little-endian).
-    Values are returned as stored (``inf`` stays ``inf``). A truncated or corrupt file raises
-    :class:`~stereo.errors.FormatError`.
+    Parameters
+    ----------
+    path : str or os.PathLike
+        A ``Pf`` (one channel) or ``PF`` (three channels) file.
+
+    Returns
+    -------
+    array : (H, W) or (H, W, 3) float32
+        C-contiguous, rows in the usual top-to-bottom order (the file stores them bottom-to-top); values as
+        stored (``inf`` stays ``inf``).
+    scale : float
+        The absolute value of the header's scale field (its sign only gives the byte order: negative =
+        little-endian).
+
+    Raises
+    ------
+    FormatError
+        For a missing, truncated or corrupt file.
     """
     p = existing_file(path, "PFM file")
     data = _read_file(p, "PFM file")
@@ -94,8 +107,28 @@ def read_pfm(path: str | os.PathLike) -> tuple[np.ndarray, float]:
 def write_pfm(path: str | os.PathLike, array, *, scale: float = 1.0, overwrite: bool = False) -> Path:
     """Write a float32 PFM atomically (little-endian, rows bottom-to-top as the format requires).
 
-    ``array`` is ``(H, W)`` (written as ``Pf``) or ``(H, W, 3)`` (``PF``); values are written as given
-    (NaN and inf included). ``scale`` is the positive header scale (1 for pixel units).
+    Parameters
+    ----------
+    path : str or os.PathLike
+        Output file.
+    array : (H, W) or (H, W, 3) numeric array
+        Written as ``Pf`` or ``PF``; values as given (NaN and inf included).
+    scale : float, default 1
+        The positive header scale (1 for pixel units).
+    overwrite : bool, default False
+        Replace an existing file.
+
+    Returns
+    -------
+    pathlib.Path
+        The path written.
+
+    Raises
+    ------
+    InputError
+        For a bad shape, a non-numeric array or a non-positive scale.
+    FormatError
+        For an unusable output path (see :func:`~stereo.io.check_output_path`).
     """
     a = np.asarray(array)
     if a.ndim == 3 and a.shape[2] == 1:
@@ -145,17 +178,33 @@ def _single_channel(a: np.ndarray, p: Path) -> np.ndarray:
 
 
 def read_disparity(path: str | os.PathLike, *, scale: float | None = None) -> np.ndarray:
-    """Read a disparity (or depth) map as float32 ``(H, W)`` with NaN = invalid.
+    """Read a disparity (or depth) map; the format follows the extension (``.pfm .png .pgm .npy``).
 
-    The format follows the extension (``.pfm .png .pgm .npy``); in every case ``disparity = value / scale``:
+    In every case ``disparity = value / scale``:
 
     * ``.pfm``, ``.npy``: ``scale`` defaults to 1; ``inf`` and NaN become NaN.
     * 16-bit ``.png``/``.pgm``: ``scale`` defaults to 256 (KITTI); value 0 = invalid.
-    * 8-bit ``.png``/``.pgm`` (Middlebury 2001-2006 ground truth): ``scale`` is required, as it depends on
-      the data set (Tsukuba 16, Venus 8, Teddy/Cones 4, 2005/2006 third size 3); value 0 = invalid.
+    * 8-bit ``.png``/``.pgm`` (Middlebury 2001-2006 ground truth): ``scale`` is required, as it depends on the
+      data set (Tsukuba 16, Venus 8, Teddy/Cones 4, 2005/2006 third size 3); value 0 = invalid.
 
-    Raises :class:`~stereo.errors.InputError` for a missing 8-bit scale or a bad scale, and
-    :class:`~stereo.errors.FormatError` for missing, unreadable or malformed files.
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The map file (a 3-channel PNG with equal channels is read as one channel).
+    scale : float, optional
+        Positive divisor of the stored values (defaults above).
+
+    Returns
+    -------
+    (H, W) float32
+        C-contiguous disparities in pixels (or the depth in the file's units), NaN = invalid.
+
+    Raises
+    ------
+    InputError
+        For a missing 8-bit scale or a bad scale.
+    FormatError
+        For missing, unreadable or malformed files, colour images, 3-channel PFMs and unknown extensions.
     """
     p = existing_file(path, "disparity file")
     ext = p.suffix.lower()
@@ -231,7 +280,39 @@ def write_disparity(path: str | os.PathLike, disp, *, scale: float = 256.0, over
       ``65535 / scale`` (KITTI uses scale 256, i.e. at most 255.99 px).
     * ``.npy``: float32 with NaN for invalid.
 
-    Refuses an existing file unless ``overwrite``. Returns the path written.
+    Parameters
+    ----------
+    path : str or os.PathLike
+        Output file (``.pfm``, ``.png`` or ``.npy``).
+    disp : (H, W) numeric array
+        The map; NaN / inf = invalid.
+    scale : float, default 256
+        PNG scale (positive).
+    overwrite : bool, default False
+        Replace an existing file (otherwise refused).
+
+    Returns
+    -------
+    pathlib.Path
+        The path written.
+
+    Raises
+    ------
+    InputError
+        For an unknown extension, a bad shape or dtype, or values a 16-bit PNG cannot hold (the message
+        suggests a scale).
+    FormatError
+        For an unusable output path.
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> d = np.array([[1.5, np.nan], [0.25, 3.0]], np.float32)
+    >>> with tempfile.TemporaryDirectory() as tmp:
+    ...     p = write_disparity(pathlib.Path(tmp) / "d.png", d)
+    ...     read_disparity(p)                       # 16-bit PNG at scale 256, 0 = invalid
+    array([[1.5 ,  nan],
+           [0.25, 3.  ]], dtype=float32)
     """
     p = Path(path)
     ext = p.suffix.lower()

@@ -107,14 +107,29 @@ def _decode(p: Path, data: bytes) -> np.ndarray:
 
 
 def read_image(path: str | os.PathLike, *, gray: bool = False) -> np.ndarray:
-    """Read an image file as C-contiguous float32 in ``[0, 255]``: ``(H, W)`` gray or ``(H, W, 3)`` RGB.
+    """Read an image file in the toolkit's layout.
 
     8-bit files keep their values, 16-bit files are scaled by 255/65535, 1-bit files map to {0, 255};
     floating-point files (e.g. float TIFF) are returned unchanged. RGBA loses its alpha channel and palette
-    images are expanded to RGB. ``gray=True`` converts colour to luma (ITU-R BT.601 weights).
+    images are expanded to RGB. The EXIF orientation is not applied.
 
-    Raises :class:`~stereo.errors.FormatError` for a missing file, a folder, or a file that is not a
-    decodable image.
+    Parameters
+    ----------
+    path : str or os.PathLike
+        Any format OpenCV decodes (PNG, PPM/PGM, JPEG, TIFF, BMP), or imageio/Pillow as a fallback (GIF).
+    gray : bool, default False
+        Convert colour to luma (ITU-R BT.601 weights).
+
+    Returns
+    -------
+    (H, W) or (H, W, 3) float32
+        C-contiguous, gray or RGB, intensities in [0, 255].
+
+    Raises
+    ------
+    FormatError
+        For a missing or empty file, a folder, a file that is not a decodable image, an unsupported layout,
+        NaN/inf pixels, or integer values outside 0..65535.
     """
     p, data = _read_bytes(path, "image file")
     img = _decode(p, data)
@@ -168,10 +183,31 @@ def _to_storable(img, p: Path) -> np.ndarray:
 def write_image(path: str | os.PathLike, img, *, overwrite: bool = False) -> Path:
     """Write an image atomically; the format follows the extension (.png .pgm .ppm .pnm .tif .tiff .jpg .bmp).
 
-    ``img`` is ``(H, W)`` or ``(H, W, 3)`` RGB (an alpha channel is dropped). uint16 arrays are written as
-    16-bit files (PNG, PGM/PPM, TIFF); uint8 arrays as is; anything else as 8-bit after rounding and
-    clipping to ``[0, 255]``. ``.pgm`` needs a gray image. Refuses an existing file unless ``overwrite``.
-    Returns the path written.
+    uint16 arrays are written as 16-bit files (PNG, PGM/PPM, TIFF); uint8 arrays as is; bool as {0, 255};
+    anything else as 8-bit after rounding and clipping to [0, 255]. JPEG quality is 95.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        Output file.
+    img : (H, W) or (H, W, 3) array
+        Gray or RGB (an alpha channel is dropped); ``.pgm`` needs a gray image, gray written to ``.ppm``
+        becomes three equal channels.
+    overwrite : bool, default False
+        Replace an existing file (otherwise refused).
+
+    Returns
+    -------
+    pathlib.Path
+        The path written.
+
+    Raises
+    ------
+    InputError
+        For an unknown extension, a bad shape or dtype, NaN/inf values, 16-bit data for an 8-bit format or
+        colour for ``.pgm``.
+    FormatError
+        For an unusable output path or a failed encoding.
     """
     import cv2
 

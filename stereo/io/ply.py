@@ -51,9 +51,32 @@ def write_ply(path: str | os.PathLike, points, colors=None, *, faces=None, norma
               overwrite: bool = False) -> Path:
     """Write a point cloud or triangle/polygon mesh as binary little-endian PLY, atomically.
 
-    ``points`` ``(N, 3)`` finite (stored as float32); ``colors`` ``(N, 3)`` uint8, or values in [0, 255]
-    that are rounded and clipped; ``normals`` ``(N, 3)``; ``faces`` ``(F, K)`` vertex indices in
-    ``[0, N)`` (K >= 3, typically triangles). Refuses an existing file unless ``overwrite``.
+    Parameters
+    ----------
+    path : str or os.PathLike
+        Output file.
+    points : (N, 3) numeric array
+        Finite vertex positions (stored as float32).
+    colors : (N, 3) array, optional
+        uint8 RGB, or values in [0, 255] that are rounded and clipped.
+    faces : (F, K) int array, optional
+        Vertex indices in ``[0, N)``, ``3 <= K <= 255`` (typically triangles).
+    normals : (N, 3) array, optional
+        Finite vertex normals (stored as float32).
+    overwrite : bool, default False
+        Replace an existing file (otherwise refused).
+
+    Returns
+    -------
+    pathlib.Path
+        The path written.
+
+    Raises
+    ------
+    InputError
+        For bad shapes or dtypes, non-finite values or face indices out of range.
+    FormatError
+        For an unusable output path.
     """
     pts = _check_nx3(points, "points", None).astype(np.float32)
     n = pts.shape[0]
@@ -226,8 +249,22 @@ def _read_ascii(p, data, pos, elements):
 def read_ply(path: str | os.PathLike) -> PlyData:
     """Read a PLY file written by :func:`write_ply` (or any simple PLY with x/y/z vertices).
 
-    Returns :class:`PlyData` ``(points, colors, normals, faces)``. Raises
-    :class:`~stereo.errors.FormatError` for missing, truncated or unsupported files.
+    Parameters
+    ----------
+    path : str or os.PathLike
+        A binary (little- or big-endian) or ascii PLY with scalar vertex properties and at most one list
+        property per face.
+
+    Returns
+    -------
+    PlyData
+        ``points`` (N, 3) float32, ``colors`` (N, 3) uint8 or None, ``normals`` (N, 3) float32 or None,
+        ``faces`` (F, K) int32 or None (all faces with the same vertex count K).
+
+    Raises
+    ------
+    FormatError
+        For missing, truncated or unsupported files, vertices without x/y/z, or face indices out of range.
     """
     p, data = read_bytes(path, "PLY file")
     fmt, elements, pos = _parse_header(p, data)

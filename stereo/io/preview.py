@@ -44,12 +44,36 @@ def _lut(attr: str) -> np.ndarray:
 
 def colorize(disp, *, vmin: float | None = None, vmax: float | None = None,
              cmap: str = "turbo") -> tuple[np.ndarray, float, float]:
-    """Colour a disparity/depth map: returns ``(rgb uint8 (H, W, 3), vmin, vmax)``.
+    """Colour a disparity or depth map with a perceptual colour map.
 
-    ``vmin``/``vmax`` default to the 1st and 99th percentiles of the valid values, so a few outliers do
-    not flatten the preview; values outside the range are clipped to its ends. Invalid pixels (NaN/inf)
-    are black. With no valid pixel the image is all black and the returned range is ``(nan, nan)``
-    unless given. ``cmap``: turbo, viridis, plasma, cividis, inferno or magma.
+    Parameters
+    ----------
+    disp : (H, W) numeric array
+        The map; NaN / inf = invalid (drawn black).
+    vmin, vmax : float, optional
+        Range mapped linearly onto the colour map; values outside are clipped to its ends. Default: the 1st
+        and 99th percentiles of the valid values, so a few outliers do not flatten the preview.
+    cmap : {"turbo", "viridis", "plasma", "cividis", "inferno", "magma"}, default "turbo"
+        The colour map (OpenCV's tables).
+
+    Returns
+    -------
+    rgb : (H, W, 3) uint8
+        The preview.
+    vmin, vmax : float
+        The range used; ``nan`` for an end that was not given when no pixel is valid (the image is then
+        black).
+
+    Raises
+    ------
+    InputError
+        For a bad shape or dtype, an unknown colour map or ``vmax < vmin``.
+
+    Examples
+    --------
+    >>> rgb, lo, hi = colorize(np.array([[0.0, 1.0], [2.0, np.nan]]), vmin=0, vmax=2)
+    >>> rgb.shape, rgb.dtype, (lo, hi), rgb[1, 1].tolist()      # invalid = black
+    ((2, 2, 3), dtype('uint8'), (0.0, 2.0), [0, 0, 0])
     """
     attr = check_choice(cmap, "cmap", CMAPS)
     d = np.asarray(disp)
@@ -81,9 +105,24 @@ def colorize(disp, *, vmin: float | None = None, vmax: float | None = None,
 
 def write_preview(path: str | os.PathLike, disp, *, vmin: float | None = None, vmax: float | None = None,
                   cmap: str = "turbo", overwrite: bool = False) -> tuple[float, float]:
-    """Write the :func:`colorize` preview of ``disp`` as an 8-bit RGB image (PNG, by extension), atomically.
+    """Write the :func:`colorize` preview of ``disp`` as an 8-bit RGB image (by extension, e.g. PNG),
+    atomically.
 
-    Returns the ``(vmin, vmax)`` range used, so callers can print it.
+    Parameters
+    ----------
+    path : str or os.PathLike
+        Output image file.
+    disp : (H, W) numeric array
+        The map; NaN / inf = invalid.
+    vmin, vmax, cmap
+        As for :func:`colorize`.
+    overwrite : bool, default False
+        Replace an existing file.
+
+    Returns
+    -------
+    vmin, vmax : float
+        The range used, so callers can print it.
     """
     rgb, lo, hi = colorize(disp, vmin=vmin, vmax=vmax, cmap=cmap)
     write_image(Path(path), rgb, overwrite=overwrite)

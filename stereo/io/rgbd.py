@@ -57,11 +57,23 @@ class RGBDFrame:
     timestamp: float | None = None
 
     def load_depth(self) -> np.ndarray:
-        """Depth in metres, float32 ``(H, W)``, NaN where invalid (0 or 65535)."""
+        """Read the depth map.
+
+        Returns
+        -------
+        (H, W) float32
+            Depth in metres (raw value / ``depth_scale``), NaN where invalid (0 or 65535); the camera's size.
+        """
         return read_depth_png(self.depth_path, scale=self.depth_scale, shape=(self.camera.height, self.camera.width))
 
     def load_color(self) -> np.ndarray | None:
-        """Colour float32 ``(H, W, 3)`` in [0, 255] resized to the depth map if needed, or None."""
+        """Read the colour image, resized (area interpolation) to the depth map's size if needed.
+
+        Returns
+        -------
+        (H, W, 3) float32 or None
+            RGB in [0, 255] (grey replicated), or None when the frame has no colour image.
+        """
         if self.color_path is None:
             return None
         from .images import read_image
@@ -78,7 +90,27 @@ class RGBDFrame:
 
 
 def read_depth_png(path, *, scale: float, shape: tuple[int, int] | None = None) -> np.ndarray:
-    """A 16-bit depth PNG as metres (``value / scale``), float32, NaN for 0 and 65535."""
+    """Read a 16-bit depth PNG as metres.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        Single-channel uint16 PNG.
+    scale : float
+        Raw units per metre (1000 for 7-Scenes, 5000 for TUM).
+    shape : (H, W), optional
+        Expected size; another size raises.
+
+    Returns
+    -------
+    (H, W) float32
+        ``value / scale``, NaN for 0 and 65535.
+
+    Raises
+    ------
+    FormatError
+        For a missing or undecodable file, a file that is not single-channel 16-bit, or the wrong size.
+    """
     import cv2
 
     p = Path(path)
@@ -116,7 +148,29 @@ def _orthonormalize(R: np.ndarray) -> np.ndarray:
 
 
 def camera_from_pose(T_cw: np.ndarray, K: np.ndarray, width: int, height: int, name: str = "") -> Camera:
-    """A :class:`Camera` (world-to-camera) from a 4x4 camera-to-world pose."""
+    """A world-to-camera :class:`Camera` from a 4x4 camera-to-world pose (``R = R_cw^T``, ``t = -R_cw^T t_cw``;
+    the rotation block is re-orthonormalised).
+
+    Parameters
+    ----------
+    T_cw : (4, 4) array_like
+        Camera-to-world pose, last row ``0 0 0 1``.
+    K : (3, 3) array_like
+        Intrinsics.
+    width, height : int
+        Image size (pixels).
+    name : str, default ""
+        The camera's name.
+
+    Returns
+    -------
+    Camera
+
+    Raises
+    ------
+    FormatError
+        For a non-finite or malformed pose, or a rotation block that is not a rotation.
+    """
     T = np.asarray(T_cw, dtype=np.float64)
     if T.shape != (4, 4) or not np.isfinite(T).all():
         raise FormatError(f"pose {name!r} must be a finite 4x4 matrix, got shape {T.shape}")
@@ -131,7 +185,27 @@ def camera_from_pose(T_cw: np.ndarray, K: np.ndarray, width: int, height: int, n
 
 
 def read_pose_file(path, *, K: np.ndarray, width: int, height: int) -> Camera:
-    """A camera from a text file with a 4x4 camera-to-world matrix (the 7-Scenes ``.pose.txt`` format)."""
+    """A camera from a text file with a 4x4 camera-to-world matrix (the 7-Scenes ``.pose.txt`` format).
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The pose file (16 numbers).
+    K : (3, 3) array_like
+        Intrinsics.
+    width, height : int
+        Image size (pixels).
+
+    Returns
+    -------
+    Camera
+        Named after the file's stem.
+
+    Raises
+    ------
+    FormatError
+        For a missing or malformed file (see :func:`camera_from_pose`).
+    """
     p = Path(path)
     if not p.is_file():
         raise FormatError(f"pose file {str(p)!r} does not exist")
@@ -162,7 +236,34 @@ def _image_size(path: Path) -> tuple[int, int]:
 
 def read_7scenes(folder, *, step: int = 1, start: int = 0, max_frames: int | None = None,
                  depth_scale: float = 1000.0) -> list[RGBDFrame]:
-    """The frames of a 7-Scenes sequence folder (sorted by frame number), every ``step``-th from ``start``."""
+    """The frames of a 7-Scenes sequence folder (sorted by frame number), every ``step``-th from ``start``.
+
+    Parameters
+    ----------
+    folder : str or os.PathLike
+        Folder of ``frame-NNNNNN.depth.png``, ``.pose.txt`` and ``.color.jpg``/``.png`` files (and an optional
+        ``camera-intrinsics.txt``).
+    step : int, default 1
+        Keep every ``step``-th frame (>= 1).
+    start : int, default 0
+        Index of the first frame kept (>= 0).
+    max_frames : int, optional
+        Keep at most this many frames (>= 1).
+    depth_scale : float, default 1000
+        Raw depth units per metre.
+
+    Returns
+    -------
+    list of RGBDFrame
+        Lazily loaded frames with their cameras (size from the first depth map).
+
+    Raises
+    ------
+    FormatError
+        For a missing folder, no depth frames, a frame without pose, or malformed files.
+    InputError
+        For a bad ``step``, ``start`` or ``max_frames``.
+    """
     root = Path(folder)
     if not root.is_dir():
         raise FormatError(f"RGB-D folder {str(root)!r} does not exist")
@@ -227,7 +328,19 @@ def _slerp(q0: np.ndarray, q1: np.ndarray, a: float) -> np.ndarray:
 
 
 def tum_intrinsics(folder) -> np.ndarray:
-    """K for a TUM RGB-D folder: camera-intrinsics.txt if present, else by sensor name, else ROS default."""
+    """Intrinsics for a TUM RGB-D folder: ``camera-intrinsics.txt`` if present, else the published calibration
+    of the freiburg1/2/3 sensor named in the folder name, else the ROS default (525, 525, 319.5, 239.5).
+
+    Parameters
+    ----------
+    folder : str or os.PathLike
+        The sequence folder.
+
+    Returns
+    -------
+    (3, 3) float64
+        ``K``.
+    """
     root = Path(folder)
     kfile = root / "camera-intrinsics.txt"
     if kfile.is_file():
@@ -239,7 +352,41 @@ def tum_intrinsics(folder) -> np.ndarray:
 
 def read_tum(folder, *, step: int = 1, start: int = 0, max_frames: int | None = None,
              max_time_diff: float = 0.02, depth_scale: float = 5000.0, K: np.ndarray | None = None) -> list[RGBDFrame]:
-    """The posed frames of a TUM RGB-D sequence folder (depth.txt, rgb.txt, groundtruth.txt)."""
+    """The posed frames of a TUM RGB-D sequence folder (``depth.txt``, ``rgb.txt``, ``groundtruth.txt``).
+
+    Each depth frame gets the ground-truth pose interpolated at its timestamp (linear in translation, slerp
+    in rotation) and the nearest colour frame, both within ``max_time_diff``; frames without a pose that near
+    are dropped before ``step`` / ``start`` / ``max_frames`` apply.
+
+    Parameters
+    ----------
+    folder : str or os.PathLike
+        The sequence folder.
+    step : int, default 1
+        Keep every ``step``-th frame (>= 1).
+    start : int, default 0
+        Index of the first frame kept (>= 0).
+    max_frames : int, optional
+        Keep at most this many frames (>= 1).
+    max_time_diff : float, default 0.02
+        Largest time difference (seconds) to a pose sample or a colour frame.
+    depth_scale : float, default 5000
+        Raw depth units per metre.
+    K : (3, 3) array_like, optional
+        Intrinsics; default :func:`tum_intrinsics`.
+
+    Returns
+    -------
+    list of RGBDFrame
+        In timestamp order, with ``timestamp`` set.
+
+    Raises
+    ------
+    FormatError
+        For missing or malformed lists, no poses, or no frame with a pose within ``max_time_diff``.
+    InputError
+        For a bad ``step``, ``start`` or ``max_frames``.
+    """
     root = Path(folder)
     if not root.is_dir():
         raise FormatError(f"RGB-D folder {str(root)!r} does not exist")
@@ -305,7 +452,23 @@ def read_tum(folder, *, step: int = 1, start: int = 0, max_frames: int | None = 
 
 
 def detect_rgbd_layout(folder) -> str:
-    """``"7scenes"`` or ``"tum"`` from the files in ``folder`` (FormatError if neither)."""
+    """Which RGB-D layout ``folder`` holds.
+
+    Parameters
+    ----------
+    folder : str or os.PathLike
+        The sequence folder.
+
+    Returns
+    -------
+    {"7scenes", "tum"}
+        ``"tum"`` with ``depth.txt`` and ``groundtruth.txt``, ``"7scenes"`` with ``frame-*.depth.png``.
+
+    Raises
+    ------
+    FormatError
+        When the folder is missing or is neither.
+    """
     root = Path(folder)
     if not root.is_dir():
         raise FormatError(f"RGB-D folder {str(root)!r} does not exist")
@@ -319,7 +482,34 @@ def detect_rgbd_layout(folder) -> str:
 
 def read_rgbd(folder, *, layout: str = "auto", step: int = 1, start: int = 0,
               max_frames: int | None = None) -> list[RGBDFrame]:
-    """Posed RGB-D frames of a 7-Scenes or TUM RGB-D folder (``layout`` "auto", "7scenes" or "tum")."""
+    """Posed RGB-D frames of a 7-Scenes or TUM RGB-D folder.
+
+    Parameters
+    ----------
+    folder : str or os.PathLike
+        The sequence folder.
+    layout : {"auto", "7scenes", "tum"}, default "auto"
+        ``"auto"`` uses :func:`detect_rgbd_layout`.
+    step : int, default 1
+        Keep every ``step``-th frame (>= 1).
+    start : int, default 0
+        Index of the first frame kept (>= 0).
+    max_frames : int, optional
+        Keep at most this many frames (>= 1).
+
+    Returns
+    -------
+    list of RGBDFrame
+        As :func:`read_7scenes` or :func:`read_tum` (with their default depth scales and, for TUM,
+        intrinsics and time tolerance).
+
+    Raises
+    ------
+    InputError
+        For an unknown layout or bad frame selection.
+    FormatError
+        As the readers.
+    """
     if layout not in ("auto", "7scenes", "tum"):
         raise InputError(f"unknown RGB-D layout {layout!r}; valid names: 7scenes, auto, tum")
     kind = detect_rgbd_layout(folder) if layout == "auto" else layout
