@@ -72,10 +72,43 @@ def build_volume(left: Any, right: Any, *, cost: str = "census", min_disp: int =
                  window: Any = None, **kw: Any):
     """Build the cost volume named ``cost`` (see the table above) for a rectified pair.
 
-    ``window=None`` uses the cost's default; pixel costs (ad, sd, bt) accept only None or 1. Further
-    keyword arguments go to the builder (e.g. ``truncate`` for ad/sd/bt/sad/ssd/asw, ``lambda_ad``,
-    ``lambda_census``, ``dtype`` for ad-census, ``gamma_c``, ``gamma_p`` for asw). Unknown cost names
-    raise :class:`~stereo.errors.InputError` listing the valid ones.
+    Parameters
+    ----------
+    left, right : (H, W) or (H, W, 3) array
+        The rectified pair, intensities in [0, 255] (computed as float32; a gray/colour mix is compared in
+        gray). Must be finite and of the same size.
+    cost : str, default "census"
+        A name of :data:`COSTS` (case-insensitive).
+    min_disp : int, default 0
+        Smallest disparity (>= 0); hypothesis ``k`` is disparity ``min_disp + k``.
+    ndisp : int
+        Number of hypotheses (>= 1, ``min_disp + ndisp <=`` the image width).
+    window : int or (rows, cols), optional
+        The cost's window; None uses the cost's default. Pixel costs (ad, sd, bt) accept only None or 1.
+    **kw
+        Further keywords of the builder (e.g. ``truncate`` for ad/sd/bt/sad/ssd/asw, ``lambda_ad``,
+        ``lambda_census``, ``dtype``, ``max_cost`` for ad-census, ``gamma_c``, ``gamma_p`` for asw).
+
+    Returns
+    -------
+    (H, W, ndisp) array
+        C-contiguous, lower = better; dtype and range per cost as in the table (uint8 for census and the
+        default ad-census, float32 otherwise).
+
+    Raises
+    ------
+    InputError
+        For an unknown cost (listing the valid ones), a window given to a pixel cost, an option the builder
+        does not take, or the builder's own errors.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> left = np.tile(np.arange(12, dtype=np.float32) * 20, (4, 1))
+    >>> right = np.roll(left, -2, axis=1)          # the scene shifted by 2 pixels
+    >>> vol = build_volume(left, right, cost="ad", ndisp=4)
+    >>> vol.shape, vol.dtype, vol[2, 6].tolist()    # pixel (2, 6) matches at d = 2
+    ((4, 12, 4), dtype('float32'), [40.0, 20.0, 0.0, 20.0])
     """
     info = check_choice(cost, "cost", COSTS)
     name = cost.lower()

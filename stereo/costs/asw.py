@@ -45,7 +45,18 @@ ASW_TRUNCATE = 40.0 / 3.0
 
 
 def lab_image(img: np.ndarray) -> np.ndarray:
-    """CIELab (D65) of a float32 RGB or gray image in [0, 255], float32 ``(H, W, 3)``."""
+    """CIELab (D65) of an image (skimage's ``rgb2lab`` of the RGB clipped to [0, 255] and scaled to [0, 1]).
+
+    Parameters
+    ----------
+    img : (H, W) or (H, W, 3) float array
+        RGB or gray (replicated to RGB) in [0, 255].
+
+    Returns
+    -------
+    (H, W, 3) float32
+        L in [0, 100], a and b in their usual ranges.
+    """
     from skimage.color import rgb2lab
 
     rgb = img if img.ndim == 3 else np.repeat(img[:, :, None], 3, axis=2)
@@ -57,12 +68,36 @@ def asw_aggregate(volume: Any, left: Any, right: Any, *, window: int = 35, gamma
                   gamma_p: float = 17.5, min_disp: int = 0) -> np.ndarray:
     """Aggregate a pixel-cost volume with Yoon & Kweon's adaptive support weights (both images' weights).
 
-    ``volume``: ``(H, W, D)`` pixel costs of the pair (any builder of :mod:`stereo.costs`, hypothesis ``k`` =
-    disparity ``min_disp + k``); ``left``/``right``: the pair the volume was built from (colour gives
-    colour weights; gray uses lightness only); ``window``: odd side of the square support window (at most
-    101); ``gamma_c``: colour bandwidth in CIELab units (:data:`GAMMA_C`; the paper's value is 5);
-    ``gamma_p``: spatial bandwidth in pixels. Returns float32 ``(H, W, D)``: weighted means of the input costs, so within the input's range;
-    out-of-image hypotheses (``c - d < 0``) get the input volume's maximum cost.
+    Parameters
+    ----------
+    volume : (H, W, D) array
+        Pixel costs of the pair (any builder of :mod:`stereo.costs`, hypothesis ``k`` = disparity
+        ``min_disp + k``; converted to float32).
+    left, right : (H, W) or (H, W, 3) array
+        The rectified pair, intensities in [0, 255] (computed as float32; a gray/colour mix is compared in
+        gray). Must be finite and of the same size.
+        The pair the volume was built from: colour gives colour weights, gray uses lightness only.
+    window : int, default 35
+        Odd side of the square support window (at most 101).
+    gamma_c : float, default GAMMA_C
+        Colour bandwidth in CIELab units (> 0; :data:`GAMMA_C` = 20, the paper's value is 5).
+    gamma_p : float, default 17.5
+        Spatial bandwidth in pixels (> 0).
+    min_disp : int, default 0
+        Disparity of hypothesis 0 (``min_disp + D`` at most the width).
+
+    Returns
+    -------
+    (H, W, D) float32
+        Weighted means of the input costs, so within the input's range; out-of-image hypotheses
+        (``c - d < 0``) get the input volume's maximum cost.
+
+    Raises
+    ------
+    InputError
+        For a volume of another size than the images, a bad window, range or bandwidth.
+    ResourceError
+        When the output would not fit in memory.
     """
     from ._asw_nb import _asw_kernel
 

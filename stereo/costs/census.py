@@ -35,7 +35,24 @@ def _census_window(window: Any) -> tuple[int, int]:
 
 
 def census_bits(window: Any = (7, 9)) -> int:
-    """Number of bits of a census code (``rows * cols - 1``), the largest Hamming distance."""
+    """Number of bits of a census code (``rows * cols - 1``), the largest Hamming distance.
+
+    Parameters
+    ----------
+    window : int or (rows, cols), default (7, 9)
+        Census window of odd sizes with at most 64 neighbours (``rows * cols - 1 <= 64``); an odd int ``k``
+        means ``k x k``.
+
+    Returns
+    -------
+    int
+        ``rows * cols - 1`` (62 for the default).
+
+    Raises
+    ------
+    InputError
+        For a bad window.
+    """
     rows, cols = _census_window(window)
     return rows * cols - 1
 
@@ -71,13 +88,30 @@ def _code_pair(L: np.ndarray, R: np.ndarray, rows: int, cols: int, planar: bool 
 
 
 def census_transform(img: Any, *, window: Any = (7, 9)) -> np.ndarray:
-    """Census transform of an image: a uint64 ``(H, W)`` array of bit codes.
+    """Census transform of an image.
 
     For each pixel the ``rows * cols - 1`` neighbours of the ``(rows, cols)`` window (centre excluded) are
-    visited in row-major order; each appends one bit (the first neighbour ends up as the most significant
-    of the used bits), ``1`` when the neighbour is strictly darker than the centre
-    (``I(q) < I(p)``), else ``0``. Unused high bits are 0. Neighbours outside the image take the value of
-    the nearest border pixel (replication). RGB input is converted to gray (BT.601 luma) first.
+    visited in row-major order; each appends one bit (the first neighbour ends up as the most significant of
+    the used bits), ``1`` when the neighbour is strictly darker than the centre (``I(q) < I(p)``), else ``0``.
+    Neighbours outside the image take the value of the nearest border pixel (replication).
+
+    Parameters
+    ----------
+    img : (H, W) or (H, W, 3) array
+        Intensities in [0, 255]; RGB is converted to gray (BT.601 luma) first.
+    window : int or (rows, cols), default (7, 9)
+        Census window of odd sizes with at most 64 neighbours (``rows * cols - 1 <= 64``); an odd int ``k``
+        means ``k x k``.
+
+    Returns
+    -------
+    (H, W) uint64
+        The bit codes; unused high bits are 0.
+
+    Raises
+    ------
+    InputError
+        For a bad image or window.
     """
     rows, cols = _census_window(window)
     g = as_gray(as_image(img, "image"))
@@ -85,12 +119,33 @@ def census_transform(img: Any, *, window: Any = (7, 9)) -> np.ndarray:
 
 
 def census_volume(left: Any, right: Any, *, window: Any = (7, 9), min_disp: int = 0, ndisp: int) -> np.ndarray:
-    """Census cost volume: Hamming distance between the census codes of ``left (r, c)`` and
-    ``right (r, c - d)``.
+    """Census cost volume: Hamming distance between the census codes of ``left (r, c)`` and ``right (r, c - d)``.
 
-    Returns uint8 ``(H, W, ndisp)`` with values in ``[0, rows * cols - 1]``; out-of-image hypotheses
-    (``c - d < 0``) get the maximum ``rows * cols - 1`` (62 for the default 7x9 window). Colour input is
-    compared in gray.
+    Parameters
+    ----------
+    left, right : (H, W) or (H, W, 3) array
+        The rectified pair, intensities in [0, 255] (computed as float32; a gray/colour mix is compared in
+        gray). Must be finite and of the same size.
+    window : int or (rows, cols), default (7, 9)
+        Census window of odd sizes with at most 64 neighbours (``rows * cols - 1 <= 64``); an odd int ``k``
+        means ``k x k``.
+    min_disp : int, default 0
+        Smallest disparity (>= 0); hypothesis ``k`` is disparity ``min_disp + k``.
+    ndisp : int
+        Number of hypotheses (>= 1, ``min_disp + ndisp <=`` the image width).
+
+    Returns
+    -------
+    (H, W, ndisp) uint8
+        In ``[0, rows * cols - 1]``; out-of-image hypotheses (``c - d < 0``) get the maximum
+        ``rows * cols - 1`` (62 for the default 7x9 window). Colour input is compared in gray.
+
+    Raises
+    ------
+    InputError
+        For mismatched or non-finite images, a bad range or window, or a bad knob.
+    ResourceError
+        When the volume would not fit in the available memory.
     """
     from ._census_nb import _hamming_kernel
 
@@ -128,19 +183,47 @@ _AD_STEP = 48
 def ad_census_volume(left: Any, right: Any, *, min_disp: int = 0, ndisp: int, window: Any = (7, 9),
                      lambda_ad: float = 10.0, lambda_census: float = 30.0, dtype: str = "uint8",
                      max_cost: int = 255) -> np.ndarray:
-    """AD-census hybrid cost of Mei et al. (2011):
+    """AD-census hybrid cost of Mei et al. (2011).
+
     ``C = rho(C_census, lambda_census) + rho(C_AD, lambda_ad)`` with ``rho(c, lam) = 1 - exp(-c / lam)``,
     ``C_AD`` the mean absolute RGB difference (gray if either image is gray) and ``C_census`` the Hamming
-    distance of the census codes (``window`` as in :func:`census_volume`; Mei et al. use 9x7, lambda_AD =
-    10, lambda_census = 30, the defaults here).
+    distance of the census codes (Mei et al. use 9x7, lambda_AD = 10, lambda_census = 30, the defaults here).
 
-    ``dtype="uint8"`` (default, fastest input for SGM): ``round(max_cost / 2 * C)`` in ``[0, max_cost]``
-    (``max_cost`` 1..255, default 255), computed on the images rounded to 8 bits through one table over
-    (Hamming distance, sum of the channel differences); out-of-image hypotheses (``c - d < 0``) get
-    ``max_cost``. A small ``max_cost`` (e.g. 31) lets 4-path SGM run in 8-bit arithmetic
-    (:func:`stereo.optimize.sgm_disparities`). ``dtype="float32"``: ``C`` in ``[0, 2)``;
-    out-of-image hypotheses get 2.0. The AD term is tabulated at 1/48 intensity steps (exact for 8-bit
-    input, within 0.001 of the formula otherwise).
+    Parameters
+    ----------
+    left, right : (H, W) or (H, W, 3) array
+        The rectified pair, intensities in [0, 255] (computed as float32; a gray/colour mix is compared in
+        gray). Must be finite and of the same size.
+    min_disp : int, default 0
+        Smallest disparity (>= 0); hypothesis ``k`` is disparity ``min_disp + k``.
+    ndisp : int
+        Number of hypotheses (>= 1, ``min_disp + ndisp <=`` the image width).
+    window : int or (rows, cols), default (7, 9)
+        Census window of odd sizes with at most 64 neighbours (``rows * cols - 1 <= 64``); an odd int ``k``
+        means ``k x k``.
+    lambda_ad, lambda_census : float, default 10, 30
+        Scales (> 0) of the AD term (intensity levels) and of the census term (bits).
+    dtype : {"uint8", "float32"}, default "uint8"
+        ``"uint8"`` (fastest input for SGM): ``round(max_cost / 2 * C)``, computed on the images rounded to 8
+        bits through one table over (Hamming distance, sum of the channel differences). ``"float32"``: ``C``
+        itself; the AD term is tabulated at 1/48 intensity steps (exact for 8-bit input, within 0.001 of the
+        formula otherwise).
+    max_cost : int, default 255
+        Largest uint8 cost, in [1, 255]. A small value (e.g. 31) lets 4-path SGM run in 8-bit arithmetic
+        (:func:`stereo.optimize.sgm_disparities`). Ignored for float32.
+
+    Returns
+    -------
+    (H, W, ndisp) uint8 or float32
+        uint8 in ``[0, max_cost]`` with out-of-image hypotheses (``c - d < 0``) at ``max_cost``; or float32 in
+        ``[0, 2)`` with out-of-image hypotheses at 2.0.
+
+    Raises
+    ------
+    InputError
+        For mismatched or non-finite images, a bad range or window, or a bad knob.
+    ResourceError
+        When the volume would not fit in the available memory.
     """
     from ._census_nb import _ad_census_f32_kernel, _ad_census_kernel
 

@@ -88,18 +88,36 @@ def guided_filter_volume(volume: Any, guide: Any, *, radius: int = 9, eps: float
                          method: str = "numba") -> np.ndarray:
     """Filter every hypothesis slice of ``volume`` with the guided filter steered by ``guide``.
 
-    ``volume``: ``(H, W, D)`` costs (any dtype; computed in float32). ``guide``: the left image, float in
-    [0, 255], gray or RGB (RGB uses the colour guided filter). ``radius``: window radius in pixels (window
-    ``2 radius + 1``). ``eps``: regularisation on the guide's intensity scale [0, 1] (larger = smoother,
-    less edge-aware). ``method``: ``"numba"`` (default: He et al.'s formulas with O(1) running box sums in
-    float64 and border replication) or ``"opencv"`` (``cv2.ximgproc`` guided filter, its own border
-    handling and float32 statistics). Measured on Teddy (64 disparities, ad-census, r = 9): opencv is
-    1.4-3.4x faster (``bench/bench_windows.py``), but numba's output gives the better disparities (WTA
-    bad-1 nonocc 7.9 % vs 11.3 %), hence the default.
+    Measured on Teddy (64 disparities, ad-census, r = 9): opencv is 1.4-3.4x faster
+    (``bench/bench_windows.py``), but numba's output gives the better disparities (WTA bad-1 nonocc 7.9 % vs
+    11.3 %), hence the default.
 
-    Returns float32 ``(H, W, D)``. Filtering is linear in the costs, so out-of-image hypotheses keep about
-    their (maximum) cost far from the left border; the filter output may slightly over- or undershoot the
-    input range near edges.
+    Parameters
+    ----------
+    volume : (H, W, D) array
+        Costs (any numeric dtype; computed in float32).
+    guide : (H, W) or (H, W, 3) array
+        The left image, in [0, 255]; RGB uses the colour guided filter.
+    radius : int, default 9
+        Window radius in pixels, in [1, 25] (window ``2 radius + 1``, no larger than the image).
+    eps : float, default 1e-4
+        Regularisation (> 0) on the guide's intensity scale [0, 1] (larger = smoother, less edge-aware).
+    method : {"numba", "opencv"}, default "numba"
+        ``"numba"``: He et al.'s formulas with O(1) running box sums in float64 and border replication;
+        ``"opencv"``: ``cv2.ximgproc`` guided filter (its own border handling and float32 statistics).
+
+    Returns
+    -------
+    (H, W, D) float32
+        Filtering is linear in the costs, so out-of-image hypotheses keep about their (maximum) cost far from
+        the left border; the output may slightly over- or undershoot the input range near edges.
+
+    Raises
+    ------
+    InputError
+        For a guide of another size, a bad radius, eps or method.
+    ResourceError
+        When the temporaries would not fit in memory.
     """
     m = check_choice(method, "method", _METHODS)
     v = check_float_volume(volume)

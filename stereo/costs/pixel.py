@@ -42,9 +42,32 @@ def _ad_sd(left, right, min_disp, ndisp, truncate, squared: bool, what: str) -> 
 def ad_volume(left: Any, right: Any, *, min_disp: int = 0, ndisp: int, truncate: float | None = None) -> np.ndarray:
     """Absolute-difference cost volume ``min(mean_ch |L(r, c) - R(r, c - d)|, truncate)``.
 
-    Returns float32 ``(H, W, ndisp)`` in ``[0, truncate or 255]``; out-of-image hypotheses (``c - d < 0``)
-    get ``truncate`` (or 255). Note: costs are the *mean* over RGB channels, so a truncation ``T`` given
-    for a channel *sum* (Yoon & Kweon 2006 use T = 40 on the sum) corresponds to ``truncate = T / 3``.
+    Costs are the *mean* over RGB channels, so a truncation ``T`` given for a channel *sum* (Yoon & Kweon 2006
+    use T = 40 on the sum) corresponds to ``truncate = T / 3``.
+
+    Parameters
+    ----------
+    left, right : (H, W) or (H, W, 3) array
+        The rectified pair, intensities in [0, 255] (computed as float32; a gray/colour mix is compared in
+        gray). Must be finite and of the same size.
+    min_disp : int, default 0
+        Smallest disparity (>= 0); hypothesis ``k`` is disparity ``min_disp + k``.
+    ndisp : int
+        Number of hypotheses (>= 1, ``min_disp + ndisp <=`` the image width).
+    truncate : float, optional
+        Cap of the per-pixel cost (> 0); default none (the largest possible cost).
+
+    Returns
+    -------
+    (H, W, ndisp) float32
+        In ``[0, truncate or 255]``; out-of-image hypotheses (``c - d < 0``) get ``truncate`` (or 255).
+
+    Raises
+    ------
+    InputError
+        For mismatched or non-finite images, a bad range or window, or a bad knob.
+    ResourceError
+        When the volume would not fit in the available memory.
     """
     return _ad_sd(left, right, min_disp, ndisp, truncate, False, "the AD cost volume")
 
@@ -52,8 +75,29 @@ def ad_volume(left: Any, right: Any, *, min_disp: int = 0, ndisp: int, truncate:
 def sd_volume(left: Any, right: Any, *, min_disp: int = 0, ndisp: int, truncate: float | None = None) -> np.ndarray:
     """Squared-difference cost volume ``min(mean_ch (L(r, c) - R(r, c - d))**2, truncate)``.
 
-    Returns float32 ``(H, W, ndisp)`` in ``[0, truncate or 65025]``; out-of-image hypotheses get
-    ``truncate`` (or 255**2 = 65025).
+    Parameters
+    ----------
+    left, right : (H, W) or (H, W, 3) array
+        The rectified pair, intensities in [0, 255] (computed as float32; a gray/colour mix is compared in
+        gray). Must be finite and of the same size.
+    min_disp : int, default 0
+        Smallest disparity (>= 0); hypothesis ``k`` is disparity ``min_disp + k``.
+    ndisp : int
+        Number of hypotheses (>= 1, ``min_disp + ndisp <=`` the image width).
+    truncate : float, optional
+        Cap of the per-pixel cost (> 0); default none (the largest possible cost).
+
+    Returns
+    -------
+    (H, W, ndisp) float32
+        In ``[0, truncate or 65025]``; out-of-image hypotheses get ``truncate`` (or 255**2 = 65025).
+
+    Raises
+    ------
+    InputError
+        For mismatched or non-finite images, a bad range or window, or a bad knob.
+    ResourceError
+        When the volume would not fit in the available memory.
     """
     return _ad_sd(left, right, min_disp, ndisp, truncate, True, "the SD cost volume")
 
@@ -73,12 +117,35 @@ def _half_sample_range(img: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 def bt_volume(left: Any, right: Any, *, min_disp: int = 0, ndisp: int, truncate: float | None = None) -> np.ndarray:
     """Birchfield-Tomasi sampling-insensitive dissimilarity (symmetric form), mean over channels.
 
-    S. Birchfield and C. Tomasi, "A pixel dissimilarity measure that is insensitive to image sampling",
-    IEEE TPAMI 20(4):401-406, 1998. With ``I^-``/``I^+`` the linearly interpolated half-samples to the left
-    and right of a pixel along its row, ``I_min``/``I_max`` the min/max of ``{I^-, I, I^+}``:
-    ``d_LR = max(0, L(c) - R_max(c-d), R_min(c-d) - L(c))``, ``d_RL`` the same with the images swapped,
-    and the cost is ``min(d_LR, d_RL)`` (then ``min(., truncate)``). Returns float32 ``(H, W, ndisp)`` in
-    ``[0, truncate or 255]``; out-of-image hypotheses get ``truncate`` (or 255).
+    S. Birchfield and C. Tomasi, "A pixel dissimilarity measure that is insensitive to image sampling", IEEE
+    TPAMI 20(4):401-406, 1998. With ``I^-``/``I^+`` the linearly interpolated half-samples to the left and
+    right of a pixel along its row, ``I_min``/``I_max`` the min/max of ``{I^-, I, I^+}``:
+    ``d_LR = max(0, L(c) - R_max(c-d), R_min(c-d) - L(c))``, ``d_RL`` the same with the images swapped, and the
+    cost is ``min(d_LR, d_RL)`` (then ``min(., truncate)``).
+
+    Parameters
+    ----------
+    left, right : (H, W) or (H, W, 3) array
+        The rectified pair, intensities in [0, 255] (computed as float32; a gray/colour mix is compared in
+        gray). Must be finite and of the same size.
+    min_disp : int, default 0
+        Smallest disparity (>= 0); hypothesis ``k`` is disparity ``min_disp + k``.
+    ndisp : int
+        Number of hypotheses (>= 1, ``min_disp + ndisp <=`` the image width).
+    truncate : float, optional
+        Cap of the per-pixel cost (> 0); default none (the largest possible cost).
+
+    Returns
+    -------
+    (H, W, ndisp) float32
+        In ``[0, truncate or 255]``; out-of-image hypotheses get ``truncate`` (or 255).
+
+    Raises
+    ------
+    InputError
+        For mismatched or non-finite images, a bad range or window, or a bad knob.
+    ResourceError
+        When the volume would not fit in the available memory.
     """
     from ._pixel_nb import _bt_kernel
 

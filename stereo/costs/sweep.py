@@ -67,7 +67,25 @@ SWEEP_AGGREGATES = {"sum": 0, "best-k": 1, "bestk": 1}
 
 
 def sweep_max_cost(cost: str, window: int) -> float:
-    """The largest value of ``cost`` (given to hypotheses seen by too few views)."""
+    """The largest value of a sweep cost (given to hypotheses seen by too few views).
+
+    Parameters
+    ----------
+    cost : str
+        A name of :data:`SWEEP_COSTS`.
+    window : int
+        The cost's window side (used by census: ``window^2 - 1`` bits).
+
+    Returns
+    -------
+    float
+        255 (ad, sad), 65025 (ssd), 2 (zncc) or ``window^2 - 1`` (census).
+
+    Raises
+    ------
+    InputError
+        For an unknown cost.
+    """
     code = check_choice(cost, "cost", SWEEP_COSTS).code
     return [255.0, 65025.0, 2.0, float(window * window - 1)][code]
 

@@ -54,9 +54,27 @@ def _run(L, R, vol, mode, md, rows, cols, trunc, fin, scale, oob, maxc, eps, sta
 def box_aggregate(volume: Any, window: Any = 5, *, normalize: bool = True) -> np.ndarray:
     """Box-filter every hypothesis slice of a cost volume over ``window`` (O(1) per element).
 
-    ``volume``: any ``(H, W, D)`` cost volume (uint8 / uint16 / float32 ...). Border pixels of the volume
-    are replicated. Returns float32 ``(H, W, D)``: the window mean (``normalize=True``, same range as the
-    input) or the window sum. Hypotheses already carrying an out-of-image cost are averaged like any other.
+    Border pixels of the volume are replicated; hypotheses already carrying an out-of-image cost are averaged
+    like any other.
+
+    Parameters
+    ----------
+    volume : (H, W, D) array
+        Any cost volume (uint8 / uint16 / float32 ...; converted to float32).
+    window : int or (rows, cols), default 5
+        Odd window size(s), each at most 51 and not larger than the volume's image size.
+    normalize : bool, default True
+        Return the window mean (same range as the input) instead of the window sum.
+
+    Returns
+    -------
+    (H, W, D) float32
+        The window means (or sums).
+
+    Raises
+    ------
+    InputError
+        For a volume that is not 3-D numeric and finite, or a bad window.
     """
     v = check_float_volume(volume)
     rows, cols = check_window2(window)
@@ -88,22 +106,68 @@ def _pixel_window(left, right, min_disp, ndisp, window, truncate, squared):
 
 def sad_volume(left: Any, right: Any, *, min_disp: int = 0, ndisp: int, window: Any = 9,
                truncate: float | None = None) -> np.ndarray:
-    """Sum of absolute differences over ``window``, divided by the window area (the mean AD, so the range
-    does not depend on the window): ``mean_window min(mean_ch |L - R|, truncate)``.
+    """Mean absolute difference over ``window`` (SAD divided by the window area, so the range does not depend
+    on the window): ``mean_window min(mean_ch |L - R|, truncate)``.
 
-    Returns float32 ``(H, W, ndisp)`` in ``[0, truncate or 255]``; out-of-image hypotheses get
-    ``truncate`` (or 255).
+    Parameters
+    ----------
+    left, right : (H, W) or (H, W, 3) array
+        The rectified pair, intensities in [0, 255] (computed as float32; a gray/colour mix is compared in
+        gray). Must be finite and of the same size.
+    min_disp : int, default 0
+        Smallest disparity (>= 0); hypothesis ``k`` is disparity ``min_disp + k``.
+    ndisp : int
+        Number of hypotheses (>= 1, ``min_disp + ndisp <=`` the image width).
+    window : int or (rows, cols), default 9
+        Odd window size(s), each at most 51 and not larger than the image.
+    truncate : float, optional
+        Cap of the per-pixel cost (> 0); default none (the largest possible cost).
+
+    Returns
+    -------
+    (H, W, ndisp) float32
+        In ``[0, truncate or 255]``; out-of-image hypotheses get ``truncate`` (or 255).
+
+    Raises
+    ------
+    InputError
+        For mismatched or non-finite images, a bad range or window, or a bad knob.
+    ResourceError
+        When the volume would not fit in the available memory.
     """
     return _pixel_window(left, right, min_disp, ndisp, window, truncate, False)
 
 
 def ssd_volume(left: Any, right: Any, *, min_disp: int = 0, ndisp: int, window: Any = 9,
                truncate: float | None = None) -> np.ndarray:
-    """Sum of squared differences over ``window`` divided by the window area:
+    """Mean squared difference over ``window`` (SSD divided by the window area):
     ``mean_window min(mean_ch (L - R)^2, truncate)``.
 
-    Returns float32 ``(H, W, ndisp)`` in ``[0, truncate or 65025]``; out-of-image hypotheses get
-    ``truncate`` (or 65025).
+    Parameters
+    ----------
+    left, right : (H, W) or (H, W, 3) array
+        The rectified pair, intensities in [0, 255] (computed as float32; a gray/colour mix is compared in
+        gray). Must be finite and of the same size.
+    min_disp : int, default 0
+        Smallest disparity (>= 0); hypothesis ``k`` is disparity ``min_disp + k``.
+    ndisp : int
+        Number of hypotheses (>= 1, ``min_disp + ndisp <=`` the image width).
+    window : int or (rows, cols), default 9
+        Odd window size(s), each at most 51 and not larger than the image.
+    truncate : float, optional
+        Cap of the per-pixel cost (> 0); default none (the largest possible cost).
+
+    Returns
+    -------
+    (H, W, ndisp) float32
+        In ``[0, truncate or 65025]``; out-of-image hypotheses get ``truncate`` (or 65025).
+
+    Raises
+    ------
+    InputError
+        For mismatched or non-finite images, a bad range or window, or a bad knob.
+    ResourceError
+        When the volume would not fit in the available memory.
     """
     return _pixel_window(left, right, min_disp, ndisp, window, truncate, True)
 
@@ -143,22 +207,66 @@ def _correlation(left, right, min_disp, ndisp, window, zero_mean: bool):
 
 
 def ncc_volume(left: Any, right: Any, *, min_disp: int = 0, ndisp: int, window: Any = 9) -> np.ndarray:
-    """Normalised cross-correlation cost ``1 - sum(L R) / sqrt(sum(L^2) sum(R^2))`` over ``window``, on
-    gray images (BT.601 luma of colour input).
+    """Normalised cross-correlation cost ``1 - sum(L R) / sqrt(sum(L^2) sum(R^2))`` over ``window``, on gray
+    images (BT.601 luma of colour input).
 
-    Returns float32 ``(H, W, ndisp)`` in ``[0, 2]`` (``[0, 1]`` for non-negative images). A window with
-    mean square at most ``CONSTANT_EPS`` (black) in either image has no defined correlation and gets the
-    neutral cost 1. Out-of-image hypotheses get 2.
+    Parameters
+    ----------
+    left, right : (H, W) or (H, W, 3) array
+        The rectified pair, intensities in [0, 255] (computed as float32; a gray/colour mix is compared in
+        gray). Must be finite and of the same size.
+    min_disp : int, default 0
+        Smallest disparity (>= 0); hypothesis ``k`` is disparity ``min_disp + k``.
+    ndisp : int
+        Number of hypotheses (>= 1, ``min_disp + ndisp <=`` the image width).
+    window : int or (rows, cols), default 9
+        Odd window size(s), each at most 51 and not larger than the image.
+
+    Returns
+    -------
+    (H, W, ndisp) float32
+        In ``[0, 2]`` (``[0, 1]`` for non-negative images). A window with mean square at most
+        ``CONSTANT_EPS`` (black) in either image has no defined correlation and gets the neutral cost 1;
+        out-of-image hypotheses get 2.
+
+    Raises
+    ------
+    InputError
+        For mismatched or non-finite images, a bad range or window, or a bad knob.
+    ResourceError
+        When the volume would not fit in the available memory.
     """
     return _correlation(left, right, min_disp, ndisp, window, False)
 
 
 def zncc_volume(left: Any, right: Any, *, min_disp: int = 0, ndisp: int, window: Any = 9) -> np.ndarray:
-    """Zero-mean normalised cross-correlation cost ``1 - cov(L, R) / sqrt(var(L) var(R))`` over ``window``,
-    on gray images (BT.601 luma of colour input); invariant to gain and offset.
+    """Zero-mean normalised cross-correlation cost ``1 - cov(L, R) / sqrt(var(L) var(R))`` over ``window``, on
+    gray images (BT.601 luma of colour input); invariant to gain and offset.
 
-    Returns float32 ``(H, W, ndisp)`` in ``[0, 2]`` (0 = perfectly correlated, 2 = anti-correlated). A
-    constant window (intensity variance per pixel at most ``CONSTANT_EPS``) in either image has no defined
-    correlation and gets the neutral cost 1. Out-of-image hypotheses get 2.
+    Parameters
+    ----------
+    left, right : (H, W) or (H, W, 3) array
+        The rectified pair, intensities in [0, 255] (computed as float32; a gray/colour mix is compared in
+        gray). Must be finite and of the same size.
+    min_disp : int, default 0
+        Smallest disparity (>= 0); hypothesis ``k`` is disparity ``min_disp + k``.
+    ndisp : int
+        Number of hypotheses (>= 1, ``min_disp + ndisp <=`` the image width).
+    window : int or (rows, cols), default 9
+        Odd window size(s), each at most 51 and not larger than the image.
+
+    Returns
+    -------
+    (H, W, ndisp) float32
+        In ``[0, 2]`` (0 = perfectly correlated, 2 = anti-correlated). A constant window (intensity variance
+        per pixel at most ``CONSTANT_EPS``) in either image has no defined correlation and gets the neutral
+        cost 1; out-of-image hypotheses get 2.
+
+    Raises
+    ------
+    InputError
+        For mismatched or non-finite images, a bad range or window, or a bad knob.
+    ResourceError
+        When the volume would not fit in the available memory.
     """
     return _correlation(left, right, min_disp, ndisp, window, True)
