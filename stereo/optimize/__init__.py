@@ -46,10 +46,28 @@ __all__ = ["OPTIMIZERS", "optimize"] + sorted(_API)
 
 
 def optimize(volume: Any, *, optimizer: str = "wta", **kw: Any):
-    """Labels (int32 (H, W), -1 = invalid) of ``volume`` with the named optimiser.
+    """Labels of ``volume`` with the named optimiser.
 
-    ``wta`` and ``dp`` take their own keywords; ``sgm`` takes the keywords of :func:`sgm` plus
-    ``uniqueness`` for the WTA on the aggregated volume.
+    Parameters
+    ----------
+    volume : (H, W, D) array
+        Cost volume, lower = better (uint8, uint16 or float32 kept, other numeric dtypes converted to
+        float32; float costs must be finite).
+    optimizer : {"wta", "dp", "sgm"}, default "wta"
+        A name of :data:`OPTIMIZERS`.
+    **kw
+        Keywords of the optimiser: :func:`wta` and :func:`dp` take their own; ``sgm`` takes those of
+        :func:`sgm` plus ``uniqueness`` for the WTA on the aggregated volume.
+
+    Returns
+    -------
+    (H, W) int32
+        Labels in [0, D), -1 = invalid (failed uniqueness, or occluded for ``dp``).
+
+    Raises
+    ------
+    InputError
+        For an unknown optimiser (listing the valid ones) or the optimiser's own errors.
     """
     from .._validate import check_choice
 

@@ -45,7 +45,18 @@ __all__ = ["dp", "dp_energy", "default_dp_penalties"]
 
 
 def default_dp_penalties(volume: np.ndarray) -> tuple[float, float, float]:
-    """``(occlusion, p1, p2)`` derived from the cost range of ``volume``."""
+    """Default DP penalties derived from the cost range ``R = max(C) - min(C)`` of ``volume`` (1 if constant).
+
+    Parameters
+    ----------
+    volume : (H, W, D) array
+        The cost volume.
+
+    Returns
+    -------
+    occlusion, p1, p2 : float
+        ``(R, R / 4, 2 R)``.
+    """
     r = float(volume.max()) - float(volume.min())
     if r <= 0:
         r = 1.0
@@ -65,7 +76,31 @@ def _smoothness(smoothness: Any, default: tuple[float, float]) -> tuple[float, f
 
 
 def dp(volume: Any, *, occlusion: float | None = None, smoothness: Any = None, ordering: bool = True) -> np.ndarray:
-    """Labels of minimum row energy (module docstring): int32 (H, W), -1 = occluded."""
+    """Labels of minimum row energy, every row solved exactly (module docstring).
+
+    Parameters
+    ----------
+    volume : (H, W, D) array
+        Cost volume, lower = better (uint8, uint16 or float32 kept, other numeric dtypes converted to
+        float32; float costs must be finite).
+    occlusion : float, optional
+        Cost of an occluded pixel (>= 0); default the cost range ``R``.
+    smoothness : float or (p1, p2), optional
+        Penalties of a label change of 1 and of more than 1 between neighbouring matched pixels (>= 0); a
+        scalar ``s`` means ``(s / 8, s)``; default ``(R / 4, 2 R)``.
+    ordering : bool, default True
+        Enforce the monotonic ordering constraint (module docstring).
+
+    Returns
+    -------
+    (H, W) int32
+        Labels in [0, D), -1 = occluded.
+
+    Raises
+    ------
+    InputError
+        For a bad volume or negative penalties.
+    """
     from . import _dp_nb
 
     v = check_volume(volume)
@@ -79,8 +114,24 @@ def dp(volume: Any, *, occlusion: float | None = None, smoothness: Any = None, o
 
 def dp_energy(costs: np.ndarray, labels: np.ndarray, *, occlusion: float, p1: float, p2: float,
               ordering: bool = True) -> float:
-    """Energy of one row's labels (``costs`` (W, D), ``labels`` (W,)) under the model; inf if the ordering
-    constraint is violated. For checks and tests; slow (pure Python)."""
+    """Energy of one row's labels under the model (for checks and tests; slow, pure Python).
+
+    Parameters
+    ----------
+    costs : (W, D) array
+        The row of the cost volume.
+    labels : (W,) int array
+        Labels in [0, D), -1 = occluded.
+    occlusion, p1, p2 : float
+        The penalties (module docstring).
+    ordering : bool, default True
+        Apply the ordering constraint.
+
+    Returns
+    -------
+    float
+        The row energy; ``inf`` when ``ordering`` is on and the labels violate it.
+    """
     e = 0.0
     last = None  # (x, label) of the last matched pixel
     prev = -1

@@ -91,7 +91,27 @@ _scratch: dict[str, Any] = {"S0": None, "S1": None, "rot": None}
 
 
 def quantize_volume(volume: np.ndarray, cost_scale: float | None = None) -> tuple[np.ndarray, float, float]:
-    """Return ``(q, offset, scale)``: the uint8 volume SGM works on (see the module docstring)."""
+    """The uint8 volume SGM works on (see the module docstring).
+
+    Parameters
+    ----------
+    volume : (H, W, D) array
+        uint8 (returned as is), uint16 (all values <= 255: cast) or float32 costs.
+    cost_scale : float, optional
+        ``q = clip(round(C * cost_scale), 0, 255)`` (offset 0); None = map [min, max] onto [0, 255].
+
+    Returns
+    -------
+    q : (H, W, D) uint8
+        The quantised volume.
+    offset, scale : float
+        ``q = round((C - offset) * scale)``.
+
+    Raises
+    ------
+    InputError
+        For a bad volume or a non-positive ``cost_scale``.
+    """
     v = check_volume(volume)
     if v.dtype == np.uint8:
         return v, 0.0, 1.0
@@ -116,7 +136,23 @@ def quantize_volume(volume: np.ndarray, cost_scale: float | None = None) -> tupl
 
 
 def default_penalties(cost_range: int) -> tuple[int, int]:
-    """``(p1, p2)`` for an 8-bit cost range ``R``: ``max(1, round(0.4 R))``, ``max(p1+1, round(1.2 R))``."""
+    """Default SGM penalties for an 8-bit cost range ``R`` (module docstring).
+
+    Parameters
+    ----------
+    cost_range : int
+        ``max(q) - min(q)`` of the quantised volume (values below 1 count as 1).
+
+    Returns
+    -------
+    p1, p2 : int
+        ``max(1, round(0.4 R))`` and ``max(p1 + 1, round(1.2 R))``.
+
+    Examples
+    --------
+    >>> default_penalties(62)          # a 7x9 census volume
+    (25, 74)
+    """
     r = max(1, int(cost_range))
     p1 = max(1, int(round(r * 0.4)))
     p2 = max(p1 + 1, int(round(r * 1.2)))
@@ -267,21 +303,45 @@ def _keep(key: str, buf: np.ndarray, locked: bool) -> None:
 
 def sgm(volume: Any, *, paths: int = 8, p1: int | None = None, p2: int | None = None, guide: Any = None,
         p2_gamma: float = P2_GAMMA, cost_scale: float | None = None, out: np.ndarray | None = None) -> np.ndarray:
-    """Semi-global aggregation of a cost volume; returns the summed path costs ``S`` (uint16, (H, W, D)).
+    """Semi-global aggregation of a cost volume: the summed path costs ``S``.
+
+    Labels are then ``wta(S)``; ``S`` is itself a cost volume (lower = better) usable by any optimiser. When
+    only disparities are wanted, :func:`sgm_disparities` gives the same result faster.
 
     Parameters
     ----------
-    volume : (H, W, D) uint8, uint16 or float32 cost volume (lower = better).
-    paths : 4, 8 or 16 path directions.
-    p1, p2 : penalties for a disparity change of 1 and of more than 1, in 8-bit cost units; None = derived
-        from the cost range (module docstring). ``p2`` is raised to ``p1`` if smaller.
-    guide : optional (H, W) or (H, W, 3) image in [0, 255] that adapts P2 to its gradient along each path.
-    p2_gamma : intensity difference that halves P2 (only with ``guide``).
-    cost_scale : quantisation of non-uint8 volumes; None = map [min, max] onto [0, 255].
-    out : optional C-contiguous uint16 (H, W, D) array to write S into (returned).
+    volume : (H, W, D) array
+        Cost volume, lower = better (uint8, uint16 or float32 kept, other numeric dtypes converted to
+        float32; float costs must be finite).
+    paths : {4, 8, 16}, default 8
+        Path directions (module docstring).
+    p1, p2 : int, optional
+        Penalties for a disparity change of 1 and of more than 1, in the units of the 8-bit costs the kernel
+        sees; None = derived from the cost range (:func:`default_penalties`). ``p2`` is raised to ``p1`` if
+        smaller; ``paths * (Cmax + P2)`` must stay below 65536.
+    guide : (H, W) or (H, W, 3) array, optional
+        Image in [0, 255] (rounded to 8-bit luma) that adapts P2 to its gradient along each path; None =
+        constant P2.
+    p2_gamma : float, default P2_GAMMA
+        Guide intensity difference that halves P2 (only with ``guide``).
+    cost_scale : float, optional
+        Quantisation of non-uint8 volumes, ``q = clip(round(C * cost_scale), 0, 255)``; None = map
+        [min, max] onto [0, 255].
+    out : (H, W, D) uint16 array, optional
+        A writeable C-contiguous array to write S into (returned).
 
-    Labels are then ``wta(S)``; ``S`` is itself a cost volume (lower = better) usable by any optimiser.
-    When only disparities are wanted, :func:`sgm_disparities` gives the same result faster.
+    Returns
+    -------
+    (H, W, D) uint16
+        ``S = sum_r L_r``, at most ``paths * (Cmax + P2) < 65536``.
+
+    Raises
+    ------
+    InputError
+        For a bad volume, guide, penalties that could overflow uint16 (saying how large P2 may be) or a bad
+        ``out``.
+    ResourceError
+        When S does not fit in the available memory.
     """
     locked = _scratch_lock.acquire(blocking=False)
     try:
@@ -353,20 +413,62 @@ def sgm_disparities(volume: Any, *, paths: int = 8, p1: int | None = None, p2: i
                     right: bool = True, lr_max_diff: float | None = None) -> tuple[np.ndarray, np.ndarray | None]:
     """SGM disparities of the left and right views, without materialising the aggregated volume.
 
-    Returns ``(disp_left, disp_right)``: float32 ``(H, W)`` maps, NaN = invalid; ``disp_right`` is None
-    when ``right`` is false. Equal bit for bit to the modular chain::
+    Equal bit for bit to the modular chain::
 
         S = sgm(volume, paths=..., p1=..., p2=..., guide=..., p2_gamma=..., cost_scale=...)
         disp_left = stereo.refine.subpixel(S, wta(S, uniqueness=uniqueness), method=subpixel, min_disp=min_disp)
         disp_right = stereo.refine.subpixel_right(S, wta_right(S, min_disp=min_disp), method=subpixel,
                                                   min_disp=min_disp)
 
-    ``subpixel=None``: integer disparities ``min_disp + label`` (NaN where the label is -1). ``uniqueness``
-    applies to the left view only (the right view is used for the left-right check). ``min_disp`` is the
-    disparity of hypothesis 0 (the volume does not know it). The SGM keywords are those of :func:`sgm`.
-    ``lr_max_diff`` (needs ``right``): the left map comes back left-right checked, equal to
-    ``stereo.refine.lr_check(disp_left, disp_right, max_diff=lr_max_diff)`` (each row is checked while it
-    is in cache); the right map is returned unchanged.
+    Parameters
+    ----------
+    volume : (H, W, D) array
+        Cost volume, lower = better (uint8, uint16 or float32 kept, other numeric dtypes converted to
+        float32; float costs must be finite).
+    paths : {4, 8, 16}, default 8
+        Path directions (module docstring).
+    p1, p2 : int, optional
+        Penalties for a disparity change of 1 and of more than 1, in the units of the 8-bit costs the kernel
+        sees; None = derived from the cost range (:func:`default_penalties`). ``p2`` is raised to ``p1`` if
+        smaller; ``paths * (Cmax + P2)`` must stay below 65536.
+    guide : (H, W) or (H, W, 3) array, optional
+        Image in [0, 255] (rounded to 8-bit luma) that adapts P2 to its gradient along each path; None =
+        constant P2.
+    p2_gamma : float, default P2_GAMMA
+        Guide intensity difference that halves P2 (only with ``guide``).
+    cost_scale : float, optional
+        Quantisation of non-uint8 volumes, ``q = clip(round(C * cost_scale), 0, 255)``; None = map
+        [min, max] onto [0, 255].
+    uniqueness : float, default 0
+        Percent in [0, 100]: keep a label only when the runner-up outside ``k*-1 .. k*+1`` is more than
+        ``uniqueness`` % worse (module docstring); 0 disables the test.
+        Applies to the left view only (the right view is used for the left-right check).
+    min_disp : int, default 0
+        Disparity of hypothesis 0 (the volume does not know it).
+    subpixel : {"parabola", "equiangular"} or None, default "equiangular"
+        Subpixel fit (:data:`stereo._nbmath.SUBPIXEL_METHODS`); None = integer disparities
+        ``min_disp + label``.
+    right : bool, default True
+        Also return the right view's map.
+    lr_max_diff : float, optional
+        With ``right``: the left map comes back left-right checked, equal to
+        ``stereo.refine.lr_check(disp_left, disp_right, max_diff=lr_max_diff)`` (each row checked while it is
+        in cache); the right map is returned unchanged.
+
+    Returns
+    -------
+    disp_left : (H, W) float32
+        Left disparities in pixels, NaN = invalid.
+    disp_right : (H, W) float32 or None
+        Right-view disparities (NaN = invalid), None when ``right`` is false.
+
+    Raises
+    ------
+    InputError
+        As :func:`sgm`, plus more than 65535 hypotheses, an unknown subpixel method or ``lr_max_diff`` without
+        ``right``.
+    ResourceError
+        When the aggregation buffers do not fit in the available memory.
     """
     from .._nbmath import SUBPIXEL_METHODS
     from . import _sgm_nb as k

@@ -28,7 +28,34 @@ def _factor(uniqueness: float) -> float:
 
 
 def wta(volume: Any, *, uniqueness: float = 0.0) -> np.ndarray:
-    """Left-view labels: int32 (H, W) with values in [0, D), -1 where the uniqueness test fails."""
+    """Left-view winner-take-all labels, ``k* = argmin_k C[y, x, k]`` (the lowest k on ties).
+
+    Parameters
+    ----------
+    volume : (H, W, D) array
+        Cost volume, lower = better (uint8, uint16 or float32 kept, other numeric dtypes converted to
+        float32; float costs must be finite).
+    uniqueness : float, default 0
+        Percent in [0, 100]: keep a label only when the runner-up outside ``k*-1 .. k*+1`` is more than
+        ``uniqueness`` % worse (module docstring); 0 disables the test.
+
+    Returns
+    -------
+    (H, W) int32
+        Labels in [0, D), -1 where the uniqueness test fails.
+
+    Raises
+    ------
+    InputError
+        For a bad volume or a uniqueness outside [0, 100].
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> vol = np.array([[[3, 1, 2], [5, 5, 4]]], np.float32)       # H = 1, W = 2, D = 3
+    >>> wta(vol)
+    array([[1, 2]], dtype=int32)
+    """
     from . import _wta_nb
 
     v = check_volume(volume)
@@ -39,13 +66,34 @@ def wta(volume: Any, *, uniqueness: float = 0.0) -> np.ndarray:
 
 
 def wta_right(volume: Any, *, uniqueness: float = 0.0, min_disp: int = 0) -> np.ndarray:
-    """Right-view labels from the LEFT view's volume: int32 (H, W).
+    """Right-view labels from the LEFT view's volume.
 
     Hypothesis k at left pixel (y, c) is disparity ``min_disp + k`` and pairs it with right pixel
-    (y, c - min_disp - k); so right pixel (y, x) sees the costs ``C[y, x + min_disp + k, k]`` over the k
-    with ``x + min_disp + k < W``. Its label is the argmin of those (lowest k on ties), -1 when there is
-    no such k (the rightmost ``min_disp`` columns) or the uniqueness test (as in :func:`wta`, along that
-    diagonal) fails. The volume does not know ``min_disp``: pass the one it was built with.
+    (y, c - min_disp - k); so right pixel (y, x) sees the costs ``C[y, x + min_disp + k, k]`` over the k with
+    ``x + min_disp + k < W``. The volume does not know ``min_disp``: pass the one it was built with.
+
+    Parameters
+    ----------
+    volume : (H, W, D) array
+        Cost volume, lower = better (uint8, uint16 or float32 kept, other numeric dtypes converted to
+        float32; float costs must be finite).
+    uniqueness : float, default 0
+        Percent in [0, 100]: keep a label only when the runner-up outside ``k*-1 .. k*+1`` is more than
+        ``uniqueness`` % worse (module docstring); 0 disables the test.
+        Applied along the diagonal the right pixel sees.
+    min_disp : int, default 0
+        Disparity of hypothesis 0 (>= 0).
+
+    Returns
+    -------
+    (H, W) int32
+        The argmin along that diagonal (lowest k on ties), -1 where there is no such k (the rightmost
+        ``min_disp`` columns) or the uniqueness test fails.
+
+    Raises
+    ------
+    InputError
+        For a bad volume, uniqueness or ``min_disp``.
     """
     from . import _wta_nb
 
