@@ -26,13 +26,39 @@ MODELS = {"quadratic": "quadratic", "tv": "tv", "huber": "huber"}
 
 def denoise(depth, *, model: str = "tv", lam: float = 1.0, epsilon: float | None = None, valid=None,
             iterations: int | None = None, tol: float = 1e-6, keep_invalid: bool = False) -> np.ndarray:
-    """Denoise a depth or disparity map (float32 ``(H, W)``, NaN = invalid); returns float32 ``(H, W)``.
+    """Denoise a depth or disparity map by minimising the energy of the module docstring.
 
-    ``model``: quadratic, tv or huber. ``lam``: lambda in the energy above (> 0). ``epsilon``: Huber
-    parameter in value units (default: 1 % of the valid range). ``valid``: optional extra mask of pixels in
-    the data term. ``iterations``: CG iterations (default 2000, stops at relative residual ``tol``) or
-    primal-dual iterations (default 500). ``keep_invalid``: NaN again where the input was invalid (default:
-    inpainted values).
+    Parameters
+    ----------
+    depth : (H, W) numeric array
+        The map, NaN / inf = invalid (left out of the data term, so the prior fills it in).
+    model : {"quadratic", "tv", "huber"}, default "tv"
+        The prior: quadratic (conjugate gradients), total variation or Huber (primal-dual).
+    lam : float, default 1
+        Lambda of the energy (> 0); larger = weaker prior (closer to the data).
+    epsilon : float, optional
+        Huber parameter in value units (> 0; default 1 % of the valid range). Only for ``"huber"``.
+    valid : (H, W) bool array, optional
+        Extra mask of the pixels in the data term.
+    iterations : int, optional
+        CG iterations (default 2000, stops earlier at relative residual ``tol``) or primal-dual iterations
+        (default 500).
+    tol : float, default 1e-6
+        Relative residual that stops CG (quadratic only).
+    keep_invalid : bool, default False
+        NaN again where the input was NaN / inf (default: the inpainted values).
+
+    Returns
+    -------
+    (H, W) float32
+        The denoised map, in the units of ``depth``.
+
+    Raises
+    ------
+    InputError
+        For a bad map or mask, an unknown model, bad knobs, or a map without a valid pixel.
+    ResourceError
+        When the solver's buffers would not fit in memory.
     """
     from . import _denoise_nb as K
 
@@ -76,7 +102,27 @@ def denoise(depth, *, model: str = "tv", lam: float = 1.0, epsilon: float | None
 
 
 def energy(D, g, *, model: str = "tv", lam: float = 1.0, epsilon: float = 0.0) -> float:
-    """The energy E(D) above for data ``g`` (NaN = invalid), with the same discretisation as the solvers."""
+    """The energy E(D) of the module docstring for data ``g``, with the same discretisation as the solvers
+    (forward differences).
+
+    Parameters
+    ----------
+    D : (H, W) array
+        The candidate map.
+    g : (H, W) array
+        The data, NaN = invalid (no data term).
+    model : {"quadratic", "tv", "huber"}, default "tv"
+        The prior.
+    lam : float, default 1
+        Lambda of the energy.
+    epsilon : float, default 0
+        Huber parameter (``"huber"`` with ``epsilon <= 0`` is TV).
+
+    Returns
+    -------
+    float
+        ``E(D)``.
+    """
     D = np.asarray(D, np.float64)
     g = np.asarray(g, np.float64)
     m = np.isfinite(g)

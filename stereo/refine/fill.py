@@ -34,11 +34,32 @@ MODES = {"background": 0, "nearest": 1}
 
 def fill_holes(disp: Any, *, mode: str = "background", occlusion_mask: Any = None, median_size: int = 1,
                fallback: float = 0.0) -> np.ndarray:
-    """Dense float32 ``(H, W)`` disparity: every NaN of ``disp`` replaced (see the module docstring).
+    """Dense disparity: every NaN of ``disp`` replaced, favouring the background (module docstring).
 
-    ``mode``: ``"background"`` (default) or ``"nearest"``. ``occlusion_mask``: optional boolean ``(H, W)``,
-    True where an invalid pixel is occluded (others are mismatches). ``median_size``: odd window (1 = off)
-    of a median applied to the filled pixels only. ``fallback``: the value of a map with no valid pixel.
+    Parameters
+    ----------
+    disp : (H, W) numeric array
+        Disparity map in pixels, NaN = invalid (inf is refused).
+    mode : {"background", "nearest"}, default "background"
+        Along a row an invalid pixel gets the lower (``"background"``) or the nearer (``"nearest"``; a tie
+        takes the lower) of the nearest valid disparities to its left and right.
+    occlusion_mask : (H, W) bool array, optional
+        True where an invalid pixel is occluded; the other invalid pixels (mismatches) get the lower median
+        of the nearest valid disparities in 8 directions. Default: every invalid pixel is treated as occluded.
+    median_size : int, default 1
+        Odd window of a median applied to the filled pixels only (1 = off).
+    fallback : float, default 0
+        The value of every pixel of a map with no valid pixel.
+
+    Returns
+    -------
+    (H, W) float32
+        Without NaN; valid input pixels keep their values.
+
+    Raises
+    ------
+    InputError
+        For a bad map, mask, mode or window.
     """
     from ._fill_nb import _directional_median, _fill_cols, _fill_rows
 

@@ -13,12 +13,31 @@ from ._checks import as_disparity
 
 
 def median_filter(disp: Any, *, size: int = 3, fill_invalid: bool = False) -> np.ndarray:
-    """NaN-aware square median, float32 ``(H, W)``.
+    """NaN-aware square median.
 
-    Each output pixel is the median of the valid (non-NaN) values in the ``size`` x ``size`` window
-    around it, clipped at the image border (an even count gives the mean of the two middle values, as
-    ``numpy.nanmedian``). Invalid pixels stay NaN unless ``fill_invalid``, in which case they take the
-    median of their valid neighbours and stay NaN only when the window has none. ``size``: odd, 1..51.
+    Each output pixel is the median of the valid (non-NaN) values in the ``size`` x ``size`` window around it,
+    clipped at the image border (an even count gives the mean of the two middle values, as
+    ``numpy.nanmedian``).
+
+    Parameters
+    ----------
+    disp : (H, W) numeric array
+        Disparity map in pixels, NaN = invalid (inf is refused).
+    size : int, default 3
+        Odd window side, 1..51 (1 returns a copy).
+    fill_invalid : bool, default False
+        Invalid pixels take the median of their valid neighbours (NaN only when the window has none);
+        otherwise they stay NaN.
+
+    Returns
+    -------
+    (H, W) float32
+        The filtered map.
+
+    Raises
+    ------
+    InputError
+        For a bad map or window.
     """
     d = as_disparity(disp, "disparity")
     k = check_window(size, "size")
@@ -75,19 +94,41 @@ WMF_WEIGHTS = {"exp": "WMF_EXP", "iv1": "WMF_IV1", "iv2": "WMF_IV2", "cos": "WMF
 
 def weighted_median(disp: Any, guide: Any, *, radius: int = 5, sigma: float = 25.5, weight: str = "exp",
                     fill_invalid: bool = False) -> np.ndarray:
-    """Guided weighted median, float32 ``(H, W)``: cv2.ximgproc.weightedMedianFilter.
+    """Guided weighted median (``cv2.ximgproc.weightedMedianFilter``; Zhang, Xu & Jia, "100+ times faster
+    weighted median filter", CVPR 2014).
 
-    Zhang, Xu & Jia, "100+ times faster weighted median filter", CVPR 2014: each pixel takes the weighted
-    median of the disparities in its ``(2 radius + 1)^2`` window, weighted by the similarity of ``guide``
-    (the left image, gray or RGB in [0, 255], rounded to 8 bits) to the centre pixel: with ``weight="exp"``
-    ``exp(-|I(p) - I(q)|^2 / (2 sigma^2))`` (``sigma`` in intensity units). Output values are taken from
-    the input's values.
+    Each pixel takes the weighted median of the disparities in its ``(2 radius + 1)^2`` window, weighted by
+    the similarity of ``guide`` to the centre pixel; with ``weight="exp"``
+    ``exp(-|I(p) - I(q)|^2 / (2 sigma^2))``. Output values are taken from the input's values. With an RGB guide
+    OpenCV quantises its colours with its random generator; the generator of the calling thread is reseeded
+    (``cv2.setRNGSeed``) before each call, so the result is the same on every call.
 
-    NaN handling: invalid pixels are excluded through OpenCV's mask (they do not vote). They stay NaN in the
-    output unless ``fill_invalid``; a pixel whose window holds no valid pixel is NaN either way.
+    Parameters
+    ----------
+    disp : (H, W) numeric array
+        Disparity map in pixels, NaN = invalid (inf is refused).
+        Invalid pixels are excluded through OpenCV's mask (they do not vote).
+    guide : (H, W) or (H, W, 3) array
+        The left image, gray or RGB in [0, 255] (rounded to 8 bits), of the map's size.
+    radius : int, default 5
+        Window radius in pixels, 1..100.
+    sigma : float, default 25.5
+        Similarity bandwidth in intensity units (> 0).
+    weight : {"exp", "iv1", "iv2", "cos", "jac", "off"}, default "exp"
+        OpenCV's weight type (``WMF_*``).
+    fill_invalid : bool, default False
+        Give invalid pixels the weighted median of their valid neighbours; otherwise they stay NaN. A pixel
+        whose window holds no valid pixel is NaN either way.
 
-    With an RGB guide OpenCV quantises its colours with its random generator; the generator of the calling
-    thread is reseeded (``cv2.setRNGSeed``) before each call, so the result is the same on every call.
+    Returns
+    -------
+    (H, W) float32
+        The filtered map.
+
+    Raises
+    ------
+    InputError
+        For a bad map, a guide of another size, or bad knobs.
     """
     import cv2
 

@@ -33,13 +33,39 @@ MISMATCH = 2
 
 
 def lr_check(disp_left: Any, disp_right: Any, *, max_diff: float = 1.0, classify: bool = False):
-    """Left disparity float32 ``(H, W)`` with NaN where the left-right check fails.
+    """Left-right consistency check (module docstring).
 
-    ``disp_left``, ``disp_right``: float ``(H, W)`` disparity maps of the left and right views (NaN =
-    invalid; both positive, the right one meaning right pixel ``(r, x)`` matches left ``(r, x + dR)``).
-    ``max_diff``: largest accepted difference in pixels (>= 0). With ``classify=True`` returns
-    ``(disparity, labels)`` where ``labels`` is uint8 ``(H, W)``: ``VALID`` (0), ``OCCLUDED`` (1),
-    ``MISMATCH`` (2); see the module docstring.
+    Parameters
+    ----------
+    disp_left : (H, W) numeric array
+        Left disparities, NaN = invalid.
+    disp_right : (H, W) numeric array
+        Right-view disparities of the same size (right pixel ``(r, x)`` matches left ``(r, x + dR)``), NaN =
+        invalid.
+    max_diff : float, default 1
+        Largest accepted difference in pixels (>= 0).
+    classify : bool, default False
+        Also label the invalid pixels as occluded or mismatched.
+
+    Returns
+    -------
+    disparity : (H, W) float32
+        ``disp_left`` with NaN where the check fails.
+    labels : (H, W) uint8
+        Only with ``classify=True``: ``VALID`` (0), ``OCCLUDED`` (1), ``MISMATCH`` (2).
+
+    Raises
+    ------
+    InputError
+        For maps of another shape, inf values or a negative ``max_diff``.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> dl = np.array([[1.0, 1.0, 1.0, 3.0, 0.0]], np.float32)
+    >>> dr = np.array([[0.0, 1.0, 5.0, 0.0, 0.0]], np.float32)
+    >>> lr_check(dl, dr)   # pixel 0 matches outside the image; pixel 3 matches right pixel 0 (|3 - 0| > 1)
+    array([[nan,  1.,  1., nan,  0.]], dtype=float32)
     """
     dl = as_disparity(disp_left, "disp_left")
     dr = as_disparity(disp_right, "disp_right", shape=dl.shape)

@@ -24,10 +24,26 @@ _TOP = 32767
 
 
 def remove_speckles(disp: Any, *, max_size: int = 100, max_diff: float = 2.0) -> np.ndarray:
-    """Disparity float32 ``(H, W)`` with connected regions of at most ``max_size`` pixels set to NaN.
+    """Set connected regions of at most ``max_size`` pixels to NaN (``cv2.filterSpeckles``, module docstring).
 
-    ``max_size``: largest speckle in pixels (>= 0; 0 leaves the map unchanged). ``max_diff``: largest
-    disparity step in pixels (>= 0) between 4-neighbours of one region.
+    Parameters
+    ----------
+    disp : (H, W) numeric array
+        Disparity map in pixels, NaN = invalid (inf is refused).
+    max_size : int, default 100
+        Largest speckle in pixels (>= 0; 0 leaves the map unchanged).
+    max_diff : float, default 2
+        Largest disparity step in pixels (>= 0) between 4-neighbours of one region.
+
+    Returns
+    -------
+    (H, W) float32
+        A copy with the speckles NaN; kept pixels keep their exact values.
+
+    Raises
+    ------
+    InputError
+        For a bad map or negative knobs.
     """
     import cv2
 

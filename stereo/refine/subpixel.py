@@ -37,11 +37,37 @@ def _prepare(volume: Any, labels: Any, method: str, min_disp: Any):
 
 
 def subpixel(volume: Any, labels: Any, *, method: str = "parabola", min_disp: int = 0) -> np.ndarray:
-    """Left-view sub-pixel disparity ``(H, W)`` float32 from a cost volume and integer labels.
+    """Left-view sub-pixel disparity from a cost volume and integer labels (fits in the module docstring).
 
-    ``volume``: ``(H, W, D)`` cost volume (uint8, uint16 or float32 kept as is, lower = better) whose
-    hypothesis ``k`` is disparity ``min_disp + k``. ``labels``: integer ``(H, W)`` winning labels in
-    ``[0, D)``, negative = invalid (NaN in the output). See the module docstring for the fits.
+    Parameters
+    ----------
+    volume : (H, W, D) array
+        Cost volume, lower = better (uint8, uint16 or float32 kept as is), hypothesis ``k`` = disparity
+        ``min_disp + k``.
+    labels : (H, W) int array
+        Winning labels in ``[0, D)``; negative = invalid.
+    method : {"parabola", "equiangular"}, default "parabola"
+        The fit (``"equal-angle"`` is an alias of ``"equiangular"``).
+    min_disp : int, default 0
+        Disparity of hypothesis 0 (>= 0).
+
+    Returns
+    -------
+    (H, W) float32
+        ``min_disp + k + offset`` with ``offset`` in [-0.5, 0.5] (0 where the fit is degenerate or ``k`` is
+        the first or last label); NaN where the label is negative.
+
+    Raises
+    ------
+    InputError
+        For a bad volume, labels of another shape or >= D, an unknown method or a negative ``min_disp``.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> vol = np.array([[[4.0, 1.0, 2.0, 5.0]]], np.float32)       # one pixel, D = 4
+    >>> subpixel(vol, np.array([[1]]), method="equiangular")        # 1 + (4 - 2) / (2 * 3)
+    array([[1.3333334]], dtype=float32)
     """
     vol, lab, code, md = _prepare(volume, labels, method, min_disp)
     from ._subpixel_nb import _subpixel_left
@@ -52,12 +78,33 @@ def subpixel(volume: Any, labels: Any, *, method: str = "parabola", min_disp: in
 
 
 def subpixel_right(volume: Any, labels_right: Any, *, method: str = "parabola", min_disp: int = 0) -> np.ndarray:
-    """Right-view sub-pixel disparity ``(H, W)`` float32 from the left view's cost volume.
+    """Right-view sub-pixel disparity from the LEFT view's cost volume.
 
     Right pixel ``(r, x)`` at label ``k`` matches left pixel ``(r, x + min_disp + k)``, so its costs are
-    ``volume[r, x + min_disp + k, k]`` and its neighbours ``volume[r, x + min_disp + k -+ 1, k -+ 1]``
-    (the diagonal of the disparity-space image). Labels whose left pixel falls outside the image are
-    invalid (NaN); a neighbour outside the image gives offset 0.
+    ``volume[r, x + min_disp + k, k]`` and its neighbours ``volume[r, x + min_disp + k -+ 1, k -+ 1]`` (the
+    diagonal of the disparity-space image).
+
+    Parameters
+    ----------
+    volume : (H, W, D) array
+        The left view's cost volume, lower = better.
+    labels_right : (H, W) int array
+        Right-view labels (e.g. :func:`stereo.optimize.wta_right`) in ``[0, D)``; negative = invalid.
+    method : {"parabola", "equiangular"}, default "parabola"
+        The fit.
+    min_disp : int, default 0
+        Disparity of hypothesis 0 (>= 0).
+
+    Returns
+    -------
+    (H, W) float32
+        Right-view disparities; NaN for negative labels and labels whose left pixel falls outside the image;
+        a neighbour outside the image gives offset 0.
+
+    Raises
+    ------
+    InputError
+        As :func:`subpixel`.
     """
     vol, lab, code, md = _prepare(volume, labels_right, method, min_disp)
     from ._subpixel_nb import _subpixel_right
