@@ -89,10 +89,12 @@ class Scene:
 
     @property
     def left(self) -> np.ndarray:
+        """Left image, float32 (H, W) or (H, W, 3) in [0, 255] (read on first access; FormatError if unreadable)."""
         return self._get("left", lambda: _read_image(self.files["left"]))
 
     @property
     def right(self) -> np.ndarray:
+        """Right image, float32 like :attr:`left` (FormatError when its size differs from the left one)."""
         def load():
             r = _read_image(self.files["right"])
             lf = self.left
@@ -112,6 +114,7 @@ class Scene:
 
     @property
     def gt(self) -> np.ndarray:
+        """Left ground truth, float32 (H, W) disparity in pixels, NaN = unknown (FormatError when empty)."""
         def load():
             g = self._gt_file("gt")
             if not np.isfinite(g).any():
@@ -121,6 +124,7 @@ class Scene:
 
     @property
     def gt_right(self) -> np.ndarray | None:
+        """Right ground truth, float32 (H, W) (NaN = unknown), or None when the dataset has none."""
         return self._get("gt_right", lambda: self._gt_file("gt_right") if "gt_right" in self.files else None)
 
     @property
@@ -139,14 +143,19 @@ class Scene:
 
     @property
     def metric(self) -> str:
+        """Key of the benchmark's headline metric (str: ``bad-1``, ``bad-2`` or ``D1``)."""
         return BENCHMARK_METRIC[self.kind]
 
     @property
     def min_disp(self) -> int:
+        """Smallest disparity searched (int): always 0."""
         return 0
 
     @property
     def ndisp(self) -> int:
+        """Disparities searched (int): the dataset's own value raised to ``ceil(max GT) + 1``, else that rounded up
+        to a multiple of 16; never wider than the image.
+        """
         def compute():
             gmax = float(np.nanmax(self.gt))
             need = max(int(math.ceil(gmax)) + 1, 1)
@@ -163,12 +172,15 @@ class Scene:
     # ------------------------------------------------------------------ regions
     @property
     def masks(self) -> dict[str, np.ndarray]:
+        """Evaluation regions, ``{"nonocc", "all"[, "disc"]}`` -> bool (H, W), within the known ground truth (no
+        ``disc`` for KITTI); read from the dataset's mask files or derived (:attr:`derived`).
+        """
         self._masks()
         return self._cache["masks"]
 
     @property
     def derived(self) -> tuple[str, ...]:
-        """Names of the regions derived from the ground truth (not read from mask files)."""
+        """Names of the regions derived from the ground truth (tuple of str; not read from mask files)."""
         self._masks()
         return self._cache["derived"]
 
@@ -212,7 +224,18 @@ class Scene:
         self._cache["derived"] = tuple(derived)
 
     def load(self) -> "Scene":
-        """Read and check everything now (images, ground truth, masks, range); raises FormatError."""
+        """Read and check everything now (images, ground truth, masks, range, calibration).
+
+        Returns
+        -------
+        Scene
+            ``self``, with every array cached.
+
+        Raises
+        ------
+        FormatError
+            For missing, unreadable or inconsistent files.
+        """
         _ = self.left, self.right, self.gt, self.masks, self.ndisp, self.calib
         return self
 
@@ -257,9 +280,28 @@ def _read_mask(p: Path, shape, scene: str) -> np.ndarray:
 
 def read_mask(path: str | os.PathLike, *, shape: tuple | None = None) -> np.ndarray:
     """A region from a mask image: pixels whose channel 0 is the full-scale value (255 for 8-bit, 65535 for
-    16-bit) or, for a 0/1 mask, nonzero. This reads Middlebury's ``nonocc/all/disc.png`` (255 = evaluated;
-    ``disc.png``'s 128 = other non-occluded pixels is outside the region) and MiddEval3's ``mask0nocc.png``
-    as its non-occluded region. ``shape`` (H, W) is checked when given. Raises FormatError."""
+    16-bit) or, for a 0/1 mask, nonzero.
+
+    This reads Middlebury's ``nonocc/all/disc.png`` (255 = evaluated; ``disc.png``'s 128 = other
+    non-occluded pixels is outside the region) and MiddEval3's ``mask0nocc.png`` as its non-occluded region.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The mask image.
+    shape : (H, W), optional
+        Expected size (checked when given).
+
+    Returns
+    -------
+    (H, W) bool
+        True inside the region.
+
+    Raises
+    ------
+    FormatError
+        For a missing or undecodable file or the wrong size.
+    """
     from .metrics import mask_from_values
 
     return mask_from_values(_read_mask(Path(path), shape, str(path)))
@@ -436,11 +478,25 @@ def _detect_kitti(folder: Path, names: set[str], name: str) -> list[Scene]:
 
 
 def find_scenes(root: str | os.PathLike) -> list[Scene]:
-    """Every scene under ``root`` (recursively, in sorted order), or FormatError if there is none.
+    """Every scene under ``root``, recursively, in sorted order.
 
-    ``root`` may itself be a scene folder. Scene names are paths relative to ``root`` (KITTI frames:
-    ``<folder>/<frame>``; a scene at ``root`` itself is named after the folder). Nothing is read beyond
-    directory listings (and ``info.txt``) until a scene's arrays are accessed.
+    Nothing is read beyond directory listings (and ``info.txt``) until a scene's arrays are accessed.
+
+    Parameters
+    ----------
+    root : str or os.PathLike
+        A dataset folder, or a scene folder itself.
+
+    Returns
+    -------
+    list of Scene
+        Named by their path relative to ``root`` (KITTI frames: ``<folder>/<frame>``; a scene at ``root``
+        itself is named after the folder).
+
+    Raises
+    ------
+    FormatError
+        When ``root`` is missing, not a folder, or holds no recognisable scene.
     """
     rp = Path(root)
     if not rp.exists():
@@ -467,7 +523,23 @@ def find_scenes(root: str | os.PathLike) -> list[Scene]:
 
 
 def load_scene(folder: str | os.PathLike) -> Scene:
-    """The single scene in ``folder`` (not recursive); FormatError if the folder is not a scene."""
+    """The single scene in ``folder`` (not recursive).
+
+    Parameters
+    ----------
+    folder : str or os.PathLike
+        A scene folder in one of the layouts of the module docstring.
+
+    Returns
+    -------
+    Scene
+        Named after the folder; arrays load on first access.
+
+    Raises
+    ------
+    FormatError
+        When the folder is missing or is not exactly one scene.
+    """
     p = Path(folder)
     if not p.is_dir():
         raise FormatError(f"scene folder not found: {str(p)!r}")

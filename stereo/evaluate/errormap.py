@@ -32,7 +32,29 @@ DIM = 0.35
 
 
 def error_map(pred: Any, gt: Any, *, mask: Any = None, threshold: float = 1.0) -> np.ndarray:
-    """RGB uint8 (H, W, 3) image of ``|pred - gt|`` coloured as described in the module docstring."""
+    """Colourised ``|pred - gt|`` (colours in the module docstring).
+
+    Parameters
+    ----------
+    pred : (H, W) numeric array
+        Predicted disparity, NaN / inf = invalid.
+    gt : (H, W) numeric array
+        Ground truth, NaN / inf = unknown.
+    mask : (H, W) bool array, optional
+        Evaluated region; pixels outside it are dimmed to 35 %.
+    threshold : float, default 1
+        Error threshold in pixels (> 0) separating the blue (within) from the red (beyond) bins.
+
+    Returns
+    -------
+    (H, W, 3) uint8
+        RGB image.
+
+    Raises
+    ------
+    InputError
+        For maps of different shapes, a bad mask or a non-positive threshold.
+    """
     p = _as_map(pred, "predicted disparity")
     g = _as_map(gt, "ground-truth disparity")
     if p.shape != g.shape:
@@ -59,7 +81,22 @@ def error_map(pred: Any, gt: Any, *, mask: Any = None, threshold: float = 1.0) -
 
 def write_error_map(path: str | os.PathLike, pred: Any, gt: Any, *, mask: Any = None, threshold: float = 1.0,
                     overwrite: bool = False) -> Path:
-    """:func:`error_map` written atomically to an image file (PNG recommended); returns the path."""
+    """:func:`error_map` written atomically to an image file (PNG recommended).
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        Output image.
+    pred, gt, mask, threshold
+        As for :func:`error_map`.
+    overwrite : bool, default False
+        Replace an existing file.
+
+    Returns
+    -------
+    pathlib.Path
+        The path written.
+    """
     from ..io.images import write_image
 
     return write_image(path, error_map(pred, gt, mask=mask, threshold=threshold), overwrite=overwrite)

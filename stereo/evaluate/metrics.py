@@ -46,7 +46,18 @@ BENCHMARK_METRIC = {
 
 
 def bad_key(t: float) -> str:
-    """Metric key of threshold ``t``: ``bad-0.5``, ``bad-1``, ``bad-2`` ..."""
+    """Metric key of a bad-pixel threshold.
+
+    Parameters
+    ----------
+    t : float
+        Threshold in pixels.
+
+    Returns
+    -------
+    str
+        ``bad-0.5``, ``bad-1``, ``bad-2`` ... (``%g`` formatting).
+    """
     return f"bad-{float(t):g}"
 
 
@@ -162,11 +173,27 @@ def evaluate_disparity(pred: Any, gt: Any, *, mask: Any = None, thresholds: Iter
 
 
 def evaluate_regions(pred: Any, gt: Any, masks: Mapping[str, Any] | None = None, **kwargs) -> dict[str, dict]:
-    """:func:`evaluate_disparity` for each named region: ``{region: metrics}``.
+    """:func:`evaluate_disparity` for each named region.
 
-    ``masks`` maps region names (``nonocc``, ``all``, ``disc`` ...) to (H, W) bool arrays; None or empty
-    means one region ``all`` (every pixel with known ground truth). Keyword arguments go to
-    :func:`evaluate_disparity`.
+    Parameters
+    ----------
+    pred, gt : (H, W) arrays
+        As for :func:`evaluate_disparity`.
+    masks : mapping name -> (H, W) bool array, optional
+        Regions (``nonocc``, ``all``, ``disc`` ...); None or empty means one region ``all`` (every pixel with
+        known ground truth).
+    **kwargs
+        Keywords of :func:`evaluate_disparity` (``thresholds``, ``border``, ``d1_abs``, ``d1_rel``).
+
+    Returns
+    -------
+    dict name -> dict
+        ``{region: metrics}``, regions in the order of ``masks``.
+
+    Raises
+    ------
+    InputError
+        For ``masks`` that is not a mapping, or the errors of :func:`evaluate_disparity`.
     """
     if not masks:
         return {"all": evaluate_disparity(pred, gt, **kwargs)}
@@ -177,25 +204,57 @@ def evaluate_regions(pred: Any, gt: Any, masks: Mapping[str, Any] | None = None,
 
 # --------------------------------------------------------------------------------------------- mask files
 def masks_from_v2(nonocc: np.ndarray, all_: np.ndarray, disc: np.ndarray) -> dict[str, np.ndarray]:
-    """Middlebury v2 evaluation masks (channel 0 of ``nonocc.png``, ``all.png``, ``disc.png``).
+    """Middlebury v2 evaluation regions from its mask images.
 
-    ``nonocc`` / ``all``: 255 = evaluated, 0 = excluded; ``disc``: 255 = near a discontinuity (evaluated),
-    128 = other non-occluded pixels, 0 = excluded.
+    Parameters
+    ----------
+    nonocc, all_ : (H, W) or (H, W, C) arrays
+        Channel 0 of ``nonocc.png`` and ``all.png``: 255 = evaluated, 0 = excluded.
+    disc : (H, W) or (H, W, C) array
+        Channel 0 of ``disc.png``: 255 = near a discontinuity (evaluated), 128 = other non-occluded pixels,
+        0 = excluded.
+
+    Returns
+    -------
+    dict
+        ``nonocc``, ``all``, ``disc`` -> (H, W) bool (value 255).
     """
     return {"nonocc": _chan0(nonocc) == 255, "all": _chan0(all_) == 255, "disc": _chan0(disc) == 255}
 
 
 def masks_from_middeval3(mask0nocc: np.ndarray) -> dict[str, np.ndarray]:
-    """MiddEval3 ``mask0nocc.png``: 255 = non-occluded, 128 = occluded with known GT, 0 = no GT.
+    """MiddEval3 regions from ``mask0nocc.png`` (255 = non-occluded, 128 = occluded with known GT, 0 = no GT).
 
-    Returns ``nonocc`` (255) and ``all`` (255 or 128)."""
+    Parameters
+    ----------
+    mask0nocc : (H, W) or (H, W, C) array
+        The mask image (channel 0 used).
+
+    Returns
+    -------
+    dict
+        ``nonocc`` (255) and ``all`` (255 or 128) -> (H, W) bool.
+    """
     m = _chan0(mask0nocc)
     return {"nonocc": m == 255, "all": (m == 255) | (m == 128)}
 
 
 def masks_from_kitti(gt_noc: np.ndarray | None, gt_occ: np.ndarray) -> dict[str, np.ndarray]:
-    """KITTI regions from the two ground truths (NaN = no GT): ``nonocc`` = known in ``disp_noc``,
-    ``all`` = known in ``disp_occ``."""
+    """KITTI regions from the two ground truths (NaN = no GT).
+
+    Parameters
+    ----------
+    gt_noc : (H, W) float array or None
+        ``disp_noc`` ground truth (non-occluded pixels only).
+    gt_occ : (H, W) float array
+        ``disp_occ`` ground truth (all pixels).
+
+    Returns
+    -------
+    dict
+        ``nonocc`` (known in ``disp_noc``; absent when ``gt_noc`` is None) and ``all`` (known in
+        ``disp_occ``) -> (H, W) bool.
+    """
     out = {}
     if gt_noc is not None:
         out["nonocc"] = np.isfinite(gt_noc)
@@ -205,7 +264,18 @@ def masks_from_kitti(gt_noc: np.ndarray | None, gt_occ: np.ndarray) -> dict[str,
 
 def mask_from_values(values: np.ndarray) -> np.ndarray:
     """A region from a generic mask image: channel 0 equal to the full-scale value (255 for 8-bit, 65535 for
-    16-bit; a float or 0/1 mask: nonzero). This reads Middlebury's nonocc/all/disc PNGs (255 = evaluated)."""
+    16-bit; a float or 0/1 mask: nonzero).
+
+    Parameters
+    ----------
+    values : (H, W) or (H, W, C) array
+        Raw mask values.
+
+    Returns
+    -------
+    (H, W) bool
+        True inside the region.
+    """
     v = _chan0(values)
     if v.dtype == bool:
         return v.copy()

@@ -33,10 +33,20 @@ def _gt(a, name):
 def occlusion_forward_warp(gt_left: np.ndarray) -> np.ndarray:
     """Left pixels hidden in the right view by a larger disparity, or whose match leaves the image.
 
-    Pixel ``c`` (disparity ``d``) is occluded when ``min over c2 > c of (c2 - d2) < c - d`` or ``c - d < 0``.
-    A tie (both land on the same column) counts as visible, so that 1 px steps of an integer ground truth
-    are not occlusions; this agrees best with the v2 masks (99.4 % on Tsukuba, strict vs 99.2 % with ties).
-    Unknown ground truth neither occludes nor is occluded (returned False)."""
+    Pixel ``c`` (disparity ``d``) is occluded when ``min over c2 > c of (c2 - d2) < c - d`` or ``c - d < 0``. A
+    tie (both land on the same column) counts as visible, so that 1 px steps of an integer ground truth are not
+    occlusions; this agrees best with the v2 masks (99.4 % on Tsukuba, strict vs 99.2 % with ties).
+
+    Parameters
+    ----------
+    gt_left : (H, W) float array
+        Left ground truth in pixels; NaN / inf = unknown.
+
+    Returns
+    -------
+    (H, W) bool
+        True where occluded; unknown ground truth neither occludes nor is occluded (False).
+    """
     g = _gt(gt_left, "left ground truth")
     h, w = g.shape
     cols = np.arange(w, dtype=np.float64)[None, :]
@@ -53,7 +63,25 @@ def occlusion_forward_warp(gt_left: np.ndarray) -> np.ndarray:
 def occlusion_lr(gt_left: np.ndarray, gt_right: np.ndarray | None = None, *, tol: float = 1.0) -> np.ndarray:
     """Occluded left pixels from the left-right consistency of the ground truths (see module docstring).
 
-    Without ``gt_right`` this is :func:`occlusion_forward_warp`."""
+    Parameters
+    ----------
+    gt_left : (H, W) float array
+        Left ground truth in pixels; NaN / inf = unknown.
+    gt_right : (H, W) float array, optional
+        Right ground truth; without it this is :func:`occlusion_forward_warp`.
+    tol : float, default 1
+        Largest disagreement in pixels of a consistent pair.
+
+    Returns
+    -------
+    (H, W) bool
+        True where occluded (False where the left ground truth is unknown).
+
+    Raises
+    ------
+    InputError
+        For maps that are not 2-D or of different shapes.
+    """
     g = _gt(gt_left, "left ground truth")
     fw = occlusion_forward_warp(g)
     if gt_right is None:
@@ -77,9 +105,29 @@ def occlusion_lr(gt_left: np.ndarray, gt_right: np.ndarray | None = None, *, tol
 
 def discontinuities(gt: np.ndarray, *, gap: float = 2.0, width: int = 9,
                     occluded: np.ndarray | None = None) -> np.ndarray:
-    """Pixels within ``width // 2`` of a ground-truth jump larger than ``gap`` px (4-neighbours, both known)
-    or, when ``occluded`` (bool (H, W)) is given, of a visible pixel bordering an occluded one; restricted to
-    pixels of known ground truth (the caller intersects with ``nonocc`` for the v2 region)."""
+    """Pixels near a ground-truth discontinuity (Middlebury v2 "disc" rule, module docstring).
+
+    Parameters
+    ----------
+    gt : (H, W) float array
+        Ground truth in pixels; NaN = unknown.
+    gap : float, default 2
+        A jump between 4-neighbours (both known) larger than this many pixels is a discontinuity.
+    width : int, default 9
+        Odd side of the square the jumps are dilated with (1 = no dilation).
+    occluded : (H, W) bool array, optional
+        Occluded pixels; visible pixels bordering them count as discontinuities too.
+
+    Returns
+    -------
+    (H, W) bool
+        Restricted to known ground truth (the caller intersects with ``nonocc`` for the v2 region).
+
+    Raises
+    ------
+    InputError
+        For a bad width or an ``occluded`` mask of another shape.
+    """
     import cv2
 
     g = _gt(gt, "ground truth")
@@ -107,7 +155,24 @@ def discontinuities(gt: np.ndarray, *, gap: float = 2.0, width: int = 9,
 
 def derive_masks(gt_left: np.ndarray, gt_right: np.ndarray | None = None, *, tol: float = 1.0,
                  gap: float = 2.0, width: int = 9, disc: bool = True) -> dict[str, np.ndarray]:
-    """``nonocc``, ``all`` and (``disc=True``) ``disc`` regions from the ground truth alone."""
+    """Evaluation regions from the ground truth alone.
+
+    Parameters
+    ----------
+    gt_left : (H, W) float array
+        Left ground truth in pixels; NaN / inf = unknown.
+    gt_right : (H, W) float array, optional
+        Right ground truth (left-right occlusion test; else the forward warp).
+    tol, gap, width
+        As for :func:`occlusion_lr` and :func:`discontinuities`.
+    disc : bool, default True
+        Also derive the ``disc`` region.
+
+    Returns
+    -------
+    dict
+        ``nonocc`` (known and not occluded), ``all`` (known) and ``disc`` (within ``nonocc``) -> (H, W) bool.
+    """
     g = _gt(gt_left, "left ground truth")
     known = np.isfinite(g)
     occ = occlusion_lr(g, gt_right, tol=tol)

@@ -38,7 +38,24 @@ Method = Callable[..., Any]
 
 
 def method_table(methods: Mapping[str, Method] | Sequence[Method]) -> dict[str, Method]:
-    """Normalise ``methods`` (a name -> callable mapping, or callables named by ``__name__``)."""
+    """Normalise ``methods`` to a name -> callable dict.
+
+    Parameters
+    ----------
+    methods : mapping name -> callable, or sequence of callables
+        Each ``f(left, right, *, ndisp, min_disp)`` returns a disparity map (or an object with a
+        ``.disparity``); a sequence is named by the callables' ``__name__``.
+
+    Returns
+    -------
+    dict name -> callable
+        In the given order.
+
+    Raises
+    ------
+    InputError
+        For an empty table, a non-callable entry or an unusable ``methods``.
+    """
     if isinstance(methods, Mapping):
         table = {str(k): v for k, v in methods.items()}
     else:
@@ -59,7 +76,22 @@ def _safe(name: str) -> str:
 
 
 def output_paths(scene: Scene, method: str, out: str | os.PathLike) -> dict[str, Path]:
-    """Where a scene x method run writes: ``<out>/<scene name>/<method>.pfm`` and ``<method>-error.png``."""
+    """Where a scene x method run writes.
+
+    Parameters
+    ----------
+    scene : Scene
+        The scene (its name gives the sub-folders, unsafe characters replaced by ``_``).
+    method : str
+        The method's name.
+    out : str or os.PathLike
+        The output folder.
+
+    Returns
+    -------
+    dict
+        ``disparity`` -> ``<out>/<scene name>/<method>.pfm``, ``error_map`` -> ``<method>-error.png``.
+    """
     d = Path(out).joinpath(*[_safe(p) for p in scene.name.split("/")])
     m = _safe(method)
     return {"disparity": d / f"{m}.pfm", "error_map": d / f"{m}-error.png"}
@@ -70,7 +102,24 @@ TABLE_FILES = ("results.csv", "results.json", "results.md")
 
 def check_outputs(scenes: Iterable[Scene], methods: Iterable[str], out: str | os.PathLike, *,
                   overwrite: bool = False) -> None:
-    """Refuse up front (before any matching) outputs that exist without ``overwrite``."""
+    """Refuse up front (before any matching) outputs that exist without ``overwrite``.
+
+    Parameters
+    ----------
+    scenes : iterable of Scene
+        The scenes to be evaluated.
+    methods : iterable of str
+        The method names.
+    out : str or os.PathLike
+        The output folder (created later if missing; its parent must exist).
+    overwrite : bool, default False
+        Allow replacing existing outputs.
+
+    Raises
+    ------
+    FormatError
+        When ``out`` is a file, its parent is missing, or a planned output exists without ``overwrite``.
+    """
     o = Path(out)
     if o.exists() and not o.is_dir():
         raise FormatError(f"output folder {str(o)!r} is a file")
@@ -114,8 +163,27 @@ def evaluate_scene(scene: Scene, methods: Mapping[str, Method] | Sequence[Method
                    overwrite: bool = False) -> list[dict]:
     """Run every method on one scene and evaluate it in every region of the scene (see module docstring).
 
-    With ``out``, writes each disparity (PFM) and a colourised error map (PNG, at the benchmark's threshold,
-    dimmed outside ``nonocc``) under ``out`` (folders created as needed)."""
+    Parameters
+    ----------
+    scene : Scene
+        The scene.
+    methods : mapping name -> callable, or sequence of callables
+        Each ``f(left, right, *, ndisp, min_disp)`` returns a disparity map (or an object with a
+        ``.disparity``); a sequence is named by the callables' ``__name__``.
+    thresholds : iterable of float, default DEFAULT_THRESHOLDS
+        Bad-pixel thresholds in pixels.
+    out : str or os.PathLike, optional
+        Write each disparity (PFM) and a colourised error map (PNG, at the benchmark's threshold, dimmed
+        outside ``nonocc``) under this folder (sub-folders created as needed).
+    overwrite : bool, default False
+        Replace existing outputs.
+
+    Returns
+    -------
+    list of dict
+        One row per method x region; a scene that cannot be read or a method that fails gives rows with
+        ``region = ""``, NaN values and the message in ``error`` (no exception).
+    """
     table = method_table(methods)
     ts = tuple(float(t) for t in thresholds)
     kind = scene.kind
@@ -160,7 +228,25 @@ def evaluate_scene(scene: Scene, methods: Mapping[str, Method] | Sequence[Method
 
 
 def select_scenes(scenes: Sequence[Scene], patterns: Iterable[str] | None) -> list[Scene]:
-    """Scenes whose name (or kind) matches any of the shell ``patterns`` (all when None/empty)."""
+    """Scenes whose name (or kind) matches any of the shell ``patterns``.
+
+    Parameters
+    ----------
+    scenes : sequence of Scene
+        Candidates.
+    patterns : iterable of str or None
+        Shell patterns (``fnmatch``; names also matched case-insensitively); None or empty keeps all.
+
+    Returns
+    -------
+    list of Scene
+        The matching scenes, in the given order.
+
+    Raises
+    ------
+    InputError
+        When no scene matches (the message lists some names).
+    """
     pats = [p for p in (patterns or []) if p]
     if not pats:
         return list(scenes)

@@ -33,7 +33,20 @@ def _columns(rows: Sequence[dict], first: Sequence[str] = FIRST) -> list[str]:
 
 
 def to_csv(rows: Sequence[dict], *, first: Sequence[str] = FIRST) -> str:
-    """The long rows as CSV text (header line first; columns ``first`` that occur, then the others)."""
+    """The long rows as CSV text.
+
+    Parameters
+    ----------
+    rows : sequence of dict
+        Rows of :func:`stereo.evaluate.evaluate_dataset`.
+    first : sequence of str, default FIRST
+        Columns that come first when they occur; the others follow in order of appearance, ``error`` last.
+
+    Returns
+    -------
+    str
+        CSV with a header line; floats with 6 significant digits.
+    """
     buf = io.StringIO()
     cols = _columns(rows, first)
     w = csv.DictWriter(buf, fieldnames=cols, lineterminator="\n", extrasaction="ignore")
@@ -50,11 +63,33 @@ def _finite(v):
 
 
 def to_json(rows: Sequence[dict]) -> str:
-    """The long rows as a JSON list of objects (non-finite numbers as null)."""
+    """The long rows as a JSON list of objects.
+
+    Parameters
+    ----------
+    rows : sequence of dict
+        Rows of :func:`stereo.evaluate.evaluate_dataset`.
+
+    Returns
+    -------
+    str
+        Indented JSON; non-finite numbers as ``null``.
+    """
     return json.dumps([{k: _finite(v) for k, v in r.items()} for r in rows], indent=1)
 
 
 def regions_of(rows: Iterable[dict]) -> list[str]:
+    """The regions that occur in ``rows``, in order of first appearance.
+
+    Parameters
+    ----------
+    rows : iterable of dict
+        Result rows (rows with an empty region are skipped).
+
+    Returns
+    -------
+    list of str
+    """
     out: list[str] = []
     for r in rows:
         if r.get("region") and r["region"] not in out:
@@ -68,7 +103,22 @@ def _mean(vals):
 
 
 def wide_rows(rows: Sequence[dict], *, means: bool = True) -> tuple[list[str], list[list]]:
-    """(header, lines) of the wide table (see module docstring); values are numbers or error strings."""
+    """The wide table (see module docstring).
+
+    Parameters
+    ----------
+    rows : sequence of dict
+        Rows of :func:`stereo.evaluate.evaluate_dataset`.
+    means : bool, default True
+        Add per-method ``mean (n)`` lines after each dataset with more than one scene.
+
+    Returns
+    -------
+    header : list of str
+        ``dataset, scene, method, metric, <regions...>, time_s``.
+    lines : list of list
+        Values are numbers, or ``"error"`` strings for a failed scene x method.
+    """
     regions = regions_of(rows)
     header = ["dataset", "scene", "method", "metric", *regions, "time_s"]
     groups: dict[tuple, dict] = {}
@@ -114,7 +164,22 @@ def _fmt(v, col) -> str:
 
 
 def format_table(rows: Sequence[dict], *, markdown: bool = False, means: bool = True) -> str:
-    """The wide table as aligned text (or a Markdown table), followed by one line per error."""
+    """The wide table as aligned text (or a Markdown table), followed by one line per error.
+
+    Parameters
+    ----------
+    rows : sequence of dict
+        Rows of :func:`stereo.evaluate.evaluate_dataset`.
+    markdown : bool, default False
+        Markdown table instead of aligned text.
+    means : bool, default True
+        As for :func:`wide_rows`.
+
+    Returns
+    -------
+    str
+        The table, newline-terminated; NaN shown as ``-``.
+    """
     header, lines = wide_rows(rows, means=means)
     cells = [[_fmt(v, header[i]) for i, v in enumerate(ln)] for ln in lines]
     if markdown:
@@ -134,7 +199,17 @@ def format_table(rows: Sequence[dict], *, markdown: bool = False, means: bool = 
 
 
 def errors_of(rows: Iterable[dict]) -> list[tuple[str, str, str]]:
-    """(scene, method, message) of every failed scene x method."""
+    """Every failed scene x method, once.
+
+    Parameters
+    ----------
+    rows : iterable of dict
+        Result rows.
+
+    Returns
+    -------
+    list of (scene, method, message)
+    """
     seen, out = set(), []
     for r in rows:
         if r.get("error"):
@@ -146,7 +221,20 @@ def errors_of(rows: Iterable[dict]) -> list[tuple[str, str, str]]:
 
 
 def metrics_table(per_region: dict[str, dict], *, fmt: str = "table") -> str:
-    """One map's metrics (``evaluate_regions`` output) as a table: one line per region."""
+    """One map's metrics as a table: one line per region.
+
+    Parameters
+    ----------
+    per_region : dict name -> dict
+        :func:`stereo.evaluate.evaluate_regions` output.
+    fmt : {"table", "csv", "json"}, default "table"
+        Aligned text, CSV or JSON.
+
+    Returns
+    -------
+    str
+        The table.
+    """
     rows = [{"region": rg, **m} for rg, m in per_region.items()]
     if fmt == "csv":
         return to_csv(rows, first=("region",))
@@ -161,7 +249,23 @@ def metrics_table(per_region: dict[str, dict], *, fmt: str = "table") -> str:
 
 
 def write_tables(rows: Sequence[dict], out: str | os.PathLike, *, overwrite: bool = False) -> list[Path]:
-    """Write ``results.csv`` (long), ``results.json`` (long) and ``results.md`` (wide) into ``out``."""
+    """Write ``results.csv`` (long), ``results.json`` (long) and ``results.md`` (wide) into ``out``, each
+    atomically.
+
+    Parameters
+    ----------
+    rows : sequence of dict
+        Rows of :func:`stereo.evaluate.evaluate_dataset`.
+    out : str or os.PathLike
+        An existing folder.
+    overwrite : bool, default False
+        Replace existing tables.
+
+    Returns
+    -------
+    list of pathlib.Path
+        The three paths written.
+    """
     from ..io import atomic_path
 
     written = []
