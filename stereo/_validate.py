@@ -198,7 +198,13 @@ def check_volume(volume: Any, name: str = "cost volume") -> np.ndarray:
 
 
 def available_memory() -> int:
-    """Bytes of memory this process can reasonably use (MemAvailable, else 80 % of physical)."""
+    """Bytes of memory this process can reasonably use, read now.
+
+    Returns
+    -------
+    int
+        ``MemAvailable`` of ``/proc/meminfo``, else 80 % of the physical memory, else 8 GiB.
+    """
     return _read_available_memory()
 
 

@@ -59,8 +59,30 @@ def _finish(raw: np.ndarray, md: int, fill: bool) -> np.ndarray:
 
 
 def opencv_sgbm(left: Any, right: Any, *, ndisp: int, min_disp: int = 0, fill: bool = False) -> np.ndarray:
-    """Disparity of a rectified pair by OpenCV StereoSGBM, MODE_HH, with the parameters of the module
-    docstring: float32 (H, W), NaN = invalid (or dense with ``fill``)."""
+    """Disparity of a rectified pair by OpenCV StereoSGBM, MODE_HH, with the parameters of the module docstring.
+
+    Parameters
+    ----------
+    left, right : (H, W) or (H, W, 3) array
+        The rectified pair in [0, 255] (matched as 8-bit luma).
+    ndisp : int
+        Disparities searched; rounded up to a multiple of 16 for OpenCV (``min_disp`` plus that must stay
+        below the width).
+    min_disp : int, default 0
+        Smallest disparity.
+    fill : bool, default False
+        Make the map dense with :func:`stereo.refine.fill_holes` (``mode="background"``).
+
+    Returns
+    -------
+    (H, W) float32
+        Disparity in pixels (OpenCV's 1/16 steps), NaN = invalid (none with ``fill`` when any pixel is valid).
+
+    Raises
+    ------
+    InputError
+        For a bad pair or range.
+    """
     import cv2
 
     g_l, g_r, md, num = _prepare(left, right, ndisp, min_disp)
@@ -70,8 +92,29 @@ def opencv_sgbm(left: Any, right: Any, *, ndisp: int, min_disp: int = 0, fill: b
 
 
 def opencv_bm(left: Any, right: Any, *, ndisp: int, min_disp: int = 0, fill: bool = False) -> np.ndarray:
-    """Disparity of a rectified pair by OpenCV StereoBM with the parameters of the module docstring:
-    float32 (H, W), NaN = invalid (or dense with ``fill``)."""
+    """Disparity of a rectified pair by OpenCV StereoBM with the parameters of the module docstring.
+
+    Parameters
+    ----------
+    left, right : (H, W) or (H, W, 3) array
+        The rectified pair in [0, 255] (matched as 8-bit luma), at least 9x9 pixels.
+    ndisp : int
+        Disparities searched; rounded up to a multiple of 16 for OpenCV.
+    min_disp : int, default 0
+        Smallest disparity.
+    fill : bool, default False
+        Make the map dense with :func:`stereo.refine.fill_holes`.
+
+    Returns
+    -------
+    (H, W) float32
+        Disparity in pixels, NaN = invalid.
+
+    Raises
+    ------
+    InputError
+        For a bad pair or range, or images smaller than the block.
+    """
     import cv2
 
     g_l, g_r, md, num = _prepare(left, right, ndisp, min_disp)
@@ -95,10 +138,29 @@ BASELINES: dict[str, Callable[..., np.ndarray]] = {"opencv-sgbm": opencv_sgbm, "
 
 
 def get_method(name: str, *, fill: bool = False, **options) -> Callable[..., np.ndarray]:
-    """A matcher ``f(left, right, *, ndisp, min_disp) -> float32 disparity`` for :func:`stereo.evaluate
-    .evaluate_dataset`: an OpenCV baseline (:data:`BASELINES`, no options) or one of our presets
-    (``stereo.pipelines.match.PRESETS``: ``fast``, ``default``, ``quality`` ...) with ``options`` passed to
-    :func:`stereo.pipelines.match.match` (``cost=``, ``optimizer=``, ...)."""
+    """A matcher for :func:`stereo.evaluate.evaluate_dataset`.
+
+    Parameters
+    ----------
+    name : str
+        An OpenCV baseline (:data:`BASELINES`: ``opencv-sgbm``, ``opencv-bm``) or one of our presets
+        (``stereo.pipelines.match.PRESETS``: ``fast``, ``default``, ``quality`` ...); case-insensitive.
+    fill : bool, default False
+        Dense output (background hole filling, the same for every method).
+    **options
+        Keywords of :func:`stereo.pipelines.match.match` (``cost=``, ``optimizer=``, ...); presets only.
+
+    Returns
+    -------
+    callable
+        ``f(left, right, *, ndisp, min_disp=0) -> (H, W) float32 disparity`` (NaN = invalid), named
+        ``name.lower()``.
+
+    Raises
+    ------
+    InputError
+        For an unknown name (listing the valid ones) or options given to a baseline.
+    """
     if not isinstance(name, str):
         raise InputError(f"method name must be a string, got {name!r}")
     key = name.lower()

@@ -140,7 +140,27 @@ def _array_frames(depths, cameras, colors) -> list[Frame]:
 
 def load_frames(depths=None, cameras=None, *, rgbd=None, images=None, colors=None, depth_scale: float | None = None,
                 step: int = 1, start: int = 0, max_frames: int | None = None) -> list[Frame]:
-    """The frames :func:`fuse` would integrate (same arguments)."""
+    """The frames :func:`fuse` would integrate (same arguments as :func:`fuse`).
+
+    Parameters
+    ----------
+    depths, cameras, rgbd, images, colors, depth_scale
+        As for :func:`fuse`.
+    step, start, max_frames : int
+        Frame selection (every ``step``-th from ``start``, at most ``max_frames``).
+
+    Returns
+    -------
+    list of Frame
+        Name, camera and lazy loaders of depth (and colour) of each frame, in order.
+
+    Raises
+    ------
+    InputError
+        For both or neither of ``rgbd`` and ``depths``/``cameras``, a bad selection, or no frame left.
+    FormatError
+        For unreadable folders or camera files.
+    """
     if rgbd is not None:
         if depths is not None or cameras is not None:
             raise InputError("give either rgbd or depths with cameras, not both")
@@ -165,7 +185,25 @@ def load_frames(depths=None, cameras=None, *, rgbd=None, images=None, colors=Non
 
 
 def default_voxel_size(depth: np.ndarray, camera: Camera) -> float:
-    """Three times the median pixel footprint ``z / f`` of a depth map (finer voxels leave holes)."""
+    """Three times the median pixel footprint ``z / f`` of a depth map (finer voxels leave holes).
+
+    Parameters
+    ----------
+    depth : (H, W) float array
+        Camera-frame z (world units); NaN and values <= 0 are ignored.
+    camera : Camera
+        Its camera (``f`` = the mean of the two focal lengths).
+
+    Returns
+    -------
+    float
+        Voxel edge in world units.
+
+    Raises
+    ------
+    InputError
+        When the map has no valid depth.
+    """
     d = depth[np.isfinite(depth) & (depth > 0)]
     if d.size == 0:
         raise InputError(f"depth map {camera.name!r} has no valid depth; cannot choose a voxel size")
@@ -279,13 +317,45 @@ def fuse(depths=None, cameras=None, *, rgbd=None, images=None, colors=None, voxe
 
 
 def render(volume: TSDFVolume, camera: Camera, **kwargs) -> np.ndarray:
-    """Ray-cast ``volume`` into a depth map for ``camera`` (see :meth:`TSDFVolume.raycast`)."""
+    """Ray-cast a fused volume into a depth map (see :meth:`~stereo.fusion.tsdf.TSDFVolume.raycast`).
+
+    Parameters
+    ----------
+    volume : TSDFVolume
+        The fused volume (e.g. ``FuseResult.volume``).
+    camera : Camera
+        The view to render.
+    **kwargs
+        ``near``, ``far``, ``step``, ``min_weight`` of :meth:`~stereo.fusion.tsdf.TSDFVolume.raycast`.
+
+    Returns
+    -------
+    (camera.height, camera.width) float32
+        Camera-frame z of the surface, NaN where no surface is hit.
+    """
     return volume.raycast(camera, **kwargs)
 
 
 def read_render_camera(path, *, like: Camera) -> Camera:
-    """The camera to render for ``--render``: a 4x4 camera-to-world text file (7-Scenes ``.pose.txt``)
-    with the intrinsics and size of ``like``, or a camera file (first camera of cameras.json / par / COLMAP)."""
+    """The camera to render for ``--render``.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        A 4x4 camera-to-world text file (7-Scenes ``.pose.txt``: 16 numbers), or a camera file (its first
+        camera: cameras.json / ``*_par.txt`` / COLMAP).
+    like : Camera
+        Gives the intrinsics and size for a pose file.
+
+    Returns
+    -------
+    Camera
+
+    Raises
+    ------
+    FormatError
+        For a missing or unreadable file, or a camera file without cameras.
+    """
     from ..io.cameras import read_cameras
     from ..io.rgbd import read_pose_file
 

@@ -168,6 +168,7 @@ class MatchPlan:
 
     @property
     def shape(self) -> tuple[int, int]:
+        """``(H, W)`` of the images (tuple of int)."""
         return self.left.shape[:2]
 
 
@@ -275,14 +276,27 @@ def _load(img):
 
 def plan_match(left, right, *, ndisp: int | None = None, min_disp: int | None = None, preset: str = "default",
                calib: Any = None, **overrides: Any) -> MatchPlan:
-    """Check every input of :func:`match` once and resolve the preset (same arguments, without
-    ``progress``). Raises :class:`~stereo.errors.InputError` naming the first bad one.
+    """Check every input of :func:`match` once and resolve the preset.
+
+    Parameters
+    ----------
+    left, right, ndisp, min_disp, preset, calib, **overrides
+        As for :func:`match` (without ``progress``). Images may be paths; ``calib`` may be a calib.txt path
+        (its ``ndisp`` is used when ``ndisp`` is None).
 
     Returns
     -------
     MatchPlan
         The checked images and settings; the range is set when given or taken from ``calib`` (else
         :func:`plan_range` estimates it).
+
+    Raises
+    ------
+    InputError
+        Naming the first bad input (unknown keyword, choice, value out of range, image sizes that disagree
+        with each other or with ``calib``).
+    ResourceError
+        When a given range would not fit in memory.
     """
     base = dict(check_choice(preset, "preset", PRESETS))
     given = {k: v for k, v in overrides.items() if k in PRESETS[preset.lower()] and v is not None}
@@ -367,8 +381,24 @@ def _set_range(plan: MatchPlan, min_disp, ndisp) -> None:
 # ------------------------------------------------------------------------------------------- the steps
 
 def plan_range(plan: MatchPlan) -> MatchPlan:
-    """Step 1: the disparity range, estimated from the images (:func:`estimate_disparity_range`) when the
-    plan has none; a ``min_disp`` given alone is kept."""
+    """Step 1: the disparity range, estimated from the images (:func:`estimate_disparity_range`) when the plan
+    has none; a ``min_disp`` given alone is kept.
+
+    Parameters
+    ----------
+    plan : MatchPlan
+        From :func:`plan_match`; updated in place.
+
+    Returns
+    -------
+    MatchPlan
+        ``plan``, with ``min_disp`` and ``ndisp`` set.
+
+    Raises
+    ------
+    ResourceError
+        When the range would not fit in memory.
+    """
     if plan.ndisp is None:
         est_min, nd = estimate_disparity_range(plan.left, plan.right)
         _set_range(plan, est_min if plan.min_disp is None else plan.min_disp, nd)
@@ -376,7 +406,19 @@ def plan_range(plan: MatchPlan) -> MatchPlan:
 
 
 def cost_volume(plan: MatchPlan) -> np.ndarray:
-    """Step 2: the ``(H, W, ndisp)`` cost volume of the plan's cost (then its cost filter)."""
+    """Step 2: the cost volume of the plan's cost (then its cost filter).
+
+    Parameters
+    ----------
+    plan : MatchPlan
+        A plan with its range set (:func:`plan_range`).
+
+    Returns
+    -------
+    (H, W, ndisp) array
+        uint8 or float32 by cost (:data:`stereo.costs.COSTS`), lower = better; float32 after the guided
+        cost filter.
+    """
     from ..costs import build_volume
 
     o = plan.options

@@ -58,7 +58,15 @@ class SweepResult:
     timings: dict[str, float] = field(default_factory=dict)
 
     def points(self) -> tuple[np.ndarray, np.ndarray | None]:
-        """World points ``(N, 3)`` of the valid pixels and their colours ``(N, 3)`` uint8 (or None)."""
+        """Back-projected valid pixels of the depth map.
+
+        Returns
+        -------
+        points : (N, 3) float64
+            World coordinates of the pixels with a finite depth, in row-major order.
+        colors : (N, 3) uint8 or None
+            Their colours in the reference image (grey replicated), None without an image.
+        """
         X = self.camera.backproject(self.depth)
         ok = np.isfinite(self.depth)
         cols = None
@@ -68,7 +76,20 @@ class SweepResult:
         return X[ok], cols
 
     def disparity(self, focal: float, baseline: float) -> np.ndarray:
-        """Disparity-equivalent ``focal * baseline / depth`` (NaN where invalid)."""
+        """Disparity-equivalent of the depth map, ``focal * baseline / depth``.
+
+        Parameters
+        ----------
+        focal : float
+            Focal length in pixels.
+        baseline : float
+            Baseline in the units of the depth.
+
+        Returns
+        -------
+        (H, W) float32
+            NaN where the depth is invalid.
+        """
         with np.errstate(divide="ignore", invalid="ignore"):
             return (float(focal) * float(baseline) / self.depth).astype(np.float32)
 
@@ -161,9 +182,32 @@ class _Views:
 
 
 def load_views(images, cameras, *, scale: float = 1.0) -> tuple[dict[str, Camera], "_Views"]:
-    """Check images against cameras (both ways); returns the (scaled) cameras and a lazy image accessor.
+    """Check images against cameras (both ways) and give lazy access to the images.
 
-    ``scale`` resizes every image (``cv2.INTER_AREA`` when shrinking) and its camera (``Camera.scaled``).
+    Parameters
+    ----------
+    images : str, os.PathLike or mapping name -> image
+        A folder with the images named in the camera set, or a mapping of arrays or paths with the cameras'
+        names.
+    cameras : str, os.PathLike or mapping name -> Camera
+        A camera file (:func:`stereo.io.cameras.read_cameras`) or the cameras.
+    scale : float, default 1
+        Resize every image (``cv2.INTER_AREA`` when shrinking) and its camera (``Camera.scaled``), in
+        (0, 4].
+
+    Returns
+    -------
+    cameras : dict name -> Camera
+        The (scaled) cameras.
+    views : _Views
+        Lazy accessor: ``views.get(name)`` gives the (undistorted, scaled) float32 image.
+
+    Raises
+    ------
+    InputError
+        For views without image or images without camera, or a bad scale.
+    FormatError
+        For missing folders or image files.
     """
     scale = check_float(scale, "scale", minimum=0.0, strict_min=True, maximum=4.0)
     cams = _as_cameras(cameras)
@@ -188,9 +232,27 @@ def _check_range(depth_range) -> tuple[float, float]:
 
 
 def bbox_depth_range(camera: Camera, bbox, *, margin: float = 0.05) -> tuple[float, float]:
-    """Depth range of an axis-aligned world box ``((x0, y0, z0), (x1, y1, z1))`` seen from ``camera``.
+    """Depth range of an axis-aligned world box seen from ``camera``: the depths of its 8 corners, widened by
+    ``margin``; the near end is kept in front of the camera.
 
-    The depths of its 8 corners, widened by ``margin`` (relative); the near end is kept in front of the camera.
+    Parameters
+    ----------
+    camera : Camera
+        The reference view.
+    bbox : ((x0, y0, z0), (x1, y1, z1))
+        The box, finite, min < max on every axis.
+    margin : float, default 0.05
+        Relative widening of both ends.
+
+    Returns
+    -------
+    near, far : float
+        Camera-frame depths, ``0 < near < far``.
+
+    Raises
+    ------
+    InputError
+        For a bad box or a box entirely behind the camera.
     """
     try:
         lo, hi = (np.asarray(b, dtype=np.float64).reshape(3) for b in bbox)
@@ -208,8 +270,28 @@ def bbox_depth_range(camera: Camera, bbox, *, margin: float = 0.05) -> tuple[flo
 
 
 def resolve_depth_range(camera: Camera, *, depth_range=None, bbox=None) -> tuple[float, float]:
-    """The depth range: ``depth_range`` if given, else the camera's ``extra["depth_range"]`` (COLMAP / VGG
-    3D points seen by the view, or the JSON file), else the range of ``bbox``."""
+    """The depth range of a reference view: ``depth_range`` if given, else the camera's
+    ``extra["depth_range"]`` (COLMAP / VGG 3D points seen by the view, or the JSON file), else the range of
+    ``bbox``.
+
+    Parameters
+    ----------
+    camera : Camera
+        The reference view.
+    depth_range : (near, far), optional
+        Explicit range, ``0 < near < far``.
+    bbox : ((x0, y0, z0), (x1, y1, z1)), optional
+        Scene box (:func:`bbox_depth_range`).
+
+    Returns
+    -------
+    near, far : float
+
+    Raises
+    ------
+    InputError
+        For a bad range or box, or when none of the three is available.
+    """
     if depth_range is not None:
         return _check_range(depth_range)
     if camera.extra and camera.extra.get("depth_range") is not None:
@@ -226,10 +308,25 @@ def select_sources(cameras: Mapping[str, Camera], ref: str, count: int, *, depth
                    min_angle: float = 1.0, max_angle: float = 45.0) -> list[str]:
     """The ``count`` cameras nearest to ``ref`` (centre distance) with a sufficient baseline.
 
-    With ``depth`` (a typical scene depth of the reference), a candidate must see the scene point on the
-    reference's principal ray at that depth, in front of it and inside its image, under a triangulation
-    angle between ``min_angle`` and ``max_angle`` degrees. Without ``depth`` only coincident centres are
-    excluded.
+    Parameters
+    ----------
+    cameras : mapping name -> Camera
+        The camera set.
+    ref : str
+        Name of the reference view.
+    count : int
+        Number of sources wanted.
+    depth : float, optional
+        A typical scene depth of the reference: a candidate must then see the point on the reference's
+        principal ray at that depth, in front of it and inside its image, under a triangulation angle between
+        ``min_angle`` and ``max_angle``. Without it only coincident centres are excluded.
+    min_angle, max_angle : float, default 1, 45
+        Triangulation angle bounds in degrees (with ``depth``).
+
+    Returns
+    -------
+    list of str
+        At most ``count`` names, nearest first.
     """
     rc = cameras[ref]
     C0 = rc.center
