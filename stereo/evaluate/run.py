@@ -278,6 +278,8 @@ def evaluate_dataset(root: str | os.PathLike | Sequence[Scene], methods: Mapping
     out : path, optional
         Folder for the disparities, error maps and ``results.csv/json/md`` (refused up front if any exists,
         unless ``overwrite``).
+    overwrite : bool, default False
+        Replace existing outputs under ``out``.
     callback : callable, optional
         ``callback(scene, rows)`` after each scene.
     progress : callable, optional
