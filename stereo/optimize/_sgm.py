@@ -425,20 +425,8 @@ def sgm_disparities(volume: Any, *, paths: int = 8, p1: int | None = None, p2: i
     volume : (H, W, D) array
         Cost volume, lower = better (uint8, uint16 or float32 kept, other numeric dtypes converted to
         float32; float costs must be finite).
-    paths : {4, 8, 16}, default 8
-        Path directions (module docstring).
-    p1, p2 : int, optional
-        Penalties for a disparity change of 1 and of more than 1, in the units of the 8-bit costs the kernel
-        sees; None = derived from the cost range (:func:`default_penalties`). ``p2`` is raised to ``p1`` if
-        smaller; ``paths * (Cmax + P2)`` must stay below 65536.
-    guide : (H, W) or (H, W, 3) array, optional
-        Image in [0, 255] (rounded to 8-bit luma) that adapts P2 to its gradient along each path; None =
-        constant P2.
-    p2_gamma : float, default P2_GAMMA
-        Guide intensity difference that halves P2 (only with ``guide``).
-    cost_scale : float, optional
-        Quantisation of non-uint8 volumes, ``q = clip(round(C * cost_scale), 0, 255)``; None = map
-        [min, max] onto [0, 255].
+    paths, p1, p2, guide, p2_gamma, cost_scale
+        As for :func:`sgm`.
     uniqueness : float, default 0
         Percent in [0, 100]: keep a label only when the runner-up outside ``k*-1 .. k*+1`` is more than
         ``uniqueness`` % worse (module docstring); 0 disables the test.
