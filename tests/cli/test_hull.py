@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import re
+
 import imageio.v3 as iio
 import numpy as np
 import pytest
@@ -39,7 +41,7 @@ def test_hull_sphere(views, tmp_path, how):
     out = tmp_path / "hull.ply"
     r = _run("--cameras", views / "cameras.json", "--images", views / "img", "-o", out, "--resolution", 40, *extra)
     assert r.exit_code == 0, r.output
-    assert "IoU" in r.output
+    assert "IoU" in r.output and re.search(r"mean [\d.]+ \([\d.]+ s\)", r.output), r.output
     m = read_ply(out)
     rad = np.linalg.norm(m.points, axis=1)
     assert rad.min() > 0.5 - 0.04 and np.median(rad) < 0.56
@@ -48,7 +50,8 @@ def test_hull_sphere(views, tmp_path, how):
 def test_hull_carve_and_bad_inputs(views, tmp_path):
     r = _run("--cameras", views / "cameras.json", "--images", views / "img", "-o", tmp_path / "c.ply",
              "--resolution", 24, "--carve")
-    assert r.exit_code == 0, r.output and "carving" in r.output
+    assert r.exit_code == 0, r.output
+    assert re.search(r"space carving removed \d+ voxels in \d+ passes .*; [\d.]+ s\)", r.output), r.output
     r = _run("--cameras", views / "cameras.json", "--images", views / "img", "-o", tmp_path / "e.ply",
              "--threshold", 250)
     assert r.exit_code == 1 and "empty" in r.output
