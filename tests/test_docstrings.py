@@ -119,6 +119,12 @@ def test_the_walk_finds_the_public_api():
     assert len(names) > 150
 
 
+def test_public_properties_have_docstrings():
+    bare = [f"{q}.{n}" for q, obj in _public_objects() if inspect.isclass(obj) for n, m in vars(obj).items()
+            if isinstance(m, property) and not n.startswith("_") and not (m.__doc__ or "").strip()]
+    assert not bare, f"properties without a docstring: {', '.join(bare)}"
+
+
 def test_the_checks_catch_missing_sections():
     def bare(a, *, b=1):
         """Does something."""
