@@ -82,7 +82,18 @@ class Board:
 
 
 def parse_board(text: str) -> tuple[int, int]:
-    """``"9x6"`` -> ``(9, 6)``; an :class:`~stereo.errors.InputError` naming ``--board`` otherwise."""
+    """Parse a board size.
+
+    Parameters
+    ----------
+    text : str
+        ``COLSxROWS``, e.g. ``"9x6"``.
+
+    Returns
+    -------
+    (int, int)
+        ``(cols, rows)``; an :class:`~stereo.errors.InputError` for anything else.
+    """
     try:
         a, b = str(text).lower().replace(" ", "").split("x")
         c, r = int(a), int(b)
@@ -94,7 +105,18 @@ def parse_board(text: str) -> tuple[int, int]:
 
 
 def board_points(board: Board) -> np.ndarray:
-    """3-D corner positions ``(N, 3)`` float32 on the board plane ``z = 0``, in OpenCV's detection order."""
+    """3-D corner positions on the board plane ``z = 0``, in OpenCV's detection order.
+
+    Parameters
+    ----------
+    board : Board
+        The target.
+
+    Returns
+    -------
+    numpy.ndarray
+        ``(N, 3)`` float32, in the units of ``board.square``.
+    """
     if board.kind == "charuco":
         return np.asarray(board._charuco().getChessboardCorners(), dtype=np.float32).reshape(-1, 3)
     g = np.zeros((board.rows * board.cols, 3), np.float32)
@@ -166,7 +188,18 @@ class CalibrationResult:
     timings: dict = field(default_factory=dict)
 
     def worst_views(self, count: int = 3) -> list[tuple[str, float]]:
-        """The ``count`` views with the largest reprojection error (max of left and right), worst first."""
+        """The views with the largest reprojection error (max of left and right), worst first.
+
+        Parameters
+        ----------
+        count : int
+            How many views.
+
+        Returns
+        -------
+        list of (str, float)
+            ``(view name, RMS error in pixels)``.
+        """
         e = self.view_errors.max(axis=1)
         order = np.argsort(-e)[:count]
         return [(self.views[i], float(e[i])) for i in order]

@@ -100,7 +100,13 @@ class Rectification:
         return out[0], out[1]
 
     def valid_masks(self) -> tuple[np.ndarray, np.ndarray]:
-        """``(H', W')`` bool masks of the rectified pixels that come from inside the original images."""
+        """The rectified pixels that come from inside the original images.
+
+        Returns
+        -------
+        (numpy.ndarray, numpy.ndarray)
+            ``(H', W')`` bool masks of the left and right rectified images.
+        """
         out = []
         w, h = self.original_size
         for mx, my in (self.map1, self.map2):
@@ -108,7 +114,18 @@ class Rectification:
         return out[0], out[1]
 
     def left_to_rectified(self, u, v) -> tuple[np.ndarray, np.ndarray]:
-        """Rectified position ``(u', v')`` of original left pixels ``(u, v)`` (arrays of any one shape)."""
+        """Rectified position of original left pixels.
+
+        Parameters
+        ----------
+        u, v : numpy.ndarray
+            Columns and rows of original left pixels (arrays of one shape).
+
+        Returns
+        -------
+        (numpy.ndarray, numpy.ndarray)
+            ``(u', v')`` float64 of that shape in the rectified left image.
+        """
         import cv2
 
         u = np.asarray(u, dtype=np.float64)
@@ -441,8 +458,19 @@ def rectify_uncalibrated(left, right, *, ratio: float = 0.75, threshold: float =
 
 
 def identity_rectification(size: tuple[int, int]) -> Rectification:
-    """The do-nothing rectification of an already rectified pair of ``size = (width, height)`` (so that
-    :func:`refine_rows` can correct its rows)."""
+    """The do-nothing rectification of an already rectified pair (so that :func:`refine_rows` can correct
+    its rows).
+
+    Parameters
+    ----------
+    size : (int, int)
+        ``(width, height)`` of the pair.
+
+    Returns
+    -------
+    Rectification
+        ``method="identity"``: maps that copy the images.
+    """
     w, h = int(size[0]), int(size[1])
     v, u = np.mgrid[0:h, 0:w].astype(np.float32)
     return Rectification(method="identity", size=(w, h), original_size=(w, h), map1=(u, v), map2=(u.copy(), v.copy()),

@@ -156,7 +156,17 @@ class Rig:
         return float(self.K1[0, 0])
 
     def is_rectified(self, *, tol: float = 1e-6) -> bool:
-        """True for a distortion-free rig with ``R = I``, ``T`` along -x and matching rows of both cameras."""
+        """Whether the rig is rectified: no distortion, ``R = I``, ``T`` along -x, equal focal lengths and rows.
+
+        Parameters
+        ----------
+        tol : float
+            Tolerance (absolute for distortion, rotation and skew; relative for the rest).
+
+        Returns
+        -------
+        bool
+        """
         s = self.baseline
         return bool(np.abs(self.D1).max() <= tol and np.abs(self.D2).max() <= tol
                     and np.abs(self.R - np.eye(3)).max() <= tol
@@ -172,7 +182,14 @@ class Rig:
         return float(self.K2[0, 2] - self.K1[0, 2])
 
     def disparity_to_depth_matrix(self) -> np.ndarray:
-        """``Q`` (4x4): the stored one, else the one of a rectified rig; an error for an unrectified rig."""
+        """The disparity-to-depth matrix of the rig.
+
+        Returns
+        -------
+        numpy.ndarray
+            ``Q`` (4, 4): the stored one, else the one of a rectified rig (:func:`rectified_q`); an
+            :class:`~stereo.errors.InputError` for an unrectified rig without ``Q``.
+        """
         if self.Q is not None:
             return self.Q
         if not self.is_rectified(tol=1e-6):
@@ -182,13 +199,36 @@ class Rig:
                            self.baseline)
 
     def check_size(self, width: int, height: int, what: str = "images") -> None:
-        """Raise :class:`~stereo.errors.InputError` when ``(width, height)`` is not the rig's image size."""
+        """Refuse images of another size than the rig's.
+
+        Parameters
+        ----------
+        width, height : int
+            Size of the images.
+        what : str
+            Their name in the message.
+
+        Raises
+        ------
+        InputError
+            When ``(width, height)`` is not ``image_size``.
+        """
         if (int(width), int(height)) != self.image_size:
             raise InputError(f"the rig is calibrated for {self.width}x{self.height} images, but the {what} are "
                              f"{int(width)}x{int(height)}")
 
     def scaled(self, factor: float) -> "Rig":
-        """The rig of both images resized by ``factor`` (pixel centres kept consistent; ``Q`` recomputed)."""
+        """The rig of both images resized by ``factor`` (pixel centres kept consistent; ``Q`` recomputed).
+
+        Parameters
+        ----------
+        factor : float
+            Resize factor (> 0).
+
+        Returns
+        -------
+        Rig
+        """
         def sk(K):
             S = np.diag([factor, factor, 1.0])
             K2 = S @ K
@@ -204,8 +244,20 @@ class Rig:
 
     @classmethod
     def from_calib(cls, calib, *, units: float = 1.0) -> "Rig":
-        """The rectified rig of a Middlebury 2014 :class:`stereo.io.calib.Calib` (baseline in millimetres
-        times ``units``; ``width``/``height`` required)."""
+        """The rectified rig of a Middlebury 2014 calibration.
+
+        Parameters
+        ----------
+        calib : stereo.io.calib.Calib
+            With ``width`` and ``height``.
+        units : float
+            Factor on the baseline (millimetres in the file; 0.001 for metres).
+
+        Returns
+        -------
+        Rig
+            ``R = I``, ``T = (-baseline, 0, 0)``, ``Q`` set; ``extra`` holds ``ndisp``, ``dyavg`` ... when given.
+        """
         if calib.width is None or calib.height is None:
             raise InputError("calib.txt has no width/height: the rig needs the image size")
         K1 = np.asarray(calib.cam0, dtype=np.float64)

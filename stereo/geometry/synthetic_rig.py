@@ -15,7 +15,18 @@ __all__ = ["example_rig", "board_poses", "project_board", "render_board_views", 
 
 
 def rotation(rx: float, ry: float, rz: float) -> np.ndarray:
-    """Rotation matrix ``(3, 3)`` of the rotation vector ``(rx, ry, rz)`` (radians; Rodrigues)."""
+    """Rotation matrix of a rotation vector (Rodrigues).
+
+    Parameters
+    ----------
+    rx, ry, rz : float
+        The rotation vector, radians.
+
+    Returns
+    -------
+    numpy.ndarray
+        ``(3, 3)`` float64.
+    """
     import cv2
 
     return cv2.Rodrigues(np.array([rx, ry, rz], dtype=np.float64))[0]
@@ -23,7 +34,19 @@ def rotation(rx: float, ry: float, rz: float) -> np.ndarray:
 
 def example_rig(width: int = 640, height: int = 480, *, baseline: float = 0.1) -> Rig:
     """A plausible unrectified rig: two slightly different lenses with radial/tangential distortion, the
-    right camera turned by about a degree and offset a little off the x axis (metres)."""
+    right camera turned by about a degree and offset a little off the x axis (metres).
+
+    Parameters
+    ----------
+    width, height : int
+        Image size.
+    baseline : float
+        Distance between the cameras (metres).
+
+    Returns
+    -------
+    Rig
+    """
     K1 = np.array([[600.0, 0, width / 2 + 2.0], [0, 602.0, height / 2 - 2.0], [0, 0, 1]])
     K2 = np.array([[606.0, 0, width / 2 - 4.0], [0, 607.5, height / 2 + 3.0], [0, 0, 1]])
     D1 = np.array([-0.12, 0.06, 0.0008, -0.0005, 0.0])
@@ -34,7 +57,28 @@ def example_rig(width: int = 640, height: int = 480, *, baseline: float = 0.1) -
 
 def board_poses(rig: Rig, board, count: int = 15, *, seed: int = 0, margin: float = 15.0,
                 distance: tuple[float, float] = (0.4, 0.8)) -> list[tuple[np.ndarray, np.ndarray]]:
-    """``count`` random board poses ``(R, t)`` (board -> left camera) with every corner inside both images."""
+    """Random board poses with every corner inside both images.
+
+    Parameters
+    ----------
+    rig : Rig
+        The cameras.
+    board : stereo.geometry.calibration.Board
+        The target.
+    count : int
+        Number of poses.
+    seed : int
+        Random seed.
+    margin : float
+        Distance of every corner from the image borders (pixels).
+    distance : (float, float)
+        Range of the board's distance from the left camera (units of the square size).
+
+    Returns
+    -------
+    list of (numpy.ndarray, numpy.ndarray)
+        ``(R, t)``: board -> left camera, ``X_cam = R X_board + t``.
+    """
     g = np.random.default_rng(seed)
     pts = _board_object_points(board)
     centre = pts.mean(axis=0)
@@ -74,8 +118,22 @@ def _project(pts, R, t, K, D, Rc, tc):
 
 
 def project_board(rig: Rig, board, poses) -> tuple[list, list, list]:
-    """Exact corner projections: ``(object_points, left_points, right_points)``, one ``(N, 3)``/``(N, 2)``
-    array per pose."""
+    """Exact corner projections through the rig (distortion included).
+
+    Parameters
+    ----------
+    rig : Rig
+        The cameras.
+    board : stereo.geometry.calibration.Board
+        The target.
+    poses : list of (numpy.ndarray, numpy.ndarray)
+        Board poses (:func:`board_poses`).
+
+    Returns
+    -------
+    (list, list, list)
+        ``(object_points, left_points, right_points)``: per pose ``(N, 3)`` float32 and ``(N, 2)`` float32.
+    """
     pts = _board_object_points(board)
     obj, lp, rp = [], [], []
     for R, t in poses:
@@ -114,9 +172,28 @@ def _checker(X, Y, board):
 
 def render_board_views(rig: Rig, board, poses, *, supersample: int = 3, noise: float = 0.0,
                        seed: int = 0) -> tuple[list, list]:
-    """Left and right images (float32 ``(H, W)`` in [0, 255]) of a chessboard at ``poses``, rendered through
-    the rig's lenses (distortion included) with ``supersample^2`` rays per pixel and Gaussian noise of
-    ``noise`` grey levels."""
+    """Images of a chessboard at ``poses`` rendered through the rig's lenses (distortion included).
+
+    Parameters
+    ----------
+    rig : Rig
+        The cameras.
+    board : stereo.geometry.calibration.Board
+        A chessboard.
+    poses : list of (numpy.ndarray, numpy.ndarray)
+        Board poses (:func:`board_poses`).
+    supersample : int
+        ``supersample^2`` rays per pixel (box filter).
+    noise : float
+        Standard deviation of Gaussian noise, grey levels.
+    seed : int
+        Noise seed.
+
+    Returns
+    -------
+    (list, list)
+        Left and right images, float32 ``(H, W)`` in [0, 255].
+    """
     if board.kind != "chessboard":
         raise InputError("render_board_views renders chessboards only")
     ss = check_int(supersample, "supersample", minimum=1)

@@ -101,10 +101,24 @@ class MatchResult:
 
     def depth(self, *, focal: float | None = None, baseline: float | None = None, doffs: float | None = None,
               frame: str = "rectified"):
-        """Depth map (units of the baseline; millimetres for Middlebury calib.txt), NaN = invalid.
+        """Depth map ``Z = focal * baseline / (d + doffs)``, float32 (H, W), NaN = invalid.
 
-        With a rig: Z from ``Q``; ``frame="original"`` gives Z in the original left camera's frame on the
-        original left image's pixel grid (see :meth:`original_frame`).
+        With a rig (``match(..., rig=...)``) Z comes from the rectified rig's ``Q``.
+
+        Parameters
+        ----------
+        focal, baseline, doffs : float, optional
+            Focal length (pixels), baseline (depth comes out in its units) and principal-point offset of
+            the two views; default from the ``calib`` given to :func:`match` (millimetres for Middlebury)
+            or from the rig.
+        frame : {"rectified", "original"}
+            With a rig: ``"original"`` gives Z in the original left camera's frame on the original left
+            image's pixel grid (:meth:`original_frame`).
+
+        Returns
+        -------
+        (H, W) float32
+            Depth, NaN where the disparity is invalid.
         """
         from ..geometry.disparity import disparity_to_depth
 
@@ -119,10 +133,24 @@ class MatchResult:
 
     def points(self, *, focal: float | None = None, baseline: float | None = None, doffs: float | None = None,
                cx: float | None = None, cy: float | None = None, frame: str = "rectified"):
-        """Coloured point cloud ``(points (N, 3) float32, colours (N, 3) uint8)`` of the valid pixels.
+        """Coloured point cloud of the valid pixels.
 
-        With a rig: points from ``Q`` in the rectified left camera's frame, or (``frame="original"``) in the
-        original left camera's frame coloured from the original left image.
+        Parameters
+        ----------
+        focal, baseline, doffs : float, optional
+            As for :meth:`depth`.
+        cx, cy : float, optional
+            Principal point of the left view (default from ``calib``, else the image centre).
+        frame : {"rectified", "original"}
+            With a rig: points from ``Q`` in the rectified left camera's frame, or (``"original"``) in the
+            original left camera's frame coloured from the original left image.
+
+        Returns
+        -------
+        points : (N, 3) float32
+            Left-camera coordinates of the valid pixels.
+        colours : (N, 3) uint8
+            Their colours in the left image.
         """
         from ..geometry.disparity import _colors, disparity_to_points
 
@@ -147,9 +175,14 @@ class MatchResult:
         return disparity_to_points(self.disparity, focal=f, baseline=b, doffs=o, cx=cx, cy=cy, image=self.left)
 
     def original_frame(self) -> dict:
-        """The disparity resampled once onto the original left pixel grid, with ``depth`` and ``points`` in
-        the original left camera's frame (:meth:`stereo.geometry.rectify.Rectification.disparity_to_original`);
-        computed on first use and kept."""
+        """The disparity resampled once onto the original left pixel grid, computed on first use and kept.
+
+        Returns
+        -------
+        dict
+            ``disparity`` (H, W) float32, and ``depth`` (H, W) / ``points`` (H, W, 3) float32 in the original
+            left camera's frame (:meth:`stereo.geometry.rectify.Rectification.disparity_to_original`).
+        """
         if self.rectification is None:
             if self.rig is None:
                 raise InputError("frame='original' needs a match with a rig (match(..., rig=...))")
@@ -208,6 +241,7 @@ class MatchPlan:
 
     @property
     def shape(self) -> tuple[int, int]:
+        """``(H, W)`` of the images (tuple of int)."""
         return self.left.shape[:2]
 
 
@@ -326,14 +360,27 @@ def _load(img):
 
 def plan_match(left, right, *, ndisp: int | None = None, min_disp: int | None = None, preset: str = "default",
                calib: Any = None, **overrides: Any) -> MatchPlan:
-    """Check every input of :func:`match` once and resolve the preset (same arguments, without
-    ``progress``). Raises :class:`~stereo.errors.InputError` naming the first bad one.
+    """Check every input of :func:`match` once and resolve the preset.
+
+    Parameters
+    ----------
+    left, right, ndisp, min_disp, preset, calib, **overrides
+        As for :func:`match` (without ``progress``). Images may be paths; ``calib`` may be a calib.txt path
+        (its ``ndisp`` is used when ``ndisp`` is None).
 
     Returns
     -------
     MatchPlan
         The checked images and settings; the range is set when given or taken from ``calib`` (else
         :func:`plan_range` estimates it).
+
+    Raises
+    ------
+    InputError
+        Naming the first bad input (unknown keyword, choice, value out of range, image sizes that disagree
+        with each other or with ``calib``).
+    ResourceError
+        When a given range would not fit in memory.
     """
     base = dict(check_choice(preset, "preset", PRESETS))
     given = {k: v for k, v in overrides.items() if k in PRESETS[preset.lower()] and v is not None}
@@ -418,8 +465,24 @@ def _set_range(plan: MatchPlan, min_disp, ndisp) -> None:
 # ------------------------------------------------------------------------------------------- the steps
 
 def plan_range(plan: MatchPlan) -> MatchPlan:
-    """Step 1: the disparity range, estimated from the images (:func:`estimate_disparity_range`) when the
-    plan has none; a ``min_disp`` given alone is kept."""
+    """Step 1: the disparity range, estimated from the images (:func:`estimate_disparity_range`) when the plan
+    has none; a ``min_disp`` given alone is kept.
+
+    Parameters
+    ----------
+    plan : MatchPlan
+        From :func:`plan_match`; updated in place.
+
+    Returns
+    -------
+    MatchPlan
+        ``plan``, with ``min_disp`` and ``ndisp`` set.
+
+    Raises
+    ------
+    ResourceError
+        When the range would not fit in memory.
+    """
     if plan.ndisp is None:
         est_min, nd = estimate_disparity_range(plan.left, plan.right)
         _set_range(plan, est_min if plan.min_disp is None else plan.min_disp, nd)
@@ -427,7 +490,19 @@ def plan_range(plan: MatchPlan) -> MatchPlan:
 
 
 def cost_volume(plan: MatchPlan) -> np.ndarray:
-    """Step 2: the ``(H, W, ndisp)`` cost volume of the plan's cost (then its cost filter)."""
+    """Step 2: the cost volume of the plan's cost (then its cost filter).
+
+    Parameters
+    ----------
+    plan : MatchPlan
+        A plan with its range set (:func:`plan_range`).
+
+    Returns
+    -------
+    (H, W, ndisp) array
+        uint8 or float32 by cost (:data:`stereo.costs.COSTS`), lower = better; float32 after the guided
+        cost filter.
+    """
     from ..costs import build_volume
 
     o = plan.options

@@ -30,8 +30,20 @@ def _load(img):
 
 
 def roi_mask(roi, size: tuple[int, int]) -> np.ndarray:
-    """``(H, W)`` bool mask of the rectangle ``roi = (x, y, width, height)`` (pixels) in an image of
-    ``size = (width, height)``; refuses an empty or outside rectangle."""
+    """The mask of a rectangle.
+
+    Parameters
+    ----------
+    roi : (int, int, int, int)
+        ``(x, y, width, height)`` in pixels.
+    size : (int, int)
+        ``(width, height)`` of the image.
+
+    Returns
+    -------
+    numpy.ndarray
+        ``(H, W)`` bool; an :class:`~stereo.errors.InputError` for an empty rectangle or one outside the image.
+    """
     try:
         x, y, w, h = (check_int(v, "roi") for v in roi)
     except TypeError:
