@@ -15,8 +15,9 @@ Measures (each mapped to [0, 1], 1 = trusted; NaN where the disparity is invalid
     minimum gives a value near 1, two equal minima 0.
 ``curvature``
     Curvature of the cost at the minimum (their CUR), ``C(kb-1) - 2 C(kb) + C(kb+1)``, as
-    ``1 - exp(-cur / s)`` with ``s`` the median curvature of the image (a scale derived from the data, so
-    the measure does not depend on the cost's units).
+    ``1 - exp(-cur / s)`` with ``s`` the median curvature of the image (of a regular subsample of about
+    20000 valid pixels on large images; a scale derived from the data, so the measure does not depend on
+    the cost's units).
 
 ``combined`` is the geometric mean of the available measures: a pixel is trusted only when every measure
 trusts it. On the shared MiddEval3 and KITTI pairs its sparsification AUC is below that of each single
@@ -133,14 +134,19 @@ def confidence_maps(disparity, *, measures=None, disparity_right=None) -> dict[s
         peak = np.where(np.isfinite(peak), np.clip(peak, 0.0, 1.0), 0.0).astype(np.float32)
         maps["peak"] = peak
         cv = cur[valid & np.isfinite(cur)]
+        if cv.size > 40000:  # the scale only: a median of a regular subsample is as good and 10x cheaper
+            cv = cv[:: cv.size // 20000]
         s = float(np.median(cv)) if cv.size else 1.0
         s = s if s > 0 else 1.0
         with np.errstate(invalid="ignore", over="ignore"):
             curv = 1.0 - np.exp(-np.maximum(cur, 0.0) / s)
         maps["curvature"] = np.where(np.isfinite(curv), curv, 0.0).astype(np.float32)
     if maps:
-        logs = [np.log(np.maximum(m, 1e-6)) for m in maps.values()]
-        comb = np.exp(np.mean(logs, axis=0)).astype(np.float32)
+        comb = None
+        for m in maps.values():
+            comb = m.copy() if comb is None else np.multiply(comb, m, out=comb)
+        if len(maps) > 1:
+            np.power(comb, np.float32(1.0 / len(maps)), out=comb)
     else:
         comb = np.ones(d.shape, np.float32)
     maps["combined"] = comb

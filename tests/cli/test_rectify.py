@@ -64,3 +64,17 @@ def test_rectify_size_mismatch(pair):
                                   "-o", str(pair / "x")])
     assert r.exit_code == 1
     assert "the rig is calibrated for 741x497 images, but the images are 100x100" in r.output
+
+
+def test_rectify_keeps_16_bits(pair):
+    L = read_image(pair / "L.png")
+    R = read_image(pair / "R.png")
+    to16 = lambda a: np.clip(np.rint(a * 257.0), 0, 65535).astype(np.uint16)  # noqa: E731
+    write_image(pair / "L16.png", to16(L))
+    write_image(pair / "R16.png", to16(R))
+    out = pair / "r16"
+    r = CliRunner().invoke(main, ["rectify", str(pair / "L16.png"), str(pair / "R16.png"), "--rig",
+                                  str(pair / "rig.yaml"), "-o", str(out), "--no-refine-rectification"])
+    assert r.exit_code == 0, r.output
+    a = cv2.imread(str(out / "left.png"), cv2.IMREAD_UNCHANGED)
+    assert a.dtype == np.uint16 and a.max() > 255
