@@ -98,6 +98,16 @@ def match_rig(left, right, *, rig: Any = None, alpha: float = 1.0, refine_rectif
         from ..io.rig import read_rig
 
         rig = read_rig(rig, image_size=(w, h))
+    if isinstance(calib, (str, Path)):
+        from ..io.calib import read_calib
+
+        calib = read_calib(calib)
+    if calib is not None:
+        cw, ch = getattr(calib, "width", None), getattr(calib, "height", None)
+        if cw and ch and (int(cw), int(ch)) != (w, h):
+            raise InputError(f"calib.txt is for {int(cw)}x{int(ch)} images, but the images are {w}x{h}")
+        if ndisp is None and getattr(calib, "ndisp", None):
+            ndisp = int(calib.ndisp)  # the inner match sees a crop: it gets the range, not the calib
     report: dict[str, Any] = {}
     t0 = time.perf_counter()
     rc = None
@@ -164,7 +174,7 @@ def match_rig(left, right, *, rig: Any = None, alpha: float = 1.0, refine_rectif
     full = (y0, y1, x0, x1) == (0, H2, 0, W2)
     ac, bc = (a, b) if full else (np.ascontiguousarray(a[crop]), np.ascontiguousarray(b[crop]))
     nd = min(int(ndisp), ac.shape[1] - int(min_disp)) if ac.shape[1] > int(min_disp) else int(ndisp)
-    res = match(ac, bc, ndisp=nd, min_disp=min_disp, calib=calib, progress=progress, **kwargs)
+    res = match(ac, bc, ndisp=nd, min_disp=min_disp, progress=progress, **kwargs)
     disp = np.full((H2, W2), np.nan, np.float32)
     disp[crop] = res.disparity
     disp[~keep] = np.nan
