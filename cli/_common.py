@@ -38,65 +38,79 @@ def handle_errors(f):
     return wrapper
 
 
-def progress(iterable, *, label: str, quiet: bool, length: int | None = None):
-    """A click progress bar on stderr when stderr is a terminal and not quiet; else the bare iterable."""
-    if quiet or not sys.stderr.isatty():
-        return _NullBar(iterable)
-    return click.progressbar(iterable, label=label, length=length, file=sys.stderr)
+def _check_scheduler(ctx, param, value):
+    from stereo.errors import InputError
+    from stereo.pipelines.schedule import check_scheduler
+
+    try:
+        return check_scheduler(value)
+    except InputError as e:
+        raise click.BadParameter(str(e).replace("scheduler must be", "expected"), ctx=ctx, param=param) from None
 
 
-class _NullBar:
-    def __init__(self, iterable):
-        self.iterable = iterable
+def scheduler_option(what: str):
+    """``--scheduler threads|processes|tcp://host:8786``: where the independent tasks (``what``) run."""
+    def deco(f):
+        return click.option("--scheduler", default="threads", show_default=True, callback=_check_scheduler,
+                            metavar="threads|processes|tcp://host:8786",
+                            help=f"Where the {what} run: threads (here, no Dask), processes (a local Dask cluster "
+                                 f"for this command) or the address of a running Dask scheduler. Same results "
+                                 f'either way. Dask is the optional extra: pip install ".[dask]".')(f)
+    return deco
 
-    def __enter__(self):
-        return self.iterable
+
+def show_progress(quiet: bool) -> bool:
+    """Whether progress bars are drawn: stderr is a terminal and not ``--quiet``."""
+    return not quiet and sys.stderr.isatty()
+
+
+class ProgressBar:
+    """The one progress display of the commands: a click progress bar on stderr (with an ETA) fed by a
+    pipeline's ``progress(done, total, label)`` callback; nothing when quiet or stderr is not a terminal.
+
+    Use as a context manager; the object itself is the callback::
+
+        with ProgressBar(quiet, "matching") as bar:
+            stereo.match(left, right, progress=bar)
+    """
+
+    def __init__(self, quiet: bool, label: str):
+        self.enabled = show_progress(quiet)
+        self.label = label
+        self.bar = None
+        self.done = 0
+
+    def __enter__(self) -> "ProgressBar":
+        return self
+
+    def __call__(self, done: int, total: int, label: str = "") -> None:
+        if not self.enabled:
+            return
+        if self.bar is None or self.bar.length != total:
+            self._close()
+            self.bar = click.progressbar(length=max(1, int(total)), label=self.label, file=sys.stderr,
+                                         item_show_func=lambda s: s, show_eta=True)
+            self.bar.__enter__()
+            self.done = 0
+        step = int(done) - self.done
+        self.done = int(done)
+        self.bar.update(max(0, step), f"{label} {done}/{total}" if label else None)
+
+    def advance(self, n: int, total: int, label: str = "") -> None:
+        """Move on by ``n`` units out of ``total`` (for pipelines that report increments)."""
+        self(self.done + int(n), total, label)
+
+    def _close(self):
+        if self.bar is not None:
+            self.bar.__exit__(None, None, None)
+            self.bar = None
 
     def __exit__(self, *exc):
+        self._close()
         return False
-
-    def update(self, n):
-        pass
 
 
 def info(msg: str, quiet: bool) -> None:
     """A summary line on stderr unless quiet."""
     if not quiet:
         click.echo(msg, err=True)
-
-
-class stage_bar:
-    """Context manager giving a ``progress(stage_name)`` callback for :func:`stereo.match`-like pipelines:
-    a progress bar over the stages on a terminal, nothing otherwise."""
-
-    STAGES = ("cost", "optimize", "refine")
-
-    def __init__(self, quiet: bool, stages=STAGES, label: str = "matching"):
-        self.quiet = quiet
-        self.stages = list(stages)
-        self.label = label
-        self.bar = None
-        self.done = 0
-
-    def __enter__(self):
-        if self.quiet or not sys.stderr.isatty():
-            return None
-        self.bar = click.progressbar(length=len(self.stages), label=self.label, file=sys.stderr,
-                                     item_show_func=lambda s: s)
-        self.bar.__enter__()
-
-        def on_stage(name):
-            if self.done:
-                self.bar.update(1, name)
-            else:
-                self.bar.update(0, name)
-            self.done += 1
-
-        return on_stage
-
-    def __exit__(self, *exc):
-        if self.bar is not None:
-            if exc[0] is None:
-                self.bar.update(len(self.stages) - self.bar.pos)
-            self.bar.__exit__(*exc)
-        return False

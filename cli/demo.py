@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import click
 
-from ._common import handle_errors, info, overwrite_option, quiet_option, stage_bar
+from ._common import ProgressBar, handle_errors, info, overwrite_option, quiet_option
 
 # Calibration of scikit-image's quarter-size Motorcycle pair, as given in skimage.data.stereo_motorcycle's
 # documentation (Middlebury 2014, Scharstein et al., GCPR 2014).
@@ -48,8 +48,8 @@ def demo(out, preset, overwrite, quiet):
     finite = gt[np.isfinite(gt)]
     ndisp = int(16 * np.ceil((np.ceil(finite.max()) + 1) / 16))
     info(f"Motorcycle {left.shape[1]}x{left.shape[0]}, {ndisp} disparities, preset {preset}", quiet)
-    with stage_bar(quiet) as on_stage:
-        res = stereo.match(left, right, ndisp=ndisp, preset=preset, fill=True, progress=on_stage)
+    with ProgressBar(quiet, "matching") as bar:
+        res = stereo.match(left, right, ndisp=ndisp, preset=preset, fill=True, progress=bar)
     folder.mkdir(parents=True, exist_ok=True)
 
     from stereo.io.disparity import write_disparity, write_pfm

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import click
 
-from ._common import handle_errors, info, overwrite_option, progress, quiet_option
+from ._common import ProgressBar, handle_errors, info, overwrite_option, quiet_option
 
 MESH_EXTS = (".ply",)
 DEPTH_EXTS = (".pfm", ".png", ".npy")
@@ -95,16 +95,14 @@ def fuse(depths, cameras, images, rgbd, outputs, voxel_size, trunc, bounds, weig
         raise click.UsageError("--render needs a depth map output: -o DEPTH.pfm")
 
     from stereo.io._atomic import check_output_path
-    from stereo.pipelines.fuse import fuse as run, load_frames, read_render_camera
+    from stereo.pipelines.fuse import fuse as run, read_render_camera
 
     for o in list(mesh_out) + list(depth_out) + ([points] if points else []):
         check_output_path(o, overwrite=overwrite, what="output")
-    n = len(load_frames(depths, cameras, rgbd=rgbd, step=step, max_frames=max_frames))
-    with progress(range(n), label="fusing frames", quiet=quiet, length=n) as bar:
-        step_bar = getattr(bar, "update", None)  # the null bar (no terminal, --quiet) yields the bare range
+    with ProgressBar(quiet, "fusing frames") as bar:
         res = run(depths, cameras, rgbd=rgbd, images=images, voxel_size=voxel_size, trunc=trunc, bounds=bounds,
                   weight_cap=weight_cap, weighting=weighting, max_depth=max_depth, step=step,
-                  max_frames=max_frames, mesh=bool(mesh_out or points), callback=lambda i, k, name: step_bar and step_bar(1))
+                  max_frames=max_frames, mesh=bool(mesh_out or points), callback=lambda i, k, name: bar(i, k, "frame"))
     vol = res.volume
     info(f"fused {len(res.frames)} frames at voxel {vol.voxel_size:g}, trunc {vol.trunc:g}: "
          f"{res.seconds_per_frame * 1000:.0f} ms per frame; {res.memory}", quiet)

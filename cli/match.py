@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import click
 
-from ._common import handle_errors, info, overwrite_option, quiet_option, stage_bar
+from ._common import ProgressBar, handle_errors, info, overwrite_option, quiet_option, scheduler_option
 
 PRESET_NAMES = ["fast", "default", "quality", "local"]
 COST_NAMES = ["ad", "sd", "bt", "census", "sad", "ssd", "ncc", "zncc", "ad-census", "asw"]
@@ -95,12 +95,19 @@ def match_kwargs(preset, cost, window, optimizer, paths, p1, p2, lambda_ad, uniq
 @click.option("--gt-scale", type=click.FloatRange(min=0, min_open=True), default=None,
               help="Ground-truth scale: disparity = value / scale (256 for 16-bit PNG; Tsukuba 16, Venus 8, "
                    "Teddy/Cones 4 for the 8-bit Middlebury files).")
+@click.option("--tile", default=None, metavar="HxW",
+              help="Match in tiles of H rows x W columns (plus overlap margins) and stitch them (default: only when "
+                   "the memory estimate exceeds --max-memory; see docs/scale.md).")
+@click.option("--max-memory", "max_memory", default=None, metavar="SIZE",
+              help="Memory budget, e.g. 3G or 512M: larger pairs are matched in tiles that fit (default: half the "
+                   "available memory, at most 4G).")
+@scheduler_option("tiles")
 @overwrite_option
 @quiet_option
 @handle_errors
 def match(left, right, output, ndisp, min_disp, calib, focal, baseline, preset, cost, window, optimizer, paths, p1,
-          p2, lambda_ad, uniqueness, no_lr_check, no_subpixel, fill, depth, ply, preview, scale, gt, gt_scale, overwrite,
-          quiet):
+          p2, lambda_ad, uniqueness, no_lr_check, no_subpixel, fill, depth, ply, preview, scale, gt, gt_scale, tile,
+          max_memory, scheduler, overwrite, quiet):
     """Disparity map of the rectified pair LEFT, RIGHT (left pixel (r, c) matches right (r, c - d))."""
     from stereo.errors import InputError
     from stereo.io._atomic import check_output_path
@@ -120,9 +127,13 @@ def match(left, right, output, ndisp, min_disp, calib, focal, baseline, preset, 
         raise InputError("--depth and --ply need --calib FILE (or both --focal and --baseline)")
 
     from stereo.io.images import read_image
+    from stereo.pipelines.tiled import parse_size, parse_tile
 
-    left_img = read_image(left)
-    right_img = read_image(right)
+    tile = parse_tile(tile)
+    if max_memory is not None:
+        max_memory = parse_size(max_memory, "--max-memory")
+    left_img = read_image(left, keep_8bit=True)
+    right_img = read_image(right, keep_8bit=True)
     cal = None
     if calib is not None:
         from stereo.io.calib import read_calib
@@ -141,10 +152,15 @@ def match(left, right, output, ndisp, min_disp, calib, focal, baseline, preset, 
 
     kw = match_kwargs(preset, cost, window, optimizer, paths, p1, p2, lambda_ad, uniqueness, no_lr_check, no_subpixel,
                       fill)
-    with stage_bar(quiet) as on_stage:
-        res = stereo.match(left_img, right_img, ndisp=ndisp, min_disp=min_disp, calib=cal, progress=on_stage, **kw)
+    # with Dask the workers may read the files themselves (by path, when they share this filesystem)
+    pair = (left, right) if scheduler != "threads" else (left_img, right_img)
+    with ProgressBar(quiet, "matching") as bar:
+        res = stereo.match(*pair, ndisp=ndisp, min_disp=min_disp, calib=cal, progress=bar, tile=tile,
+                           max_memory=max_memory, scheduler=scheduler, **kw)
+    tiles = (f", {res.options['tiles']} tiles of {res.options['tile'][0]}x{res.options['tile'][1]}"
+             if res.options.get("tiles") else "")
     info(f"disparity range [{res.min_disp}, {res.min_disp + res.ndisp}), {res.options['cost']} + "
-         f"{res.options['optimizer']}, {res.timings['total']:.2f} s", quiet)
+         f"{res.options['optimizer']}{tiles}, {res.timings['total']:.2f} s", quiet)
 
     from stereo.io.disparity import write_disparity
 

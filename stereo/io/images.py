@@ -75,12 +75,14 @@ def _decode(p: Path, data: bytes) -> np.ndarray:
     return img
 
 
-def read_image(path: str | os.PathLike, *, gray: bool = False) -> np.ndarray:
+def read_image(path: str | os.PathLike, *, gray: bool = False, keep_8bit: bool = False) -> np.ndarray:
     """Read an image file as C-contiguous float32 in ``[0, 255]``: ``(H, W)`` gray or ``(H, W, 3)`` RGB.
 
     8-bit files keep their values, 16-bit files are scaled by 255/65535, 1-bit files map to {0, 255};
     floating-point files (e.g. float TIFF) are returned unchanged. RGBA loses its alpha channel and palette
     images are expanded to RGB. ``gray=True`` converts colour to luma (ITU-R BT.601 weights).
+``keep_8bit=True`` returns 8-bit files (without ``gray``) as uint8 with the same values, a quarter of the
+memory (the tiled matcher converts them tile by tile).
 
     Raises :class:`~stereo.errors.FormatError` for a missing file, a folder, or a file that is not a
     decodable image.
@@ -92,6 +94,8 @@ def read_image(path: str | os.PathLike, *, gray: bool = False) -> np.ndarray:
     if not (img.ndim == 2 or (img.ndim == 3 and img.shape[2] == 3)) or img.size == 0:
         raise FormatError(f"image file {str(p)!r} has an unsupported layout {img.shape}; expected gray or RGB")
     if img.dtype == np.uint8:
+        if keep_8bit and not gray:
+            return np.ascontiguousarray(img)
         out = img.astype(np.float32)
     elif img.dtype == np.uint16:
         out = img.astype(np.float32) * np.float32(255.0 / 65535.0)

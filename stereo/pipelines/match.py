@@ -6,6 +6,7 @@ setting overridable by keyword) and passes the ``(H, W, D)`` cost volume between
 
 from __future__ import annotations
 
+import os
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -117,7 +118,7 @@ def _load(img, name):
     if isinstance(img, (str, Path)):
         from ..io.images import read_image
 
-        return read_image(img)
+        return read_image(img, keep_8bit=True)
     return img
 
 
@@ -140,8 +141,9 @@ def match(left, right, *, ndisp: int | None = None, min_disp: int | None = None,
           lr_check: bool | None = None, lr_max_diff: float = 1.0, subpixel: bool | None = None,
           speckle_size: int | None = None, speckle_range: float = 2.0, median: int | None = None,
           weighted_median: bool | None = None, cost_filter: str | None = None, lambda_ad: float | None = None,
-          max_cost: int | None = None, fill: bool = False,
-          calib: Any = None, progress: Callable[[str], None] | None = None) -> MatchResult:
+          max_cost: int | None = None, fill: bool = False, tile: Any = None, max_memory: Any = None,
+          scheduler: str = "threads", calib: Any = None,
+          progress: Callable[[int, int, str], None] | None = None) -> MatchResult:
     """Disparity map of a rectified pair.
 
     ``left``, ``right``: arrays ``(H, W)`` / ``(H, W, 3)`` with intensities in [0, 255], or image paths.
@@ -151,7 +153,12 @@ def match(left, right, *, ndisp: int | None = None, min_disp: int | None = None,
     keyword overrides one setting of it (None keeps the preset's; ``cost_filter="none"`` or False switches
     the preset's cost filter off; ``max_cost`` is the top of the uint8 AD-census scale, 255 for full
     precision). ``fill`` makes the map dense (background-favouring hole filling).
-    ``progress`` is called with the name of each stage as it starts.
+    ``tile``: None tiles automatically when the memory estimate exceeds ``max_memory`` (bytes or a size
+    such as ``"3G"``; default half the available memory, at most 4 GiB), ``"HxW"`` / ``(rows, cols)`` forces tiles of that
+    interior, False never tiles (see :mod:`stereo.pipelines.tiled`). ``scheduler``: where tiles run:
+    ``threads`` (here), ``processes`` (a local Dask cluster) or a Dask scheduler address
+    (:mod:`stereo.pipelines.schedule`); the result is the same.
+    ``progress(done, total, label)`` is called as stages (or tiles) finish.
     """
     t_all = time.perf_counter()
     timings: dict[str, float] = {}
@@ -166,7 +173,9 @@ def match(left, right, *, ndisp: int | None = None, min_disp: int | None = None,
         from ..io.calib import read_calib
 
         calib = read_calib(calib)
-    lf, rt = check_pair(_load(left, "left image"), _load(right, "right image"))
+    from .tiled import compact_pair
+
+    lf, rt = compact_pair(_load(left, "left image"), _load(right, "right image"))
     h, w = lf.shape[:2]
     if calib is not None:
         cw, ch = getattr(calib, "width", None), getattr(calib, "height", None)
@@ -187,6 +196,22 @@ def match(left, right, *, ndisp: int | None = None, min_disp: int | None = None,
     if paths_ not in (4, 8, 16):
         raise InputError(f"paths must be 4, 8 or 16, got {paths_}")
     lr_max = check_float(opts["lr_max_diff"], "lr_max_diff", minimum=0)
+    if tile is not False:
+        from .schedule import check_scheduler
+        from .tiled import plan_tiles
+
+        sched = check_scheduler(scheduler)
+        plan = plan_tiles(h, w, min_disp, ndisp, dict(opts, optimizer=opt_name, paths=paths_), tile=tile,
+                          max_memory=max_memory, channels=1 if lf.ndim == 2 else 3, itemsize=lf.itemsize,
+                          workers=(os.cpu_count() or 1) if sched == "processes" else 1)
+        if plan.tiled:
+            kw = dict(preset=preset, cost=cost, window=window, optimizer=optimizer, paths=paths, p1=p1, p2=p2,
+                      uniqueness=uniqueness, lr_check=lr_check, lr_max_diff=lr_max_diff, subpixel=subpixel,
+                      cost_filter=cost_filter, lambda_ad=lambda_ad, max_cost=max_cost)
+            files = (left, right) if all(isinstance(p, (str, Path)) for p in (left, right)) else None
+            opts.update(min_disp=min_disp, ndisp=ndisp, preset=preset, optimizer=opt_name, paths=paths_)
+            return _match_tiles(lf, rt, plan, opts, kw, sched, timings, t_all, calib, progress, files)
+    lf, rt = check_pair(lf, rt)
     # cost volume + aggregated volume (uint16) + labels/maps; estimate before allocating anything large
     per_px = {"wta": 5, "dp": 9, "sgm": 1 + 4 + (2 if paths_ == 16 else 0) + 2}[opt_name]
     check_memory(h * w * ndisp * per_px + 64 * h * w, f"matching {w}x{h} pixels over {ndisp} disparities",
@@ -194,7 +219,7 @@ def match(left, right, *, ndisp: int | None = None, min_disp: int | None = None,
 
     def stage(name):
         if progress is not None:
-            progress(name)
+            progress(("cost", "optimize", "refine").index(name), 3, name)
         return time.perf_counter()
 
     from ..costs import build_volume
@@ -258,6 +283,21 @@ def match(left, right, *, ndisp: int | None = None, min_disp: int | None = None,
     if use_lr and opt_name != "sgm":
         disp = refine.lr_check(disp, disp_r, max_diff=lr_max)
     del agg
+    disp = _whole_map_steps(disp, lf, opts)
+    timings["refine"] = time.perf_counter() - t0
+    timings["total"] = time.perf_counter() - t_all
+    if progress is not None:
+        progress(3, 3, "done")
+    opts.update(min_disp=min_disp, ndisp=ndisp, preset=preset, optimizer=opt_name, paths=paths_)
+    return MatchResult(disparity=np.ascontiguousarray(disp, dtype=np.float32), min_disp=min_disp, ndisp=ndisp,
+                       options=opts, timings=timings, calib=calib, left=lf)
+
+
+def _whole_map_steps(disp: np.ndarray, left: np.ndarray, opts: dict) -> np.ndarray:
+    """The refinement steps that see the whole map (speckles, median, fill, weighted median); the tiled
+    matcher runs them once on the stitched map."""
+    from .. import refine
+
     if opts["speckle_size"]:
         disp = refine.remove_speckles(disp, max_size=int(opts["speckle_size"]), max_diff=float(opts["speckle_range"]))
     if opts["median"]:
@@ -265,9 +305,21 @@ def match(left, right, *, ndisp: int | None = None, min_disp: int | None = None,
     if opts["fill"]:
         disp = refine.fill_holes(disp, mode="background")
     if opts["weighted_median"]:
-        disp = refine.weighted_median(disp, lf)
+        disp = refine.weighted_median(disp, left)
+    return disp
+
+
+def _match_tiles(lf, rt, plan, opts, kw, scheduler, timings, t_all, calib, progress, files) -> MatchResult:
+    """:func:`match` through :func:`stereo.pipelines.tiled.match_tiled`: tiles, stitch, whole-map steps."""
+    from .tiled import match_tiled
+
+    t0 = time.perf_counter()
+    disp, info = match_tiled(lf, rt, plan, kw, scheduler=scheduler, paths=files, progress=progress)
+    timings["tiles"] = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    disp = _whole_map_steps(disp, lf, opts)
     timings["refine"] = time.perf_counter() - t0
     timings["total"] = time.perf_counter() - t_all
-    opts.update(min_disp=min_disp, ndisp=ndisp, preset=preset, optimizer=opt_name, paths=paths_)
-    return MatchResult(disparity=np.ascontiguousarray(disp, dtype=np.float32), min_disp=min_disp, ndisp=ndisp,
-                       options=opts, timings=timings, calib=calib, left=lf)
+    opts.update(scheduler=scheduler, max_memory=plan.budget, **info)
+    return MatchResult(disparity=np.ascontiguousarray(disp, dtype=np.float32), min_disp=opts["min_disp"],
+                       ndisp=opts["ndisp"], options=opts, timings=timings, calib=calib, left=lf)

@@ -96,8 +96,10 @@ def test_memory_estimate_refuses_before_allocating(planes_scene, monkeypatch):
 
     left, right, _ = planes_scene
     monkeypatch.setattr(v, "available_memory", lambda: 1 << 20)
-    with pytest.raises(InputError, match=r"GiB of memory"):
+    with pytest.raises(InputError, match=r"GiB.*--max-memory"):  # not even the smallest tiles fit
         stereo.match(left, right, ndisp=64)
+    with pytest.raises(InputError, match=r"GiB of memory"):  # never tiled: the one-piece estimate
+        stereo.match(left, right, ndisp=64, tile=False)
 
 
 @pytest.mark.parametrize("kw", [dict(max_cost=0), dict(max_cost=300), dict(lambda_ad=0.0), dict(lambda_ad=-1.0)])
