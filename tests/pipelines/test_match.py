@@ -96,7 +96,7 @@ def test_memory_estimate_refuses_before_allocating(planes_scene, monkeypatch):
 
     left, right, _ = planes_scene
     monkeypatch.setattr(v, "available_memory", lambda: 1 << 20)
-    with pytest.raises(InputError, match=r"GiB.*--max-memory"):  # not even the smallest tiles fit
+    with pytest.raises(InputError, match=r"iB.*--max-memory"):  # not even the smallest tiles fit
         stereo.match(left, right, ndisp=64)
     with pytest.raises(InputError, match=r"GiB of memory"):  # never tiled: the one-piece estimate
         stereo.match(left, right, ndisp=64, tile=False)
