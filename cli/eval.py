@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import click
 
-from ._common import handle_errors, info, overwrite_option, progress, quiet_option
+from ._common import ProgressBar, handle_errors, info, overwrite_option, quiet_option, scheduler_option
 from .match import match_kwargs, match_options
 
 BASELINE_NAMES = ("opencv-sgbm", "opencv-bm")
@@ -62,12 +62,13 @@ def _parse_mask(value: str):
                    "its colourised error map (<scene>/<method>-error.png) and results.csv/.json/.md.")
 @click.option("--format", "fmt", type=click.Choice(["table", "csv", "json"]), default="table", show_default=True,
               help="What is printed on stdout: an aligned table, CSV or JSON.")
+@scheduler_option("scenes (with --dataset)")
 @overwrite_option
 @quiet_option
 @handle_errors
 def eval_cmd(pred, gt, gt_scale, pred_scale, masks, thresholds, dataset, preset, cost, window, optimizer, paths,
              p1, p2, lambda_ad, uniqueness, no_lr_check, no_subpixel, fill, compare, only_compare, scene_patterns, out, fmt,
-             overwrite, quiet):
+             scheduler, overwrite, quiet):
     """Evaluate disparity maps against ground truth.
 
     \b
@@ -93,7 +94,7 @@ def eval_cmd(pred, gt, gt_scale, pred_scale, masks, thresholds, dataset, preset,
         raise click.UsageError("--only-compare needs --compare LIST")
     kw = match_kwargs(preset, cost, window, optimizer, paths, p1, p2, lambda_ad, uniqueness, no_lr_check, no_subpixel,
                       fill)
-    _dataset(dataset, kw, compare, only_compare, scene_patterns, thresholds, out, fmt, overwrite, quiet)
+    _dataset(dataset, kw, compare, only_compare, scene_patterns, thresholds, out, fmt, overwrite, quiet, scheduler)
 
 
 def _single(pred, gt, gt_scale, pred_scale, masks, thresholds, fmt):
@@ -123,33 +124,33 @@ def _method_name(kw):
     return "+".join([kw["preset"], *extra])
 
 
-def _dataset(root, kw, compare, only_compare, patterns, thresholds, out, fmt, overwrite, quiet):
+def _dataset(root, kw, compare, only_compare, patterns, thresholds, out, fmt, overwrite, quiet, scheduler="threads"):
     from pathlib import Path
 
     from stereo.evaluate.datasets import find_scenes
     from stereo.evaluate.metrics import DEFAULT_THRESHOLDS
-    from stereo.evaluate.run import check_outputs, evaluate_scene, method_table, select_scenes
+    from stereo.evaluate.run import check_outputs, method_table, select_scenes
     from stereo.evaluate.tables import errors_of, format_table, to_csv, to_json, write_tables
     from stereo.pipelines.baselines import get_method
+    from stereo.pipelines.batch import evaluate_scenes
 
     fill = kw["fill"]
-    methods = {}
+    specs = {}  # column -> (method, fill, options): workers build the matchers from these
     if not only_compare:
         options = {k: v for k, v in kw.items() if k not in ("preset", "fill") and v is not None}
-        methods[_method_name(kw)] = get_method(kw["preset"], fill=fill, **options)
+        specs[_method_name(kw)] = (kw["preset"], fill, options)
     for name in compare:
-        methods[name] = get_method(name, fill=fill)
-    methods = method_table(methods)
+        specs[name] = (name, fill, {})
+    methods = method_table({k: get_method(m, fill=f, **o) for k, (m, f, o) in specs.items()})  # checks the names
     scenes = select_scenes(find_scenes(root), patterns)
     if out is not None:
         check_outputs(scenes, methods, out, overwrite=overwrite)
         Path(out).mkdir(exist_ok=True)
     ts = tuple(thresholds) or DEFAULT_THRESHOLDS
     info(f"{len(scenes)} scene(s), method(s): {', '.join(methods)}", quiet)
-    rows = []
-    with progress(scenes, label="evaluating", quiet=quiet) as bar:
-        for sc in bar:
-            rows.extend(evaluate_scene(sc, methods, thresholds=ts, out=out, overwrite=overwrite))
+    with ProgressBar(quiet, "evaluating") as bar:
+        rows = evaluate_scenes(scenes, specs, thresholds=ts, out=out, overwrite=overwrite, scheduler=scheduler,
+                               progress=bar)
     if out is not None:
         written = write_tables(rows, out, overwrite=overwrite)
         info(f"wrote disparities, error maps and {', '.join(p.name for p in written)} to {out}", quiet)

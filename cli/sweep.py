@@ -7,7 +7,7 @@ from pathlib import Path
 
 import click
 
-from ._common import handle_errors, info, overwrite_option, progress, quiet_option
+from ._common import ProgressBar, handle_errors, info, overwrite_option, quiet_option, scheduler_option
 
 COSTS = ["zncc", "sad", "ad", "ssd", "census"]
 _IMAGE_EXT = (".png", ".jpg", ".jpeg", ".ppm", ".pgm", ".pnm", ".tif", ".tiff", ".bmp")
@@ -106,12 +106,13 @@ def _inverse(depth):
                    "--all a folder of <view>.pfm.")
 @click.option("--all", "all_views", is_flag=True, default=False,
               help="Compute a depth map for every view (or every --ref) into the folder -o, plus cameras.json.")
+@scheduler_option("views (with --all)")
 @overwrite_option
 @quiet_option
 @handle_errors
 def sweep(cameras, images, refs, sources, num_sources, output, depth_range, bbox, planes, spacing, cost, window,
           aggregate, kbest, min_views, normals, optimizer, min_confidence, min_texture, scale, ply, preview,
-          confidence, all_views, overwrite, quiet):
+          confidence, all_views, scheduler, overwrite, quiet):
     """Depth map of a reference view from posed images by plane sweeping.
 
     Planes are swept through the reference camera's frustum; every source image is warped onto each plane
@@ -136,8 +137,10 @@ def sweep(cameras, images, refs, sources, num_sources, output, depth_range, bbox
         if src_names:
             raise click.UsageError("--sources cannot be used with --all (each view picks its own sources)")
         _sweep_all(cams, img_dir, list(refs) or None, Path(output), kw, num_sources, ply, preview, confidence,
-                   overwrite, quiet)
+                   overwrite, quiet, scheduler)
         return
+    if scheduler != "threads":
+        raise click.UsageError("--scheduler applies to --all (one task per view)")
     if len(refs) != 1:
         raise click.UsageError("give exactly one --ref NAME (or --all)")
     ref = refs[0]
@@ -150,9 +153,9 @@ def sweep(cameras, images, refs, sources, num_sources, output, depth_range, bbox
     from stereo.pipelines.sweep import sweep as run
 
     total = planes * (1 + len(normals))
-    bar = progress(range(total), label=f"sweeping {ref}", quiet=quiet, length=total)
-    with bar:
-        res = run(img_dir, cams, ref, sources=src_names or None, num_sources=num_sources, progress=bar.update, **kw)
+    with ProgressBar(quiet, f"sweeping {ref}") as bar:
+        res = run(img_dir, cams, ref, sources=src_names or None, num_sources=num_sources,
+                  progress=lambda n: bar.advance(n, total, "planes"), **kw)
     _write_one(res, output, ply, preview, confidence, overwrite)
     import numpy as np
 
@@ -181,7 +184,8 @@ def _write_one(res, output, ply, preview, confidence, overwrite):
         write_ply(ply, pts, cols, overwrite=overwrite)
 
 
-def _sweep_all(cams, img_dir, refs, out_dir: Path, kw, num_sources, ply, preview, confidence, overwrite, quiet):
+def _sweep_all(cams, img_dir, refs, out_dir: Path, kw, num_sources, ply, preview, confidence, overwrite, quiet,
+               scheduler="threads"):
     import numpy as np
 
     from stereo.errors import FormatError
@@ -225,10 +229,21 @@ def _sweep_all(cams, img_dir, refs, out_dir: Path, kw, num_sources, ply, preview
             raise InputError(f"reference view {r!r} is not in the camera set")
     written = {}
     clouds, colours = [], []
-    with progress(names, label="sweeping views", quiet=quiet, length=len(names)) as bar:
-        for r in bar:
-            res = run(None, None, r, _views=(scams, views), num_sources=num_sources, **kw)
-            views.drop(set())
+    if scheduler == "threads":
+        def results():  # one view at a time, sharing the loaded images
+            for i, r in enumerate(names):
+                bar(i, len(names), "view")
+                yield run(None, None, r, _views=(scams, views), num_sources=num_sources, **kw)
+                views.drop(set())
+                bar(i + 1, len(names), "view")
+    else:
+        from stereo.pipelines.batch import sweep_views
+
+        def results():  # every view on the Dask workers, collected in order
+            yield from sweep_views(img_dir, cams, names, scheduler=scheduler, progress=bar, num_sources=num_sources,
+                                   scale=scale, **kw)
+    with ProgressBar(quiet, "sweeping views") as bar:
+        for r, res in zip(names, results()):
             s = stems[r]
             write_disparity(out_dir / f"{s}.pfm", res.depth, overwrite=overwrite)
             if confidence:
