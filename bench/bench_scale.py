@@ -7,13 +7,15 @@ child, which includes the interpreter, imports and numba's compiled code). Times
     --big       3000x2000 (MiddEval3 Shelves upscaled, disparities < 256) with 256 disparities: untiled
                 (tile=False), tiled automatically under --max-memory (default 2.5G), OpenCV SGBM MODE_HH
     --huge      12000x8000 (the 3000x2000 pair as a 4x4 mosaic) with 256 disparities, tiled under
-                --max-memory 3.5G: time and peak
+                --huge-memory (default 3G): time and peak
     --seams     every shared Middlebury 2005/2006 and MiddEval3 scene, untiled against 128x128 tiles:
                 % of pixels within 1 px (and identical), benchmark score of each
     --dask      `stereo eval --dataset middlebury2005_2006` serial against --scheduler processes: same table?
                 wall times side by side
     --project   per-tile times of the 3000x2000 run and a simulated time against the number of workers
     --memory-model  bytes per pixel and disparity of each preset (peak RSS slope between 16 and 64 disparities)
+    --narrow    per-tile disparity ranges from a coarse pass (an experiment, not in the library): mean ndisp,
+                time and agreement on the 3000x2000 pair (400-row bands), scores on MiddEval3 (128x128 tiles)
 
 Usage: python bench/bench_scale.py [--data DIR] [--big] [--huge] [--seams] [--dask] [--project] [--memory-model]
 """
@@ -247,6 +249,80 @@ def project(data: Path, folder: Path) -> None:
         print(f"{k:8d}{total:13.2f}{t1 / total:10.2f}")
 
 
+def _narrowed(plan, lf, rt, md, nd, f):
+    """The plan's tiles with ranges from a coarse match at 1/f size: the 1st..99th percentile of the coarse
+    disparities in the tile's outer box, widened by 15 % of the span plus 3 coarse pixels, rounded out to 8."""
+    import dataclasses
+    import math
+
+    import cv2
+
+    import stereo
+
+    def small(im):
+        return cv2.resize(np.asarray(im, np.float32), (round(im.shape[1] / f), round(im.shape[0] / f)),
+                          interpolation=cv2.INTER_AREA)
+
+    c = stereo.match(small(lf), small(rt), min_disp=md // f, ndisp=max(8, math.ceil(nd / f)), preset="fast",
+                     tile=False).disparity
+    out = []
+    for t in plan.tiles:
+        (R0, R1), (C0, C1) = t.outer_rows, t.outer_cols
+        blk = c[R0 // f:max(R0 // f + 1, R1 // f), C0 // f:max(C0 // f + 1, C1 // f)]
+        v = blk[np.isfinite(blk)]
+        if v.size < 0.2 * blk.size:
+            out.append(t)
+            continue
+        lo, hi = np.percentile(v, [1, 99]) * f
+        m = 0.15 * (hi - lo) + 3 * f
+        lo, hi = max(md, 8 * math.floor((lo - m) / 8)), min(md + nd, 8 * math.ceil((hi + m) / 8))
+        out.append(dataclasses.replace(t, min_disp=int(lo), ndisp=int(max(8, hi - lo))))
+    return dataclasses.replace(plan, tiles=out)
+
+
+def _tiled_run(lf, rt, md, nd, tile, narrow, f):
+    from stereo.pipelines import tiled
+    from stereo.pipelines.match import PRESETS, _whole_map_steps
+
+    opts = dict(PRESETS["default"], optimizer="sgm", paths=4, speckle_range=2.0, fill=False)
+    plan = tiled.plan_tiles(lf.shape[0], lf.shape[1], md, nd, opts, tile=tile)
+    t = time.perf_counter()
+    if narrow:
+        plan = _narrowed(plan, lf, rt, md, nd, f)
+    d, _ = tiled.match_tiled(lf, rt, plan, dict(preset="default"))
+    d = _whole_map_steps(d, lf, opts)
+    return d, time.perf_counter() - t, float(np.mean([x.ndisp for x in plan.tiles]))
+
+
+def narrow(data: Path, folder: Path) -> None:
+    import stereo
+    from stereo.evaluate.datasets import find_scenes
+    from stereo.evaluate.metrics import evaluate_regions
+    from stereo.io.images import read_image
+
+    left, right = make_pair(data, folder, 3000, 2000)
+    lf, rt = read_image(left, keep_8bit=True), read_image(right, keep_8bit=True)
+    stereo.match(lf[:96, :400], rt[:96, :400], ndisp=64, tile="48x400")
+    print("\nper-tile ranges from a coarse pass (1/8 size) against the global range, 3000x2000, 256 disparities, "
+          "400-row bands")
+    maps = []
+    for nar in (False, True):
+        d, t, mnd = _tiled_run(lf, rt, 0, 256, "400x3000", nar, 8)
+        maps.append(d)
+        print(f"{'narrowed' if nar else 'global  '}: {t:.1f} s, mean ndisp per tile {mnd:.0f}")
+    a, b = maps
+    print(f"narrowed vs global: {100 * np.mean((np.abs(a - b) <= 1) | (np.isnan(a) & np.isnan(b))):.2f} % within 1 px")
+    print(f"{'MiddEval3 (128x128)':<24}{'ndisp':>6}{'bad-2 global':>14}{'narrowed':>10}{'mean nd':>9}")
+    for s in find_scenes(data / "middlebury2014_evalQ"):
+        s.load()
+        row = []
+        for nar in (False, True):
+            d, t, mnd = _tiled_run(s.left, s.right, s.min_disp, s.ndisp, "128x128", nar, 2)
+            m = evaluate_regions(d, s.gt, s.masks)
+            row.append((m["nonocc" if "nonocc" in m else next(iter(m))][s.metric], mnd))
+        print(f"{s.name:<24}{s.ndisp:6d}{row[0][0]:14.2f}{row[1][0]:10.2f}{row[1][1]:9.0f}")
+
+
 def memory_model(folder: Path, data: Path) -> None:
     left, right = make_pair(data, folder, 3000, 2000)
     print("\nmemory model: peak RSS above the process before the call, 1000x1000 crop, 16 and 64 disparities")
@@ -279,11 +355,12 @@ def main():
     ap.add_argument("--big", action="store_true")
     ap.add_argument("--max-memory", default="2.5G", help="budget of the tiled 3000x2000 run")
     ap.add_argument("--huge", action="store_true")
-    ap.add_argument("--huge-memory", default="3.5G", help="budget of the 12000x8000 run")
+    ap.add_argument("--huge-memory", default="3G", help="budget of the 12000x8000 run")
     ap.add_argument("--seams", action="store_true")
     ap.add_argument("--dask", action="store_true")
     ap.add_argument("--project", action="store_true")
     ap.add_argument("--memory-model", action="store_true")
+    ap.add_argument("--narrow", action="store_true")
     args = ap.parse_args()
     data = data_dir(args.data)
     with tempfile.TemporaryDirectory() as tmp:
@@ -297,6 +374,8 @@ def main():
             project(data, folder)
         if args.seams:
             seams(data)
+        if args.narrow:
+            narrow(data, folder)
         if args.dask:
             dask_eval(data)
         if args.huge:

@@ -19,7 +19,6 @@ bits for any thread count, so a Dask run equals the serial run byte for byte. Da
 from __future__ import annotations
 
 import os
-import time
 from typing import Any, Callable, Iterable, Sequence
 
 from ..errors import InputError, StereoError
@@ -158,18 +157,27 @@ class DaskSession:
 
     def map(self, fn: Callable, tasks: Sequence, *, progress: Callable | None = None, label: str = "tasks",
             ) -> list:
-        """``[fn(t) for t in tasks]`` on the workers, in task order; ``progress(done, total, label)``."""
+        """``[fn(t) for t in tasks]`` on the workers, in task order; ``progress(done, total, label)``.
+
+        At most two tasks per worker thread are in flight, and ``tasks[i]`` is read only when task ``i`` is
+        submitted, so a sequence that builds its items on access (e.g. tile pixels) stays small here."""
         distributed = _import_distributed()
         total = len(tasks)
-        futures = [self.client.submit(_run_on_worker, fn, t, self.threads, pure=False) for t in tasks]
-        index = {f.key: i for i, f in enumerate(futures)}
+        window = max(2, 2 * sum(self.client.nthreads().values()))
         results: list = [None] * total
-        done = 0
+        pending: dict = {}
+        nxt = done = 0
+        with self.client.as_current():
+            queue = distributed.as_completed()
         try:
-            with self.client.as_current():
-                finished = distributed.as_completed(futures)
-            for fut in finished:
-                i = index[fut.key]
+            while done < total:
+                while nxt < total and len(pending) < window:
+                    fut = self.client.submit(_run_on_worker, fn, tasks[nxt], self.threads, pure=False)
+                    pending[fut.key] = (nxt, fut)
+                    queue.add(fut)
+                    nxt += 1
+                fut = next(queue)
+                i, _ = pending.pop(fut.key)
                 try:
                     results[i] = fut.result()
                 except StereoError:
@@ -177,12 +185,12 @@ class DaskSession:
                 except Exception as e:  # noqa: BLE001 - a worker failure becomes one line for the user
                     raise SchedulerError(f"{label} {i + 1} of {total} failed on a Dask worker: "
                                          f"{type(e).__name__}: {str(e).splitlines()[0] if str(e) else ''}") from e
+                fut.release()
                 done += 1
                 if progress is not None:
                     progress(done, total, label)
-                fut.release()
         finally:
-            for f in futures:
+            for _, f in pending.values():
                 f.cancel()
         return results
 
@@ -242,17 +250,3 @@ def run_tasks(fn: Callable[[Any], Any], tasks: Sequence, *, scheduler: str | Non
     with DaskSession(sched, workers=min(total, workers or total) or 1) as s:
         return s.map(fn, tasks, progress=progress, label=label)
 
-
-class Timer:
-    """Seconds since creation; ``eta(done, total)`` from the mean time per finished unit."""
-
-    def __init__(self):
-        self.t0 = time.perf_counter()
-
-    def elapsed(self) -> float:
-        return time.perf_counter() - self.t0
-
-    def eta(self, done: int, total: int) -> float | None:
-        if done <= 0:
-            return None
-        return self.elapsed() / done * (total - done)

@@ -62,9 +62,11 @@ BYTES_PER_ENTRY = {
     ("dp", "uint8"): 1.4,
     ("dp", "float32"): 4.5,
 }
-#: extra bytes per pixel and disparity of the guided cost filter (float32 volume and its statistics;
-#: the ``local`` preset measured 27.8 in all)
-GUIDED_BYTES_PER_ENTRY = 26.0
+#: extra bytes per pixel and disparity, and per pixel, of the guided cost filter (float32 volume, the
+#: colour guide's per-pixel statistics; the ``local`` preset measured 35.9 per pixel and disparity and 713
+#: per pixel in all)
+GUIDED_BYTES_PER_ENTRY = 34.0
+GUIDED_BYTES_PER_PIXEL = 640.0
 #: bytes per pixel independent of the range (measured intercepts 20-64: guide, disparity maps of both
 #: views, refinement) plus the float32 pair of a tile (24)
 BYTES_PER_PIXEL = 96.0
@@ -212,11 +214,13 @@ def estimate_memory(height: int, width: int, ndisp: int, opts: dict) -> int:
             and opts.get("max_cost") is not None and int(opts["max_cost"]) <= 31):
         kind = "uint8-5bit"
     per = BYTES_PER_ENTRY[(opt, kind)]
+    per_px = BYTES_PER_PIXEL
     cf = opts.get("cost_filter")
     if cf and str(cf).lower() != "none":
         per += GUIDED_BYTES_PER_ENTRY
+        per_px += GUIDED_BYTES_PER_PIXEL
     px = height * width
-    return int(px * ndisp * per + px * BYTES_PER_PIXEL)
+    return int(px * ndisp * per + px * per_px)
 
 
 @dataclass(frozen=True)
@@ -410,6 +414,27 @@ class _TileTask:
     paths: tuple[str, str] | None = None
 
 
+class _TileTasks:
+    """The tasks of a plan, built when read (a tile's pixels are cropped only when it is submitted)."""
+
+    def __init__(self, tiles, kwargs, pair, paths):
+        self.tiles, self.kwargs, self.pair, self.paths = tiles, kwargs, pair, paths
+
+    def __len__(self) -> int:
+        return len(self.tiles)
+
+    def __getitem__(self, i: int) -> _TileTask:
+        t = self.tiles[i]
+        if self.pair is None:
+            return _TileTask(t, self.kwargs, paths=self.paths)
+        return _TileTask(t, self.kwargs, _crop(self.pair[0], t), _crop(self.pair[1], t))
+
+
+def _stitch(out: np.ndarray, t: Tile, interior: np.ndarray) -> None:
+    (r0, r1), (c0, c1) = t.rows, t.cols
+    out[r0:r1, c0:c1] = interior
+
+
 _IMAGE_CACHE: dict[str, tuple[tuple[int, int], np.ndarray]] = {}
 
 
@@ -494,30 +519,22 @@ def match_tiled(left: np.ndarray, right: np.ndarray, plan: TilePlan, match_kwarg
     sched = check_scheduler(scheduler)
     out = np.full((h, w), np.nan, np.float32)
 
-    def tasks(by_path: bool) -> list[_TileTask]:
-        if by_path:
-            return [_TileTask(t, kw, paths=tuple(str(p) for p in paths)) for t in plan.tiles]
-        return [_TileTask(t, kw, _crop(left, t), _crop(right, t)) for t in plan.tiles]
-
-    def stitch(results):
-        for t, d in zip(plan.tiles, results):
-            (r0, r1), (c0, c1) = t.rows, t.cols
-            out[r0:r1, c0:c1] = d
-
     if sched == "threads":
         # one tile's pixels at a time: crop, match, stitch
         if progress is not None:
             progress(0, len(plan.tiles), "tile")
+        tasks = _TileTasks(plan.tiles, kw, (left, right), None)
         for i, t in enumerate(plan.tiles):
-            stitch_one = _run_tile(_TileTask(t, kw, _crop(left, t), _crop(right, t)))
-            (r0, r1), (c0, c1) = t.rows, t.cols
-            out[r0:r1, c0:c1] = stitch_one
+            _stitch(out, t, _run_tile(tasks[i]))
             if progress is not None:
                 progress(i + 1, len(plan.tiles), "tile")
         how = "pixels"
     else:
         with DaskSession(sched, workers=len(plan.tiles)) as s:
             by_path = paths is not None and s.shares_files(paths)
-            stitch(run_tasks(_run_tile, tasks(by_path), session=s, progress=progress, label="tile"))
+            files = tuple(str(p) for p in paths) if by_path else None
+            tasks = _TileTasks(plan.tiles, kw, None if by_path else (left, right), files)
+            for t, d in zip(plan.tiles, run_tasks(_run_tile, tasks, session=s, progress=progress, label="tile")):
+                _stitch(out, t, d)
         how = "path" if by_path else "pixels"
     return out, dict(tiles=len(plan.tiles), tile=plan.tile, margin=plan.margin, images=how)
