@@ -282,7 +282,7 @@ def _narrowed(plan, lf, rt, md, nd, f):
 
 def _tiled_run(lf, rt, md, nd, tile, narrow, f):
     from stereo.pipelines import tiled
-    from stereo.pipelines.match import PRESETS, _whole_map_steps
+    from stereo.pipelines.match import PRESETS, refine_disparity
 
     opts = dict(PRESETS["default"], optimizer="sgm", paths=4, speckle_range=2.0, fill=False)
     plan = tiled.plan_tiles(lf.shape[0], lf.shape[1], md, nd, opts, tile=tile)
@@ -290,7 +290,7 @@ def _tiled_run(lf, rt, md, nd, tile, narrow, f):
     if narrow:
         plan = _narrowed(plan, lf, rt, md, nd, f)
     d, _ = tiled.match_tiled(lf, rt, plan, dict(preset="default"))
-    d = _whole_map_steps(d, lf, opts)
+    d = refine_disparity(d, left=lf, speckle_size=opts["speckle_size"], median=opts["median"])
     return d, time.perf_counter() - t, float(np.mean([x.ndisp for x in plan.tiles]))
 
 

@@ -18,6 +18,12 @@ def quiet_option(f):
                         help="No progress bar and no summary lines on stderr.")(f)
 
 
+def bbox_option(help: str):
+    """``--bbox X0 Y0 Z0 X1 Y1 Z1``: a scene box, given to the library as ``((x0, y0, z0), (x1, y1, z1))``."""
+    return click.option("--bbox", nargs=6, type=float, default=None, metavar="X0 Y0 Z0 X1 Y1 Z1", help=help,
+                        callback=lambda ctx, p, v: (tuple(v[:3]), tuple(v[3:])) if v else None)
+
+
 def handle_errors(f):
     """Turn library errors into a one-line message and exit code 1 (no traceback for user mistakes)."""
 
@@ -59,58 +65,40 @@ def scheduler_option(what: str):
     return deco
 
 
-def show_progress(quiet: bool) -> bool:
-    """Whether progress bars are drawn: stderr is a terminal and not ``--quiet``."""
-    return not quiet and sys.stderr.isatty()
-
-
-class ProgressBar:
-    """The one progress display of the commands: a click progress bar on stderr (with an ETA) fed by a
-    pipeline's ``progress(done, total, label)`` callback; nothing when quiet or stderr is not a terminal.
-
-    Use as a context manager; the object itself is the callback::
-
-        with ProgressBar(quiet, "matching") as bar:
-            stereo.match(left, right, progress=bar)
-    """
-
-    def __init__(self, quiet: bool, label: str):
-        self.enabled = show_progress(quiet)
-        self.label = label
-        self.bar = None
-        self.done = 0
-
-    def __enter__(self) -> "ProgressBar":
-        return self
-
-    def __call__(self, done: int, total: int, label: str = "") -> None:
-        if not self.enabled:
-            return
-        if self.bar is None or self.bar.length != total:
-            self._close()
-            self.bar = click.progressbar(length=max(1, int(total)), label=self.label, file=sys.stderr,
-                                         item_show_func=lambda s: s, show_eta=True)
-            self.bar.__enter__()
-            self.done = 0
-        step = int(done) - self.done
-        self.done = int(done)
-        self.bar.update(max(0, step), f"{label} {done}/{total}" if label else None)
-
-    def advance(self, n: int, total: int, label: str = "") -> None:
-        """Move on by ``n`` units out of ``total`` (for pipelines that report increments)."""
-        self(self.done + int(n), total, label)
-
-    def _close(self):
-        if self.bar is not None:
-            self.bar.__exit__(None, None, None)
-            self.bar = None
-
-    def __exit__(self, *exc):
-        self._close()
-        return False
-
-
 def info(msg: str, quiet: bool) -> None:
     """A summary line on stderr unless quiet."""
     if not quiet:
         click.echo(msg, err=True)
+
+
+class progress_bar:
+    """Context manager giving the ``progress(done, total, label)`` callback every pipeline takes, drawn as
+    a click progress bar on stderr when stderr is a terminal and not ``quiet``; None otherwise (the
+    pipelines then skip reporting)."""
+
+    def __init__(self, quiet: bool, label: str):
+        self.quiet = quiet
+        self.label = label
+        self.bar = None
+
+    def __enter__(self):
+        if self.quiet or not sys.stderr.isatty():
+            return None
+        return self.update
+
+    def update(self, done: int, total: int, label: str) -> None:
+        if self.bar is None or self.bar.length != max(1, total):
+            self._close(None)
+            self.bar = click.progressbar(length=max(1, total), label=self.label, file=sys.stderr,
+                                         item_show_func=lambda s: s)
+            self.bar.__enter__()
+        self.bar.update(max(0, done - self.bar.pos), label)
+
+    def _close(self, exc):
+        if self.bar is not None:
+            self.bar.__exit__(*(exc or (None, None, None)))
+            self.bar = None
+
+    def __exit__(self, *exc):
+        self._close(exc)
+        return False

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import click
 
-from ._common import ProgressBar, handle_errors, info, overwrite_option, quiet_option, scheduler_option
+from ._common import handle_errors, info, overwrite_option, progress_bar, quiet_option, scheduler_option
 from .match import match_kwargs, match_options
 
 BASELINE_NAMES = ("opencv-sgbm", "opencv-bm")
@@ -125,35 +125,33 @@ def _method_name(kw):
 
 
 def _dataset(root, kw, compare, only_compare, patterns, thresholds, out, fmt, overwrite, quiet, scheduler="threads"):
-    from pathlib import Path
-
     from stereo.evaluate.datasets import find_scenes
     from stereo.evaluate.metrics import DEFAULT_THRESHOLDS
-    from stereo.evaluate.run import check_outputs, method_table, select_scenes
-    from stereo.evaluate.tables import errors_of, format_table, to_csv, to_json, write_tables
+    from stereo.evaluate.run import evaluate_dataset, method_table, select_scenes
+    from stereo.evaluate.tables import errors_of, format_table, to_csv, to_json
     from stereo.pipelines.baselines import get_method
-    from stereo.pipelines.batch import evaluate_scenes
 
     fill = kw["fill"]
-    specs = {}  # column -> (method, fill, options): workers build the matchers from these
+    specs = {}  # column -> (method, fill, options): Dask workers build the matchers from these
     if not only_compare:
         options = {k: v for k, v in kw.items() if k not in ("preset", "fill") and v is not None}
         specs[_method_name(kw)] = (kw["preset"], fill, options)
     for name in compare:
         specs[name] = (name, fill, {})
-    methods = method_table({k: get_method(m, fill=f, **o) for k, (m, f, o) in specs.items()})  # checks the names
+    methods = method_table({k: get_method(m, fill=f, **o) for k, (m, f, o) in specs.items()})
     scenes = select_scenes(find_scenes(root), patterns)
-    if out is not None:
-        check_outputs(scenes, methods, out, overwrite=overwrite)
-        Path(out).mkdir(exist_ok=True)
     ts = tuple(thresholds) or DEFAULT_THRESHOLDS
     info(f"{len(scenes)} scene(s), method(s): {', '.join(methods)}", quiet)
-    with ProgressBar(quiet, "evaluating") as bar:
-        rows = evaluate_scenes(scenes, specs, thresholds=ts, out=out, overwrite=overwrite, scheduler=scheduler,
-                               progress=bar)
+    with progress_bar(quiet, "evaluating") as bar:
+        if scheduler == "threads":
+            rows = evaluate_dataset(scenes, methods, thresholds=ts, out=out, overwrite=overwrite, progress=bar)
+        else:  # one task per scene on the Dask workers
+            from stereo.pipelines.batch import evaluate_scenes
+
+            rows = evaluate_scenes(scenes, specs, thresholds=ts, out=out, overwrite=overwrite, scheduler=scheduler,
+                                   progress=bar)
     if out is not None:
-        written = write_tables(rows, out, overwrite=overwrite)
-        info(f"wrote disparities, error maps and {', '.join(p.name for p in written)} to {out}", quiet)
+        info(f"wrote disparities, error maps and results.csv, results.json, results.md to {out}", quiet)
     if fmt == "csv":
         click.echo(to_csv(rows), nl=False)
     elif fmt == "json":

@@ -38,9 +38,9 @@ def _run_scene(task: _SceneTask) -> list[dict]:
 
 def evaluate_scenes(scenes: Sequence, methods: Mapping[str, tuple[str, bool, dict]], *,
                     thresholds: Iterable[float], out: str | os.PathLike | None = None, overwrite: bool = False,
-                    scheduler: str = "threads",
+                    scheduler: str = "processes",
                     progress: Callable[[int, int, str], None] | None = None) -> list[dict]:
-    """Rows of :func:`stereo.evaluate.run.evaluate_scene` for every scene, in scene order.
+    """:func:`stereo.evaluate.evaluate_dataset` of ``scenes`` with one task per scene on a scheduler.
 
     Parameters
     ----------
@@ -52,40 +52,50 @@ def evaluate_scenes(scenes: Sequence, methods: Mapping[str, tuple[str, bool, dic
     thresholds : iterable of float
         Error thresholds of the bad-T columns.
     out : path, optional
-        Folder receiving each disparity and error map (written by whoever runs the scene: with a Dask
-        scheduler, the workers must share this filesystem).
+        Folder receiving each disparity and error map (written by the worker that runs the scene, so the
+        workers must share this filesystem) and the tables (written here).
     overwrite : bool
     scheduler : str
-        ``threads``, ``processes`` or a Dask scheduler address (:mod:`stereo.pipelines.schedule`).
+        ``processes``, a Dask scheduler address, or ``threads`` (one after the other, here).
     progress : callable, optional
         ``progress(done, total, "scene")``.
 
     Returns
     -------
     list of dict
-        The rows of every scene (see :mod:`stereo.evaluate.run`).
+        The rows of every scene in scene order (see :mod:`stereo.evaluate.run`), the same as
+        :func:`stereo.evaluate.evaluate_dataset` gives but for the measured times.
     """
+    from ..evaluate.run import check_outputs
+    from ..evaluate.tables import write_tables
     from .schedule import DaskSession, check_scheduler, run_tasks
 
     ts = tuple(float(t) for t in thresholds)
     specs = {str(k): (str(m), bool(f), dict(o)) for k, (m, f, o) in methods.items()}
     o = None if out is None else os.fspath(out)
+    if o is not None:
+        check_outputs(scenes, specs, o, overwrite=overwrite)
+        os.makedirs(o, exist_ok=True)
     sched = check_scheduler(scheduler)
     if sched == "threads":
-        tasks = [_SceneTask(s, specs, ts, o, overwrite) for s in scenes]
-        return [r for rows in run_tasks(_run_scene, tasks, progress=progress, label="scene") for r in rows]
-    with DaskSession(sched, workers=len(scenes)) as session:
-        files = [p for s in scenes for p in s.files.values()]
-        shared = session.shares_files(files + ([o] if o else []))
-        if o is not None and not shared:
-            raise InputError(f"--out {o!r}: the Dask workers do not share this filesystem, so they cannot write "
-                             f"there; run without --out or on workers that see {o!r}")
-        if not shared:
-            for s in scenes:  # pixels travel with the task
-                s.load()
-        tasks = [_SceneTask(s, specs, ts, o, overwrite) for s in scenes]
-        results = run_tasks(_run_scene, tasks, session=session, progress=progress, label="scene")
-    return [r for rows in results for r in rows]
+        results = run_tasks(_run_scene, [_SceneTask(s, specs, ts, o, overwrite) for s in scenes], progress=progress,
+                            label="scene")
+    else:
+        with DaskSession(sched, workers=len(scenes)) as session:
+            files = [p for s in scenes for p in s.files.values()]
+            shared = session.shares_files(files + ([o] if o else []))
+            if o is not None and not shared:
+                raise InputError(f"--out {o!r}: the Dask workers do not share this filesystem, so they cannot "
+                                 f"write there; run without --out or on workers that see {o!r}")
+            if not shared:
+                for s in scenes:  # pixels travel with the task
+                    s.load()
+            tasks = [_SceneTask(s, specs, ts, o, overwrite) for s in scenes]
+            results = run_tasks(_run_scene, tasks, session=session, progress=progress, label="scene")
+    rows = [r for rs in results for r in rs]
+    if o is not None:
+        write_tables(rows, o, overwrite=overwrite)
+    return rows
 
 
 @dataclass

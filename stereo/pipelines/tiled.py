@@ -480,13 +480,70 @@ def _run_tile(task: _TileTask) -> np.ndarray:
 
 #: settings that run on the stitched map, not per tile
 _WHOLE_MAP = dict(speckle_size=0, median=0, fill=False, weighted_median=False)
+#: resolved settings of :func:`stereo.match` passed on to each tile
+_PER_TILE = ("cost", "window", "optimizer", "paths", "p1", "p2", "uniqueness", "lr_check", "lr_max_diff", "subpixel",
+             "cost_filter", "lambda_ad", "max_cost", "speckle_range")
+
+
+def match_tiles(plan, *, tile: Any = None, max_memory: Any = None, scheduler: str = "threads",
+                progress: Callable[[int, int, str], None] | None = None, files: Sequence | None = None,
+                timings: dict | None = None, t_all: float | None = None):
+    """:func:`stereo.match` of a checked plan in tiles, or None when the plan fits in one piece.
+
+    Parameters
+    ----------
+    plan : stereo.pipelines.match.MatchPlan
+        Checked images (uint8 or float32) with the disparity range set, and resolved options.
+    tile, max_memory, scheduler
+        As for :func:`stereo.match`.
+    progress : callable, optional
+        ``progress(done, total, "tile")``.
+    files : (left, right), optional
+        What the caller passed: used as paths for Dask workers when both are paths.
+    timings : dict, optional
+        Seconds of the steps already run (e.g. ``range``); ``tiles``, ``refine`` and ``total`` are added.
+    t_all : float, optional
+        ``time.perf_counter()`` at the start of the call (for ``total``).
+
+    Returns
+    -------
+    MatchResult or None
+    """
+    from .match import MatchResult, refine_disparity
+    from .schedule import check_scheduler
+
+    t_all = time.perf_counter() if t_all is None else t_all
+    o = plan.options
+    sched = check_scheduler(scheduler)
+    h, w = plan.shape
+    tp = plan_tiles(h, w, plan.min_disp, plan.ndisp, o, tile=tile, max_memory=max_memory,
+                    channels=1 if plan.left.ndim == 2 else 3, itemsize=plan.left.itemsize,
+                    workers=(os.cpu_count() or 1) if sched == "processes" else 1)
+    if not tp.tiled:
+        return None
+    kw = {k: o[k] for k in _PER_TILE}
+    kw["cost_filter"] = kw["cost_filter"] or "none"
+    kw["preset"] = o["preset"]
+    paths = tuple(files) if files is not None and all(isinstance(p, (str, Path)) for p in files) else None
+    timings = dict(timings or {})
+    t0 = time.perf_counter()
+    disp, info = match_tiled(plan.left, plan.right, tp, kw, scheduler=sched, paths=paths, progress=progress)
+    timings["tiles"] = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    disp = refine_disparity(disp, left=plan.left, speckle_size=o["speckle_size"], speckle_range=o["speckle_range"],
+                            median=o["median"], fill=o["fill"], weighted_median=o["weighted_median"])
+    timings["refine"] = time.perf_counter() - t0
+    timings["total"] = time.perf_counter() - t_all
+    o.update(min_disp=plan.min_disp, ndisp=plan.ndisp, scheduler=sched, max_memory=tp.budget, **info)
+    return MatchResult(disparity=disp, min_disp=plan.min_disp, ndisp=plan.ndisp, options=o, timings=timings,
+                       calib=plan.calib, left=plan.left)
 
 
 def match_tiled(left: np.ndarray, right: np.ndarray, plan: TilePlan, match_kwargs: dict, *,
                 scheduler: str = "threads", paths: tuple[str, str] | None = None,
                 progress: Callable[[int, int, str], None] | None = None) -> tuple[np.ndarray, dict]:
     """Match every tile of ``plan`` and stitch the interiors; refinement on the stitched map is left to
-    the caller (:func:`stereo.match` runs its whole-map steps on the result).
+    the caller (:func:`match_tiles` runs the whole-map steps on the result).
 
     Parameters
     ----------
@@ -494,7 +551,8 @@ def match_tiled(left: np.ndarray, right: np.ndarray, plan: TilePlan, match_kwarg
         The pair, ``(H, W)`` or ``(H, W, 3)``, uint8 or float32 (:func:`compact_pair`).
     plan : TilePlan
     match_kwargs : dict
-        Keywords of :func:`stereo.match` for each tile (preset and overrides).
+        Keywords of :func:`stereo.match` for each tile (preset and settings; not the range, tile or
+        scheduler).
     scheduler : str
         ``threads``, ``processes`` or a Dask scheduler address.
     paths : tuple of str, optional
@@ -514,8 +572,6 @@ def match_tiled(left: np.ndarray, right: np.ndarray, plan: TilePlan, match_kwarg
     h, w = plan.shape
     kw = dict(match_kwargs)
     kw.update(_WHOLE_MAP)
-    for k in ("tile", "max_memory", "scheduler", "progress", "calib", "ndisp", "min_disp"):
-        kw.pop(k, None)
     sched = check_scheduler(scheduler)
     out = np.full((h, w), np.nan, np.float32)
 
