@@ -10,8 +10,7 @@ and subpixel fit: all local, given enough margin.
 
 Margins (:func:`tile_margins`): a band needs, above and below, the half-height of the cost window (plus
 twice the guided cost filter's radius when it is on) and, for SGM, rows for the vertical paths to settle
-(:data:`SGM_SETTLE`, measured: the paths' memory of a different start decays with the penalties; see
-docs/scale.md). A tile that does not span the full width also needs, on each side, the disparity range
+(:data:`SGM_SETTLE`, measured on the shared Middlebury scenes; docs/scale.md). A tile that does not span the full width also needs, on each side, the disparity range
 (the left pixel's match and the right view's candidates for the left-right check must lie inside the
 tile) plus the half-width of the window and the settling length of the horizontal paths. Scanline DP is
 not local along a row: it is tiled in full-width bands only.
@@ -26,7 +25,7 @@ from __future__ import annotations
 import math
 import os
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable, Sequence
 
