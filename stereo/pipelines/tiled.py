@@ -325,7 +325,7 @@ def plan_tiles(height: int, width: int, min_disp: int, ndisp: int, opts: dict, *
         if tw < w and opts["optimizer"] == "dp":
             raise InputError(f"tile {th}x{tw}: scanline DP is tiled in full-width bands only; use {th}x{w}")
         tiles = _tiles(h, w, th, tw, margin, min_disp, ndisp)
-        return TilePlan((h, w), tiles, (th, tw), margin, est, _largest(tiles, opts), budget, "forced")
+        return _tiled_plan((h, w), tiles, margin, est, opts, budget, "forced")
     if est <= budget:
         whole = Tile(0, (0, h), (0, w), (0, h), (0, w), min_disp, ndisp)
         return TilePlan((h, w), [whole], (h, w), margin, est, est, budget, "fits")
@@ -339,7 +339,7 @@ def plan_tiles(height: int, width: int, min_disp: int, ndisp: int, opts: dict, *
     if th >= MIN_TILE[0]:
         th = min(th, h)
         tiles = _tiles(h, w, th, w, margin, min_disp, ndisp)
-        return TilePlan((h, w), tiles, (th, w), margin, est, _largest(tiles, opts), budget, "memory")
+        return _tiled_plan((h, w), tiles, margin, est, opts, budget, "memory")
     if opts["optimizer"] != "dp":
         # tiles of rows and columns: square-ish outer tiles of the largest size that fits
         best = None
@@ -356,7 +356,7 @@ def plan_tiles(height: int, width: int, min_disp: int, ndisp: int, opts: dict, *
         if best is not None:
             _, th, tw = best
             tiles = _tiles(h, w, th, tw, margin, min_disp, ndisp)
-            return TilePlan((h, w), tiles, (th, tw), margin, est, _largest(tiles, opts), budget, "memory")
+            return _tiled_plan((h, w), tiles, margin, est, opts, budget, "memory")
     need = max(refine, resident + max(1, workers) * estimate_memory(MIN_TILE[0] + 2 * my,
                                                                     min(w, MIN_TILE[1] + 2 * mx), ndisp, opts))
     raise ResourceError(f"matching {w}x{h} pixels over {ndisp} disparities would need about {_size(est)} in one "
@@ -372,6 +372,13 @@ def _size(n: float, option: bool = False) -> str:
         return f"{v:.1f}G" if option else f"{v:.1f} GiB"
     v = math.ceil(n / 2**20) if option else n / 2**20
     return f"{v:.0f}M" if option else f"{v:.1f} MiB"
+
+
+def _tiled_plan(shape, tiles, margin, est, opts, budget, reason) -> TilePlan:
+    """A plan of several tiles; ``tile`` is the largest interior (the ranges are split near-equally, so
+    interiors are at most the size asked for)."""
+    size = (max(t.rows[1] - t.rows[0] for t in tiles), max(t.cols[1] - t.cols[0] for t in tiles))
+    return TilePlan(shape, tiles, size, margin, est, _largest(tiles, opts), budget, reason)
 
 
 def _largest(tiles: Sequence[Tile], opts: dict) -> int:

@@ -56,7 +56,7 @@ def test_tiled_match_writes_the_library_result(pair_files, tmp_path):
     lp, rp = pair_files
     r = _run("match", lp, rp, "-o", tmp_path / "d.pfm", "--ndisp", 16, "--tile", "24x40")
     assert r.exit_code == 0, r.output
-    assert "tiles of 24x40" in r.output
+    assert "12 tiles of 20x40" in r.output  # 80x120 in near-equal tiles of at most 24x40
     got, _ = read_pfm(tmp_path / "d.pfm")
     want = stereo.match(str(lp), str(rp), ndisp=16, tile=(24, 40)).disparity
     np.testing.assert_array_equal(np.where(np.isfinite(got), got, np.nan), want)

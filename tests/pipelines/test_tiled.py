@@ -38,7 +38,7 @@ def test_local_method_in_tiny_tiles_equals_untiled_exactly(steps_pair):
     kw = dict(ndisp=24, cost="census", window=5, optimizer="wta", speckle_size=20, median=3)
     whole = stereo.match(left, right, tile=False, **kw)
     tiles = stereo.match(left, right, tile="20x36", **kw)
-    assert tiles.options["tiles"] == 5 * 5 and tiles.options["tile"] == (20, 36)
+    assert tiles.options["tiles"] == 5 * 5 and tiles.options["tile"] == (20, 32)  # near-equal, at most 20x36
     np.testing.assert_array_equal(tiles.disparity, whole.disparity)
 
 
