@@ -188,7 +188,9 @@ def tile_margins(opts: dict, min_disp: int, ndisp: int) -> tuple[int, int]:
         Margin rows above and below; margin columns left and right.
     """
     wy, wx = _window_half(opts)
-    sy, sx = SGM_SETTLE if opts["optimizer"] == "sgm" else (0, 0)
+    # WTA is local and DP works on whole rows (full-width bands only); SGM and any other method that
+    # propagates across the image get the settling margins
+    sy, sx = (0, 0) if opts["optimizer"] in ("wta", "dp") else SGM_SETTLE
     return wy + sy, wx + sx + min_disp + ndisp
 
 
@@ -212,7 +214,11 @@ def estimate_memory(height: int, width: int, ndisp: int, opts: dict) -> int:
     if (opt == "sgm" and kind == "uint8" and paths == 4 and str(opts["cost"]).lower() == "ad-census"
             and opts.get("max_cost") is not None and int(opts["max_cost"]) <= 31):
         kind = "uint8-5bit"
-    per = BYTES_PER_ENTRY[(opt, kind)]
+    per = BYTES_PER_ENTRY.get((opt, kind))
+    if per is None:  # a method measured elsewhere: its registry entry's own figure
+        from .match import METHODS
+
+        per = METHODS[opt].memory_per_entry(opts) if opt in METHODS else 8.0
     per_px = BYTES_PER_PIXEL
     cf = opts.get("cost_filter")
     if cf and str(cf).lower() != "none":
