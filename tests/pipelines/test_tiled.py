@@ -194,3 +194,12 @@ def test_dask_worker_errors_are_stereo_errors(cluster):
 
 def _fails(x):
     raise ZeroDivisionError("boom")
+
+
+def test_without_dask_the_error_names_the_extra(monkeypatch):
+    import sys
+
+    monkeypatch.setitem(sys.modules, "distributed", None)  # import distributed -> ImportError
+    with pytest.raises(SchedulerError, match=r'pip install "\.\[dask\]"'):
+        run_tasks(abs, [1], scheduler="processes")
+    assert run_tasks(abs, [-1]) == [1]  # the default needs no Dask
