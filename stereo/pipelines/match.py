@@ -153,7 +153,8 @@ class MatchResult:
 class MatchPlan:
     """Everything :func:`match` checked at its edge: the steps below trust it and check nothing again.
 
-    ``left``/``right``: C-contiguous float32 ``(H, W)`` or ``(H, W, 3)`` (same rank), finite. ``min_disp``,
+    ``left``/``right``: C-contiguous float32 ``(H, W)`` or ``(H, W, 3)`` (same rank), finite; an 8-bit pair
+    stays uint8 until :func:`match` has decided whether to tile (the tiler converts tile by tile). ``min_disp``,
     ``ndisp``: the range, None until :func:`plan_range` sets it. ``options``: every setting resolved and
     checked (the keys of :data:`PRESETS` plus ``p1``, ``p2``, ``lr_max_diff``, ``speckle_range``,
     ``fill``, ``preset``).
