@@ -44,6 +44,27 @@ def handle_errors(f):
     return wrapper
 
 
+def _check_scheduler(ctx, param, value):
+    from stereo.errors import InputError
+    from stereo.pipelines.schedule import check_scheduler
+
+    try:
+        return check_scheduler(value)
+    except InputError as e:
+        raise click.BadParameter(str(e).replace("scheduler must be", "expected"), ctx=ctx, param=param) from None
+
+
+def scheduler_option(what: str):
+    """``--scheduler threads|processes|tcp://host:8786``: where the independent tasks (``what``) run."""
+    def deco(f):
+        return click.option("--scheduler", default="threads", show_default=True, callback=_check_scheduler,
+                            metavar="threads|processes|tcp://host:8786",
+                            help=f"Where the {what} run: threads (here, no Dask), processes (a local Dask cluster "
+                                 f"for this command) or the address of a running Dask scheduler. Same results "
+                                 f'either way. Dask is the optional extra: pip install ".[dask]".')(f)
+    return deco
+
+
 def info(msg: str, quiet: bool) -> None:
     """A summary line on stderr unless quiet."""
     if not quiet:
