@@ -64,7 +64,17 @@ def check_scheduler(scheduler: Any) -> str:
 
 
 def is_dask(scheduler: Any) -> bool:
-    """Whether ``scheduler`` needs Dask (anything but ``threads``)."""
+    """Whether ``scheduler`` needs Dask (anything but ``threads``).
+
+    Parameters
+    ----------
+    scheduler : str
+        ``threads``, ``processes`` or a scheduler address such as ``tcp://host:8786``.
+
+    Returns
+    -------
+    bool
+    """
     return check_scheduler(scheduler) != "threads"
 
 
@@ -102,7 +112,17 @@ def _run_on_worker(fn: Callable, task: Any, threads: int | None) -> Any:
 
 class DaskSession:
     """A Dask client for one command: a local cluster started here (``processes``) or a connection to an
-    existing scheduler (an address). Use as a context manager; closes what it started."""
+    existing scheduler (an address). Use as a context manager; closes what it started.
+
+    Parameters
+    ----------
+    scheduler : str
+        ``processes`` (a local cluster for this command) or a scheduler address (``tcp://host:8786``).
+    workers : int, optional
+        Number of local workers (``processes`` only); default one per core.
+    memory_limit : int, optional
+        Memory limit per local worker in bytes (``processes`` only).
+    """
 
     def __init__(self, scheduler: str, *, workers: int | None = None, memory_limit: int | None = None):
         self.scheduler = check_scheduler(scheduler)
@@ -144,7 +164,17 @@ class DaskSession:
 
     def shares_files(self, paths: Iterable[str | os.PathLike]) -> bool:
         """Whether every worker sees these files with the client's size and modification time (a shared
-        filesystem), so tasks may send paths instead of pixels."""
+        filesystem), so tasks may send paths instead of pixels.
+
+        Parameters
+        ----------
+        paths : iterable of str or os.PathLike
+            Files the tasks read.
+
+        Returns
+        -------
+        bool
+        """
         paths = [os.fspath(p) for p in paths]
         if self.cluster is not None:
             return True
@@ -160,7 +190,24 @@ class DaskSession:
         """``[fn(t) for t in tasks]`` on the workers, in task order; ``progress(done, total, label)``.
 
         At most two tasks per worker thread are in flight, and ``tasks[i]`` is read only when task ``i`` is
-        submitted, so a sequence that builds its items on access (e.g. tile pixels) stays small here."""
+        submitted, so a sequence that builds its items on access (e.g. tile pixels) stays small here.
+
+        Parameters
+        ----------
+        fn : callable
+            Run on a worker with one task; must be importable by the workers (a module-level function).
+        tasks : sequence
+            The tasks, read one by one as they are submitted.
+        progress : callable, optional
+            ``progress(done, total, label)`` after each finished task.
+        label : str, default "tasks"
+            The label passed to ``progress``.
+
+        Returns
+        -------
+        list
+            The results in task order.
+        """
         distributed = _import_distributed()
         total = len(tasks)
         window = max(2, 2 * sum(self.client.nthreads().values()))

@@ -87,6 +87,8 @@ def parse_size(text: Any, name: str = "max_memory") -> int:
     ----------
     text : int, float or str
         Plain numbers are bytes; suffixes K, M, G, T (optionally followed by B or iB) are powers of 1024.
+    name : str, default "max_memory"
+        The option's name in error messages.
 
     Returns
     -------
@@ -260,6 +262,7 @@ class TilePlan:
 
     @property
     def tiled(self) -> bool:
+        """Whether the match runs in tiles (False when the one-piece estimate fits)."""
         return self.reason != "fits"
 
 
@@ -289,7 +292,13 @@ def _resident(h: int, w: int, channels: int, itemsize: int, per_pixel: float) ->
 
 def default_max_memory() -> int:
     """The memory budget when none is given: :data:`DEFAULT_MEMORY_FRACTION` of the available memory, at
-    most :data:`DEFAULT_MEMORY_CAP` bytes."""
+    most :data:`DEFAULT_MEMORY_CAP` bytes.
+
+    Returns
+    -------
+    int
+        Bytes.
+    """
     return int(min(DEFAULT_MEMORY_FRACTION * _validate.available_memory(), DEFAULT_MEMORY_CAP))
 
 
