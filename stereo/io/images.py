@@ -106,7 +106,7 @@ def _decode(p: Path, data: bytes) -> np.ndarray:
     return img
 
 
-def read_image(path: str | os.PathLike, *, gray: bool = False) -> np.ndarray:
+def read_image(path: str | os.PathLike, *, gray: bool = False, keep_8bit: bool = False) -> np.ndarray:
     """Read an image file in the toolkit's layout.
 
     8-bit files keep their values, 16-bit files are scaled by 255/65535, 1-bit files map to {0, 255};
@@ -119,10 +119,13 @@ def read_image(path: str | os.PathLike, *, gray: bool = False) -> np.ndarray:
         Any format OpenCV decodes (PNG, PPM/PGM, JPEG, TIFF, BMP), or imageio/Pillow as a fallback (GIF).
     gray : bool, default False
         Convert colour to luma (ITU-R BT.601 weights).
+    keep_8bit : bool, default False
+        Return 8-bit files (without ``gray``) as uint8 with the same values, a quarter of the memory (the
+        tiled matcher converts them tile by tile).
 
     Returns
     -------
-    (H, W) or (H, W, 3) float32
+    (H, W) or (H, W, 3) float32 (uint8 with ``keep_8bit`` for 8-bit files)
         C-contiguous, gray or RGB, intensities in [0, 255].
 
     Raises
@@ -138,6 +141,8 @@ def read_image(path: str | os.PathLike, *, gray: bool = False) -> np.ndarray:
     if not (img.ndim == 2 or (img.ndim == 3 and img.shape[2] == 3)) or img.size == 0:
         raise FormatError(f"image file {str(p)!r} has an unsupported layout {img.shape}; expected gray or RGB")
     if img.dtype == np.uint8:
+        if keep_8bit and not gray:
+            return np.ascontiguousarray(img)
         out = img.astype(np.float32)
     elif img.dtype == np.uint16:
         out = img.astype(np.float32) * np.float32(255.0 / 65535.0)

@@ -222,7 +222,8 @@ def _frame(frame):
 class MatchPlan:
     """Everything :func:`match` checked at its edge: the steps below trust it and check nothing again.
 
-    ``left``/``right``: C-contiguous float32 ``(H, W)`` or ``(H, W, 3)`` (same rank), finite. ``min_disp``,
+    ``left``/``right``: C-contiguous float32 ``(H, W)`` or ``(H, W, 3)`` (same rank), finite; an 8-bit pair
+    stays uint8 until :func:`match` has decided whether to tile (the tiler converts tile by tile). ``min_disp``,
     ``ndisp``: the range, None until :func:`plan_range` sets it. ``options``: every setting resolved and
     checked (the keys of :data:`PRESETS` plus ``p1``, ``p2``, ``lr_max_diff``, ``speckle_range``,
     ``fill``, ``preset``).
@@ -354,7 +355,7 @@ def _load(img):
     if isinstance(img, (str, Path)):
         from ..io.images import read_image
 
-        return read_image(img)
+        return read_image(img, keep_8bit=True)
     return img
 
 
@@ -434,7 +435,9 @@ def plan_match(left, right, *, ndisp: int | None = None, min_disp: int | None = 
         from ..io.calib import read_calib
 
         calib = read_calib(calib)
-    lf, rt = check_pair(_load(left), _load(right))
+    from .tiled import compact_pair
+
+    lf, rt = compact_pair(_load(left), _load(right))  # 8-bit pairs stay uint8 until the tiling decision
     h, w = lf.shape[:2]
     if calib is not None:
         cw, ch = getattr(calib, "width", None), getattr(calib, "height", None)
@@ -455,11 +458,16 @@ _EXTRA_DEFAULTS = dict(p1=None, p2=None, lr_max_diff=1.0, speckle_range=2.0, fil
 
 
 def _set_range(plan: MatchPlan, min_disp, ndisp) -> None:
+    plan.min_disp, plan.ndisp = check_disparity_range(min_disp, ndisp, plan.shape[1])
+
+
+def _one_piece(plan: MatchPlan) -> None:
+    """Refuse, before allocating, a one-piece match the memory cannot hold; the images become float32."""
     h, w = plan.shape
-    plan.min_disp, plan.ndisp = check_disparity_range(min_disp, ndisp, w)
     per_entry = METHODS[plan.options["optimizer"]].memory_per_entry(plan.options)
     check_memory(h * w * plan.ndisp * per_entry + 64 * h * w,
                  f"matching {w}x{h} pixels over {plan.ndisp} disparities", hint="reduce ndisp or the image size")
+    plan.left, plan.right = check_pair(plan.left, plan.right)
 
 
 # ------------------------------------------------------------------------------------------- the steps
@@ -588,7 +596,8 @@ def match(left, right, *, ndisp: int | None = None, min_disp: int | None = None,
           lr_check: bool | None = None, lr_max_diff: float = 1.0, subpixel: bool | None = None,
           speckle_size: int | None = None, speckle_range: float = 2.0, median: int | None = None,
           weighted_median: bool | None = None, cost_filter: str | None = None, lambda_ad: float | None = None,
-          max_cost: int | None = None, fill: bool = False, calib: Any = None,
+          max_cost: int | None = None, fill: bool = False, tile: Any = None, max_memory: Any = None,
+          scheduler: str = "threads", calib: Any = None,
           progress: Callable[[int, int, str], None] | None = None, confidence: bool = False,
           rig: Any = None, alpha: float = 1.0, refine_rectification: bool | None = None, mask: Any = None,
           roi: Any = None) -> MatchResult:
@@ -622,10 +631,18 @@ def match(left, right, *, ndisp: int | None = None, min_disp: int | None = None,
         ``"guided"`` (Hosni et al. 2011) or ``"none"``/False.
     lambda_ad, max_cost : float, int
         AD-census only: scale of the AD term and top of the uint8 cost scale (255 = full precision).
+    tile : str, (rows, cols), None or False
+        None (default) matches in tiles when the memory estimate exceeds ``max_memory``; ``"HxW"`` or
+        ``(rows, cols)`` forces tiles of that interior; False never tiles (see :mod:`stereo.pipelines.tiled`).
+    max_memory : int or str, optional
+        Memory budget in bytes or as ``"3G"`` (default: half the available memory, at most 4 GiB).
+    scheduler : str
+        Where tiles run: ``threads`` (here), ``processes`` (a local Dask cluster) or a Dask scheduler address
+        (:mod:`stereo.pipelines.schedule`); the result is the same.
     calib : :class:`stereo.io.calib.Calib` or path, optional
         Middlebury calib.txt: the range, and the camera for :meth:`MatchResult.depth`.
     progress : callable, optional
-        ``progress(done, total, label)``: steps finished so far of all, label = the step now running.
+        ``progress(done, total, label)``: steps (or tiles) finished so far of all, label = what runs now.
     confidence : bool
         Also compute ``MatchResult.confidence`` in [0, 1] (:mod:`stereo.refine.confidence`).
     rig : :class:`stereo.geometry.rig.Rig` or path, optional
@@ -664,7 +681,12 @@ def match(left, right, *, ndisp: int | None = None, min_disp: int | None = None,
                          lr_max_diff=lr_max_diff, subpixel=subpixel, speckle_size=speckle_size,
                          speckle_range=speckle_range, median=median, weighted_median=weighted_median,
                          cost_filter=cost_filter, lambda_ad=lambda_ad, max_cost=max_cost, fill=fill, calib=calib,
-                         progress=progress, confidence=confidence)
+                         progress=progress, confidence=confidence, tile=tile, max_memory=max_memory,
+                         scheduler=scheduler)
+    if confidence:
+        if tile not in (None, False):
+            raise InputError("confidence is computed on the whole image, not per tile: drop tile= (or confidence)")
+        tile = False  # the measures come from one fused pass over the whole image
     t_all = time.perf_counter()
     plan = plan_match(left, right, ndisp=ndisp, min_disp=min_disp, preset=preset, calib=calib, cost=cost,
                       window=window, optimizer=optimizer, paths=paths, p1=p1, p2=p2, uniqueness=uniqueness,
@@ -679,6 +701,14 @@ def match(left, right, *, ndisp: int | None = None, min_disp: int | None = None,
     with trusted():  # the plan is checked: the wrappers below skip their full passes over the arrays
         if plan.ndisp is None:
             steps.run("range", plan_range, plan)
+        if tile is not False:
+            from .tiled import match_tiles
+
+            res = match_tiles(plan, tile=tile, max_memory=max_memory, scheduler=scheduler, progress=progress,
+                              files=(left, right), timings=dict(steps.timings), t_all=t_all)
+            if res is not None:
+                return res
+        _one_piece(plan)
         volume = steps.run("cost", cost_volume, plan) if method.needs_volume else None
         disp, disp_r, checked = steps.run("optimize", method.run, plan, volume)
         del volume
