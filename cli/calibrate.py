@@ -4,36 +4,7 @@ from __future__ import annotations
 
 import click
 
-from ._common import handle_errors, info, overwrite_option, quiet_option
-
-
-class done_total_bar:
-    """A ``progress(done, total, label)`` callback drawing a click progress bar on a terminal (else nothing)."""
-
-    def __init__(self, quiet: bool, label: str):
-        self.quiet, self.label, self.bar, self.pos = quiet, label, None, 0
-
-    def __enter__(self):
-        import sys
-
-        if self.quiet or not sys.stderr.isatty():
-            return None
-
-        def on_progress(done, total, label):
-            if self.bar is None:
-                self.bar = click.progressbar(length=max(int(total), 1), label=self.label, file=sys.stderr,
-                                             item_show_func=lambda s: s)
-                self.bar.__enter__()
-            self.bar.length = max(int(total), 1)
-            self.bar.update(max(int(done) - self.pos, 0), label)
-            self.pos = int(done)
-
-        return on_progress
-
-    def __exit__(self, *exc):
-        if self.bar is not None:
-            self.bar.__exit__(*exc)
-        return False
+from ._common import handle_errors, info, overwrite_option, progress_bar, quiet_option
 
 
 @click.command("calibrate", context_settings={"help_option_names": ["-h", "--help"]})
@@ -79,7 +50,7 @@ def calibrate(left, right, board, square, kind, marker, dictionary, rational, ou
     from stereo.io.rig import write_rig
     from stereo.pipelines.calibrate import calibrate as run
 
-    with done_total_bar(quiet, "calibrating") as on_progress:
+    with progress_bar(quiet, "calibrating") as on_progress:
         res = run(left, right, board=(cols, rows), square=square, kind=kind, marker=marker, dictionary=dictionary,
                   rational=rational, progress=on_progress)
     for name, why in res.skipped:

@@ -6,8 +6,7 @@ from pathlib import Path
 
 import click
 
-from ._common import handle_errors, info, overwrite_option, quiet_option
-from .calibrate import done_total_bar
+from ._common import handle_errors, info, overwrite_option, progress_bar, quiet_option
 
 
 def is_16bit(path) -> bool:
@@ -87,7 +86,7 @@ def rectify(left, right, rig, outdir, alpha, refine, overwrite, quiet):
         from stereo.io.rig import read_rig
 
         rig_obj = read_rig(rig, image_size=(lf.shape[1], lf.shape[0]))
-    with done_total_bar(quiet, "rectifying") as on_progress:
+    with progress_bar(quiet, "rectifying") as on_progress:
         res = run(lf, rt, rig=rig_obj, alpha=alpha, refine_rows=refine, progress=on_progress)
     rep = res.report
     if res.rig is None:
