@@ -63,17 +63,21 @@ def _parse_bounds(value):
               help="Ray-cast the volume for this camera: a 4x4 camera-to-world text file (7-Scenes .pose.txt; "
                    "intrinsics of the first frame) or a camera file (its first camera); write it to the "
                    "-o DEPTH.pfm output.")
+@click.option("--track", "track_poses", is_flag=True, default=False,
+              help="With --rgbd: estimate the poses by tracking each frame against the model (as `stereo track`) "
+                   "instead of reading them; the first frame is at the identity.")
 @overwrite_option
 @quiet_option
 @handle_errors
 def fuse(depths, cameras, images, rgbd, outputs, voxel_size, trunc, bounds, weight_cap, weighting, max_depth,
-         step, max_frames, points, render_pose, overwrite, quiet):
+         step, max_frames, points, render_pose, track_poses, overwrite, quiet):
     """Fuse depth maps into one surface (TSDF, Curless & Levoy 1996) and write its mesh.
 
     \b
     stereo fuse --depths out/ --cameras out/cameras.json -o mesh.ply
     stereo fuse --rgbd 7scenes/ -o room.ply --voxel-size 0.01 --trunc 0.04
     stereo fuse --rgbd 7scenes/ -o room.ply --render frame-000001.pose.txt -o frame1.pfm
+    stereo fuse --rgbd frames/ --track -o room.ply
     """
     if (rgbd is None) == (depths is None):
         raise click.UsageError("give either --depths DIR --cameras FILE, or --rgbd DIR")
@@ -99,6 +103,22 @@ def fuse(depths, cameras, images, rgbd, outputs, voxel_size, trunc, bounds, weig
 
     for o in list(mesh_out) + list(depth_out) + ([points] if points else []):
         check_output_path(o, overwrite=overwrite, what="output")
+    if track_poses:
+        if rgbd is None:
+            raise click.UsageError("--track needs --rgbd DIR")
+        if bounds is not None or render_pose is not None:
+            raise click.UsageError("--track does not combine with --bounds or --render")
+        from stereo.pipelines.track import track as run_track
+
+        res = run_track(rgbd, voxel_size=voxel_size, trunc=trunc, max_frames=max_frames, step=step,
+                        max_depth=max_depth)
+        info(f"tracked {len(res.status) - res.n_lost} of {len(res.status)} frames ({res.n_lost} lost)", quiet)
+        m = res.mesh()
+        if mesh_out:
+            m.write(mesh_out[0], overwrite=overwrite)
+        if points:
+            m.write_points(points, overwrite=overwrite)
+        return
     n = len(load_frames(depths, cameras, rgbd=rgbd, step=step, max_frames=max_frames))
     with progress(range(n), label="fusing frames", quiet=quiet, length=n) as bar:
         step_bar = getattr(bar, "update", None)  # the null bar (no terminal, --quiet) yields the bare range

@@ -14,6 +14,7 @@ COMMANDS = {
     "eval": ("cli.eval", "eval_cmd", "Evaluate disparity maps or whole datasets against ground truth."),
     "sweep": ("cli.sweep", "sweep", "Plane-sweep depth map of a posed image set."),
     "fuse": ("cli.fuse", "fuse", "Fuse depth maps into a mesh (TSDF)."),
+    "track": ("cli.track", "track", "Track an RGB-D sequence without poses and fuse it (KinectFusion)."),
     "hull": ("cli.hull", "hull", "Visual hull / space carving from posed silhouettes."),
     "denoise": ("cli.denoise", "denoise", "Denoise a depth or disparity map (quadratic, TV, Huber)."),
 }

@@ -264,6 +264,28 @@ def _trilinear(keys, vals, tsdf, weight, px, py, pz, inv_voxel, min_weight):
     fx = gx - i0
     fy = gy - j0
     fz = gz - k0
+    bx = i0 // B
+    by = j0 // B
+    bz = k0 // B
+    a0 = i0 - bx * B
+    b0 = j0 - by * B
+    c0 = k0 - bz * B
+    if a0 < B - 1 and b0 < B - 1 and c0 < B - 1:
+        # all eight corners in one block: one hash look-up (most samples of a ray cast)
+        bi = _lookup(keys, vals, bx, by, bz)
+        if bi < 0:
+            return 0.0, False
+        l0 = (a0 * B + b0) * B + c0
+        if (weight[bi, l0] <= min_weight or weight[bi, l0 + 1] <= min_weight
+                or weight[bi, l0 + B] <= min_weight or weight[bi, l0 + B + 1] <= min_weight
+                or weight[bi, l0 + B * B] <= min_weight or weight[bi, l0 + B * B + 1] <= min_weight
+                or weight[bi, l0 + B * B + B] <= min_weight or weight[bi, l0 + B * B + B + 1] <= min_weight):
+            return 0.0, False
+        c00 = tsdf[bi, l0] * (1.0 - fz) + tsdf[bi, l0 + 1] * fz
+        c01 = tsdf[bi, l0 + B] * (1.0 - fz) + tsdf[bi, l0 + B + 1] * fz
+        c10 = tsdf[bi, l0 + B * B] * (1.0 - fz) + tsdf[bi, l0 + B * B + 1] * fz
+        c11 = tsdf[bi, l0 + B * B + B] * (1.0 - fz) + tsdf[bi, l0 + B * B + B + 1] * fz
+        return (c00 * (1.0 - fy) + c01 * fy) * (1.0 - fx) + (c10 * (1.0 - fy) + c11 * fy) * fx, True
     acc = 0.0
     for di in range(2):
         wx = fx if di == 1 else 1.0 - fx
@@ -280,14 +302,116 @@ def _trilinear(keys, vals, tsdf, weight, px, py, pz, inv_voxel, min_weight):
     return acc, True
 
 
+@nb.njit(**JIT)
+def _normal_at(keys, vals, tsdf, weight, px, py, pz, voxel, inv_voxel, min_weight, r, nout, v, u):
+    """Unit TSDF gradient at a world point, rotated by ``r`` (world to camera) into ``nout[v, u]``."""
+    g0 = 0.0
+    g1 = 0.0
+    g2 = 0.0
+    for ax in range(3):
+        ex = voxel if ax == 0 else 0.0
+        ey = voxel if ax == 1 else 0.0
+        ez = voxel if ax == 2 else 0.0
+        fp, okp = _trilinear(keys, vals, tsdf, weight, px + ex, py + ey, pz + ez, inv_voxel, min_weight)
+        fm, okm = _trilinear(keys, vals, tsdf, weight, px - ex, py - ey, pz - ez, inv_voxel, min_weight)
+        if not (okp and okm):
+            return
+        if ax == 0:
+            g0 = fp - fm
+        elif ax == 1:
+            g1 = fp - fm
+        else:
+            g2 = fp - fm
+    nn = math.sqrt(g0 * g0 + g1 * g1 + g2 * g2)
+    if not (nn > 0.0):
+        return
+    g0 /= nn
+    g1 /= nn
+    g2 /= nn
+    nout[v, u, 0] = r[0] * g0 + r[1] * g1 + r[2] * g2
+    nout[v, u, 1] = r[3] * g0 + r[4] * g1 + r[5] * g2
+    nout[v, u, 2] = r[6] * g0 + r[7] * g1 + r[8] * g2
+
+
+@nb.njit(**JIT)
+def ray_ranges(coords, n_used, cam, bedge, tile, zmin, zmax):
+    """Camera-z range of the allocated blocks seen through each ``tile x tile`` pixel tile (Open3D's ray
+    casting does the same with a block range map): every block's eight corners are projected, and the
+    tiles of their bounding box take the min / max of their depths. A tile no block covers keeps
+    ``zmin = inf`` (its rays hit nothing). Serial over blocks (min/max, any order gives the same result)."""
+    th, tw = zmin.shape
+    fx, fy, cx, cy = cam[0], cam[1], cam[2], cam[3]
+    r = cam[4:13]
+    t = cam[13:16]
+    zmin[:] = np.inf
+    zmax[:] = -np.inf
+    for q in range(n_used):
+        x0 = coords[q, 0] * bedge
+        y0 = coords[q, 1] * bedge
+        z0 = coords[q, 2] * bedge
+        umin = 1e30
+        umax = -1e30
+        vmin = 1e30
+        vmax = -1e30
+        dmin = 1e30
+        dmax = -1e30
+        behind = False
+        for k in range(8):
+            X = x0 + bedge * (k & 1)
+            Y = y0 + bedge * ((k >> 1) & 1)
+            Z = z0 + bedge * ((k >> 2) & 1)
+            xc = r[0] * X + r[1] * Y + r[2] * Z + t[0]
+            yc = r[3] * X + r[4] * Y + r[5] * Z + t[1]
+            zc = r[6] * X + r[7] * Y + r[8] * Z + t[2]
+            dmin = min(dmin, zc)
+            dmax = max(dmax, zc)
+            if zc <= 1e-6:
+                behind = True
+                continue
+            u = fx * xc / zc + cx
+            v = fy * yc / zc + cy
+            umin = min(umin, u)
+            umax = max(umax, u)
+            vmin = min(vmin, v)
+            vmax = max(vmax, v)
+        if dmax <= 1e-6:
+            continue
+        if behind:
+            # the block straddles the camera plane: it may cover any pixel
+            ta0, ta1, tb0, tb1 = 0, tw - 1, 0, th - 1
+            dmin = 0.0
+        else:
+            ta0 = int(math.floor((umin + 0.5) / tile))
+            ta1 = int(math.floor((umax + 0.5) / tile))
+            tb0 = int(math.floor((vmin + 0.5) / tile))
+            tb1 = int(math.floor((vmax + 0.5) / tile))
+            if ta1 < 0 or tb1 < 0 or ta0 >= tw or tb0 >= th:
+                continue
+            ta0 = max(ta0, 0)
+            tb0 = max(tb0, 0)
+            ta1 = min(ta1, tw - 1)
+            tb1 = min(tb1, th - 1)
+        for b in range(tb0, tb1 + 1):
+            for a in range(ta0, ta1 + 1):
+                if dmin < zmin[b, a]:
+                    zmin[b, a] = dmin
+                if dmax > zmax[b, a]:
+                    zmax[b, a] = dmax
+
+
 @nb.njit(**PJIT)
 def raycast(cam, height, width, keys, vals, tsdf, weight, voxel, mu, step_frac, near, far,
-            lo, hi, min_weight, out):
+            lo, hi, min_weight, zmin, zmax, tile, out, nout, want_normals):
     """Depth (camera z) of the first + to - zero crossing of the TSDF along each pixel's ray; NaN if none.
 
-    Rays march from ``near`` to ``far`` (clipped to the box ``lo..hi`` of allocated blocks) in steps of
+    Rays march from ``near`` to ``far`` (clipped to the box ``lo..hi`` of allocated blocks and to the depth
+    range ``zmin..zmax`` of the blocks seen through their ``tile x tile`` pixel tile, see ``ray_ranges``) in steps of
     ``step_frac * mu`` (world distance), jump over absent blocks to their exit, sample the TSDF by trilinear
     interpolation, and refine a crossing by two secant (regula falsi) steps. Parallel over rows.
+
+    With ``want_normals``, ``nout`` ``(height, width, 3)`` receives the unit TSDF gradient at the hit (central
+    differences of the trilinear field, one voxel apart), rotated into the camera frame: the surface normal
+    toward free space (KinectFusion's surface prediction); NaN where there is no hit or a sample is unobserved.
     """
     fx, fy, cx, cy = cam[0], cam[1], cam[2], cam[3]
     r = cam[4:13]
@@ -300,6 +424,10 @@ def raycast(cam, height, width, keys, vals, tsdf, weight, voxel, mu, step_frac, 
     for v in nb.prange(height):
         for u in range(width):
             out[v, u] = np.nan
+            if want_normals:
+                nout[v, u, 0] = np.nan
+                nout[v, u, 1] = np.nan
+                nout[v, u, 2] = np.nan
             xc = (u - cx) / fx
             yc = (v - cy) / fy
             dx = r[0] * xc + r[3] * yc + r[6]
@@ -325,6 +453,12 @@ def raycast(cam, height, width, keys, vals, tsdf, weight, voxel, mu, step_frac, 
                     t0 = ta
                 if tb < t1:
                     t1 = tb
+            zlo = zmin[v // tile, u // tile]
+            zhi = zmax[v // tile, u // tile]
+            if zlo > t0:
+                t0 = zlo
+            if zhi < t1:
+                t1 = zhi
             if not ok or t0 >= t1:
                 continue
             step = step_frac * mu / norm
@@ -385,6 +519,9 @@ def raycast(cam, height, width, keys, vals, tsdf, weight, voxel, mu, step_frac, 
                         else:
                             tb, fb = ts, fs
                     out[v, u] = ts
+                    if want_normals:
+                        _normal_at(keys, vals, tsdf, weight, Cx + ts * dx, Cy + ts * dy, Cz + ts * dz, voxel,
+                                   inv_voxel, min_weight, r, nout, v, u)
                     break
                 if have_prev and fprev < 0.0 and f >= 0.0:
                     break  # back side of a surface seen from behind: no visible surface here

@@ -29,6 +29,7 @@ from .mesh import Mesh, compact, edge_keys, empty_mesh, marching_cubes_grid, mer
 BLOCK = 8
 _BYTES_PER_VOXEL = 4 + 4 + 3  # tsdf float32, weight float32, colour 3 x uint8
 _CHUNK = 4  # blocks per side of a meshing chunk (32^3 voxels + 1 border)
+_RAY_TILE = 8  # pixels per side of the tiles of the ray cast's block depth-range map
 
 WEIGHTINGS = ("constant", "angle", "depth", "angle+depth")
 
@@ -284,10 +285,26 @@ class TSDFVolume:
         return t, ok, c
 
     def raycast(self, camera: Camera, *, near: float = 0.0, far: float | None = None,
-                step: float = 0.8, min_weight: float = 0.0) -> np.ndarray:
-        """Depth map (float32 ``(H, W)``, camera-frame z, NaN where no surface) of the fused surface seen by
-        ``camera``: rays march in steps of ``step * trunc`` with trilinear interpolation; the first crossing
-        from positive to negative is refined by regula falsi (KinectFusion's surface prediction)."""
+                step: float = 0.8, min_weight: float = 0.0, normals: bool = False):
+        """Depth map of the fused surface seen by ``camera`` (KinectFusion's surface prediction).
+
+        Rays march in steps of ``step * trunc`` with trilinear interpolation; the first crossing from positive
+        to negative is refined by regula falsi.
+
+        Parameters
+        ----------
+        camera : the viewpoint (world to camera).
+        near, far : ray range in camera z (default: from the camera to the end of the allocated blocks).
+        step : marching step as a fraction of the truncation (at most 1).
+        min_weight : voxels with at most this weight count as unobserved.
+        normals : also return the surface normals (unit TSDF gradients, toward free space).
+
+        Returns
+        -------
+        depth : float32 ``(H, W)``, camera-frame z, NaN where no surface.
+        normals : float32 ``(H, W, 3)`` in the camera frame, NaN where unknown; only with ``normals=True``
+            (then the return value is the pair ``(depth, normals)``).
+        """
         from . import _tsdf_nb as K
 
         camera = _check_camera(camera)
@@ -295,15 +312,21 @@ class TSDFVolume:
         if step > 1.0:
             raise InputError(f"step must be at most 1 (a fraction of the truncation), got {step:g}")
         out = np.full((camera.height, camera.width), np.nan, np.float32)
+        nout = np.full((camera.height, camera.width, 3) if normals else (1, 1, 3), np.nan, np.float32)
         ob = self.observed_bounds()
         if ob is None:
-            return out
+            return (out, nout) if normals else out
         lo, hi = ob
         far = 1e30 if far is None else check_float(far, "far", minimum=0.0, strict_min=True)
-        K.raycast(_cam_params(camera), camera.height, camera.width, self.keys, self.vals, self.tsdf, self.weight,
+        cam = _cam_params(camera)
+        tile = _RAY_TILE
+        zmin = np.empty(((camera.height + tile - 1) // tile, (camera.width + tile - 1) // tile), np.float64)
+        zmax = np.empty_like(zmin)
+        K.ray_ranges(self.coords, self.n_blocks, cam, BLOCK * self.voxel_size, tile, zmin, zmax)
+        K.raycast(cam, camera.height, camera.width, self.keys, self.vals, self.tsdf, self.weight,
                   self.voxel_size, self.trunc, step, max(float(near), 1e-9), far, lo.astype(np.float64),
-                  hi.astype(np.float64), float(min_weight), out)
-        return out
+                  hi.astype(np.float64), float(min_weight), zmin, zmax, tile, out, nout, bool(normals))
+        return (out, nout) if normals else out
 
     # ------------------------------------------------------------------ meshing
     def extract_mesh(self, *, min_weight: float = 0.0, color: bool | None = None) -> Mesh:

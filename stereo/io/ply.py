@@ -48,12 +48,14 @@ def _check_nx3(a, name: str, n: int | None) -> np.ndarray:
 
 
 def write_ply(path: str | os.PathLike, points, colors=None, *, faces=None, normals=None,
-              overwrite: bool = False) -> Path:
+              extra=None, overwrite: bool = False) -> Path:
     """Write a point cloud or triangle/polygon mesh as binary little-endian PLY, atomically.
 
     ``points`` ``(N, 3)`` finite (stored as float32); ``colors`` ``(N, 3)`` uint8, or values in [0, 255]
     that are rounded and clipped; ``normals`` ``(N, 3)``; ``faces`` ``(F, K)`` vertex indices in
-    ``[0, N)`` (K >= 3, typically triangles). Refuses an existing file unless ``overwrite``.
+    ``[0, N)`` (K >= 3, typically triangles); ``extra`` a mapping of further per-vertex float properties
+    (name -> ``(N,)`` finite values, e.g. a surfel's ``radius``), written after the colours. Refuses an existing
+    file unless ``overwrite``.
     """
     pts = _check_nx3(points, "points", None).astype(np.float32)
     n = pts.shape[0]
@@ -75,6 +77,14 @@ def write_ply(path: str | os.PathLike, points, colors=None, *, faces=None, norma
             c = np.clip(np.rint(cf), 0, 255).astype(np.uint8)
         col = c
         fields += [("red", "u1"), ("green", "u1"), ("blue", "u1")]
+    ext = {}
+    for name, vals in (extra or {}).items():
+        a = np.asarray(vals, dtype=np.float32).reshape(-1)
+        if a.shape[0] != n or not np.isfinite(a).all() or not str(name).isidentifier():
+            raise InputError(f"extra property {name!r} must be a finite (N,) array with N = {n} and an "
+                             f"identifier name, got shape {np.asarray(vals).shape}")
+        ext[str(name)] = a
+        fields.append((str(name), "<f4"))
     fc = None
     if faces is not None:
         fa = np.asarray(faces)
@@ -99,6 +109,9 @@ def write_ply(path: str | os.PathLike, points, colors=None, *, faces=None, norma
         header += ["property float nx", "property float ny", "property float nz"]
     if col is not None:
         header += ["property uchar red", "property uchar green", "property uchar blue"]
+    for name, a in ext.items():
+        vert[name] = a
+        header.append(f"property float {name}")
     face_bytes = b""
     if fc is not None:
         k = fc.shape[1]

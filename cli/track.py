@@ -1,0 +1,127 @@
+"""``stereo track``: camera trajectory and model of an RGB-D sequence without given poses (KinectFusion)."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import click
+
+from ._common import handle_errors, info, overwrite_option, quiet_option
+
+MAP_NAMES = ("tsdf", "surfels")  # checked against stereo.pipelines.track.MAPS by the tests
+
+
+def _check_outputs(output, mesh, poses_dir, rgbd, overwrite):
+    from stereo.errors import InputError
+    from stereo.io._atomic import check_output_path
+
+    outs = [Path(output)] + ([Path(mesh)] if mesh else [])
+    check_output_path(output, overwrite=overwrite, what="trajectory output")
+    if mesh:
+        if Path(mesh).suffix.lower() != ".ply":
+            raise InputError(f"--mesh must be a .ply file, got {mesh!r}")
+        check_output_path(mesh, overwrite=overwrite, what="mesh output")
+    if len({p.resolve() for p in outs}) < len(outs):
+        raise InputError("the trajectory and the mesh outputs must be different files")
+    for p in outs:
+        parent = p.resolve().parent
+        if parent == Path(rgbd).resolve() and p.name.startswith("frame-"):
+            raise InputError(f"output {str(p)!r} would land among the input frames of {rgbd!r}")
+        import os
+
+        if not os.access(parent, os.W_OK):
+            raise InputError(f"output folder {str(parent)!r} is not writable (for {str(p)!r})")
+    if poses_dir:
+        pd = Path(poses_dir)
+        if pd.resolve() == Path(rgbd).resolve():
+            raise InputError("--poses-dir must not be the input folder (its pose files would be replaced)")
+        if pd.exists() and not pd.is_dir():
+            raise InputError(f"--poses-dir {poses_dir!r} is a file, expected a folder")
+
+
+@click.command("track")
+@click.option("--rgbd", required=True, type=click.Path(exists=True, file_okay=False),
+              help="RGB-D sequence: 7-Scenes layout (frame-*.depth.png in mm; pose files optional) or TUM RGB-D.")
+@click.option("-o", "--output", required=True, type=click.Path(dir_okay=False),
+              help="Trajectory output, TUM format: 'timestamp tx ty tz qx qy qz qw' (camera to world; "
+                   "7-Scenes frames use the frame number as timestamp; lost frames are left out).")
+@click.option("--mesh", type=click.Path(dir_okay=False), default=None,
+              help="Also write the model: a mesh PLY (--map tsdf) or the stable surfels as a PLY point cloud "
+                   "with radius, confidence and timestamp (--map surfels).")
+@click.option("--map", "map_name", type=click.Choice(MAP_NAMES), default="tsdf", show_default=True,
+              help="Model the frames are tracked against and fused into.")
+@click.option("--voxel-size", type=click.FloatRange(min=0, min_open=True), default=None,
+              help="TSDF voxel edge in metres (default: 3 median pixel footprints of the first frame).")
+@click.option("--trunc", type=click.FloatRange(min=0, min_open=True), default=None,
+              help="TSDF truncation in metres (default 4 voxels).")
+@click.option("--photometric", type=click.FloatRange(min=0), default=None,
+              help="Weight of the photometric term in the alignment (0 = depth only; default from "
+                   "bench/bench_tracking.py). Needs colour registered to the depth.")
+@click.option("--max-frames", type=click.IntRange(min=1), default=None, help="Use at most this many frames.")
+@click.option("--step", type=click.IntRange(min=1), default=1, show_default=True, help="Use every STEP-th frame.")
+@click.option("--init-from-first-pose", is_flag=True, default=False,
+              help="Start from the folder's first pose instead of the identity (the trajectory is then in the "
+                   "dataset's world frame).")
+@click.option("--poses-dir", type=click.Path(file_okay=False), default=None,
+              help="Also write one 7-Scenes-style <frame>.pose.txt (4x4 camera to world) per tracked frame here.")
+@click.option("--depth-scale", type=float, default=None,
+              help="Raw depth units per metre (default 1000 for 7-Scenes, 5000 for TUM).")
+@overwrite_option
+@quiet_option
+@handle_errors
+def track(rgbd, output, mesh, map_name, voxel_size, trunc, photometric, max_frames, step, init_from_first_pose,
+          poses_dir, depth_scale, overwrite, quiet):
+    """Track a depth camera against the model it builds and fuse the frames (KinectFusion, Newcombe et al.
+    2011; surfels: Keller et al. 2013).
+
+    \b
+    stereo track --rgbd 7scenes/ -o poses.txt --mesh room.ply
+    stereo track --rgbd 7scenes/ -o poses.txt --map surfels --mesh surfels.ply --max-frames 100
+    """
+    from stereo.errors import InputError
+
+    if depth_scale is not None and not depth_scale > 0:
+        raise InputError(f"--depth-scale must be positive (raw depth units per metre), got {depth_scale:g}")
+    _check_outputs(output, mesh, poses_dir, rgbd, overwrite)
+
+    from stereo.pipelines.track import DEFAULT_PHOTOMETRIC, load_track_frames, track as run
+
+    n = len(load_track_frames(rgbd, step=step, max_frames=max_frames, depth_scale=depth_scale)[0])
+    bar = None
+    if not quiet and sys.stderr.isatty():
+        bar = click.progressbar(length=n, label="tracking", file=sys.stderr, item_show_func=lambda s: s)
+        bar.__enter__()
+
+    def on_progress(done, total, label):
+        if bar is not None and done:
+            bar.update(1, label)
+
+    try:
+        res = run(rgbd, map=map_name, voxel_size=voxel_size, trunc=trunc,
+                  photometric=DEFAULT_PHOTOMETRIC if photometric is None else photometric, max_frames=max_frames,
+                  step=step, init_from_first_pose=init_from_first_pose, depth_scale=depth_scale,
+                  progress=on_progress)
+    finally:
+        if bar is not None:
+            bar.__exit__(None, None, None)
+    lost = [(nm, s) for nm, s in zip(res.names, res.status) if s.startswith("lost")]
+    total = res.timings.get("total", 0.0)
+    info(f"tracked {len(res.status) - len(lost)} of {len(res.status)} frames ({len(lost)} lost) with a "
+         f"{map_name} map: {1000 * total / max(len(res.status), 1):.0f} ms per frame", quiet)
+    for nm, s in lost[:10]:
+        info(f"  {nm}: {s}", quiet)
+    if len(lost) > 10:
+        info(f"  ... and {len(lost) - 10} more", quiet)
+    res.write_tum(output, overwrite=overwrite)
+    if poses_dir:
+        k = res.write_pose_files(poses_dir, overwrite=overwrite)
+        info(f"wrote {k} pose files to {poses_dir}", quiet)
+    if mesh:
+        if map_name == "tsdf":
+            m = res.mesh()
+            m.write(mesh, overwrite=overwrite)
+            info(f"mesh: {m.n_vertices} vertices, {m.n_faces} faces", quiet)
+        else:
+            res.model.write_ply(mesh, overwrite=overwrite)
+            info(f"surfels: {res.model.n_stable()} stable of {len(res.model)}", quiet)

@@ -1,0 +1,386 @@
+"""Point-to-plane ICP with projective data association on vertex/normal pyramids (KinectFusion's tracker).
+
+Newcombe et al., "KinectFusion: real-time dense surface mapping and tracking", ISMAR 2011; Izadi et al.,
+UIST 2011: the measured depth is bilateral-filtered (Tomasi & Manduchi 1998), turned into a 3-level pyramid
+of vertex and normal maps, and aligned coarse to fine to a reference (the model's surface predicted at the
+previous pose) by Gauss-Newton on the 6-DoF twist. Correspondences come from projecting each source vertex
+into the reference view (projective data association, Blais & Levine 1995) and are kept when they are
+close (``dist_max``) and their normals agree (``max_angle``). The point-to-plane error is Chen & Medioni's
+(1992). An optional photometric term adds the intensity difference of each source pixel and its
+projection into the reference image, as in RGB-D odometry (Steinbruecker, Sturm & Cremers 2011;
+Kerl, Sturm & Cremers 2013), to constrain geometry-poor views (a flat wall).
+
+Poses are 4x4 float64 rigid transforms. :func:`align` estimates ``T_rs`` taking source camera coordinates
+to reference camera coordinates. The 6x6 normal equations are summed per image row in parallel and the rows
+added in a fixed order, so results are identical for any number of threads.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..errors import InputError
+
+#: intensity residuals are in [0, 1]; ``photometric = 1`` makes a full-range intensity difference weigh
+#: like ``PHOTO_SCALE`` metres of point-to-plane distance
+PHOTO_SCALE = 0.01
+
+#: default ICP iterations per pyramid level, finest first (KinectFusion uses 4, 5, 10)
+ITERATIONS = (4, 5, 10)
+
+
+def intrinsics_at(K: np.ndarray, level: int) -> tuple[float, float, float, float]:
+    """``(fx, fy, cx, cy)`` of pyramid level ``level`` (each level halves the size; pixel centres kept)."""
+    s = 0.5 ** level
+    return (float(K[0, 0] * s), float(K[1, 1] * s), float((K[0, 2] + 0.5) * s - 0.5),
+            float((K[1, 2] + 0.5) * s - 0.5))
+
+
+@dataclass
+class Level:
+    """One pyramid level: vertex and normal maps ``(h, w, 3)`` float32 (camera frame, NaN = invalid),
+    intrinsics ``(fx, fy, cx, cy)`` and, for the photometric term, intensity ``(h, w)`` in [0, 1] with its
+    gradients (per pixel), or None."""
+
+    vmap: np.ndarray
+    nmap: np.ndarray
+    intr: tuple[float, float, float, float]
+    gray: np.ndarray | None = None
+    gx: np.ndarray | None = None
+    gy: np.ndarray | None = None
+
+
+@dataclass
+class Pyramid:
+    """Vertex/normal maps of one view, finest level first."""
+
+    levels: list[Level]
+
+    @property
+    def n_valid(self) -> int:
+        """Pixels of the finest level with a vertex and a normal."""
+        return int(np.isfinite(self.levels[0].nmap[..., 2]).sum())
+
+
+def bilateral_depth(depth: np.ndarray, *, sigma_space: float = 4.5, sigma_depth: float = 0.03,
+                    diameter: int = 7) -> np.ndarray:
+    """Edge-preserving smoothing of a depth map (OpenCV's bilateral filter; invalid pixels stay invalid and
+    get no weight: they are 0 inside the filter, far outside the ``sigma_depth`` range kernel).
+
+    Parameters
+    ----------
+    depth : float32 ``(H, W)``, camera z (metres), NaN or 0 = invalid.
+    sigma_space : spatial sigma in pixels; ``sigma_depth``: range sigma in depth units (KinectFusion's 3 cm);
+    diameter : filter window in pixels.
+
+    Returns
+    -------
+    float32 ``(H, W)`` filtered depth, NaN where the input was invalid.
+    """
+    import cv2
+
+    d = np.asarray(depth, np.float32)
+    valid = np.isfinite(d) & (d > 0)
+    z = np.where(valid, d, np.float32(0.0)).astype(np.float32)
+    out = cv2.bilateralFilter(z, int(diameter), float(sigma_depth), float(sigma_space))
+    return np.where(valid & (out > 0), out, np.float32(np.nan)).astype(np.float32)
+
+
+def _gradients(g: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    import cv2
+
+    gx = cv2.Sobel(g, cv2.CV_32F, 1, 0, ksize=3, scale=0.125)
+    gy = cv2.Sobel(g, cv2.CV_32F, 0, 1, ksize=3, scale=0.125)
+    return gx, gy
+
+
+def _gray_levels(gray: np.ndarray | None, n: int) -> list[np.ndarray | None]:
+    from . import _icp_nb as K
+
+    if gray is None:
+        return [None] * n
+    out = [np.ascontiguousarray(gray, np.float32)]
+    for _ in range(1, n):
+        g = out[-1]
+        h, w = g.shape[0] // 2, g.shape[1] // 2
+        o = np.empty((h, w), np.float32)
+        K.pyr_down_gray(g, o)
+        out.append(o)
+    return out
+
+
+def _with_gray(levels: list[Level], gray: np.ndarray | None) -> list[Level]:
+    for lv, g in zip(levels, _gray_levels(gray, len(levels))):
+        if g is not None:
+            lv.gray = g
+            lv.gx, lv.gy = _gradients(g)
+    return levels
+
+
+def depth_pyramid(depth: np.ndarray, K: np.ndarray, *, levels: int = 3, gray: np.ndarray | None = None,
+                  bilateral: bool = True, max_rel: float = 0.05) -> Pyramid:
+    """The vertex/normal pyramid of a measured depth map.
+
+    Parameters
+    ----------
+    depth : float32 ``(H, W)`` camera z, NaN/0 = invalid. ``K``: 3x3 intrinsics of the finest level.
+    levels : pyramid levels (each halves the size by 2x2 means within one surface).
+    gray : optional intensity ``(H, W)`` in [0, 1] registered to the depth (photometric term).
+    bilateral : smooth the depth first (:func:`bilateral_depth`).
+    max_rel : depth differences above ``max_rel * z`` are jumps (no normal, no averaging across).
+
+    Returns
+    -------
+    Pyramid with ``levels`` levels, finest first.
+    """
+    from . import _icp_nb as NB
+
+    d = bilateral_depth(depth) if bilateral else np.where(np.isfinite(depth) & (depth > 0), depth,
+                                                          np.nan).astype(np.float32)
+    d = np.ascontiguousarray(d, np.float32)
+    out = []
+    for lv in range(levels):
+        if lv:
+            h, w = d.shape[0] // 2, d.shape[1] // 2
+            if h < 4 or w < 4:
+                break
+            dn = np.empty((h, w), np.float32)
+            NB.pyr_down_depth(d, max_rel, dn)
+            d = dn
+        intr = intrinsics_at(K, lv)
+        v = np.empty(d.shape + (3,), np.float32)
+        n = np.empty(d.shape + (3,), np.float32)
+        NB.vertex_normal_maps(d, *intr, max_rel, v, n)
+        out.append(Level(v, n, intr))
+    return Pyramid(_with_gray(out, gray))
+
+
+def model_pyramid(depth: np.ndarray, normals: np.ndarray, K: np.ndarray, *, levels: int = 3,
+                  gray: np.ndarray | None = None, max_rel: float = 0.05) -> Pyramid:
+    """The pyramid of a predicted model view: a rendered depth map with its normals (camera frame), e.g.
+    the TSDF ray cast or the surfel splats at the previous pose. Coarser levels average 2x2 blocks.
+
+    Parameters
+    ----------
+    depth : float32 ``(H, W)`` camera z, NaN = no surface. ``normals``: float32 ``(H, W, 3)`` unit normals in
+        the camera frame (NaN = unknown). ``K``: 3x3 intrinsics.
+    levels, gray, max_rel : as in :func:`depth_pyramid`.
+
+    Returns
+    -------
+    Pyramid, finest first.
+    """
+    from . import _icp_nb as NB
+
+    d = np.ascontiguousarray(np.where(np.isfinite(depth) & (depth > 0), depth, np.nan), np.float32)
+    nm = np.asarray(normals, np.float32)
+    if nm.shape != d.shape + (3,):
+        raise InputError(f"normals must have shape {d.shape + (3,)} like the depth map, got {nm.shape}")
+    v = np.empty(d.shape + (3,), np.float32)
+    intr = intrinsics_at(K, 0)
+    NB.vertex_map(d, *intr, v)
+    n = np.ascontiguousarray(np.where(np.isfinite(v[..., 2:3]), nm, np.nan), np.float32)
+    out = [Level(v, n, intr)]
+    for lv in range(1, levels):
+        h, w = v.shape[0] // 2, v.shape[1] // 2
+        if h < 4 or w < 4:
+            break
+        v2 = np.empty((h, w, 3), np.float32)
+        n2 = np.empty((h, w, 3), np.float32)
+        NB.decimate_vn(v, n, max_rel, v2, n2)
+        v, n = v2, n2
+        out.append(Level(v, n, intrinsics_at(K, lv)))
+    return Pyramid(_with_gray(out, gray))
+
+
+def se3_exp(xi: np.ndarray) -> np.ndarray:
+    """4x4 rigid transform of the twist ``xi = (omega, upsilon)`` (rotation vector first)."""
+    w = np.asarray(xi[:3], np.float64)
+    u = np.asarray(xi[3:], np.float64)
+    th = float(np.linalg.norm(w))
+    Wx = np.array([[0, -w[2], w[1]], [w[2], 0, -w[0]], [-w[1], w[0], 0]])
+    if th < 1e-10:
+        R = np.eye(3) + Wx
+        V = np.eye(3) + 0.5 * Wx
+    else:
+        a = np.sin(th) / th
+        b = (1 - np.cos(th)) / th ** 2
+        c = (1 - a) / th ** 2
+        R = np.eye(3) + a * Wx + b * Wx @ Wx
+        V = np.eye(3) + b * Wx + c * Wx @ Wx
+    T = np.eye(4)
+    T[:3, :3] = R
+    T[:3, 3] = V @ u
+    return T
+
+
+def rotation_angle(R: np.ndarray) -> float:
+    """Angle of a rotation matrix in radians."""
+    return float(np.arccos(np.clip((np.trace(R[:3, :3]) - 1.0) / 2.0, -1.0, 1.0)))
+
+
+def _unpack(s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    A = np.empty((6, 6))
+    k = 0
+    for a in range(6):
+        for b in range(a, 6):
+            A[a, b] = A[b, a] = s[k]
+            k += 1
+    return A, s[21:27].copy()
+
+
+def normal_equations(src: Level, ref: Level, T: np.ndarray, *, dist_max: float, cos_min: float,
+                     photo_weight: float = 0.0, photo_zmax: float = 0.05) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The Gauss-Newton system ``A xi = -b`` of one ICP step at one level (see :func:`align`).
+
+    Parameters
+    ----------
+    src, ref : pyramid levels of the source (current frame) and the reference (model view).
+    T : 4x4 current estimate of source -> reference coordinates.
+    dist_max, cos_min : correspondence gates (distance, cosine of the normal angle).
+    photo_weight : weight of the intensity residuals (both levels need ``gray``); 0 = geometry only.
+    photo_zmax : the reference vertex must lie within this depth of the warped source point (occlusion test).
+
+    Returns
+    -------
+    A : float64 ``(6, 6)``, b : float64 ``(6,)``, sums : float64 ``(4,)`` = geometric squared residuals,
+    geometric inliers, photometric squared residuals, photometric samples.
+    """
+    from . import _icp_nb as NB
+
+    use_photo = photo_weight > 0 and src.gray is not None and ref.gray is not None
+    dummy = np.zeros((1, 1), np.float32)
+    si = src.gray if use_photo else dummy
+    ri = ref.gray if use_photo else dummy
+    gx = ref.gx if use_photo else dummy
+    gy = ref.gy if use_photo else dummy
+    out = np.empty((src.vmap.shape[0], NB.NSUM), np.float64)
+    NB.icp_rows(src.vmap, src.nmap, ref.vmap, ref.nmap, np.ascontiguousarray(T[:3, :4], np.float64).ravel(),
+                *ref.intr, float(dist_max), float(cos_min), si, ri, gx, gy, float(photo_weight),
+                float(photo_zmax), bool(use_photo), out)
+    s = out.sum(axis=0)  # fixed order over rows: the same for any thread count
+    A, b = _unpack(s)
+    return A, b, s[27:31].copy()
+
+
+@dataclass
+class AlignResult:
+    """What :func:`align` found.
+
+    ``T``: 4x4 source -> reference; ``status``: ``"tracked"`` or why the estimate is not trusted
+    (``"too few inliers"``, ``"ill-conditioned"``, ``"implausible motion"``); ``rmse``: point-to-plane RMS
+    residual of the finest level (metres); ``inliers``: its correspondences; ``inlier_ratio``: inliers over
+    valid source pixels; ``conditioning``: smallest eigenvalue of the finest level's normal matrix scaled
+    to unit length per correspondence (rotations at the scene depth), small = a degenerate (sliding) scene;
+    ``iterations``: Gauss-Newton steps run per level (finest first).
+    """
+
+    T: np.ndarray
+    status: str
+    rmse: float
+    inliers: int
+    inlier_ratio: float
+    conditioning: float
+    iterations: list[int] = field(default_factory=list)
+
+    @property
+    def ok(self) -> bool:
+        return self.status == "tracked"
+
+
+def conditioning(A: np.ndarray, n: float, depth: float) -> float:
+    """Smallest eigenvalue of the normal matrix ``A`` per correspondence, with rotations scaled by the
+    scene ``depth`` (so that rotation and translation columns are both in metres): 0 for a plane or a
+    single line of points (a direction the data do not constrain), up to 1/3 for ideal geometry."""
+    if n <= 0:
+        return 0.0
+    S = np.diag([1.0 / depth] * 3 + [1.0] * 3)
+    return float(np.linalg.eigvalsh(S @ A @ S / n)[0])
+
+
+def align(src: Pyramid, ref: Pyramid, T_init: np.ndarray | None = None, *,
+          iterations=ITERATIONS, dist_max: float = 0.1, max_angle: float = 20.0, photometric: float = 0.0,
+          min_inlier_ratio: float = 0.1, min_inliers: int = 500, min_conditioning: float = 1e-3,
+          max_translation: float = 0.2, max_rotation: float = 20.0) -> AlignResult:
+    """Estimate the rigid motion taking the source view onto the reference view (point-to-plane ICP).
+
+    Parameters
+    ----------
+    src, ref : :class:`Pyramid` of the current frame (:func:`depth_pyramid`) and of the reference
+        (:func:`model_pyramid` of the model rendered at the previous pose). Same size and intrinsics.
+    T_init : 4x4 initial source -> reference transform (default identity).
+    iterations : Gauss-Newton steps per level, finest first (coarse levels run first).
+    dist_max : correspondence distance gate in metres; ``max_angle``: normal-angle gate in degrees.
+    photometric : weight of the photometric term (0 = point-to-plane only); a full-range intensity
+        difference weighs like ``photometric * PHOTO_SCALE`` metres. Needs ``gray`` in both pyramids.
+    min_inlier_ratio, min_inliers : fewer correspondences at the finest level -> ``"too few inliers"``.
+    min_conditioning : below it (see :func:`conditioning`) -> ``"ill-conditioned"``.
+    max_translation, max_rotation : motion from ``T_init`` beyond these (metres, degrees) ->
+        ``"implausible motion"``.
+
+    Returns
+    -------
+    AlignResult (``T`` float64 ``(4, 4)``).
+    """
+    T0 = np.eye(4) if T_init is None else np.asarray(T_init, np.float64).copy()
+    if T0.shape != (4, 4):
+        raise InputError(f"T_init must be a 4x4 transform, got shape {T0.shape}")
+    its = list(iterations)[: len(src.levels)]
+    if len(ref.levels) < len(its):
+        raise InputError(f"reference pyramid has {len(ref.levels)} levels, need {len(its)}")
+    cos_min = float(np.cos(np.radians(max_angle)))
+    pw = float(photometric) * PHOTO_SCALE ** 2
+    T = T0.copy()
+    n_src = max(src.n_valid, 1)
+    done = [0] * len(its)
+    A = np.zeros((6, 6))
+    sums = np.zeros(4)
+    for lv in range(len(its) - 1, -1, -1):
+        s, r = src.levels[lv], ref.levels[lv]
+        for it in range(its[lv]):
+            A, b, sums = normal_equations(s, r, T, dist_max=dist_max, cos_min=cos_min, photo_weight=pw)
+            if sums[1] < 6:
+                break
+            try:
+                xi = np.linalg.solve(A + 1e-12 * np.trace(A) * np.eye(6), -b)
+            except np.linalg.LinAlgError:
+                break
+            if not np.isfinite(xi).all():
+                break
+            T = se3_exp(xi) @ T
+            done[lv] += 1
+            if np.abs(xi).max() < 1e-7:
+                break
+    # statistics at the final estimate, finest level
+    A, b, sums = normal_equations(src.levels[0], ref.levels[0], T, dist_max=dist_max, cos_min=cos_min,
+                                  photo_weight=pw)
+    n = float(sums[1])
+    rmse = float(np.sqrt(sums[0] / n)) if n > 0 else float("nan")
+    zs = src.levels[0].vmap[..., 2]
+    zbar = float(np.nanmedian(zs)) if np.isfinite(zs).any() else 1.0
+    Ag = A if pw == 0 else normal_equations(src.levels[0], ref.levels[0], T, dist_max=dist_max,
+                                            cos_min=cos_min)[0]
+    cond = conditioning(Ag, n, zbar)
+    if pw > 0 and sums[3] > 0:
+        # the photometric part rescaled to the geometric part's trace: both count as full information
+        S = np.diag([1.0 / zbar] * 3 + [1.0] * 3)
+        G = S @ Ag @ S
+        P = S @ (A - Ag) @ S
+        if np.trace(P) > 0 and n > 0:
+            cond = max(cond, conditioning(Ag + P * (np.trace(G) / np.trace(P)), 2 * n, zbar))
+    D = np.linalg.inv(T0) @ T
+    status = "tracked"
+    if n < max(min_inliers, min_inlier_ratio * n_src):
+        status = "too few inliers"
+    elif cond < min_conditioning:
+        status = "ill-conditioned"
+    elif np.linalg.norm(D[:3, 3]) > max_translation or np.degrees(rotation_angle(D)) > max_rotation:
+        status = "implausible motion"
+    return AlignResult(T, status, rmse, int(n), n / n_src, cond, done)
+
+
+__all__ = ["Level", "Pyramid", "AlignResult", "bilateral_depth", "depth_pyramid", "model_pyramid", "align",
+           "normal_equations", "conditioning", "se3_exp", "rotation_angle", "intrinsics_at", "ITERATIONS",
+           "PHOTO_SCALE"]
