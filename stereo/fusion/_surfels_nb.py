@@ -50,7 +50,8 @@ def fuse_frame(vmap, nmap, rgb, use_color, cam, frame, max_rel, cos_min, c_stabl
     ``vmap``/``nmap``: camera-frame vertices and normals ``(H, W, 3)`` (NaN = invalid). For each valid pixel
     the surfels of the index map in its 3x3 neighbourhood are candidates when the measured point lies within
     ``max_rel * z`` of the surfel's plane and inside its disc (grown by the measurement's radius) and the
-    normals agree (``cos_min``); the most confident candidate takes the measurement (confidence-weighted
+    normals agree (``cos_min``); the candidate nearest to the measured point (across the normal; the more
+    confident one on a tie) takes the measurement (confidence-weighted
     average of position, normal, colour; confidence += alpha; the radius may only shrink). A candidate already
     updated by this frame only marks the pixel as covered. A pixel with no candidate becomes a new surfel
     (``new_flag[v, u] = 1``); an unstable surfel (confidence < ``c_stable``) that sits in front of such a
@@ -93,6 +94,7 @@ def fuse_frame(vmap, nmap, rgb, use_color, cam, frame, max_rel, cos_min, c_stabl
             tol = max_rel * z
             best = -1
             best_c = -1.0
+            best_d = np.inf
             covered = False
             for b in range(max(v - 1, 0), min(v + 2, h)):
                 for a in range(max(u - 1, 0), min(u + 2, w)):
@@ -114,7 +116,8 @@ def fuse_frame(vmap, nmap, rgb, use_color, cam, frame, max_rel, cos_min, c_stabl
                     if seen[s] == frame:
                         covered = True
                         continue
-                    if conf[s] > best_c:
+                    if lat2 < best_d or (lat2 == best_d and conf[s] > best_c):
+                        best_d = lat2
                         best_c = conf[s]
                         best = s
             if best >= 0:

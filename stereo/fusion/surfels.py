@@ -9,7 +9,7 @@ frame at a known pose:
 1. **association by index map**: the surfels are projected into the frame, each pixel keeping the nearest
    surfel whose centre falls into it; a measurement looks at the 3x3 pixels around it for surfels whose plane
    it lies on (within ``max_rel * z``), whose disc it touches, and whose normal agrees (20 degrees);
-2. **merging**: the most confident such surfel takes the measurement as a confidence-weighted average of
+2. **merging**: the nearest such surfel (across its normal) takes the measurement as a confidence-weighted average of
    position, normal and colour; its confidence grows by the measurement's weight alpha (a Gaussian of the
    distance from the image centre, sigma 0.6 of the half diagonal) and its radius may only shrink (finer
    measurements refine it);
