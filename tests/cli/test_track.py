@@ -1,0 +1,126 @@
+"""`stereo track` and `stereo fuse --track` on a small 7-Scenes-style folder of the synthetic room; bad inputs
+give one-line errors."""
+
+from __future__ import annotations
+
+import os
+import sys
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pytest
+from click.testing import CliRunner
+
+from cli.main import main
+from cli.track import MAP_NAMES
+from stereo.io.ply import read_ply
+from stereo.pipelines.track import MAPS
+from stereo.tracking.trajectory import read_tum_trajectory, rpe
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tracking"))
+from _scene import intrinsics, render, trajectory  # noqa: E402
+
+
+def _run(*args):
+    return CliRunner().invoke(main, ["track", *map(str, args)])
+
+
+def _write_folder(d: Path, n=5, *, poses=True, color_size=None):
+    K = intrinsics()
+    P = trajectory(n)
+    np.savetxt(d / "camera-intrinsics.txt", K)
+    for i, T in enumerate(P):
+        depth, col = render(T, K)
+        raw = np.where(np.isfinite(depth), np.rint(depth * 1000), 0).astype(np.uint16)
+        cv2.imwrite(str(d / f"frame-{i:06d}.depth.png"), raw)
+        c = np.clip(col, 0, 255).astype(np.uint8)[..., ::-1]
+        if color_size is not None:
+            c = cv2.resize(c, color_size)
+        cv2.imwrite(str(d / f"frame-{i:06d}.color.png"), c)
+        if poses:
+            np.savetxt(d / f"frame-{i:06d}.pose.txt", T)
+    return P
+
+
+@pytest.fixture(scope="module")
+def room_dir(tmp_path_factory):
+    d = tmp_path_factory.mktemp("room")
+    return d, _write_folder(d)
+
+
+def test_map_choices_match_the_registry():
+    assert set(MAP_NAMES) == set(MAPS)
+
+
+def test_track_writes_trajectory_mesh_and_pose_files(room_dir, tmp_path):
+    d, P = room_dir
+    r = _run("--rgbd", d, "-o", tmp_path / "poses.txt", "--mesh", tmp_path / "m.ply", "--voxel-size", 0.02,
+             "--init-from-first-pose", "--poses-dir", tmp_path / "p")
+    assert r.exit_code == 0, r.output
+    ts, poses = read_tum_trajectory(tmp_path / "poses.txt")
+    assert len(ts) == len(P)
+    tr, deg = rpe(poses, P)
+    assert tr < 2e-3 and deg < 0.1  # depth quantised to 1 mm
+    np.testing.assert_allclose(poses[0], P[0], atol=1e-6)
+    assert read_ply(tmp_path / "m.ply").faces.shape[0] > 100
+    assert len(list((tmp_path / "p").glob("*.pose.txt"))) == len(P)
+    # an existing output is refused without --overwrite
+    r = _run("--rgbd", d, "-o", tmp_path / "poses.txt")
+    assert r.exit_code == 1 and "exists" in r.output
+
+
+def test_track_surfels_without_pose_files(tmp_path):
+    d = tmp_path / "in"
+    d.mkdir()
+    _write_folder(d, 4, poses=False)
+    r = _run("--rgbd", d, "-o", tmp_path / "poses.txt", "--map", "surfels", "--mesh", tmp_path / "s.ply")
+    assert r.exit_code == 0, r.output
+    ts, poses = read_tum_trajectory(tmp_path / "poses.txt")
+    np.testing.assert_allclose(poses[0], np.eye(4), atol=1e-9)  # identity start without poses
+    head = (tmp_path / "s.ply").read_bytes()[:500].decode("ascii", "replace")
+    assert "property float radius" in head and "property float confidence" in head
+    r = _run("--rgbd", d, "-o", tmp_path / "p2.txt", "--init-from-first-pose")
+    assert r.exit_code == 1 and "has no pose" in r.output
+
+
+def test_fuse_track(room_dir, tmp_path):
+    d, _ = room_dir
+    r = CliRunner().invoke(main, ["fuse", "--rgbd", str(d), "--track", "-o", str(tmp_path / "m.ply"),
+                                  "--voxel-size", "0.03"])
+    assert r.exit_code == 0, r.output
+    assert read_ply(tmp_path / "m.ply").faces.shape[0] > 100
+    r = CliRunner().invoke(main, ["fuse", "--depths", str(d), "--cameras", str(d / "camera-intrinsics.txt"),
+                                  "--track", "-o", str(tmp_path / "x.ply")])
+    assert r.exit_code != 0
+
+
+def _one_line_error(r, *words):
+    assert r.exit_code == 1, r.output
+    msg = r.output.strip()
+    assert msg.startswith("Error:") and "\n" not in msg and "Traceback" not in msg, msg
+    for w in words:
+        assert w in msg, msg
+
+
+def test_bad_inputs(room_dir, tmp_path):
+    d, _ = room_dir
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    _one_line_error(_run("--rgbd", empty, "-o", tmp_path / "p.txt"), "neither")
+    _one_line_error(_run("--rgbd", d, "-o", tmp_path / "p.txt", "--depth-scale", 0), "depth-scale")
+    bad = tmp_path / "bad"
+    bad.mkdir()
+    _write_folder(bad, 2, color_size=(80, 60))
+    _one_line_error(_run("--rgbd", bad, "-o", tmp_path / "p.txt"), "colour", "80x60")
+    _one_line_error(_run("--rgbd", d, "-o", tmp_path / "nodir" / "p.txt"), "does not exist")
+    _one_line_error(_run("--rgbd", d, "-o", tmp_path / "p.txt", "--mesh", tmp_path / "m.obj"), ".ply")
+    if os.geteuid() != 0:
+        ro = tmp_path / "ro"
+        ro.mkdir()
+        ro.chmod(0o500)
+        try:
+            _one_line_error(_run("--rgbd", d, "-o", ro / "p.txt"), "not writable")
+        finally:
+            ro.chmod(0o700)
+    assert not (tmp_path / "p.txt").exists()
