@@ -7,7 +7,7 @@ The public API is loaded lazily so that ``import stereo`` does not import numba:
     res.disparity          # float32 (H, W), NaN = invalid
 
 Subpackages: ``stereo.io``, ``stereo.geometry``, ``stereo.costs``, ``stereo.optimize``, ``stereo.refine``,
-``stereo.evaluate``, ``stereo.fusion``, ``stereo.pipelines``.
+``stereo.evaluate``, ``stereo.fusion``, ``stereo.tracking``, ``stereo.pipelines``.
 """
 
 from __future__ import annotations
@@ -26,6 +26,8 @@ _API = {
     "sweep": ("stereo.pipelines.sweep", "sweep"),
     "SweepResult": ("stereo.pipelines.sweep", "SweepResult"),
     "fuse": ("stereo.pipelines.fuse", "fuse"),
+    "track": ("stereo.pipelines.track", "track"),
+    "TrackResult": ("stereo.pipelines.track", "TrackResult"),
     "read_image": ("stereo.io.images", "read_image"),
     "write_image": ("stereo.io.images", "write_image"),
     "read_disparity": ("stereo.io.disparity", "read_disparity"),
@@ -36,7 +38,8 @@ _API = {
     "FormatError": ("stereo.errors", "FormatError"),
 }
 
-_SUBPACKAGES = {"io", "geometry", "costs", "optimize", "refine", "evaluate", "fusion", "pipelines", "errors"}
+_SUBPACKAGES = {"io", "geometry", "costs", "optimize", "refine", "evaluate", "fusion", "tracking", "pipelines",
+                "errors"}
 
 __all__ = sorted(_API) + sorted(_SUBPACKAGES) + ["__version__"]
 

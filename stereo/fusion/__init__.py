@@ -3,6 +3,7 @@
 - :class:`TSDFVolume` (``stereo.fusion.tsdf``): sparse block-hashed TSDF fusion, ray casting, meshing.
 - :func:`visual_hull`, :func:`space_carve` (``stereo.fusion.hull``, ``stereo.fusion.carve``).
 - :class:`Mesh` (``stereo.fusion.mesh``).
+- :class:`SurfelMap` (``stereo.fusion.surfels``): point-based fusion (Keller et al. 2013), splat rendering.
 
 Names load lazily, so importing this package does not import numba.
 """
@@ -16,6 +17,7 @@ _API = {
     "MemoryReport": ("stereo.fusion.tsdf", "MemoryReport"),
     "measurement_weights": ("stereo.fusion.tsdf", "measurement_weights"),
     "Mesh": ("stereo.fusion.mesh", "Mesh"),
+    "SurfelMap": ("stereo.fusion.surfels", "SurfelMap"),
     "visual_hull": ("stereo.fusion.hull", "visual_hull"),
     "HullResult": ("stereo.fusion.hull", "HullResult"),
     "silhouettes_from_threshold": ("stereo.fusion.hull", "silhouettes_from_threshold"),
