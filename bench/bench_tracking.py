@@ -119,16 +119,18 @@ def _metrics(preds, truths):
     return 1e3 * float(np.median(e)), good / max(total, 1)
 
 
-def fusion_metric(args, poses, o3d, *, map="tsdf"):
+def fusion_metric(args, poses, o3d, *, map="tsdf", render_poses=None):
     """Fuse frames 0, 2, 4, ... at ``poses`` (camera-to-world, all frames) and render the left-out frames
-    1, 3, 5, ... at their given poses; returns (median mm, share within 2 cm, memory MiB)."""
+    1, 3, 5, ... at ``render_poses`` (default the same trajectory); returns (median mm, share within 2 cm,
+    memory MiB)."""
     from stereo.io.rgbd import camera_from_pose
 
     K, (w, h) = args.K, (640, 480)
     fused = range(0, args.frames, 2)
     left = range(1, args.frames, 2)
     truths = [args.depths[i] for i in left]
-    lcams = [camera_from_pose(args.gt[i], K, w, h) for i in left]
+    rp = poses if render_poses is None else render_poses
+    lcams = [camera_from_pose(rp[i], K, w, h) for i in left]
     if map == "tsdf":
         from stereo.fusion.tsdf import TSDFVolume
 
@@ -178,8 +180,9 @@ def main():
     root = data_dir(args.data) / "7scenes_tsdf_fusion"
     frames = read_7scenes(root, max_frames=args.frames)
     args.frames = len(frames)
-    gt = np.array([np.linalg.inv(np.vstack([np.hstack([f.camera.R, f.camera.t[:, None]]), [0, 0, 0, 1]]))
-                   for f in frames])
+    from stereo.pipelines.track import given_poses
+
+    gt = given_poses(root, max_frames=args.frames)  # the pose files as stored (as Open3D's anchor reads them)
     args.gt = gt
     args.K = frames[0].camera.K
     args.depths = [f.load_depth() for f in frames]
@@ -247,10 +250,13 @@ def main():
               f"RPE {a2[1]:.2f} mm / {a2[2]:.3f} deg (the jump pair included)")
 
     if not args.skip_fusion:
-        print("\nfusion of frames 0, 2, ... rendered at the left-out frames 1, 3, ... (bench_fusion's metric):")
+        print("\nfusion of frames 0, 2, ... rendered at the left-out frames 1, 3, ... (bench_fusion's metric; the "
+              "left-out frames at the poses of the same trajectory unless said):")
         print(f"{'model':44s} {'median mm':>9s} {'<2cm':>6s} {'MiB':>7s}")
         fr_rows = [("TSDF mesh, given poses", *fusion_metric(args, gt, o3d)),
-                   ("TSDF mesh, estimated poses", *fusion_metric(args, res_tsdf.poses, o3d))]
+                   ("TSDF mesh, estimated poses", *fusion_metric(args, res_tsdf.poses, o3d)),
+                   ("  (left-out frames at the given poses)", *fusion_metric(args, res_tsdf.poses, o3d,
+                                                                          render_poses=gt))]
         if not args.skip_surfels:
             fr_rows.append(("surfels, given poses", *fusion_metric(args, gt, o3d, map="surfels")))
             fr_rows.append(("surfels, estimated poses (surfel tracking)",
@@ -260,8 +266,9 @@ def main():
         g = fr_rows[0]
         print(f"estimated/given poses (TSDF): median {fr_rows[1][1] / g[1]:.3f}x, coverage {fr_rows[1][2] / g[2]:.3f}x")
         if not args.skip_surfels:
-            print(f"surfels/TSDF (given poses): median {fr_rows[2][1] / g[1]:.3f}x, coverage {fr_rows[2][2] / g[2]:.3f}x, "
-                  f"memory {fr_rows[2][3] / g[3]:.2f}x")
+            sg = fr_rows[3]
+            print(f"surfels/TSDF (given poses): median {sg[1] / g[1]:.3f}x, coverage {sg[2] / g[2]:.3f}x, "
+                  f"memory {sg[3] / g[3]:.2f}x")
 
 
 if __name__ == "__main__":

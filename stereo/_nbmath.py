@@ -72,3 +72,18 @@ def subpixel_offset(c0, c1, c2, method):
     elif off < -0.5:
         off = -0.5
     return off
+
+
+@nb.njit(**JIT)
+def depth_cross_normal(zl, zr, zu, zd, r, c, fx, fy, cx, cy):
+    """Unnormalised normal ``(n0, n1, n2)`` at pixel (r, c) of a depth map from its left / right / up / down
+    neighbours' depths: the cross product of the central differences of the back-projected points along
+    the row and the column (orientation not fixed). Shared by :mod:`stereo.fusion`'s viewing-angle weights
+    and :mod:`stereo.tracking`'s normal maps."""
+    gx0 = (c + 1 - cx) / fx * zr - (c - 1 - cx) / fx * zl
+    gx1 = (r - cy) / fy * zr - (r - cy) / fy * zl
+    gx2 = zr - zl
+    gy0 = (c - cx) / fx * zd - (c - cx) / fx * zu
+    gy1 = (r + 1 - cy) / fy * zd - (r - 1 - cy) / fy * zu
+    gy2 = zd - zu
+    return gx1 * gy2 - gx2 * gy1, gx2 * gy0 - gx0 * gy2, gx0 * gy1 - gx1 * gy0

@@ -18,6 +18,13 @@ from stereo._config import JIT
 
 
 @nb.njit(**JIT)
+def _to_camera(r, t, X, Y, Z):
+    """World point to camera coordinates, ``R X + t``."""
+    return (r[0] * X + r[1] * Y + r[2] * Z + t[0], r[3] * X + r[4] * Y + r[5] * Z + t[1],
+            r[6] * X + r[7] * Y + r[8] * Z + t[2])
+
+
+@nb.njit(**JIT)
 def index_map(pos, n, cam, idx, zbuf):
     """Per pixel, the surfel whose centre projects nearest to the camera into that pixel (-1 if none)."""
     h, w = idx.shape
@@ -27,12 +34,9 @@ def index_map(pos, n, cam, idx, zbuf):
     idx[:, :] = -1
     zbuf[:, :] = np.inf
     for s in range(n):
-        X, Y, Z = pos[s, 0], pos[s, 1], pos[s, 2]
-        zc = r[6] * X + r[7] * Y + r[8] * Z + t[2]
+        xc, yc, zc = _to_camera(r, t, pos[s, 0], pos[s, 1], pos[s, 2])
         if zc <= 1e-6:
             continue
-        xc = r[0] * X + r[1] * Y + r[2] * Z + t[0]
-        yc = r[3] * X + r[4] * Y + r[5] * Z + t[1]
         u = int(math.floor(fx * xc / zc + cx + 0.5))
         v = int(math.floor(fy * yc / zc + cy + 0.5))
         if u < 0 or v < 0 or u >= w or v >= h:
@@ -40,6 +44,33 @@ def index_map(pos, n, cam, idx, zbuf):
         if zc < zbuf[v, u]:
             zbuf[v, u] = zc
             idx[v, u] = s
+
+
+@nb.njit(**JIT)
+def _measurement(vmap, nmap, v, u, r, t, fx, cx, cy, hd2):
+    """World point and normal of pixel (v, u), its radius (a disc covering the pixel footprint at the
+    viewing angle, ``z / (sqrt 2 f cos)``, cos clamped at 0.25) and its weight alpha (Gaussian in the distance
+    from the image centre, sigma 0.6 of the half diagonal ``sqrt(hd2)``)."""
+    z = vmap[v, u, 2]
+    x0 = vmap[v, u, 0] - t[0]
+    x1 = vmap[v, u, 1] - t[1]
+    x2 = z - t[2]
+    px = r[0] * x0 + r[3] * x1 + r[6] * x2
+    py = r[1] * x0 + r[4] * x1 + r[7] * x2
+    pz = r[2] * x0 + r[5] * x1 + r[8] * x2
+    m0, m1, m2 = nmap[v, u, 0], nmap[v, u, 1], nmap[v, u, 2]
+    nx = r[0] * m0 + r[3] * m1 + r[6] * m2
+    ny = r[1] * m0 + r[4] * m1 + r[7] * m2
+    nz = r[2] * m0 + r[5] * m1 + r[8] * m2
+    vn = math.sqrt(vmap[v, u, 0] ** 2 + vmap[v, u, 1] ** 2 + z * z)
+    cosv = abs(m0 * vmap[v, u, 0] + m1 * vmap[v, u, 1] + m2 * z) / vn
+    if cosv < 0.25:
+        cosv = 0.25
+    rm = 0.7071 * z / (fx * cosv)
+    du = u - cx
+    dv = v - cy
+    alpha = math.exp(-((du * du + dv * dv) / hd2) / (2.0 * 0.36))
+    return px, py, pz, nx, ny, nz, rm, alpha
 
 
 @nb.njit(**JIT)
@@ -71,26 +102,7 @@ def fuse_frame(vmap, nmap, rgb, use_color, cam, frame, max_rel, cos_min, c_stabl
             z = vmap[v, u, 2]
             if not (z > 0.0) or not (nmap[v, u, 2] == nmap[v, u, 2]):
                 continue
-            # measurement in world coordinates: X = R^T (x - t)
-            x0 = vmap[v, u, 0] - t[0]
-            x1 = vmap[v, u, 1] - t[1]
-            x2 = z - t[2]
-            px = r[0] * x0 + r[3] * x1 + r[6] * x2
-            py = r[1] * x0 + r[4] * x1 + r[7] * x2
-            pz = r[2] * x0 + r[5] * x1 + r[8] * x2
-            m0, m1, m2 = nmap[v, u, 0], nmap[v, u, 1], nmap[v, u, 2]
-            nx = r[0] * m0 + r[3] * m1 + r[6] * m2
-            ny = r[1] * m0 + r[4] * m1 + r[7] * m2
-            nz = r[2] * m0 + r[5] * m1 + r[8] * m2
-            # viewing cosine and the measurement's radius (a disc covering the pixel footprint)
-            vn = math.sqrt(vmap[v, u, 0] ** 2 + vmap[v, u, 1] ** 2 + z * z)
-            cosv = abs(m0 * vmap[v, u, 0] + m1 * vmap[v, u, 1] + m2 * z) / vn
-            if cosv < 0.25:
-                cosv = 0.25
-            rm = 0.7071 * z / (fx * cosv)
-            du = u - cx
-            dv = v - cy
-            alpha = math.exp(-((du * du + dv * dv) / hd2) / (2.0 * 0.36))
+            px, py, pz, nx, ny, nz, rm, alpha = _measurement(vmap, nmap, v, u, r, t, fx, cx, cy, hd2)
             tol = max_rel * z
             best = -1
             best_c = -1.0
@@ -169,25 +181,15 @@ def add_surfels(vmap, nmap, rgb, use_color, cam, frame, new_flag, pos, nrm, rad,
         for u in range(w):
             if new_flag[v, u] == 0:
                 continue
-            z = vmap[v, u, 2]
-            x0 = vmap[v, u, 0] - t[0]
-            x1 = vmap[v, u, 1] - t[1]
-            x2 = z - t[2]
-            pos[s, 0] = r[0] * x0 + r[3] * x1 + r[6] * x2
-            pos[s, 1] = r[1] * x0 + r[4] * x1 + r[7] * x2
-            pos[s, 2] = r[2] * x0 + r[5] * x1 + r[8] * x2
-            m0, m1, m2 = nmap[v, u, 0], nmap[v, u, 1], nmap[v, u, 2]
-            nrm[s, 0] = r[0] * m0 + r[3] * m1 + r[6] * m2
-            nrm[s, 1] = r[1] * m0 + r[4] * m1 + r[7] * m2
-            nrm[s, 2] = r[2] * m0 + r[5] * m1 + r[8] * m2
-            vn = math.sqrt(vmap[v, u, 0] ** 2 + vmap[v, u, 1] ** 2 + z * z)
-            cosv = abs(m0 * vmap[v, u, 0] + m1 * vmap[v, u, 1] + m2 * z) / vn
-            if cosv < 0.25:
-                cosv = 0.25
-            rad[s] = 0.7071 * z / (fx * cosv)
-            du = u - cx
-            dv = v - cy
-            conf[s] = math.exp(-((du * du + dv * dv) / hd2) / (2.0 * 0.36))
+            px, py, pz, nx, ny, nz, rm, alpha = _measurement(vmap, nmap, v, u, r, t, fx, cx, cy, hd2)
+            pos[s, 0] = px
+            pos[s, 1] = py
+            pos[s, 2] = pz
+            nrm[s, 0] = nx
+            nrm[s, 1] = ny
+            nrm[s, 2] = nz
+            rad[s] = rm
+            conf[s] = alpha
             for ch in range(3):
                 col[s, ch] = rgb[v, u, ch] if use_color else 0.0
             seen[s] = frame
@@ -209,12 +211,9 @@ def splat(pos, nrm, rad, conf, born, n, cam, min_conf, born_after, depth, normal
     for s in range(n):
         if conf[s] < min_conf and born[s] <= born_after:
             continue
-        X, Y, Z = pos[s, 0], pos[s, 1], pos[s, 2]
-        zc = r[6] * X + r[7] * Y + r[8] * Z + t[2]
+        xc, yc, zc = _to_camera(r, t, pos[s, 0], pos[s, 1], pos[s, 2])
         if zc <= 1e-6:
             continue
-        xc = r[0] * X + r[1] * Y + r[2] * Z + t[0]
-        yc = r[3] * X + r[4] * Y + r[5] * Z + t[1]
         n0 = r[0] * nrm[s, 0] + r[1] * nrm[s, 1] + r[2] * nrm[s, 2]
         n1 = r[3] * nrm[s, 0] + r[4] * nrm[s, 1] + r[5] * nrm[s, 2]
         n2 = r[6] * nrm[s, 0] + r[7] * nrm[s, 1] + r[8] * nrm[s, 2]

@@ -23,6 +23,7 @@ import numba as nb
 import numpy as np
 
 from stereo._config import JIT, PJIT
+from stereo._nbmath import depth_cross_normal
 
 B = 8
 B3 = B * B * B
@@ -635,15 +636,7 @@ def angle_weights(d, fx, fy, cx, cy, out):
                 zr = d[r, c + 1]
                 zu = d[r - 1, c]
                 zd = d[r + 1, c]
-                gx0 = (c + 1 - cx) / fx * zr - (c - 1 - cx) / fx * zl
-                gx1 = (r - cy) / fy * zr - (r - cy) / fy * zl
-                gx2 = zr - zl
-                gy0 = (c - cx) / fx * zd - (c - cx) / fx * zu
-                gy1 = (r + 1 - cy) / fy * zd - (r - 1 - cy) / fy * zu
-                gy2 = zd - zu
-                n0 = gx1 * gy2 - gx2 * gy1
-                n1 = gx2 * gy0 - gx0 * gy2
-                n2 = gx0 * gy1 - gx1 * gy0
+                n0, n1, n2 = depth_cross_normal(zl, zr, zu, zd, r, c, fx, fy, cx, cy)
                 nn = np.sqrt(n0 * n0 + n1 * n1 + n2 * n2)
                 x0 = (c - cx) / fx * z
                 x1 = (r - cy) / fy * z

@@ -14,6 +14,7 @@ import numba as nb
 import numpy as np
 
 from stereo._config import JIT, PJIT
+from stereo._nbmath import depth_cross_normal
 
 #: per-row partial sums of :func:`icp_rows`: 21 upper-triangle entries of the 6x6 normal matrix, 6 of the
 #: right-hand side, then the geometric squared residuals, geometric inliers, photometric squared residuals,
@@ -92,15 +93,7 @@ def vertex_normal_maps(depth, fx, fy, cx, cy, max_rel, vmap, nmap):
                 continue
             if abs(zl - z) > tol or abs(zr - z) > tol or abs(zu - z) > tol or abs(zd - z) > tol:
                 continue
-            ax = (c + 1 - cx) / fx * zr - (c - 1 - cx) / fx * zl
-            ay = (r - cy) / fy * (zr - zl)
-            az = zr - zl
-            bx = (c - cx) / fx * (zd - zu)
-            by = (r + 1 - cy) / fy * zd - (r - 1 - cy) / fy * zu
-            bz = zd - zu
-            n0 = ay * bz - az * by
-            n1 = az * bx - ax * bz
-            n2 = ax * by - ay * bx
+            n0, n1, n2 = depth_cross_normal(zl, zr, zu, zd, r, c, fx, fy, cx, cy)
             nn = math.sqrt(n0 * n0 + n1 * n1 + n2 * n2)
             if not (nn > 0.0):
                 continue

@@ -353,9 +353,11 @@ def align(src: Pyramid, ref: Pyramid, T_init: np.ndarray | None = None, *,
             done[lv] += 1
             if np.abs(xi).max() < 1e-7:
                 break
-    # statistics at the final estimate, finest level
-    A, b, sums = normal_equations(src.levels[0], ref.levels[0], T, dist_max=dist_max, cos_min=cos_min,
-                                  photo_weight=pw)
+    if done[0] == 0 or its[0] == 0:
+        # statistics of the finest level at the final estimate (otherwise those of its last step are used:
+        # one linearisation before the final, converged update)
+        A, b, sums = normal_equations(src.levels[0], ref.levels[0], T, dist_max=dist_max, cos_min=cos_min,
+                                      photo_weight=pw)
     n = float(sums[1])
     rmse = float(np.sqrt(sums[0] / n)) if n > 0 else float("nan")
     zs = src.levels[0].vmap[..., 2]
