@@ -48,7 +48,7 @@ def _check_nx3(a, name: str, n: int | None) -> np.ndarray:
 
 
 def write_ply(path: str | os.PathLike, points, colors=None, *, faces=None, normals=None,
-              overwrite: bool = False) -> Path:
+              extra=None, overwrite: bool = False) -> Path:
     """Write a point cloud or triangle/polygon mesh as binary little-endian PLY, atomically.
 
     Parameters
@@ -63,6 +63,8 @@ def write_ply(path: str | os.PathLike, points, colors=None, *, faces=None, norma
         Vertex indices in ``[0, N)``, ``3 <= K <= 255`` (typically triangles).
     normals : (N, 3) array, optional
         Finite vertex normals (stored as float32).
+    extra : mapping of str to (N,) array, optional
+        Further per-vertex float properties (e.g. a surfel's ``radius``), finite, written after the colours.
     overwrite : bool, default False
         Replace an existing file (otherwise refused).
 
@@ -98,6 +100,14 @@ def write_ply(path: str | os.PathLike, points, colors=None, *, faces=None, norma
             c = np.clip(np.rint(cf), 0, 255).astype(np.uint8)
         col = c
         fields += [("red", "u1"), ("green", "u1"), ("blue", "u1")]
+    ext = {}
+    for name, vals in (extra or {}).items():
+        a = np.asarray(vals, dtype=np.float32).reshape(-1)
+        if a.shape[0] != n or not np.isfinite(a).all() or not str(name).isidentifier():
+            raise InputError(f"extra property {name!r} must be a finite (N,) array with N = {n} and an "
+                             f"identifier name, got shape {np.asarray(vals).shape}")
+        ext[str(name)] = a
+        fields.append((str(name), "<f4"))
     fc = None
     if faces is not None:
         fa = np.asarray(faces)
@@ -122,6 +132,9 @@ def write_ply(path: str | os.PathLike, points, colors=None, *, faces=None, norma
         header += ["property float nx", "property float ny", "property float nz"]
     if col is not None:
         header += ["property uchar red", "property uchar green", "property uchar blue"]
+    for name, a in ext.items():
+        vert[name] = a
+        header.append(f"property float {name}")
     face_bytes = b""
     if fc is not None:
         k = fc.shape[1]
