@@ -6,6 +6,8 @@
   labels with :func:`wta`.
 - :func:`sgm_disparities`: SGM + left/right WTA + subpixel in one pass over the aggregated costs, without
   materialising ``S`` (the fast path of the pipelines; equal to the modular chain bit for bit).
+- :func:`tv`: DTAM's Huber-TV energy (Newcombe et al. 2011), primal-dual / exhaustive-search alternation;
+  returns a :class:`TVResult` with sub-plane labels.
 - :func:`quantize_volume`, :func:`default_penalties`, :data:`P2_GAMMA`: the SGM cost and penalty conventions.
 
 The implementations live in private modules (``_wta``, ``_dp``, ``_sgm``; their numba kernels in
@@ -24,6 +26,7 @@ OPTIMIZERS = {
     "wta": ("stereo.optimize._wta", "wta"),
     "dp": ("stereo.optimize._dp", "dp"),
     "sgm": ("stereo.optimize._sgm", "sgm"),
+    "tv": ("stereo.optimize._tv", "tv"),
 }
 
 #: public name -> private module that defines it
@@ -38,6 +41,9 @@ _API = {
     "quantize_volume": "_sgm",
     "default_penalties": "_sgm",
     "P2_GAMMA": "_sgm",
+    "tv": "_tv",
+    "TVResult": "_tv",
+    "edge_weights": "_tv",
 }
 
 __all__ = ["OPTIMIZERS", "optimize"] + sorted(_API)

@@ -22,10 +22,33 @@ from .._validate import as_gray, as_image, check_choice, check_float, check_int
 from ..errors import FormatError, InputError
 from ..geometry.camera import Camera
 
-__all__ = ["sweep", "sweep_all", "SweepResult", "select_sources", "resolve_depth_range", "load_views",
-           "bbox_depth_range"]
+__all__ = ["sweep", "sweep_all", "SweepResult", "select_sources", "source_scores", "SourceScore",
+           "resolve_depth_range", "load_views", "bbox_depth_range", "MAX_AUTO_SOURCES", "PRESETS", "texture_gate"]
 
-_OPTIMIZERS = {"wta": "wta", "sgm": "sgm"}
+_OPTIMIZERS = {"wta": "wta", "sgm": "sgm", "tv": "tv"}
+
+#: Named presets of :func:`sweep` (every key is a keyword of it and can be overridden there); the figures
+#: of each on Tsukuba's five views are printed by ``bench/bench_mvs.py`` (docs/sweep.md).
+#:
+#: ``fast``     ZNCC 5x5, best-k over the sources, 4-path SGM, planes 1 px apart in the widest source.
+#: ``default``  ZNCC 5x5, best-k, 8-path SGM, planes 0.5 px apart, 3x3 median and a weighted median of the
+#:              inverse depth guided by the reference image.
+#: ``quality``  ``default`` with planes 0.25 px apart.
+#: All three gate large flat regions of the reference (``min_texture``, :data:`TEXTURE_GATE_AREA`).
+PRESETS = {
+    "fast": dict(cost="zncc", window=5, aggregate="best-k", optimizer="sgm", paths=4, plane_step=1.0,
+                 min_texture=1.0, median=0, weighted_median=False, tv_lambda=0.2),
+    "default": dict(cost="zncc", window=5, aggregate="best-k", optimizer="sgm", paths=8, plane_step=0.5,
+                    min_texture=1.0, median=3, weighted_median=True, tv_lambda=0.2),
+    "quality": dict(cost="zncc", window=5, aggregate="best-k", optimizer="sgm", paths=8, plane_step=0.25,
+                    min_texture=1.0, median=3, weighted_median=True, tv_lambda=0.2),
+}
+#: planes chosen automatically: at least / at most
+MIN_PLANES, MAX_PLANES = 16, 256
+#: the texture gate: windows with an intensity standard deviation below ``min_texture`` grey levels (1 in
+#: the presets: flat up to 8-bit quantisation and sensor noise) in connected regions of at least this
+#: fraction of the image
+TEXTURE_GATE_AREA = 0.01
 
 #: SGM penalties for sweep volumes (float costs that sgm quantises to the full 8-bit range, R = 255):
 #: P1 = 0.2 R, P2 = 1.5 R. Smoother than the pair default (0.4 R, 1.2 R): on Tsukuba's five views (bad-1
@@ -43,7 +66,8 @@ class SweepResult:
     ``depth``: float32 ``(H, W)`` reference-camera depth, NaN = invalid. ``confidence``: float32 ``(H, W)``
     peak ratio in [0, 1] (:func:`stereo.costs.sweep.sweep_confidence`; 0 where invalid). ``depths``: the
     plane depths swept. ``camera``: the reference camera. ``labels``: int32 winning plane per pixel
-    (-1 = invalid). ``timings``: seconds per stage.
+    (-1 = invalid). ``options``: the settings used (preset resolved, planes, depth range, sources).
+    ``timings``: seconds per stage and ``"total"``.
     """
 
     depth: np.ndarray
@@ -54,6 +78,7 @@ class SweepResult:
     sources: list[str]
     labels: np.ndarray
     image: np.ndarray | None = field(default=None, repr=False)
+    options: dict = field(default_factory=dict)
     timings: dict[str, float] = field(default_factory=dict)
 
     def points(self) -> tuple[np.ndarray, np.ndarray | None]:
@@ -231,40 +256,175 @@ def resolve_depth_range(camera: Camera, *, depth_range=None, bbox=None) -> tuple
 
 # ------------------------------------------------------------------------------------- source views
 
-def select_sources(cameras: Mapping[str, Camera], ref: str, count: int, *, depth: float | None = None,
-                   min_angle: float = 1.0, max_angle: float = 45.0) -> list[str]:
-    """The ``count`` cameras nearest to ``ref`` (centre distance) with a sufficient baseline.
+#: view-selection score (:func:`source_scores`): the angle weight rises linearly up to ``_ANGLE_LOW``
+#: degrees (Goesele et al. 2007 prefer triangulation angles of about 10 degrees), is flat up to
+#: ``_ANGLE_HIGH`` and falls off as a Gaussian of width ``_ANGLE_SIGMA`` beyond (wide angles distort the
+#: matching windows); candidates scoring below ``_MIN_RELATIVE_SCORE`` of the best are left out when the
+#: number of sources is chosen automatically.
+_ANGLE_LOW, _ANGLE_HIGH, _ANGLE_SIGMA = 5.0, 20.0, 15.0
+_MIN_RELATIVE_SCORE = 0.05
+#: the automatic number of sources: every useful view, up to this many
+MAX_AUTO_SOURCES = 8
 
-    With ``depth`` (a typical scene depth of the reference), a candidate must see the scene point on the
-    reference's principal ray at that depth, in front of it and inside its image, under a triangulation
-    angle between ``min_angle`` and ``max_angle`` degrees. Without ``depth`` only coincident centres are
-    excluded.
+
+@dataclass
+class SourceScore:
+    """One candidate source view of :func:`source_scores`.
+
+    ``overlap``: fraction of the reference's frustum samples the view sees (in front, inside its image);
+    ``angle``: median triangulation angle (degrees) over those samples; ``baseline``: centre distance;
+    ``score``: ``overlap`` times the angle weight.
+    """
+
+    name: str
+    score: float
+    overlap: float
+    angle: float
+    baseline: float
+
+
+def _angle_weight(a: np.ndarray) -> np.ndarray:
+    lo = np.minimum(1.0, a / _ANGLE_LOW)
+    hi = np.exp(-0.5 * (np.maximum(0.0, a - _ANGLE_HIGH) / _ANGLE_SIGMA) ** 2)
+    return lo * hi
+
+
+def source_scores(cameras: Mapping[str, Camera], ref: str, *, depth_range=None, depth: float | None = None,
+                  grid: tuple[int, int] = (9, 7)) -> list[SourceScore]:
+    """Score every other camera as a source view of ``ref``, best first.
+
+    The reference frustum is sampled at ``grid`` (columns x rows) pixels times three depths (the quartiles
+    of ``depth_range`` in inverse depth, or ``depth`` alone). For each candidate: the fraction of samples it
+    sees (overlap), the median triangulation angle ``a`` at the seen samples, and the score
+    ``overlap * min(1, a / 5) * exp(-((a - 20)+ / 15)^2 / 2)`` (angles in degrees): a score of overlap and
+    angle in the spirit of Goesele et al., "Multi-view stereo for community photo collections", ICCV 2007,
+    and COLMAP's selection by shared points and triangulation angle, computed from the cameras alone (no
+    sparse points needed). Cameras at the reference's centre score 0.
+
+    Parameters
+    ----------
+    cameras
+        Mapping name -> :class:`~stereo.geometry.camera.Camera`.
+    ref
+        The reference view's name.
+    depth_range, depth
+        ``(near, far)`` of the reference, or one typical depth; one of them is required.
+    grid
+        Sample pixels along the width and the height.
+
+    Returns
+    -------
+    list of :class:`SourceScore`
+        One per other camera, sorted by decreasing score (ties: nearer centre first).
     """
     rc = cameras[ref]
+    if depth_range is not None:
+        near, far = _check_range(depth_range)
+        inv = 1.0 / near + (1.0 / far - 1.0 / near) * np.array([0.25, 0.5, 0.75])
+        zs = 1.0 / inv
+    elif depth is not None:
+        zs = np.array([check_float(depth, "depth", minimum=0.0, strict_min=True)])
+    else:
+        raise InputError("source_scores needs depth_range=(near, far) or depth")
+    gw, gh = grid
+    us = (np.arange(gw) + 0.5) * rc.width / gw - 0.5
+    vs = (np.arange(gh) + 0.5) * rc.height / gh - 0.5
+    uu, vv = np.meshgrid(us, vs)
+    rays = np.stack([uu.ravel(), vv.ravel(), np.ones(uu.size)], 1) @ np.linalg.inv(rc.K).T
+    Xc = (rays[None] * zs[:, None, None]).reshape(-1, 3)
+    X = (Xc - rc.t) @ rc.R  # world points of the samples
     C0 = rc.center
-    cand = []
-    if depth is not None:
-        ray = np.linalg.inv(rc.K) @ np.array([rc.K[0, 2], rc.K[1, 2], 1.0])
-        X = rc.R.T @ (ray * depth - rc.t)
+    out = []
     for name, cam in cameras.items():
         if name == ref:
             continue
         dist = float(np.linalg.norm(cam.center - C0))
-        if dist < 1e-9:
+        if dist < 1e-9 * max(1.0, float(np.linalg.norm(C0))):
+            out.append(SourceScore(name, 0.0, 0.0, 0.0, dist))
             continue
-        if depth is not None:
-            uv, z = cam.project(X[None])
-            u, v = uv[0]
-            if not (z[0] > 0 and -0.5 <= u <= cam.width - 0.5 and -0.5 <= v <= cam.height - 0.5):
-                continue
-            a = X - C0
-            b = X - cam.center
-            ang = math.degrees(math.acos(np.clip(a @ b / (np.linalg.norm(a) * np.linalg.norm(b)), -1, 1)))
-            if ang < min_angle or ang > max_angle:
-                continue
-        cand.append((dist, name))
-    cand.sort()
-    return [n for _, n in cand[:count]]
+        uv, z = cam.project(X)
+        with np.errstate(invalid="ignore"):
+            seen = ((z > 0) & (uv[:, 0] >= -0.5) & (uv[:, 0] <= cam.width - 0.5) & (uv[:, 1] >= -0.5)
+                    & (uv[:, 1] <= cam.height - 0.5))
+        overlap = float(seen.mean())
+        if not seen.any():
+            out.append(SourceScore(name, 0.0, 0.0, 0.0, dist))
+            continue
+        a = X[seen] - C0
+        b = X[seen] - cam.center
+        cos = np.sum(a * b, 1) / (np.linalg.norm(a, axis=1) * np.linalg.norm(b, axis=1))
+        ang = float(np.median(np.degrees(np.arccos(np.clip(cos, -1.0, 1.0)))))
+        out.append(SourceScore(name, overlap * float(_angle_weight(np.array(ang))), overlap, ang, dist))
+    out.sort(key=lambda s: (-s.score, s.baseline))
+    return out
+
+
+def select_sources(cameras: Mapping[str, Camera], ref: str, count: int | None = None, *, depth_range=None,
+                   depth: float | None = None) -> list[str]:
+    """Source views of ``ref`` chosen by :func:`source_scores`, with the baselines spread around the reference.
+
+    Candidates are taken greedily by score; each pick halves the score of the remaining candidates whose
+    baseline points the same way (as seen from the scene: cosine of the angle between the directions from
+    the frustum's centre point to the two cameras, projected onto the reference's image plane, above 0.5), so
+    that a rig with views on both sides of the reference gets sources on both sides (occlusions differ
+    between sides; Kang, Szeliski & Chai 2001).
+
+    Parameters
+    ----------
+    cameras, ref, depth_range, depth
+        As for :func:`source_scores`. Without ``depth_range`` and ``depth`` the cameras are ranked by
+        centre distance alone (nearest first).
+    count
+        Number of sources. ``None``: every candidate scoring at least 5 % of the best one, at most
+        :data:`MAX_AUTO_SOURCES`. An explicit ``count`` is honoured as long as that many cameras see the
+        reference's frustum (score > 0).
+
+    Returns
+    -------
+    list of str
+        The chosen views, in the order they were picked (best first).
+    """
+    if count is not None:
+        count = check_int(count, "num_sources", minimum=1)
+    if depth_range is None and depth is None:
+        C0 = cameras[ref].center
+        cand = sorted((float(np.linalg.norm(c.center - C0)), n) for n, c in cameras.items() if n != ref)
+        cand = [n for d, n in cand if d > 1e-9]
+        return cand[: (MAX_AUTO_SOURCES if count is None else count)]
+    scores = [s for s in source_scores(cameras, ref, depth_range=depth_range, depth=depth) if s.score > 0]
+    if not scores:
+        return []
+    if count is None:
+        best = scores[0].score
+        scores = [s for s in scores if s.score >= _MIN_RELATIVE_SCORE * best]
+        count = MAX_AUTO_SOURCES
+    rc = cameras[ref]
+    if depth_range is not None:
+        near, far = _check_range(depth_range)
+        zmid = 2.0 / (1.0 / near + 1.0 / far)
+    else:
+        zmid = float(depth)
+    Xc = np.linalg.inv(rc.K) @ np.array([rc.K[0, 2], rc.K[1, 2], 1.0]) * zmid
+    Xw = rc.R.T @ (Xc - rc.t)
+
+    def direction(name):  # baseline direction seen from the scene point, in the reference image plane
+        d = rc.R @ (cameras[name].center - Xw)
+        d = d[:2]
+        n = np.linalg.norm(d)
+        return d / n if n > 0 else d
+
+    dirs = {s.name: direction(s.name) for s in scores}
+    eff = {s.name: s.score for s in scores}
+    order = [s.name for s in scores]
+    picked: list[str] = []
+    while order and len(picked) < count:
+        best = max(order, key=lambda n: (eff[n], -order.index(n)))
+        picked.append(best)
+        order.remove(best)
+        for n in order:
+            if float(dirs[n] @ dirs[best]) > 0.5:
+                eff[n] *= 0.5
+    return picked
 
 
 # ----------------------------------------------------------------------------------------- the sweep
@@ -291,13 +451,74 @@ def _local_std(gray: np.ndarray, size: int) -> np.ndarray:
     return np.sqrt(np.maximum(m2 - m * m, 0.0))
 
 
-def sweep(images, cameras, ref: str, *, sources: Sequence[str] | None = None, num_sources: int = 4,
-          depth_range=None, bbox=None, planes: int = 128, spacing: str = "inverse", cost: str = "zncc",
-          window: int = 5, aggregate: str = "sum", k: int | None = None, min_views: int = 1,
-          normals: Sequence | None = None, optimizer: str = "wta", paths: int = 8, p1: int | None = None,
-          p2: int | None = None, subpixel: bool = True, min_confidence: float = 0.0, min_texture: float = 0.0,
-          drop_ends: bool = True, scale: float = 1.0, progress: Callable[[int], None] | None = None,
-          _views=None) -> SweepResult:
+def _plane_count(cams: Mapping[str, Camera], ref: str, sources: Sequence[str], near: float, far: float,
+                 step: float) -> int:
+    """Planes (uniform in inverse depth) so that one plane moves a sample of the reference frustum by at most
+    ``step`` pixels in every source view (from the projections of a 5 x 5 grid of pixels at ``near`` and
+    ``far``), within ``[MIN_PLANES, MAX_PLANES]``."""
+    rc = cams[ref]
+    us = np.linspace(0, rc.width - 1, 5)
+    vs = np.linspace(0, rc.height - 1, 5)
+    uu, vv = np.meshgrid(us, vs)
+    rays = np.stack([uu.ravel(), vv.ravel(), np.ones(uu.size)], 1) @ np.linalg.inv(rc.K).T
+    span = 0.0
+    for s in sources:
+        cam = cams[s]
+        a, za = cam.project((rays * near - rc.t) @ rc.R)
+        b, zb = cam.project((rays * far - rc.t) @ rc.R)
+        ok = (za > 0) & (zb > 0)
+        if ok.any():
+            span = max(span, float(np.nanmax(np.hypot(*(a[ok] - b[ok]).T))))
+    n = int(math.ceil(span / step)) + 1
+    return int(min(MAX_PLANES, max(MIN_PLANES, n)))
+
+
+def texture_gate(gray: np.ndarray, window: int, threshold: float, *, min_area: float = TEXTURE_GATE_AREA) -> np.ndarray:
+    """Pixels of large flat regions of an image (e.g. a black or textureless background).
+
+    Parameters
+    ----------
+    gray
+        ``(H, W)`` float image in [0, 255].
+    window, threshold
+        A pixel is flat when the intensity standard deviation of its ``window`` x ``window`` neighbourhood
+        is below ``threshold`` grey levels.
+    min_area
+        Only connected flat regions of at least this fraction of the image are gated (flat specks inside
+        textured surfaces are matched from their surroundings and kept).
+
+    Returns
+    -------
+    bool ``(H, W)``, True = gated.
+    """
+    import cv2
+
+    flat = _local_std(gray, max(3, int(window))) < threshold
+    if min_area <= 0 or not flat.any():
+        return flat
+    n, lab, stats, _ = cv2.connectedComponentsWithStats(flat.astype(np.uint8), connectivity=4)
+    big = np.zeros(n, bool)
+    big[1:] = stats[1:, cv2.CC_STAT_AREA] >= min_area * gray.size
+    return big[lab]
+
+
+def _resolve_preset(preset: str, overrides: dict) -> dict:
+    base = dict(check_choice(preset, "preset", PRESETS))
+    for key, v in overrides.items():
+        if v is not None:
+            base[key] = v
+    return base
+
+
+def sweep(images, cameras, ref: str, *, preset: str = "default", sources: Sequence[str] | None = None,
+          num_sources: int | None = None, depth_range=None, bbox=None, planes: int | None = None,
+          plane_step: float | None = None, spacing: str = "inverse", cost: str | None = None,
+          window: int | None = None, aggregate: str | None = None, k: int | None = None, min_views: int = 1,
+          normals: Sequence | None = None, optimizer: str | None = None, paths: int | None = None,
+          p1: int | None = None, p2: int | None = None, tv_lambda: float | None = None, subpixel: bool = True,
+          min_confidence: float = 0.0, min_texture: float | None = None, drop_ends: bool = True,
+          median: int | None = None, weighted_median: bool | None = None, scale: float = 1.0,
+          progress: Callable[[int], None] | None = None, _views=None) -> SweepResult:
     """Plane-sweep depth map of view ``ref``.
 
     Parameters
@@ -311,39 +532,57 @@ def sweep(images, cameras, ref: str, *, sources: Sequence[str] | None = None, nu
         (:func:`stereo.io.cameras.read_cameras`).
     ref
         Name of the reference view.
+    preset
+        ``"fast"``, ``"default"`` or ``"quality"`` (:data:`PRESETS`); every keyword left at None takes the
+        preset's value.
     sources, num_sources
-        Source views; default the ``num_sources`` nearest cameras with a triangulation angle of 1 ... 45
-        degrees at mid-range depth (:func:`select_sources`).
+        Source views; default the ``num_sources`` best cameras by a score of overlap and triangulation
+        angle, spread around the reference (:func:`select_sources`; ``None``: every useful view, at most
+        :data:`MAX_AUTO_SOURCES`).
     depth_range, bbox
         ``(near, far)`` in the units of the cameras' ``t``; default from the camera set's 3D points, else
         from the world box ``bbox`` (:func:`resolve_depth_range`).
-    planes, spacing
-        Number of sweep planes, ``"inverse"`` (uniform in inverse depth = in disparity) or ``"linear"``.
+    planes, plane_step, spacing
+        Number of sweep planes; default enough planes that one plane step moves the reference's frustum by
+        at most ``plane_step`` pixels in every source (between :data:`MIN_PLANES` and :data:`MAX_PLANES`).
+        ``spacing``: ``"inverse"`` (uniform in inverse depth = in disparity) or ``"linear"``.
     cost, window, aggregate, k, min_views, normals
         See :func:`stereo.costs.sweep.sweep_volume`.
-    optimizer, paths, p1, p2
-        ``"wta"`` or ``"sgm"`` (:func:`stereo.optimize.sgm` with ``paths`` and penalties, P2 adapted to
-        the reference image's gradient; both None: :data:`SWEEP_PENALTIES`).
+    optimizer, paths, p1, p2, tv_lambda
+        ``"wta"``, ``"sgm"`` (:func:`stereo.optimize.sgm` with ``paths`` and penalties, P2 adapted to the
+        reference image's gradient; both None: :data:`SWEEP_PENALTIES`) or ``"tv"`` (DTAM's Huber-TV
+        energy, :func:`stereo.optimize.tv`, with data weight ``tv_lambda``).
     subpixel
         Fit the costs around the winner (parabola for SSD/ZNCC, equiangular for AD/SAD/census) and
-        interpolate the depth in inverse depth.
+        interpolate the depth in inverse depth (the TV optimiser refines its labels itself).
     min_confidence
         Invalidate pixels whose peak-ratio confidence is below this (0 = keep all).
     min_texture
-        Invalidate pixels whose reference window (``window`` x ``window``) has an intensity standard
-        deviation below this many grey levels (e.g. a black background; 0 = keep all).
+        Invalidate the pixels of large flat regions of the reference (:func:`texture_gate` with this
+        threshold in grey levels; e.g. a black background); 0 = keep all; None = the preset's.
     drop_ends
         Invalidate pixels won by the first or last plane (the surface is probably outside the range).
+    median, weighted_median
+        Post-filters of the inverse depth: a ``median`` x ``median`` median (0 = off) and a weighted median
+        guided by the reference image (:func:`stereo.refine.weighted_median`).
     scale
         Resize the images (and cameras) by this factor first (e.g. 0.5 for a quick run); the depth map and
         ``result.camera`` are then at that size.
     progress
         Called with the number of planes finished (increments).
+
+    Returns
+    -------
+    :class:`SweepResult`
     """
     t0 = time.perf_counter()
-    from ..costs.sweep import sweep_confidence, sweep_max_cost, sweep_volume
+    from ..costs.sweep import SWEEP_COSTS, sweep_confidence, sweep_max_cost, sweep_volume
     from ..geometry.homography import depth_planes
 
+    opts = _resolve_preset(preset, dict(cost=cost, window=window, aggregate=aggregate, optimizer=optimizer,
+                                        paths=paths, plane_step=plane_step, min_texture=min_texture,
+                                        median=median, weighted_median=weighted_median, tv_lambda=tv_lambda))
+    cost, window, aggregate = opts["cost"], opts["window"], opts["aggregate"]
     if _views is None:
         cams, views = load_views(images, cameras, scale=scale)
     else:
@@ -351,21 +590,20 @@ def sweep(images, cameras, ref: str, *, sources: Sequence[str] | None = None, nu
     if not isinstance(ref, str) or ref not in cams:
         raise InputError(f"reference view {ref!r} is not in the camera set ({len(cams)} views, e.g. "
                          f"{', '.join(list(cams)[:3])})")
-    opt = check_choice(optimizer, "optimizer", _OPTIMIZERS)
-    from ..costs.sweep import SWEEP_COSTS
-
+    opt = check_choice(opts["optimizer"], "optimizer", _OPTIMIZERS)
     check_choice(cost, "cost", SWEEP_COSTS)
-    planes = check_int(planes, "planes", minimum=2, maximum=65535)
     min_confidence = check_float(min_confidence, "min_confidence", minimum=0.0, maximum=1.0)
-    min_texture = check_float(min_texture, "min_texture", minimum=0.0)
+    min_tex = check_float(opts["min_texture"], "min_texture", minimum=0.0)
+    med = check_int(opts["median"], "median", minimum=0)
+    if med not in (0, 1, 3, 5):
+        raise InputError(f"median must be 0 (off), 3 or 5, got {med}")
     rcam = cams[ref]
     near, far = resolve_depth_range(rcam, depth_range=depth_range, bbox=bbox)
     if sources is None:
-        num_sources = check_int(num_sources, "num_sources", minimum=1)
-        src = select_sources(cams, ref, num_sources, depth=2.0 / (1.0 / near + 1.0 / far))
+        src = select_sources(cams, ref, num_sources, depth_range=(near, far))
         if not src:
-            raise InputError(f"no source view for {ref!r}: no other camera sees its principal ray at mid-range "
-                             f"depth with a triangulation angle of 1 to 45 degrees; name sources explicitly")
+            raise InputError(f"no source view for {ref!r}: no other camera sees the scene in front of it (its depth "
+                             f"range {near:.4g} ... {far:.4g}); check the cameras or name sources explicitly")
     else:
         src = [str(s) for s in sources]
         if not src:
@@ -377,23 +615,37 @@ def sweep(images, cameras, ref: str, *, sources: Sequence[str] | None = None, nu
                 raise InputError(f"source view {s!r} is the reference view")
         if len(set(src)) != len(src):
             raise InputError(f"sources must be distinct, got {src}")
+    if planes is None:
+        step = check_float(opts["plane_step"], "plane_step", minimum=0.0, strict_min=True)
+        planes = _plane_count(cams, ref, src, near, far, step)
+    planes = check_int(planes, "planes", minimum=2, maximum=65535)
     depths = depth_planes(near, far, planes, spacing=spacing)
     ref_img = views.get(ref)
     src_imgs = [views.get(s) for s in src]
     t1 = time.perf_counter()
     vol, cnt = sweep_volume(ref_img, src_imgs, rcam, [cams[s] for s in src], depths, cost=cost, window=window,
                             aggregate=aggregate, k=k, min_views=min_views, normals=normals, progress=progress)
+    del cnt
     t2 = time.perf_counter()
     maxcost = sweep_max_cost(cost, 1 if cost.lower() == "ad" else window)
+    gray = as_gray(ref_img)
+    frac = None
     if opt == "sgm":
         from ..optimize import sgm
 
         if p1 is None and p2 is None:
             p1, p2 = SWEEP_PENALTIES
-        agg = sgm(vol, paths=paths, p1=p1, p2=p2, guide=as_gray(ref_img))
+        agg = sgm(vol, paths=int(opts["paths"]), p1=p1, p2=p2, guide=gray)
+    elif opt == "tv":
+        from ..optimize import tv
+
+        frac = tv(vol, ref_img, lam=float(opts["tv_lambda"])).labels.astype(np.float64)
+        agg = vol
     else:
         agg = vol
     labels, conf = sweep_confidence(agg)
+    if frac is not None:
+        labels = np.clip(np.rint(frac), 0, planes - 1).astype(np.int32)
     t3 = time.perf_counter()
     H, W = labels.shape
     rr, cc = np.indices((H, W))
@@ -401,22 +653,44 @@ def sweep(images, cameras, ref: str, *, sources: Sequence[str] | None = None, nu
     bad = unseen | (conf < min_confidence)
     if drop_ends:
         bad |= (labels == 0) | (labels == planes - 1)
-    if min_texture > 0:
-        bad |= _local_std(as_gray(ref_img), max(3, int(window))) < min_texture
-    if subpixel:
-        from ..refine.subpixel import subpixel as fit
+    gate = None
+    if min_tex > 0:
+        gate = texture_gate(gray, window, min_tex)
+        bad |= gate
+    if frac is None:
+        if subpixel:
+            from ..refine.subpixel import subpixel as fit
 
-        frac = fit(agg, labels, method=_SUBPIXEL[cost.lower()]).astype(np.float64)
-    else:
-        frac = labels.astype(np.float64)
+            frac = fit(agg, labels, method=_SUBPIXEL[cost.lower()]).astype(np.float64)
+        else:
+            frac = labels.astype(np.float64)
+    del agg, vol
     frac[bad] = np.nan
     depth = _labels_to_depth(frac, depths)
-    labels = np.where(bad, -1, labels).astype(np.int32)
-    conf = np.where(bad, 0.0, conf).astype(np.float32)
+    if med > 1 or opts["weighted_median"]:
+        from .. import refine
+
+        with np.errstate(divide="ignore", invalid="ignore"):
+            inv = (1.0 / depth).astype(np.float32)
+        if med > 1:
+            inv = refine.median_filter(inv, size=med)
+        if opts["weighted_median"]:
+            inv = refine.weighted_median(inv, ref_img)
+        if gate is not None:
+            inv[gate] = np.nan
+        with np.errstate(divide="ignore", invalid="ignore"):
+            depth = (1.0 / inv).astype(np.float32)
+        depth[~(depth > 0)] = np.nan
+    ok = np.isfinite(depth)
+    labels = np.where(ok, labels, -1).astype(np.int32)
+    conf = np.where(ok, conf, 0.0).astype(np.float32)
     t4 = time.perf_counter()
+    opts.update(preset=preset, planes=planes, depth_range=(near, far), sources=list(src), spacing=spacing, k=k,
+                min_views=min_views, min_confidence=min_confidence, drop_ends=drop_ends, scale=scale)
     return SweepResult(depth=depth, confidence=conf, depths=depths, camera=rcam, name=ref, sources=src,
-                       labels=labels, image=ref_img,
-                       timings={"load": t1 - t0, "volume": t2 - t1, "optimize": t3 - t2, "refine": t4 - t3})
+                       labels=labels, image=ref_img, options=opts,
+                       timings={"load": t1 - t0, "volume": t2 - t1, "optimize": t3 - t2, "refine": t4 - t3,
+                                "total": t4 - t0})
 
 
 def sweep_all(images, cameras, *, refs: Sequence[str] | None = None,

@@ -8,7 +8,7 @@ import pytest
 from stereo.errors import FormatError, InputError
 from stereo.geometry.camera import Camera
 from stereo.geometry.synthetic import make_scene
-from stereo.pipelines.sweep import select_sources, sweep, sweep_all
+from stereo.pipelines.sweep import select_sources, source_scores, sweep, sweep_all
 
 
 @pytest.fixture(scope="module")
@@ -84,8 +84,50 @@ def test_select_sources():
     cams["same"] = Camera(K, np.eye(3), np.zeros(3), 100, 80, "same")
     assert select_sources(cams, "c2", 2) == ["c1", "c3"]
     assert "same" not in select_sources(cams, "c0", 6)
-    # at depth 10 a 0.1 baseline is a 0.57 degree angle: excluded by min_angle=1
-    assert select_sources(cams, "c0", 3, depth=10.0) == ["c2", "c3", "c4"]
+    # small angles (0.6-2.9 degrees at depth 10) are not excluded: the count is honoured
+    assert sorted(select_sources(cams, "c0", 5, depth=10.0)) == ["c1", "c2", "c3", "c4", "c5"]
+
+
+def test_select_sources_linear_rig_both_sides():
+    """A nine-view linear rig (Middlebury 2003 layout, reference im2): every view is usable, the count is
+    honoured, and a small count takes views on both sides of the reference."""
+    K = np.array([[1000.0, 0, 225], [0, 1000.0, 187], [0, 0, 1]])
+    cams = {f"im{i}": Camera(K, np.eye(3), -np.array([float(i), 0, 0]), 450, 375, f"im{i}") for i in range(9)}
+    assert sorted(select_sources(cams, "im2", 8, depth_range=(70.0, 400.0))) == sorted(set(cams) - {"im2"})
+    assert len(select_sources(cams, "im2", depth_range=(70.0, 400.0))) == 8
+    four = select_sources(cams, "im2", 4, depth_range=(70.0, 400.0))
+    assert len(four) == 4 and {"im0", "im1"} & set(four) and {"im3", "im4", "im5", "im6", "im7", "im8"} & set(four)
+
+
+def test_select_sources_ring_neighbours_at_45_degrees():
+    """A 16-view ring looking at its centre: the neighbours two steps away (45 degrees) are chosen too, the
+    opposite side is not."""
+    from stereo.geometry.synthetic import look_at
+
+    K = np.array([[500.0, 0, 160], [0, 500.0, 120], [0, 0, 1]])
+    cams = {}
+    for i in range(16):
+        a = 2 * np.pi * i / 16
+        R, t = look_at([np.sin(a), 0.0, -np.cos(a)], [0.0, 0.0, 0.0])
+        cams[f"v{i}"] = Camera(K, R, t, 320, 240, f"v{i}")
+    auto = select_sources(cams, "v0", depth_range=(0.8, 1.2))
+    assert {"v1", "v15", "v2", "v14"} <= set(auto)
+    assert "v8" not in auto and "v7" not in auto
+    assert len(select_sources(cams, "v0", 6, depth_range=(0.8, 1.2))) == 6
+    scores = {s.name: s for s in source_scores(cams, "v0", depth_range=(0.8, 1.2))}
+    assert abs(scores["v2"].angle - 45.0) < 1.0 and scores["v2"].overlap > 0.9
+
+
+def test_sources_that_do_not_see_the_scene(line_scene):
+    s = line_scene
+    cams = dict(s.cameras)
+    for name in cams:
+        if name != s.ref:  # turn every source around: none sees the reference's frustum
+            c = cams[name]
+            R = np.diag([-1.0, 1.0, -1.0]) @ c.R
+            cams[name] = Camera(c.K, R, -R @ c.center, c.width, c.height, name)
+    with pytest.raises(InputError, match="no source view"):
+        sweep(s.images, cams, s.ref, depth_range=_range(s))
 
 
 def test_bad_inputs(line_scene):
@@ -150,15 +192,19 @@ def test_tsukuba_five_views_beat_two(shared_data):
     ev = shared_data / "middlebury_v2eval" / "tsukuba"
     gt = read_image(ev / "groundtruth.png", gray=True) / 16.0
     nonocc = read_image(ev / "nonocc.png", gray=True) > 128
-    kw = dict(depth_range=(f * B / 16.0, f * B / 0.5), planes=63)  # adjacent-view disparity 0.5 ... 16
+    kw = dict(depth_range=(f * B / 16.0, f * B / 0.5))  # adjacent-view disparity 0.5 ... 16
     bad = {}
-    for label, src in (("two", ["col4"]), ("five", None)):
-        r = sweep(imgs, cams, "col3", sources=src, **kw)
+    for label, src, extra in (("two", ["col4"], {}), ("five", None, {}),
+                              ("old default", None, dict(planes=63, aggregate="sum", optimizer="wta",
+                                                         median=0, weighted_median=False))):
+        r = sweep(imgs, cams, "col3", sources=src, **kw, **extra)
         d = r.disparity(f, B)
         e = ~np.isfinite(d) | (np.abs(d - gt) > 1)
         bad[label] = 100 * e[nonocc].mean()
-    assert bad["five"] < bad["two"] - 3.0, bad
-    assert bad["five"] < 16.0, bad
+    # the default command: five views better than two, and far better than the old defaults (18.9 % in
+    # the issue; 3.0 % measured with the current defaults)
+    assert bad["five"] < bad["two"] - 0.5, bad
+    assert bad["five"] < 3.5 and bad["old default"] > 10.0, bad
 
 
 def test_temple_points_inside_bounding_box(shared_data):
