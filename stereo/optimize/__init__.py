@@ -26,7 +26,6 @@ OPTIMIZERS = {
     "wta": ("stereo.optimize._wta", "wta"),
     "dp": ("stereo.optimize._dp", "dp"),
     "sgm": ("stereo.optimize._sgm", "sgm"),
-    "tv": ("stereo.optimize._tv", "tv"),
 }
 
 #: public name -> private module that defines it

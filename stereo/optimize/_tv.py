@@ -15,7 +15,8 @@ from the convex regulariser by an auxiliary field ``a``:
     E_theta(x, a) = sum_u  g |grad x|_eps  +  (x - a)^2 / (2 theta)  +  lam C(u, a(u))
 
 and the two are alternated: for fixed ``a``, ``inner`` primal-dual steps (Chambolle & Pock 2011, with
-over-relaxation) of the Huber-ROF problem in ``x``; for fixed ``x``, an exhaustive search of ``a`` over the
+over-relaxation; an ``x`` that would raise the energy is not taken, so the energy never rises at fixed
+``theta``) of the Huber-ROF problem in ``x``; for fixed ``x``, an exhaustive search of ``a`` over the
 planes of every pixel (bounded to the interval that can win). ``theta`` is annealed from ``theta_start``
 by ``theta <- theta (1 - anneal n)`` at iteration ``n`` down to ``theta_end``, so that ``x`` and ``a``
 meet; a final Newton step on the cost around ``a`` gives sub-plane labels.
@@ -154,11 +155,10 @@ def tv(volume: Any, guide: Any = None, *, lam: float = 0.2, alpha: float = 5.0, 
     energy, thetas = [], []
     theta = th0
     n = 0
+    xprev = np.empty_like(x)
     while n < max_iter and theta >= th1:
-        for _ in range(inner):
-            K.dual_step(xbar, g, qx, qy, sigma, eps)
-            K.primal_step(x, xnew, a, g, qx, qy, tau, theta)
-            K.relax(x, xnew, xbar)
+        # primal-dual steps need not descend: an x that raised the energy is not taken (the duals go on)
+        K.pd_steps(x, xnew, xbar, xprev, a, g, qx, qy, tau, sigma, eps, theta, inner, rows)
         K.search(vn, x, theta, lam, cmin, cmax, a)
         K.energy_rows(vn, x, a, g, theta, lam, eps, rows)
         energy.append(float(rows.sum()))

@@ -1,7 +1,8 @@
 """Numba kernels of the Huber-TV optimiser (see :mod:`stereo.optimize._tv` for the maths).
 
-Every kernel runs ``prange`` over rows and writes only its own rows of one output array while it reads
-other arrays, so results are identical for any number of threads. Kernels never raise.
+The per-volume kernels run ``prange`` over rows and write only their own rows of one output array while
+they read other arrays, so results are identical for any number of threads; the per-image primal-dual
+steps are serial. Kernels never raise.
 """
 
 from __future__ import annotations
@@ -11,7 +12,7 @@ import math
 import numba as nb
 import numpy as np
 
-from .._config import PJIT
+from .._config import JIT, PJIT
 
 
 @nb.njit(**PJIT)
@@ -66,11 +67,11 @@ def search(vol, d, theta, lam, cmin, cmax, a):
             a[r, c] = bx
 
 
-@nb.njit(**PJIT)
+@nb.njit(**JIT)
 def dual_step(dbar, g, qx, qy, sigma, eps):
     """``q <- proj_{|q| <= 1}((q + sigma g grad dbar) / (1 + sigma eps))`` (the Huber norm's dual step)."""
     H, W = dbar.shape
-    for r in nb.prange(H):
+    for r in range(H):
         for c in range(W):
             gx = dbar[r, c + 1] - dbar[r, c] if c + 1 < W else 0.0
             gy = dbar[r + 1, c] - dbar[r, c] if r + 1 < H else 0.0
@@ -85,12 +86,12 @@ def dual_step(dbar, g, qx, qy, sigma, eps):
             qy[r, c] = py
 
 
-@nb.njit(**PJIT)
+@nb.njit(**JIT)
 def primal_step(d, dnew, a, g, qx, qy, tau, theta):
     """``d_new = (d + tau (div(g q) + a / theta)) / (1 + tau / theta)`` (``div`` = minus the adjoint of the
     forward differences)."""
     H, W = d.shape
-    for r in nb.prange(H):
+    for r in range(H):
         for c in range(W):
             w = g[r, c]
             div = 0.0
@@ -105,11 +106,11 @@ def primal_step(d, dnew, a, g, qx, qy, tau, theta):
             dnew[r, c] = (d[r, c] + tau * (div + a[r, c] / theta)) / (1.0 + tau / theta)
 
 
-@nb.njit(**PJIT)
+@nb.njit(**JIT)
 def relax(d, dnew, dbar):
     """``dbar = 2 d_new - d``, then ``d = d_new`` (Chambolle & Pock's over-relaxation)."""
     H, W = d.shape
-    for r in nb.prange(H):
+    for r in range(H):
         for c in range(W):
             x = dnew[r, c]
             dbar[r, c] = 2.0 * x - d[r, c]
@@ -158,3 +159,37 @@ def refine(vol, d, a, theta, lam, out):
                 dx = -g1 / g2
                 dx = min(0.5 * step, max(-0.5 * step, dx))
             out[r, c] = x + dx
+
+
+@nb.njit(**JIT)
+def rof_rows(d, a, g, theta, eps, out):
+    """Per row: ``sum g |grad d|_eps + (d - a)^2 / (2 theta)`` (the part of the energy that the primal-dual
+    steps change)."""
+    H, W = d.shape
+    for r in range(H):
+        s = 0.0
+        for c in range(W):
+            gx = d[r, c + 1] - d[r, c] if c + 1 < W else 0.0
+            gy = d[r + 1, c] - d[r, c] if r + 1 < H else 0.0
+            n = math.sqrt(gx * gx + gy * gy)
+            hub = n * n / (2.0 * eps) if n <= eps else n - 0.5 * eps
+            s += g[r, c] * hub + (d[r, c] - a[r, c]) ** 2 / (2.0 * theta)
+        out[r] = s
+
+
+@nb.njit(**JIT)
+def pd_steps(x, xnew, xbar, xprev, a, g, qx, qy, tau, sigma, eps, theta, inner, rows):
+    """``inner`` primal-dual steps of the Huber-ROF problem in ``x`` for fixed ``a``; ``x`` is reset to its
+    value before the steps when they raised ``sum g |grad x|_eps + (x - a)^2 / (2 theta)`` (serial: a
+    few hundred microseconds, cheaper than the launch of a parallel region)."""
+    rof_rows(x, a, g, theta, eps, rows)
+    before = rows.sum()
+    xprev[:, :] = x
+    for _ in range(inner):
+        dual_step(xbar, g, qx, qy, sigma, eps)
+        primal_step(x, xnew, a, g, qx, qy, tau, theta)
+        relax(x, xnew, xbar)
+    rof_rows(x, a, g, theta, eps, rows)
+    if rows.sum() > before:
+        x[:, :] = xprev
+        xbar[:, :] = xprev
