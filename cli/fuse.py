@@ -10,6 +10,8 @@ from ._common import handle_errors, info, overwrite_option, progress, quiet_opti
 
 MESH_EXTS = (".ply",)
 DEPTH_EXTS = (".pfm", ".png", ".npy")
+#: the value of --points given without a path: point fusion
+POINT_FUSION = ":point-fusion:"
 
 
 def _parse_bounds(value):
@@ -57,8 +59,19 @@ def _parse_bounds(value):
               help="Ignore depth beyond this (world units; default: none).")
 @click.option("--step", type=click.IntRange(min=1), default=1, show_default=True, help="Use every STEP-th frame.")
 @click.option("--max-frames", type=click.IntRange(min=1), default=None, help="Use at most this many frames.")
-@click.option("--points", type=click.Path(dir_okay=False), default=None,
-              help="Also write the mesh vertices as a point cloud PLY (colours, normals).")
+@click.option("--points", type=click.Path(dir_okay=False), default=None, is_flag=False, flag_value=POINT_FUSION,
+              help="Alone (no value): consistency-checked point fusion instead of TSDF; -o cloud.ply receives "
+                   "the points confirmed by --min-views other depth maps (reprojection <= 2 px, depth within "
+                   "1 %; COLMAP stereo_fusion's defaults). With a value PATH: also write the TSDF mesh's "
+                   "vertices as a point cloud PLY.")
+@click.option("--min-views", type=click.IntRange(min=1), default=None,
+              help="Point fusion: other depth maps that must confirm a point (default 2).")
+@click.option("--masks", type=click.Path(exists=True, file_okay=False), default=None,
+              help="Point fusion: folder of masks named like the depth maps (non-zero = keep).")
+@click.option("--max-reproj-error", type=click.FloatRange(min=0, min_open=True), default=None,
+              help="Point fusion: largest reprojection error in pixels (default 2).")
+@click.option("--max-depth-error", type=click.FloatRange(min=0, min_open=True), default=None,
+              help="Point fusion: largest relative depth difference (default 0.01).")
 @click.option("--render", "render_pose", type=click.Path(exists=True, dir_okay=False), default=None,
               help="Ray-cast the volume for this camera: a 4x4 camera-to-world text file (7-Scenes .pose.txt; "
                    "intrinsics of the first frame) or a camera file (its first camera); write it to the "
@@ -67,14 +80,24 @@ def _parse_bounds(value):
 @quiet_option
 @handle_errors
 def fuse(depths, cameras, images, rgbd, outputs, voxel_size, trunc, bounds, weight_cap, weighting, max_depth,
-         step, max_frames, points, render_pose, overwrite, quiet):
+         step, max_frames, points, min_views, masks, max_reproj_error, max_depth_error, render_pose, overwrite,
+         quiet):
     """Fuse depth maps into one surface (TSDF, Curless & Levoy 1996) and write its mesh.
 
     \b
     stereo fuse --depths out/ --cameras out/cameras.json -o mesh.ply
     stereo fuse --rgbd 7scenes/ -o room.ply --voxel-size 0.01 --trunc 0.04
     stereo fuse --rgbd 7scenes/ -o room.ply --render frame-000001.pose.txt -o frame1.pfm
+    stereo fuse --depths out/ --cameras out/cameras.json -o cloud.ply --points
     """
+    if points == POINT_FUSION:
+        _point_fusion(depths, cameras, images, rgbd, outputs, bounds, min_views, masks, max_reproj_error,
+                      max_depth_error, render_pose, overwrite, quiet)
+        return
+    for name, v in (("--min-views", min_views), ("--masks", masks), ("--max-reproj-error", max_reproj_error),
+                    ("--max-depth-error", max_depth_error)):
+        if v is not None:
+            raise click.UsageError(f"{name} goes with point fusion (--points without a value)")
     if (rgbd is None) == (depths is None):
         raise click.UsageError("give either --depths DIR --cameras FILE, or --rgbd DIR")
     if depths is not None and cameras is None:
@@ -130,3 +153,29 @@ def fuse(depths, cameras, images, rgbd, outputs, voxel_size, trunc, bounds, weig
 
         info(f"rendered {cam.width}x{cam.height} depth for {cam.name or render_pose}: "
              f"{np.isfinite(depth).mean():.0%} of pixels hit the surface", quiet)
+
+
+def _point_fusion(depths, cameras, images, rgbd, outputs, bounds, min_views, masks, max_reproj_error,
+                  max_depth_error, render_pose, overwrite, quiet):
+    """``--points``: consistency-checked point fusion of a depth folder into one PLY cloud."""
+    if rgbd is not None or depths is None or cameras is None:
+        raise click.UsageError("point fusion (--points) needs --depths DIR --cameras FILE")
+    if render_pose is not None:
+        raise click.UsageError("--render goes with TSDF fusion, not with point fusion (--points)")
+    if len(outputs) != 1 or Path(outputs[0]).suffix.lower() not in MESH_EXTS:
+        raise click.BadParameter("point fusion writes one point cloud: give -o CLOUD.ply once", param_hint="-o")
+    from stereo.io._atomic import check_output_path
+    from stereo.pipelines.fuse import fuse_points, load_frames
+
+    check_output_path(outputs[0], overwrite=overwrite, what="point cloud")
+    n = len(load_frames(depths, cameras))
+    with progress(range(n), label="fusing points", quiet=quiet, length=n) as bar:
+        step_bar = getattr(bar, "update", None)
+        res = fuse_points(depths, cameras, images=images, masks=masks, bbox=bounds, min_views=min_views,
+                          max_reproj_error=max_reproj_error, max_depth_error=max_depth_error,
+                          progress=lambda done, total, label: step_bar and done and step_bar(1))
+    res.write(outputs[0], overwrite=overwrite)
+    o = res.options
+    info(f"fused {o['views']} depth maps into {len(res.points)} points (each confirmed by >= {o['min_views']} "
+         f"other maps; reprojection <= {o['max_reproj_error']:g} px, depth within {100 * o['max_depth_error']:g} %) "
+         f"in {res.timings['total']:.1f} s", quiet)

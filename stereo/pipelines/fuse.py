@@ -254,4 +254,93 @@ def read_render_camera(path, *, like: Camera) -> Camera:
     return next(iter(cams.values()))
 
 
-__all__ = ["fuse", "FuseResult", "Frame", "load_frames", "render", "read_render_camera", "default_voxel_size"]
+__all__ = ["fuse", "FuseResult", "Frame", "load_frames", "render", "read_render_camera", "default_voxel_size",
+           "fuse_points"]
+
+
+def _read_masks(masks, frames: list[Frame]) -> list[np.ndarray | None] | None:
+    """Masks for the frames: a folder of images named like the frames (non-zero = keep; any image extension),
+    or a sequence of arrays (None entries keep all)."""
+    if masks is None:
+        return None
+    if isinstance(masks, (str, os.PathLike)):
+        from ..io.images import read_image
+
+        root = Path(masks)
+        if not root.is_dir():
+            raise FormatError(f"mask folder {str(root)!r} does not exist")
+        out = []
+        for fr in frames:
+            stem = _stem(fr.name)
+            cands = sorted(q for q in root.glob(stem + ".*") if q.suffix.lower() in
+                           (".png", ".jpg", ".jpeg", ".pgm", ".ppm", ".bmp", ".tif", ".tiff"))
+            if not cands:
+                raise FormatError(f"no mask for depth map {fr.name!r} in {str(root)!r}")
+            out.append(read_image(cands[0], gray=True) > 0)
+        return out
+    out = list(masks)
+    if len(out) != len(frames):
+        raise InputError(f"masks must have one entry per depth map ({len(frames)}), got {len(out)}")
+    return out
+
+
+def fuse_points(depths=None, cameras=None, *, images=None, colors=None, masks=None, normals=None, bbox=None,
+                min_views: int | None = None, max_reproj_error: float | None = None,
+                max_depth_error: float | None = None, max_normal_error: float | None = None,
+                depth_scale: float | None = None, progress: Callable[[int, int, str], None] | None = None):
+    """Depth maps + cameras -> consistency-checked point cloud (:func:`stereo.fusion.points.fuse_depth_points`).
+
+    Parameters
+    ----------
+    depths, cameras
+        A depth folder (``<view>.pfm``, as written by ``stereo sweep --all``) and a camera file or mapping
+        whose names match the depth files' stems, or sequences of depth arrays and Cameras.
+    images, colors
+        Point colours: a folder of images named like the depth maps (resized to the depth maps), or arrays.
+    masks
+        Per-view masks (non-zero = keep): a folder of images named like the depth maps, or arrays; each
+        must have its depth map's size.
+    normals
+        Optional camera-frame normals ``(H, W, 3)`` per view (enables the normal test).
+    bbox
+        World box ``((xmin, ymin, zmin), (xmax, ymax, zmax))``; points outside are dropped.
+    min_views, max_reproj_error, max_depth_error, max_normal_error
+        See :func:`~stereo.fusion.points.fuse_depth_points`; None = :data:`~stereo.fusion.points.FUSION_DEFAULTS`.
+    depth_scale
+        Scale of 16-bit PNG depth maps.
+    progress
+        ``progress(done, total, label)``.
+
+    Returns
+    -------
+    :class:`stereo.fusion.points.PointCloud`
+    """
+    from ..fusion.points import FUSION_DEFAULTS, fuse_depth_points
+
+    t0 = time.perf_counter()
+    frames = load_frames(depths, cameras, images=images, colors=colors, depth_scale=depth_scale)
+    dl, cl, imgs = [], [], []
+    for fr in frames:
+        d = np.asarray(fr.load_depth(), np.float32)
+        cl.append(_fit_camera(fr.camera, d.shape, fr.name))
+        dl.append(d)
+        if images is not None or colors is not None:
+            col = fr.load_color()
+            if col is None:
+                raise InputError(f"no colour image for depth map {fr.name!r}")
+            col = np.asarray(col, np.float32)
+            if col.shape[:2] != d.shape:
+                import cv2
+
+                col = cv2.resize(col, (d.shape[1], d.shape[0]), interpolation=cv2.INTER_AREA)
+            imgs.append(col)
+    mk = _read_masks(masks, frames)
+    kw = {k: (FUSION_DEFAULTS[k] if v is None else v) for k, v in
+          dict(min_views=min_views, max_reproj_error=max_reproj_error, max_depth_error=max_depth_error,
+               max_normal_error=max_normal_error).items()}
+    t1 = time.perf_counter()
+    res = fuse_depth_points(dl, cl, images=imgs or None, masks=mk, normals=normals, bbox=bbox, progress=progress,
+                            **kw)
+    res.timings = dict(res.timings, load=t1 - t0, total=time.perf_counter() - t0)
+    res.options["frames"] = [f.name for f in frames]
+    return res

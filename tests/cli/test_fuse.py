@@ -92,3 +92,45 @@ def test_fuse_bad_inputs(sweep_dir, tmp_path):
     (sub / "extra.pfm").write_bytes(next(d.glob("*.pfm")).read_bytes())
     r = _run("--depths", sub, "--cameras", d / "cameras.json", "-o", tmp_path / "m.ply")
     assert r.exit_code == 1 and "no camera for extra" in r.output
+
+
+def test_fuse_points_consistency_checked_cloud(sweep_dir, tmp_path):
+    d, cams = sweep_dir
+    # five views 72 degrees apart: most of the sphere is seen by two of them, so one confirming map
+    r = _run("--depths", d, "--cameras", d / "cameras.json", "-o", tmp_path / "cloud.ply", "--points",
+             "--min-views", 1)
+    assert r.exit_code == 0, r.output
+    assert "points" in r.output and "confirmed by >= 1" in r.output
+    c = read_ply(tmp_path / "cloud.ply")
+    assert c.faces is None and len(c.points) > 1000
+    assert np.percentile(np.abs(np.linalg.norm(c.points, axis=1) - 0.5), 99) < 0.01
+    # a box that holds the upper half only, and masks keeping the left half of every view
+    r = _run("--depths", d, "--cameras", d / "cameras.json", "-o", tmp_path / "half.ply", "--points",
+             "--min-views", 1, "--bounds", "-1 -1 -1 1 1 0")
+    assert r.exit_code == 0, r.output
+    assert np.all(read_ply(tmp_path / "half.ply").points[:, 2] <= 0)
+    mdir = tmp_path / "masks"
+    mdir.mkdir()
+    for cam in cams:
+        m = np.zeros((cam.height, cam.width), np.uint8)
+        m[:, : cam.width // 2] = 255
+        cv2.imwrite(str(mdir / f"{cam.name}.png"), m)
+    r = _run("--depths", d, "--cameras", d / "cameras.json", "-o", tmp_path / "masked.ply", "--points",
+             "--masks", mdir, "--min-views", 1)
+    assert r.exit_code == 0, r.output
+    assert 0 < len(read_ply(tmp_path / "masked.ply").points) < len(c.points)
+
+
+def test_fuse_points_bad_inputs(sweep_dir, tmp_path):
+    d, cams = sweep_dir
+    r = _run("--depths", d, "--cameras", d / "cameras.json", "-o", tmp_path / "c.ply", "--points", "--min-views", 9)
+    assert r.exit_code == 1 and "min_views must be at most the number of other depth maps (4 for 5 maps)" in r.output
+    mdir = tmp_path / "badmasks"
+    mdir.mkdir()
+    for cam in cams:
+        cv2.imwrite(str(mdir / f"{cam.name}.png"), np.full((10, 12), 255, np.uint8))
+    r = _run("--depths", d, "--cameras", d / "cameras.json", "-o", tmp_path / "c.ply", "--points", "--masks", mdir)
+    assert r.exit_code == 1 and "masks[0] is 12x10" in r.output and len(r.output.strip().splitlines()) == 1
+    r = _run("--depths", d, "--cameras", d / "cameras.json", "-o", tmp_path / "m.ply", "--min-views", 2)
+    assert r.exit_code == 2 and "--min-views goes with point fusion" in r.output
+    assert not (tmp_path / "c.ply").exists()

@@ -1,0 +1,161 @@
+"""Numba kernel of consistency-checked point fusion (see :mod:`stereo.fusion.points`).
+
+Views travel as a padded ``(V, Hmax, Wmax)`` depth stack (NaN = invalid) with their true sizes, and cameras
+as rows ``fx fy cx cy skew r11..r33 t1 t2 t3``. ``prange`` runs over the rows of the reference view; a
+reference pixel writes only its own output cells, and marks the pixels of the other views that confirmed an
+emitted point as used (every writer stores the same value 1, and the marks are read only when that view is
+the reference, later), so results are identical for any number of threads. Kernels never raise.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba as nb
+import numpy as np
+
+from .._config import PJIT
+
+
+@nb.njit(**PJIT)
+def fuse_view(i, depth, sizes, cams, normals, has_normals, colors, has_colors, used, min_views, max_reproj,
+              max_rel, min_cos, out_xyz, out_nrm, out_rgb, out_n):
+    """Fuse the valid, unused pixels of view ``i``.
+
+    For each pixel with depth ``z``: the world point ``X``; in every other view ``j`` the pixel ``q`` nearest
+    its projection, where the depth of ``j`` must agree with ``X``'s depth in ``j`` within ``max_rel``
+    (relative), ``q`` back-projected with that depth must project back into view ``i`` within ``max_reproj``
+    pixels of the pixel, and, with normals, the normals must agree within ``acos(min_cos)``. With at least
+    ``min_views`` confirming views the pixel emits the mean of its point and the confirming points (colour
+    and normal likewise) and marks the confirming pixels used, so they emit no duplicate later.
+    ``out_n`` = number of points averaged (0 = nothing emitted).
+    """
+    V = depth.shape[0]
+    H = sizes[i, 0]
+    W = sizes[i, 1]
+    ci = cams[i]
+    fx, fy, cx, cy, sk = ci[0], ci[1], ci[2], ci[3], ci[4]
+    for r in nb.prange(H):
+        hits = np.empty((V, 2), np.int64)
+        for c in range(W):
+            out_n[r, c] = 0
+            z = depth[i, r, c]
+            if not (z > 0.0) or used[i, r, c] != 0:
+                continue
+            # camera frame of i, then world
+            yc = (r - cy) / fy
+            xc = (c - cx - sk * yc) / fx
+            Xc0 = xc * z
+            Xc1 = yc * z
+            Xc2 = z
+            Xw0 = ci[5] * (Xc0 - ci[14]) + ci[8] * (Xc1 - ci[15]) + ci[11] * (Xc2 - ci[16])
+            Xw1 = ci[6] * (Xc0 - ci[14]) + ci[9] * (Xc1 - ci[15]) + ci[12] * (Xc2 - ci[16])
+            Xw2 = ci[7] * (Xc0 - ci[14]) + ci[10] * (Xc1 - ci[15]) + ci[13] * (Xc2 - ci[16])
+            n0 = 0.0
+            n1 = 0.0
+            n2 = 0.0
+            if has_normals:
+                a0 = normals[i, r, c, 0]
+                a1 = normals[i, r, c, 1]
+                a2 = normals[i, r, c, 2]
+                n0 = ci[5] * a0 + ci[8] * a1 + ci[11] * a2
+                n1 = ci[6] * a0 + ci[9] * a1 + ci[12] * a2
+                n2 = ci[7] * a0 + ci[10] * a1 + ci[13] * a2
+            sx = Xw0
+            sy = Xw1
+            sz = Xw2
+            snx = n0
+            sny = n1
+            snz = n2
+            sr = 0.0
+            sg = 0.0
+            sb = 0.0
+            if has_colors:
+                sr = np.float64(colors[i, r, c, 0])
+                sg = np.float64(colors[i, r, c, 1])
+                sb = np.float64(colors[i, r, c, 2])
+            nh = 0
+            for j in range(V):
+                if j == i:
+                    continue
+                cj = cams[j]
+                p0 = cj[5] * Xw0 + cj[6] * Xw1 + cj[7] * Xw2 + cj[14]
+                p1 = cj[8] * Xw0 + cj[9] * Xw1 + cj[10] * Xw2 + cj[15]
+                p2 = cj[11] * Xw0 + cj[12] * Xw1 + cj[13] * Xw2 + cj[16]
+                if p2 <= 0.0:
+                    continue
+                u = cj[0] * p0 / p2 + cj[4] * p1 / p2 + cj[2]
+                v = cj[1] * p1 / p2 + cj[3]
+                if not (u > -0.5 and v > -0.5 and u < sizes[j, 1] - 0.5 and v < sizes[j, 0] - 0.5):
+                    continue
+                qu = int(math.floor(u + 0.5))
+                qv = int(math.floor(v + 0.5))
+                zj = depth[j, qv, qu]
+                if not (zj > 0.0) or abs(zj - p2) > max_rel * p2:
+                    continue
+                # the pixel q of j back-projected with its own depth, into the world, then into i
+                yq = (qv - cj[3]) / cj[1]
+                xq = (qu - cj[2] - cj[4] * yq) / cj[0]
+                Q0 = xq * zj - cj[14]
+                Q1 = yq * zj - cj[15]
+                Q2 = zj - cj[16]
+                W0 = cj[5] * Q0 + cj[8] * Q1 + cj[11] * Q2
+                W1 = cj[6] * Q0 + cj[9] * Q1 + cj[12] * Q2
+                W2 = cj[7] * Q0 + cj[10] * Q1 + cj[13] * Q2
+                b0 = ci[5] * W0 + ci[6] * W1 + ci[7] * W2 + ci[14]
+                b1 = ci[8] * W0 + ci[9] * W1 + ci[10] * W2 + ci[15]
+                b2 = ci[11] * W0 + ci[12] * W1 + ci[13] * W2 + ci[16]
+                if b2 <= 0.0:
+                    continue
+                bu = fx * b0 / b2 + sk * b1 / b2 + cx
+                bv = fy * b1 / b2 + cy
+                if (bu - c) * (bu - c) + (bv - r) * (bv - r) > max_reproj * max_reproj:
+                    continue
+                m0 = 0.0
+                m1 = 0.0
+                m2 = 0.0
+                if has_normals:
+                    e0 = normals[j, qv, qu, 0]
+                    e1 = normals[j, qv, qu, 1]
+                    e2 = normals[j, qv, qu, 2]
+                    m0 = cj[5] * e0 + cj[8] * e1 + cj[11] * e2
+                    m1 = cj[6] * e0 + cj[9] * e1 + cj[12] * e2
+                    m2 = cj[7] * e0 + cj[10] * e1 + cj[13] * e2
+                    if m0 * n0 + m1 * n1 + m2 * n2 < min_cos:
+                        continue
+                sx += W0
+                sy += W1
+                sz += W2
+                snx += m0
+                sny += m1
+                snz += m2
+                if has_colors:
+                    sr += colors[j, qv, qu, 0]
+                    sg += colors[j, qv, qu, 1]
+                    sb += colors[j, qv, qu, 2]
+                hits[nh, 0] = j
+                hits[nh, 1] = qv * sizes[j, 1] + qu
+                nh += 1
+            if nh < min_views:
+                continue
+            k = nh + 1.0
+            out_xyz[r, c, 0] = sx / k
+            out_xyz[r, c, 1] = sy / k
+            out_xyz[r, c, 2] = sz / k
+            nn = math.sqrt(snx * snx + sny * sny + snz * snz)
+            if nn > 0.0:
+                out_nrm[r, c, 0] = snx / nn
+                out_nrm[r, c, 1] = sny / nn
+                out_nrm[r, c, 2] = snz / nn
+            else:
+                out_nrm[r, c, 0] = 0.0
+                out_nrm[r, c, 1] = 0.0
+                out_nrm[r, c, 2] = 0.0
+            out_rgb[r, c, 0] = sr / k
+            out_rgb[r, c, 1] = sg / k
+            out_rgb[r, c, 2] = sb / k
+            out_n[r, c] = nh + 1
+            for h in range(nh):
+                j = hits[h, 0]
+                wj = sizes[j, 1]
+                used[j, hits[h, 1] // wj, hits[h, 1] % wj] = 1

@@ -1,0 +1,219 @@
+"""Consistency-checked fusion of depth maps into a point cloud.
+
+In the manner of COLMAP's ``stereo_fusion`` (Schönberger, Zheng, Pollefeys & Frahm, "Pixelwise view
+selection for unstructured multi-view stereo", ECCV 2016, section 5) and of the depth-map merging of
+Merrell et al. ("Real-time visibility-based fusion of depth maps", ICCV 2007): a pixel of a depth map
+becomes a point only where at least ``min_views`` *other* depth maps confirm it. View ``j`` confirms pixel
+``p`` of view ``i`` (depth ``z``, world point ``X``) when, at the pixel ``q`` of ``j`` nearest the
+projection of ``X``,
+
+* the depth of ``j`` agrees with the depth of ``X`` in ``j`` within ``max_depth_error`` (relative; COLMAP
+  default 1 %),
+* ``q`` back-projected with that depth projects into ``i`` within ``max_reproj_error`` pixels of ``p``
+  (COLMAP default 2 px),
+* and, when normals are given, the two normals differ by at most ``max_normal_error`` degrees (COLMAP
+  default 10).
+
+The emitted point, colour and normal are the means over ``p`` and its confirming pixels, and those pixels
+are then used up (they emit no duplicate when their own view is processed). Views are processed in order.
+Masks (per view, True = keep) and a world bounding box restrict the result.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import Callable, Sequence
+
+import numpy as np
+
+from .._validate import check_float, check_int, check_memory
+from ..errors import InputError
+from ..geometry.camera import Camera
+
+__all__ = ["fuse_depth_points", "PointCloud", "FUSION_DEFAULTS"]
+
+#: COLMAP stereo_fusion's defaults (max_reproj_error, max_depth_error, max_normal_error) and min_views
+FUSION_DEFAULTS = dict(min_views=2, max_reproj_error=2.0, max_depth_error=0.01, max_normal_error=10.0)
+
+
+@dataclass
+class PointCloud:
+    """Result of :func:`fuse_depth_points`.
+
+    ``points``: float32 ``(N, 3)`` world points. ``colors``: uint8 ``(N, 3)`` or None. ``normals``: float32
+    ``(N, 3)`` world unit normals or None. ``support``: int32 ``(N,)`` number of pixels averaged into each
+    point (the confirming views plus one). ``views``: int32 ``(N,)`` index of the view that emitted it.
+    ``options``: the settings used; ``timings``: seconds per stage and ``"total"``.
+    """
+
+    points: np.ndarray
+    colors: np.ndarray | None
+    normals: np.ndarray | None
+    support: np.ndarray
+    views: np.ndarray
+    options: dict = field(default_factory=dict)
+    timings: dict = field(default_factory=dict)
+
+    def write(self, path, *, overwrite: bool = False) -> None:
+        """Write the cloud as a binary PLY (colours and normals when present)."""
+        from ..io.ply import write_ply
+
+        write_ply(path, self.points, self.colors, normals=self.normals, overwrite=overwrite)
+
+
+def _cam_row(c: Camera) -> np.ndarray:
+    K = c.K
+    return np.concatenate([[K[0, 0], K[1, 1], K[0, 2], K[1, 2], K[0, 1]], c.R.reshape(-1), c.t])
+
+
+def _check_bbox(bbox):
+    try:
+        lo, hi = (np.asarray(b, dtype=np.float64).reshape(3) for b in bbox)
+    except (TypeError, ValueError):
+        raise InputError(f"bbox must be two 3-vectors (min corner, max corner), got {bbox!r}") from None
+    if not (np.isfinite(lo).all() and np.isfinite(hi).all()) or (hi <= lo).any():
+        raise InputError(f"bbox must have finite min < max on every axis, got {lo.tolist()} and {hi.tolist()}")
+    return lo, hi
+
+
+def fuse_depth_points(depths: Sequence[np.ndarray], cameras: Sequence[Camera], *, images=None, masks=None,
+                      normals=None, bbox=None, min_views: int = FUSION_DEFAULTS["min_views"],
+                      max_reproj_error: float = FUSION_DEFAULTS["max_reproj_error"],
+                      max_depth_error: float = FUSION_DEFAULTS["max_depth_error"],
+                      max_normal_error: float = FUSION_DEFAULTS["max_normal_error"],
+                      progress: Callable[[int, int, str], None] | None = None) -> PointCloud:
+    """Fuse depth maps into one point cloud, keeping only points confirmed by other views (module docstring).
+
+    Parameters
+    ----------
+    depths
+        One float ``(H_v, W_v)`` depth map (camera z, NaN / inf / <= 0 = invalid) per view.
+    cameras
+        One :class:`~stereo.geometry.camera.Camera` per depth map, of the depth map's size.
+    images
+        Optional colour (or grey) images ``(H_v, W_v[, 3])`` in [0, 255], one per view.
+    masks
+        Optional boolean masks ``(H_v, W_v)`` (True = keep), one per view (None entries keep all).
+    normals
+        Optional camera-frame unit normals ``(H_v, W_v, 3)`` per view (NaN = unknown), enabling the normal test.
+    bbox
+        Optional world box ``((xmin, ymin, zmin), (xmax, ymax, zmax))``: points outside are dropped.
+    min_views
+        Other depth maps that must confirm a point (at most the number of maps minus one).
+    max_reproj_error, max_depth_error, max_normal_error
+        Pixels, relative depth, degrees (COLMAP's defaults 2, 0.01, 10).
+    progress
+        ``progress(done, total, label)`` called before each view (done = views finished) and at the end.
+
+    Returns
+    -------
+    :class:`PointCloud`
+    """
+    from . import _points_nb as K
+
+    t0 = time.perf_counter()
+    dl = list(depths)
+    cl = list(cameras)
+    V = len(dl)
+    if V != len(cl):
+        raise InputError(f"depths and cameras must have the same count, got {len(dl)} depth maps and {len(cl)} cameras")
+    if V < 2:
+        raise InputError(f"point fusion needs at least 2 depth maps, got {V}")
+    min_views = check_int(min_views, "min_views", minimum=1)
+    if min_views > V - 1:
+        raise InputError(f"min_views must be at most the number of other depth maps ({V - 1} for {V} maps), "
+                         f"got {min_views}")
+    rep = check_float(max_reproj_error, "max_reproj_error", minimum=0.0, strict_min=True)
+    rel = check_float(max_depth_error, "max_depth_error", minimum=0.0, strict_min=True)
+    ang = check_float(max_normal_error, "max_normal_error", minimum=0.0, maximum=180.0)
+    box = _check_bbox(bbox) if bbox is not None else None
+    shapes = []
+    for i, (d, c) in enumerate(zip(dl, cl)):
+        if not isinstance(c, Camera):
+            raise InputError(f"cameras[{i}] must be a Camera, got {type(c).__name__}")
+        a = np.asarray(d)
+        if a.ndim != 2:
+            raise InputError(f"depths[{i}] must be a 2-D depth map, got shape {a.shape}")
+        if a.shape != (c.height, c.width):
+            raise InputError(f"depths[{i}] is {a.shape[1]}x{a.shape[0]} but its camera {c.name!r} is "
+                             f"{c.width}x{c.height}")
+        shapes.append(a.shape)
+    for what, seq in (("images", images), ("masks", masks), ("normals", normals)):
+        if seq is not None and len(list(seq)) != V:
+            raise InputError(f"{what} must have one entry per depth map ({V}), got {len(list(seq))}")
+    Hm = max(s[0] for s in shapes)
+    Wm = max(s[1] for s in shapes)
+    has_colors = images is not None
+    has_normals = normals is not None
+    per_px = 4 + 1 + (3 if has_colors else 0) + (12 if has_normals else 0)
+    check_memory(float(V) * Hm * Wm * per_px + Hm * Wm * 40, f"point fusion of {V} depth maps of {Wm}x{Hm}",
+                 hint="fuse fewer or smaller depth maps")
+    stack = np.full((V, Hm, Wm), np.nan, np.float32)
+    sizes = np.zeros((V, 2), np.int64)
+    cols = np.zeros((V, Hm, Wm, 3) if has_colors else (1, 1, 1, 3), np.uint8)
+    nrm = np.zeros((V, Hm, Wm, 3) if has_normals else (1, 1, 1, 3), np.float32)
+    for i, d in enumerate(dl):
+        h, w = shapes[i]
+        a = np.asarray(d, np.float32)
+        a = np.where(np.isfinite(a) & (a > 0), a, np.nan)
+        if masks is not None and list(masks)[i] is not None:
+            m = np.asarray(list(masks)[i])
+            if m.ndim == 3:
+                m = m.any(axis=2)
+            if m.shape != (h, w):
+                raise InputError(f"masks[{i}] is {m.shape[1] if m.ndim > 1 else '?'}x{m.shape[0]} but depth map "
+                                 f"{i} ({cl[i].name!r}) is {w}x{h}")
+            a = np.where(m.astype(bool), a, np.nan)
+        stack[i, :h, :w] = a
+        sizes[i] = (h, w)
+        if has_colors:
+            img = np.asarray(list(images)[i], np.float32)
+            if img.shape[:2] != (h, w):
+                raise InputError(f"images[{i}] is {img.shape[1]}x{img.shape[0]} but depth map {i} is {w}x{h}")
+            if img.ndim == 2:
+                img = np.repeat(img[..., None], 3, axis=2)
+            cols[i, :h, :w] = np.clip(np.rint(img[..., :3]), 0, 255).astype(np.uint8)
+        if has_normals:
+            n = np.asarray(list(normals)[i], np.float32)
+            if n.shape != (h, w, 3):
+                raise InputError(f"normals[{i}] must be {h}x{w}x3, got {'x'.join(map(str, n.shape))}")
+            nrm[i, :h, :w] = np.nan_to_num(n)
+    camr = np.stack([_cam_row(c) for c in cl]).astype(np.float64)
+    used = np.zeros((V, Hm, Wm), np.uint8)
+    out_xyz = np.empty((Hm, Wm, 3), np.float64)
+    out_nrm = np.empty((Hm, Wm, 3), np.float64)
+    out_rgb = np.empty((Hm, Wm, 3), np.float64)
+    out_n = np.empty((Hm, Wm), np.int32)
+    min_cos = float(np.cos(np.radians(ang)))
+    pts, rgbs, nrms, sup, vid = [], [], [], [], []
+    t1 = time.perf_counter()
+    for i in range(V):
+        if progress is not None:
+            progress(i, V, f"fusing {cl[i].name or i}")
+        K.fuse_view(i, stack, sizes, camr, nrm, has_normals, cols, has_colors, used, min_views, rep, rel,
+                    min_cos, out_xyz, out_nrm, out_rgb, out_n)
+        h, w = shapes[i]
+        keep = out_n[:h, :w] > 0
+        X = out_xyz[:h, :w][keep]
+        if box is not None:
+            inside = np.all((X >= box[0]) & (X <= box[1]), axis=1)
+        else:
+            inside = np.ones(len(X), bool)
+        pts.append(X[inside].astype(np.float32))
+        sup.append(out_n[:h, :w][keep][inside])
+        vid.append(np.full(int(inside.sum()), i, np.int32))
+        if has_colors:
+            rgbs.append(np.clip(np.rint(out_rgb[:h, :w][keep][inside]), 0, 255).astype(np.uint8))
+        if has_normals:
+            nrms.append(out_nrm[:h, :w][keep][inside].astype(np.float32))
+    if progress is not None:
+        progress(V, V, "fused")
+    t2 = time.perf_counter()
+    opts = dict(min_views=min_views, max_reproj_error=rep, max_depth_error=rel, max_normal_error=ang,
+                bbox=None if box is None else (tuple(box[0]), tuple(box[1])), views=V)
+    return PointCloud(points=np.concatenate(pts) if pts else np.zeros((0, 3), np.float32),
+                      colors=np.concatenate(rgbs) if has_colors else None,
+                      normals=np.concatenate(nrms) if has_normals else None,
+                      support=np.concatenate(sup).astype(np.int32), views=np.concatenate(vid),
+                      options=opts, timings={"prepare": t1 - t0, "fuse": t2 - t1, "total": t2 - t0})

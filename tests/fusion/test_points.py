@@ -1,0 +1,102 @@
+"""Consistency-checked point fusion: three synthetic views with one outlier view, masks, bbox, normals,
+thread-count independence and bad input."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from stereo.errors import InputError
+from stereo.fusion.points import fuse_depth_points
+from stereo.geometry.synthetic import make_scene
+
+
+@pytest.fixture(scope="module")
+def scene():
+    return make_scene(layout="arc", views=4, width=96, height=72, baseline=0.6)
+
+
+def _maps(scene):
+    names = list(scene.cameras)
+    return names, [scene.depths[n] for n in names], [scene.cameras[n] for n in names]
+
+
+def _true_surface_error(scene, pts):
+    """Distance along the reference ray: project into the reference and compare with its true depth."""
+    ref = scene.cameras[scene.ref]
+    uv, z = ref.project(pts.astype(np.float64))
+    ok = (z > 0) & (uv[:, 0] >= 0) & (uv[:, 0] <= ref.width - 1) & (uv[:, 1] >= 0) & (uv[:, 1] <= ref.height - 1)
+    u = np.rint(uv[ok, 0]).astype(int)
+    v = np.rint(uv[ok, 1]).astype(int)
+    return np.abs(scene.depths[scene.ref][v, u] - z[ok]) / z[ok]
+
+
+def test_outlier_view_rejected_and_points_on_surface(scene):
+    names, depths, cams = _maps(scene)
+    rng = np.random.default_rng(0)
+    bad = depths[0] * (1.0 + rng.uniform(0.05, 0.3, depths[0].shape)).astype(np.float32)  # the outlier view
+    res = fuse_depth_points([bad] + depths[1:], cams, min_views=2)
+    assert res.points.dtype == np.float32 and res.points.shape[1] == 3 and len(res.points) > 3000
+    # the outlier view's points are not confirmed (a few pixels on slanted parts can meet a surface by chance)
+    assert (res.views == 0).sum() < 0.005 * np.isfinite(depths[0]).sum()
+    assert res.support.min() >= 3
+    err = _true_surface_error(scene, res.points)
+    assert np.percentile(err, 99) < 0.01
+    # every pixel of the reference that two other good views see is represented (used or emitted)
+    full = fuse_depth_points(depths, cams, min_views=1)
+    assert len(full.points) < 0.6 * sum(np.isfinite(d).sum() for d in depths)  # duplicates merged
+    assert len(full.points) > len(res.points)
+
+
+def test_masks_bbox_colours_and_normals(scene):
+    names, depths, cams = _maps(scene)
+    masks = [np.ones(d.shape, bool) for d in depths]
+    masks[1][:, : d.shape[1] // 2] = False if (d := depths[1]) is not None else None
+    imgs = [scene.images[n] for n in names]
+    res = fuse_depth_points(depths, cams, images=imgs, masks=masks, min_views=1)
+    assert res.colors.dtype == np.uint8 and res.colors.shape == res.points.shape
+    c = cams[1]
+    uv, _ = c.project(res.points[res.views == 1].astype(np.float64))
+    assert np.all(uv[:, 0] >= d.shape[1] // 2 - 0.5)
+    lo, hi = res.points.min(0), res.points.max(0)
+    mid = (lo + hi) / 2
+    box = (tuple(lo - 1), tuple([hi[0] + 1, hi[1] + 1, float(mid[2])]))
+    boxed = fuse_depth_points(depths, cams, min_views=1, bbox=box)
+    assert len(boxed.points) and np.all(boxed.points[:, 2] <= mid[2])
+    # normals: fronto-parallel camera-frame normals everywhere vs. flipped in one view -> that view confirms nothing
+    nrm = [np.dstack([np.zeros_like(d), np.zeros_like(d), -np.ones_like(d)]) for d in depths]
+    ok = fuse_depth_points(depths, cams, normals=nrm, min_views=1, max_normal_error=90.0)
+    assert ok.normals.shape == ok.points.shape
+    flipped = [n.copy() for n in nrm]
+    flipped[2] = -flipped[2]
+    r2 = fuse_depth_points(depths, cams, normals=flipped, min_views=3, max_normal_error=90.0)
+    assert len(r2.points) == 0
+
+
+def test_same_points_for_one_and_two_threads(scene):
+    import numba
+
+    names, depths, cams = _maps(scene)
+    before = numba.get_num_threads()
+    try:
+        numba.set_num_threads(1)
+        a = fuse_depth_points(depths, cams)
+        numba.set_num_threads(min(2, numba.config.NUMBA_NUM_THREADS))
+        b = fuse_depth_points(depths, cams)
+    finally:
+        numba.set_num_threads(before)
+    assert np.array_equal(a.points, b.points) and np.array_equal(a.support, b.support)
+
+
+def test_bad_inputs(scene):
+    names, depths, cams = _maps(scene)
+    with pytest.raises(InputError, match="min_views must be at most the number of other depth maps"):
+        fuse_depth_points(depths, cams, min_views=4)
+    with pytest.raises(InputError, match=r"masks\[1\] is 10x10"):
+        fuse_depth_points(depths, cams, masks=[None, np.ones((10, 10), bool), None, None])
+    with pytest.raises(InputError, match="same count"):
+        fuse_depth_points(depths, cams[:-1])
+    with pytest.raises(InputError, match="at least 2 depth maps"):
+        fuse_depth_points(depths[:1], cams[:1])
+    with pytest.raises(InputError, match="bbox"):
+        fuse_depth_points(depths, cams, bbox=((0, 0, 0), (1, -1, 1)))
