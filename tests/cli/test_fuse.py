@@ -81,9 +81,9 @@ def test_fuse_bad_inputs(sweep_dir, tmp_path):
     r = _run("--depths", d, "--cameras", d / "cameras.json", "-o", tmp_path / "m.ply", "--voxel-size", 1e-5)
     assert r.exit_code == 1 and "GiB" in r.output and "voxel size" in r.output
     r = _run("--depths", d, "--cameras", d / "cameras.json", "-o", tmp_path / "m.ply",
-             "--bounds", "5 5 5 6 6 6")
+             "--bbox", 5, 5, 5, 6, 6, 6)
     assert r.exit_code == 1 and "empty volume" in r.output
-    r = _run("--depths", d, "--cameras", d / "cameras.json", "-o", tmp_path / "m.ply", "--bounds", "1 2 3")
+    r = _run("--depths", d, "--cameras", d / "cameras.json", "-o", tmp_path / "m.ply", "--bbox", 1, 2, 3)
     assert r.exit_code == 2
     sub = tmp_path / "few"
     sub.mkdir()
@@ -106,7 +106,7 @@ def test_fuse_points_consistency_checked_cloud(sweep_dir, tmp_path):
     assert np.percentile(np.abs(np.linalg.norm(c.points, axis=1) - 0.5), 99) < 0.01
     # a box that holds the upper half only, and masks keeping the left half of every view
     r = _run("--depths", d, "--cameras", d / "cameras.json", "-o", tmp_path / "half.ply", "--points",
-             "--min-views", 1, "--bounds", "-1 -1 -1 1 1 0")
+             "--min-views", 1, "--bbox", -1, -1, -1, 1, 1, 0)
     assert r.exit_code == 0, r.output
     assert np.all(read_ply(tmp_path / "half.ply").points[:, 2] <= 0)
     mdir = tmp_path / "masks"
