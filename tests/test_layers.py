@@ -13,7 +13,7 @@ ROOT = Path(__file__).resolve().parents[1]
 RANK = {
     "errors": 0, "_config": 0, "_validate": 0.5, "_nbmath": 0.25,
     "geometry": 1, "io": 1.5,  # io readers build geometry.Camera objects: io sits just above geometry
-    "costs": 2, "optimize": 2, "refine": 2, "evaluate": 2, "fusion": 2,
+    "costs": 2, "optimize": 2, "refine": 2, "evaluate": 2, "fusion": 2, "planes": 2,
     "pipelines": 3,
 }
 

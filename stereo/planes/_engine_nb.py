@@ -1,0 +1,524 @@
+"""Numba kernels of the slanted-plane engine; see :mod:`stereo.planes` for the method and the entry points.
+
+A plane hypothesis at a reference pixel ``(y, x)`` is four float32 numbers ``(nx, ny, nz, v)``: a unit
+normal and the plane's value at that pixel (disparity for ``RECTIFIED``, camera depth for ``HOMOGRAPHY``).
+What differs between the two geometries is confined to three device functions, each branching once on the
+model code: :func:`_transfer` (the value of a plane at another pixel of the same view), :func:`_faces`
+(whether a normal faces the camera) and the window mapping inside :func:`_plane_cost` (a disparity shift
+along the row, or a plane-induced homography into every source view). Everything else (counter-based
+random numbers, random planes, perturbations, red-black checkerboard passes, bilinear sampling, the
+adaptive-support-weight window) is shared.
+
+Features: ``(H, W, 4)`` float32 per view, channels R, G, B and the horizontal gray gradient
+(:func:`stereo.planes.engine.features`). Window buffers: ``wbuf (n, 8)`` float32 per thread, columns qx,
+qy, weight, the reference features (4) and a spare.
+"""
+
+import math
+
+import numba as nb
+import numpy as np
+
+from stereo._config import JIT, PJIT
+
+RECTIFIED = 0
+HOMOGRAPHY = 1
+
+# ---------------------------------------------------------------------------------------------------------
+# counter-based random numbers: a pure function of (seed, view, iteration, pixel, draw), so results do not
+# depend on which thread handles which pixel, nor in which order
+# ---------------------------------------------------------------------------------------------------------
+
+_GOLDEN = np.uint64(0x9E3779B97F4A7C15)
+_M1 = np.uint64(0xBF58476D1CE4E5B9)
+_M2 = np.uint64(0x94D049BB133111EB)
+
+
+@nb.njit(**JIT)
+def _mix(z):
+    """splitmix64 finaliser (Steele, Lea & Flood, OOPSLA 2014) of a uint64."""
+    z = (z ^ (z >> np.uint64(30))) * _M1
+    z = (z ^ (z >> np.uint64(27))) * _M2
+    return z ^ (z >> np.uint64(31))
+
+
+@nb.njit(**JIT)
+def pixel_key(seed, view, it, pix):
+    """uint64 key of one pixel visit: hash of the seed, view number, iteration number and pixel index."""
+    k = _mix(np.uint64(seed) + _GOLDEN)
+    k = _mix(k ^ (np.uint64(view) * _M1 + np.uint64(1)))
+    k = _mix(k ^ (np.uint64(it) * _M2 + np.uint64(7)))
+    return _mix(k ^ (np.uint64(pix) * _GOLDEN + np.uint64(3)))
+
+
+@nb.njit(**JIT)
+def uniform(key, draw):
+    """Draw number ``draw`` of the stream ``key``: a float in [0, 1) with 24 random bits."""
+    z = _mix(key + (np.uint64(draw) + np.uint64(1)) * _GOLDEN)
+    return np.float32(z >> np.uint64(40)) * np.float32(1.0 / 16777216.0)
+
+
+# ---------------------------------------------------------------------------------------------------------
+# model-specific device functions (branch once on the model code)
+# ---------------------------------------------------------------------------------------------------------
+
+
+@nb.njit(**JIT)
+def _dot_ray(model, kinv, nx, ny, nz, x, y):
+    """``n . ray(x, y)``: the viewing ray is ``(0, 0, -1)`` in disparity space (RECTIFIED) and
+    ``K^-1 (x, y, 1)`` in the camera frame (HOMOGRAPHY)."""
+    if model == RECTIFIED:
+        return -nz
+    rx = kinv[0] * x + kinv[1] * y + kinv[2]
+    ry = kinv[3] * x + kinv[4] * y + kinv[5]
+    rz = kinv[6] * x + kinv[7] * y + kinv[8]
+    return nx * rx + ny * ry + nz * rz
+
+
+@nb.njit(**JIT)
+def _faces(model, kinv, nx, ny, nz, x, y, min_cos):
+    """Whether a unit normal faces the camera at pixel (x, y): ``n . ray < -min_cos * |ray|``."""
+    d = _dot_ray(model, kinv, nx, ny, nz, x, y)
+    if model == RECTIFIED:
+        return d < -min_cos
+    rx = kinv[0] * x + kinv[1] * y + kinv[2]
+    ry = kinv[3] * x + kinv[4] * y + kinv[5]
+    rz = kinv[6] * x + kinv[7] * y + kinv[8]
+    return d < -min_cos * math.sqrt(rx * rx + ry * ry + rz * rz)
+
+
+@nb.njit(**JIT)
+def _transfer(model, kinv, nx, ny, nz, v, x0, y0, x, y):
+    """Value at pixel (x, y) of the plane with normal n and value v at pixel (x0, y0); NaN if the plane is
+    seen edge-on or from behind there.
+
+    RECTIFIED: ``d(x, y) = v - (nx (x - x0) + ny (y - y0)) / nz``. HOMOGRAPHY: the plane through
+    ``X0 = v K^-1 (x0, y0, 1)`` with normal n meets the ray ``K^-1 (x, y, 1)`` at depth
+    ``(n . X0) / (n . K^-1 (x, y, 1))``."""
+    if model == RECTIFIED:
+        if nz <= 0.0:
+            return np.float32(np.nan)
+        return np.float32(v - (nx * (x - x0) + ny * (y - y0)) / nz)
+    d0 = v * _dot_ray(model, kinv, nx, ny, nz, x0, y0)
+    den = _dot_ray(model, kinv, nx, ny, nz, x, y)
+    if den >= 0.0 or d0 >= 0.0:
+        return np.float32(np.nan)
+    return np.float32(d0 / den)
+
+
+# ---------------------------------------------------------------------------------------------------------
+# shared device functions: random planes, perturbation, sampling, the window
+# ---------------------------------------------------------------------------------------------------------
+
+
+@nb.njit(**JIT)
+def random_normal(key, draw, model, kinv, x, y, min_cos):
+    """A unit normal uniform on the sphere (draws ``draw``, ``draw + 1``), flipped to face the camera;
+    tilted toward the viewing ray until it faces it by ``min_cos``. Returns (nx, ny, nz)."""
+    z = np.float32(2.0) * uniform(key, draw) - np.float32(1.0)
+    phi = np.float32(2.0 * math.pi) * uniform(key, draw + 1)
+    r = math.sqrt(max(0.0, 1.0 - z * z))
+    nx = np.float32(r * math.cos(phi))
+    ny = np.float32(r * math.sin(phi))
+    nz = np.float32(z)
+    if _dot_ray(model, kinv, nx, ny, nz, x, y) > 0.0:
+        nx, ny, nz = -nx, -ny, -nz
+    return _face_camera(model, kinv, nx, ny, nz, x, y, min_cos)
+
+
+@nb.njit(**JIT)
+def _face_camera(model, kinv, nx, ny, nz, x, y, min_cos):
+    """Blend a unit normal with the reversed viewing ray until it faces the camera by ``min_cos``."""
+    if _faces(model, kinv, nx, ny, nz, x, y, min_cos):
+        return nx, ny, nz
+    if model == RECTIFIED:
+        rx, ry, rz = np.float32(0.0), np.float32(0.0), np.float32(-1.0)
+    else:
+        rx = kinv[0] * x + kinv[1] * y + kinv[2]
+        ry = kinv[3] * x + kinv[4] * y + kinv[5]
+        rz = kinv[6] * x + kinv[7] * y + kinv[8]
+        rn = math.sqrt(rx * rx + ry * ry + rz * rz)
+        rx, ry, rz = rx / rn, ry / rn, rz / rn
+    for _ in range(8):
+        nx = np.float32(0.5 * nx - 0.5 * rx)
+        ny = np.float32(0.5 * ny - 0.5 * ry)
+        nz = np.float32(0.5 * nz - 0.5 * rz)
+        s = math.sqrt(nx * nx + ny * ny + nz * nz)
+        nx, ny, nz = np.float32(nx / s), np.float32(ny / s), np.float32(nz / s)
+        if _faces(model, kinv, nx, ny, nz, x, y, min_cos):
+            break
+    return nx, ny, nz
+
+
+@nb.njit(**JIT)
+def perturb(key, draw, model, kinv, x, y, nx, ny, nz, v, dv, dn, lo, hi, min_cos):
+    """Bleyer et al.'s plane refinement step: ``v + U(-dv, dv)`` clipped to [lo, hi] and
+    ``normalise(n + U(-dn, dn)^3)``, kept facing the camera (draws ``draw .. draw + 3``).
+    Returns (nx, ny, nz, v)."""
+    v2 = v + dv * (np.float32(2.0) * uniform(key, draw) - np.float32(1.0))
+    v2 = min(max(v2, lo), hi)
+    px = nx + dn * (np.float32(2.0) * uniform(key, draw + 1) - np.float32(1.0))
+    py = ny + dn * (np.float32(2.0) * uniform(key, draw + 2) - np.float32(1.0))
+    pz = nz + dn * (np.float32(2.0) * uniform(key, draw + 3) - np.float32(1.0))
+    s = math.sqrt(px * px + py * py + pz * pz)
+    if s < 1e-6:
+        px, py, pz, s = nx, ny, nz, np.float32(1.0)
+    px, py, pz = np.float32(px / s), np.float32(py / s), np.float32(pz / s)
+    if not _faces(model, kinv, px, py, pz, x, y, min_cos):
+        px, py, pz = _face_camera(model, kinv, px, py, pz, x, y, min_cos)
+    return px, py, pz, np.float32(v2)
+
+
+@nb.njit(**JIT)
+def window_setup(ref, y, x, h, step, inv_gamma, min_w, wbuf):
+    """Fill ``wbuf`` with the window samples of reference pixel (y, x): offsets ``-h, -h + step, ... <= h``
+    in both directions, clipped at the image; per sample qx, qy, the Yoon-Kweon weight
+    ``exp(-|I_p - I_q|_1 / gamma)`` and the four reference features; samples with a weight below ``min_w``
+    are left out (their share of the cost is negligible). Returns (count, sum of weights)."""
+    H, W, _ = ref.shape
+    c0 = ref[y, x, 0]
+    c1 = ref[y, x, 1]
+    c2 = ref[y, x, 2]
+    n = 0
+    wsum = np.float32(0.0)
+    for dy in range(-h, h + 1, step):
+        qy = y + dy
+        if qy < 0 or qy >= H:
+            continue
+        for dx in range(-h, h + 1, step):
+            qx = x + dx
+            if qx < 0 or qx >= W:
+                continue
+            f0 = ref[qy, qx, 0]
+            f1 = ref[qy, qx, 1]
+            f2 = ref[qy, qx, 2]
+            wgt = np.float32(math.exp(-(abs(f0 - c0) + abs(f1 - c1) + abs(f2 - c2)) * inv_gamma))
+            if wgt < min_w:
+                continue
+            wbuf[n, 0] = qx
+            wbuf[n, 1] = qy
+            wbuf[n, 2] = wgt
+            wbuf[n, 3] = f0
+            wbuf[n, 4] = f1
+            wbuf[n, 5] = f2
+            wbuf[n, 6] = ref[qy, qx, 3]
+            wsum += wgt
+            n += 1
+    return n, wsum
+
+
+@nb.njit(**JIT)
+def _rho(s0, s1, s2, s3, q0, q1, q2, q3, alpha, tau_c, tau_g):
+    """Bleyer et al.'s pixel dissimilarity: ``(1 - alpha) min(|I_q - I'_q'|_1, tau_c) + alpha min(|dI_q -
+    dI'_q'|, tau_g)``."""
+    col = abs(s0 - q0) + abs(s1 - q1) + abs(s2 - q2)
+    gr = abs(s3 - q3)
+    return (np.float32(1.0) - alpha) * min(col, tau_c) + alpha * min(gr, tau_g)
+
+
+@nb.njit(**JIT)
+def _cost_shift(src, wbuf, n, wsum, sign, nx, ny, nz, v, x0, y0, alpha, tau_c, tau_g, bound):
+    """Window cost of a rectified pair: sample q of the window matches ``(qy, qx + sign d(q))`` in the
+    source view, ``d`` the plane's disparity at q, linearly interpolated along the row (border clamped).
+    Stops early and returns inf once the partial sum shows the cost exceeds ``bound`` (every term is
+    non-negative, so the decision is the same as after the full sum)."""
+    H, W, _ = src.shape
+    a = -nx / nz
+    b = -ny / nz
+    c = v - a * x0 - b * y0
+    acc = np.float32(0.0)
+    lim = bound * wsum
+    wmax = np.float32(W - 1)
+    for i in range(n):
+        qx = wbuf[i, 0]
+        qy = wbuf[i, 1]
+        xs = qx + sign * (a * qx + b * qy + c)
+        xs = min(max(xs, np.float32(0.0)), wmax)
+        xi = min(int(xs), W - 2)
+        f = xs - xi
+        r = int(qy)
+        g = np.float32(1.0) - f
+        s0 = g * src[r, xi, 0] + f * src[r, xi + 1, 0]
+        s1 = g * src[r, xi, 1] + f * src[r, xi + 1, 1]
+        s2 = g * src[r, xi, 2] + f * src[r, xi + 1, 2]
+        s3 = g * src[r, xi, 3] + f * src[r, xi + 1, 3]
+        acc += wbuf[i, 2] * _rho(s0, s1, s2, s3, wbuf[i, 3], wbuf[i, 4], wbuf[i, 5], wbuf[i, 6],
+                                 alpha, tau_c, tau_g)
+        if (i & 15) == 15 and acc > lim:
+            return np.float32(np.inf)
+    return acc / wsum
+
+
+@nb.njit(**JIT)
+def bilinear(img, u, v, out):
+    """Bilinear sample of the channels of ``img (H, W, C)`` at column u, row v into ``out``; False (out
+    untouched) when the point lies outside ``[0, W - 1] x [0, H - 1]``."""
+    H, W, C = img.shape
+    if not (u >= 0.0 and v >= 0.0 and u <= W - 1 and v <= H - 1):
+        return False
+    xi = min(int(u), W - 2) if W > 1 else 0
+    yi = min(int(v), H - 2) if H > 1 else 0
+    fx = np.float32(u - xi)
+    fy = np.float32(v - yi)
+    x1 = min(xi + 1, W - 1)
+    y1 = min(yi + 1, H - 1)
+    for k in range(C):
+        top = img[yi, xi, k] + fx * (img[yi, x1, k] - img[yi, xi, k])
+        bot = img[y1, xi, k] + fx * (img[y1, x1, k] - img[y1, xi, k])
+        out[k] = top + fy * (bot - top)
+    return True
+
+
+@nb.njit(**JIT)
+def _cost_homography(src, g, kinv, wbuf, n, wsum, nx, ny, nz, v, x0, y0, alpha, tau_c, tau_g, samp):
+    """Window cost against one posed source view: ``H = A + b (n^T K^-1) / d0`` with ``A = K_s R K^-1``,
+    ``b = K_s t`` (``g[0:9]``, ``g[9:12]``) and ``d0 = n . X0`` (plane ``n . X = d0``); samples that
+    leave the source image get the truncation cost ``(1 - alpha) tau_c + alpha tau_g``."""
+    d0 = v * _dot_ray(HOMOGRAPHY, kinv, nx, ny, nz, x0, y0)
+    # m = n^T K^-1 / d0
+    m0 = (nx * kinv[0] + ny * kinv[3] + nz * kinv[6]) / d0
+    m1 = (nx * kinv[1] + ny * kinv[4] + nz * kinv[7]) / d0
+    m2 = (nx * kinv[2] + ny * kinv[5] + nz * kinv[8]) / d0
+    h00 = g[0] + g[9] * m0
+    h01 = g[1] + g[9] * m1
+    h02 = g[2] + g[9] * m2
+    h10 = g[3] + g[10] * m0
+    h11 = g[4] + g[10] * m1
+    h12 = g[5] + g[10] * m2
+    h20 = g[6] + g[11] * m0
+    h21 = g[7] + g[11] * m1
+    h22 = g[8] + g[11] * m2
+    worst = (np.float32(1.0) - alpha) * tau_c + alpha * tau_g
+    acc = 0.0
+    for i in range(n):
+        qx = wbuf[i, 0]
+        qy = wbuf[i, 1]
+        w = h20 * qx + h21 * qy + h22
+        r = worst
+        if w > 1e-12:
+            u = (h00 * qx + h01 * qy + h02) / w
+            vv = (h10 * qx + h11 * qy + h12) / w
+            if bilinear(src, u, vv, samp):
+                r = _rho(samp[0], samp[1], samp[2], samp[3], wbuf[i, 3], wbuf[i, 4], wbuf[i, 5], wbuf[i, 6],
+                         alpha, tau_c, tau_g)
+        acc += wbuf[i, 2] * r
+    return np.float32(acc / wsum)
+
+
+@nb.njit(**JIT)
+def plane_cost(model, srcs, geom, kinv, topk, wbuf, n, wsum, nx, ny, nz, v, x0, y0, alpha, tau_c, tau_g,
+               scratch, bound):
+    """Cost of plane (n, v) at reference pixel (x0, y0) whose window is in ``wbuf`` (:func:`window_setup`).
+
+    RECTIFIED: one source view ``srcs[0]``, ``geom[0, 0]`` the sign of the shift (-1 when the reference is
+    the left view). HOMOGRAPHY: the mean of the ``topk`` lowest costs over the source views ``srcs[s]``
+    with ``geom[s]`` their 12 numbers. ``scratch``: float32 of size >= nsrc + 4. Infinite if the plane is
+    seen edge-on. ``bound``: the caller only needs to know whether the cost is below it (inf may be
+    returned for costs above it; RECTIFIED only, homography costs are always complete)."""
+    if model == RECTIFIED:
+        if nz <= 0.0:
+            return np.float32(np.inf)
+        return _cost_shift(srcs[0], wbuf, n, wsum, np.float32(geom[0, 0]), nx, ny, nz, v, x0, y0, alpha, tau_c,
+                           tau_g, bound)
+    if v <= 0.0 or _dot_ray(model, kinv, nx, ny, nz, x0, y0) >= 0.0:
+        return np.float32(np.inf)
+    ns = srcs.shape[0]
+    samp = scratch[ns:]
+    for s in range(ns):
+        scratch[s] = _cost_homography(srcs[s], geom[s], kinv, wbuf, n, wsum, nx, ny, nz, v, x0, y0, alpha,
+                                      tau_c, tau_g, samp)
+    k = min(max(topk, 1), ns)
+    tot = np.float32(0.0)
+    for j in range(k):  # partial selection sort of the k best
+        best = j
+        for s in range(j + 1, ns):
+            if scratch[s] < scratch[best]:
+                best = s
+        t = scratch[j]
+        scratch[j] = scratch[best]
+        scratch[best] = t
+        tot += scratch[j]
+    return tot / np.float32(k)
+
+
+# ---------------------------------------------------------------------------------------------------------
+# kernels
+# ---------------------------------------------------------------------------------------------------------
+
+
+@nb.njit(**PJIT)
+def init_kernel(model, ref, srcs, geom, kinv, topk, seed, view, lo, hi, h, step, inv_gamma, min_w, alpha, tau_c, tau_g,
+                min_cos, planes, costs):
+    """Random planes (value uniform in [lo, hi], normal uniform on the hemisphere facing the camera) and
+    their costs, for every pixel; rows in parallel (each writes its own row)."""
+    H, W, _ = ref.shape
+    nmax = ((2 * h) // step + 1) ** 2
+    for y in nb.prange(H):
+        wbuf = np.empty((nmax, 8), np.float32)
+        scratch = np.empty(srcs.shape[0] + 8, np.float32)
+        for x in range(W):
+            key = pixel_key(seed, view, 0, y * W + x)
+            nx, ny, nz = random_normal(key, 0, model, kinv, np.float32(x), np.float32(y), min_cos)
+            v = np.float32(lo + (hi - lo) * uniform(key, 2))
+            planes[y, x, 0] = nx
+            planes[y, x, 1] = ny
+            planes[y, x, 2] = nz
+            planes[y, x, 3] = v
+            n, wsum = window_setup(ref, y, x, h, step, inv_gamma, min_w, wbuf)
+            costs[y, x] = plane_cost(model, srcs, geom, kinv, topk, wbuf, n, wsum, nx, ny, nz, v, np.float32(x),
+                                     np.float32(y), alpha, tau_c, tau_g, scratch, np.float32(np.inf))
+
+
+@nb.njit(**PJIT)
+def cost_kernel(model, ref, srcs, geom, kinv, topk, h, step, inv_gamma, min_w, alpha, tau_c, tau_g, planes, costs):
+    """``costs[y, x]`` = cost of ``planes[y, x]`` at every pixel (rows in parallel)."""
+    H, W, _ = ref.shape
+    nmax = ((2 * h) // step + 1) ** 2
+    for y in nb.prange(H):
+        wbuf = np.empty((nmax, 8), np.float32)
+        scratch = np.empty(srcs.shape[0] + 8, np.float32)
+        for x in range(W):
+            n, wsum = window_setup(ref, y, x, h, step, inv_gamma, min_w, wbuf)
+            costs[y, x] = plane_cost(model, srcs, geom, kinv, topk, wbuf, n, wsum, planes[y, x, 0],
+                                     planes[y, x, 1], planes[y, x, 2], planes[y, x, 3], np.float32(x),
+                                     np.float32(y), alpha, tau_c, tau_g, scratch, np.float32(np.inf))
+
+
+@nb.njit(**JIT)
+def _view_candidate(other, sign, y, x, v):
+    """RECTIFIED view propagation: the plane of the other view's pixel ``(y, x + sign round(v))``
+    expressed in this view's coordinates (d = a' x + b' y + c' with the other view's d = a x_o + b y + c and
+    ``x_o = x + sign d``). Returns (ok, nx, ny, nz, value at (x, y))."""
+    W = other.shape[1]
+    xo = x + sign * int(math.floor(v + 0.5))
+    if xo < 0 or xo >= W:
+        return False, np.float32(0.0), np.float32(0.0), np.float32(0.0), np.float32(0.0)
+    onx = other[y, xo, 0]
+    ony = other[y, xo, 1]
+    onz = other[y, xo, 2]
+    ov = other[y, xo, 3]
+    if not onz > 0.0:
+        return False, np.float32(0.0), np.float32(0.0), np.float32(0.0), np.float32(0.0)
+    a = -onx / onz
+    b = -ony / onz
+    c = ov - a * xo - b * y
+    den = np.float32(1.0) - sign * a
+    if den < 0.05:
+        return False, np.float32(0.0), np.float32(0.0), np.float32(0.0), np.float32(0.0)
+    a2 = a / den
+    b2 = b / den
+    c2 = c / den
+    s = math.sqrt(a2 * a2 + b2 * b2 + 1.0)
+    return True, np.float32(-a2 / s), np.float32(-b2 / s), np.float32(1.0 / s), np.float32(a2 * x + b2 * y + c2)
+
+
+@nb.njit(**PJIT)
+def checkerboard_pass(model, colour, ref, srcs, geom, kinv, topk, seed, view, it, lo, hi, h, step, inv_gamma,
+                      min_w, alpha, tau_c, tau_g, min_cos, nbrs, other, n_refine, dv0, dn0, levels, planes, costs):
+    """Update the pixels with ``(x + y) % 2 == colour`` (rows in parallel): each compares its plane with
+    the planes of the neighbours at offsets ``nbrs (k, 2)`` (dy, dx; odd Manhattan length, so they have
+    the other colour and are not written in this pass; Galliani et al. ICCV 2015), with the view candidate
+    from ``other`` (RECTIFIED only; an empty array switches it off) and with ``n_refine`` perturbations
+    (level ``l`` = scale ``0.5 ** l``, stratified over ``levels`` levels: value by ``dv0 * scale``, normal by
+    ``dn0 * scale``), and keeps the lowest cost. Every random number is drawn from the pixel's key for
+    (seed, view, it), so the result is the same for any thread count."""
+    H, W, _ = ref.shape
+    nmax = ((2 * h) // step + 1) ** 2
+    nnb = nbrs.shape[0]
+    use_view = other.shape[0] == H and model == RECTIFIED
+    sign = np.int64(geom[0, 0]) if model == RECTIFIED else 0
+    for y in nb.prange(H):
+        wbuf = np.empty((nmax, 8), np.float32)
+        scratch = np.empty(srcs.shape[0] + 8, np.float32)
+        fy = np.float32(y)
+        for x in range((y + colour) % 2, W, 2):
+            fx = np.float32(x)
+            bnx = planes[y, x, 0]
+            bny = planes[y, x, 1]
+            bnz = planes[y, x, 2]
+            bv = planes[y, x, 3]
+            bc = costs[y, x]
+            n, wsum = window_setup(ref, y, x, h, step, inv_gamma, min_w, wbuf)
+            # spatial propagation
+            for j in range(nnb):
+                yy = y + nbrs[j, 0]
+                xx = x + nbrs[j, 1]
+                if yy < 0 or yy >= H or xx < 0 or xx >= W:
+                    continue
+                cnx = planes[yy, xx, 0]
+                cny = planes[yy, xx, 1]
+                cnz = planes[yy, xx, 2]
+                cv = _transfer(model, kinv, cnx, cny, cnz, planes[yy, xx, 3], np.float32(xx), np.float32(yy),
+                               fx, fy)
+                if not (cv >= lo and cv <= hi):
+                    continue
+                if cnx == bnx and cny == bny and cnz == bnz and abs(cv - bv) <= 1e-4 * (abs(bv) + 1.0):
+                    continue  # the same plane: no need to evaluate it again
+                c = plane_cost(model, srcs, geom, kinv, topk, wbuf, n, wsum, cnx, cny, cnz, cv, fx, fy, alpha,
+                               tau_c, tau_g, scratch, bc)
+                if c < bc:
+                    bc, bnx, bny, bnz, bv = c, cnx, cny, cnz, cv
+            # view propagation
+            if use_view:
+                ok, cnx, cny, cnz, cv = _view_candidate(other, sign, y, x, bv)
+                if ok and cv >= lo and cv <= hi:
+                    c = plane_cost(model, srcs, geom, kinv, topk, wbuf, n, wsum, cnx, cny, cnz, cv, fx, fy, alpha,
+                                   tau_c, tau_g, scratch, bc)
+                    if c < bc:
+                        bc, bnx, bny, bnz, bv = c, cnx, cny, cnz, cv
+            # plane refinement
+            key = pixel_key(seed, view, it + 1, y * W + x)
+            u = uniform(key, 0)
+            for k in range(n_refine):
+                lev = (np.float32(k) + u) * levels / n_refine
+                scale = np.float32(0.5 ** lev)
+                cnx, cny, cnz, cv = perturb(key, 1 + 4 * k, model, kinv, fx, fy, bnx, bny, bnz, bv, dv0 * scale,
+                                            dn0 * scale, lo, hi, min_cos)
+                c = plane_cost(model, srcs, geom, kinv, topk, wbuf, n, wsum, cnx, cny, cnz, cv, fx, fy, alpha,
+                               tau_c, tau_g, scratch, bc)
+                if c < bc:
+                    bc, bnx, bny, bnz, bv = c, cnx, cny, cnz, cv
+            planes[y, x, 0] = bnx
+            planes[y, x, 1] = bny
+            planes[y, x, 2] = bnz
+            planes[y, x, 3] = bv
+            costs[y, x] = bc
+
+
+@nb.njit(**PJIT)
+def values_kernel(planes, out):
+    """The value channel of a plane map (``planes[..., 3]``) as a contiguous (H, W) array."""
+    H, W, _ = planes.shape
+    for y in nb.prange(H):
+        for x in range(W):
+            out[y, x] = planes[y, x, 3]
+
+
+@nb.njit(**JIT)
+def fill_kernel(planes, kinv, valid, out):
+    """Bleyer et al.'s filling: an invalid pixel takes the lower of the disparities that the nearest valid
+    pixels to its left and to its right along the row predict there by their planes (extrapolated); one
+    side only at the row ends; the row stays NaN if it has no valid pixel. ``out``: (H, W) float32 with the
+    valid disparities already in place."""
+    H, W, _ = planes.shape
+    for y in range(H):
+        last = -1
+        for x in range(W):
+            if valid[y, x]:
+                last = x
+                continue
+            out[y, x] = np.nan
+            if last >= 0:
+                out[y, x] = _transfer(RECTIFIED, kinv, planes[y, last, 0], planes[y, last, 1],
+                                      planes[y, last, 2], planes[y, last, 3], np.float32(last), np.float32(y),
+                                      np.float32(x), np.float32(y))
+        nxt = -1
+        for x in range(W - 1, -1, -1):
+            if valid[y, x]:
+                nxt = x
+                continue
+            if nxt >= 0:
+                d = _transfer(RECTIFIED, kinv, planes[y, nxt, 0], planes[y, nxt, 1], planes[y, nxt, 2],
+                              planes[y, nxt, 3], np.float32(nxt), np.float32(y), np.float32(x), np.float32(y))
+                if math.isnan(out[y, x]) or d < out[y, x]:
+                    out[y, x] = d

@@ -1,0 +1,296 @@
+"""The slanted-plane engine: one reference view, its plane map, and the operations every front end shares.
+
+See the package docstring (:mod:`stereo.planes`) for the method and how a front end drives it. The
+geometry of a front end is a :class:`Geometry`: the model code and the numbers that map a plane at a
+reference pixel into the source views. The matching settings shared by every front end are a
+:class:`Settings`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .._validate import as_image, check_float, check_int, check_window
+from ..errors import InputError
+
+#: geometry model name -> kernel code
+MODELS = {"rectified": 0, "homography": 1}
+
+#: neighbour offsets (dy, dx) of the red-black checkerboard: the four adjacent pixels and the four at
+#: distance 5 along the axes (Galliani et al., "Massively parallel multiview stereopsis by surface normal
+#: diffusion", ICCV 2015: odd Manhattan length, so a neighbour always has the other colour)
+NEIGHBOURS = np.array([[0, -1], [0, 1], [-1, 0], [1, 0], [0, -5], [0, 5], [-5, 0], [5, 0]], np.int64)
+
+
+@dataclass(frozen=True)
+class Settings:
+    """Matching settings shared by every front end of the engine.
+
+    ``window``: odd side of the square support window in pixels; ``step``: sample every ``step``-th pixel
+    of it in both directions (1 = every pixel; Bleyer et al. use a dense 35 x 35 window); ``gamma``: colour
+    bandwidth of the Yoon-Kweon weights ``exp(-|I_p - I_q|_1 / gamma)`` (RGB L1 in [0, 255] units);
+    ``alpha``, ``tau_c``, ``tau_g``: the pixel dissimilarity ``(1 - alpha) min(|I_q - I'_q'|_1, tau_c) +
+    alpha min(|dI_q/dx - dI'_q'/dx|, tau_g)``; ``n_refine``: perturbations tried per pixel visit;
+    ``levels``: the perturbation scales span ``1 .. 0.5 ** levels`` of (half the value range, 1 for the
+    normal); ``min_cos``: normals must face the camera by at least this cosine; ``min_weight``: window
+    samples whose weight is below it are skipped (their share of the cost is negligible).
+    """
+
+    window: int = 35
+    step: int = 2
+    gamma: float = 10.0
+    alpha: float = 0.9
+    tau_c: float = 10.0
+    tau_g: float = 2.0
+    n_refine: int = 3
+    levels: float = 8.0
+    min_cos: float = 0.05
+    min_weight: float = 1e-3
+    neighbours: np.ndarray = field(default_factory=lambda: NEIGHBOURS.copy(), compare=False, repr=False)
+
+    def checked(self) -> "Settings":
+        """These settings with every value checked (InputError naming the first bad one)."""
+        check_window(self.window, "window", maximum=101)
+        check_int(self.step, "step", minimum=1, maximum=max(1, self.window))
+        for name in ("gamma", "tau_c", "tau_g"):
+            check_float(getattr(self, name), name, minimum=0.0, strict_min=True)
+        check_float(self.alpha, "alpha", minimum=0.0, maximum=1.0)
+        check_int(self.n_refine, "n_refine", minimum=0, maximum=64)
+        check_float(self.levels, "levels", minimum=0.0, maximum=40.0)
+        check_float(self.min_cos, "min_cos", minimum=0.0, maximum=0.99)
+        check_float(self.min_weight, "min_weight", minimum=0.0, maximum=0.5)
+        nb_ = np.asarray(self.neighbours)
+        if nb_.ndim != 2 or nb_.shape[1] != 2 or nb_.shape[0] < 1 or (np.abs(nb_).sum(axis=1) % 2 != 1).any():
+            raise InputError(f"neighbours must be (k, 2) offsets (dy, dx) of odd Manhattan length, got {nb_.tolist()}")
+        return self
+
+
+@dataclass
+class Geometry:
+    """How a plane at a reference pixel maps window pixels into the source views.
+
+    ``model``: ``"rectified"`` (values are disparities; one source view, ``sign = -1`` when the reference
+    is the left image, whose pixel (r, c) matches (r, c - d), ``+1`` when it is the right image) or
+    ``"homography"`` (values are camera depths; ``sources`` posed views, each given by ``A = K_s R K_r^-1``
+    and ``b = K_s t`` for the relative pose ``X_s = R X_r + t``, and ``kinv = K_r^-1``; a plane
+    ``n . X = d0`` maps reference pixel q to ``(A + b n^T K_r^-1 / d0) q``). ``topk``: with several source
+    views the cost is the mean of the ``topk`` lowest.
+    """
+
+    model: str = "rectified"
+    sign: float = -1.0
+    A: np.ndarray | None = None
+    b: np.ndarray | None = None
+    kinv: np.ndarray | None = None
+    topk: int = 1
+
+    @staticmethod
+    def rectified(sign: float = -1.0) -> "Geometry":
+        """The rectified pair seen from the left (``sign=-1``) or the right (``+1``) image."""
+        return Geometry(model="rectified", sign=float(sign))
+
+    @staticmethod
+    def posed(K_ref, Ks, Rs, ts, *, topk: int = 1) -> "Geometry":
+        """Posed source views against a reference camera ``K_ref`` (3, 3): ``Ks`` (S, 3, 3) intrinsics,
+        ``Rs`` (S, 3, 3) and ``ts`` (S, 3) the relative poses ``X_s = R X_ref + t``."""
+        K = np.asarray(K_ref, np.float64).reshape(3, 3)
+        Ks = np.asarray(Ks, np.float64).reshape(-1, 3, 3)
+        Rs = np.asarray(Rs, np.float64).reshape(-1, 3, 3)
+        ts = np.asarray(ts, np.float64).reshape(-1, 3)
+        if not (len(Ks) == len(Rs) == len(ts)) or len(Ks) == 0:
+            raise InputError(f"Ks, Rs and ts must describe the same positive number of source views, got "
+                             f"{len(Ks)}, {len(Rs)}, {len(ts)}")
+        kinv = np.linalg.inv(K)
+        A = np.einsum("sij,sjk,kl->sil", Ks, Rs, kinv)
+        b = np.einsum("sij,sj->si", Ks, ts)
+        return Geometry(model="homography", A=A, b=b, kinv=kinv, topk=check_int(topk, "topk", minimum=1))
+
+    def arrays(self, nsrc: int):
+        """(model code, geom (S, 12) float64, kinv (9,) float64, topk) for the kernels."""
+        if self.model not in MODELS:
+            raise InputError(f"unknown geometry model {self.model!r}; valid names: {', '.join(MODELS)}")
+        code = MODELS[self.model]
+        if code == 0:
+            if nsrc != 1:
+                raise InputError(f"a rectified geometry takes exactly one source view, got {nsrc}")
+            geom = np.zeros((1, 12), np.float64)
+            geom[0, 0] = self.sign
+            return code, geom, np.zeros(9, np.float64), 1
+        geom = np.concatenate([np.asarray(self.A, np.float64).reshape(-1, 9),
+                               np.asarray(self.b, np.float64).reshape(-1, 3)], axis=1)
+        if geom.shape[0] != nsrc:
+            raise InputError(f"the geometry describes {geom.shape[0]} source views, got {nsrc} source images")
+        return code, np.ascontiguousarray(geom), np.ascontiguousarray(self.kinv, np.float64).reshape(9), int(self.topk)
+
+
+def features(img) -> np.ndarray:
+    """Matching features of an image: float32 ``(H, W, 4)``, channels R, G, B (gray repeated) and the
+    horizontal gradient of the gray image, ``(I(x + 1) - I(x - 1)) / 2`` (one-sided at the borders)."""
+    a = as_image(img, "image")
+    rgb = a if a.ndim == 3 else np.repeat(a[:, :, None], 3, axis=2)
+    from .._validate import as_gray
+
+    g = as_gray(a)
+    out = np.empty(a.shape[:2] + (4,), np.float32)
+    out[:, :, :3] = rgb
+    grad = np.zeros_like(g)
+    if g.shape[1] > 2:
+        grad[:, 1:-1] = (g[:, 2:] - g[:, :-2]) * np.float32(0.5)
+    if g.shape[1] > 1:
+        grad[:, 0] = g[:, 1] - g[:, 0]
+        grad[:, -1] = g[:, -1] - g[:, -2]
+    out[:, :, 3] = grad
+    return out
+
+
+def _sources(srcs) -> np.ndarray:
+    s = np.asarray(srcs, np.float32)
+    if s.ndim == 3:
+        s = s[None]
+    if s.ndim != 4 or s.shape[3] != 4:
+        raise InputError(f"source features must be (S, H, W, 4) (see features()), got shape {s.shape}")
+    return np.ascontiguousarray(s)
+
+
+def _common(settings: Settings):
+    st = settings.checked()
+    return (st.window // 2, int(st.step), np.float32(1.0 / st.gamma), np.float32(st.min_weight),
+            np.float32(st.alpha), np.float32(st.tau_c), np.float32(st.tau_g))
+
+
+def init_planes(ref: np.ndarray, srcs, geometry: Geometry, *, lo: float, hi: float, seed: int = 0, view: int = 0,
+                settings: Settings = Settings()):
+    """Random plane map of a reference view and its costs.
+
+    Parameters
+    ----------
+    ref : (H, W, 4) float32 features of the reference view (:func:`features`).
+    srcs : (S, H', W', 4) float32 features of the source views (one (H, W, 4) array for a rectified pair).
+    geometry : :class:`Geometry` of the source views.
+    lo, hi : the range of plane values (disparities or depths) drawn uniformly and kept by propagation.
+    seed, view : the random stream (results are a function of seed, view, iteration and pixel only).
+    settings : :class:`Settings`.
+
+    Returns
+    -------
+    planes : (H, W, 4) float32 ``(nx, ny, nz, value)`` per pixel (unit normal facing the camera).
+    costs : (H, W) float32 window cost of each pixel's plane.
+    """
+    from ._engine_nb import init_kernel
+
+    s = _sources(srcs)
+    code, geom, kinv, topk = geometry.arrays(s.shape[0])
+    h, step, ig, mw, al, tc, tg = _common(settings)
+    H, W = ref.shape[:2]
+    planes = np.empty((H, W, 4), np.float32)
+    costs = np.empty((H, W), np.float32)
+    init_kernel(code, np.ascontiguousarray(ref, np.float32), s, geom, kinv, topk, np.uint64(seed), np.uint64(view),
+                np.float32(lo), np.float32(hi), h, step, ig, mw, al, tc, tg, np.float32(settings.min_cos), planes, costs)
+    return planes, costs
+
+
+def plane_costs(ref: np.ndarray, srcs, geometry: Geometry, planes: np.ndarray, *,
+                settings: Settings = Settings()) -> np.ndarray:
+    """Window cost (H, W) float32 of every pixel's plane in ``planes`` (H, W, 4) (e.g. after a front end
+    changed planes from outside, such as an initialisation from another method)."""
+    from ._engine_nb import cost_kernel
+
+    s = _sources(srcs)
+    code, geom, kinv, topk = geometry.arrays(s.shape[0])
+    h, step, ig, mw, al, tc, tg = _common(settings)
+    costs = np.empty(ref.shape[:2], np.float32)
+    cost_kernel(code, np.ascontiguousarray(ref, np.float32), s, geom, kinv, topk, h, step, ig, mw, al, tc, tg,
+                np.ascontiguousarray(planes, np.float32), costs)
+    return costs
+
+
+_NO_OTHER = np.zeros((0, 0, 4), np.float32)
+
+
+def iterate(ref: np.ndarray, srcs, geometry: Geometry, planes: np.ndarray, costs: np.ndarray, *, lo: float,
+            hi: float, it: int, seed: int = 0, view: int = 0, settings: Settings = Settings(),
+            other: np.ndarray | None = None) -> None:
+    """One iteration (red pass, then black pass) of propagation and refinement, in place.
+
+    Each pass updates the pixels of one colour of the checkerboard from the planes of their neighbours of
+    the other colour (:data:`NEIGHBOURS`), the view candidate and ``settings.n_refine`` random
+    perturbations, keeping the plane of lowest cost; pixels of one colour are independent, so rows run in
+    parallel and the result is the same for any thread count.
+
+    Parameters
+    ----------
+    ref, srcs, geometry, lo, hi, seed, view, settings : as :func:`init_planes`.
+    planes : (H, W, 4) float32, updated in place. costs : (H, W) float32, updated in place.
+    it : iteration number (0, 1, ...): part of the random stream.
+    other : (H, W, 4) float32 plane map of the other view of a rectified pair (view propagation), or None.
+    """
+    from ._engine_nb import checkerboard_pass
+
+    s = _sources(srcs)
+    code, geom, kinv, topk = geometry.arrays(s.shape[0])
+    h, step, ig, mw, al, tc, tg = _common(settings)
+    ot = _NO_OTHER if other is None else np.ascontiguousarray(other, np.float32)
+    if other is not None and (code != 0 or ot.shape != planes.shape):
+        raise InputError("other (view propagation) needs a rectified geometry and a plane map of the same shape")
+    nbrs = np.ascontiguousarray(settings.neighbours, np.int64)
+    ref = np.ascontiguousarray(ref, np.float32)
+    dv0 = np.float32(0.5 * (hi - lo))
+    for colour in (0, 1):
+        checkerboard_pass(code, colour, ref, s, geom, kinv, topk, np.uint64(seed), np.uint64(view), np.uint64(it),
+                          np.float32(lo), np.float32(hi), h, step, ig, mw, al, tc, tg, np.float32(settings.min_cos), nbrs,
+                          ot, int(settings.n_refine), dv0, np.float32(1.0), np.float32(settings.levels), planes, costs)
+
+
+def window_cost(ref: np.ndarray, srcs, geometry: Geometry, y: int, x: int, plane, *,
+                settings: Settings = Settings()) -> float:
+    """Cost of one plane ``(nx, ny, nz, value)`` at reference pixel (y, x) (the kernel's own evaluation;
+    for tests and for front ends that score a few hypotheses)."""
+    from ._engine_nb import plane_cost, window_setup
+
+    s = _sources(srcs)
+    code, geom, kinv, topk = geometry.arrays(s.shape[0])
+    h, step, ig, mw, al, tc, tg = _common(settings)
+    ref = np.ascontiguousarray(ref, np.float32)
+    wbuf = np.empty((((2 * h) // step + 1) ** 2, 8), np.float32)
+    n, wsum = window_setup(ref, int(y), int(x), h, step, ig, mw, wbuf)
+    p = np.asarray(plane, np.float32)
+    return float(plane_cost(code, s, geom, kinv, topk, wbuf, n, wsum, p[0], p[1], p[2], p[3], np.float32(x),
+                            np.float32(y), al, tc, tg, np.empty(s.shape[0] + 8, np.float32), np.float32(np.inf)))
+
+
+def plane_values(planes: np.ndarray) -> np.ndarray:
+    """The value channel (disparity or depth at each pixel) of a plane map as float32 (H, W)."""
+    return np.ascontiguousarray(planes[:, :, 3], dtype=np.float32)
+
+
+def disparity_planes(planes: np.ndarray) -> np.ndarray:
+    """``(a, b, c)`` per pixel, float32 (H, W, 3), of a disparity plane map: ``d(x, y) = a x + b y + c``
+    (x = column, y = row), from the unit normals and disparities (``a = -nx / nz``, ``b = -ny / nz``)."""
+    H, W = planes.shape[:2]
+    nz = planes[:, :, 2]
+    a = -planes[:, :, 0] / nz
+    b = -planes[:, :, 1] / nz
+    yy, xx = np.mgrid[0:H, 0:W].astype(np.float32)
+    c = planes[:, :, 3] - a * xx - b * yy
+    return np.ascontiguousarray(np.stack([a, b, c], axis=2), dtype=np.float32)
+
+
+def fill_from_planes(planes: np.ndarray, valid: np.ndarray, *, lo: float | None = None,
+                     hi: float | None = None) -> np.ndarray:
+    """Dense disparity (H, W) float32 of a rectified plane map: valid pixels keep their disparity, each
+    invalid pixel takes the lower of the disparities the nearest valid pixels to its left and to its right
+    along the row predict there with their planes (Bleyer et al. 2011), clipped to [lo, hi] when given.
+    Rows without a valid pixel stay NaN."""
+    from ._engine_nb import fill_kernel
+
+    v = np.ascontiguousarray(valid, dtype=np.bool_)
+    if v.shape != planes.shape[:2]:
+        raise InputError(f"valid must have the plane map's size {planes.shape[1]}x{planes.shape[0]}, "
+                         f"got {v.shape[1] if v.ndim > 1 else v.shape}x{v.shape[0]}")
+    out = np.where(v, planes[:, :, 3], np.float32(np.nan)).astype(np.float32)
+    fill_kernel(np.ascontiguousarray(planes, np.float32), np.zeros(9, np.float64), v, out)
+    if lo is not None or hi is not None:
+        np.clip(out, lo, hi, out=out)
+    return out

@@ -1,0 +1,166 @@
+"""The rectified-pair front end of the plane engine: PatchMatch Stereo (Bleyer, Rhemann & Rother, BMVC 2011).
+
+Both views get a plane map (disparity + unit normal in ``(x, y, d)`` space per pixel). Each iteration runs
+the red and black checkerboard passes of the left view (with view propagation from the right map), then
+those of the right view (from the left map). Post-processing (left-right check, filling by the planes,
+weighted median) is composed by :func:`stereo.pipelines.match.match`; :func:`stereo.planes.engine
+.fill_from_planes` is the plane-based fill.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import Callable
+
+import numpy as np
+
+from .._validate import check_int, check_pair
+from ..errors import InputError
+from .engine import Geometry, Settings, features, init_planes, iterate, plane_costs, plane_values
+
+
+@dataclass
+class PairPlanes:
+    """Plane maps of a rectified pair (:func:`patchmatch_pair`).
+
+    ``planes`` / ``planes_right``: float32 (H, W, 4) ``(nx, ny, nz, d)`` of the left / right view (unit
+    normal in (x, y, disparity) space, disparity at the pixel); ``costs`` / ``costs_right``: float32 (H, W)
+    window costs; ``disparity`` / ``disparity_right``: float32 (H, W) disparities of the planes (no check:
+    every pixel has one); ``options``: the settings used; ``timings``: seconds per stage and ``"total"``.
+    """
+
+    planes: np.ndarray
+    planes_right: np.ndarray
+    costs: np.ndarray
+    costs_right: np.ndarray
+    options: dict = field(default_factory=dict)
+    timings: dict = field(default_factory=dict)
+
+    @property
+    def disparity(self) -> np.ndarray:
+        return plane_values(self.planes)
+
+    @property
+    def disparity_right(self) -> np.ndarray:
+        return plane_values(self.planes_right)
+
+
+def check_iterations(iterations) -> int:
+    """A positive iteration count (InputError otherwise)."""
+    return check_int(iterations, "iterations", minimum=1, maximum=1000)
+
+
+def check_seed(seed) -> int:
+    """A seed: an integer in [0, 2**63) (bool, float and strings are refused)."""
+    if isinstance(seed, (bool, np.bool_)) or not isinstance(seed, (int, np.integer)):
+        raise InputError(f"seed must be a non-negative integer, got {seed!r}")
+    if not 0 <= int(seed) < 2 ** 63:
+        raise InputError(f"seed must be a non-negative integer below 2**63, got {seed}")
+    return int(seed)
+
+
+def upsample_planes(planes: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
+    """A disparity plane map of a half-size image brought to ``shape`` (H, W): each pixel takes the plane
+    of the coarse pixel that contains it, with its normal (slopes in (x, y, d) space do not change with the
+    scale) and twice the coarse disparity at its position ``((x + 0.5) / 2 - 0.5, (y + 0.5) / 2 - 0.5)``."""
+    H, W = shape
+    h, w = planes.shape[:2]
+    ys = np.minimum(np.arange(H) // 2, h - 1)
+    xs = np.minimum(np.arange(W) // 2, w - 1)
+    p = planes[ys[:, None], xs[None, :]]
+    yc = ((np.arange(H, dtype=np.float32) + 0.5) / 2 - 0.5)[:, None] - ys[:, None]
+    xc = ((np.arange(W, dtype=np.float32) + 0.5) / 2 - 0.5)[None, :] - xs[None, :]
+    out = np.empty((H, W, 4), np.float32)
+    out[:, :, :3] = p[:, :, :3]
+    out[:, :, 3] = 2.0 * (p[:, :, 3] - (p[:, :, 0] * xc + p[:, :, 1] * yc) / p[:, :, 2])
+    return out
+
+
+def _half(img: np.ndarray) -> np.ndarray:
+    import cv2
+
+    h, w = img.shape[:2]
+    return np.ascontiguousarray(cv2.resize(img, ((w + 1) // 2, (h + 1) // 2), interpolation=cv2.INTER_AREA),
+                                dtype=np.float32)
+
+
+def patchmatch_pair(left, right, *, min_disp: int, ndisp: int, iterations: int = 3, seed: int = 0,
+                    settings: Settings = Settings(), scales: int = 1, coarse_iterations: int = 3,
+                    progress: Callable[[int, int, str], None] | None = None) -> PairPlanes:
+    """Slanted-plane PatchMatch on a rectified pair.
+
+    Parameters
+    ----------
+    left, right : (H, W) or (H, W, 3) arrays, intensities in [0, 255].
+    min_disp, ndisp : disparities are searched in ``[min_disp, min_disp + ndisp - 1]`` (continuous).
+    iterations : propagation iterations (each: red + black pass of both views); Bleyer et al. use 3.
+    seed : non-negative integer seed of the random initialisation and perturbations.
+    settings : :class:`stereo.planes.engine.Settings` (window, sampling step, cost parameters).
+    scales : number of pyramid levels (1 = full size only); each coarser level halves the image, runs
+        ``coarse_iterations`` iterations and hands its planes up (:func:`upsample_planes`) as the next level's
+        starting point.
+    progress : ``progress(done, total, label)`` after the initialisation and every iteration.
+
+    Returns
+    -------
+    PairPlanes
+    """
+    t_all = time.perf_counter()
+    lf, rt = check_pair(left, right)
+    its = check_iterations(iterations)
+    sd = check_seed(seed)
+    st = settings.checked()
+    H, W = lf.shape[:2]
+    if st.window > 2 * min(H, W) + 1:
+        raise InputError(f"window must be at most 2 * min(H, W) + 1 = {2 * min(H, W) + 1} for a {W}x{H} image, "
+                         f"got {st.window}")
+    lo = float(min_disp)
+    hi = float(min_disp + max(ndisp, 1) - 1)
+    nsc = check_int(scales, "scales", minimum=1, maximum=8)
+    cits = check_iterations(coarse_iterations)
+    timings = {}
+    pyr = [(lf, rt)]
+    for _ in range(nsc - 1):
+        a, b = pyr[-1]
+        if min(a.shape[:2]) < 16:
+            break
+        pyr.append((_half(a), _half(b)))
+    total = its + cits * (len(pyr) - 1) + 1
+    done = 0
+    if progress is not None:
+        progress(0, total, "patchmatch init")
+    gl, gr = Geometry.rectified(-1.0), Geometry.rectified(+1.0)
+    pl = pr = None
+    t0 = time.perf_counter()
+    for level in range(len(pyr) - 1, -1, -1):
+        a, b = pyr[level]
+        f = 0.5 ** level
+        llo, lhi = lo * f, hi * f
+        fl, fr = features(a), features(b)
+        if pl is None:
+            pl, cl = init_planes(fl, fr, gl, lo=llo, hi=lhi, seed=sd, view=0, settings=st)
+            pr, cr = init_planes(fr, fl, gr, lo=llo, hi=lhi, seed=sd, view=1, settings=st)
+            done += 1
+        else:
+            pl = upsample_planes(pl, a.shape[:2])
+            pr = upsample_planes(pr, b.shape[:2])
+            np.clip(pl[:, :, 3], llo, lhi, out=pl[:, :, 3])
+            np.clip(pr[:, :, 3], llo, lhi, out=pr[:, :, 3])
+            cl = plane_costs(fl, fr, gl, pl, settings=st)
+            cr = plane_costs(fr, fl, gr, pr, settings=st)
+        n_it = its if level == 0 else cits
+        for it in range(n_it):
+            k = 1000 * level + it
+            iterate(fl, fr, gl, pl, cl, lo=llo, hi=lhi, it=k, seed=sd, view=0, settings=st, other=pr)
+            iterate(fr, fl, gr, pr, cr, lo=llo, hi=lhi, it=k, seed=sd, view=1, settings=st, other=pl)
+            done += 1
+            if progress is not None:
+                progress(done, total, "patchmatch propagation")
+        timings[f"level{level}"] = time.perf_counter() - t0
+        t0 = time.perf_counter()
+    timings["total"] = time.perf_counter() - t_all
+    opts = dict(min_disp=int(min_disp), ndisp=int(ndisp), iterations=its, seed=sd, window=st.window, step=st.step,
+                gamma=st.gamma, alpha=st.alpha, tau_c=st.tau_c, tau_g=st.tau_g, n_refine=st.n_refine, scales=len(pyr),
+                coarse_iterations=cits)
+    return PairPlanes(planes=pl, planes_right=pr, costs=cl, costs_right=cr, options=opts, timings=timings)

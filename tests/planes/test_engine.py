@@ -1,0 +1,247 @@
+"""The slanted-plane engine against NumPy references, a synthetic slanted scene and its determinism."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from stereo.errors import InputError
+from stereo.planes import (Geometry, Settings, disparity_planes, features, fill_from_planes, init_planes, iterate,
+                           patchmatch_pair, plane_costs, window_cost)
+from stereo.planes.pair import upsample_planes
+from tests.conftest import random_dot_pair
+
+
+def _slanted(h=60, w=96, a=0.08, b=0.04, c=9.0, seed=3):
+    yy, xx = np.mgrid[0:h, 0:w].astype(np.float64)
+    gt = (a * xx + b * yy + c).astype(np.float32)
+    left, right = random_dot_pair(gt, seed=seed, blur=1.2)
+    rgb_l = np.stack([left, 0.7 * left + 30, 255 - left], axis=2).astype(np.float32)
+    rgb_r = np.stack([right, 0.7 * right + 30, 255 - right], axis=2).astype(np.float32)
+    return rgb_l, rgb_r, gt, (a, b, c)
+
+
+def _unit(a, b):
+    n = np.array([-a, -b, 1.0])
+    return n / np.linalg.norm(n)
+
+
+def _ref_cost_shift(ref, src, y, x, plane, st, sign):
+    """Bleyer et al.'s slanted-window cost of one pixel and plane, written directly in NumPy."""
+    H, W = ref.shape[:2]
+    nx, ny, nz, v = (float(t) for t in plane)
+    a, b = -nx / nz, -ny / nz
+    c = v - a * x - b * y
+    h = st.window // 2
+    offs = np.arange(-h, h + 1, st.step)
+    num = den = 0.0
+    for dy in offs:
+        for dx in offs:
+            qy, qx = y + dy, x + dx
+            if not (0 <= qy < H and 0 <= qx < W):
+                continue
+            w = np.exp(-np.abs(ref[qy, qx, :3].astype(np.float64) - ref[y, x, :3]).sum() / st.gamma)
+            if w < st.min_weight:
+                continue
+            xs = np.clip(qx + sign * (a * qx + b * qy + c), 0, W - 1)
+            xi = min(int(np.floor(xs)), W - 2)
+            f = xs - xi
+            s = (1 - f) * src[qy, xi].astype(np.float64) + f * src[qy, xi + 1]
+            col = min(np.abs(s[:3] - ref[qy, qx, :3]).sum(), st.tau_c)
+            gr = min(abs(s[3] - ref[qy, qx, 3]), st.tau_g)
+            num += w * ((1 - st.alpha) * col + st.alpha * gr)
+            den += w
+    return num / den
+
+
+def _bilinear(img, u, v):
+    H, W = img.shape[:2]
+    if not (0 <= u <= W - 1 and 0 <= v <= H - 1):
+        return None
+    xi, yi = min(int(u), W - 2), min(int(v), H - 2)
+    fx, fy = u - xi, v - yi
+    top = (1 - fx) * img[yi, xi].astype(np.float64) + fx * img[yi, xi + 1]
+    bot = (1 - fx) * img[yi + 1, xi].astype(np.float64) + fx * img[yi + 1, xi + 1]
+    return (1 - fy) * top + fy * bot
+
+
+def _ref_cost_homography(ref, src, y, x, plane, st, K, R, t):
+    """The same cost for a posed source view: window pixels mapped by the plane-induced homography."""
+    n = np.asarray(plane[:3], np.float64)
+    X0 = plane[3] * np.linalg.inv(K) @ np.array([x, y, 1.0])
+    d0 = n @ X0
+    Hm = K @ (R + np.outer(t, n) / d0) @ np.linalg.inv(K)
+    h = st.window // 2
+    offs = np.arange(-h, h + 1, st.step)
+    worst = (1 - st.alpha) * st.tau_c + st.alpha * st.tau_g
+    num = den = 0.0
+    for dy in offs:
+        for dx in offs:
+            qy, qx = y + dy, x + dx
+            if not (0 <= qy < ref.shape[0] and 0 <= qx < ref.shape[1]):
+                continue
+            w = np.exp(-np.abs(ref[qy, qx, :3].astype(np.float64) - ref[y, x, :3]).sum() / st.gamma)
+            if w < st.min_weight:
+                continue
+            p = Hm @ np.array([qx, qy, 1.0])
+            s = _bilinear(src, p[0] / p[2], p[1] / p[2]) if p[2] > 0 else None
+            if s is None:
+                r = worst
+            else:
+                r = (1 - st.alpha) * min(np.abs(s[:3] - ref[qy, qx, :3]).sum(), st.tau_c) + \
+                    st.alpha * min(abs(s[3] - ref[qy, qx, 3]), st.tau_g)
+            num += w * r
+            den += w
+    return num / den
+
+
+@pytest.mark.parametrize("step", [1, 2])
+def test_window_cost_matches_numpy_reference(step):
+    left, right, gt, (a, b, c) = _slanted()
+    fl, fr = features(left), features(right)
+    st = Settings(window=11, step=step)
+    rng = np.random.default_rng(0)
+    for y, x in [(30, 40), (2, 3), (57, 93)]:
+        for _ in range(3):
+            n = _unit(rng.uniform(-0.3, 0.3), rng.uniform(-0.3, 0.3))
+            plane = np.array([*n, rng.uniform(2, 20)], np.float32)
+            got = window_cost(fl, fr, Geometry.rectified(-1), y, x, plane, settings=st)
+            want = _ref_cost_shift(fl, fr, y, x, plane, st, -1)
+            assert got == pytest.approx(want, rel=2e-4, abs=1e-4)
+            got_r = window_cost(fr, fl, Geometry.rectified(+1), y, x, plane, settings=st)
+            assert got_r == pytest.approx(_ref_cost_shift(fr, fl, y, x, plane, st, +1), rel=2e-4, abs=1e-4)
+
+
+def test_homography_cost_matches_numpy_reference_and_rectified_model():
+    left, right, gt, (a, b, c) = _slanted()
+    fl, fr = features(left), features(right)
+    st = Settings(window=9, step=1)
+    f, B = 80.0, 0.5
+    K = np.array([[f, 0, 48.0], [0, f, 30.0], [0, 0, 1]])
+    R, t = np.eye(3), np.array([-B, 0.0, 0.0])  # right camera: X_r = X_l - (B, 0, 0)
+    geo = Geometry.posed(K, K[None], R[None], t[None])
+    y, x = 30, 50
+    for n, depth in [((0.0, 0.0, -1.0), 4.0), ((0.2, -0.1, -0.97), 3.0)]:
+        n = np.asarray(n) / np.linalg.norm(n)
+        plane = np.array([*n, depth], np.float32)
+        got = window_cost(fl, fr, geo, y, x, plane, settings=st)
+        assert got == pytest.approx(_ref_cost_homography(fl, fr, y, x, plane, st, K, R, t), rel=2e-4, abs=1e-4)
+    # a fronto-parallel plane at depth Z is the disparity f B / Z of the rectified pair
+    Z = 4.0
+    hom = window_cost(fl, fr, geo, y, x, np.array([0, 0, -1.0, Z], np.float32), settings=st)
+    rect = window_cost(fl, fr, Geometry.rectified(-1), y, x, np.array([0, 0, 1.0, f * B / Z], np.float32), settings=st)
+    assert hom == pytest.approx(rect, rel=1e-4, abs=1e-4)
+
+
+def test_synthetic_slanted_plane_is_solved_to_a_tenth_of_a_pixel():
+    left, right, gt, (a, b, c) = _slanted()
+    res = patchmatch_pair(left, right, min_disp=0, ndisp=24, iterations=4, seed=1, scales=2,
+                          settings=Settings(window=15, step=1))
+    err = np.abs(res.disparity - gt)[8:-8, 16:-8]  # textured everywhere; skip the borders (occluded strip)
+    assert err.mean() < 0.1
+    abc = disparity_planes(res.planes)[8:-8, 16:-8]
+    assert np.median(np.abs(abc[..., 0] - a)) < 0.01 and np.median(np.abs(abc[..., 1] - b)) < 0.01
+    # the right view's planes describe the same surface seen from the right
+    xr = np.arange(left.shape[1])[None, :] - gt  # noqa: F841 (documentation of the convention)
+    assert np.isfinite(res.disparity_right).all()
+
+
+def test_cost_of_true_plane_is_lowest_among_perturbed():
+    left, right, gt, (a, b, c) = _slanted()
+    fl, fr = features(left), features(right)
+    st = Settings(window=15, step=1)
+    y, x = 30, 50
+    true = np.array([*_unit(a, b), gt[y, x]], np.float32)
+    c0 = window_cost(fl, fr, Geometry.rectified(-1), y, x, true, settings=st)
+    for dv, da in [(0.5, 0), (-0.5, 0), (0, 0.1), (0, -0.1)]:
+        other = np.array([*_unit(a + da, b), gt[y, x] + dv], np.float32)
+        assert window_cost(fl, fr, Geometry.rectified(-1), y, x, other, settings=st) > c0
+
+
+def test_results_identical_for_one_and_two_threads_and_across_runs():
+    import numba
+
+    left, right, gt, _ = _slanted(h=40, w=64)
+    st = Settings(window=9, step=1)
+    n0 = numba.get_num_threads()
+    out = []
+    try:
+        for threads in (1, min(2, numba.config.NUMBA_NUM_THREADS), 1):
+            numba.set_num_threads(threads)
+            r = patchmatch_pair(left, right, min_disp=0, ndisp=20, iterations=2, seed=7, scales=2, settings=st)
+            out.append((r.planes.copy(), r.planes_right.copy(), r.costs.copy()))
+    finally:
+        numba.set_num_threads(n0)
+    for o in out[1:]:
+        for u, v in zip(out[0], o):
+            assert np.array_equal(u, v)
+    other = patchmatch_pair(left, right, min_disp=0, ndisp=20, iterations=2, seed=8, scales=2, settings=st)
+    assert not np.array_equal(other.planes, out[0][0])
+
+
+def test_init_planes_face_the_camera_and_span_the_range():
+    left, right, _, _ = _slanted(h=30, w=40)
+    fl, fr = features(left), features(right)
+    p, c = init_planes(fl, fr, Geometry.rectified(-1), lo=2.0, hi=12.0, seed=3, settings=Settings(window=5))
+    assert np.allclose(np.linalg.norm(p[..., :3], axis=2), 1, atol=1e-5)
+    assert (p[..., 2] > 0.05 - 1e-6).all()
+    assert p[..., 3].min() >= 2 and p[..., 3].max() <= 12 and np.ptp(p[..., 3]) > 9
+    assert np.allclose(c, plane_costs(fl, fr, Geometry.rectified(-1), p, settings=Settings(window=5)))
+    # iterations never raise a pixel's cost
+    iterate(fl, fr, Geometry.rectified(-1), p, c2 := c.copy(), lo=2.0, hi=12.0, it=0, settings=Settings(window=5))
+    assert (c2 <= c).all()
+
+
+def test_fill_from_planes_matches_reference():
+    rng = np.random.default_rng(1)
+    H, W = 5, 12
+    n = rng.normal(size=(H, W, 3)) * 0.2
+    n[..., 2] = 1
+    n /= np.linalg.norm(n, axis=2, keepdims=True)
+    planes = np.concatenate([n, rng.uniform(5, 20, (H, W, 1))], axis=2).astype(np.float32)
+    valid = rng.uniform(size=(H, W)) > 0.4
+    valid[2] = False
+    out = fill_from_planes(planes, valid)
+    for y in range(H):
+        for x in range(W):
+            if valid[y, x]:
+                assert out[y, x] == planes[y, x, 3]
+                continue
+            cands = []
+            for xs in (np.nonzero(valid[y, :x])[0][-1:], np.nonzero(valid[y, x + 1:])[0][:1] + x + 1):
+                for q in xs:
+                    nx, ny, nz, v = planes[y, q]
+                    cands.append(v - nx * (x - q) / nz)
+            if cands:
+                assert out[y, x] == pytest.approx(min(cands), rel=1e-5)
+            else:
+                assert np.isnan(out[y, x])
+
+
+def test_upsample_planes_keeps_the_surface():
+    a, b, c = 0.1, -0.05, 7.0
+    h, w = 10, 14
+    yy, xx = np.mgrid[0:h, 0:w].astype(np.float32)
+    n = _unit(a, b)
+    p = np.empty((h, w, 4), np.float32)
+    p[..., :3] = n
+    p[..., 3] = a * xx + b * yy + c
+    up = upsample_planes(p, (2 * h, 2 * w))
+    Y, X = np.mgrid[0:2 * h, 0:2 * w].astype(np.float32)
+    # fine disparity = 2 * coarse disparity at the fine pixel's coarse position
+    want = 2 * (a * ((X + 0.5) / 2 - 0.5) + b * ((Y + 0.5) / 2 - 0.5) + c)
+    assert np.allclose(up[..., 3], want, atol=1e-4)
+    assert np.allclose(up[..., :3], n, atol=1e-6)
+
+
+@pytest.mark.parametrize("kw, words", [
+    (dict(iterations=0), "iterations"), (dict(iterations=-2), "iterations"),
+    (dict(settings=Settings(window=8)), "window"), (dict(settings=Settings(window=301)), "window"),
+    (dict(settings=Settings(window=99)), "window"),
+    (dict(seed=1.5), "seed"), (dict(seed="x"), "seed"), (dict(seed=-1), "seed"), (dict(seed=True), "seed"),
+])
+def test_bad_input_one_line_errors(kw, words):
+    left, right, _, _ = _slanted(h=20, w=30)
+    with pytest.raises(InputError) as e:
+        patchmatch_pair(left, right, min_disp=0, ndisp=10, **kw)
+    assert words in str(e.value) and "\n" not in str(e.value)
