@@ -8,7 +8,7 @@ from pathlib import Path
 import click
 from stereo.costs.sweep import SWEEP_AGGREGATES, SWEEP_COSTS
 from stereo.geometry.homography import SPACINGS
-from stereo.pipelines.sweep import SWEEP_OPTIMIZERS
+from stereo.pipelines.sweep import PRESETS, SWEEP_OPTIMIZERS
 
 from ._common import bbox_option, handle_errors, info, overwrite_option, progress_bar, quiet_option
 
@@ -58,9 +58,11 @@ def _inverse(depth):
                    "only those views.")
 @click.option("--sources", "sources", multiple=True, metavar="NAME",
               help="Source views: repeat the option or give a comma-separated list (default: the "
-                   "--num-sources nearest cameras with a 1-45 degree triangulation angle).")
-@click.option("--num-sources", type=click.IntRange(1, 255), default=4, show_default=True,
-              help="Number of source views chosen automatically.")
+                   "--num-sources best views by overlap and triangulation angle, on both sides of the reference).")
+@click.option("--num-sources", type=click.IntRange(1, 255), default=None,
+              help="Number of source views chosen automatically (default: every useful view, at most 8).")
+@click.option("--preset", type=click.Choice(list(PRESETS)), default="default", show_default=True,
+              help="Method settings: fast, default or quality (docs/sweep.md); the options below override them.")
 @click.option("-o", "--output", "output", required=True, type=click.Path(),
               help="Depth map (camera z in the units of the cameras' translation): .pfm (float, inf = invalid), "
                    ".npy (float32, NaN = invalid) or .png (16-bit, depth x 256, 0 = invalid). With --all: a "
@@ -69,31 +71,36 @@ def _inverse(depth):
               help="Depth range swept, in the units of the cameras' translation (default: from the camera "
                    "set's 3D points, else --bbox).")
 @bbox_option("World bounding box of the scene (min and max corner); gives each view's depth range.")
-@click.option("--planes", type=click.IntRange(2, 65535), default=128, show_default=True,
-              help="Number of sweep planes.")
+@click.option("--planes", type=click.IntRange(2, 65535), default=None,
+              help="Number of sweep planes (default: planes 0.5 px apart in the widest source view, 16-256).")
 @click.option("--spacing", type=click.Choice(list(SPACINGS)), default="inverse", show_default=True,
               help="Planes uniform in inverse depth (= in disparity) or in depth.")
-@click.option("--cost", type=click.Choice(list(SWEEP_COSTS), case_sensitive=False), default="zncc", show_default=True,
+@click.option("--cost", type=click.Choice(list(SWEEP_COSTS), case_sensitive=False), default=None,
               help="Photo-consistency: zncc (1 - ZNCC), sad (mean absolute difference), ad (single pixel), "
-                   "ssd (mean squared difference), census (Hamming distance).")
-@click.option("--window", type=int, default=5, show_default=True, help="Odd window size in pixels.")
-@click.option("--aggregate", type=click.Choice(list(SWEEP_AGGREGATES), case_sensitive=False), default="sum",
-              show_default=True,
+                   "ssd (mean squared difference), census (Hamming distance). Default: the preset's (zncc).")
+@click.option("--window", type=int, default=None, help="Odd window size in pixels (default: the preset's, 5).")
+@click.option("--aggregate", type=click.Choice(list(SWEEP_AGGREGATES), case_sensitive=False), default=None,
               help="Combination over source views: sum (mean of the views that see a point; Okutomi-Kanade) or "
-                   "best-k (mean of the best half; occlusion-robust, Kang-Szeliski-Chai).")
+                   "best-k (mean of the best half; occlusion-robust, Kang-Szeliski-Chai). Default: best-k.")
 @click.option("--k", "kbest", type=click.IntRange(1, 255), default=None,
               help="Views kept by best-k (default: half of the sources, rounded up).")
 @click.option("--min-views", type=click.IntRange(1, 255), default=1, show_default=True,
               help="Hypotheses seen by fewer source views get the maximum cost.")
 @click.option("--normal", "normals", multiple=True, nargs=3, type=float, metavar="NX NY NZ",
               help="Also sweep planes with this normal (reference camera frame); repeatable.")
-@click.option("--optimizer", type=click.Choice(list(SWEEP_OPTIMIZERS), case_sensitive=False), default="wta",
-              show_default=True, help="Winner-take-all, or semi-global matching over the plane labels.")
+@click.option("--optimizer", type=click.Choice(list(SWEEP_OPTIMIZERS), case_sensitive=False), default=None,
+              help="wta (winner-take-all), sgm (semi-global matching over the plane labels; the presets'), tv "
+                   "(DTAM's Huber-TV energy, Newcombe et al. 2011).")
+@click.option("--median", type=click.Choice(["0", "3", "5"]), default=None,
+              help="Median filter of the inverse depth (0 = off; default: the preset's, 3).")
+@click.option("--weighted-median/--no-weighted-median", default=None,
+              help="Weighted median of the inverse depth guided by the reference image (default: the preset's, on).")
 @click.option("--min-confidence", type=click.FloatRange(0, 1), default=0.0, show_default=True,
               help="Invalidate pixels whose peak-ratio confidence (c2 - c1) / c2 is lower.")
-@click.option("--min-texture", type=click.FloatRange(0), default=0.0, show_default=True,
-              help="Invalidate pixels whose reference window has an intensity standard deviation below this "
-                   "(grey levels; e.g. 2 for a black background).")
+@click.option("--min-texture", type=click.FloatRange(0), default=None,
+              help="Invalidate large flat regions of the reference: windows whose intensity standard deviation "
+                   "is below this (grey levels) in connected regions of >= 1 % of the image, e.g. a black "
+                   "background (default: the preset's, 1; 0 = off).")
 @click.option("--scale", type=click.FloatRange(0.05, 4.0), default=1.0, show_default=True,
               help="Resize images and cameras by this factor first (0.5 = half size, 4x faster).")
 @click.option("--ply", type=click.Path(dir_okay=False), default=None,
@@ -109,9 +116,9 @@ def _inverse(depth):
 @overwrite_option
 @quiet_option
 @handle_errors
-def sweep(cameras, images, refs, sources, num_sources, output, depth_range, bbox, planes, spacing, cost, window,
-          aggregate, kbest, min_views, normals, optimizer, min_confidence, min_texture, scale, ply, preview,
-          confidence, all_views, overwrite, quiet):
+def sweep(cameras, images, refs, sources, num_sources, preset, output, depth_range, bbox, planes, spacing, cost,
+          window, aggregate, kbest, min_views, normals, optimizer, median, weighted_median, min_confidence,
+          min_texture, scale, ply, preview, confidence, all_views, overwrite, quiet):
     """Depth map of a reference view from posed images by plane sweeping.
 
     Planes are swept through the reference camera's frustum; every source image is warped onto each plane
@@ -123,11 +130,12 @@ def sweep(cameras, images, refs, sources, num_sources, output, depth_range, bbox
     from stereo.errors import InputError
 
     src_names = _split_names(sources)
-    kw = dict(depth_range=tuple(depth_range) if depth_range else None,
+    kw = dict(preset=preset, depth_range=tuple(depth_range) if depth_range else None,
               bbox=bbox, planes=planes, spacing=spacing,
-              cost=cost.lower(), window=window, aggregate=aggregate.lower(), k=kbest, min_views=min_views,
-              normals=[tuple(n) for n in normals] or None, optimizer=optimizer.lower(),
-              min_confidence=min_confidence, min_texture=min_texture, scale=scale)
+              cost=cost.lower() if cost else None, window=window, aggregate=aggregate.lower() if aggregate else None,
+              k=kbest, min_views=min_views, normals=[tuple(n) for n in normals] or None,
+              optimizer=optimizer.lower() if optimizer else None, median=None if median is None else int(median),
+              weighted_median=weighted_median, min_confidence=min_confidence, min_texture=min_texture, scale=scale)
     from stereo.io.cameras import read_cameras
 
     cams = read_cameras(cameras)
@@ -155,11 +163,17 @@ def sweep(cameras, images, refs, sources, num_sources, output, depth_range, bbox
     import numpy as np
 
     ok = np.isfinite(res.depth)
-    info(f"{ref}: {res.depth.shape[1]}x{res.depth.shape[0]}, {planes} planes "
-         f"{res.depths[0]:.4g}..{res.depths[-1]:.4g}, sources {', '.join(res.sources)}; "
+    info(f"{ref}: {res.depth.shape[1]}x{res.depth.shape[0]}, {res.options['planes']} planes "
+         f"{res.depths[0]:.4g}..{res.depths[-1]:.4g}, sources {_source_list(res)}; "
          f"{100 * ok.mean():.1f} % valid; {res.timings['total']:.1f} s", quiet)
     if not ok.any():
         raise InputError("no valid depth: check the depth range and the source views")
+
+
+def _source_list(res) -> str:
+    """The chosen source views with their triangulation angles, e.g. ``v2.png (7.6 deg), v4.png (7.7 deg)``."""
+    ang = res.options.get("source_angles") or {}
+    return ", ".join(f"{s} ({ang[s]:.1f} deg)" if s in ang else s for s in res.sources)
 
 
 def _write_one(res, output, ply, preview, confidence, overwrite):
@@ -234,7 +248,7 @@ def _sweep_all(cams, img_dir, refs, out_dir: Path, kw, num_sources, ply, preview
         written[res.name] = Camera(c.K, c.R, c.t, c.width, c.height, c.name,
                                    dict(c.extra, depth_range=(float(res.depths[0]), float(res.depths[-1]))))
         # one line per view when there is no progress bar (stderr not a terminal)
-        info(f"{res.name}: sources {', '.join(res.sources)}; {100 * np.isfinite(res.depth).mean():.1f} % valid",
+        info(f"{res.name}: sources {_source_list(res)}; {100 * np.isfinite(res.depth).mean():.1f} % valid",
              quiet or sys.stderr.isatty())
 
     with progress_bar(quiet, "sweeping views") as bar:

@@ -699,7 +699,9 @@ def _sweep_view(cams, views, ref, *, t0, preset, sources, num_sources, depth_ran
         labels = np.where(ok, labels, -1).astype(np.int32)
         conf = np.where(ok, conf, 0.0).astype(np.float32)
     t4 = time.perf_counter()
-    options = dict(preset=preset, sources=list(src), depth_range=(float(near), float(far)), planes=planes,
+    angles = {sc.name: round(sc.angle, 2) for sc in source_scores(cams, ref, depth_range=(near, far)) if sc.name in src}
+    options = dict(preset=preset, sources=list(src), source_angles=angles, depth_range=(float(near), float(far)),
+                   planes=planes,
                    plane_step=step,
                    spacing=spacing, cost=cost.lower(), window=int(window), aggregate=aggregate, k=k,
                    min_views=min_views, normals=None if not normals else [tuple(map(float, n)) for n in normals],
