@@ -111,6 +111,9 @@ def _inverse(depth):
 @click.option("--confidence", type=click.Path(), default=None,
               help="Also write the confidence map in [0, 1] (.pfm/.npy, or 16-bit .png scaled by 65535); with "
                    "--all a folder of <view>.pfm.")
+@click.option("--geometric", is_flag=True, default=False,
+              help="With --all: a second pass keeping only the pixels that a source view's depth map confirms "
+                   "(forward-backward reprojection <= 1 px, depth within 1 %; COLMAP's geom_consistency test).")
 @click.option("--all", "all_views", is_flag=True, default=False,
               help="Compute a depth map for every view (or every --ref) into the folder -o, plus cameras.json.")
 @overwrite_option
@@ -118,7 +121,7 @@ def _inverse(depth):
 @handle_errors
 def sweep(cameras, images, refs, sources, num_sources, preset, output, depth_range, bbox, planes, spacing, cost,
           window, aggregate, kbest, min_views, normals, optimizer, median, weighted_median, min_confidence,
-          min_texture, scale, ply, preview, confidence, all_views, overwrite, quiet):
+          min_texture, scale, ply, preview, confidence, geometric, all_views, overwrite, quiet):
     """Depth map of a reference view from posed images by plane sweeping.
 
     Planes are swept through the reference camera's frustum; every source image is warped onto each plane
@@ -143,9 +146,11 @@ def sweep(cameras, images, refs, sources, num_sources, preset, output, depth_ran
     if all_views:
         if src_names:
             raise click.UsageError("--sources cannot be used with --all (each view picks its own sources)")
-        _sweep_all(cams, img_dir, list(refs) or None, Path(output), kw, num_sources, ply, preview, confidence,
-                   overwrite, quiet)
+        _sweep_all(cams, img_dir, list(refs) or None, Path(output), dict(kw, geometric=geometric), num_sources, ply,
+                   preview, confidence, overwrite, quiet)
         return
+    if geometric:
+        raise click.UsageError("--geometric checks the views against each other: it needs --all")
     if len(refs) != 1:
         raise click.UsageError("give exactly one --ref NAME (or --all)")
     ref = refs[0]

@@ -24,10 +24,11 @@ from ..errors import FormatError, InputError
 from ..geometry.camera import Camera
 
 __all__ = ["sweep", "sweep_all", "SweepResult", "SWEEP_OPTIMIZERS", "PRESETS", "select_sources", "source_scores",
-           "SourceScore", "resolve_depth_range", "load_views", "bbox_depth_range", "texture_gate", "MAX_AUTO_SOURCES"]
+           "SourceScore", "resolve_depth_range", "load_views", "bbox_depth_range", "texture_gate", "MAX_AUTO_SOURCES",
+           "geometric_filter"]
 
 #: optimiser name -> itself (the one table of the choices; the CLI's --optimizer)
-SWEEP_OPTIMIZERS = {"wta": "wta", "sgm": "sgm", "tv": "tv"}
+SWEEP_OPTIMIZERS = {"wta": "wta", "sgm": "sgm", "tv": "tv", "patchmatch": "patchmatch"}
 
 #: Named presets of :func:`sweep` (every key is a keyword of it and can be overridden there); the figures
 #: of each on Tsukuba's five views are printed by ``bench/bench_mvs.py`` (docs/sweep.md).
@@ -66,7 +67,8 @@ class SweepResult:
     peak ratio in [0, 1] (:func:`stereo.optimize.wta_confidence`; 0 where invalid). ``depths``: the
     plane depths swept. ``camera``: the reference camera. ``labels``: int32 winning plane per pixel
     (-1 = invalid). ``options``: the settings used (depth range, sources, penalties resolved). ``timings``:
-    seconds per stage (``load``, ``volume``, ``optimize``, ``refine``) and ``total``.
+    seconds per stage (``load``, ``volume``, ``optimize``, ``refine``) and ``total``. ``normals``: float32
+    ``(H, W, 3)`` camera-frame normals (PatchMatch only, else None).
     """
 
     depth: np.ndarray
@@ -79,6 +81,7 @@ class SweepResult:
     image: np.ndarray | None = field(default=None, repr=False)
     options: dict = field(default_factory=dict)
     timings: dict[str, float] = field(default_factory=dict)
+    normals: np.ndarray | None = field(default=None, repr=False)
 
     def points(self) -> tuple[np.ndarray, np.ndarray | None]:
         """World points ``(N, 3)`` of the valid pixels and their colours ``(N, 3)`` uint8 (or None)."""
@@ -626,6 +629,9 @@ def _sweep_view(cams, views, ref, *, t0, preset, sources, num_sources, depth_ran
                 raise InputError(f"source view {s!r} is the reference view")
         if len(set(src)) != len(src):
             raise InputError(f"sources must be distinct, got {src}")
+    if opt == "patchmatch":
+        return _patchmatch_view(cams, views, ref, src, near, far, t0=t0, opts=opts, preset=preset,
+                                min_tex=min_tex, med=med, progress=progress)
     step = None
     if planes is None:
         step = check_float(opts["plane_step"], "plane_step", minimum=0.0, strict_min=True)
@@ -681,20 +687,7 @@ def _sweep_view(cams, views, ref, *, t0, preset, sources, num_sources, depth_ran
         del agg, vol
         frac[bad] = np.nan
         depth = _labels_to_depth(frac, depths)
-        if med > 1 or opts["weighted_median"]:
-            from .. import refine
-
-            with np.errstate(divide="ignore", invalid="ignore"):
-                inv = (1.0 / depth).astype(np.float32)
-            if med > 1:
-                inv = refine.median_filter(inv, size=med)
-            if opts["weighted_median"]:
-                inv = refine.weighted_median(inv, ref_img)
-            if gate is not None:
-                inv[gate] = np.nan
-            with np.errstate(divide="ignore", invalid="ignore"):
-                depth = (1.0 / inv).astype(np.float32)
-            depth[~(depth > 0)] = np.nan
+        depth = _postfilter(depth, ref_img, gate, med, bool(opts["weighted_median"]))
         ok = np.isfinite(depth)
         labels = np.where(ok, labels, -1).astype(np.int32)
         conf = np.where(ok, conf, 0.0).astype(np.float32)
@@ -716,9 +709,63 @@ def _sweep_view(cams, views, ref, *, t0, preset, sources, num_sources, depth_ran
                                 "total": t4 - t0})
 
 
+def _postfilter(depth, ref_img, gate, med, weighted):
+    """Median / weighted median of the inverse depth (NaN = invalid), the gated pixels kept invalid."""
+    if med > 1 or weighted:
+        from .. import refine
+
+        with np.errstate(divide="ignore", invalid="ignore"):
+            inv = (1.0 / depth).astype(np.float32)
+        if med > 1:
+            inv = refine.median_filter(inv, size=med)
+        if weighted:
+            inv = refine.weighted_median(inv, ref_img)
+        if gate is not None:
+            inv[gate] = np.nan
+        with np.errstate(divide="ignore", invalid="ignore"):
+            depth = (1.0 / inv).astype(np.float32)
+        depth[~(depth > 0)] = np.nan
+    return depth
+
+
+def _patchmatch_view(cams, views, ref, src, near, far, *, t0, opts, preset, min_tex, med, progress) -> SweepResult:
+    """One view by the posed-views front end of the plane engine (:func:`stereo.planes.patchmatch_views`)."""
+    from ..planes.views import patchmatch_views
+
+    rcam = cams[ref]
+    ref_img = views.get(ref)
+    src_imgs = [views.get(s) for s in src]
+    t1 = time.perf_counter()
+    with trusted():
+        pm = patchmatch_views(ref_img, src_imgs, rcam, [cams[s] for s in src], depth_range=(near, far),
+                              progress=progress)
+    t2 = time.perf_counter()
+    depth = pm.depth.copy()
+    bad = ~(pm.costs < np.float32(pm.worst))  # no source view sees the window
+    gate = None
+    if min_tex > 0:
+        gate = texture_gate(as_gray(ref_img), int(opts["window"]), min_tex)
+        bad |= gate
+    depth[bad] = np.nan
+    depth = _postfilter(depth, ref_img, gate, med, bool(opts["weighted_median"]))
+    ok = np.isfinite(depth)
+    conf = np.where(ok, np.clip(1.0 - pm.costs / np.float32(pm.worst), 0.0, 1.0), 0.0).astype(np.float32)
+    t3 = time.perf_counter()
+    angles = {sc.name: round(sc.angle, 2) for sc in source_scores(cams, ref, depth_range=(near, far)) if sc.name in src}
+    options = dict(preset=preset, sources=list(src), source_angles=angles, depth_range=(float(near), float(far)),
+                   optimizer="patchmatch", patchmatch=pm.options, min_texture=min_tex, median=med,
+                   weighted_median=bool(opts["weighted_median"]))
+    return SweepResult(depth=depth, confidence=conf, depths=np.array([near, far]), camera=rcam, name=ref,
+                       sources=list(src), labels=np.where(ok, 0, -1).astype(np.int32), image=ref_img,
+                       options=options, normals=pm.normals,
+                       timings={"load": t1 - t0, "volume": 0.0, "optimize": t2 - t1, "refine": t3 - t2,
+                                "total": t3 - t0})
+
+
 def sweep_all(images, cameras, *, refs: Sequence[str] | None = None,
               on_result: Callable[[SweepResult], None] | None = None, keep: bool = True,
-              progress: Callable[[int, int, str], None] | None = None, **kwargs) -> dict[str, SweepResult]:
+              geometric: bool = False, progress: Callable[[int, int, str], None] | None = None,
+              **kwargs) -> dict[str, SweepResult]:
     """:func:`sweep` of every view (or of ``refs``), each against its own nearest sources.
 
     Parameters
@@ -732,6 +779,11 @@ def sweep_all(images, cameras, *, refs: Sequence[str] | None = None,
     keep : bool
         Keep the results in the returned dict; False hands them only to ``on_result`` (memory stays that
         of one view).
+    geometric : bool
+        A second pass of geometric consistency: once every view has its depth map, each view keeps only
+        the pixels that at least one of its source views' depth maps confirms (:func:`geometric_filter`;
+        the forward-backward test of COLMAP's ``geom_consistency``, applied as a filter). The results are
+        then handed to ``on_result`` after all views are computed (memory: every depth map).
     progress : callable, optional
         ``progress(done, total, label)``: views finished so far of all, label = the view being computed.
     **kwargs
@@ -763,13 +815,85 @@ def sweep_all(images, cameras, *, refs: Sequence[str] | None = None,
         res = _sweep_view(cams, views, r, t0=time.perf_counter(), **settings)
         res.options["scale"] = float(scale)
         views.drop(set())
-        if keep:
+        if keep or geometric:
             out[r] = res
-        if on_result is not None:
+        if on_result is not None and not geometric:
             on_result(res)
+    if geometric:
+        t0 = time.perf_counter()
+        masks = {r: geometric_filter(out, r) for r in out}
+        for r, res in out.items():
+            keep_px = masks[r]
+            res.depth = np.where(keep_px, res.depth, np.float32(np.nan)).astype(np.float32)
+            res.labels = np.where(keep_px, res.labels, -1).astype(np.int32)
+            res.confidence = np.where(keep_px, res.confidence, 0.0).astype(np.float32)
+            res.options["geometric"] = True
+            res.timings["geometric"] = (time.perf_counter() - t0) / max(1, len(out))
+            if on_result is not None:
+                on_result(res)
+        if not keep:
+            out = {}
     if progress is not None:
         progress(len(names), len(names), "done")
     return out
+
+
+def geometric_filter(results: Mapping[str, SweepResult], name: str, *, max_reproj_error: float = 1.0,
+                     max_depth_error: float = 0.01, min_agree: int = 1) -> np.ndarray:
+    """Pixels of view ``name`` whose depth the depth maps of its source views confirm.
+
+    For each valid pixel ``p`` (depth ``z``, world point ``X``) and each source ``s`` of ``name`` that has a
+    result: the pixel ``q`` of ``s`` nearest the projection of ``X``; ``q`` back-projected with the depth of
+    ``s`` must land within ``max_reproj_error`` pixels of ``p`` in view ``name`` and within
+    ``max_depth_error`` (relative) of ``z`` (the forward-backward test of COLMAP's geometric consistency,
+    Schönberger et al. 2016).
+
+    Parameters
+    ----------
+    results
+        Mapping view name -> :class:`SweepResult` (same scale).
+    name
+        The view to filter.
+    max_reproj_error, max_depth_error, min_agree
+        Pixels, relative depth, and the number of source views that must agree.
+
+    Returns
+    -------
+    bool ``(H, W)``: True = confirmed (invalid pixels are False).
+    """
+    res = results[name]
+    cam = res.camera
+    d = res.depth
+    H, W = d.shape
+    valid = np.isfinite(d)
+    X = cam.backproject(np.where(valid, d, 1.0)).reshape(-1, 3)
+    vv, uu = np.indices((H, W))
+    agree = np.zeros(H * W, np.int32)
+    for s in res.sources:
+        if s not in results or s == name:
+            continue
+        o = results[s]
+        oc = o.camera
+        uv, z = oc.project(X)
+        with np.errstate(invalid="ignore"):
+            ok = valid.ravel() & (z > 0) & np.isfinite(uv).all(axis=1)
+        qu = np.rint(np.where(ok, uv[:, 0], -1)).astype(np.int64)
+        qv = np.rint(np.where(ok, uv[:, 1], -1)).astype(np.int64)
+        ok &= (qu >= 0) & (qu < oc.width) & (qv >= 0) & (qv < oc.height)
+        zq = np.full(H * W, np.nan)
+        zq[ok] = o.depth[qv[ok], qu[ok]]
+        ok &= np.isfinite(zq)
+        if not ok.any():
+            continue
+        idx = np.nonzero(ok)[0]
+        rays = np.stack([qu[idx], qv[idx], np.ones(len(idx))], 1) @ np.linalg.inv(oc.K).T
+        Y = ((rays * zq[idx, None]) - oc.t) @ oc.R
+        back, zb = cam.project(Y)
+        err = np.hypot(back[:, 0] - uu.ravel()[idx], back[:, 1] - vv.ravel()[idx])
+        zr = d.ravel()[idx]
+        good = (zb > 0) & (err <= max_reproj_error) & (np.abs(zb - zr) <= max_depth_error * zr)
+        agree[idx[good]] += 1
+    return (agree >= int(min_agree)).reshape(H, W) & valid
 
 
 #: the keywords of one view's sweep (sweep's keyword-only parameters but scale) with their defaults

@@ -27,7 +27,8 @@ Entry points (:mod:`stereo.planes.engine`; every front end drives the same kerne
   :func:`fill_from_planes` (Bleyer et al.'s fill by the lower of the two nearest valid planes on the row).
 
 Front ends: :func:`patchmatch_pair` (:mod:`stereo.planes.pair`, rectified pairs; used by
-``stereo.match(..., optimizer="patchmatch")``). Kernels live in ``_engine_nb.py``; importing this package
+``stereo.match(..., optimizer="patchmatch")``) and :func:`patchmatch_views` (:mod:`stereo.planes.views`,
+posed views, per-pixel best-k view selection; used by ``stereo.sweep(..., optimizer="patchmatch")``). Kernels live in ``_engine_nb.py``; importing this package
 imports no numba.
 """
 
@@ -52,6 +53,9 @@ _API = {
     "PairPlanes": "pair",
     "check_iterations": "pair",
     "check_seed": "pair",
+    "patchmatch_views": "views",
+    "ViewPlanes": "views",
+    "MVS_SETTINGS": "views",
 }
 
 __all__ = sorted(_API)
