@@ -26,6 +26,15 @@ from ._common import bbox_option, handle_errors, info, overwrite_option, quiet_o
                    "use --channel chroma --threshold 25 for the Middlebury temple on its grey cloth).")
 @click.option("--min-luma", type=click.FloatRange(0, 255), default=0.0, show_default=True,
               help="Also require this grey level.")
+@click.option("--close", "close_px", type=click.IntRange(0, 256), default=2, show_default=True, metavar="PX",
+              help="Morphological closing of the silhouettes with a disc of radius PX (joins cracks and shadow "
+                   "lines up to 2 PX wide; 0 = off).")
+@click.option("--fill-holes/--no-fill-holes", default=True, show_default=True,
+              help="Fill holes enclosed by each silhouette up to 5 % of its area (shadows cut out of a dark "
+                   "object); larger see-through gaps are kept.")
+@click.option("--max-holes", type=click.FloatRange(0, 1), default=0.005, show_default=True,
+              help="Silhouette check: fail (exit 1, nothing written) when a silhouette still has more than this "
+                   "fraction of its area in small enclosed holes (1 = no check).")
 @click.option("--resolution", type=click.IntRange(4, 2048), default=128, show_default=True,
               help="Voxels along the longest side of the box (refined coarse to fine).")
 @bbox_option("Box to carve (min and max corner, world units; default: found from the cameras and silhouettes).")
@@ -36,7 +45,8 @@ from ._common import bbox_option, handle_errors, info, overwrite_option, quiet_o
 @overwrite_option
 @quiet_option
 @handle_errors
-def hull(cameras, images, output, masks, threshold, channel, min_luma, resolution, bbox, carve, carve_threshold,
+def hull(cameras, images, output, masks, threshold, channel, min_luma, close_px, fill_holes, max_holes, resolution,
+         bbox, carve, carve_threshold,
          overwrite, quiet):
     """Visual hull of posed silhouettes, meshed with marching cubes.
 
@@ -68,6 +78,7 @@ def hull(cameras, images, output, masks, threshold, channel, min_luma, resolutio
             sil.append(read_image(p, gray=True) > 0)
     else:
         sil = silhouettes_from_threshold(imgs, threshold, channel=channel, min_luma=min_luma)
+    sil = _checked_silhouettes(names, sil, close_px, fill_holes, max_holes, quiet)
     cam_list = [cams[n] for n in names]
     res = visual_hull(cam_list, sil, resolution=resolution, bbox=bbox)
     mesh = res.mesh
@@ -84,3 +95,24 @@ def hull(cameras, images, output, masks, threshold, channel, min_luma, resolutio
              f"({cr.volume() / max(res.volume(), 1e-30):.1%} of the hull's volume left)", quiet)
         mesh = cr.mesh
     mesh.write(output, overwrite=overwrite)
+
+
+def _checked_silhouettes(names, sil, close_px, fill_holes, max_holes, quiet):
+    """Closing and hole filling of the silhouettes, then the silhouette check (a one-line error when it fails)."""
+    import numpy as np
+
+    from stereo.errors import InputError
+    from stereo.fusion.hull import hole_fraction, refine_silhouettes
+
+    before = np.array([hole_fraction(m) for m in sil])
+    sil = refine_silhouettes(sil, close=close_px, fill_holes=fill_holes)
+    after = np.array([hole_fraction(m) for m in sil])
+    worst = int(np.argmax(after))
+    info(f"silhouettes: closing {close_px} px, holes {'filled' if fill_holes else 'kept'}; small enclosed holes "
+         f"before {100 * before.mean():.2f} % mean / {100 * before.max():.2f} % max, after "
+         f"{100 * after.mean():.2f} % / {100 * after[worst]:.2f} % ({names[worst]})", quiet)
+    if after[worst] > max_holes:
+        raise InputError(f"silhouette check failed: {names[worst]!r} has {100 * after[worst]:.2f} % of its area in "
+                         f"small enclosed holes (more than --max-holes {max_holes:g}): shadows cut out by the "
+                         f"threshold? use --fill-holes, a larger --close or another --threshold/--channel")
+    return sil

@@ -133,6 +133,91 @@ def silhouettes_from_threshold(images: Sequence[np.ndarray], threshold: float = 
     return out
 
 
+#: enclosed holes up to this fraction of a silhouette's area are filled by ``fill_holes`` (shadows and
+#: specular cut-outs inside the object); larger ones are kept (see-through gaps, e.g. between the columns of
+#: the Middlebury temple: about 10 % of its silhouette each)
+HOLE_FILL_FRACTION = 0.05
+
+
+def _enclosed_holes(mask: np.ndarray):
+    """Labels and areas of the background components of ``mask`` that do not touch the image border."""
+    import cv2
+
+    n, lab, stats, _ = cv2.connectedComponentsWithStats((~mask).astype(np.uint8), connectivity=4)
+    border = np.zeros(n, bool)
+    border[np.unique(np.concatenate([lab[0], lab[-1], lab[:, 0], lab[:, -1]]))] = True
+    border[0] = True  # label 0 is the object itself
+    return lab, stats[:, cv2.CC_STAT_AREA], border
+
+
+def hole_fraction(mask: np.ndarray, *, max_fraction: float = HOLE_FILL_FRACTION) -> float:
+    """Share of a silhouette's area in enclosed holes of at most ``max_fraction`` of that area each.
+
+    Holes enclosed by the object are what a luma threshold cuts out of a dark object (its shadows); a clean
+    silhouette of a solid object has none (large see-through gaps are not counted). Used as the silhouette
+    quality check of ``stereo hull``.
+
+    Parameters
+    ----------
+    mask
+        Boolean ``(H, W)`` silhouette.
+    max_fraction
+        Largest hole (fraction of the silhouette's area) counted.
+
+    Returns
+    -------
+    float in [0, 1]: summed area of those holes over the silhouette's area (0 for an empty silhouette).
+    """
+    m = np.asarray(mask, bool)
+    area = int(m.sum())
+    if area == 0:
+        return 0.0
+    _, areas, border = _enclosed_holes(m)
+    small = ~border & (areas <= max_fraction * area)
+    return float(areas[small].sum()) / area
+
+
+def refine_silhouettes(masks: Sequence[np.ndarray], *, close: int = 0, fill_holes: bool = False,
+                       max_fraction: float = HOLE_FILL_FRACTION) -> list[np.ndarray]:
+    """Morphological closing and hole filling of silhouettes.
+
+    Parameters
+    ----------
+    masks
+        Boolean ``(H, W)`` silhouettes.
+    close
+        Radius in pixels of the closing (dilation then erosion with a disc of diameter ``2 close + 1``):
+        joins the object across cracks and thin shadow lines up to ``2 close`` pixels wide; 0 = off.
+    fill_holes
+        Fill the enclosed holes of at most ``max_fraction`` of the silhouette's area.
+    max_fraction
+        See ``fill_holes``.
+
+    Returns
+    -------
+    list of boolean ``(H, W)`` silhouettes.
+    """
+    import cv2
+
+    close = check_int(close, "close", minimum=0, maximum=256)
+    max_fraction = check_float(max_fraction, "max_fraction", minimum=0.0, maximum=1.0)
+    out = []
+    for m in masks:
+        m = np.asarray(m, bool)
+        if close > 0:
+            k = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * close + 1, 2 * close + 1))
+            pad = close + 1  # closing near the border: pad with background so the border does not grow
+            u8 = np.pad(m.astype(np.uint8), pad)
+            u8 = cv2.morphologyEx(u8, cv2.MORPH_CLOSE, k)
+            m = u8[pad:-pad, pad:-pad].astype(bool)
+        if fill_holes and m.any():
+            lab, areas, border = _enclosed_holes(m)
+            small = ~border & (areas <= max_fraction * m.sum())
+            m = m | small[lab]
+        out.append(m)
+    return out
+
+
 def _distance_maps(masks: list[np.ndarray]):
     import cv2
 
@@ -297,4 +382,5 @@ def silhouette_iou(mesh: Mesh, cameras: Sequence[Camera], silhouettes: Sequence[
 
 
 __all__ = ["visual_hull", "HullResult", "silhouettes_from_threshold", "project_mesh_mask", "silhouette_iou",
+           "refine_silhouettes", "hole_fraction", "HOLE_FILL_FRACTION",
            "hull_mesh"]
