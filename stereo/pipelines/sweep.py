@@ -36,14 +36,18 @@ SWEEP_OPTIMIZERS = {"wta": "wta", "sgm": "sgm", "tv": "tv", "patchmatch": "patch
 #: ``fast``     ZNCC 5x5, best-k over the sources, 4-path SGM, planes 1 px apart in the widest source.
 #: ``default``  ZNCC 5x5, best-k, 8-path SGM, planes 0.5 px apart, 3x3 median and a weighted median of the
 #:              inverse depth guided by the reference image.
-#: ``quality``  ``default`` with planes 0.25 px apart.
+#: ``quality``  ``default`` with the census cost: finer sub-pixel depth (rendered five-view scene, 160 x 120:
+#:              2.05 % of the pixels off by more than 0.5 px against 2.81 % with ZNCC) at a small loss on
+#:              Tsukuba's bad-1 (3.50 against 3.00). Planes 0.25 px apart were worse on both (SGM's penalties
+#:              then act on quarter-pixel steps: Tsukuba 4.20), and so were 16 paths (3.72) and 7 x 7
+#:              windows (3.90).
 #: All three gate large flat regions of the reference (``min_texture``, :data:`TEXTURE_GATE_AREA`).
 PRESETS = {
     "fast": dict(cost="zncc", window=5, aggregate="best-k", optimizer="sgm", paths=4, plane_step=1.0,
                  min_texture=1.0, median=0, weighted_median=False, tv_lambda=0.2),
     "default": dict(cost="zncc", window=5, aggregate="best-k", optimizer="sgm", paths=8, plane_step=0.5,
                     min_texture=1.0, median=3, weighted_median=True, tv_lambda=0.2),
-    "quality": dict(cost="zncc", window=5, aggregate="best-k", optimizer="sgm", paths=8, plane_step=0.25,
+    "quality": dict(cost="census", window=5, aggregate="best-k", optimizer="sgm", paths=8, plane_step=0.5,
                     min_texture=1.0, median=3, weighted_median=True, tv_lambda=0.2),
 }
 #: planes chosen automatically: at least / at most

@@ -1,0 +1,248 @@
+"""Multi-view stereo: the sweep's old and new defaults, the DTAM and PatchMatch roads and two-view matching.
+
+Prints, in one run on this machine, side by side:
+
+1. ``tsukuba``: Tsukuba's five views (scene1.row3.col1..5 as posed cameras on a line, col3 the reference),
+   bad-1 nonocc (%) of the col3 -> col4 disparity f B / z (invalid pixels count as bad): the old defaults
+   (zncc, sum, WTA, 128 planes), the presets ``fast`` / ``default`` / ``quality``, ``--optimizer tv``,
+   ``--optimizer patchmatch``, the default command with col4 alone, and two-view ``stereo.match`` on
+   col3/col4 (``--preset quality``, with and without filling).
+2. ``7scenes``: 7-Scenes colour frames with their poses (frame 50, sources 40, 45, 55, 60), the colour
+   camera taken as 525 px (Kinect v1 colour; the published 585 px is the depth camera's): AbsRel and % of
+   pixels within 5 cm of the sensor depth (over pixels valid in both), and the share of valid pixels.
+3. ``temple``: templeSparseRing / templeRing: ``sweep_all`` with the defaults, then point fusion
+   (:func:`stereo.pipelines.fuse.fuse_points`, COLMAP defaults); the visual hull of the chroma-thresholded
+   silhouettes (closing 2 px, holes filled); the share of fused points inside the hull (1 mm tolerance)
+   and the share of the hull's surface voxels that some camera sees (outward normal facing it, inside its
+   image) that have a fused point within 1 mm.
+4. ``speed``: seconds per view on templeRing at full size (640 x 480, 5 sources): the default sweep and
+   PatchMatch MVS (3 iterations), and the 47-view total they imply.
+5. ``determinism``: the default sweep, the TV optimiser and PatchMatch MVS on Tsukuba with 1 and 2 numba
+   threads: identical depth maps.
+
+The machine is shared (up to 8 helpers on 2 cores): absolute times are slow and noisy.
+
+Usage: python bench/bench_mvs.py [--data DIR] [--part all|tsukuba|7scenes|temple|speed|determinism]
+       [--temple-scale S] [--temple-sets sparse,ring]
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _common import data_dir  # noqa: E402
+from bench_sweep import tsukuba  # noqa: E402
+
+TEMPLE_BBOX = ((-0.023121, -0.038009, -0.091940), (0.078626, 0.121636, -0.017395))
+OLD_DEFAULTS = dict(cost="zncc", window=5, aggregate="sum", optimizer="wta", planes=128, min_texture=0.0, median=0,
+                    weighted_median=False)
+
+
+def part_tsukuba(root):
+    from stereo.pipelines.match import match
+    from stereo.pipelines.sweep import sweep
+
+    imgs, cams, f, B, gt, nonocc = tsukuba(root)
+    rng = (f * B / 16.0, f * B / 0.5)  # adjacent-view disparity 0.5 ... 16
+
+    def bad1(d):
+        return 100.0 * (~np.isfinite(d) | (np.abs(d - gt) > 1))[nonocc].mean()
+
+    print("\n1. Tsukuba five views, col3 reference: bad-1 nonocc (%) of the adjacent-view disparity")
+    print(f"   {'method':44s} {'views':>5s} {'bad-1':>6s} {'invalid':>7s} {'seconds':>7s}")
+    rows = [("sweep, old defaults (zncc sum wta 128)", None, OLD_DEFAULTS),
+            ("sweep --preset fast", None, dict(preset="fast")),
+            ("sweep (default command)", None, {}),
+            ("sweep --preset quality", None, dict(preset="quality")),
+            ("sweep --optimizer tv", None, dict(optimizer="tv")),
+            ("sweep --optimizer patchmatch", None, dict(optimizer="patchmatch")),
+            ("sweep (default command), col3 + col4 only", ["col4"], {})]
+    for label, src, kw in rows:
+        t0 = time.perf_counter()
+        r = sweep(imgs, cams, "col3", sources=src, depth_range=rng, **kw)
+        d = r.disparity(f, B)
+        print(f"   {label:44s} {1 + len(r.sources):5d} {bad1(d):6.2f} {100 * np.isnan(d)[nonocc].mean():6.2f}% "
+              f"{time.perf_counter() - t0:7.1f}", flush=True)
+    for label, kw in (("match --preset quality (col3/col4)", {}), ("match --preset quality --fill", dict(fill=True))):
+        t0 = time.perf_counter()
+        m = match(imgs["col3"], imgs["col4"], ndisp=16, preset="quality", **kw)
+        d = m.disparity
+        print(f"   {label:44s} {2:5d} {bad1(d):6.2f} {100 * np.isnan(d)[nonocc].mean():6.2f}% "
+              f"{time.perf_counter() - t0:7.1f}", flush=True)
+
+
+def part_7scenes(root):
+    from stereo.geometry.camera import Camera
+    from stereo.io.rgbd import read_7scenes
+    from stereo.pipelines.sweep import sweep
+
+    frames = {fr.name: fr for fr in read_7scenes(root / "7scenes_tsdf_fusion")}
+    names = ["frame-000050", "frame-000040", "frame-000045", "frame-000055", "frame-000060"]
+    cams, imgs = {}, {}
+    for n in names:
+        c = frames[n].camera
+        K = c.K.copy()
+        K[0, 0] = K[1, 1] = 525.0
+        cams[n] = Camera(K, c.R, c.t, c.width, c.height, n)
+        imgs[n] = frames[n].load_color()
+    sensor = frames[names[0]].load_depth()
+    ok_s = np.isfinite(sensor) & (sensor > 0)
+    rng = (float(np.percentile(sensor[ok_s], 1)) * 0.8, float(np.percentile(sensor[ok_s], 99)) * 1.2)
+    print(f"\n2. 7-Scenes frame 50 (colour, 525 px), sources 40/45/55/60, depth range {rng[0]:.2f} ... {rng[1]:.2f} m "
+          f"(sensor 1st-99th percentile widened 20 %)")
+    print(f"   {'method':44s} {'AbsRel':>6s} {'<5cm':>6s} {'valid':>6s} {'seconds':>7s}")
+    rows = [("sweep, old defaults (zncc sum wta 128)", OLD_DEFAULTS),
+            ("sweep census best-k sgm (the issue's figure)", dict(cost="census", aggregate="best-k", optimizer="sgm",
+                                                                  planes=128, min_texture=0.0, median=0,
+                                                                  weighted_median=False)),
+            ("sweep (default command)", {}),
+            ("sweep --optimizer tv", dict(optimizer="tv")),
+            ("sweep --optimizer patchmatch", dict(optimizer="patchmatch"))]
+    for label, kw in rows:
+        t0 = time.perf_counter()
+        r = sweep(imgs, cams, names[0], sources=names[1:], depth_range=rng, **kw)
+        d = r.depth
+        both = ok_s & np.isfinite(d)
+        err = np.abs(d[both] - sensor[both])
+        print(f"   {label:44s} {np.mean(err / sensor[both]):6.3f} {100 * np.mean(err < 0.05):5.1f}% "
+              f"{100 * np.isfinite(d).mean():5.1f}% {time.perf_counter() - t0:7.1f}", flush=True)
+
+
+def _hull(cams, imgs):
+    from stereo.fusion.hull import refine_silhouettes, silhouettes_from_threshold, visual_hull
+
+    sil = refine_silhouettes(silhouettes_from_threshold(imgs, 25.0, channel="chroma"), close=2, fill_holes=True)
+    return visual_hull(cams, sil, resolution=192)
+
+
+def _hull_scores(hres, cams, pts, tol=1e-3):
+    """(share of points inside the hull dilated by tol, share of seen hull surface voxels with a point within tol)."""
+    from scipy import ndimage
+
+    occ = hres.values >= 0
+    h = hres.voxel_size
+    dist_out = ndimage.distance_transform_edt(~occ) * h  # distance to the hull for outside grid points
+    idx = np.rint((pts - hres.origin) / h).astype(np.int64)
+    inb = np.all((idx >= 0) & (idx < np.array(occ.shape)), axis=1)
+    inside = np.zeros(len(pts), bool)
+    ii = idx[inb]
+    inside[inb] = dist_out[ii[:, 0], ii[:, 1], ii[:, 2]] <= tol + 0.5 * h
+    # surface voxels: inside, with an outside 6-neighbour; outward normal from the smoothed occupancy
+    er = ndimage.binary_erosion(occ)
+    surf = np.argwhere(occ & ~er)
+    g = np.stack(np.gradient(ndimage.gaussian_filter(occ.astype(np.float32), 1.0)), -1)
+    nrm = -g[surf[:, 0], surf[:, 1], surf[:, 2]]
+    nrm /= np.maximum(np.linalg.norm(nrm, axis=1, keepdims=True), 1e-9)
+    X = hres.origin + surf * h
+    seen = np.zeros(len(X), bool)
+    for c in cams:
+        uv, z = c.project(X)
+        inimg = (z > 0) & (uv[:, 0] >= 0) & (uv[:, 0] < c.width) & (uv[:, 1] >= 0) & (uv[:, 1] < c.height)
+        facing = np.sum(nrm * (c.center - X), axis=1) > 0
+        seen |= inimg & facing
+    # a point within tol of each seen surface voxel: distance transform of the point occupancy
+    grid = np.ones(occ.shape, bool)
+    grid[ii[:, 0], ii[:, 1], ii[:, 2]] = False
+    dpt = ndimage.distance_transform_edt(grid) * h
+    covered = dpt[surf[:, 0], surf[:, 1], surf[:, 2]] <= tol + 0.5 * h
+    return float(inside.mean()) if len(pts) else 0.0, float(covered[seen].mean()) if seen.any() else 0.0, int(seen.sum())
+
+
+def part_temple(root, scale, sets):
+    from stereo.io.cameras import read_cameras
+    from stereo.io.images import read_image
+    from stereo.pipelines.fuse import fuse_points
+    from stereo.pipelines.sweep import sweep_all
+
+    print(f"\n3. Middlebury temple: sweep --all (defaults, --bbox, scale {scale:g}) then point fusion; visual hull "
+          f"(chroma > 25, closing 2 px, holes filled, 192 voxels)")
+    print(f"   {'set':17s} {'views':>5s} {'points':>8s} {'in hull':>8s} {'covered':>8s} {'seen vox':>8s} "
+          f"{'s/view':>7s} {'fuse s':>6s}")
+    for key, (folder, par) in {"sparse": ("templeSparseRing", "templeSR_par.txt"),
+                               "ring": ("templeRing", "templeR_par.txt")}.items():
+        if key not in sets:
+            continue
+        d = root / "middlebury_mview" / folder
+        cams = read_cameras(d / par)
+        names = list(cams)
+        imgs_full = [read_image(d / n) for n in names]
+        t0 = time.perf_counter()
+        res = sweep_all(d, cams, bbox=TEMPLE_BBOX, scale=scale)
+        t_sweep = (time.perf_counter() - t0) / len(names)
+        t0 = time.perf_counter()
+        cloud = fuse_points([res[n].depth for n in names], [res[n].camera for n in names],
+                            colors=[res[n].image for n in names], bbox=TEMPLE_BBOX)
+        t_fuse = time.perf_counter() - t0
+        hres = _hull([cams[n] for n in names], imgs_full)
+        inside, covered, nseen = _hull_scores(hres, [cams[n] for n in names], cloud.points.astype(np.float64))
+        print(f"   {folder:17s} {len(names):5d} {len(cloud.points):8d} {100 * inside:7.1f}% {100 * covered:7.1f}% "
+              f"{nseen:8d} {t_sweep:7.1f} {t_fuse:6.1f}", flush=True)
+
+
+def part_speed(root):
+    from stereo.io.cameras import read_cameras
+    from stereo.pipelines.sweep import sweep
+
+    d = root / "middlebury_mview" / "templeRing"
+    cams = read_cameras(d / "templeR_par.txt")
+    ref = "templeR0020.png"
+    print("\n4. Speed, templeRing full size (640 x 480), view 20, 5 sources (s per view; 47 views = 47 x)")
+    for label, kw in (("sweep (default command)", {}), ("PatchMatch MVS (3 iterations)", dict(optimizer="patchmatch"))):
+        t0 = time.perf_counter()
+        r = sweep(d, cams, ref, bbox=TEMPLE_BBOX, num_sources=5, **kw)
+        t = time.perf_counter() - t0
+        print(f"   {label:32s} {t:7.1f} s per view -> {47 * t / 60:6.1f} min for 47 views "
+              f"({r.timings.get('optimize', 0):.1f} s optimise, {r.timings.get('volume', 0):.1f} s volume)", flush=True)
+
+
+def part_determinism(root):
+    import numba
+
+    from stereo.pipelines.sweep import sweep
+
+    imgs, cams, f, B, gt, nonocc = tsukuba(root)
+    rng = (f * B / 16.0, f * B / 0.5)
+    print("\n5. Determinism (Tsukuba col3): depth maps with 1 and 2 numba threads")
+    before = numba.get_num_threads()
+    for label, kw in (("sweep default", {}), ("sweep --optimizer tv", dict(optimizer="tv")),
+                      ("sweep --optimizer patchmatch", dict(optimizer="patchmatch"))):
+        out = []
+        for n in (1, min(2, numba.config.NUMBA_NUM_THREADS)):
+            numba.set_num_threads(n)
+            out.append(sweep(imgs, cams, "col3", depth_range=rng, **kw).depth)
+        numba.set_num_threads(before)
+        same = np.array_equal(out[0], out[1], equal_nan=True)
+        print(f"   {label:32s} {'identical' if same else 'DIFFERENT'}", flush=True)
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--data", default=None)
+    ap.add_argument("--part", default="all", choices=["all", "tsukuba", "7scenes", "temple", "speed", "determinism"])
+    ap.add_argument("--temple-scale", type=float, default=1.0)
+    ap.add_argument("--temple-sets", default="sparse,ring")
+    args = ap.parse_args()
+    root = data_dir(args.data)
+    import numba
+
+    print(f"numba threads {numba.get_num_threads()} (machine shared: timings are slow and noisy)")
+    if args.part in ("all", "tsukuba"):
+        part_tsukuba(root)
+    if args.part in ("all", "7scenes"):
+        part_7scenes(root)
+    if args.part in ("all", "temple"):
+        part_temple(root, args.temple_scale, args.temple_sets.split(","))
+    if args.part in ("all", "speed"):
+        part_speed(root)
+    if args.part in ("all", "determinism"):
+        part_determinism(root)
+
+
+if __name__ == "__main__":
+    main()
