@@ -114,3 +114,21 @@ def test_help_lists_options():
     for opt in ("--cameras", "--images", "--ref", "--sources", "--num-sources", "--depth-range", "--planes", "--cost",
                 "--window", "--aggregate", "--optimizer", "--ply", "--preview", "--confidence", "--overwrite", "--all"):
         assert opt in r.output
+
+
+def test_presets_sources_printed_and_geometric(scene_dir, tmp_path):
+    d, s = scene_dir
+    r = _run("--cameras", d / "cameras.json", "--ref", s.ref, "-o", tmp_path / "f.pfm", "--depth-range", 5, 14,
+             "--preset", "fast")
+    assert r.exit_code == 0, r.output
+    assert "sources view0.png (" in r.output and "deg)" in r.output and "view2.png" in r.output
+    r = _run("--cameras", d / "cameras.json", "--ref", s.ref, "-o", tmp_path / "g.pfm", "--depth-range", 5, 14,
+             "--geometric")
+    assert r.exit_code == 2 and "--geometric" in r.output and "needs --all" in r.output
+    r = _run("--cameras", d / "cameras.json", "--all", "-o", tmp_path / "all", "--depth-range", 5, 14,
+             "--preset", "fast", "--geometric")
+    assert r.exit_code == 0, r.output
+    depth, _ = read_pfm(tmp_path / "all" / f"{s.ref}".replace(".png", ".pfm"))
+    assert 0.5 < np.isfinite(depth).mean() <= 1.0
+    r = _run("--cameras", d / "cameras.json", "--ref", s.ref, "-o", tmp_path / "x.pfm", "--preset", "best")
+    assert r.exit_code == 2 and "best" in r.output
