@@ -40,6 +40,8 @@ from _common import data_dir  # noqa: E402
 from bench_sweep import tsukuba  # noqa: E402
 
 TEMPLE_BBOX = ((-0.023121, -0.038009, -0.091940), (0.078626, 0.121636, -0.017395))
+#: the two sets have different world frames (each README gives its own tight box)
+SPARSE_BBOX = ((-0.073568, 0.021728, -0.012445), (0.028855, 0.181892, 0.062736))
 OLD_DEFAULTS = dict(cost="zncc", window=5, aggregate="sum", optimizer="wta", planes=128, min_texture=0.0, median=0,
                     weighted_median=False)
 
@@ -164,8 +166,8 @@ def part_temple(root, scale, sets):
           f"(chroma > 25, closing 2 px, holes filled, 192 voxels)")
     print(f"   {'set':17s} {'views':>5s} {'points':>8s} {'in hull':>8s} {'covered':>8s} {'seen vox':>8s} "
           f"{'s/view':>7s} {'fuse s':>6s}")
-    for key, (folder, par) in {"sparse": ("templeSparseRing", "templeSR_par.txt"),
-                               "ring": ("templeRing", "templeR_par.txt")}.items():
+    for key, (folder, par, bbox) in {"sparse": ("templeSparseRing", "templeSR_par.txt", SPARSE_BBOX),
+                                     "ring": ("templeRing", "templeR_par.txt", TEMPLE_BBOX)}.items():
         if key not in sets:
             continue
         d = root / "middlebury_mview" / folder
@@ -173,11 +175,11 @@ def part_temple(root, scale, sets):
         names = list(cams)
         imgs_full = [read_image(d / n) for n in names]
         t0 = time.perf_counter()
-        res = sweep_all(d, cams, bbox=TEMPLE_BBOX, scale=scale)
+        res = sweep_all(d, cams, bbox=bbox, scale=scale)
         t_sweep = (time.perf_counter() - t0) / len(names)
         t0 = time.perf_counter()
         cloud = fuse_points([res[n].depth for n in names], [res[n].camera for n in names],
-                            colors=[res[n].image for n in names], bbox=TEMPLE_BBOX)
+                            colors=[res[n].image for n in names], bbox=bbox)
         t_fuse = time.perf_counter() - t0
         hres = _hull([cams[n] for n in names], imgs_full)
         inside, covered, nseen = _hull_scores(hres, [cams[n] for n in names], cloud.points.astype(np.float64))

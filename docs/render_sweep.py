@@ -18,7 +18,8 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-BBOX = ((-0.023121, -0.038009, -0.091940), (0.078626, 0.121636, -0.017395))
+BBOXES = {"templeRing": ((-0.023121, -0.038009, -0.091940), (0.078626, 0.121636, -0.017395)),
+          "templeSparseRing": ((-0.073568, 0.021728, -0.012445), (0.028855, 0.181892, 0.062736))}
 
 
 def splat(points, colors, cam, radius=1):
@@ -55,6 +56,7 @@ def main():
     d = ROOT.parent / "shared" / "data" / "middlebury_mview" / args.set
     par = "templeSR_par.txt" if args.set == "templeSparseRing" else "templeR_par.txt"
     cams = read_cameras(d / par)
+    BBOX = BBOXES[args.set]
     res = sweep_all(d, cams, bbox=BBOX, scale=args.scale)
     names = list(res)
     cloud = fuse_points([res[n].depth for n in names], [res[n].camera for n in names],

@@ -14,7 +14,14 @@ import math
 import numba as nb
 import numpy as np
 
-from .._config import PJIT
+from .._config import JIT, PJIT
+
+
+@nb.njit(**JIT)
+def _rotate_back(cam, x0, x1, x2):
+    """``R^T x`` for the camera row ``cam`` (camera-frame direction or offset to world)."""
+    return (cam[5] * x0 + cam[8] * x1 + cam[11] * x2, cam[6] * x0 + cam[9] * x1 + cam[12] * x2,
+            cam[7] * x0 + cam[10] * x1 + cam[13] * x2)
 
 
 @nb.njit(**PJIT)
@@ -48,19 +55,12 @@ def fuse_view(i, depth, sizes, cams, normals, has_normals, colors, has_colors, u
             Xc0 = xc * z
             Xc1 = yc * z
             Xc2 = z
-            Xw0 = ci[5] * (Xc0 - ci[14]) + ci[8] * (Xc1 - ci[15]) + ci[11] * (Xc2 - ci[16])
-            Xw1 = ci[6] * (Xc0 - ci[14]) + ci[9] * (Xc1 - ci[15]) + ci[12] * (Xc2 - ci[16])
-            Xw2 = ci[7] * (Xc0 - ci[14]) + ci[10] * (Xc1 - ci[15]) + ci[13] * (Xc2 - ci[16])
+            Xw0, Xw1, Xw2 = _rotate_back(ci, Xc0 - ci[14], Xc1 - ci[15], Xc2 - ci[16])
             n0 = 0.0
             n1 = 0.0
             n2 = 0.0
             if has_normals:
-                a0 = normals[i, r, c, 0]
-                a1 = normals[i, r, c, 1]
-                a2 = normals[i, r, c, 2]
-                n0 = ci[5] * a0 + ci[8] * a1 + ci[11] * a2
-                n1 = ci[6] * a0 + ci[9] * a1 + ci[12] * a2
-                n2 = ci[7] * a0 + ci[10] * a1 + ci[13] * a2
+                n0, n1, n2 = _rotate_back(ci, normals[i, r, c, 0], normals[i, r, c, 1], normals[i, r, c, 2])
             sx = Xw0
             sy = Xw1
             sz = Xw2
@@ -99,9 +99,7 @@ def fuse_view(i, depth, sizes, cams, normals, has_normals, colors, has_colors, u
                 Q0 = xq * zj - cj[14]
                 Q1 = yq * zj - cj[15]
                 Q2 = zj - cj[16]
-                W0 = cj[5] * Q0 + cj[8] * Q1 + cj[11] * Q2
-                W1 = cj[6] * Q0 + cj[9] * Q1 + cj[12] * Q2
-                W2 = cj[7] * Q0 + cj[10] * Q1 + cj[13] * Q2
+                W0, W1, W2 = _rotate_back(cj, Q0, Q1, Q2)
                 b0 = ci[5] * W0 + ci[6] * W1 + ci[7] * W2 + ci[14]
                 b1 = ci[8] * W0 + ci[9] * W1 + ci[10] * W2 + ci[15]
                 b2 = ci[11] * W0 + ci[12] * W1 + ci[13] * W2 + ci[16]
@@ -115,12 +113,7 @@ def fuse_view(i, depth, sizes, cams, normals, has_normals, colors, has_colors, u
                 m1 = 0.0
                 m2 = 0.0
                 if has_normals:
-                    e0 = normals[j, qv, qu, 0]
-                    e1 = normals[j, qv, qu, 1]
-                    e2 = normals[j, qv, qu, 2]
-                    m0 = cj[5] * e0 + cj[8] * e1 + cj[11] * e2
-                    m1 = cj[6] * e0 + cj[9] * e1 + cj[12] * e2
-                    m2 = cj[7] * e0 + cj[10] * e1 + cj[13] * e2
+                    m0, m1, m2 = _rotate_back(cj, normals[j, qv, qu, 0], normals[j, qv, qu, 1], normals[j, qv, qu, 2])
                     if m0 * n0 + m1 * n1 + m2 * n2 < min_cos:
                         continue
                 sx += W0

@@ -27,7 +27,7 @@ from typing import Callable, Sequence
 
 import numpy as np
 
-from .._validate import check_float, check_int, check_memory
+from .._validate import check_bbox, check_float, check_int, check_memory
 from ..errors import InputError
 from ..geometry.camera import Camera
 
@@ -65,16 +65,6 @@ class PointCloud:
 def _cam_row(c: Camera) -> np.ndarray:
     K = c.K
     return np.concatenate([[K[0, 0], K[1, 1], K[0, 2], K[1, 2], K[0, 1]], c.R.reshape(-1), c.t])
-
-
-def _check_bbox(bbox):
-    try:
-        lo, hi = (np.asarray(b, dtype=np.float64).reshape(3) for b in bbox)
-    except (TypeError, ValueError):
-        raise InputError(f"bbox must be two 3-vectors (min corner, max corner), got {bbox!r}") from None
-    if not (np.isfinite(lo).all() and np.isfinite(hi).all()) or (hi <= lo).any():
-        raise InputError(f"bbox must have finite min < max on every axis, got {lo.tolist()} and {hi.tolist()}")
-    return lo, hi
 
 
 def fuse_depth_points(depths: Sequence[np.ndarray], cameras: Sequence[Camera], *, images=None, masks=None,
@@ -127,7 +117,7 @@ def fuse_depth_points(depths: Sequence[np.ndarray], cameras: Sequence[Camera], *
     rep = check_float(max_reproj_error, "max_reproj_error", minimum=0.0, strict_min=True)
     rel = check_float(max_depth_error, "max_depth_error", minimum=0.0, strict_min=True)
     ang = check_float(max_normal_error, "max_normal_error", minimum=0.0, maximum=180.0)
-    box = _check_bbox(bbox) if bbox is not None else None
+    box = check_bbox(bbox) if bbox is not None else None
     shapes = []
     for i, (d, c) in enumerate(zip(dl, cl)):
         if not isinstance(c, Camera):

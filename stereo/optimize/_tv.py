@@ -160,8 +160,10 @@ def tv(volume: Any, guide: Any = None, *, lam: float = 0.2, alpha: float = 5.0, 
         # primal-dual steps need not descend: an x that raised the energy is not taken (the duals go on)
         K.pd_steps(x, xnew, xbar, xprev, a, g, qx, qy, tau, sigma, eps, theta, inner, rows)
         K.search(vn, x, theta, lam, cmin, cmax, a)
-        K.energy_rows(vn, x, a, g, theta, lam, eps, rows)
-        energy.append(float(rows.sum()))
+        K.rof_rows(x, a, g, theta, eps, rows)
+        e = float(rows.sum())
+        K.data_rows(vn, a, lam, rows)
+        energy.append(e + float(rows.sum()))
         thetas.append(theta)
         theta *= 1.0 - anneal * n
         n += 1

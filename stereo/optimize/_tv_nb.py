@@ -118,21 +118,16 @@ def relax(d, dnew, dbar):
 
 
 @nb.njit(**PJIT)
-def energy_rows(vol, d, a, g, theta, lam, eps, out):
-    """Per row: ``sum g |grad d|_eps + (d - a)^2 / (2 theta) + lam C(a)`` (``C`` interpolated linearly)."""
+def data_rows(vol, a, lam, out):
+    """Per row: ``sum lam C(a)`` (``C`` interpolated linearly between planes)."""
     H, W, D = vol.shape
     for r in nb.prange(H):
         s = 0.0
         for c in range(W):
-            gx = d[r, c + 1] - d[r, c] if c + 1 < W else 0.0
-            gy = d[r + 1, c] - d[r, c] if r + 1 < H else 0.0
-            n = math.sqrt(gx * gx + gy * gy)
-            hub = n * n / (2.0 * eps) if n <= eps else n - 0.5 * eps
             x = a[r, c] * (D - 1)
             k = min(D - 2, max(0, int(math.floor(x))))
             f = min(1.0, max(0.0, x - k))
-            cst = vol[r, c, k] * (1.0 - f) + vol[r, c, k + 1] * f
-            s += g[r, c] * hub + (d[r, c] - a[r, c]) ** 2 / (2.0 * theta) + lam * cst
+            s += lam * (vol[r, c, k] * (1.0 - f) + vol[r, c, k + 1] * f)
         out[r] = s
 
 
