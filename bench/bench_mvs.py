@@ -23,7 +23,7 @@ Prints, in one run on this machine, side by side:
 The machine is shared (up to 8 helpers on 2 cores): absolute times are slow and noisy.
 
 Usage: python bench/bench_mvs.py [--data DIR] [--part all|tsukuba|7scenes|temple|speed|determinism]
-       [--temple-scale S] [--temple-sets sparse,ring]
+       [--temple-scale S] [--temple-sets sparse,ring] [--save DIR]
 """
 
 from __future__ import annotations
@@ -156,7 +156,7 @@ def _hull_scores(hres, cams, pts, tol=1e-3):
     return float(inside.mean()) if len(pts) else 0.0, float(covered[seen].mean()) if seen.any() else 0.0, int(seen.sum())
 
 
-def part_temple(root, scale, sets):
+def part_temple(root, scale, sets, save=None):
     from stereo.io.cameras import read_cameras
     from stereo.io.images import read_image
     from stereo.pipelines.fuse import fuse_points
@@ -181,6 +181,8 @@ def part_temple(root, scale, sets):
         cloud = fuse_points([res[n].depth for n in names], [res[n].camera for n in names],
                             colors=[res[n].image for n in names], bbox=bbox)
         t_fuse = time.perf_counter() - t0
+        if save:
+            cloud.write(Path(save) / f"{folder}.ply", overwrite=True)
         hres = _hull([cams[n] for n in names], imgs_full)
         inside, covered, nseen = _hull_scores(hres, [cams[n] for n in names], cloud.points.astype(np.float64))
         print(f"   {folder:17s} {len(names):5d} {len(cloud.points):8d} {100 * inside:7.1f}% {100 * covered:7.1f}% "
@@ -229,6 +231,7 @@ def main():
     ap.add_argument("--part", default="all", choices=["all", "tsukuba", "7scenes", "temple", "speed", "determinism"])
     ap.add_argument("--temple-scale", type=float, default=1.0)
     ap.add_argument("--temple-sets", default="sparse,ring")
+    ap.add_argument("--save", default=None, help="folder receiving the fused temple clouds (<set>.ply)")
     args = ap.parse_args()
     root = data_dir(args.data)
     import numba
@@ -239,7 +242,7 @@ def main():
     if args.part in ("all", "7scenes"):
         part_7scenes(root)
     if args.part in ("all", "temple"):
-        part_temple(root, args.temple_scale, args.temple_sets.split(","))
+        part_temple(root, args.temple_scale, args.temple_sets.split(","), args.save)
     if args.part in ("all", "speed"):
         part_speed(root)
     if args.part in ("all", "determinism"):

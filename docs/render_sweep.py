@@ -44,6 +44,7 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--set", default="templeSparseRing", choices=["templeSparseRing", "templeRing"])
     ap.add_argument("--scale", type=float, default=0.5)
+    ap.add_argument("--cloud", default=None, help="a fused cloud already computed (bench_mvs.py --save): render only")
     args = ap.parse_args()
     import imageio.v3 as iio
 
@@ -57,11 +58,18 @@ def main():
     par = "templeSR_par.txt" if args.set == "templeSparseRing" else "templeR_par.txt"
     cams = read_cameras(d / par)
     BBOX = BBOXES[args.set]
-    res = sweep_all(d, cams, bbox=BBOX, scale=args.scale)
-    names = list(res)
-    cloud = fuse_points([res[n].depth for n in names], [res[n].camera for n in names],
-                        colors=[res[n].image for n in names], bbox=BBOX)
-    print(f"{args.set}: {len(cloud.points)} fused points")
+    names = list(cams)
+    if args.cloud:
+        from stereo.io.ply import read_ply
+
+        cloud = read_ply(args.cloud)
+        points, colors = cloud.points, cloud.colors
+    else:
+        res = sweep_all(d, cams, bbox=BBOX, scale=args.scale)
+        cloud = fuse_points([res[n].depth for n in names], [res[n].camera for n in names],
+                            colors=[res[n].image for n in names], bbox=BBOX)
+        points, colors = cloud.points, cloud.colors
+    print(f"{args.set}: {len(points)} fused points")
     c0 = cams[names[0]]
     centre = 0.5 * (np.array(BBOX[0]) + np.array(BBOX[1]))
     dist = float(np.linalg.norm(c0.center - centre))
@@ -71,7 +79,7 @@ def main():
     K = c0.K.copy()
     views = [c0, Camera(K, R1, t1, c0.width, c0.height, "side")]
     del dist
-    img = np.concatenate([splat(cloud.points, cloud.colors, v) for v in views], axis=1)
+    img = np.concatenate([splat(points, colors, v) for v in views], axis=1)
     out = ROOT / "docs" / "img" / "temple_fused.png"
     iio.imwrite(out, img[::2, ::2] if img.shape[1] > 1000 else img)
     print(f"wrote {out}")
