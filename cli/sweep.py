@@ -10,7 +10,8 @@ from stereo.costs.sweep import SWEEP_AGGREGATES, SWEEP_COSTS
 from stereo.geometry.homography import SPACINGS
 from stereo.pipelines.sweep import PRESETS, SWEEP_OPTIMIZERS
 
-from ._common import bbox_option, handle_errors, info, overwrite_option, progress_bar, quiet_option
+from ._common import (bbox_option, handle_errors, info, overwrite_option, progress_bar, quiet_option,
+                      scheduler_option)
 
 
 
@@ -116,12 +117,13 @@ def _inverse(depth):
                    "(forward-backward reprojection <= 1 px, depth within 1 %; COLMAP's geom_consistency test).")
 @click.option("--all", "all_views", is_flag=True, default=False,
               help="Compute a depth map for every view (or every --ref) into the folder -o, plus cameras.json.")
+@scheduler_option("views (with --all)")
 @overwrite_option
 @quiet_option
 @handle_errors
 def sweep(cameras, images, refs, sources, num_sources, preset, output, depth_range, bbox, planes, spacing, cost,
           window, aggregate, kbest, min_views, normals, optimizer, median, weighted_median, min_confidence,
-          min_texture, scale, ply, preview, confidence, geometric, all_views, overwrite, quiet):
+          min_texture, scale, ply, preview, confidence, geometric, all_views, scheduler, overwrite, quiet):
     """Depth map of a reference view from posed images by plane sweeping.
 
     Planes are swept through the reference camera's frustum; every source image is warped onto each plane
@@ -146,11 +148,15 @@ def sweep(cameras, images, refs, sources, num_sources, preset, output, depth_ran
     if all_views:
         if src_names:
             raise click.UsageError("--sources cannot be used with --all (each view picks its own sources)")
-        _sweep_all(cams, img_dir, list(refs) or None, Path(output), dict(kw, geometric=geometric), num_sources, ply,
-                   preview, confidence, overwrite, quiet)
+        if geometric and scheduler != "threads":
+            raise click.UsageError("--geometric runs with the threads scheduler (it needs every view's depth map)")
+        _sweep_all(cams, img_dir, list(refs) or None, Path(output), dict(kw, geometric=geometric) if geometric else kw,
+                   num_sources, ply, preview, confidence, overwrite, quiet, scheduler)
         return
     if geometric:
         raise click.UsageError("--geometric checks the views against each other: it needs --all")
+    if scheduler != "threads":
+        raise click.UsageError("--scheduler applies to --all (one task per view)")
     if len(refs) != 1:
         raise click.UsageError("give exactly one --ref NAME (or --all)")
     ref = refs[0]
@@ -198,7 +204,8 @@ def _write_one(res, output, ply, preview, confidence, overwrite):
         write_ply(ply, pts, cols, overwrite=overwrite)
 
 
-def _sweep_all(cams, img_dir, refs, out_dir: Path, kw, num_sources, ply, preview, confidence, overwrite, quiet):
+def _sweep_all(cams, img_dir, refs, out_dir: Path, kw, num_sources, ply, preview, confidence, overwrite, quiet,
+               scheduler="threads"):
     import numpy as np
 
     from stereo.errors import FormatError
@@ -257,8 +264,15 @@ def _sweep_all(cams, img_dir, refs, out_dir: Path, kw, num_sources, ply, preview
              quiet or sys.stderr.isatty())
 
     with progress_bar(quiet, "sweeping views") as bar:
-        sweep_all(img_dir, cams, refs=names, on_result=write, keep=False, progress=bar, num_sources=num_sources,
-                  **kw)
+        if scheduler == "threads":
+            sweep_all(img_dir, cams, refs=names, on_result=write, keep=False, progress=bar, num_sources=num_sources,
+                      **kw)
+        else:  # one task per view on the Dask workers, results written here in order
+            from stereo.pipelines.batch import sweep_views
+
+            for res in sweep_views(img_dir, cams, names, scheduler=scheduler, progress=bar, num_sources=num_sources,
+                                   **kw):
+                write(res)
     write_cameras_json(out_dir / "cameras.json", written, overwrite=overwrite)
     if ply:
         from stereo.io.ply import write_ply

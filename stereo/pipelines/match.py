@@ -153,7 +153,8 @@ class MatchResult:
 class MatchPlan:
     """Everything :func:`match` checked at its edge: the steps below trust it and check nothing again.
 
-    ``left``/``right``: C-contiguous float32 ``(H, W)`` or ``(H, W, 3)`` (same rank), finite. ``min_disp``,
+    ``left``/``right``: C-contiguous float32 ``(H, W)`` or ``(H, W, 3)`` (same rank), finite; an 8-bit pair
+    stays uint8 until :func:`match` has decided whether to tile (the tiler converts tile by tile). ``min_disp``,
     ``ndisp``: the range, None until :func:`plan_range` sets it. ``options``: every setting resolved and
     checked (the keys of :data:`PRESETS` plus ``p1``, ``p2``, ``lr_max_diff``, ``speckle_range``,
     ``fill``, ``preset``).
@@ -168,6 +169,7 @@ class MatchPlan:
 
     @property
     def shape(self) -> tuple[int, int]:
+        """``(H, W)`` of the images (tuple of int)."""
         return self.left.shape[:2]
 
 
@@ -269,20 +271,33 @@ def _load(img):
     if isinstance(img, (str, Path)):
         from ..io.images import read_image
 
-        return read_image(img)
+        return read_image(img, keep_8bit=True)
     return img
 
 
 def plan_match(left, right, *, ndisp: int | None = None, min_disp: int | None = None, preset: str = "default",
                calib: Any = None, **overrides: Any) -> MatchPlan:
-    """Check every input of :func:`match` once and resolve the preset (same arguments, without
-    ``progress``). Raises :class:`~stereo.errors.InputError` naming the first bad one.
+    """Check every input of :func:`match` once and resolve the preset.
+
+    Parameters
+    ----------
+    left, right, ndisp, min_disp, preset, calib, **overrides
+        As for :func:`match` (without ``progress``). Images may be paths; ``calib`` may be a calib.txt path
+        (its ``ndisp`` is used when ``ndisp`` is None).
 
     Returns
     -------
     MatchPlan
         The checked images and settings; the range is set when given or taken from ``calib`` (else
         :func:`plan_range` estimates it).
+
+    Raises
+    ------
+    InputError
+        Naming the first bad input (unknown keyword, choice, value out of range, image sizes that disagree
+        with each other or with ``calib``).
+    ResourceError
+        When a given range would not fit in memory.
     """
     base = dict(check_choice(preset, "preset", PRESETS))
     given = {k: v for k, v in overrides.items() if k in PRESETS[preset.lower()] and v is not None}
@@ -336,7 +351,9 @@ def plan_match(left, right, *, ndisp: int | None = None, min_disp: int | None = 
         from ..io.calib import read_calib
 
         calib = read_calib(calib)
-    lf, rt = check_pair(_load(left), _load(right))
+    from .tiled import compact_pair
+
+    lf, rt = compact_pair(_load(left), _load(right))  # 8-bit pairs stay uint8 until the tiling decision
     h, w = lf.shape[:2]
     if calib is not None:
         cw, ch = getattr(calib, "width", None), getattr(calib, "height", None)
@@ -357,18 +374,39 @@ _EXTRA_DEFAULTS = dict(p1=None, p2=None, lr_max_diff=1.0, speckle_range=2.0, fil
 
 
 def _set_range(plan: MatchPlan, min_disp, ndisp) -> None:
+    plan.min_disp, plan.ndisp = check_disparity_range(min_disp, ndisp, plan.shape[1])
+
+
+def _one_piece(plan: MatchPlan) -> None:
+    """Refuse, before allocating, a one-piece match the memory cannot hold; the images become float32."""
     h, w = plan.shape
-    plan.min_disp, plan.ndisp = check_disparity_range(min_disp, ndisp, w)
     per_entry = METHODS[plan.options["optimizer"]].memory_per_entry(plan.options)
     check_memory(h * w * plan.ndisp * per_entry + 64 * h * w,
                  f"matching {w}x{h} pixels over {plan.ndisp} disparities", hint="reduce ndisp or the image size")
+    plan.left, plan.right = check_pair(plan.left, plan.right)
 
 
 # ------------------------------------------------------------------------------------------- the steps
 
 def plan_range(plan: MatchPlan) -> MatchPlan:
-    """Step 1: the disparity range, estimated from the images (:func:`estimate_disparity_range`) when the
-    plan has none; a ``min_disp`` given alone is kept."""
+    """Step 1: the disparity range, estimated from the images (:func:`estimate_disparity_range`) when the plan
+    has none; a ``min_disp`` given alone is kept.
+
+    Parameters
+    ----------
+    plan : MatchPlan
+        From :func:`plan_match`; updated in place.
+
+    Returns
+    -------
+    MatchPlan
+        ``plan``, with ``min_disp`` and ``ndisp`` set.
+
+    Raises
+    ------
+    ResourceError
+        When the range would not fit in memory.
+    """
     if plan.ndisp is None:
         est_min, nd = estimate_disparity_range(plan.left, plan.right)
         _set_range(plan, est_min if plan.min_disp is None else plan.min_disp, nd)
@@ -376,7 +414,19 @@ def plan_range(plan: MatchPlan) -> MatchPlan:
 
 
 def cost_volume(plan: MatchPlan) -> np.ndarray:
-    """Step 2: the ``(H, W, ndisp)`` cost volume of the plan's cost (then its cost filter)."""
+    """Step 2: the cost volume of the plan's cost (then its cost filter).
+
+    Parameters
+    ----------
+    plan : MatchPlan
+        A plan with its range set (:func:`plan_range`).
+
+    Returns
+    -------
+    (H, W, ndisp) array
+        uint8 or float32 by cost (:data:`stereo.costs.COSTS`), lower = better; float32 after the guided
+        cost filter.
+    """
     from ..costs import build_volume
 
     o = plan.options
@@ -462,7 +512,8 @@ def match(left, right, *, ndisp: int | None = None, min_disp: int | None = None,
           lr_check: bool | None = None, lr_max_diff: float = 1.0, subpixel: bool | None = None,
           speckle_size: int | None = None, speckle_range: float = 2.0, median: int | None = None,
           weighted_median: bool | None = None, cost_filter: str | None = None, lambda_ad: float | None = None,
-          max_cost: int | None = None, fill: bool = False, calib: Any = None,
+          max_cost: int | None = None, fill: bool = False, tile: Any = None, max_memory: Any = None,
+          scheduler: str = "threads", calib: Any = None,
           progress: Callable[[int, int, str], None] | None = None) -> MatchResult:
     """Disparity map of a rectified pair: range -> cost volume -> optimiser -> refinement.
 
@@ -494,10 +545,18 @@ def match(left, right, *, ndisp: int | None = None, min_disp: int | None = None,
         ``"guided"`` (Hosni et al. 2011) or ``"none"``/False.
     lambda_ad, max_cost : float, int
         AD-census only: scale of the AD term and top of the uint8 cost scale (255 = full precision).
+    tile : str, (rows, cols), None or False
+        None (default) matches in tiles when the memory estimate exceeds ``max_memory``; ``"HxW"`` or
+        ``(rows, cols)`` forces tiles of that interior; False never tiles (see :mod:`stereo.pipelines.tiled`).
+    max_memory : int or str, optional
+        Memory budget in bytes or as ``"3G"`` (default: half the available memory, at most 4 GiB).
+    scheduler : str
+        Where tiles run: ``threads`` (here), ``processes`` (a local Dask cluster) or a Dask scheduler address
+        (:mod:`stereo.pipelines.schedule`); the result is the same.
     calib : :class:`stereo.io.calib.Calib` or path, optional
         Middlebury calib.txt: the range, and the camera for :meth:`MatchResult.depth`.
     progress : callable, optional
-        ``progress(done, total, label)``: steps finished so far of all, label = the step now running.
+        ``progress(done, total, label)``: steps (or tiles) finished so far of all, label = what runs now.
 
     Returns
     -------
@@ -527,6 +586,14 @@ def match(left, right, *, ndisp: int | None = None, min_disp: int | None = None,
     with trusted():  # the plan is checked: the wrappers below skip their full passes over the arrays
         if plan.ndisp is None:
             steps.run("range", plan_range, plan)
+        if tile is not False:
+            from .tiled import match_tiles
+
+            res = match_tiles(plan, tile=tile, max_memory=max_memory, scheduler=scheduler, progress=progress,
+                              files=(left, right), timings=dict(steps.timings), t_all=t_all)
+            if res is not None:
+                return res
+        _one_piece(plan)
         volume = steps.run("cost", cost_volume, plan) if method.needs_volume else None
         disp, disp_r, checked = steps.run("optimize", method.run, plan, volume)
         del volume
