@@ -56,7 +56,15 @@ class PointCloud:
     timings: dict = field(default_factory=dict)
 
     def write(self, path, *, overwrite: bool = False) -> None:
-        """Write the cloud as a binary PLY (colours and normals when present)."""
+        """Write the cloud as a binary PLY (colours and normals when present).
+
+        Parameters
+        ----------
+        path
+            Output ``.ply`` path (written atomically).
+        overwrite
+            Replace an existing file.
+        """
         from ..io.ply import write_ply
 
         write_ply(path, self.points, self.colors, normals=self.normals, overwrite=overwrite)

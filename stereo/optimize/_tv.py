@@ -25,6 +25,7 @@ meet; a final Newton step on the cost around ``a`` gives sub-plane labels.
 from __future__ import annotations
 
 import math
+import time
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -42,13 +43,15 @@ class TVResult:
 
     ``labels``: float32 ``(H, W)`` sub-plane labels in ``[0, D - 1]``. ``energy``: ``E_theta(x, a)`` after
     each iteration (float64, at that iteration's ``theta``). ``thetas``: the ``theta`` of each iteration.
-    ``options``: the settings used (with the cost ``scale`` found).
+    ``options``: the settings used (with the cost ``scale`` found); ``timings``: seconds per stage and
+    ``"total"``.
     """
 
     labels: np.ndarray
     energy: np.ndarray
     thetas: np.ndarray
     options: dict = field(default_factory=dict)
+    timings: dict = field(default_factory=dict)
 
 
 def edge_weights(guide: Any, *, alpha: float = 5.0, beta: float = 1.0) -> np.ndarray:
@@ -108,6 +111,7 @@ def tv(volume: Any, guide: Any = None, *, lam: float = 0.2, alpha: float = 5.0, 
     """
     from . import _tv_nb as K
 
+    t0 = time.perf_counter()
     v = check_volume(volume)
     if v.dtype != np.float32:
         v = v.astype(np.float32)
@@ -172,4 +176,5 @@ def tv(volume: Any, guide: Any = None, *, lam: float = 0.2, alpha: float = 5.0, 
     labels = np.clip(out * (D - 1), 0.0, D - 1.0).astype(np.float32)
     opts = dict(lam=lam, alpha=alpha, beta=beta, epsilon=eps, theta_start=th0, theta_end=th1, anneal=anneal,
                 inner=inner, max_iter=max_iter, scale=sc, iterations=n)
-    return TVResult(labels=labels, energy=np.array(energy), thetas=np.array(thetas), options=opts)
+    return TVResult(labels=labels, energy=np.array(energy), thetas=np.array(thetas), options=opts,
+                    timings={"total": time.perf_counter() - t0})
