@@ -11,6 +11,8 @@ from ._common import bbox_option, handle_errors, info, overwrite_option, progres
 
 MESH_EXTS = (".ply",)
 DEPTH_EXTS = (".pfm", ".png", ".npy")
+#: the value of --points given without a path: point fusion
+POINT_FUSION = ":point-fusion:"
 
 
 @click.command("fuse")
@@ -43,8 +45,19 @@ DEPTH_EXTS = (".pfm", ".png", ".npy")
               help="Ignore depth beyond this (world units; default: none).")
 @click.option("--step", type=click.IntRange(min=1), default=1, show_default=True, help="Use every STEP-th frame.")
 @click.option("--max-frames", type=click.IntRange(min=1), default=None, help="Use at most this many frames.")
-@click.option("--points", type=click.Path(dir_okay=False), default=None,
-              help="Also write the mesh vertices as a point cloud PLY (colours, normals).")
+@click.option("--points", type=click.Path(dir_okay=False), default=None, is_flag=False, flag_value=POINT_FUSION,
+              help="Alone (no value): consistency-checked point fusion instead of TSDF; -o cloud.ply receives "
+                   "the points confirmed by --min-views other depth maps (reprojection <= 2 px, depth within "
+                   "1 %; COLMAP stereo_fusion's defaults). With a value PATH: also write the TSDF mesh's "
+                   "vertices as a point cloud PLY.")
+@click.option("--min-views", type=click.IntRange(min=1), default=None,
+              help="Point fusion: other depth maps that must confirm a point (default 2).")
+@click.option("--masks", type=click.Path(exists=True, file_okay=False), default=None,
+              help="Point fusion: folder of masks named like the depth maps (non-zero = keep).")
+@click.option("--max-reproj-error", type=click.FloatRange(min=0, min_open=True), default=None,
+              help="Point fusion: largest reprojection error in pixels (default 2).")
+@click.option("--max-depth-error", type=click.FloatRange(min=0, min_open=True), default=None,
+              help="Point fusion: largest relative depth difference (default 0.01).")
 @click.option("--render", "render_pose", type=click.Path(exists=True, dir_okay=False), default=None,
               help="Ray-cast the volume for this camera: a 4x4 camera-to-world text file (7-Scenes .pose.txt; "
                    "intrinsics of the first frame) or a camera file (its first camera); write it to the "
@@ -56,7 +69,8 @@ DEPTH_EXTS = (".pfm", ".png", ".npy")
 @quiet_option
 @handle_errors
 def fuse(depths, cameras, images, rgbd, outputs, voxel_size, trunc, bbox, weight_cap, weighting, max_depth,
-         step, max_frames, points, render_pose, track_poses, overwrite, quiet):
+         step, max_frames, points, min_views, masks, max_reproj_error, max_depth_error, render_pose, track_poses,
+         overwrite, quiet):
     """Fuse depth maps into one surface (TSDF, Curless & Levoy 1996) and write its mesh.
 
     \b
@@ -64,7 +78,16 @@ def fuse(depths, cameras, images, rgbd, outputs, voxel_size, trunc, bbox, weight
     stereo fuse --rgbd 7scenes/ -o room.ply --voxel-size 0.01 --trunc 0.04
     stereo fuse --rgbd 7scenes/ -o room.ply --render frame-000001.pose.txt -o frame1.pfm
     stereo fuse --rgbd frames/ --track -o room.ply
+    stereo fuse --depths out/ --cameras out/cameras.json -o cloud.ply --points
     """
+    if points == POINT_FUSION:
+        _point_fusion(depths, cameras, images, rgbd, outputs, bbox, min_views, masks, max_reproj_error,
+                      max_depth_error, render_pose, overwrite, quiet)
+        return
+    for name, v in (("--min-views", min_views), ("--masks", masks), ("--max-reproj-error", max_reproj_error),
+                    ("--max-depth-error", max_depth_error)):
+        if v is not None:
+            raise click.UsageError(f"{name} goes with point fusion (--points without a value)")
     if (rgbd is None) == (depths is None):
         raise click.UsageError("give either --depths DIR --cameras FILE, or --rgbd DIR")
     if depths is not None and cameras is None:
@@ -135,3 +158,26 @@ def fuse(depths, cameras, images, rgbd, outputs, voxel_size, trunc, bbox, weight
 
         info(f"rendered {cam.width}x{cam.height} depth for {cam.name or render_pose}: "
              f"{np.isfinite(depth).mean():.0%} of pixels hit the surface", quiet)
+
+
+def _point_fusion(depths, cameras, images, rgbd, outputs, bbox, min_views, masks, max_reproj_error,
+                  max_depth_error, render_pose, overwrite, quiet):
+    """``--points``: consistency-checked point fusion of a depth folder into one PLY cloud."""
+    if rgbd is not None or depths is None or cameras is None:
+        raise click.UsageError("point fusion (--points) needs --depths DIR --cameras FILE")
+    if render_pose is not None:
+        raise click.UsageError("--render goes with TSDF fusion, not with point fusion (--points)")
+    if len(outputs) != 1 or Path(outputs[0]).suffix.lower() not in MESH_EXTS:
+        raise click.BadParameter("point fusion writes one point cloud: give -o CLOUD.ply once", param_hint="-o")
+    from stereo.io import check_output_path
+    from stereo.pipelines.fuse import fuse_points
+
+    check_output_path(outputs[0], overwrite=overwrite, what="point cloud")
+    with progress_bar(quiet, "fusing points") as bar:
+        res = fuse_points(depths, cameras, images=images, masks=masks, bbox=bbox, min_views=min_views,
+                          max_reproj_error=max_reproj_error, max_depth_error=max_depth_error, progress=bar)
+    res.write(outputs[0], overwrite=overwrite)
+    o = res.options
+    info(f"fused {o['views']} depth maps into {len(res.points)} points (each confirmed by >= {o['min_views']} "
+         f"other maps; reprojection <= {o['max_reproj_error']:g} px, depth within {100 * o['max_depth_error']:g} %) "
+         f"in {res.timings['total']:.1f} s", quiet)
