@@ -32,7 +32,21 @@ ITERATIONS = (4, 5, 10)
 
 
 def intrinsics_at(K: np.ndarray, level: int) -> tuple[float, float, float, float]:
-    """``(fx, fy, cx, cy)`` of pyramid level ``level`` (each level halves the size; pixel centres kept)."""
+    """``(fx, fy, cx, cy)`` of pyramid level ``level`` (each level halves the size; pixel centres kept).
+
+    Parameters
+    ----------
+    K : numpy.ndarray, shape (3, 3)
+        Pinhole intrinsics of level 0 (pixels).
+    level : int
+        Pyramid level, 0 = full size; level ``l`` scales by ``0.5 ** l``.
+
+    Returns
+    -------
+    tuple of 4 float
+        ``(fx, fy, cx, cy)`` in pixels of that level; the principal point maps pixel centres, so
+        ``cx_l = (cx + 0.5) * 0.5 ** l - 0.5``.
+    """
     s = 0.5 ** level
     return (float(K[0, 0] * s), float(K[1, 1] * s), float((K[0, 2] + 0.5) * s - 0.5),
             float((K[1, 2] + 0.5) * s - 0.5))
@@ -71,13 +85,19 @@ def bilateral_depth(depth: np.ndarray, *, sigma_space: float = 4.5, sigma_depth:
 
     Parameters
     ----------
-    depth : float32 ``(H, W)``, camera z (metres), NaN or 0 = invalid.
-    sigma_space : spatial sigma in pixels; ``sigma_depth``: range sigma in depth units (KinectFusion's 3 cm);
-    diameter : filter window in pixels.
+    depth : numpy.ndarray, float32, shape (H, W)
+        Camera z in metres; NaN, 0 or negative = invalid.
+    sigma_space : float, default 4.5
+        Spatial sigma in pixels.
+    sigma_depth : float, default 0.03
+        Range sigma in depth units (KinectFusion's 3 cm).
+    diameter : int, default 7
+        Filter window in pixels.
 
     Returns
     -------
-    float32 ``(H, W)`` filtered depth, NaN where the input was invalid.
+    numpy.ndarray, float32, shape (H, W)
+        Filtered depth, NaN where the input was invalid.
     """
     import cv2
 
@@ -125,15 +145,25 @@ def depth_pyramid(depth: np.ndarray, K: np.ndarray, *, levels: int = 3, gray: np
 
     Parameters
     ----------
-    depth : float32 ``(H, W)`` camera z, NaN/0 = invalid. ``K``: 3x3 intrinsics of the finest level.
-    levels : pyramid levels (each halves the size by 2x2 means within one surface).
-    gray : optional intensity ``(H, W)`` in [0, 1] registered to the depth (photometric term).
-    bilateral : smooth the depth first (:func:`bilateral_depth`).
-    max_rel : depth differences above ``max_rel * z`` are jumps (no normal, no averaging across).
+    depth : numpy.ndarray, float32, shape (H, W)
+        Camera z in metres; NaN, 0 or negative = invalid.
+    K : numpy.ndarray, shape (3, 3)
+        Pinhole intrinsics of the finest level (pixels).
+    levels : int, default 3
+        Pyramid levels (each halves the size by 2x2 means within one surface); fewer are built when a
+        level would be smaller than 4 pixels on a side.
+    gray : numpy.ndarray, float32, shape (H, W), optional
+        Intensity in [0, 1] registered to the depth (for the photometric term of :func:`align`).
+    bilateral : bool, default True
+        Smooth the depth first (:func:`bilateral_depth`).
+    max_rel : float, default 0.05
+        Depth differences above ``max_rel * z`` are jumps (no normal, no averaging across).
 
     Returns
     -------
-    Pyramid with ``levels`` levels, finest first.
+    Pyramid
+        Up to ``levels`` levels, finest first; vertex/normal maps float32 ``(h, w, 3)`` in the camera frame,
+        NaN where there is no depth (vertex) or no valid neighbours (normal).
     """
     from . import _icp_nb as NB
 
@@ -164,13 +194,28 @@ def model_pyramid(depth: np.ndarray, normals: np.ndarray, K: np.ndarray, *, leve
 
     Parameters
     ----------
-    depth : float32 ``(H, W)`` camera z, NaN = no surface. ``normals``: float32 ``(H, W, 3)`` unit normals in
-        the camera frame (NaN = unknown). ``K``: 3x3 intrinsics.
-    levels, gray, max_rel : as in :func:`depth_pyramid`.
+    depth : numpy.ndarray, float32, shape (H, W)
+        Rendered camera z in metres; NaN, 0 or negative = no surface.
+    normals : numpy.ndarray, float32, shape (H, W, 3)
+        Unit normals in the camera frame (NaN = unknown); ignored where ``depth`` is invalid.
+    K : numpy.ndarray, shape (3, 3)
+        Pinhole intrinsics of the rendered view (pixels).
+    levels : int, default 3
+        As in :func:`depth_pyramid`.
+    gray : numpy.ndarray, float32, shape (H, W), optional
+        Rendered intensity in [0, 1] (photometric term).
+    max_rel : float, default 0.05
+        Relative depth jump that stops the 2x2 averaging of coarser levels.
 
     Returns
     -------
-    Pyramid, finest first.
+    Pyramid
+        Finest first (as :func:`depth_pyramid`).
+
+    Raises
+    ------
+    InputError
+        If ``normals`` is not ``depth.shape + (3,)``.
     """
     from . import _icp_nb as NB
 
@@ -196,7 +241,19 @@ def model_pyramid(depth: np.ndarray, normals: np.ndarray, K: np.ndarray, *, leve
 
 
 def se3_exp(xi: np.ndarray) -> np.ndarray:
-    """4x4 rigid transform of the twist ``xi = (omega, upsilon)`` (rotation vector first)."""
+    """4x4 rigid transform of the twist ``xi = (omega, upsilon)`` (the SE(3) exponential map).
+
+    Parameters
+    ----------
+    xi : array_like, float, shape (6,)
+        Twist: ``omega = xi[:3]`` is the rotation vector (axis times angle, radians), ``upsilon = xi[3:]``
+        the translational part (metres); the resulting translation is ``V(omega) @ upsilon``.
+
+    Returns
+    -------
+    numpy.ndarray, float64, shape (4, 4)
+        The rigid transform (first-order for ``|omega| < 1e-10``).
+    """
     w = np.asarray(xi[:3], np.float64)
     u = np.asarray(xi[3:], np.float64)
     th = float(np.linalg.norm(w))
@@ -217,7 +274,18 @@ def se3_exp(xi: np.ndarray) -> np.ndarray:
 
 
 def rotation_angle(R: np.ndarray) -> float:
-    """Angle of a rotation matrix in radians."""
+    """Angle of a rotation matrix in radians.
+
+    Parameters
+    ----------
+    R : numpy.ndarray, shape (3, 3) or (4, 4)
+        Rotation matrix or rigid transform (only the upper-left 3x3 block is read).
+
+    Returns
+    -------
+    float
+        Rotation angle in radians, in ``[0, pi]``.
+    """
     return float(np.arccos(np.clip((np.trace(R[:3, :3]) - 1.0) / 2.0, -1.0, 1.0)))
 
 
@@ -287,13 +355,29 @@ class AlignResult:
 
     @property
     def ok(self) -> bool:
+        """bool: True when ``status == "tracked"`` (the estimate is trusted)."""
         return self.status == "tracked"
 
 
 def conditioning(A: np.ndarray, n: float, depth: float) -> float:
     """Smallest eigenvalue of the normal matrix ``A`` per correspondence, with rotations scaled by the
     scene ``depth`` (so that rotation and translation columns are both in metres): 0 for a plane or a
-    single line of points (a direction the data do not constrain), up to 1/3 for ideal geometry."""
+    single line of points (a direction the data do not constrain), up to 1/3 for ideal geometry.
+
+    Parameters
+    ----------
+    A : numpy.ndarray, float64, shape (6, 6)
+        Point-to-plane normal matrix, rotation columns first (as :func:`normal_equations` returns it).
+    n : float
+        Number of correspondences summed into ``A``; 0 or less gives 0.
+    depth : float
+        Typical scene depth in metres (:func:`align` uses the median source depth), > 0.
+
+    Returns
+    -------
+    float
+        Smallest eigenvalue of ``S A S / n`` with ``S = diag(1/depth, 1/depth, 1/depth, 1, 1, 1)``.
+    """
     if n <= 0:
         return 0.0
     S = np.diag([1.0 / depth] * 3 + [1.0] * 3)

@@ -28,7 +28,19 @@ def _check_poses(poses, name: str) -> np.ndarray:
 
 
 def rotation_to_quaternion(R: np.ndarray) -> np.ndarray:
-    """Unit quaternion ``(qx, qy, qz, qw)`` of a rotation matrix, ``qw >= 0`` (Shepperd's method)."""
+    """Unit quaternion ``(qx, qy, qz, qw)`` of a rotation matrix, ``qw >= 0`` (Shepperd's method).
+
+    Parameters
+    ----------
+    R : array_like, shape (3, 3)
+        Rotation matrix (orthonormal, determinant +1; not checked). Only the upper-left 3x3 block is read.
+
+    Returns
+    -------
+    numpy.ndarray, float64, shape (4,)
+        Unit quaternion ``(qx, qy, qz, qw)`` with ``qw >= 0`` (of the two equivalent signs, the one with a
+        non-negative scalar part), the TUM order.
+    """
     R = np.asarray(R, np.float64)
     tr = np.trace(R)
     if tr > 0:
@@ -48,7 +60,19 @@ def rotation_to_quaternion(R: np.ndarray) -> np.ndarray:
 
 
 def quaternion_to_rotation(q) -> np.ndarray:
-    """Rotation matrix of a quaternion ``(qx, qy, qz, qw)`` (normalised first)."""
+    """Rotation matrix of a quaternion ``(qx, qy, qz, qw)`` (normalised first).
+
+    Parameters
+    ----------
+    q : array_like, shape (4,)
+        Quaternion ``(qx, qy, qz, qw)`` (scalar last, the TUM order), any non-zero length; ``q`` and ``-q``
+        give the same rotation. A zero quaternion gives a NaN matrix.
+
+    Returns
+    -------
+    numpy.ndarray, float64, shape (3, 3)
+        The rotation matrix.
+    """
     x, y, z, w = np.asarray(q, np.float64) / np.linalg.norm(q)
     return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
                      [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
@@ -56,7 +80,26 @@ def quaternion_to_rotation(q) -> np.ndarray:
 
 
 def tum_lines(timestamps, poses) -> str:
-    """The TUM trajectory text of camera-to-world ``poses`` ``(N, 4, 4)`` at ``timestamps`` ``(N,)``."""
+    """The TUM trajectory text of camera-to-world poses.
+
+    Parameters
+    ----------
+    timestamps : array_like, shape (N,)
+        Time of each pose in seconds (or frame numbers); written with 6 decimals.
+    poses : array_like, float, shape (N, 4, 4)
+        Camera-to-world rigid transforms (translation in metres).
+
+    Returns
+    -------
+    str
+        A ``#`` header line, then one ``timestamp tx ty tz qx qy qz qw`` line per pose (quaternion from
+        :func:`rotation_to_quaternion`), newline-terminated.
+
+    Raises
+    ------
+    InputError
+        If ``poses`` is not ``(N, 4, 4)`` or ``timestamps`` does not have ``N`` entries.
+    """
     P = _check_poses(poses, "poses")
     ts = np.asarray(timestamps, np.float64).reshape(-1)
     if ts.shape[0] != P.shape[0]:
@@ -73,12 +116,26 @@ def write_tum(path: str | os.PathLike, timestamps, poses, *, overwrite: bool = F
 
     Parameters
     ----------
-    path : output text file. ``timestamps``: ``(N,)`` seconds (or frame numbers).
-    poses : float ``(N, 4, 4)`` camera-to-world.
+    path : str or os.PathLike
+        Output text file; its folder must exist.
+    timestamps : array_like, shape (N,)
+        Time of each pose in seconds (or frame numbers).
+    poses : array_like, float, shape (N, 4, 4)
+        Camera-to-world rigid transforms (metres).
+    overwrite : bool, default False
+        Replace an existing file.
 
     Returns
     -------
-    The path written.
+    pathlib.Path
+        The path written (text as :func:`tum_lines`).
+
+    Raises
+    ------
+    InputError
+        For poses or timestamps of the wrong shape (:func:`tum_lines`); nothing is written.
+    FormatError
+        If the folder does not exist, ``path`` is a folder, or the file exists without ``overwrite``.
     """
     from ..io._atomic import atomic_path
 
@@ -89,7 +146,28 @@ def write_tum(path: str | os.PathLike, timestamps, poses, *, overwrite: bool = F
 
 
 def read_tum_trajectory(path: str | os.PathLike) -> tuple[np.ndarray, np.ndarray]:
-    """Timestamps ``(N,)`` and camera-to-world poses ``(N, 4, 4)`` of a TUM trajectory file."""
+    """Timestamps and camera-to-world poses of a TUM trajectory file.
+
+    Blank lines and lines starting with ``#`` are skipped; every other line must hold exactly 8 numbers
+    ``timestamp tx ty tz qx qy qz qw`` (quaternions are normalised, see :func:`quaternion_to_rotation`).
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The trajectory text file.
+
+    Returns
+    -------
+    timestamps : numpy.ndarray, float64, shape (N,)
+        The first column, in file order (not sorted).
+    poses : numpy.ndarray, float64, shape (N, 4, 4)
+        Camera-to-world transforms (``N`` may be 0 for a file with only comments).
+
+    Raises
+    ------
+    FormatError
+        If the file does not exist or a line is not 8 numbers (the message names the line).
+    """
     p = Path(path)
     if not p.is_file():
         raise FormatError(f"trajectory file {str(p)!r} does not exist")
@@ -113,7 +191,21 @@ def read_tum_trajectory(path: str | os.PathLike) -> tuple[np.ndarray, np.ndarray
 
 
 def umeyama(src: np.ndarray, dst: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Rigid ``(R, t)`` minimising ``sum |R src_i + t - dst_i|^2`` for point sets ``(N, 3)`` (Umeyama 1991)."""
+    """Rigid ``(R, t)`` minimising ``sum |R src_i + t - dst_i|^2`` (Umeyama 1991, without scale).
+
+    Parameters
+    ----------
+    src, dst : array_like, float, shape (N, 3)
+        Corresponding points (row ``i`` of ``src`` matches row ``i`` of ``dst``), no NaN. At least 3
+        non-collinear points determine the rotation uniquely.
+
+    Returns
+    -------
+    R : numpy.ndarray, float64, shape (3, 3)
+        Proper rotation (determinant +1; a reflection is never returned).
+    t : numpy.ndarray, float64, shape (3,)
+        Translation, in the units of the points.
+    """
     A = np.asarray(src, np.float64)
     B = np.asarray(dst, np.float64)
     ma, mb = A.mean(0), B.mean(0)
@@ -129,11 +221,19 @@ def ate_rmse(estimate, reference) -> float:
 
     Parameters
     ----------
-    estimate, reference : float ``(N, 4, 4)`` camera-to-world poses of the same frames.
+    estimate, reference : array_like, float, shape (N, 4, 4)
+        Camera-to-world poses of the same frames (row ``i`` of both is frame ``i``).
 
     Returns
     -------
-    float, metres.
+    float
+        RMS distance of the camera centres in metres (the units of the translations), after the rigid
+        alignment of ``estimate`` onto ``reference`` (:func:`umeyama`).
+
+    Raises
+    ------
+    InputError
+        If either is not ``(N, 4, 4)`` or the shapes differ.
     """
     E = _check_poses(estimate, "estimate")
     G = _check_poses(reference, "reference")
@@ -145,8 +245,29 @@ def ate_rmse(estimate, reference) -> float:
 
 
 def rpe(estimate, reference) -> tuple[float, float]:
-    """Relative pose error per frame: RMS translation (metres) and RMS rotation (degrees) of consecutive
-    pairs (``(nan, nan)`` for fewer than two poses)."""
+    """Relative pose error per frame: RMS translation and rotation of consecutive pairs.
+
+    For each ``i >= 1`` the error is ``inv(G_{i-1}^-1 G_i) E_{i-1}^-1 E_i`` (no alignment needed: relative
+    motions do not depend on the world frame).
+
+    Parameters
+    ----------
+    estimate, reference : array_like, float, shape (N, 4, 4)
+        Camera-to-world poses of the same frames.
+
+    Returns
+    -------
+    translation : float
+        RMS translation error per frame in metres (the units of the poses).
+    rotation : float
+        RMS rotation error per frame in degrees.
+        Both are NaN for fewer than two poses.
+
+    Raises
+    ------
+    InputError
+        If either is not ``(N, 4, 4)`` or the shapes differ.
+    """
     E = _check_poses(estimate, "estimate")
     G = _check_poses(reference, "reference")
     if E.shape != G.shape:
