@@ -43,11 +43,18 @@ def depth_normals(depth: np.ndarray, K: np.ndarray, *, max_rel: float = 0.05) ->
 
     Parameters
     ----------
-    depth : float32 ``(H, W)``, NaN = invalid. ``K``: 3x3 intrinsics.
+    depth : numpy.ndarray, float, shape (H, W)
+        Camera z (world units), NaN = invalid.
+    K : numpy.ndarray, shape (3, 3)
+        Pinhole intrinsics (pixels; skew is ignored).
+    max_rel : float, default 0.05
+        A 4-neighbour whose depth differs by more than ``max_rel * z`` marks a depth jump (normal NaN).
 
     Returns
     -------
-    float32 ``(H, W, 3)``.
+    numpy.ndarray, float32, shape (H, W, 3)
+        Unit normals in the camera frame, oriented toward the camera; NaN on the 1-pixel image border,
+        next to invalid depth and across jumps (all NaN for images smaller than 3x3).
     """
     d = np.asarray(depth, np.float64)
     h, w = d.shape
@@ -90,11 +97,28 @@ class SurfelArrays:
 class SurfelMap:
     """A surfel map fused from posed depth frames (see the module docstring).
 
-    Parameters (keyword-only): ``c_stable`` confidence from which a surfel is stable (default 3, i.e. about
-    three central measurements); ``t_max`` frames an unstable surfel may live (default 10); ``max_rel``
-    plane-distance gate as a fraction of the depth (default 0.015, about three times the noise of a
-    structured-light sensor, Khoshelham & Elberink 2012); ``max_angle`` normal gate in degrees (20);
-    ``max_depth`` ignores farther measurements.
+    Parameters
+    ----------
+    c_stable : float, default 3.0
+        Confidence from which a surfel is stable (about three central measurements), > 0.
+    t_max : int, default 10
+        Frames an unstable surfel may live before it is removed, >= 1.
+    max_rel : float, default 0.015
+        Plane-distance gate of the association as a fraction of the depth, > 0 (about three times the noise
+        of a structured-light sensor, Khoshelham & Elberink 2012).
+    max_angle : float, default 20.0
+        Normal-agreement gate in degrees, in [0, 90].
+    max_depth : float, optional
+        Measurements farther than this (world units, > 0) are ignored; default: none.
+    initial_capacity : int, default 65536
+        Surfels allocated up front (at least 16); the storage doubles when it fills.
+
+    Raises
+    ------
+    InputError
+        For a parameter out of its range.
+    ResourceError
+        If the initial storage would not fit in the available memory.
     """
 
     def __init__(self, *, c_stable: float = 3.0, t_max: int = 10, max_rel: float = 0.015, max_angle: float = 20.0,
@@ -127,23 +151,45 @@ class SurfelMap:
 
     @property
     def capacity(self) -> int:
+        """int: surfels the current storage holds before it grows (>= ``len(self)``)."""
         return self._pos.shape[0]
 
     def __len__(self) -> int:
         return self.n
 
     def memory_bytes(self) -> int:
-        """Bytes of the surfels in use."""
+        """Bytes of the surfels in use.
+
+        Returns
+        -------
+        int
+            ``len(self)`` times the bytes per surfel (52: position, normal, radius, confidence, colour and the
+            two frame numbers); the allocated storage (:attr:`capacity`) may be larger.
+        """
         return self.n * _BYTES_PER_SURFEL
 
     def surfels(self) -> SurfelArrays:
-        """A copy of the surfels (see :class:`SurfelArrays`)."""
+        """A copy of the surfels.
+
+        Returns
+        -------
+        SurfelArrays
+            All ``N = len(self)`` surfels, stable or not (world frame; colours rounded to uint8, zero when no
+            frame had colour).
+        """
         n = self.n
         return SurfelArrays(self._pos[:n].copy(), self._nrm[:n].copy(), self._rad[:n].copy(), self._conf[:n].copy(),
                             np.clip(np.rint(self._col[:n]), 0, 255).astype(np.uint8), self._seen[:n].copy(),
                             self._born[:n].copy())
 
     def n_stable(self) -> int:
+        """The number of stable surfels.
+
+        Returns
+        -------
+        int
+            Surfels whose confidence is at least ``c_stable``.
+        """
         return int((self._conf[: self.n] >= self.c_stable).sum())
 
     # ------------------------------------------------------------------ fusion
@@ -152,14 +198,28 @@ class SurfelMap:
 
         Parameters
         ----------
-        depth : ``(H, W)`` depth in world units. ``camera``: its pose and intrinsics.
-        color : optional ``(H, W, 3)`` RGB in [0, 255] registered to the depth.
-        normals : optional camera-frame unit normals ``(H, W, 3)`` (NaN = unknown), e.g. from a tracker's
-            filtered depth; default :func:`depth_normals` of ``depth``.
+        depth : numpy.ndarray, float or integer, shape (H, W)
+            Camera z in world units; NaN, inf and values <= 0 are invalid, values beyond ``max_depth`` are
+            ignored.
+        camera : Camera
+            Pose and intrinsics of the frame (its size must match ``depth``; no skew).
+        color : numpy.ndarray, shape (H, W, 3) or (H, W), optional
+            RGB (or gray) in [0, 255] registered to the depth.
+        normals : numpy.ndarray, float32, shape (H, W, 3), optional
+            Camera-frame unit normals (NaN = unknown), e.g. from a tracker's filtered depth; default
+            :func:`depth_normals` of ``depth``.
 
         Returns
         -------
-        int, the number of surfels after the update.
+        int
+            The number of surfels after the update (merged, added and removed).
+
+        Raises
+        ------
+        InputError
+            For a non-Camera, a skewed camera, or a depth, colour or normal map of the wrong shape.
+        ResourceError
+            If the grown storage would not fit in the available memory.
         """
         from . import _surfels_nb as S
 
@@ -225,13 +285,23 @@ class SurfelMap:
 
         Parameters
         ----------
-        camera : the viewpoint. ``stable_only``: only surfels with confidence >= ``c_stable`` (default: also
-            those younger than ``t_max`` frames, so that a new map can be tracked against from frame 1).
+        camera : Camera
+            The viewpoint (no skew); the maps have its size.
+        stable_only : bool, default False
+            Only surfels with confidence >= ``c_stable``; by default also those younger than ``t_max`` frames,
+            so that a new map can be tracked against from frame 1.
 
         Returns
         -------
-        depth : float32 ``(H, W)`` camera z, NaN where no surfel. normals : float32 ``(H, W, 3)`` camera frame,
-        facing the camera, NaN where no surfel.
+        depth : numpy.ndarray, float32, shape (H, W)
+            Camera z of the nearest splat (world units), NaN where no surfel.
+        normals : numpy.ndarray, float32, shape (H, W, 3)
+            Unit normals in the camera frame, facing the camera, NaN where no surfel.
+
+        Raises
+        ------
+        InputError
+            For a non-Camera or a skewed camera.
         """
         from . import _surfels_nb as S
 
@@ -244,8 +314,30 @@ class SurfelMap:
         return depth, normals
 
     def write_ply(self, path: str | os.PathLike, *, stable_only: bool = True, overwrite: bool = False) -> Path:
-        """Write the surfels as a PLY point cloud: ``x y z nx ny nz red green blue`` and the scalar properties
-        ``radius confidence timestamp`` (float), atomically. ``stable_only`` drops the unstable surfels."""
+        """Write the surfels as a PLY point cloud, atomically.
+
+        Vertex properties: ``x y z nx ny nz``, ``red green blue`` when a fused frame had colour, and the float
+        scalars ``radius confidence timestamp`` (frame of the last update).
+
+        Parameters
+        ----------
+        path : str or os.PathLike
+            Output ``.ply`` file; its folder must exist.
+        stable_only : bool, default True
+            Drop the surfels below ``c_stable`` confidence.
+        overwrite : bool, default False
+            Replace an existing file.
+
+        Returns
+        -------
+        pathlib.Path
+            The path written.
+
+        Raises
+        ------
+        FormatError
+            For an unusable output path or an existing file without ``overwrite``.
+        """
         from ..io.ply import write_ply
 
         s = self.surfels()
