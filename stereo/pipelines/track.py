@@ -77,32 +77,90 @@ class TrackResult:
 
     @property
     def n_lost(self) -> int:
+        """int: the number of lost frames (``status`` starting with ``"lost"``)."""
         return int((~self.tracked).sum())
 
     def cameras(self) -> list[Camera]:
-        """The frames' cameras (world-to-camera) at the estimated poses."""
+        """The frames' cameras (world-to-camera) at the estimated poses.
+
+        Returns
+        -------
+        list of Camera
+            One per frame (lost frames included, at the last good pose), named like the frames, with the
+            depth camera's ``K`` and ``size``.
+        """
         from ..io.rgbd import camera_from_pose
 
         w, h = self.size
         return [camera_from_pose(T, self.K, w, h, n) for T, n in zip(self.poses, self.names)]
 
     def mesh(self, **kwargs):
-        """The model as a triangle mesh (TSDF) or None for a surfel map (see :meth:`SurfelMap.write_ply`)."""
+        """The model as a triangle mesh (TSDF) or None for a surfel map (see :meth:`SurfelMap.write_ply`).
+
+        Parameters
+        ----------
+        **kwargs
+            Passed to :meth:`stereo.fusion.tsdf.TSDFVolume.extract_mesh` (``min_weight``, ``color``).
+
+        Returns
+        -------
+        Mesh or None
+            The marching-cubes mesh of the TSDF (world units, metres), None when the model is a surfel map.
+        """
         if hasattr(self.model, "extract_mesh"):
             return self.model.extract_mesh(**kwargs)
         return None
 
     def write_tum(self, path, *, overwrite: bool = False, lost: bool = False) -> Path:
-        """Write the trajectory in the TUM format (``timestamp tx ty tz qx qy qz qw``); lost frames are left
-        out unless ``lost``."""
+        """Write the trajectory in the TUM format (``timestamp tx ty tz qx qy qz qw``), atomically.
+
+        Parameters
+        ----------
+        path : str or os.PathLike
+            Output text file; its folder must exist.
+        overwrite : bool, default False
+            Replace an existing file.
+        lost : bool, default False
+            Also write the lost frames (at the last good pose); by default they are left out.
+
+        Returns
+        -------
+        pathlib.Path
+            The path written.
+
+        Raises
+        ------
+        FormatError
+            For an unusable output path or an existing file without ``overwrite``.
+        """
         from ..tracking.trajectory import write_tum
 
         keep = np.ones(len(self.status), bool) if lost else self.tracked
         return write_tum(path, self.timestamps[keep], self.poses[keep], overwrite=overwrite)
 
     def write_pose_files(self, folder, *, overwrite: bool = False) -> int:
-        """One 7-Scenes-style ``<name>.pose.txt`` (4x4 camera-to-world) per tracked frame into ``folder``
-        (created if missing); returns the number of files written."""
+        """One 7-Scenes-style ``<name>.pose.txt`` (4x4 camera-to-world) per tracked frame into ``folder``.
+
+        Each file is written atomically; lost frames get no file.
+
+        Parameters
+        ----------
+        folder : str or os.PathLike
+            Output folder, created (with its parents) if missing.
+        overwrite : bool, default False
+            Replace existing pose files; without it the first existing one stops the writing (the files
+            written before it stay).
+
+        Returns
+        -------
+        int
+            The number of files written (the tracked frames, ``"first"`` included).
+
+        Raises
+        ------
+        FormatError
+            If ``folder`` is a file, or a pose file exists without ``overwrite``.
+        """
         from ..io._atomic import atomic_path
 
         root = Path(folder)
@@ -173,9 +231,42 @@ def load_track_frames(frames, *, K=None, colors=None, step: int = 1, max_frames:
                       depth_scale: float | None = None) -> tuple[list[TrackFrame], np.ndarray, tuple[int, int]]:
     """The frames :func:`track` will use, their intrinsics and image size.
 
-    ``frames``: an RGB-D folder (7-Scenes layout, pose files optional; or TUM RGB-D), a sequence of
-    :class:`stereo.io.rgbd.RGBDFrame`, or a sequence of depth arrays (metres) with ``K`` (and optional
-    ``colors``).
+    Nothing is read but the first depth file of a 7-Scenes folder (for the size): the frames carry loaders.
+
+    Parameters
+    ----------
+    frames : str, os.PathLike or sequence
+        An RGB-D folder (7-Scenes layout ``frame-*.depth.png`` with optional ``*.pose.txt`` and
+        ``camera-intrinsics.txt``, or TUM RGB-D), a sequence of :class:`stereo.io.rgbd.RGBDFrame`, or a
+        sequence of depth arrays ``(H, W)`` in metres (NaN/0 = invalid), all of one size.
+    K : array_like, shape (3, 3), optional
+        Intrinsics of depth arrays (required for them; ignored for folders and RGBDFrames). Finite, with
+        positive focal lengths.
+    colors : sequence of array_like, optional
+        One colour image ``(H, W, 3)`` (RGB in [0, 255]) or None per depth array.
+    step : int, default 1
+        Use every ``step``-th frame (>= 1).
+    max_frames : int, optional
+        Use at most this many frames (>= 1), counted after ``step``.
+    depth_scale : float, optional
+        Raw depth-PNG units per metre (> 0); default the dataset's (1000 for 7-Scenes, 5000 for TUM).
+
+    Returns
+    -------
+    frames : list of TrackFrame
+        The selected frames, in order.
+    K : numpy.ndarray, float64, shape (3, 3)
+        Depth-camera intrinsics.
+    size : tuple of int
+        ``(width, height)`` of the depth maps.
+
+    Raises
+    ------
+    InputError
+        For a bad ``step``, ``max_frames``, ``depth_scale`` or ``K``, an empty sequence, depth arrays that
+        are not 2-D or differ in size, or colours whose count or size does not match.
+    FormatError
+        For a folder that does not exist, has neither layout, or whose first depth PNG is not 16-bit.
     """
     from ..io.rgbd import RGBDFrame, detect_rgbd_layout, read_tum
 
@@ -276,11 +367,17 @@ def resample_color(color: np.ndarray, K_depth: np.ndarray, K_color: np.ndarray) 
 
     Parameters
     ----------
-    color : float32 ``(H, W, 3)``; ``K_depth``, ``K_color``: 3x3 intrinsics.
+    color : numpy.ndarray, float32, shape (H, W, 3)
+        Colour image in [0, 255], of the depth map's size.
+    K_depth : numpy.ndarray, shape (3, 3)
+        Intrinsics of the depth camera (pixels).
+    K_color : numpy.ndarray, shape (3, 3)
+        Intrinsics of the colour camera (pixels, for an image of the same size).
 
     Returns
     -------
-    float32 ``(H, W, 3)`` on the depth grid (edge pixels replicated).
+    numpy.ndarray, float32, shape (H, W, 3)
+        The colour on the depth grid, bilinear, edge pixels replicated.
     """
     import cv2
 
@@ -305,28 +402,73 @@ def track(frames, *, K=None, colors=None, map: str = "tsdf", voxel_size: float |
 
     Parameters
     ----------
-    frames : an RGB-D folder (7-Scenes ``frame-*.depth.png`` in mm with optional ``*.pose.txt``, or TUM
-        RGB-D), a sequence of :class:`stereo.io.rgbd.RGBDFrame`, or depth arrays (metres, NaN/0 = invalid)
-        with ``K`` (3x3) and optional ``colors`` (float ``(H, W, 3)`` in [0, 255]).
-    map : ``"tsdf"`` or ``"surfels"`` (see :data:`MAPS`).
-    voxel_size, trunc : TSDF voxel edge and truncation (metres; default three median pixel footprints of
-        the first frame, and 4 voxels).
-    photometric : weight of the photometric term (0 = point-to-plane ICP only; see
-        :func:`stereo.tracking.icp.align`).
-    color_K : intrinsics of the colour camera when it differs from the depth camera (the colour is then
-        resampled onto the depth grid, see :func:`resample_color`); default: registered.
-    max_frames, step : use every ``step``-th frame, at most ``max_frames``.
-    init_pose : 4x4 camera-to-world pose of the first frame (default identity); ``init_from_first_pose``
-        takes it from the dataset's first pose instead.
-    max_depth : ignore depth beyond this (metres). ``depth_scale``: raw units per metre of the depth PNGs.
-    levels, iterations, dist_max, max_angle, min_conditioning, max_translation, max_rotation : ICP settings
-        (see :func:`stereo.tracking.icp.align`).
-    progress : ``progress(done, total, label)`` called with 0 at the start and after every frame; the label
-        names the frame and its ICP residual and inliers.
+    frames : str, os.PathLike or sequence
+        An RGB-D folder (7-Scenes ``frame-*.depth.png`` in mm with optional ``*.pose.txt``, or TUM RGB-D), a
+        sequence of :class:`stereo.io.rgbd.RGBDFrame`, or depth arrays ``(H, W)`` in metres (NaN/0 =
+        invalid); see :func:`load_track_frames`.
+    K : array_like, shape (3, 3), optional
+        Intrinsics of depth arrays (required for them; folders and RGBDFrames carry their own).
+    colors : sequence of array_like, optional
+        One colour image float ``(H, W, 3)`` in [0, 255] (or None) per depth array.
+    map : {"tsdf", "surfels"}, default "tsdf"
+        The model representation (see :data:`MAPS`).
+    voxel_size : float, optional
+        TSDF voxel edge in metres; default three median pixel footprints of the first usable frame
+        (:func:`stereo.pipelines.fuse.default_voxel_size`). Not used by the surfel map.
+    trunc : float, optional
+        TSDF truncation distance in metres; default 4 voxels.
+    photometric : float, default DEFAULT_PHOTOMETRIC
+        Weight (>= 0) of the photometric term (0 = point-to-plane ICP only; see
+        :func:`stereo.tracking.icp.align`); the colour is turned to gray in [0, 1].
+    color_K : array_like, shape (3, 3), optional
+        Intrinsics of the colour camera when it differs from the depth camera (the colour is then resampled
+        onto the depth grid, see :func:`resample_color`); default: registered.
+    max_frames : int, optional
+        Use at most this many frames (after ``step``).
+    step : int, default 1
+        Use every ``step``-th frame.
+    init_pose : array_like, shape (4, 4), optional
+        Camera-to-world pose of the first frame (finite, rigid); default identity.
+    init_from_first_pose : bool, default False
+        Take the first pose from the dataset's first pose file instead (the trajectory is then in the
+        dataset's world frame).
+    max_depth : float, optional
+        Ignore depth beyond this (metres).
+    depth_scale : float, optional
+        Raw units per metre of the depth PNGs; default the dataset's.
+    levels : int, default 3
+        Pyramid levels of the ICP.
+    iterations : sequence of int, default ITERATIONS
+        Gauss-Newton steps per level, finest first.
+    dist_max : float, default 0.1
+        Correspondence distance gate in metres.
+    max_angle : float, default 20.0
+        Correspondence normal-angle gate in degrees.
+    min_conditioning : float, default 1e-3
+        Below it the alignment is ill-conditioned and the frame lost.
+    max_translation : float, default 0.2
+        A larger motion (metres) between consecutive frames is implausible (frame lost).
+    max_rotation : float, default 20.0
+        A larger rotation (degrees) between consecutive frames is implausible (frame lost).
+    progress : callable, optional
+        ``progress(done, total, label)`` called with 0 at the start and after every frame (``total`` =
+        frames); the label names the frame and its ICP residual and inliers.
 
     Returns
     -------
     TrackResult
+        Poses float64 ``(N, 4, 4)`` camera-to-world per frame, status, ICP residuals, the model, the settings
+        used and timings.
+
+    Raises
+    ------
+    InputError
+        For an unknown ``map``, a negative or non-finite ``photometric``, a bad ``init_pose``,
+        ``init_from_first_pose`` without a first pose, bad frames (:func:`load_track_frames`), or when no frame
+        has enough valid depth (at least 1% of the pixels, 500 at least).
+    FormatError
+        For an unreadable folder (:func:`load_track_frames`); an unreadable single frame is reported as lost
+        instead.
     """
     from ..io.rgbd import camera_from_pose
     from .fuse import default_voxel_size
@@ -446,8 +588,26 @@ def track(frames, *, K=None, colors=None, map: str = "tsdf", voxel_size: float |
 
 
 def given_poses(frames, **kwargs) -> np.ndarray | None:
-    """The dataset's camera-to-world poses ``(N, 4, 4)`` of the frames :func:`track` would use (same
-    arguments), or None when a frame has none."""
+    """The dataset's camera-to-world poses of the frames :func:`track` would use.
+
+    Parameters
+    ----------
+    frames : str, os.PathLike or sequence
+        As in :func:`load_track_frames`.
+    **kwargs
+        ``K``, ``colors``, ``step``, ``max_frames``, ``depth_scale``: as in :func:`load_track_frames`.
+
+    Returns
+    -------
+    numpy.ndarray, float64, shape (N, 4, 4), or None
+        One camera-to-world pose per selected frame (metres), or None when any frame has no pose (depth
+        arrays never have one).
+
+    Raises
+    ------
+    InputError, FormatError
+        As :func:`load_track_frames`.
+    """
     seq, _, _ = load_track_frames(frames, **kwargs)
     if any(f.given_pose is None for f in seq):
         return None
