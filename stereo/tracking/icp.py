@@ -17,6 +17,7 @@ added in a fixed order, so results are identical for any number of threads.
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -274,7 +275,8 @@ class AlignResult:
     residual of the finest level (metres); ``inliers``: its correspondences; ``inlier_ratio``: inliers over
     valid source pixels; ``conditioning``: smallest eigenvalue of the finest level's normal matrix scaled
     to unit length per correspondence (rotations at the scene depth), small = a degenerate (sliding) scene;
-    ``iterations``: Gauss-Newton steps run per level (finest first).
+    ``iterations``: Gauss-Newton steps run per level (finest first); ``options``: the gates and limits used;
+    ``timings``: seconds (``"total"``).
     """
 
     T: np.ndarray
@@ -284,6 +286,8 @@ class AlignResult:
     inlier_ratio: float
     conditioning: float
     iterations: list[int] = field(default_factory=list)
+    options: dict = field(default_factory=dict)
+    timings: dict = field(default_factory=dict)
 
     @property
     def ok(self) -> bool:
@@ -324,6 +328,7 @@ def align(src: Pyramid, ref: Pyramid, T_init: np.ndarray | None = None, *,
     -------
     AlignResult (``T`` float64 ``(4, 4)``).
     """
+    t_start = time.perf_counter()
     T0 = np.eye(4) if T_init is None else np.asarray(T_init, np.float64).copy()
     if T0.shape != (4, 4):
         raise InputError(f"T_init must be a 4x4 transform, got shape {T0.shape}")
@@ -380,7 +385,11 @@ def align(src: Pyramid, ref: Pyramid, T_init: np.ndarray | None = None, *,
         status = "ill-conditioned"
     elif np.linalg.norm(D[:3, 3]) > max_translation or np.degrees(rotation_angle(D)) > max_rotation:
         status = "implausible motion"
-    return AlignResult(T, status, rmse, int(n), n / n_src, cond, done)
+    options = dict(iterations=its, dist_max=dist_max, max_angle=max_angle, photometric=photometric,
+                   min_inlier_ratio=min_inlier_ratio, min_inliers=min_inliers, min_conditioning=min_conditioning,
+                   max_translation=max_translation, max_rotation=max_rotation)
+    return AlignResult(T, status, rmse, int(n), n / n_src, cond, done, options=options,
+                       timings={"total": time.perf_counter() - t_start})
 
 
 __all__ = ["Level", "Pyramid", "AlignResult", "bilateral_depth", "depth_pyramid", "model_pyramid", "align",
