@@ -306,16 +306,29 @@ def normal_equations(src: Level, ref: Level, T: np.ndarray, *, dist_max: float, 
 
     Parameters
     ----------
-    src, ref : pyramid levels of the source (current frame) and the reference (model view).
-    T : 4x4 current estimate of source -> reference coordinates.
-    dist_max, cos_min : correspondence gates (distance, cosine of the normal angle).
-    photo_weight : weight of the intensity residuals (both levels need ``gray``); 0 = geometry only.
-    photo_zmax : the reference vertex must lie within this depth of the warped source point (occlusion test).
+    src, ref : Level
+        Pyramid levels of the source (current frame) and the reference (model view), same size.
+    T : numpy.ndarray, float64, shape (4, 4)
+        Current estimate of source -> reference camera coordinates.
+    dist_max : float
+        Correspondence distance gate in metres.
+    cos_min : float
+        Correspondence normal gate: cosine of the largest angle between the two normals.
+    photo_weight : float, default 0.0
+        Weight of the intensity residuals (used only when both levels have ``gray``); 0 = geometry only.
+    photo_zmax : float, default 0.05
+        The reference vertex must lie within this depth (metres) of the warped source point (occlusion
+        test of the photometric term).
 
     Returns
     -------
-    A : float64 ``(6, 6)``, b : float64 ``(6,)``, sums : float64 ``(4,)`` = geometric squared residuals,
-    geometric inliers, photometric squared residuals, photometric samples.
+    A : numpy.ndarray, float64, shape (6, 6)
+        Symmetric normal matrix, twist order ``(omega, upsilon)``.
+    b : numpy.ndarray, float64, shape (6,)
+        Gradient; the step is ``xi = -A^-1 b``.
+    sums : numpy.ndarray, float64, shape (4,)
+        Geometric squared residuals (m^2), geometric inliers, photometric squared residuals, photometric
+        samples.
     """
     from . import _icp_nb as NB
 
@@ -396,21 +409,43 @@ def align(src: Pyramid, ref: Pyramid, T_init: np.ndarray | None = None, *,
 
     Parameters
     ----------
-    src, ref : :class:`Pyramid` of the current frame (:func:`depth_pyramid`) and of the reference
-        (:func:`model_pyramid` of the model rendered at the previous pose). Same size and intrinsics.
-    T_init : 4x4 initial source -> reference transform (default identity).
-    iterations : Gauss-Newton steps per level, finest first (coarse levels run first).
-    dist_max : correspondence distance gate in metres; ``max_angle``: normal-angle gate in degrees.
-    photometric : weight of the photometric term (0 = point-to-plane only); a full-range intensity
-        difference weighs like ``photometric * PHOTO_SCALE`` metres. Needs ``gray`` in both pyramids.
-    min_inlier_ratio, min_inliers : fewer correspondences at the finest level -> ``"too few inliers"``.
-    min_conditioning : below it (see :func:`conditioning`) -> ``"ill-conditioned"``.
-    max_translation, max_rotation : motion from ``T_init`` beyond these (metres, degrees) ->
-        ``"implausible motion"``.
+    src, ref : Pyramid
+        Pyramids of the current frame (:func:`depth_pyramid`) and of the reference (:func:`model_pyramid`
+        of the model rendered at the previous pose); same size and intrinsics, ``ref`` with at least as many
+        levels as are used.
+    T_init : numpy.ndarray, shape (4, 4), optional
+        Initial source -> reference transform; default identity.
+    iterations : sequence of int, default ITERATIONS
+        Gauss-Newton steps per level, finest first (coarse levels run first; levels beyond ``src``'s are
+        dropped).
+    dist_max : float, default 0.1
+        Correspondence distance gate in metres.
+    max_angle : float, default 20.0
+        Correspondence normal-angle gate in degrees.
+    photometric : float, default 0.0
+        Weight of the photometric term (0 = point-to-plane only); a full-range intensity difference weighs
+        like ``photometric * PHOTO_SCALE`` metres. Needs ``gray`` in both pyramids.
+    min_inlier_ratio : float, default 0.1
+        Fewer finest-level correspondences than this fraction of the valid source pixels ->
+        ``"too few inliers"``.
+    min_inliers : int, default 500
+        Fewer finest-level correspondences than this -> ``"too few inliers"``.
+    min_conditioning : float, default 1e-3
+        Below it (see :func:`conditioning`) -> ``"ill-conditioned"``.
+    max_translation : float, default 0.2
+        Motion from ``T_init`` beyond this (metres) -> ``"implausible motion"``.
+    max_rotation : float, default 20.0
+        Rotation from ``T_init`` beyond this (degrees) -> ``"implausible motion"``.
 
     Returns
     -------
-    AlignResult (``T`` float64 ``(4, 4)``).
+    AlignResult
+        ``T`` float64 ``(4, 4)`` source -> reference, the status and the finest level's statistics.
+
+    Raises
+    ------
+    InputError
+        If ``T_init`` is not 4x4 or ``ref`` has fewer levels than are used.
     """
     t_start = time.perf_counter()
     T0 = np.eye(4) if T_init is None else np.asarray(T_init, np.float64).copy()
