@@ -11,8 +11,23 @@ import math
 
 import numba as nb
 import numpy as np
+from numba import types
+from numba.extending import intrinsic
 
 from ._config import JIT
+
+
+@intrinsic
+def popcount64(typingctx, x):
+    """Population count of a uint64 (LLVM ctpop: one POPCNT instruction on x86-64)."""
+    if x != types.uint64:
+        return None
+    sig = types.uint64(types.uint64)
+
+    def codegen(context, builder, signature, args):
+        return builder.ctpop(args[0])
+
+    return sig, codegen
 
 @nb.njit(cache=True, nogil=True)
 def luma(img, out):

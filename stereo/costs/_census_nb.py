@@ -2,26 +2,12 @@
 
 import numba as nb
 import numpy as np
-from numba import types
-from numba.extending import intrinsic
 
 from stereo._config import JIT, PJIT
+from stereo._nbmath import popcount64 as _popcount64
 
 _U64 = np.uint64
 _U16 = np.uint16
-
-
-@intrinsic
-def _popcount64(typingctx, x):
-    """Population count of a uint64 (LLVM ctpop: one POPCNT instruction on x86-64)."""
-    if x != types.uint64:
-        return None
-    sig = types.uint64(types.uint64)
-
-    def codegen(context, builder, signature, args):
-        return builder.ctpop(args[0])
-
-    return sig, codegen
 
 
 @nb.njit(**JIT)

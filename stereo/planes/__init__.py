@@ -52,6 +52,12 @@ _API = {
     "PairPlanes": "pair",
     "check_iterations": "pair",
     "check_seed": "pair",
+    "upsample_planes": "pair",
+    "PAIR_DEFAULTS": "pair",
+    "PAIR_SETTINGS": "pair",
+    "PAIR_CENSUS_WINDOW": "pair",
+    "PAIR_WMF_RADIUS": "pair",
+    "PAIR_WMF_SIGMA": "pair",
 }
 
 __all__ = sorted(_API)

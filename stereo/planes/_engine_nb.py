@@ -20,6 +20,7 @@ import numba as nb
 import numpy as np
 
 from stereo._config import JIT, PJIT
+from stereo._nbmath import popcount64
 
 RECTIFIED = 0
 HOMOGRAPHY = 1
@@ -170,12 +171,15 @@ def perturb(key, draw, model, kinv, x, y, nx, ny, nz, v, dv, dn, lo, hi, min_cos
 
 
 @nb.njit(**JIT)
-def window_setup(ref, y, x, h, step, inv_gamma, min_w, wbuf):
+def window_setup(ref, rcodes, y, x, h, step, inv_gamma, min_w, wbuf, cbuf):
     """Fill ``wbuf`` with the window samples of reference pixel (y, x): offsets ``-h, -h + step, ... <= h``
     in both directions, clipped at the image; per sample qx, qy, the Yoon-Kweon weight
     ``exp(-|I_p - I_q|_1 / gamma)`` and the four reference features; samples with a weight below ``min_w``
-    are left out (their share of the cost is negligible). Returns (count, sum of weights)."""
+    are left out (their share of the cost is negligible). ``rcodes``: (H, W) uint64 census codes of the
+    reference view (an empty (0, 0) array when the census term is off); each sample's code goes to ``cbuf``.
+    Returns (count, sum of weights)."""
     H, W, _ = ref.shape
+    use_codes = rcodes.shape[0] == H
     c0 = ref[y, x, 0]
     c1 = ref[y, x, 1]
     c2 = ref[y, x, 2]
@@ -202,6 +206,8 @@ def window_setup(ref, y, x, h, step, inv_gamma, min_w, wbuf):
             wbuf[n, 4] = f1
             wbuf[n, 5] = f2
             wbuf[n, 6] = ref[qy, qx, 3]
+            if use_codes:
+                cbuf[n] = rcodes[qy, qx]
             wsum += wgt
             n += 1
     return n, wsum
@@ -210,24 +216,28 @@ def window_setup(ref, y, x, h, step, inv_gamma, min_w, wbuf):
 @nb.njit(**JIT)
 def _rho(s0, s1, s2, s3, q0, q1, q2, q3, alpha, tau_c, tau_g):
     """Bleyer et al.'s pixel dissimilarity: ``(1 - alpha) min(|I_q - I'_q'|_1, tau_c) + alpha min(|dI_q -
-    dI'_q'|, tau_g)``."""
+    dI'_q'|, tau_g)`` (horizontal gray gradient)."""
     col = abs(s0 - q0) + abs(s1 - q1) + abs(s2 - q2)
     gr = abs(s3 - q3)
     return (np.float32(1.0) - alpha) * min(col, tau_c) + alpha * min(gr, tau_g)
 
 
 @nb.njit(**JIT)
-def _cost_shift(src, wbuf, n, wsum, sign, nx, ny, nz, v, x0, y0, alpha, tau_c, tau_g, bound):
+def _cost_shift(src, scodes, wbuf, cbuf, n, wsum, sign, nx, ny, nz, v, x0, y0, alpha, tau_c, tau_g, beta, tau_h,
+                bound):
     """Window cost of a rectified pair: sample q of the window matches ``(qy, qx + sign d(q))`` in the
     source view, ``d`` the plane's disparity at q, linearly interpolated along the row (border clamped).
-    Stops early and returns inf once the partial sum shows the cost exceeds ``bound`` (every term is
-    non-negative, so the decision is the same as after the full sum)."""
+    With census codes (``scodes`` (H, W) uint64, ``beta > 0``) each sample adds ``beta min(hamming, tau_h)``
+    between its code and the code of the nearest source pixel. Stops early and returns inf once the partial
+    sum shows the cost exceeds ``bound`` (every term is non-negative, so the decision is the same as after
+    the full sum)."""
     H, W, _ = src.shape
     a = -nx / nz
     b = -ny / nz
     c = v - a * x0 - b * y0
     acc = np.float32(0.0)
     lim = bound * wsum
+    use_codes = beta > 0.0 and scodes.shape[0] == H
     wmax = np.float32(W - 1)
     for i in range(n):
         qx = wbuf[i, 0]
@@ -242,8 +252,12 @@ def _cost_shift(src, wbuf, n, wsum, sign, nx, ny, nz, v, x0, y0, alpha, tau_c, t
         s1 = g * src[r, xi, 1] + f * src[r, xi + 1, 1]
         s2 = g * src[r, xi, 2] + f * src[r, xi + 1, 2]
         s3 = g * src[r, xi, 3] + f * src[r, xi + 1, 3]
-        acc += wbuf[i, 2] * _rho(s0, s1, s2, s3, wbuf[i, 3], wbuf[i, 4], wbuf[i, 5], wbuf[i, 6],
-                                 alpha, tau_c, tau_g)
+        rho = _rho(s0, s1, s2, s3, wbuf[i, 3], wbuf[i, 4], wbuf[i, 5], wbuf[i, 6], alpha, tau_c, tau_g)
+        if use_codes:
+            xn = xi + 1 if f >= 0.5 else xi
+            ham = np.float32(popcount64(cbuf[i] ^ scodes[r, xn]))
+            rho += beta * min(ham, tau_h)
+        acc += wbuf[i, 2] * rho
         if (i & 15) == 15 and acc > lim:
             return np.float32(np.inf)
     return acc / wsum
@@ -270,10 +284,12 @@ def bilinear(img, u, v, out):
 
 
 @nb.njit(**JIT)
-def _cost_homography(src, g, kinv, wbuf, n, wsum, nx, ny, nz, v, x0, y0, alpha, tau_c, tau_g, samp):
+def _cost_homography(src, scodes, g, kinv, wbuf, cbuf, n, wsum, nx, ny, nz, v, x0, y0, alpha, tau_c, tau_g, beta,
+                     tau_h, samp):
     """Window cost against one posed source view: ``H = A + b (n^T K^-1) / d0`` with ``A = K_s R K^-1``,
     ``b = K_s t`` (``g[0:9]``, ``g[9:12]``) and ``d0 = n . X0`` (plane ``n . X = d0``); samples that
-    leave the source image get the truncation cost ``(1 - alpha) tau_c + alpha tau_g``."""
+    leave the source image get the truncation cost ``(1 - alpha) tau_c + alpha tau_g (+ beta tau_h)``; the
+    census term (if on) compares with the code of the nearest source pixel."""
     d0 = v * _dot_ray(HOMOGRAPHY, kinv, nx, ny, nz, x0, y0)
     # m = n^T K^-1 / d0
     m0 = (nx * kinv[0] + ny * kinv[3] + nz * kinv[6]) / d0
@@ -288,7 +304,10 @@ def _cost_homography(src, g, kinv, wbuf, n, wsum, nx, ny, nz, v, x0, y0, alpha, 
     h20 = g[6] + g[11] * m0
     h21 = g[7] + g[11] * m1
     h22 = g[8] + g[11] * m2
+    use_codes = beta > 0.0 and scodes.shape[0] == src.shape[0]
     worst = (np.float32(1.0) - alpha) * tau_c + alpha * tau_g
+    if use_codes:
+        worst += beta * tau_h
     acc = 0.0
     for i in range(n):
         qx = wbuf[i, 0]
@@ -301,32 +320,36 @@ def _cost_homography(src, g, kinv, wbuf, n, wsum, nx, ny, nz, v, x0, y0, alpha, 
             if bilinear(src, u, vv, samp):
                 r = _rho(samp[0], samp[1], samp[2], samp[3], wbuf[i, 3], wbuf[i, 4], wbuf[i, 5], wbuf[i, 6],
                          alpha, tau_c, tau_g)
+                if use_codes:
+                    ham = np.float32(popcount64(cbuf[i] ^ scodes[int(vv + 0.5), int(u + 0.5)]))
+                    r += beta * min(ham, tau_h)
         acc += wbuf[i, 2] * r
     return np.float32(acc / wsum)
 
 
 @nb.njit(**JIT)
-def plane_cost(model, srcs, geom, kinv, topk, wbuf, n, wsum, nx, ny, nz, v, x0, y0, alpha, tau_c, tau_g,
-               scratch, bound):
+def plane_cost(model, srcs, scodes, geom, kinv, topk, wbuf, cbuf, n, wsum, nx, ny, nz, v, x0, y0, alpha, tau_c,
+               tau_g, beta, tau_h, scratch, bound):
     """Cost of plane (n, v) at reference pixel (x0, y0) whose window is in ``wbuf`` (:func:`window_setup`).
 
     RECTIFIED: one source view ``srcs[0]``, ``geom[0, 0]`` the sign of the shift (-1 when the reference is
     the left view). HOMOGRAPHY: the mean of the ``topk`` lowest costs over the source views ``srcs[s]``
-    with ``geom[s]`` their 12 numbers. ``scratch``: float32 of size >= nsrc + 4. Infinite if the plane is
+    with ``geom[s]`` their 12 numbers. ``scodes``: (S, H, W) uint64 census codes of the sources ((S, 0, 0)
+    when the census term is off; ``cbuf`` holds the window's codes). ``scratch``: float32 of size >= nsrc + 4. Infinite if the plane is
     seen edge-on. ``bound``: the caller only needs to know whether the cost is below it (inf may be
     returned for costs above it; RECTIFIED only, homography costs are always complete)."""
     if model == RECTIFIED:
         if nz <= 0.0:
             return np.float32(np.inf)
-        return _cost_shift(srcs[0], wbuf, n, wsum, np.float32(geom[0, 0]), nx, ny, nz, v, x0, y0, alpha, tau_c,
-                           tau_g, bound)
+        return _cost_shift(srcs[0], scodes[0], wbuf, cbuf, n, wsum, np.float32(geom[0, 0]), nx, ny, nz, v, x0, y0, alpha,
+                           tau_c, tau_g, beta, tau_h, bound)
     if v <= 0.0 or _dot_ray(model, kinv, nx, ny, nz, x0, y0) >= 0.0:
         return np.float32(np.inf)
     ns = srcs.shape[0]
     samp = scratch[ns:]
     for s in range(ns):
-        scratch[s] = _cost_homography(srcs[s], geom[s], kinv, wbuf, n, wsum, nx, ny, nz, v, x0, y0, alpha,
-                                      tau_c, tau_g, samp)
+        scratch[s] = _cost_homography(srcs[s], scodes[s], geom[s], kinv, wbuf, cbuf, n, wsum, nx, ny, nz, v, x0, y0, alpha,
+                                      tau_c, tau_g, beta, tau_h, samp)
     k = min(max(topk, 1), ns)
     tot = np.float32(0.0)
     for j in range(k):  # partial selection sort of the k best
@@ -347,14 +370,15 @@ def plane_cost(model, srcs, geom, kinv, topk, wbuf, n, wsum, nx, ny, nz, v, x0, 
 
 
 @nb.njit(**PJIT)
-def init_kernel(model, ref, srcs, geom, kinv, topk, seed, view, lo, hi, h, step, inv_gamma, min_w, alpha, tau_c, tau_g,
-                min_cos, planes, costs):
+def init_kernel(model, ref, srcs, rcodes, scodes, geom, kinv, topk, seed, view, lo, hi, h, step, inv_gamma, min_w,
+                alpha, tau_c, tau_g, beta, tau_h, min_cos, planes, costs):
     """Random planes (value uniform in [lo, hi], normal uniform on the hemisphere facing the camera) and
     their costs, for every pixel; rows in parallel (each writes its own row)."""
     H, W, _ = ref.shape
     nmax = ((2 * h) // step + 1) ** 2
     for y in nb.prange(H):
         wbuf = np.empty((nmax, 8), np.float32)
+        cbuf = np.empty(nmax, np.uint64)
         scratch = np.empty(srcs.shape[0] + 8, np.float32)
         for x in range(W):
             key = pixel_key(seed, view, 0, y * W + x)
@@ -364,24 +388,28 @@ def init_kernel(model, ref, srcs, geom, kinv, topk, seed, view, lo, hi, h, step,
             planes[y, x, 1] = ny
             planes[y, x, 2] = nz
             planes[y, x, 3] = v
-            n, wsum = window_setup(ref, y, x, h, step, inv_gamma, min_w, wbuf)
-            costs[y, x] = plane_cost(model, srcs, geom, kinv, topk, wbuf, n, wsum, nx, ny, nz, v, np.float32(x),
-                                     np.float32(y), alpha, tau_c, tau_g, scratch, np.float32(np.inf))
+            n, wsum = window_setup(ref, rcodes, y, x, h, step, inv_gamma, min_w, wbuf, cbuf)
+            costs[y, x] = plane_cost(model, srcs, scodes, geom, kinv, topk, wbuf, cbuf, n, wsum, nx, ny, nz, v, np.float32(x),
+                                     np.float32(y), alpha, tau_c, tau_g, beta, tau_h, scratch,
+                                     np.float32(np.inf))
 
 
 @nb.njit(**PJIT)
-def cost_kernel(model, ref, srcs, geom, kinv, topk, h, step, inv_gamma, min_w, alpha, tau_c, tau_g, planes, costs):
+def cost_kernel(model, ref, srcs, rcodes, scodes, geom, kinv, topk, h, step, inv_gamma, min_w, alpha, tau_c, tau_g,
+                beta, tau_h, planes, costs):
     """``costs[y, x]`` = cost of ``planes[y, x]`` at every pixel (rows in parallel)."""
     H, W, _ = ref.shape
     nmax = ((2 * h) // step + 1) ** 2
     for y in nb.prange(H):
         wbuf = np.empty((nmax, 8), np.float32)
+        cbuf = np.empty(nmax, np.uint64)
         scratch = np.empty(srcs.shape[0] + 8, np.float32)
         for x in range(W):
-            n, wsum = window_setup(ref, y, x, h, step, inv_gamma, min_w, wbuf)
-            costs[y, x] = plane_cost(model, srcs, geom, kinv, topk, wbuf, n, wsum, planes[y, x, 0],
+            n, wsum = window_setup(ref, rcodes, y, x, h, step, inv_gamma, min_w, wbuf, cbuf)
+            costs[y, x] = plane_cost(model, srcs, scodes, geom, kinv, topk, wbuf, cbuf, n, wsum, planes[y, x, 0],
                                      planes[y, x, 1], planes[y, x, 2], planes[y, x, 3], np.float32(x),
-                                     np.float32(y), alpha, tau_c, tau_g, scratch, np.float32(np.inf))
+                                     np.float32(y), alpha, tau_c, tau_g, beta, tau_h, scratch,
+                                     np.float32(np.inf))
 
 
 @nb.njit(**JIT)
@@ -413,8 +441,8 @@ def _view_candidate(other, sign, y, x, v):
 
 
 @nb.njit(**PJIT)
-def checkerboard_pass(model, colour, ref, srcs, geom, kinv, topk, seed, view, it, lo, hi, h, step, inv_gamma,
-                      min_w, alpha, tau_c, tau_g, min_cos, nbrs, other, n_refine, dv0, dn0, levels, planes, costs):
+def checkerboard_pass(model, colour, ref, srcs, rcodes, scodes, geom, kinv, topk, seed, view, it, lo, hi, h, step,
+                      inv_gamma, min_w, alpha, tau_c, tau_g, beta, tau_h, min_cos, nbrs, other, n_refine, dv0, dn0, levels, planes, costs):
     """Update the pixels with ``(x + y) % 2 == colour`` (rows in parallel): each compares its plane with
     the planes of the neighbours at offsets ``nbrs (k, 2)`` (dy, dx; odd Manhattan length, so they have
     the other colour and are not written in this pass; Galliani et al. ICCV 2015), with the view candidate
@@ -429,6 +457,7 @@ def checkerboard_pass(model, colour, ref, srcs, geom, kinv, topk, seed, view, it
     sign = np.int64(geom[0, 0]) if model == RECTIFIED else 0
     for y in nb.prange(H):
         wbuf = np.empty((nmax, 8), np.float32)
+        cbuf = np.empty(nmax, np.uint64)
         scratch = np.empty(srcs.shape[0] + 8, np.float32)
         fy = np.float32(y)
         for x in range((y + colour) % 2, W, 2):
@@ -438,7 +467,7 @@ def checkerboard_pass(model, colour, ref, srcs, geom, kinv, topk, seed, view, it
             bnz = planes[y, x, 2]
             bv = planes[y, x, 3]
             bc = costs[y, x]
-            n, wsum = window_setup(ref, y, x, h, step, inv_gamma, min_w, wbuf)
+            n, wsum = window_setup(ref, rcodes, y, x, h, step, inv_gamma, min_w, wbuf, cbuf)
             # spatial propagation
             for j in range(nnb):
                 yy = y + nbrs[j, 0]
@@ -454,16 +483,16 @@ def checkerboard_pass(model, colour, ref, srcs, geom, kinv, topk, seed, view, it
                     continue
                 if cnx == bnx and cny == bny and cnz == bnz and abs(cv - bv) <= 1e-4 * (abs(bv) + 1.0):
                     continue  # the same plane: no need to evaluate it again
-                c = plane_cost(model, srcs, geom, kinv, topk, wbuf, n, wsum, cnx, cny, cnz, cv, fx, fy, alpha,
-                               tau_c, tau_g, scratch, bc)
+                c = plane_cost(model, srcs, scodes, geom, kinv, topk, wbuf, cbuf, n, wsum, cnx, cny, cnz, cv, fx, fy, alpha,
+                               tau_c, tau_g, beta, tau_h, scratch, bc)
                 if c < bc:
                     bc, bnx, bny, bnz, bv = c, cnx, cny, cnz, cv
             # view propagation
             if use_view:
                 ok, cnx, cny, cnz, cv = _view_candidate(other, sign, y, x, bv)
                 if ok and cv >= lo and cv <= hi:
-                    c = plane_cost(model, srcs, geom, kinv, topk, wbuf, n, wsum, cnx, cny, cnz, cv, fx, fy, alpha,
-                                   tau_c, tau_g, scratch, bc)
+                    c = plane_cost(model, srcs, scodes, geom, kinv, topk, wbuf, cbuf, n, wsum, cnx, cny, cnz, cv, fx, fy, alpha,
+                                   tau_c, tau_g, beta, tau_h, scratch, bc)
                     if c < bc:
                         bc, bnx, bny, bnz, bv = c, cnx, cny, cnz, cv
             # plane refinement
@@ -474,8 +503,8 @@ def checkerboard_pass(model, colour, ref, srcs, geom, kinv, topk, seed, view, it
                 scale = np.float32(0.5 ** lev)
                 cnx, cny, cnz, cv = perturb(key, 1 + 4 * k, model, kinv, fx, fy, bnx, bny, bnz, bv, dv0 * scale,
                                             dn0 * scale, lo, hi, min_cos)
-                c = plane_cost(model, srcs, geom, kinv, topk, wbuf, n, wsum, cnx, cny, cnz, cv, fx, fy, alpha,
-                               tau_c, tau_g, scratch, bc)
+                c = plane_cost(model, srcs, scodes, geom, kinv, topk, wbuf, cbuf, n, wsum, cnx, cny, cnz, cv, fx, fy, alpha,
+                               tau_c, tau_g, beta, tau_h, scratch, bc)
                 if c < bc:
                     bc, bnx, bny, bnz, bv = c, cnx, cny, cnz, cv
             planes[y, x, 0] = bnx
@@ -495,23 +524,26 @@ def values_kernel(planes, out):
 
 
 @nb.njit(**JIT)
-def fill_kernel(planes, kinv, valid, out):
+def fill_kernel(planes, kinv, valid, out, src):
     """Bleyer et al.'s filling: an invalid pixel takes the lower of the disparities that the nearest valid
     pixels to its left and to its right along the row predict there by their planes (extrapolated); one
     side only at the row ends; the row stays NaN if it has no valid pixel. ``out``: (H, W) float32 with the
-    valid disparities already in place."""
+    valid disparities already in place; ``src``: (H, W) int64, the column whose plane was used (own column
+    where valid or unfilled)."""
     H, W, _ = planes.shape
     for y in range(H):
         last = -1
         for x in range(W):
+            src[y, x] = x
             if valid[y, x]:
                 last = x
                 continue
             out[y, x] = np.nan
             if last >= 0:
-                out[y, x] = _transfer(RECTIFIED, kinv, planes[y, last, 0], planes[y, last, 1],
-                                      planes[y, last, 2], planes[y, last, 3], np.float32(last), np.float32(y),
-                                      np.float32(x), np.float32(y))
+                out[y, x] = _transfer(RECTIFIED, kinv, planes[y, last, 0], planes[y, last, 1], planes[y, last, 2],
+                                      planes[y, last, 3], np.float32(last), np.float32(y), np.float32(x),
+                                      np.float32(y))
+                src[y, x] = last
         nxt = -1
         for x in range(W - 1, -1, -1):
             if valid[y, x]:
@@ -522,3 +554,4 @@ def fill_kernel(planes, kinv, valid, out):
                               planes[y, nxt, 3], np.float32(nxt), np.float32(y), np.float32(x), np.float32(y))
                 if math.isnan(out[y, x]) or d < out[y, x]:
                     out[y, x] = d
+                    src[y, x] = nxt

@@ -35,7 +35,10 @@ class Settings:
     alpha min(|dI_q/dx - dI'_q'/dx|, tau_g)``; ``n_refine``: perturbations tried per pixel visit;
     ``levels``: the perturbation scales span ``1 .. 0.5 ** levels`` of (half the value range, 1 for the
     normal); ``min_cos``: normals must face the camera by at least this cosine; ``min_weight``: window
-    samples whose weight is below it are skipped (their share of the cost is negligible).
+    samples whose weight is below it are skipped (their share of the cost is negligible);
+    ``census_weight``, ``census_tau``: when census codes are given (``codes=``) each window sample adds
+    ``census_weight * min(hamming, census_tau)`` between its code and the code of the nearest source pixel
+    (0 = off).
     """
 
     window: int = 35
@@ -48,6 +51,8 @@ class Settings:
     levels: float = 8.0
     min_cos: float = 0.05
     min_weight: float = 1e-3
+    census_weight: float = 0.0
+    census_tau: float = 64.0
     neighbours: np.ndarray = field(default_factory=lambda: NEIGHBOURS.copy(), compare=False, repr=False)
 
     def checked(self) -> "Settings":
@@ -61,6 +66,8 @@ class Settings:
         check_float(self.levels, "levels", minimum=0.0, maximum=40.0)
         check_float(self.min_cos, "min_cos", minimum=0.0, maximum=0.99)
         check_float(self.min_weight, "min_weight", minimum=0.0, maximum=0.5)
+        check_float(self.census_weight, "census_weight", minimum=0.0)
+        check_float(self.census_tau, "census_tau", minimum=0.0)
         nb_ = np.asarray(self.neighbours)
         if nb_.ndim != 2 or nb_.shape[1] != 2 or nb_.shape[0] < 1 or (np.abs(nb_).sum(axis=1) % 2 != 1).any():
             raise InputError(f"neighbours must be (k, 2) offsets (dy, dx) of odd Manhattan length, got {nb_.tolist()}")
@@ -127,21 +134,17 @@ class Geometry:
 
 def features(img) -> np.ndarray:
     """Matching features of an image: float32 ``(H, W, 4)``, channels R, G, B (gray repeated) and the
-    horizontal gradient of the gray image, ``(I(x + 1) - I(x - 1)) / 2`` (one-sided at the borders)."""
+    horizontal gradient of the gray image by central differences ``(I(x + 1) - I(x - 1)) / 2`` (one-sided
+    at the borders)."""
     a = as_image(img, "image")
     rgb = a if a.ndim == 3 else np.repeat(a[:, :, None], 3, axis=2)
     from .._validate import as_gray
 
     g = as_gray(a)
-    out = np.empty(a.shape[:2] + (4,), np.float32)
+    out = np.zeros(a.shape[:2] + (4,), np.float32)
     out[:, :, :3] = rgb
-    grad = np.zeros_like(g)
-    if g.shape[1] > 2:
-        grad[:, 1:-1] = (g[:, 2:] - g[:, :-2]) * np.float32(0.5)
     if g.shape[1] > 1:
-        grad[:, 0] = g[:, 1] - g[:, 0]
-        grad[:, -1] = g[:, -1] - g[:, -2]
-    out[:, :, 3] = grad
+        out[:, :, 3] = np.gradient(g, axis=1)
     return out
 
 
@@ -157,11 +160,27 @@ def _sources(srcs) -> np.ndarray:
 def _common(settings: Settings):
     st = settings.checked()
     return (st.window // 2, int(st.step), np.float32(1.0 / st.gamma), np.float32(st.min_weight),
-            np.float32(st.alpha), np.float32(st.tau_c), np.float32(st.tau_g))
+            np.float32(st.alpha), np.float32(st.tau_c), np.float32(st.tau_g), np.float32(st.census_weight),
+            np.float32(st.census_tau))
+
+
+def _codes(codes, ref, nsrc):
+    """(reference codes (H, W), source codes (S, H', W')) uint64 for the kernels; empty when None."""
+    if codes is None:
+        return np.zeros((0, 0), np.uint64), np.zeros((nsrc, 0, 0), np.uint64)
+    rc, sc = codes
+    rc = np.ascontiguousarray(rc, np.uint64)
+    sc = np.ascontiguousarray(sc, np.uint64)
+    if sc.ndim == 2:
+        sc = sc[None]
+    if rc.shape != ref.shape[:2] or sc.shape[0] != nsrc:
+        raise InputError(f"codes must be (reference (H, W), sources (S, H, W)) census codes matching the features, "
+                         f"got {rc.shape} and {sc.shape}")
+    return rc, sc
 
 
 def init_planes(ref: np.ndarray, srcs, geometry: Geometry, *, lo: float, hi: float, seed: int = 0, view: int = 0,
-                settings: Settings = Settings()):
+                settings: Settings = Settings(), codes=None):
     """Random plane map of a reference view and its costs.
 
     Parameters
@@ -172,6 +191,8 @@ def init_planes(ref: np.ndarray, srcs, geometry: Geometry, *, lo: float, hi: flo
     lo, hi : the range of plane values (disparities or depths) drawn uniformly and kept by propagation.
     seed, view : the random stream (results are a function of seed, view, iteration and pixel only).
     settings : :class:`Settings`.
+    codes : optional ``(reference (H, W), sources (S, H', W'))`` uint64 census codes (e.g.
+        :func:`stereo.costs.census.census_transform` of each view) for the census term of the cost.
 
     Returns
     -------
@@ -182,27 +203,30 @@ def init_planes(ref: np.ndarray, srcs, geometry: Geometry, *, lo: float, hi: flo
 
     s = _sources(srcs)
     code, geom, kinv, topk = geometry.arrays(s.shape[0])
-    h, step, ig, mw, al, tc, tg = _common(settings)
+    h, step, ig, mw, al, tc, tg, cw, ct = _common(settings)
     H, W = ref.shape[:2]
     planes = np.empty((H, W, 4), np.float32)
     costs = np.empty((H, W), np.float32)
-    init_kernel(code, np.ascontiguousarray(ref, np.float32), s, geom, kinv, topk, np.uint64(seed), np.uint64(view),
-                np.float32(lo), np.float32(hi), h, step, ig, mw, al, tc, tg, np.float32(settings.min_cos), planes, costs)
+    rc, sc = _codes(codes, ref, s.shape[0])
+    init_kernel(code, np.ascontiguousarray(ref, np.float32), s, rc, sc, geom, kinv, topk, np.uint64(seed),
+                np.uint64(view), np.float32(lo), np.float32(hi), h, step, ig, mw, al, tc, tg, cw, ct,
+                np.float32(settings.min_cos), planes, costs)
     return planes, costs
 
 
 def plane_costs(ref: np.ndarray, srcs, geometry: Geometry, planes: np.ndarray, *,
-                settings: Settings = Settings()) -> np.ndarray:
+                settings: Settings = Settings(), codes=None) -> np.ndarray:
     """Window cost (H, W) float32 of every pixel's plane in ``planes`` (H, W, 4) (e.g. after a front end
     changed planes from outside, such as an initialisation from another method)."""
     from ._engine_nb import cost_kernel
 
     s = _sources(srcs)
     code, geom, kinv, topk = geometry.arrays(s.shape[0])
-    h, step, ig, mw, al, tc, tg = _common(settings)
+    h, step, ig, mw, al, tc, tg, cw, ct = _common(settings)
     costs = np.empty(ref.shape[:2], np.float32)
-    cost_kernel(code, np.ascontiguousarray(ref, np.float32), s, geom, kinv, topk, h, step, ig, mw, al, tc, tg,
-                np.ascontiguousarray(planes, np.float32), costs)
+    rc, sc = _codes(codes, ref, s.shape[0])
+    cost_kernel(code, np.ascontiguousarray(ref, np.float32), s, rc, sc, geom, kinv, topk, h, step, ig, mw, al, tc, tg,
+                cw, ct, np.ascontiguousarray(planes, np.float32), costs)
     return costs
 
 
@@ -211,7 +235,7 @@ _NO_OTHER = np.zeros((0, 0, 4), np.float32)
 
 def iterate(ref: np.ndarray, srcs, geometry: Geometry, planes: np.ndarray, costs: np.ndarray, *, lo: float,
             hi: float, it: int, seed: int = 0, view: int = 0, settings: Settings = Settings(),
-            other: np.ndarray | None = None) -> None:
+            other: np.ndarray | None = None, codes=None) -> None:
     """One iteration (red pass, then black pass) of propagation and refinement, in place.
 
     Each pass updates the pixels of one colour of the checkerboard from the planes of their neighbours of
@@ -221,7 +245,7 @@ def iterate(ref: np.ndarray, srcs, geometry: Geometry, planes: np.ndarray, costs
 
     Parameters
     ----------
-    ref, srcs, geometry, lo, hi, seed, view, settings : as :func:`init_planes`.
+    ref, srcs, geometry, lo, hi, seed, view, settings, codes : as :func:`init_planes`.
     planes : (H, W, 4) float32, updated in place. costs : (H, W) float32, updated in place.
     it : iteration number (0, 1, ...): part of the random stream.
     other : (H, W, 4) float32 plane map of the other view of a rectified pair (view propagation), or None.
@@ -230,34 +254,40 @@ def iterate(ref: np.ndarray, srcs, geometry: Geometry, planes: np.ndarray, costs
 
     s = _sources(srcs)
     code, geom, kinv, topk = geometry.arrays(s.shape[0])
-    h, step, ig, mw, al, tc, tg = _common(settings)
+    h, step, ig, mw, al, tc, tg, cw, ct = _common(settings)
     ot = _NO_OTHER if other is None else np.ascontiguousarray(other, np.float32)
     if other is not None and (code != 0 or ot.shape != planes.shape):
         raise InputError("other (view propagation) needs a rectified geometry and a plane map of the same shape")
     nbrs = np.ascontiguousarray(settings.neighbours, np.int64)
     ref = np.ascontiguousarray(ref, np.float32)
+    rc, sc = _codes(codes, ref, s.shape[0])
     dv0 = np.float32(0.5 * (hi - lo))
     for colour in (0, 1):
-        checkerboard_pass(code, colour, ref, s, geom, kinv, topk, np.uint64(seed), np.uint64(view), np.uint64(it),
-                          np.float32(lo), np.float32(hi), h, step, ig, mw, al, tc, tg, np.float32(settings.min_cos), nbrs,
+        checkerboard_pass(code, colour, ref, s, rc, sc, geom, kinv, topk, np.uint64(seed), np.uint64(view),
+                          np.uint64(it), np.float32(lo), np.float32(hi), h, step, ig, mw, al, tc, tg, cw, ct,
+                          np.float32(settings.min_cos), nbrs,
                           ot, int(settings.n_refine), dv0, np.float32(1.0), np.float32(settings.levels), planes, costs)
 
 
 def window_cost(ref: np.ndarray, srcs, geometry: Geometry, y: int, x: int, plane, *,
-                settings: Settings = Settings()) -> float:
+                settings: Settings = Settings(), codes=None) -> float:
     """Cost of one plane ``(nx, ny, nz, value)`` at reference pixel (y, x) (the kernel's own evaluation;
     for tests and for front ends that score a few hypotheses)."""
     from ._engine_nb import plane_cost, window_setup
 
     s = _sources(srcs)
     code, geom, kinv, topk = geometry.arrays(s.shape[0])
-    h, step, ig, mw, al, tc, tg = _common(settings)
+    h, step, ig, mw, al, tc, tg, cw, ct = _common(settings)
     ref = np.ascontiguousarray(ref, np.float32)
-    wbuf = np.empty((((2 * h) // step + 1) ** 2, 8), np.float32)
-    n, wsum = window_setup(ref, int(y), int(x), h, step, ig, mw, wbuf)
+    rc, sc = _codes(codes, ref, s.shape[0])
+    nmax = ((2 * h) // step + 1) ** 2
+    wbuf = np.empty((nmax, 8), np.float32)
+    cbuf = np.empty(nmax, np.uint64)
+    n, wsum = window_setup(ref, rc, int(y), int(x), h, step, ig, mw, wbuf, cbuf)
     p = np.asarray(plane, np.float32)
-    return float(plane_cost(code, s, geom, kinv, topk, wbuf, n, wsum, p[0], p[1], p[2], p[3], np.float32(x),
-                            np.float32(y), al, tc, tg, np.empty(s.shape[0] + 8, np.float32), np.float32(np.inf)))
+    return float(plane_cost(code, s, sc, geom, kinv, topk, wbuf, cbuf, n, wsum, p[0], p[1], p[2], p[3],
+                            np.float32(x), np.float32(y), al, tc, tg, cw, ct, np.empty(s.shape[0] + 8, np.float32),
+                            np.float32(np.inf)))
 
 
 def plane_values(planes: np.ndarray) -> np.ndarray:
@@ -278,11 +308,12 @@ def disparity_planes(planes: np.ndarray) -> np.ndarray:
 
 
 def fill_from_planes(planes: np.ndarray, valid: np.ndarray, *, lo: float | None = None,
-                     hi: float | None = None) -> np.ndarray:
+                     hi: float | None = None, return_source: bool = False):
     """Dense disparity (H, W) float32 of a rectified plane map: valid pixels keep their disparity, each
     invalid pixel takes the lower of the disparities the nearest valid pixels to its left and to its right
     along the row predict there with their planes (Bleyer et al. 2011), clipped to [lo, hi] when given.
-    Rows without a valid pixel stay NaN."""
+    Rows without a valid pixel stay NaN. With ``return_source`` also returns the int64 (H, W) column whose
+    plane gave each pixel its value (the pixel's own column where valid or unfilled)."""
     from ._engine_nb import fill_kernel
 
     v = np.ascontiguousarray(valid, dtype=np.bool_)
@@ -290,7 +321,8 @@ def fill_from_planes(planes: np.ndarray, valid: np.ndarray, *, lo: float | None 
         raise InputError(f"valid must have the plane map's size {planes.shape[1]}x{planes.shape[0]}, "
                          f"got {v.shape[1] if v.ndim > 1 else v.shape}x{v.shape[0]}")
     out = np.where(v, planes[:, :, 3], np.float32(np.nan)).astype(np.float32)
-    fill_kernel(np.ascontiguousarray(planes, np.float32), np.zeros(9, np.float64), v, out)
+    src = np.empty(v.shape, np.int64)
+    fill_kernel(np.ascontiguousarray(planes, np.float32), np.zeros(9, np.float64), v, out, src)
     if lo is not None or hi is not None:
         np.clip(out, lo, hi, out=out)
-    return out
+    return (out, src) if return_source else out

@@ -20,6 +20,16 @@ from ..errors import InputError
 from .engine import Geometry, Settings, features, init_planes, iterate, plane_costs, plane_values
 
 
+#: defaults of :func:`patchmatch_pair` as ``stereo.match(..., optimizer="patchmatch")`` uses them
+PAIR_DEFAULTS = dict(iterations=3, scales=3, coarse_iterations=3)
+#: matching settings of ``stereo.match(..., optimizer="patchmatch")`` (census codes: 7 x 9 window)
+PAIR_SETTINGS = Settings(window=35, step=2)
+PAIR_CENSUS_WINDOW = (7, 9)
+#: weighted median of the filled pixels (Bleyer et al. 2011): window radius and colour sigma
+PAIR_WMF_RADIUS = 17
+PAIR_WMF_SIGMA = 10.0
+
+
 @dataclass
 class PairPlanes:
     """Plane maps of a rectified pair (:func:`patchmatch_pair`).
@@ -86,7 +96,8 @@ def _half(img: np.ndarray) -> np.ndarray:
 
 
 def patchmatch_pair(left, right, *, min_disp: int, ndisp: int, iterations: int = 3, seed: int = 0,
-                    settings: Settings = Settings(), scales: int = 1, coarse_iterations: int = 3,
+                    settings: Settings | None = None, window: int | None = None, step: int | None = None,
+                    scales: int = 1, coarse_iterations: int = 3, census_fn: Callable | None = None,
                     progress: Callable[[int, int, str], None] | None = None) -> PairPlanes:
     """Slanted-plane PatchMatch on a rectified pair.
 
@@ -96,10 +107,13 @@ def patchmatch_pair(left, right, *, min_disp: int, ndisp: int, iterations: int =
     min_disp, ndisp : disparities are searched in ``[min_disp, min_disp + ndisp - 1]`` (continuous).
     iterations : propagation iterations (each: red + black pass of both views); Bleyer et al. use 3.
     seed : non-negative integer seed of the random initialisation and perturbations.
-    settings : :class:`stereo.planes.engine.Settings` (window, sampling step, cost parameters).
+    settings : :class:`stereo.planes.engine.Settings` (window, sampling step, cost parameters); ``window``
+        and ``step`` given here replace the ones of ``settings``.
     scales : number of pyramid levels (1 = full size only); each coarser level halves the image, runs
         ``coarse_iterations`` iterations and hands its planes up (:func:`upsample_planes`) as the next level's
         starting point.
+    census_fn : ``f(image) -> (H, W) uint64`` census codes (e.g. :func:`stereo.costs.census.census_transform`);
+        with ``settings.census_weight > 0`` the window cost also compares the codes of each level's images.
     progress : ``progress(done, total, label)`` after the initialisation and every iteration.
 
     Returns
@@ -110,7 +124,12 @@ def patchmatch_pair(left, right, *, min_disp: int, ndisp: int, iterations: int =
     lf, rt = check_pair(left, right)
     its = check_iterations(iterations)
     sd = check_seed(seed)
-    st = settings.checked()
+    st = Settings() if settings is None else settings
+    if window is not None or step is not None:
+        import dataclasses
+
+        st = dataclasses.replace(st, **{k: v for k, v in (("window", window), ("step", step)) if v is not None})
+    st = st.checked()
     H, W = lf.shape[:2]
     if st.window > 2 * min(H, W) + 1:
         raise InputError(f"window must be at most 2 * min(H, W) + 1 = {2 * min(H, W) + 1} for a {W}x{H} image, "
@@ -138,22 +157,26 @@ def patchmatch_pair(left, right, *, min_disp: int, ndisp: int, iterations: int =
         f = 0.5 ** level
         llo, lhi = lo * f, hi * f
         fl, fr = features(a), features(b)
+        ckl = ckr = None
+        if census_fn is not None and st.census_weight > 0:
+            cl_, cr_ = census_fn(a), census_fn(b)
+            ckl, ckr = (cl_, cr_), (cr_, cl_)
         if pl is None:
-            pl, cl = init_planes(fl, fr, gl, lo=llo, hi=lhi, seed=sd, view=0, settings=st)
-            pr, cr = init_planes(fr, fl, gr, lo=llo, hi=lhi, seed=sd, view=1, settings=st)
+            pl, cl = init_planes(fl, fr, gl, lo=llo, hi=lhi, seed=sd, view=0, settings=st, codes=ckl)
+            pr, cr = init_planes(fr, fl, gr, lo=llo, hi=lhi, seed=sd, view=1, settings=st, codes=ckr)
             done += 1
         else:
             pl = upsample_planes(pl, a.shape[:2])
             pr = upsample_planes(pr, b.shape[:2])
             np.clip(pl[:, :, 3], llo, lhi, out=pl[:, :, 3])
             np.clip(pr[:, :, 3], llo, lhi, out=pr[:, :, 3])
-            cl = plane_costs(fl, fr, gl, pl, settings=st)
-            cr = plane_costs(fr, fl, gr, pr, settings=st)
+            cl = plane_costs(fl, fr, gl, pl, settings=st, codes=ckl)
+            cr = plane_costs(fr, fl, gr, pr, settings=st, codes=ckr)
         n_it = its if level == 0 else cits
         for it in range(n_it):
             k = 1000 * level + it
-            iterate(fl, fr, gl, pl, cl, lo=llo, hi=lhi, it=k, seed=sd, view=0, settings=st, other=pr)
-            iterate(fr, fl, gr, pr, cr, lo=llo, hi=lhi, it=k, seed=sd, view=1, settings=st, other=pl)
+            iterate(fl, fr, gl, pl, cl, lo=llo, hi=lhi, it=k, seed=sd, view=0, settings=st, other=pr, codes=ckl)
+            iterate(fr, fl, gr, pr, cr, lo=llo, hi=lhi, it=k, seed=sd, view=1, settings=st, other=pl, codes=ckr)
             done += 1
             if progress is not None:
                 progress(done, total, "patchmatch propagation")
@@ -161,6 +184,6 @@ def patchmatch_pair(left, right, *, min_disp: int, ndisp: int, iterations: int =
         t0 = time.perf_counter()
     timings["total"] = time.perf_counter() - t_all
     opts = dict(min_disp=int(min_disp), ndisp=int(ndisp), iterations=its, seed=sd, window=st.window, step=st.step,
-                gamma=st.gamma, alpha=st.alpha, tau_c=st.tau_c, tau_g=st.tau_g, n_refine=st.n_refine, scales=len(pyr),
+                gamma=st.gamma, alpha=st.alpha, tau_c=st.tau_c, tau_g=st.tau_g, census_weight=st.census_weight if census_fn is not None else 0.0, n_refine=st.n_refine, scales=len(pyr),
                 coarse_iterations=cits)
     return PairPlanes(planes=pl, planes_right=pr, costs=cl, costs_right=cr, options=opts, timings=timings)

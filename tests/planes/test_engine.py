@@ -26,8 +26,9 @@ def _unit(a, b):
     return n / np.linalg.norm(n)
 
 
-def _ref_cost_shift(ref, src, y, x, plane, st, sign):
-    """Bleyer et al.'s slanted-window cost of one pixel and plane, written directly in NumPy."""
+def _ref_cost_shift(ref, src, y, x, plane, st, sign, codes=None):
+    """Bleyer et al.'s slanted-window cost of one pixel and plane, written directly in NumPy (with census
+    codes: plus census_weight * min(hamming to the nearest source pixel, census_tau))."""
     H, W = ref.shape[:2]
     nx, ny, nz, v = (float(t) for t in plane)
     a, b = -nx / nz, -ny / nz
@@ -49,9 +50,30 @@ def _ref_cost_shift(ref, src, y, x, plane, st, sign):
             s = (1 - f) * src[qy, xi].astype(np.float64) + f * src[qy, xi + 1]
             col = min(np.abs(s[:3] - ref[qy, qx, :3]).sum(), st.tau_c)
             gr = min(abs(s[3] - ref[qy, qx, 3]), st.tau_g)
-            num += w * ((1 - st.alpha) * col + st.alpha * gr)
+            rho = (1 - st.alpha) * col + st.alpha * gr
+            if codes is not None:
+                xn = xi + 1 if f >= 0.5 else xi
+                ham = bin(int(codes[0][qy, qx]) ^ int(codes[1][qy, xn])).count("1")
+                rho += st.census_weight * min(ham, st.census_tau)
+            num += w * rho
             den += w
     return num / den
+
+
+def test_window_cost_with_census_term_matches_reference():
+    from stereo.costs.census import census_transform
+
+    left, right, gt, _ = _slanted()
+    fl, fr = features(left), features(right)
+    cl, cr = census_transform(left, window=(5, 5)), census_transform(right, window=(5, 5))
+    st = Settings(window=9, step=2, census_weight=0.1, census_tau=12)
+    rng = np.random.default_rng(1)
+    for y, x in [(30, 40), (1, 94)]:
+        n = _unit(rng.uniform(-0.2, 0.2), rng.uniform(-0.2, 0.2))
+        plane = np.array([*n, rng.uniform(3, 15)], np.float32)
+        got = window_cost(fl, fr, Geometry.rectified(-1), y, x, plane, settings=st, codes=(cl, cr))
+        assert got == pytest.approx(_ref_cost_shift(fl, fr, y, x, plane, st, -1, codes=(cl, cr)), rel=2e-4)
+        assert got > window_cost(fl, fr, Geometry.rectified(-1), y, x, plane, settings=st)
 
 
 def _bilinear(img, u, v):
