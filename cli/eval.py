@@ -65,7 +65,8 @@ def _parse_mask(value: str):
 @overwrite_option
 @quiet_option
 @handle_errors
-def eval_cmd(pred, gt, gt_scale, pred_scale, masks, thresholds, dataset, preset, cost, window, optimizer, paths,
+def eval_cmd(pred, gt, gt_scale, pred_scale, masks, thresholds, dataset, preset, cost, window, optimizer, iterations,
+             seed, paths,
              p1, p2, lambda_ad, uniqueness, no_lr_check, no_subpixel, fill, compare, only_compare, scene_patterns, out, fmt,
              overwrite, quiet):
     """Evaluate disparity maps against ground truth.
@@ -92,7 +93,7 @@ def eval_cmd(pred, gt, gt_scale, pred_scale, masks, thresholds, dataset, preset,
     if only_compare and not compare:
         raise click.UsageError("--only-compare needs --compare LIST")
     kw = match_kwargs(preset, cost, window, optimizer, paths, p1, p2, lambda_ad, uniqueness, no_lr_check, no_subpixel,
-                      fill)
+                      fill, iterations, seed)
     _dataset(dataset, kw, compare, only_compare, scene_patterns, thresholds, out, fmt, overwrite, quiet)
 
 

@@ -6,7 +6,7 @@ import click
 
 from ._common import handle_errors, info, overwrite_option, quiet_option, stage_bar
 
-PRESET_NAMES = ["fast", "default", "quality", "local"]
+PRESET_NAMES = ["fast", "default", "quality", "local", "patchmatch"]
 COST_NAMES = ["ad", "sd", "bt", "census", "sad", "ssd", "ncc", "zncc", "ad-census", "asw"]
 
 
@@ -30,15 +30,21 @@ def match_options(f):
         click.option("--preset", type=click.Choice(PRESET_NAMES, case_sensitive=False), default="default",
                      show_default=True,
                      help="Method preset: fast (AD+census 5x5 + 4-path SGM), default (AD+census 7x9 + 4-path SGM), "
-                          "quality (default + weighted median), local (guided-filtered census + WTA). "
+                          "quality (default + weighted median), local (guided-filtered census + WTA), "
+                          "patchmatch (slanted-plane PatchMatch Stereo, no cost volume). "
                           "Options below override single settings of the preset."),
         click.option("--cost", type=click.Choice(COST_NAMES, case_sensitive=False), default=None,
                      help="Matching cost (default: the preset's)."),
         click.option("--window", default=None, metavar="K|HxW",
                      help="Cost window in pixels: odd K for a square, or HxW (e.g. 7x9 for census).",
                      callback=lambda ctx, p, v: parse_window(v)),
-        click.option("--optimizer", type=click.Choice(["wta", "dp", "sgm"], case_sensitive=False), default=None,
-                     help="wta = winner-take-all, dp = scanline dynamic programming, sgm = semi-global matching."),
+        click.option("--optimizer", type=click.Choice(["wta", "dp", "sgm", "patchmatch"], case_sensitive=False),
+                     default=None,
+                     help="wta = winner-take-all, dp = scanline dynamic programming, sgm = semi-global matching, "
+                          "patchmatch = slanted-plane PatchMatch (Bleyer et al. 2011; --window is its support window)."),
+        click.option("--iterations", type=int, default=None,
+                     help="PatchMatch: propagation iterations at full size (default 3)."),
+        click.option("--seed", type=int, default=None, help="PatchMatch: seed of the random search (default 0)."),
         click.option("--paths", type=click.Choice(["4", "8", "16"]), default=None,
                      help="SGM path directions (default: the preset's)."),
         click.option("--p1", type=float, default=None, help="SGM penalty for a disparity change of 1, in cost units (the presets' AD+census "
@@ -60,11 +66,16 @@ def match_options(f):
 
 
 def match_kwargs(preset, cost, window, optimizer, paths, p1, p2, lambda_ad, uniqueness, no_lr_check, no_subpixel,
-                 fill):
+                 fill, iterations=None, seed=None):
     """Keyword arguments of :func:`stereo.match` from the shared options."""
-    return dict(preset=preset.lower(), cost=cost, window=window, optimizer=optimizer,
-                paths=None if paths is None else int(paths), p1=p1, p2=p2, lambda_ad=lambda_ad, uniqueness=uniqueness,
-                lr_check=False if no_lr_check else None, subpixel=False if no_subpixel else None, fill=fill)
+    kw = dict(preset=preset.lower(), cost=cost, window=window, optimizer=optimizer,
+              paths=None if paths is None else int(paths), p1=p1, p2=p2, lambda_ad=lambda_ad, uniqueness=uniqueness,
+              lr_check=False if no_lr_check else None, subpixel=False if no_subpixel else None, fill=fill)
+    if iterations is not None:
+        kw["iterations"] = iterations
+    if seed is not None:
+        kw["seed"] = seed
+    return kw
 
 
 @click.command(context_settings={"help_option_names": ["-h", "--help"]})
@@ -86,6 +97,9 @@ def match_kwargs(preset, cost, window, optimizer, paths, p1, p2, lambda_ad, uniq
 @click.option("--depth", type=click.Path(dir_okay=False), default=None,
               help="Write the depth map (PFM; Z = baseline * f / (d + doffs), inf = invalid).")
 @click.option("--ply", type=click.Path(dir_okay=False), default=None, help="Write a coloured point cloud (binary PLY).")
+@click.option("--normals", type=click.Path(dir_okay=False), default=None,
+              help="PatchMatch: write the plane normals, .png (colour: RGB = (n + 1) / 2 of the unit normal in "
+                   "(column, row, disparity) space) or .npy (float32 H x W x 3).")
 @click.option("--preview", type=click.Path(dir_okay=False), default=None,
               help="Write a colourised disparity PNG (invalid in black); its range is printed.")
 @click.option("--scale", type=click.FloatRange(min=0, min_open=True), default=256.0, show_default=True,
@@ -98,14 +112,14 @@ def match_kwargs(preset, cost, window, optimizer, paths, p1, p2, lambda_ad, uniq
 @overwrite_option
 @quiet_option
 @handle_errors
-def match(left, right, output, ndisp, min_disp, calib, focal, baseline, preset, cost, window, optimizer, paths, p1,
-          p2, lambda_ad, uniqueness, no_lr_check, no_subpixel, fill, depth, ply, preview, scale, gt, gt_scale, overwrite,
-          quiet):
+def match(left, right, output, ndisp, min_disp, calib, focal, baseline, preset, cost, window, optimizer, iterations,
+          seed, paths, p1, p2, lambda_ad, uniqueness, no_lr_check, no_subpixel, fill, depth, ply, normals, preview, scale,
+          gt, gt_scale, overwrite, quiet):
     """Disparity map of the rectified pair LEFT, RIGHT (left pixel (r, c) matches right (r, c - d))."""
     from stereo.errors import InputError
     from stereo.io._atomic import check_output_path
 
-    outputs = [("output", output), ("--depth", depth), ("--ply", ply), ("--preview", preview)]
+    outputs = [("output", output), ("--depth", depth), ("--ply", ply), ("--normals", normals), ("--preview", preview)]
     seen = {}
     for what, path in outputs:
         if path is None:
@@ -116,6 +130,12 @@ def match(left, right, output, ndisp, min_disp, calib, focal, baseline, preset, 
             raise InputError(f"{what} and {seen[key]} name the same file {path!r}")
         seen[key] = what
     _check_disparity_extension(output)
+    if normals is not None:
+        if not str(normals).lower().endswith((".png", ".npy")):
+            raise InputError(f"--normals {normals!r}: unknown format; valid extensions: .png, .npy")
+        chosen = (optimizer or ("patchmatch" if preset.lower() == "patchmatch" else "")).lower()
+        if chosen != "patchmatch":
+            raise InputError("--normals needs a plane-based method: --optimizer patchmatch or --preset patchmatch")
     if (depth or ply) and calib is None and (focal is None or baseline is None):
         raise InputError("--depth and --ply need --calib FILE (or both --focal and --baseline)")
 
@@ -140,7 +160,7 @@ def match(left, right, output, ndisp, min_disp, calib, focal, baseline, preset, 
     import stereo
 
     kw = match_kwargs(preset, cost, window, optimizer, paths, p1, p2, lambda_ad, uniqueness, no_lr_check, no_subpixel,
-                      fill)
+                      fill, iterations, seed)
     with stage_bar(quiet) as on_stage:
         res = stereo.match(left_img, right_img, ndisp=ndisp, min_disp=min_disp, calib=cal, progress=on_stage, **kw)
     info(f"disparity range [{res.min_disp}, {res.min_disp + res.ndisp}), {res.options['cost']} + "
@@ -160,6 +180,8 @@ def match(left, right, output, ndisp, min_disp, calib, focal, baseline, preset, 
         pts, cols = res.points(**cam)
         write_ply(ply, pts, cols, overwrite=overwrite)
         info(f"point cloud: {len(pts)} points", quiet)
+    if normals:
+        _write_normals(normals, res.normals, overwrite)
     if preview:
         from stereo.io.preview import write_preview
 
@@ -167,6 +189,23 @@ def match(left, right, output, ndisp, min_disp, calib, focal, baseline, preset, 
         info(f"preview colour range: {lo:.2f} .. {hi:.2f} px", quiet)
     if gt_map is not None:
         click.echo(format_metrics(res.disparity, gt_map))
+
+
+def _write_normals(path, normals, overwrite):
+    """The normal map as .npy (float32 H x W x 3) or a colour PNG, written atomically."""
+    import numpy as np
+
+    if str(path).lower().endswith(".npy"):
+        from stereo.io._atomic import atomic_path
+
+        with atomic_path(path, overwrite=overwrite, what="--normals") as tmp:
+            with open(tmp, "wb") as fh:
+                np.save(fh, np.asarray(normals, np.float32))
+        return
+    from stereo.io.images import write_image
+
+    rgb = np.clip(np.rint((np.asarray(normals, np.float64) + 1.0) * 127.5), 0, 255).astype(np.uint8)
+    write_image(path, rgb, overwrite=overwrite)
 
 
 def _nan_to_inf(a):

@@ -43,6 +43,12 @@ from ._range import estimate_disparity_range
 #: on those benchmarks.
 #: ``local``    a purely local method: 7x9 census filtered by a guided filter (Hosni et al. 2011) +
 #:              winner-take-all + left-right check + subpixel + weighted median.
+#: ``patchmatch`` slanted-plane PatchMatch Stereo (Bleyer, Rhemann & Rother, BMVC 2011; :mod:`stereo.planes`):
+#:              a plane per pixel scored by an adaptive-support-weight window of colour and gradient
+#:              differences, coarse-to-fine, + left-right check; with ``fill`` the invalid pixels take the
+#:              lower of the two nearest valid planes along the row and a weighted median smooths those
+#:              pixels only. No cost volume: memory and time per iteration do not grow with the disparity
+#:              range. ``window`` is the odd support window, ``iterations`` and ``seed`` drive the search.
 PRESETS: dict[str, dict[str, Any]] = {
     "fast": dict(cost="ad-census", window=(5, 5), optimizer="sgm", paths=4, uniqueness=5.0, lr_check=True,
                  subpixel=True, speckle_size=0, median=3, weighted_median=False, cost_filter=None, lambda_ad=30.0,
@@ -56,9 +62,12 @@ PRESETS: dict[str, dict[str, Any]] = {
     "local": dict(cost="census", window=(7, 9), optimizer="wta", paths=8, uniqueness=0.0, lr_check=True,
                   subpixel=True, speckle_size=100, median=0, weighted_median=True, cost_filter="guided",
                   lambda_ad=None, max_cost=None),
+    "patchmatch": dict(cost="asw", window=None, optimizer="patchmatch", paths=4, uniqueness=0.0, lr_check=True,
+                       subpixel=True, speckle_size=0, median=0, weighted_median=True, cost_filter=None,
+                       lambda_ad=None, max_cost=None, iterations=None, seed=0),
 }
 
-_OPTIMIZERS = {"wta": "wta", "dp": "dp", "sgm": "sgm"}
+_OPTIMIZERS = {"wta": "wta", "dp": "dp", "sgm": "sgm", "patchmatch": "patchmatch"}
 _SUBPIXEL_METHOD = {"census": "equiangular", "ad": "equiangular", "sad": "equiangular", "bt": "equiangular",
                     "ad-census": "equiangular"}
 
@@ -68,7 +77,10 @@ class MatchResult:
     """Result of :func:`match`.
 
     ``disparity`` is the float32 ``(H, W)`` left disparity (NaN = invalid); ``timings`` holds seconds per
-    stage; ``options`` the settings actually used (preset resolved).
+    stage; ``options`` the settings actually used (preset resolved). Plane-based methods
+    (``optimizer="patchmatch"``) also give the plane of every pixel: ``normals`` float32 ``(H, W, 3)`` unit
+    normals in (column, row, disparity) space and ``planes`` float32 ``(H, W, 3)`` ``(a, b, c)`` with
+    ``d = a * column + b * row + c`` (filled pixels carry the plane that filled them); None otherwise.
     """
 
     disparity: np.ndarray
@@ -78,6 +90,8 @@ class MatchResult:
     timings: dict = field(default_factory=dict)
     calib: Any = None
     left: np.ndarray | None = field(default=None, repr=False)
+    normals: np.ndarray | None = field(default=None, repr=False)
+    planes: np.ndarray | None = field(default=None, repr=False)
 
     def depth(self, *, focal: float | None = None, baseline: float | None = None, doffs: float | None = None):
         """Depth map (units of the baseline; millimetres for Middlebury calib.txt), NaN = invalid."""
@@ -140,7 +154,7 @@ def match(left, right, *, ndisp: int | None = None, min_disp: int | None = None,
           lr_check: bool | None = None, lr_max_diff: float = 1.0, subpixel: bool | None = None,
           speckle_size: int | None = None, speckle_range: float = 2.0, median: int | None = None,
           weighted_median: bool | None = None, cost_filter: str | None = None, lambda_ad: float | None = None,
-          max_cost: int | None = None, fill: bool = False,
+          max_cost: int | None = None, fill: bool = False, iterations: int | None = None, seed: int | None = None,
           calib: Any = None, progress: Callable[[str], None] | None = None) -> MatchResult:
     """Disparity map of a rectified pair.
 
@@ -150,7 +164,8 @@ def match(left, right, *, ndisp: int | None = None, min_disp: int | None = None,
     (:func:`estimate_disparity_range`). ``preset`` picks the method (see :data:`PRESETS`); every other
     keyword overrides one setting of it (None keeps the preset's; ``cost_filter="none"`` or False switches
     the preset's cost filter off; ``max_cost`` is the top of the uint8 AD-census scale, 255 for full
-    precision). ``fill`` makes the map dense (background-favouring hole filling).
+    precision). ``fill`` makes the map dense (background-favouring hole filling). ``iterations`` and ``seed``
+    drive ``optimizer="patchmatch"`` (see :data:`PRESETS`; refused for the other optimisers).
     ``progress`` is called with the name of each stage as it starts.
     """
     t_all = time.perf_counter()
@@ -158,7 +173,7 @@ def match(left, right, *, ndisp: int | None = None, min_disp: int | None = None,
     opts = _resolve(preset, dict(cost=cost, window=window, optimizer=optimizer, paths=paths, uniqueness=uniqueness,
                                  lr_check=lr_check, subpixel=subpixel, speckle_size=speckle_size, median=median,
                                  weighted_median=weighted_median, cost_filter=cost_filter, lambda_ad=lambda_ad,
-                                 max_cost=max_cost))
+                                 max_cost=max_cost, iterations=iterations, seed=seed))
     opts.update(p1=p1, p2=p2, lr_max_diff=lr_max_diff, speckle_range=speckle_range, fill=bool(fill))
     opt_name = check_choice(opts["optimizer"], "optimizer", _OPTIMIZERS)
 
@@ -187,6 +202,13 @@ def match(left, right, *, ndisp: int | None = None, min_disp: int | None = None,
     if paths_ not in (4, 8, 16):
         raise InputError(f"paths must be 4, 8 or 16, got {paths_}")
     lr_max = check_float(opts["lr_max_diff"], "lr_max_diff", minimum=0)
+    if opt_name == "patchmatch":
+        given = dict(cost=cost, cost_filter=cost_filter, lambda_ad=lambda_ad, max_cost=max_cost, window=window)
+        return _match_planes(lf, rt, opts, given, min_disp=min_disp, ndisp=ndisp, lr_max=lr_max, timings=timings,
+                             t_all=t_all, preset=preset, calib=calib, stage=progress)
+    for name, given in (("iterations", iterations), ("seed", seed)):
+        if given is not None:
+            raise InputError(f"{name} applies to optimizer patchmatch only, not to optimizer {opt_name!r}")
     # cost volume + aggregated volume (uint16) + labels/maps; estimate before allocating anything large
     per_px = {"wta": 5, "dp": 9, "sgm": 1 + 4 + (2 if paths_ == 16 else 0) + 2}[opt_name]
     check_memory(h * w * ndisp * per_px + 64 * h * w, f"matching {w}x{h} pixels over {ndisp} disparities",
@@ -271,3 +293,81 @@ def match(left, right, *, ndisp: int | None = None, min_disp: int | None = None,
     opts.update(min_disp=min_disp, ndisp=ndisp, preset=preset, optimizer=opt_name, paths=paths_)
     return MatchResult(disparity=np.ascontiguousarray(disp, dtype=np.float32), min_disp=min_disp, ndisp=ndisp,
                        options=opts, timings=timings, calib=calib, left=lf)
+
+
+def _match_planes(lf, rt, opts, given, *, min_disp, ndisp, lr_max, timings, t_all, preset, calib, stage) -> MatchResult:
+    """``optimizer="patchmatch"``: slanted-plane PatchMatch (:func:`stereo.planes.patchmatch_pair`), then the
+    left-right check (:func:`stereo.refine.lr_check`), and with ``fill`` Bleyer et al.'s plane fill
+    (:func:`stereo.planes.fill_from_planes`) followed by a weighted median (:func:`stereo.refine
+    .weighted_median`) kept on the filled pixels only. ``given``: the cost options the caller passed (the
+    preset's cost settings of another optimiser are ignored)."""
+    from .. import planes as pm
+    from .. import refine
+
+    if given["cost"] is not None and str(given["cost"]).lower() != "asw":
+        raise InputError(f"optimizer patchmatch scores planes with its own slanted adaptive-support-weight window "
+                         f"(cost 'asw'), got cost {given['cost']!r}")
+    for name in ("cost_filter", "lambda_ad", "max_cost"):
+        v = given[name]
+        if v not in (None, False) and str(v).lower() != "none":
+            raise InputError(f"{name} does not apply to optimizer patchmatch, got {v!r}")
+    # a window given by the caller, else the preset's only if the preset is a plane search (another optimiser's
+    # window, e.g. a census window, means something else)
+    win = given["window"]
+    if win is None and PRESETS[str(preset).lower()]["optimizer"] == "patchmatch":
+        win = opts["window"]
+    if isinstance(win, (tuple, list)):
+        if len(win) != 2 or win[0] != win[1]:
+            raise InputError(f"window must be one odd size K (a square window) for optimizer patchmatch, got {win!r}")
+        win = win[0]
+    kw = dict(pm.PAIR_DEFAULTS)
+    settings = pm.PAIR_SETTINGS
+    if win is not None:
+        import dataclasses
+
+        settings = dataclasses.replace(settings, window=win)
+    kw["settings"] = settings
+    if settings.census_weight > 0:
+        from ..costs.census import census_transform
+
+        kw["census_fn"] = lambda img: census_transform(img, window=pm.PAIR_CENSUS_WINDOW)
+    if opts.get("iterations") is not None:
+        kw["iterations"] = opts["iterations"]
+    seed = pm.check_seed(0 if opts.get("seed") is None else opts["seed"])
+    h, w = lf.shape[:2]
+    from .._validate import check_memory
+
+    check_memory(160 * h * w, f"PatchMatch on {w}x{h} pixels", hint="reduce the image size")
+    if stage is not None:
+        stage("optimize")
+    t0 = time.perf_counter()
+    res = pm.patchmatch_pair(lf, rt, min_disp=min_disp, ndisp=ndisp, seed=seed, **kw)
+    timings["optimize"] = time.perf_counter() - t0
+    if stage is not None:
+        stage("refine")
+    t0 = time.perf_counter()
+    disp = res.disparity
+    planes = res.planes
+    if opts["lr_check"]:
+        disp = refine.lr_check(disp, res.disparity_right, max_diff=lr_max)
+    if opts["fill"]:
+        valid = np.isfinite(disp)
+        if valid.any():
+            disp, src = pm.fill_from_planes(planes, valid, lo=float(min_disp), hi=float(min_disp + ndisp - 1),
+                                            return_source=True)
+            planes = planes[np.arange(h)[:, None], src]
+            if opts["weighted_median"] and not valid.all():
+                wm = refine.weighted_median(disp, lf, radius=pm.PAIR_WMF_RADIUS, sigma=pm.PAIR_WMF_SIGMA)
+                disp = np.where(valid, disp, wm).astype(np.float32)
+            if np.isnan(disp).any():
+                disp = refine.fill_holes(disp, mode="background")
+        else:
+            disp = refine.fill_holes(disp, mode="background")
+    timings["refine"] = time.perf_counter() - t0
+    timings["total"] = time.perf_counter() - t_all
+    opts.update(res.options)
+    opts.update(min_disp=min_disp, ndisp=ndisp, preset=preset, optimizer="patchmatch", seed=seed, cost="asw",
+                cost_filter=None, lambda_ad=None, max_cost=None)
+    return MatchResult(disparity=np.ascontiguousarray(disp, dtype=np.float32), min_disp=min_disp, ndisp=ndisp,
+                       options=opts, timings=timings, calib=calib, left=lf,
+                       normals=np.ascontiguousarray(planes[:, :, :3]), planes=pm.disparity_planes(planes))

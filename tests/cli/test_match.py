@@ -174,3 +174,36 @@ def test_help_does_not_import_numba():
             "import stereo; assert 'numba' not in sys.modules\n")
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert r.returncode == 0, r.stderr
+
+
+def test_match_patchmatch_writes_normals(tmp_path, pair_files):
+    lp, rp, gp, gt = pair_files
+    out, npng, nnpy = tmp_path / "d.pfm", tmp_path / "n.png", tmp_path / "n.npy"
+    r = run("match", lp, rp, "-o", out, "--ndisp", 32, "--optimizer", "patchmatch", "--cost", "asw", "--window", 11,
+            "--iterations", 2, "--seed", 3, "--fill", "--normals", npng, "--quiet")
+    assert r.exit_code == 0, r.output
+    import imageio.v3 as iio
+
+    img = iio.imread(npng)
+    assert img.shape == gt.shape + (3,) and img.dtype == np.uint8
+    r = run("match", lp, rp, "-o", tmp_path / "d2.pfm", "--ndisp", 32, "--preset", "patchmatch", "--window", 11,
+            "--iterations", 2, "--seed", 3, "--fill", "--normals", nnpy, "--quiet")
+    assert r.exit_code == 0, r.output
+    n = np.load(nnpy)
+    assert n.shape == gt.shape + (3,) and n.dtype == np.float32
+    assert np.allclose((n + 1) * 127.5, img, atol=0.51)
+
+
+@pytest.mark.parametrize("args, words", [
+    (["--preset", "patchmatch", "--iterations", "0"], "iterations"),
+    (["--preset", "patchmatch", "--window", "8"], "window"),
+    (["--preset", "default", "--normals", "n.png"], "--normals"),
+    (["--preset", "patchmatch", "--normals", "n.txt"], "--normals"),
+    (["--preset", "default", "--iterations", "3"], "patchmatch"),
+])
+def test_match_patchmatch_bad_options(tmp_path, pair_files, args, words):
+    lp, rp, _, _ = pair_files
+    args = [a if a != "n.png" and a != "n.txt" else str(tmp_path / a) for a in args]
+    r = run("match", lp, rp, "-o", tmp_path / "d.pfm", "--ndisp", 32, *args, "--quiet")
+    assert r.exit_code == 1 and words in r.output and len(r.output.strip().splitlines()) == 1
+    assert not (tmp_path / "d.pfm").exists()

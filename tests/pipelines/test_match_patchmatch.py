@@ -1,0 +1,62 @@
+"""match(..., optimizer="patchmatch") / preset="patchmatch" on a synthetic scene, and its bad inputs."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import stereo
+from stereo.errors import InputError
+from tests.pipelines.test_match import _interior_bad1
+
+FAST = dict(window=11, iterations=2)
+
+
+def test_patchmatch_preset_recovers_planes_and_carries_the_plane_map(planes_scene):
+    left, right, gt = planes_scene
+    res = stereo.match(left, right, ndisp=32, preset="patchmatch", fill=True, **FAST)
+    assert res.disparity.dtype == np.float32 and np.isfinite(res.disparity).all()
+    assert _interior_bad1(res.disparity, gt, jump_margin=6) < 2.0
+    assert res.normals.shape == gt.shape + (3,) and res.normals.dtype == np.float32
+    assert np.allclose(np.linalg.norm(res.normals, axis=2), 1, atol=1e-4)
+    assert res.planes.shape == gt.shape + (3,)
+    a = res.planes[..., 0]
+    # the slanted front plane: d grows by 6 px over 60 columns
+    inner = np.zeros(gt.shape, bool)
+    inner[32:64, 60:90] = True
+    assert np.median(a[inner]) == pytest.approx(0.1, abs=0.02)
+    assert res.options["optimizer"] == "patchmatch" and res.options["iterations"] == 2
+    assert {"optimize", "refine", "total"} <= set(res.timings)
+
+
+def test_optimizer_patchmatch_without_fill_marks_inconsistent_pixels(planes_scene):
+    left, right, gt = planes_scene
+    res = stereo.match(left, right, ndisp=32, optimizer="patchmatch", cost="asw", **FAST)
+    d = res.disparity
+    assert np.isnan(d).any() and np.isfinite(d).mean() > 0.8
+    # the plane map reproduces the disparity: d = a x + b y + c at every valid pixel
+    yy, xx = np.mgrid[0:gt.shape[0], 0:gt.shape[1]]
+    a, b, c = (res.planes[..., k] for k in range(3))
+    ok = np.isfinite(d)
+    assert np.allclose((a * xx + b * yy + c)[ok], d[ok], atol=1e-3)
+    same = stereo.match(left, right, ndisp=32, optimizer="patchmatch", cost="asw", **FAST)
+    assert np.array_equal(d, same.disparity, equal_nan=True)
+
+
+@pytest.mark.parametrize("kw, words", [
+    (dict(iterations=0), "iterations"), (dict(window=10), "window"), (dict(window=999), "window"),
+    (dict(seed=2.5), "seed"), (dict(seed="a"), "seed"), (dict(cost="census"), "cost"),
+    (dict(window=(5, 7)), "window"),
+])
+def test_patchmatch_bad_inputs(planes_scene, kw, words):
+    left, right, _ = planes_scene
+    with pytest.raises(InputError) as e:
+        stereo.match(left, right, ndisp=32, preset="patchmatch", **kw)
+    assert words in str(e.value) and "\n" not in str(e.value)
+
+
+def test_iterations_and_seed_are_refused_for_other_optimizers(planes_scene):
+    left, right, _ = planes_scene
+    for kw in (dict(iterations=3), dict(seed=1)):
+        with pytest.raises(InputError, match="patchmatch"):
+            stereo.match(left, right, ndisp=32, preset="default", **kw)
