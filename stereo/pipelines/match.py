@@ -47,7 +47,7 @@ from ._range import estimate_disparity_range
 #:              a plane per pixel scored by an adaptive-support-weight window of colour and gradient
 #:              differences, coarse-to-fine, + left-right check; with ``fill`` the invalid pixels take the
 #:              lower of the two nearest valid planes along the row and a weighted median smooths those
-#:              pixels only. No cost volume: memory and time per iteration do not grow with the disparity
+#:              pixels only; then a 3x3 median (as the SGM presets). No cost volume: memory and time per iteration do not grow with the disparity
 #:              range. ``window`` is the odd support window, ``iterations`` and ``seed`` drive the search.
 PRESETS: dict[str, dict[str, Any]] = {
     "fast": dict(cost="ad-census", window=(5, 5), optimizer="sgm", paths=4, uniqueness=5.0, lr_check=True,
@@ -63,7 +63,7 @@ PRESETS: dict[str, dict[str, Any]] = {
                   subpixel=True, speckle_size=100, median=0, weighted_median=True, cost_filter="guided",
                   lambda_ad=None, max_cost=None),
     "patchmatch": dict(cost="asw", window=None, optimizer="patchmatch", paths=4, uniqueness=0.0, lr_check=True,
-                       subpixel=True, speckle_size=0, median=0, weighted_median=True, cost_filter=None,
+                       subpixel=True, speckle_size=0, median=3, weighted_median=True, cost_filter=None,
                        lambda_ad=None, max_cost=None, iterations=None, seed=0),
 }
 
@@ -299,8 +299,8 @@ def _match_planes(lf, rt, opts, given, *, min_disp, ndisp, lr_max, timings, t_al
     """``optimizer="patchmatch"``: slanted-plane PatchMatch (:func:`stereo.planes.patchmatch_pair`), then the
     left-right check (:func:`stereo.refine.lr_check`), and with ``fill`` Bleyer et al.'s plane fill
     (:func:`stereo.planes.fill_from_planes`) followed by a weighted median (:func:`stereo.refine
-    .weighted_median`) kept on the filled pixels only. ``given``: the cost options the caller passed (the
-    preset's cost settings of another optimiser are ignored)."""
+    .weighted_median`) kept on the filled pixels only; then the preset's ``median`` (3x3). ``given``: the
+    cost options the caller passed (the preset's cost settings of another optimiser are ignored)."""
     from .. import planes as pm
     from .. import refine
 
@@ -363,6 +363,8 @@ def _match_planes(lf, rt, opts, given, *, min_disp, ndisp, lr_max, timings, t_al
                 disp = refine.fill_holes(disp, mode="background")
         else:
             disp = refine.fill_holes(disp, mode="background")
+    if opts["median"]:
+        disp = refine.median_filter(disp, size=int(opts["median"]))
     timings["refine"] = time.perf_counter() - t0
     timings["total"] = time.perf_counter() - t_all
     opts.update(res.options)

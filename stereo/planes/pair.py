@@ -23,7 +23,7 @@ from .engine import Geometry, Settings, features, init_planes, iterate, plane_co
 #: defaults of :func:`patchmatch_pair` as ``stereo.match(..., optimizer="patchmatch")`` uses them
 PAIR_DEFAULTS = dict(iterations=3, scales=3, coarse_iterations=3)
 #: matching settings of ``stereo.match(..., optimizer="patchmatch")`` (census codes: 7 x 9 window)
-PAIR_SETTINGS = Settings(window=35, step=2, census_weight=0.1)
+PAIR_SETTINGS = Settings(window=31, step=3, census_weight=0.1)
 PAIR_CENSUS_WINDOW = (7, 9)
 #: weighted median of the filled pixels (Bleyer et al. 2011): window radius and colour sigma
 PAIR_WMF_RADIUS = 17

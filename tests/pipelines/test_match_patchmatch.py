@@ -31,7 +31,7 @@ def test_patchmatch_preset_recovers_planes_and_carries_the_plane_map(planes_scen
 
 def test_optimizer_patchmatch_without_fill_marks_inconsistent_pixels(planes_scene):
     left, right, gt = planes_scene
-    res = stereo.match(left, right, ndisp=32, optimizer="patchmatch", cost="asw", **FAST)
+    res = stereo.match(left, right, ndisp=32, optimizer="patchmatch", cost="asw", median=0, **FAST)
     d = res.disparity
     assert np.isnan(d).any() and np.isfinite(d).mean() > 0.8
     # the plane map reproduces the disparity: d = a x + b y + c at every valid pixel
@@ -39,7 +39,7 @@ def test_optimizer_patchmatch_without_fill_marks_inconsistent_pixels(planes_scen
     a, b, c = (res.planes[..., k] for k in range(3))
     ok = np.isfinite(d)
     assert np.allclose((a * xx + b * yy + c)[ok], d[ok], atol=1e-3)
-    same = stereo.match(left, right, ndisp=32, optimizer="patchmatch", cost="asw", **FAST)
+    same = stereo.match(left, right, ndisp=32, optimizer="patchmatch", cost="asw", median=0, **FAST)
     assert np.array_equal(d, same.disparity, equal_nan=True)
 
 
