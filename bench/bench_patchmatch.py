@@ -7,8 +7,9 @@ measured in one run on the same inputs (every method dense: invalid pixels fille
    2.99 / 8.16 / 9.62); MiddEval3 training quarter size bad-2 nonocc (average of the scenes); Middlebury
    2005/2006 third size bad-1 nonocc; KITTI 2012/2015 samples D1 nonocc.
 2. Speed: Teddy (450 x 375, 64 disparities) warm, wall and CPU seconds of PatchMatch and of HH, and the ratio.
-3. Growth: wall time of PatchMatch and HH on Teddy resized to 0.25, 1 and 2 MP (disparity range scaled
-   with the width), per megapixel.
+3. Growth: wall and CPU time of PatchMatch and HH on Teddy resized to 0.25, 1 and 2 MP (disparity range
+   scaled with the width), per megapixel; PatchMatch with one full-size iteration and a 15 x 15 window
+   (``GROWTH_KW``) so the table finishes on a shared machine: the question is how the time grows.
 4. Memory: peak resident memory of PatchMatch on a 3000 x 2000 pair in a subprocess (one iteration, one
    scale and a 5 x 5 window, so it ends quickly: the buffers, which are all the memory there is, do not
    depend on those settings).
@@ -37,6 +38,7 @@ DATASETS = {"v2": ["middlebury_v2eval"], "2014": ["middlebury2014_evalQ"], "2005
             "kitti": ["kitti2012", "kitti2015"]}
 PUBLISHED_PMS = {"tsukuba": (2.09, 2.33, 9.31), "venus": (0.21, 0.39, 2.62), "teddy": (2.99, 8.16, 9.62)}
 DEFAULT_METHODS = "opencv-sgbm,default,quality,patchmatch"
+GROWTH_KW = dict(iterations=1, window=15)
 
 
 def _rows(root, folders, methods):
@@ -144,18 +146,21 @@ def growth(root):
     from stereo.pipelines.baselines import opencv_sgbm
 
     s = _teddy(root)
-    print("\nGrowth: Teddy resized, ndisp scaled with the width (wall s, s per MP)")
-    print(f"{'MP':>6}{'size':>12}{'ndisp':>7}{'patchmatch':>12}{'s/MP':>8}{'HH':>9}{'s/MP':>8}")
+    print(f"\nGrowth: Teddy resized, ndisp scaled with the width; patchmatch with {GROWTH_KW}; wall s, CPU s "
+          f"(all threads) and CPU s per MP")
+    print(f"{'MP':>6}{'size':>12}{'ndisp':>7}{'pm wall':>9}{'pm cpu':>9}{'cpu/MP':>8}{'HH wall':>9}{'HH cpu':>8}"
+          f"{'cpu/MP':>8}")
     for mp in (0.25, 1.0, 2.0):
         f = np.sqrt(mp * 1e6 / (450 * 375))
         w, h = int(round(450 * f)), int(round(375 * f))
         L = cv2.resize(s.left, (w, h), interpolation=cv2.INTER_CUBIC)
         R = cv2.resize(s.right, (w, h), interpolation=cv2.INTER_CUBIC)
         nd = int(16 * np.ceil(64 * f / 16))
-        pm = _time(lambda: stereo.match(L, R, ndisp=nd, preset="patchmatch", fill=True), repeat=1)[0]
-        hh = _time(lambda: opencv_sgbm(L, R, ndisp=nd, fill=True), repeat=1)[0]
+        pm = _time(lambda: stereo.match(L, R, ndisp=nd, preset="patchmatch", fill=True, **GROWTH_KW), repeat=1)
+        hh = _time(lambda: opencv_sgbm(L, R, ndisp=nd, fill=True), repeat=1)
         real = w * h / 1e6
-        print(f"{real:6.2f}{f'{w}x{h}':>12}{nd:7d}{pm:12.2f}{pm / real:8.2f}{hh:9.3f}{hh / real:8.3f}")
+        print(f"{real:6.2f}{f'{w}x{h}':>12}{nd:7d}{pm[0]:9.1f}{pm[1]:9.1f}{pm[1] / real:8.1f}{hh[0]:9.2f}{hh[1]:8.2f}"
+              f"{hh[1] / real:8.2f}", flush=True)
 
 
 _MEM_CHILD = r"""

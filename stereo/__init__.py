@@ -7,7 +7,7 @@ The public API is loaded lazily so that ``import stereo`` does not import numba:
     res.disparity          # float32 (H, W), NaN = invalid
 
 Subpackages: ``stereo.io``, ``stereo.geometry``, ``stereo.costs``, ``stereo.optimize``, ``stereo.refine``,
-``stereo.evaluate``, ``stereo.fusion``, ``stereo.pipelines``.
+``stereo.evaluate``, ``stereo.fusion``, ``stereo.planes``, ``stereo.pipelines``.
 """
 
 from __future__ import annotations
@@ -36,7 +36,7 @@ _API = {
     "FormatError": ("stereo.errors", "FormatError"),
 }
 
-_SUBPACKAGES = {"io", "geometry", "costs", "optimize", "refine", "evaluate", "fusion", "pipelines", "errors"}
+_SUBPACKAGES = {"io", "geometry", "costs", "optimize", "refine", "evaluate", "fusion", "planes", "pipelines", "errors"}
 
 __all__ = sorted(_API) + sorted(_SUBPACKAGES) + ["__version__"]
 

@@ -22,12 +22,19 @@ Entry points (:mod:`stereo.planes.engine`; every front end drives the same kerne
   mean of the ``topk`` best views).
 - :func:`init_planes` -> ``planes (H, W, 4)``, ``costs (H, W)``; :func:`iterate` (one red + black pass,
   in place; ``other=`` the other view's map for view propagation); :func:`plane_costs` (re-score a plane
-  map given from outside, e.g. an initialisation); :func:`window_cost` (one pixel and plane).
+  map given from outside, e.g. an initialisation); :func:`window_cost` (one pixel and plane). Each takes
+  ``codes=(reference, sources)`` uint64 census codes (e.g. ``stereo.costs.census_transform`` of every view,
+  computed by the caller since sibling packages do not import each other) for the census term of the cost
+  (``Settings.census_weight``).
+- Kernels (``_engine_nb``) for front ends that need their own loop: ``window_setup`` / ``plane_cost`` (score
+  planes at one pixel), ``pixel_key`` / ``uniform`` (the counter-based random stream), ``random_normal``,
+  ``perturb``, ``bilinear``; the model codes ``RECTIFIED`` / ``HOMOGRAPHY``.
 - :func:`plane_values`, :func:`disparity_planes` (``a, b, c`` with ``d = a x + b y + c``),
   :func:`fill_from_planes` (Bleyer et al.'s fill by the lower of the two nearest valid planes on the row).
 
-Front ends: :func:`patchmatch_pair` (:mod:`stereo.planes.pair`, rectified pairs; used by
-``stereo.match(..., optimizer="patchmatch")``). Kernels live in ``_engine_nb.py``; importing this package
+Front ends: :func:`patchmatch_pair` (:mod:`stereo.planes.pair`, rectified pairs, coarse to fine with
+:func:`upsample_planes`; used by ``stereo.match(..., optimizer="patchmatch")`` with :data:`PAIR_DEFAULTS` and
+:data:`PAIR_SETTINGS`). Kernels live in ``_engine_nb.py``; importing this package
 imports no numba.
 """
 

@@ -267,3 +267,40 @@ def test_bad_input_one_line_errors(kw, words):
     with pytest.raises(InputError) as e:
         patchmatch_pair(left, right, min_disp=0, ndisp=10, **kw)
     assert words in str(e.value) and "\n" not in str(e.value)
+
+
+def test_homography_model_recovers_depth_of_a_slanted_plane():
+    """The posed front end's path: the same pair as two posed cameras; propagation in depth space."""
+    left, right, gt, (a, b, c) = _slanted(h=48, w=80)
+    fl, fr = features(left), features(right)
+    f, B = 100.0, 0.2
+    K = np.array([[f, 0, 40.0], [0, f, 24.0], [0, 0, 1]])
+    geo = Geometry.posed(K, K[None], np.eye(3)[None], np.array([[-B, 0.0, 0.0]]))
+    depth = f * B / gt
+    lo, hi = float(depth.min()) * 0.7, float(depth.max()) * 1.4
+    st = Settings(window=11, step=1)
+    p, cst = init_planes(fl, fr, geo, lo=lo, hi=hi, seed=2, settings=st)
+    yy, xx = np.mgrid[0:48, 0:80]
+    rays = np.stack([xx, yy, np.ones_like(xx)], axis=2) @ np.linalg.inv(K).T
+    assert (np.einsum("hwk,hwk->hw", p[..., :3], rays) < 0).all()  # normals face the camera
+    for it in range(8):
+        iterate(fl, fr, geo, p, cst, lo=lo, hi=hi, it=it, seed=2, settings=st)
+    err = np.abs(p[..., 3] - depth)[6:-6, 16:-6] / depth[6:-6, 16:-6]
+    assert np.median(err) < 0.01
+
+
+def test_importing_the_package_does_not_import_numba():
+    import subprocess
+    import sys
+
+    code = "import sys, stereo.planes; print('numba' in sys.modules)"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "False"
+
+
+def test_posed_geometry_checks_its_inputs():
+    K = np.eye(3)
+    with pytest.raises(InputError, match="source views"):
+        Geometry.posed(K, K[None], np.eye(3)[None], np.zeros((2, 3)))
+    with pytest.raises(InputError, match="one source view"):
+        Geometry.rectified(-1).arrays(2)
