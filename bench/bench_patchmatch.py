@@ -15,7 +15,7 @@ measured in one run on the same inputs (every method dense: invalid pixels fille
    depend on those settings).
 
 Usage: python bench/bench_patchmatch.py [--data DIR] [--methods opencv-sgbm,default,quality,patchmatch]
-                                        [--datasets v2,2014,2005,kitti] [--skip-speed] [--skip-growth]
+                                        [--datasets v2,2014,2005,kitti] [--scenes GLOB,...] [--skip-speed] [--skip-growth]
                                         [--skip-memory]
 """
 
@@ -41,7 +41,7 @@ DEFAULT_METHODS = "opencv-sgbm,default,quality,patchmatch"
 GROWTH_KW = dict(iterations=1, window=15)
 
 
-def _rows(root, folders, methods):
+def _rows(root, folders, methods, patterns=None):
     from stereo.evaluate import evaluate_dataset
     from stereo.evaluate.datasets import find_scenes
 
@@ -49,6 +49,10 @@ def _rows(root, folders, methods):
     for f in folders:
         if (root / f).is_dir():
             scenes += find_scenes(root / f)
+    if patterns:
+        from stereo.evaluate.run import select_scenes
+
+        scenes = select_scenes(scenes, patterns)
     if not scenes:
         return []
 
@@ -72,10 +76,10 @@ def _table(rows, methods, regions):
     return out, per_scene
 
 
-def accuracy(root, methods, which):
+def accuracy(root, methods, which, patterns=None):
     summary = {}
     for key in which:
-        rows = _rows(root, DATASETS[key], methods)
+        rows = _rows(root, DATASETS[key], methods, patterns)
         if not rows:
             print(f"\n{key}: no scenes found, skipped")
             continue
@@ -98,7 +102,7 @@ def accuracy(root, methods, which):
                 print(f"  patchmatch lower than quality in {sum(x < y for x, y in zip(a, b))}/9 cells")
         else:
             means, _ = _table(rows, methods, ("nonocc",))
-            n = len({r["scene"] for r in rows})
+            n = len({(r["dataset"], r["scene"]) for r in rows})
             print(f"\n{key}: {metric} nonocc (%), mean of {n} scenes, dense")
             for m in methods:
                 summary[(key, m)] = means[m]["nonocc"]
@@ -197,6 +201,7 @@ def main():
     ap.add_argument("--data", default=None)
     ap.add_argument("--methods", default=DEFAULT_METHODS)
     ap.add_argument("--datasets", default="v2,2014,2005,kitti")
+    ap.add_argument("--scenes", default="", help="comma-separated shell patterns of scene names (default: all)")
     ap.add_argument("--skip-speed", action="store_true")
     ap.add_argument("--skip-growth", action="store_true")
     ap.add_argument("--skip-memory", action="store_true")
@@ -213,7 +218,7 @@ def main():
         base = rng.uniform(0, 255, (48, 104, 3)).astype(np.float32)
         for m in methods.values():
             m(np.ascontiguousarray(base[:, :96]), np.ascontiguousarray(base[:, 8:]), ndisp=16, min_disp=0)
-        summary = accuracy(root, methods, which)
+        summary = accuracy(root, methods, which, [p for p in args.scenes.split(",") if p])
         if "patchmatch" in methods:
             print("\nTargets (patchmatch): v2 avg9 <= 4.5; MiddEval3 bad-2 <= 9.0; 2005/2006 bad-1 <= 5.5; "
                   "KITTI D1 below quality")
