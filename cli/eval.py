@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import click
 
-from ._common import handle_errors, info, overwrite_option, progress, quiet_option
+from ._common import handle_errors, info, overwrite_option, progress_bar, quiet_option, scheduler_option
 from .match import match_kwargs, match_options
 
 BASELINE_NAMES = ("opencv-sgbm", "opencv-bm")
@@ -45,6 +45,9 @@ def _parse_mask(value: str):
                    "file's stem. Default: one region 'all' = every pixel with known ground truth.")
 @click.option("--threshold", "thresholds", multiple=True, type=click.FloatRange(min=0),
               help="Error threshold in pixels for a bad-T percentage (repeatable; default 0.5, 1, 2 and 4).")
+@click.option("--confidence", "confidence_path", type=click.Path(dir_okay=False), default=None,
+              help="Confidence map of PRED (.pfm/.npy, from stereo match --confidence): print its sparsification "
+                   "AUC (Hu & Mordohai 2012) per region and threshold, next to the optimal and the random AUC.")
 @click.option("--dataset", type=click.Path(file_okay=False), default=None,
               help="Evaluate every scene found under this folder (Middlebury v2 / 2001 / 2003 / 2005-2006 / "
                    "MiddEval3, KITTI 2012 / 2015 layouts, searched recursively) instead of PRED GT.")
@@ -62,13 +65,14 @@ def _parse_mask(value: str):
                    "its colourised error map (<scene>/<method>-error.png) and results.csv/.json/.md.")
 @click.option("--format", "fmt", type=click.Choice(["table", "csv", "json"]), default="table", show_default=True,
               help="What is printed on stdout: an aligned table, CSV or JSON.")
+@scheduler_option("scenes (with --dataset)")
 @overwrite_option
 @quiet_option
 @handle_errors
-def eval_cmd(pred, gt, gt_scale, pred_scale, masks, thresholds, dataset, preset, cost, window, optimizer, iterations,
-             seed, paths,
+def eval_cmd(pred, gt, gt_scale, pred_scale, masks, thresholds, confidence_path, dataset, preset, cost, window, optimizer,
+             iterations, seed, paths,
              p1, p2, lambda_ad, uniqueness, no_lr_check, no_subpixel, fill, compare, only_compare, scene_patterns, out, fmt,
-             overwrite, quiet):
+             scheduler, overwrite, quiet):
     """Evaluate disparity maps against ground truth.
 
     \b
@@ -84,8 +88,10 @@ def eval_cmd(pred, gt, gt_scale, pred_scale, masks, thresholds, dataset, preset,
     if dataset is None:
         if pred is None or gt is None:
             raise click.UsageError("give PRED and GT (one map), or --dataset DIR")
-        _single(pred, gt, gt_scale, pred_scale, masks, thresholds, fmt)
+        _single(pred, gt, gt_scale, pred_scale, masks, thresholds, fmt, confidence_path)
         return
+    if confidence_path is not None:
+        raise click.UsageError("--confidence applies to PRED GT, not to --dataset")
     if pred is not None or gt is not None:
         raise click.UsageError("give either PRED GT or --dataset DIR, not both")
     if masks or gt_scale is not None or pred_scale is not None:
@@ -94,10 +100,10 @@ def eval_cmd(pred, gt, gt_scale, pred_scale, masks, thresholds, dataset, preset,
         raise click.UsageError("--only-compare needs --compare LIST")
     kw = match_kwargs(preset, cost, window, optimizer, paths, p1, p2, lambda_ad, uniqueness, no_lr_check, no_subpixel,
                       fill, iterations, seed)
-    _dataset(dataset, kw, compare, only_compare, scene_patterns, thresholds, out, fmt, overwrite, quiet)
+    _dataset(dataset, kw, compare, only_compare, scene_patterns, thresholds, out, fmt, overwrite, quiet, scheduler)
 
 
-def _single(pred, gt, gt_scale, pred_scale, masks, thresholds, fmt):
+def _single(pred, gt, gt_scale, pred_scale, masks, thresholds, fmt, confidence_path=None):
     from stereo.errors import InputError
     from stereo.evaluate.datasets import read_mask
     from stereo.evaluate.metrics import DEFAULT_THRESHOLDS, evaluate_regions
@@ -117,6 +123,29 @@ def _single(pred, gt, gt_scale, pred_scale, masks, thresholds, fmt):
         regions[name] = read_mask(path, shape=g.shape)
     res = evaluate_regions(p, g, regions, thresholds=tuple(thresholds) or DEFAULT_THRESHOLDS)
     click.echo(metrics_table(res, fmt=fmt), nl=False)
+    if confidence_path is not None:
+        click.echo(_confidence_report(confidence_path, p, g, regions, tuple(thresholds) or (2.0,)), nl=False)
+
+
+def _confidence_report(path, p, g, regions, thresholds) -> str:
+    """Sparsification AUC lines of a confidence map (one per region and threshold)."""
+    import numpy as np
+
+    from stereo.errors import InputError
+    from stereo.io.disparity import read_disparity
+    from stereo.refine.confidence import sparsification
+
+    c = read_disparity(path, scale=1.0)
+    if c.shape != g.shape:
+        raise InputError(f"--confidence {path!r} is {c.shape[1]}x{c.shape[0]} but GT is {g.shape[1]}x{g.shape[0]}")
+    err = np.abs(p.astype(np.float64) - g)
+    lines = []
+    for name, m in (regions or {"all": None}).items():
+        for t in thresholds:
+            s = sparsification(c, err, threshold=t, mask=m)
+            lines.append(f"confidence {name} bad-{t:g}: AUC {s['auc']:.4f} (optimal {s['optimal']:.4f}, random "
+                         f"{s['random']:.4f}) over {s['count']} pixels with a disparity and ground truth")
+    return "\n".join(lines) + "\n"
 
 
 def _method_name(kw):
@@ -124,36 +153,34 @@ def _method_name(kw):
     return "+".join([kw["preset"], *extra])
 
 
-def _dataset(root, kw, compare, only_compare, patterns, thresholds, out, fmt, overwrite, quiet):
-    from pathlib import Path
-
+def _dataset(root, kw, compare, only_compare, patterns, thresholds, out, fmt, overwrite, quiet, scheduler="threads"):
     from stereo.evaluate.datasets import find_scenes
     from stereo.evaluate.metrics import DEFAULT_THRESHOLDS
-    from stereo.evaluate.run import check_outputs, evaluate_scene, method_table, select_scenes
-    from stereo.evaluate.tables import errors_of, format_table, to_csv, to_json, write_tables
+    from stereo.evaluate.run import evaluate_dataset, method_table, select_scenes
+    from stereo.evaluate.tables import errors_of, format_table, to_csv, to_json
     from stereo.pipelines.baselines import get_method
 
     fill = kw["fill"]
-    methods = {}
+    specs = {}  # column -> (method, fill, options): Dask workers build the matchers from these
     if not only_compare:
         options = {k: v for k, v in kw.items() if k not in ("preset", "fill") and v is not None}
-        methods[_method_name(kw)] = get_method(kw["preset"], fill=fill, **options)
+        specs[_method_name(kw)] = (kw["preset"], fill, options)
     for name in compare:
-        methods[name] = get_method(name, fill=fill)
-    methods = method_table(methods)
+        specs[name] = (name, fill, {})
+    methods = method_table({k: get_method(m, fill=f, **o) for k, (m, f, o) in specs.items()})
     scenes = select_scenes(find_scenes(root), patterns)
-    if out is not None:
-        check_outputs(scenes, methods, out, overwrite=overwrite)
-        Path(out).mkdir(exist_ok=True)
     ts = tuple(thresholds) or DEFAULT_THRESHOLDS
     info(f"{len(scenes)} scene(s), method(s): {', '.join(methods)}", quiet)
-    rows = []
-    with progress(scenes, label="evaluating", quiet=quiet) as bar:
-        for sc in bar:
-            rows.extend(evaluate_scene(sc, methods, thresholds=ts, out=out, overwrite=overwrite))
+    with progress_bar(quiet, "evaluating") as bar:
+        if scheduler == "threads":
+            rows = evaluate_dataset(scenes, methods, thresholds=ts, out=out, overwrite=overwrite, progress=bar)
+        else:  # one task per scene on the Dask workers
+            from stereo.pipelines.batch import evaluate_scenes
+
+            rows = evaluate_scenes(scenes, specs, thresholds=ts, out=out, overwrite=overwrite, scheduler=scheduler,
+                                   progress=bar)
     if out is not None:
-        written = write_tables(rows, out, overwrite=overwrite)
-        info(f"wrote disparities, error maps and {', '.join(p.name for p in written)} to {out}", quiet)
+        info(f"wrote disparities, error maps and results.csv, results.json, results.md to {out}", quiet)
     if fmt == "csv":
         click.echo(to_csv(rows), nl=False)
     elif fmt == "json":

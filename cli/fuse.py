@@ -5,25 +5,14 @@ from __future__ import annotations
 from pathlib import Path
 
 import click
+from stereo.fusion.tsdf import WEIGHTINGS
 
-from ._common import handle_errors, info, overwrite_option, progress, quiet_option
+from ._common import bbox_option, handle_errors, info, overwrite_option, progress_bar, quiet_option
 
 MESH_EXTS = (".ply",)
 DEPTH_EXTS = (".pfm", ".png", ".npy")
-
-
-def _parse_bounds(value):
-    if value is None:
-        return None
-    parts = value.replace(",", " ").split()
-    try:
-        nums = [float(p) for p in parts]
-    except ValueError:
-        nums = []
-    if len(nums) != 6:
-        raise click.BadParameter(f"expected 6 numbers XMIN YMIN ZMIN XMAX YMAX ZMAX, got {value!r}",
-                                 param_hint="--bounds")
-    return (tuple(nums[:3]), tuple(nums[3:]))
+#: the value of --points given without a path: point fusion
+POINT_FUSION = ":point-fusion:"
 
 
 @click.command("fuse")
@@ -46,35 +35,59 @@ def _parse_bounds(value):
                    "first frame.")
 @click.option("--trunc", type=click.FloatRange(min=0, min_open=True), default=None,
               help="Truncation distance mu in world units (default 4 voxels).")
-@click.option("--bounds", default=None, metavar="XMIN YMIN ZMIN XMAX YMAX ZMAX",
-              help="Clip the volume to this box (world units; default: whatever the depth maps see).",
-              callback=lambda ctx, p, v: _parse_bounds(v))
+@bbox_option("Clip the volume to this box (min and max corner, world units; default: whatever the depth maps "
+             "see).")
 @click.option("--weight-cap", type=click.FloatRange(min=0, min_open=True), default=64.0, show_default=True,
               help="Cap of the running weight per voxel (frames).")
-@click.option("--weighting", type=click.Choice(["constant", "angle", "depth", "angle+depth"]), default="angle",
+@click.option("--weighting", type=click.Choice(list(WEIGHTINGS)), default="angle",
               show_default=True, help="Per-measurement weight: viewing angle and/or inverse squared depth.")
 @click.option("--max-depth", type=click.FloatRange(min=0, min_open=True), default=None,
               help="Ignore depth beyond this (world units; default: none).")
 @click.option("--step", type=click.IntRange(min=1), default=1, show_default=True, help="Use every STEP-th frame.")
 @click.option("--max-frames", type=click.IntRange(min=1), default=None, help="Use at most this many frames.")
-@click.option("--points", type=click.Path(dir_okay=False), default=None,
-              help="Also write the mesh vertices as a point cloud PLY (colours, normals).")
+@click.option("--points", type=click.Path(dir_okay=False), default=None, is_flag=False, flag_value=POINT_FUSION,
+              help="Alone (no value): consistency-checked point fusion instead of TSDF; -o cloud.ply receives "
+                   "the points confirmed by --min-views other depth maps (reprojection <= 2 px, depth within "
+                   "1 %; COLMAP stereo_fusion's defaults). With a value PATH: also write the TSDF mesh's "
+                   "vertices as a point cloud PLY.")
+@click.option("--min-views", type=click.IntRange(min=1), default=None,
+              help="Point fusion: other depth maps that must confirm a point (default 2).")
+@click.option("--masks", type=click.Path(exists=True, file_okay=False), default=None,
+              help="Point fusion: folder of masks named like the depth maps (non-zero = keep).")
+@click.option("--max-reproj-error", type=click.FloatRange(min=0, min_open=True), default=None,
+              help="Point fusion: largest reprojection error in pixels (default 2).")
+@click.option("--max-depth-error", type=click.FloatRange(min=0, min_open=True), default=None,
+              help="Point fusion: largest relative depth difference (default 0.01).")
 @click.option("--render", "render_pose", type=click.Path(exists=True, dir_okay=False), default=None,
               help="Ray-cast the volume for this camera: a 4x4 camera-to-world text file (7-Scenes .pose.txt; "
                    "intrinsics of the first frame) or a camera file (its first camera); write it to the "
                    "-o DEPTH.pfm output.")
+@click.option("--track", "track_poses", is_flag=True, default=False,
+              help="With --rgbd: estimate the poses by tracking each frame against the model (as `stereo track`) "
+                   "instead of reading them; the first frame is at the identity.")
 @overwrite_option
 @quiet_option
 @handle_errors
-def fuse(depths, cameras, images, rgbd, outputs, voxel_size, trunc, bounds, weight_cap, weighting, max_depth,
-         step, max_frames, points, render_pose, overwrite, quiet):
+def fuse(depths, cameras, images, rgbd, outputs, voxel_size, trunc, bbox, weight_cap, weighting, max_depth,
+         step, max_frames, points, min_views, masks, max_reproj_error, max_depth_error, render_pose, track_poses,
+         overwrite, quiet):
     """Fuse depth maps into one surface (TSDF, Curless & Levoy 1996) and write its mesh.
 
     \b
     stereo fuse --depths out/ --cameras out/cameras.json -o mesh.ply
     stereo fuse --rgbd 7scenes/ -o room.ply --voxel-size 0.01 --trunc 0.04
     stereo fuse --rgbd 7scenes/ -o room.ply --render frame-000001.pose.txt -o frame1.pfm
+    stereo fuse --rgbd frames/ --track -o room.ply
+    stereo fuse --depths out/ --cameras out/cameras.json -o cloud.ply --points
     """
+    if points == POINT_FUSION:
+        _point_fusion(depths, cameras, images, rgbd, outputs, bbox, min_views, masks, max_reproj_error,
+                      max_depth_error, render_pose, overwrite, quiet)
+        return
+    for name, v in (("--min-views", min_views), ("--masks", masks), ("--max-reproj-error", max_reproj_error),
+                    ("--max-depth-error", max_depth_error)):
+        if v is not None:
+            raise click.UsageError(f"{name} goes with point fusion (--points without a value)")
     if (rgbd is None) == (depths is None):
         raise click.UsageError("give either --depths DIR --cameras FILE, or --rgbd DIR")
     if depths is not None and cameras is None:
@@ -94,31 +107,46 @@ def fuse(depths, cameras, images, rgbd, outputs, voxel_size, trunc, bounds, weig
     if render_pose is not None and not depth_out:
         raise click.UsageError("--render needs a depth map output: -o DEPTH.pfm")
 
-    from stereo.io._atomic import check_output_path
+    from stereo.io import check_output_path
     from stereo.pipelines.fuse import fuse as run, load_frames, read_render_camera
 
     for o in list(mesh_out) + list(depth_out) + ([points] if points else []):
         check_output_path(o, overwrite=overwrite, what="output")
-    n = len(load_frames(depths, cameras, rgbd=rgbd, step=step, max_frames=max_frames))
-    with progress(range(n), label="fusing frames", quiet=quiet, length=n) as bar:
-        step_bar = getattr(bar, "update", None)  # the null bar (no terminal, --quiet) yields the bare range
-        res = run(depths, cameras, rgbd=rgbd, images=images, voxel_size=voxel_size, trunc=trunc, bounds=bounds,
+    if track_poses:
+        if rgbd is None:
+            raise click.UsageError("--track needs --rgbd DIR")
+        if bbox is not None or render_pose is not None:
+            raise click.UsageError("--track does not combine with --bbox or --render")
+        from stereo.pipelines.track import track as run_track
+
+        with progress_bar(quiet, "tracking frames") as bar:
+            res = run_track(rgbd, voxel_size=voxel_size, trunc=trunc, max_frames=max_frames, step=step,
+                            max_depth=max_depth, progress=bar)
+        info(f"tracked {len(res.status) - res.n_lost} of {len(res.status)} frames ({res.n_lost} lost)", quiet)
+        m = res.mesh()
+        if mesh_out:
+            m.write(mesh_out[0], overwrite=overwrite)
+        if points:
+            m.write_points(points, overwrite=overwrite)
+        return
+    with progress_bar(quiet, "fusing frames") as bar:
+        res = run(depths, cameras, rgbd=rgbd, images=images, voxel_size=voxel_size, trunc=trunc, bbox=bbox,
                   weight_cap=weight_cap, weighting=weighting, max_depth=max_depth, step=step,
-                  max_frames=max_frames, mesh=bool(mesh_out or points), callback=lambda i, k, name: step_bar and step_bar(1))
+                  max_frames=max_frames, mesh=bool(mesh_out or points), progress=bar)
     vol = res.volume
     info(f"fused {len(res.frames)} frames at voxel {vol.voxel_size:g}, trunc {vol.trunc:g}: "
-         f"{res.seconds_per_frame * 1000:.0f} ms per frame; {res.memory}", quiet)
+         f"{res.timings['integrate'] / len(res.frames) * 1000:.0f} ms per frame; {res.memory}", quiet)
     if res.mesh is not None:
-        info(f"mesh: {res.mesh.n_vertices} vertices, {res.mesh.n_faces} faces ({res.mesh_seconds:.2f} s)", quiet)
+        info(f"mesh: {res.mesh.n_vertices} vertices, {res.mesh.n_faces} faces ({res.timings['mesh']:.2f} s)",
+             quiet)
     if mesh_out:
         res.mesh.write(mesh_out[0], overwrite=overwrite)
     if points:
         res.mesh.write_points(points, overwrite=overwrite)
     if render_pose is not None:
         from stereo.io.disparity import write_disparity
-        from stereo.pipelines.fuse import load_frames as _lf
 
-        like = _lf(depths, cameras, rgbd=rgbd, max_frames=1)[0].camera
+        like = load_frames(depths, cameras, rgbd=rgbd, max_frames=1)[0].camera
         cam = read_render_camera(render_pose, like=like)
         depth = vol.raycast(cam)
         ext = Path(depth_out[0]).suffix.lower()
@@ -130,3 +158,26 @@ def fuse(depths, cameras, images, rgbd, outputs, voxel_size, trunc, bounds, weig
 
         info(f"rendered {cam.width}x{cam.height} depth for {cam.name or render_pose}: "
              f"{np.isfinite(depth).mean():.0%} of pixels hit the surface", quiet)
+
+
+def _point_fusion(depths, cameras, images, rgbd, outputs, bbox, min_views, masks, max_reproj_error,
+                  max_depth_error, render_pose, overwrite, quiet):
+    """``--points``: consistency-checked point fusion of a depth folder into one PLY cloud."""
+    if rgbd is not None or depths is None or cameras is None:
+        raise click.UsageError("point fusion (--points) needs --depths DIR --cameras FILE")
+    if render_pose is not None:
+        raise click.UsageError("--render goes with TSDF fusion, not with point fusion (--points)")
+    if len(outputs) != 1 or Path(outputs[0]).suffix.lower() not in MESH_EXTS:
+        raise click.BadParameter("point fusion writes one point cloud: give -o CLOUD.ply once", param_hint="-o")
+    from stereo.io import check_output_path
+    from stereo.pipelines.fuse import fuse_points
+
+    check_output_path(outputs[0], overwrite=overwrite, what="point cloud")
+    with progress_bar(quiet, "fusing points") as bar:
+        res = fuse_points(depths, cameras, images=images, masks=masks, bbox=bbox, min_views=min_views,
+                          max_reproj_error=max_reproj_error, max_depth_error=max_depth_error, progress=bar)
+    res.write(outputs[0], overwrite=overwrite)
+    o = res.options
+    info(f"fused {o['views']} depth maps into {len(res.points)} points (each confirmed by >= {o['min_views']} "
+         f"other maps; reprojection <= {o['max_reproj_error']:g} px, depth within {100 * o['max_depth_error']:g} %) "
+         f"in {res.timings['total']:.1f} s", quiet)

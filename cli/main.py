@@ -14,8 +14,12 @@ COMMANDS = {
     "eval": ("cli.eval", "eval_cmd", "Evaluate disparity maps or whole datasets against ground truth."),
     "sweep": ("cli.sweep", "sweep", "Plane-sweep depth map of a posed image set."),
     "fuse": ("cli.fuse", "fuse", "Fuse depth maps into a mesh (TSDF)."),
+    "track": ("cli.track", "track", "Track an RGB-D sequence without poses and fuse it (KinectFusion)."),
     "hull": ("cli.hull", "hull", "Visual hull / space carving from posed silhouettes."),
     "denoise": ("cli.denoise", "denoise", "Denoise a depth or disparity map (quadratic, TV, Huber)."),
+    "render": ("cli.render", "render", "Picture of a mesh or point cloud PLY (fuse, hull, sweep --ply)."),
+    "calibrate": ("cli.calibrate", "calibrate", "Calibrate a stereo rig from views of a chessboard or ChArUco board."),
+    "rectify": ("cli.rectify", "rectify", "Rectify a stereo pair with a rig file, or without one (uncalibrated)."),
 }
 
 

@@ -4,10 +4,10 @@ from __future__ import annotations
 
 import click
 
-from ._common import handle_errors, info, overwrite_option, quiet_option, stage_bar
+from stereo.costs import COSTS
+from stereo.pipelines.match import METHODS, PRESETS
 
-PRESET_NAMES = ["fast", "default", "quality", "local", "patchmatch"]
-COST_NAMES = ["ad", "sd", "bt", "census", "sad", "ssd", "ncc", "zncc", "ad-census", "asw"]
+from ._common import handle_errors, info, overwrite_option, progress_bar, quiet_option, scheduler_option
 
 
 def parse_window(value):
@@ -27,19 +27,18 @@ def parse_window(value):
 def match_options(f):
     """Options that choose the method; shared by `stereo match` and `stereo eval --dataset`."""
     opts = [
-        click.option("--preset", type=click.Choice(PRESET_NAMES, case_sensitive=False), default="default",
+        click.option("--preset", type=click.Choice(list(PRESETS), case_sensitive=False), default="default",
                      show_default=True,
                      help="Method preset: fast (AD+census 5x5 + 4-path SGM), default (AD+census 7x9 + 4-path SGM), "
                           "quality (default + weighted median), local (guided-filtered census + WTA), "
                           "patchmatch (slanted-plane PatchMatch Stereo, no cost volume). "
                           "Options below override single settings of the preset."),
-        click.option("--cost", type=click.Choice(COST_NAMES, case_sensitive=False), default=None,
+        click.option("--cost", type=click.Choice(list(COSTS), case_sensitive=False), default=None,
                      help="Matching cost (default: the preset's)."),
         click.option("--window", default=None, metavar="K|HxW",
                      help="Cost window in pixels: odd K for a square, or HxW (e.g. 7x9 for census).",
                      callback=lambda ctx, p, v: parse_window(v)),
-        click.option("--optimizer", type=click.Choice(["wta", "dp", "sgm", "patchmatch"], case_sensitive=False),
-                     default=None,
+        click.option("--optimizer", type=click.Choice(list(METHODS), case_sensitive=False), default=None,
                      help="wta = winner-take-all, dp = scanline dynamic programming, sgm = semi-global matching, "
                           "patchmatch = slanted-plane PatchMatch (Bleyer et al. 2011; --window is its support window)."),
         click.option("--iterations", type=int, default=None,
@@ -47,9 +46,9 @@ def match_options(f):
         click.option("--seed", type=int, default=None, help="PatchMatch: seed of the random search (default 0)."),
         click.option("--paths", type=click.Choice(["4", "8", "16"]), default=None,
                      help="SGM path directions (default: the preset's)."),
-        click.option("--p1", type=float, default=None, help="SGM penalty for a disparity change of 1, in cost units (the presets' AD+census "
+        click.option("--p1", type=click.IntRange(min=0), default=None, help="SGM penalty for a disparity change of 1, in cost units (the presets' AD+census "
                           "costs run 0..31; default: 0.4 of the cost range)."),
-        click.option("--p2", type=float, default=None, help="SGM penalty for larger jumps, in cost units, >= P1 (default: 1.2 of the cost range)."),
+        click.option("--p2", type=click.IntRange(min=0), default=None, help="SGM penalty for larger jumps, in cost units, >= P1 (default: 1.2 of the cost range)."),
         click.option("--lambda-ad", "lambda_ad", type=click.FloatRange(min=0, min_open=True), default=None,
                      help="AD+census: scale of the AD term, rho(c) = 1 - exp(-c / lambda) (presets: 30; Mei et al. "
                           "10; larger = less weight on colour differences)."),
@@ -86,14 +85,35 @@ def match_kwargs(preset, cost, window, optimizer, paths, p1, p2, lambda_ad, uniq
                    "value = disparity x --scale, 0 = invalid) or .npy (float32, NaN = invalid).")
 @click.option("--ndisp", type=int, default=None,
               help="Number of disparities searched, in pixels (default: from --calib, else estimated from "
-                   "sparse feature matches).")
-@click.option("--min-disp", type=int, default=None, help="Smallest disparity searched, in pixels (default 0).")
+                   "a coarse dense match of the pair reduced to about 200 px wide).")
+@click.option("--min-disp", type=int, default=None,
+              help="Smallest disparity searched, in pixels (default 0; with neither --ndisp nor --calib, "
+                   "from the same estimate).")
 @click.option("--calib", type=click.Path(dir_okay=False), default=None,
               help="Middlebury calib.txt: sets the disparity range and enables --depth/--ply in millimetres.")
 @click.option("--focal", type=float, default=None, help="Focal length in pixels (for --depth/--ply without --calib).")
 @click.option("--baseline", type=float, default=None,
               help="Baseline (for --depth/--ply without --calib); depth comes out in its units.")
 @match_options
+@click.option("--rig", type=click.Path(dir_okay=False), default=None,
+              help="Rig file (OpenCV YAML/XML with K1 D1 K2 D2 R T image_size, JSON, Middlebury calib.txt, KITTI "
+                   "calibration): the pair is rectified first; the disparity is in the rectified left frame and "
+                   "--depth/--ply use the rectified Q (units of T).")
+@click.option("--alpha", type=click.FloatRange(0, 1), default=1.0, show_default=True,
+              help="With --rig: 0 keeps only pixels valid in both rectified views, 1 every original pixel.")
+@click.option("--frame", type=click.Choice(["rectified", "original"]), default="rectified", show_default=True,
+              help="With --rig: 'original' writes --depth on the original left image's pixel grid (Z in that "
+                   "camera's frame) and --ply points in that camera's frame.")
+@click.option("--refine-rectification/--no-refine-rectification", "refine_rect", default=None,
+              help="Correct the residual vertical disparity (row offset, rotation, scale) measured from feature "
+                   "matches before matching (default: on with --rig).")
+@click.option("--mask", "mask_path", type=click.Path(dir_okay=False), default=None,
+              help="Image of the left view's size: pixels where it is 0 are not matched and invalid in the output.")
+@click.option("--roi", type=int, nargs=4, default=None, metavar="X Y W H",
+              help="Match only this rectangle of the left image (pixels); the rest is invalid.")
+@click.option("--confidence", "confidence_path", type=click.Path(dir_okay=False), default=None,
+              help="Write the confidence in [0, 1] of every pixel of the disparity (.pfm with inf = invalid, or .npy "
+                   "with NaN): left-right difference, peak ratio and curvature of the aggregated cost, combined.")
 @click.option("--depth", type=click.Path(dir_okay=False), default=None,
               help="Write the depth map (PFM; Z = baseline * f / (d + doffs), inf = invalid).")
 @click.option("--ply", type=click.Path(dir_okay=False), default=None, help="Write a coloured point cloud (binary PLY).")
@@ -109,17 +129,26 @@ def match_kwargs(preset, cost, window, optimizer, paths, p1, p2, lambda_ad, uniq
 @click.option("--gt-scale", type=click.FloatRange(min=0, min_open=True), default=None,
               help="Ground-truth scale: disparity = value / scale (256 for 16-bit PNG; Tsukuba 16, Venus 8, "
                    "Teddy/Cones 4 for the 8-bit Middlebury files).")
+@click.option("--tile", default=None, metavar="HxW",
+              help="Match in tiles of H rows x W columns (plus overlap margins) and stitch them (default: only when "
+                   "the memory estimate exceeds --max-memory; see docs/scale.md).")
+@click.option("--max-memory", "max_memory", default=None, metavar="SIZE",
+              help="Memory budget, e.g. 3G or 512M: larger pairs are matched in tiles that fit (default: half the "
+                   "available memory, at most 4G).")
+@scheduler_option("tiles")
 @overwrite_option
 @quiet_option
 @handle_errors
 def match(left, right, output, ndisp, min_disp, calib, focal, baseline, preset, cost, window, optimizer, iterations,
-          seed, paths, p1, p2, lambda_ad, uniqueness, no_lr_check, no_subpixel, fill, depth, ply, normals, preview, scale,
-          gt, gt_scale, overwrite, quiet):
+          seed, paths, p1, p2, lambda_ad, uniqueness, no_lr_check, no_subpixel, fill, rig, alpha, frame, refine_rect,
+          mask_path, roi, confidence_path, depth, ply, normals, preview, scale, gt, gt_scale, tile, max_memory,
+          scheduler, overwrite, quiet):
     """Disparity map of the rectified pair LEFT, RIGHT (left pixel (r, c) matches right (r, c - d))."""
     from stereo.errors import InputError
-    from stereo.io._atomic import check_output_path
+    from stereo.io import check_output_path
 
-    outputs = [("output", output), ("--depth", depth), ("--ply", ply), ("--normals", normals), ("--preview", preview)]
+    outputs = [("output", output), ("--depth", depth), ("--ply", ply), ("--normals", normals), ("--preview", preview),
+               ("--confidence", confidence_path)]
     seen = {}
     for what, path in outputs:
         if path is None:
@@ -133,16 +162,42 @@ def match(left, right, output, ndisp, min_disp, calib, focal, baseline, preset, 
     if normals is not None:
         if not str(normals).lower().endswith((".png", ".npy")):
             raise InputError(f"--normals {normals!r}: unknown format; valid extensions: .png, .npy")
-        chosen = (optimizer or ("patchmatch" if preset.lower() == "patchmatch" else "")).lower()
+        chosen = (optimizer or PRESETS[preset.lower()]["optimizer"]).lower()
         if chosen != "patchmatch":
             raise InputError("--normals needs a plane-based method: --optimizer patchmatch or --preset patchmatch")
-    if (depth or ply) and calib is None and (focal is None or baseline is None):
-        raise InputError("--depth and --ply need --calib FILE (or both --focal and --baseline)")
+    if (depth or ply) and calib is None and rig is None and (focal is None or baseline is None):
+        raise InputError("--depth and --ply need --rig FILE or --calib FILE (or both --focal and --baseline)")
+    if rig is not None and calib is not None:
+        raise InputError("give --rig or --calib, not both (a Middlebury calib.txt can be passed as --rig)")
+    if frame == "original" and rig is None:
+        raise InputError("--frame original needs --rig (the original frame is the unrectified left camera's)")
+    if confidence_path is not None and not str(confidence_path).lower().endswith((".pfm", ".npy")):
+        raise InputError(f"--confidence {confidence_path!r}: the confidence map is written as .pfm or .npy")
+    for p in (left, right):
+        for what, path in outputs:
+            if path is not None and click.format_filename(path) == click.format_filename(p):
+                raise InputError(f"{what} {path!r} is also an input image")
 
     from stereo.io.images import read_image
+    from stereo.pipelines.tiled import parse_size, parse_tile
 
-    left_img = read_image(left)
-    right_img = read_image(right)
+    tile = parse_tile(tile)
+    if max_memory is not None:
+        max_memory = parse_size(max_memory, "--max-memory")
+    left_img = read_image(left, keep_8bit=True)
+    right_img = read_image(right, keep_8bit=True)
+    rig_obj = mask = None
+    if rig is not None:
+        from stereo.io.rig import read_rig
+
+        rig_obj = read_rig(rig, image_size=(left_img.shape[1], left_img.shape[0]))
+        rig_obj.check_size(left_img.shape[1], left_img.shape[0])
+    if mask_path is not None:
+        m = read_image(mask_path, gray=True)
+        if m.shape != left_img.shape[:2]:
+            raise InputError(f"--mask {mask_path!r} is {m.shape[1]}x{m.shape[0]}, the left image is "
+                             f"{left_img.shape[1]}x{left_img.shape[0]}")
+        mask = m > 0
     cal = None
     if calib is not None:
         from stereo.io.calib import read_calib
@@ -161,15 +216,48 @@ def match(left, right, output, ndisp, min_disp, calib, focal, baseline, preset, 
 
     kw = match_kwargs(preset, cost, window, optimizer, paths, p1, p2, lambda_ad, uniqueness, no_lr_check, no_subpixel,
                       fill, iterations, seed)
-    with stage_bar(quiet) as on_stage:
-        res = stereo.match(left_img, right_img, ndisp=ndisp, min_disp=min_disp, calib=cal, progress=on_stage, **kw)
+    # with Dask the workers may read the files themselves (by path, when they share this filesystem)
+    pair = (left, right) if scheduler != "threads" else (left_img, right_img)
+    with progress_bar(quiet, "matching") as bar:
+        if rig_obj is not None or mask is not None or roi is not None or refine_rect or confidence_path:
+            res = stereo.match(left_img, right_img, ndisp=ndisp, min_disp=min_disp, calib=cal, progress=bar,
+                               rig=rig_obj, alpha=alpha, refine_rectification=refine_rect, mask=mask, roi=roi,
+                               confidence=confidence_path is not None, tile=tile, max_memory=max_memory,
+                               scheduler=scheduler, **kw)
+        else:
+            res = stereo.match(*pair, ndisp=ndisp, min_disp=min_disp, calib=cal, progress=bar, tile=tile,
+                               max_memory=max_memory, scheduler=scheduler, **kw)
+    tiles = (f", {res.options['tiles']} tiles of {res.options['tile'][0]}x{res.options['tile'][1]}"
+             if res.options.get("tiles") else "")
     info(f"disparity range [{res.min_disp}, {res.min_disp + res.ndisp}), {res.options['cost']} + "
-         f"{res.options['optimizer']}, {res.timings['total']:.2f} s", quiet)
+         f"{res.options['optimizer']}{tiles}, {res.timings['total']:.2f} s", quiet)
+    if "rectification" in res.report:
+        info(f"rectification: {res.report['rectification']}; disparity in the rectified left frame "
+             f"{res.disparity.shape[1]}x{res.disparity.shape[0]}", quiet)
+    if "row_correction" in res.report:
+        from .rectify import format_row_correction
+
+        info(format_row_correction(res.report["row_correction"]), quiet)
 
     from stereo.io.disparity import write_disparity
 
     write_disparity(output, res.disparity, scale=scale, overwrite=overwrite)
-    cam = dict(focal=focal, baseline=baseline) if cal is None else {}
+    cam = dict(focal=focal, baseline=baseline) if cal is None and rig_obj is None else {}
+    if rig_obj is not None:
+        cam = dict(frame=frame)
+    if confidence_path:
+        if str(confidence_path).lower().endswith(".npy"):
+            import numpy as np
+
+            from stereo.io._atomic import atomic_path
+
+            with atomic_path(confidence_path, overwrite=overwrite, what="--confidence") as tmp:
+                with open(tmp, "wb") as fh:
+                    np.save(fh, res.confidence)
+        else:
+            from stereo.io.disparity import write_pfm
+
+            write_pfm(confidence_path, _nan_to_inf(res.confidence), overwrite=overwrite)
     if depth:
         from stereo.io.disparity import write_pfm
 

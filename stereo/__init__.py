@@ -7,7 +7,8 @@ The public API is loaded lazily so that ``import stereo`` does not import numba:
     res.disparity          # float32 (H, W), NaN = invalid
 
 Subpackages: ``stereo.io``, ``stereo.geometry``, ``stereo.costs``, ``stereo.optimize``, ``stereo.refine``,
-``stereo.evaluate``, ``stereo.fusion``, ``stereo.planes``, ``stereo.pipelines``.
+``stereo.evaluate``, ``stereo.fusion``, ``stereo.planes``, ``stereo.render``, ``stereo.tracking``,
+``stereo.pipelines``.
 """
 
 from __future__ import annotations
@@ -26,17 +27,23 @@ _API = {
     "sweep": ("stereo.pipelines.sweep", "sweep"),
     "SweepResult": ("stereo.pipelines.sweep", "SweepResult"),
     "fuse": ("stereo.pipelines.fuse", "fuse"),
+    "track": ("stereo.pipelines.track", "track"),
+    "TrackResult": ("stereo.pipelines.track", "TrackResult"),
     "read_image": ("stereo.io.images", "read_image"),
     "write_image": ("stereo.io.images", "write_image"),
     "read_disparity": ("stereo.io.disparity", "read_disparity"),
     "write_disparity": ("stereo.io.disparity", "write_disparity"),
     "read_calib": ("stereo.io.calib", "read_calib"),
+    "Rig": ("stereo.geometry.rig", "Rig"),
+    "read_rig": ("stereo.io.rig", "read_rig"),
+    "write_rig": ("stereo.io.rig", "write_rig"),
     "StereoError": ("stereo.errors", "StereoError"),
     "InputError": ("stereo.errors", "InputError"),
     "FormatError": ("stereo.errors", "FormatError"),
 }
 
-_SUBPACKAGES = {"io", "geometry", "costs", "optimize", "refine", "evaluate", "fusion", "planes", "pipelines", "errors"}
+_SUBPACKAGES = {"io", "geometry", "costs", "optimize", "refine", "evaluate", "fusion", "planes", "render", "tracking",
+                "pipelines", "errors"}
 
 __all__ = sorted(_API) + sorted(_SUBPACKAGES) + ["__version__"]
 

@@ -57,9 +57,14 @@ def lr_consistent(d, dr, r, c, max_diff):
     return not math.isnan(e) and abs(d - e) <= max_diff
 
 
-#: subpixel fit codes (the registries of stereo.refine.subpixel and stereo.optimize map names to these)
+#: subpixel fit codes
 PARABOLA = 0
 EQUIANGULAR = 1
+
+#: subpixel method name -> fit code: the one registry of :func:`stereo.refine.subpixel` and of
+#: :func:`stereo.optimize.sgm_disparities` (``subpixel=``)
+SUBPIXEL_METHODS = {"parabola": PARABOLA, "equiangular": EQUIANGULAR, "equal-angle": EQUIANGULAR,
+                    "equal_angle": EQUIANGULAR}
 
 
 @nb.njit(**JIT)
@@ -87,3 +92,18 @@ def subpixel_offset(c0, c1, c2, method):
     elif off < -0.5:
         off = -0.5
     return off
+
+
+@nb.njit(**JIT)
+def depth_cross_normal(zl, zr, zu, zd, r, c, fx, fy, cx, cy):
+    """Unnormalised normal ``(n0, n1, n2)`` at pixel (r, c) of a depth map from its left / right / up / down
+    neighbours' depths: the cross product of the central differences of the back-projected points along
+    the row and the column (orientation not fixed). Shared by :mod:`stereo.fusion`'s viewing-angle weights
+    and :mod:`stereo.tracking`'s normal maps."""
+    gx0 = (c + 1 - cx) / fx * zr - (c - 1 - cx) / fx * zl
+    gx1 = (r - cy) / fy * zr - (r - cy) / fy * zl
+    gx2 = zr - zl
+    gy0 = (c - cx) / fx * zd - (c - cx) / fx * zu
+    gy1 = (r + 1 - cy) / fy * zd - (r - 1 - cy) / fy * zu
+    gy2 = zd - zu
+    return gx1 * gy2 - gx2 * gy1, gx2 * gy0 - gx0 * gy2, gx0 * gy1 - gx1 * gy0

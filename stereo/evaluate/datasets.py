@@ -21,6 +21,10 @@ MiddEval3 (2014)                ``im0.png im1.png disp0GT.pfm [mask0nocc.png cal
 KITTI 2012 [``kitti-2012``]     a folder with ``colored_0/ colored_1/`` (or ``image_0/ 1/``)   value / 256, 0 =
                                 and ``disp_occ/ [disp_noc/] [calib/]``; frames ``NNNNNN_10``  unknown
 KITTI 2015 [``kitti-2015``]     ``image_2/ image_3/ disp_occ_0/ [disp_noc_0/]``              value / 256
+FlyingThings3D (SceneFlow)      a folder with ``frames_cleanpass/`` (else                    pixels (PFM),
+[``flyingthings3d``]            ``frames_finalpass/``) and ``disparity/``; frames            dense
+                                ``<split>/<letter>/<seq>/{left,right}/NNNN.png`` and
+                                ``disparity/<same>/left/NNNN.pfm`` [``right/NNNN.pfm``]
 ==============================  ===========================================================  ================
 
 Regions (``Scene.masks``, bool (H, W), always within the known ground truth): ``nonocc``, ``all`` and,
@@ -89,10 +93,12 @@ class Scene:
 
     @property
     def left(self) -> np.ndarray:
+        """Left image, float32 (H, W) or (H, W, 3) in [0, 255] (read on first access; FormatError if unreadable)."""
         return self._get("left", lambda: _read_image(self.files["left"]))
 
     @property
     def right(self) -> np.ndarray:
+        """Right image, float32 like :attr:`left` (FormatError when its size differs from the left one)."""
         def load():
             r = _read_image(self.files["right"])
             lf = self.left
@@ -112,6 +118,7 @@ class Scene:
 
     @property
     def gt(self) -> np.ndarray:
+        """Left ground truth, float32 (H, W) disparity in pixels, NaN = unknown (FormatError when empty)."""
         def load():
             g = self._gt_file("gt")
             if not np.isfinite(g).any():
@@ -121,6 +128,7 @@ class Scene:
 
     @property
     def gt_right(self) -> np.ndarray | None:
+        """Right ground truth, float32 (H, W) (NaN = unknown), or None when the dataset has none."""
         return self._get("gt_right", lambda: self._gt_file("gt_right") if "gt_right" in self.files else None)
 
     @property
@@ -139,14 +147,19 @@ class Scene:
 
     @property
     def metric(self) -> str:
+        """Key of the benchmark's headline metric (str: ``bad-1``, ``bad-2`` or ``D1``)."""
         return BENCHMARK_METRIC[self.kind]
 
     @property
     def min_disp(self) -> int:
+        """Smallest disparity searched (int): always 0."""
         return 0
 
     @property
     def ndisp(self) -> int:
+        """Disparities searched (int): the dataset's own value raised to ``ceil(max GT) + 1``, else that rounded up
+        to a multiple of 16; never wider than the image.
+        """
         def compute():
             gmax = float(np.nanmax(self.gt))
             need = max(int(math.ceil(gmax)) + 1, 1)
@@ -163,12 +176,15 @@ class Scene:
     # ------------------------------------------------------------------ regions
     @property
     def masks(self) -> dict[str, np.ndarray]:
+        """Evaluation regions, ``{"nonocc", "all"[, "disc"]}`` -> bool (H, W), within the known ground truth (no
+        ``disc`` for KITTI); read from the dataset's mask files or derived (:attr:`derived`).
+        """
         self._masks()
         return self._cache["masks"]
 
     @property
     def derived(self) -> tuple[str, ...]:
-        """Names of the regions derived from the ground truth (not read from mask files)."""
+        """Names of the regions derived from the ground truth (tuple of str; not read from mask files)."""
         self._masks()
         return self._cache["derived"]
 
@@ -212,7 +228,18 @@ class Scene:
         self._cache["derived"] = tuple(derived)
 
     def load(self) -> "Scene":
-        """Read and check everything now (images, ground truth, masks, range); raises FormatError."""
+        """Read and check everything now (images, ground truth, masks, range, calibration).
+
+        Returns
+        -------
+        Scene
+            ``self``, with every array cached.
+
+        Raises
+        ------
+        FormatError
+            For missing, unreadable or inconsistent files.
+        """
         _ = self.left, self.right, self.gt, self.masks, self.ndisp, self.calib
         return self
 
@@ -257,9 +284,28 @@ def _read_mask(p: Path, shape, scene: str) -> np.ndarray:
 
 def read_mask(path: str | os.PathLike, *, shape: tuple | None = None) -> np.ndarray:
     """A region from a mask image: pixels whose channel 0 is the full-scale value (255 for 8-bit, 65535 for
-    16-bit) or, for a 0/1 mask, nonzero. This reads Middlebury's ``nonocc/all/disc.png`` (255 = evaluated;
-    ``disc.png``'s 128 = other non-occluded pixels is outside the region) and MiddEval3's ``mask0nocc.png``
-    as its non-occluded region. ``shape`` (H, W) is checked when given. Raises FormatError."""
+    16-bit) or, for a 0/1 mask, nonzero.
+
+    This reads Middlebury's ``nonocc/all/disc.png`` (255 = evaluated; ``disc.png``'s 128 = other
+    non-occluded pixels is outside the region) and MiddEval3's ``mask0nocc.png`` as its non-occluded region.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The mask image.
+    shape : (H, W), optional
+        Expected size (checked when given).
+
+    Returns
+    -------
+    (H, W) bool
+        True inside the region.
+
+    Raises
+    ------
+    FormatError
+        For a missing or undecodable file or the wrong size.
+    """
     from .metrics import mask_from_values
 
     return mask_from_values(_read_mask(Path(path), shape, str(path)))
@@ -382,7 +428,8 @@ def _detect_folder(folder: Path, names: set[str], name: str) -> list[Scene]:
     l, r, g = f("scene1.row3.col3"), f("scene1.row3.col4"), f("truedisp.row3.col3")
     if l and r and g:
         return [Scene(name, "middlebury-2001", folder, {"left": l, "right": r, "gt": g}, gt_scale=16.0)]
-    return _detect_kitti(folder, names, name)
+    found = _detect_kitti(folder, names, name)
+    return found or _detect_flyingthings(folder, names, name)
 
 
 def _size_scale_2005(left: Path) -> float:
@@ -435,12 +482,63 @@ def _detect_kitti(folder: Path, names: set[str], name: str) -> list[Scene]:
     return []
 
 
-def find_scenes(root: str | os.PathLike) -> list[Scene]:
-    """Every scene under ``root`` (recursively, in sorted order), or FormatError if there is none.
+#: FlyingThings3D image passes, in order of preference (Mayer et al., CVPR 2016)
+_FT3D_PASSES = ("frames_cleanpass", "frames_finalpass")
 
-    ``root`` may itself be a scene folder. Scene names are paths relative to ``root`` (KITTI frames:
-    ``<folder>/<frame>``; a scene at ``root`` itself is named after the folder). Nothing is read beyond
-    directory listings (and ``info.txt``) until a scene's arrays are accessed.
+
+def _detect_flyingthings(folder: Path, names: set[str], name: str) -> list[Scene]:
+    """SceneFlow FlyingThings3D: ``frames_cleanpass/`` (or ``frames_finalpass/``) beside ``disparity/``,
+    one scene per ``disparity/**/left/NNNN.pfm`` whose two views exist (the right-view disparity
+    ``right/NNNN.pfm`` is used for the occlusions when present)."""
+    if "disparity" not in names or not (folder / "disparity").is_dir():
+        return []
+    frames = next((folder / p for p in _FT3D_PASSES if p in names and (folder / p).is_dir()), None)
+    if frames is None:
+        return []
+    scenes = []
+    for gt in sorted((folder / "disparity").rglob("left/*.pfm")):
+        rel = gt.parent.parent.relative_to(folder / "disparity")  # e.g. TRAIN/A/0000
+        seq = frames / rel
+        left = _find(seq / "left", _listdir(seq / "left"), gt.stem, (".png", ".webp", ".jpg"))
+        right = _find(seq / "right", _listdir(seq / "right"), gt.stem, (".png", ".webp", ".jpg"))
+        if left is None or right is None:
+            continue
+        files = {"left": left, "right": right, "gt": gt}
+        gt_r = gt.parent.parent / "right" / gt.name
+        if gt_r.is_file():
+            files["gt_right"] = gt_r
+        sname = "/".join(x for x in (name, rel.as_posix(), gt.stem) if x)
+        scenes.append(Scene(sname, "flyingthings3d", folder, files, gt_scale=1.0))
+    return scenes
+
+
+def _listdir(p: Path) -> set[str]:
+    try:
+        return set(os.listdir(p))
+    except OSError:
+        return set()
+
+
+def find_scenes(root: str | os.PathLike) -> list[Scene]:
+    """Every scene under ``root``, recursively, in sorted order.
+
+    Nothing is read beyond directory listings (and ``info.txt``) until a scene's arrays are accessed.
+
+    Parameters
+    ----------
+    root : str or os.PathLike
+        A dataset folder, or a scene folder itself.
+
+    Returns
+    -------
+    list of Scene
+        Named by their path relative to ``root`` (KITTI frames: ``<folder>/<frame>``; a scene at ``root``
+        itself is named after the folder).
+
+    Raises
+    ------
+    FormatError
+        When ``root`` is missing, not a folder, or holds no recognisable scene.
     """
     rp = Path(root)
     if not rp.exists():
@@ -454,20 +552,36 @@ def find_scenes(root: str | os.PathLike) -> list[Scene]:
         rel = d.relative_to(rp).as_posix()
         name = rp.resolve().name if rel == "." else rel
         found = _detect_folder(d, set(filenames) | set(dirnames), name)
-        if found and found[0].kind.startswith("kitti"):
+        if found and (found[0].kind.startswith("kitti") or found[0].kind == "flyingthings3d"):
             dirnames[:] = []  # the image / disparity subfolders hold no further scenes
         scenes.extend(found)
     if not scenes:
         raise FormatError(
             f"no recognisable stereo scene under {str(rp)!r}; expected Middlebury (imL/imR/groundtruth, im2/im6/disp2, "
-            f"view1/view5/disp1, im0/im1/disp0GT.pfm, Tsukuba scene1.row3.col3/truedisp) or KITTI "
-            f"(colored_0|image_2 + disp_occ|disp_occ_0) folders"
+            f"view1/view5/disp1, im0/im1/disp0GT.pfm, Tsukuba scene1.row3.col3/truedisp), KITTI "
+            f"(colored_0|image_2 + disp_occ|disp_occ_0) or FlyingThings3D (frames_cleanpass + disparity) folders"
         )
     return scenes
 
 
 def load_scene(folder: str | os.PathLike) -> Scene:
-    """The single scene in ``folder`` (not recursive); FormatError if the folder is not a scene."""
+    """The single scene in ``folder`` (not recursive).
+
+    Parameters
+    ----------
+    folder : str or os.PathLike
+        A scene folder in one of the layouts of the module docstring.
+
+    Returns
+    -------
+    Scene
+        Named after the folder; arrays load on first access.
+
+    Raises
+    ------
+    FormatError
+        When the folder is missing or is not exactly one scene.
+    """
     p = Path(folder)
     if not p.is_dir():
         raise FormatError(f"scene folder not found: {str(p)!r}")

@@ -48,12 +48,37 @@ def _check_nx3(a, name: str, n: int | None) -> np.ndarray:
 
 
 def write_ply(path: str | os.PathLike, points, colors=None, *, faces=None, normals=None,
-              overwrite: bool = False) -> Path:
+              extra=None, overwrite: bool = False) -> Path:
     """Write a point cloud or triangle/polygon mesh as binary little-endian PLY, atomically.
 
-    ``points`` ``(N, 3)`` finite (stored as float32); ``colors`` ``(N, 3)`` uint8, or values in [0, 255]
-    that are rounded and clipped; ``normals`` ``(N, 3)``; ``faces`` ``(F, K)`` vertex indices in
-    ``[0, N)`` (K >= 3, typically triangles). Refuses an existing file unless ``overwrite``.
+    Parameters
+    ----------
+    path : str or os.PathLike
+        Output file.
+    points : (N, 3) numeric array
+        Finite vertex positions (stored as float32).
+    colors : (N, 3) array, optional
+        uint8 RGB, or values in [0, 255] that are rounded and clipped.
+    faces : (F, K) int array, optional
+        Vertex indices in ``[0, N)``, ``3 <= K <= 255`` (typically triangles).
+    normals : (N, 3) array, optional
+        Finite vertex normals (stored as float32).
+    extra : mapping of str to (N,) array, optional
+        Further per-vertex float properties (e.g. a surfel's ``radius``), finite, written after the colours.
+    overwrite : bool, default False
+        Replace an existing file (otherwise refused).
+
+    Returns
+    -------
+    pathlib.Path
+        The path written.
+
+    Raises
+    ------
+    InputError
+        For bad shapes or dtypes, non-finite values or face indices out of range.
+    FormatError
+        For an unusable output path.
     """
     pts = _check_nx3(points, "points", None).astype(np.float32)
     n = pts.shape[0]
@@ -75,6 +100,14 @@ def write_ply(path: str | os.PathLike, points, colors=None, *, faces=None, norma
             c = np.clip(np.rint(cf), 0, 255).astype(np.uint8)
         col = c
         fields += [("red", "u1"), ("green", "u1"), ("blue", "u1")]
+    ext = {}
+    for name, vals in (extra or {}).items():
+        a = np.asarray(vals, dtype=np.float32).reshape(-1)
+        if a.shape[0] != n or not np.isfinite(a).all() or not str(name).isidentifier():
+            raise InputError(f"extra property {name!r} must be a finite (N,) array with N = {n} and an "
+                             f"identifier name, got shape {np.asarray(vals).shape}")
+        ext[str(name)] = a
+        fields.append((str(name), "<f4"))
     fc = None
     if faces is not None:
         fa = np.asarray(faces)
@@ -99,6 +132,9 @@ def write_ply(path: str | os.PathLike, points, colors=None, *, faces=None, norma
         header += ["property float nx", "property float ny", "property float nz"]
     if col is not None:
         header += ["property uchar red", "property uchar green", "property uchar blue"]
+    for name, a in ext.items():
+        vert[name] = a
+        header.append(f"property float {name}")
     face_bytes = b""
     if fc is not None:
         k = fc.shape[1]
@@ -226,8 +262,22 @@ def _read_ascii(p, data, pos, elements):
 def read_ply(path: str | os.PathLike) -> PlyData:
     """Read a PLY file written by :func:`write_ply` (or any simple PLY with x/y/z vertices).
 
-    Returns :class:`PlyData` ``(points, colors, normals, faces)``. Raises
-    :class:`~stereo.errors.FormatError` for missing, truncated or unsupported files.
+    Parameters
+    ----------
+    path : str or os.PathLike
+        A binary (little- or big-endian) or ascii PLY with scalar vertex properties and at most one list
+        property per face.
+
+    Returns
+    -------
+    PlyData
+        ``points`` (N, 3) float32, ``colors`` (N, 3) uint8 or None, ``normals`` (N, 3) float32 or None,
+        ``faces`` (F, K) int32 or None (all faces with the same vertex count K).
+
+    Raises
+    ------
+    FormatError
+        For missing, truncated or unsupported files, vertices without x/y/z, or face indices out of range.
     """
     p, data = read_bytes(path, "PLY file")
     fmt, elements, pos = _parse_header(p, data)

@@ -70,10 +70,12 @@ scratch, kept between calls (up to 256 MiB each); the memory rule is the one of 
 from __future__ import annotations
 
 import threading
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
+from .. import _validate
 from .._validate import as_gray, as_image, check_choice, check_float, check_int, check_memory, check_volume
 from .._parallel import row_threads, run_pair
 from ..errors import InputError
@@ -89,7 +91,27 @@ _scratch: dict[str, Any] = {"S0": None, "S1": None, "rot": None}
 
 
 def quantize_volume(volume: np.ndarray, cost_scale: float | None = None) -> tuple[np.ndarray, float, float]:
-    """Return ``(q, offset, scale)``: the uint8 volume SGM works on (see the module docstring)."""
+    """The uint8 volume SGM works on (see the module docstring).
+
+    Parameters
+    ----------
+    volume : (H, W, D) array
+        uint8 (returned as is), uint16 (all values <= 255: cast) or float32 costs.
+    cost_scale : float, optional
+        ``q = clip(round(C * cost_scale), 0, 255)`` (offset 0); None = map [min, max] onto [0, 255].
+
+    Returns
+    -------
+    q : (H, W, D) uint8
+        The quantised volume.
+    offset, scale : float
+        ``q = round((C - offset) * scale)``.
+
+    Raises
+    ------
+    InputError
+        For a bad volume or a non-positive ``cost_scale``.
+    """
     v = check_volume(volume)
     if v.dtype == np.uint8:
         return v, 0.0, 1.0
@@ -114,7 +136,23 @@ def quantize_volume(volume: np.ndarray, cost_scale: float | None = None) -> tupl
 
 
 def default_penalties(cost_range: int) -> tuple[int, int]:
-    """``(p1, p2)`` for an 8-bit cost range ``R``: ``max(1, round(0.4 R))``, ``max(p1+1, round(1.2 R))``."""
+    """Default SGM penalties for an 8-bit cost range ``R`` (module docstring).
+
+    Parameters
+    ----------
+    cost_range : int
+        ``max(q) - min(q)`` of the quantised volume (values below 1 count as 1).
+
+    Returns
+    -------
+    p1, p2 : int
+        ``max(1, round(0.4 R))`` and ``max(p1 + 1, round(1.2 R))``.
+
+    Examples
+    --------
+    >>> default_penalties(62)          # a 7x9 census volume
+    (25, 74)
+    """
     r = max(1, int(cost_range))
     p1 = max(1, int(round(r * 0.4)))
     p2 = max(p1 + 1, int(round(r * 1.2)))
@@ -152,12 +190,44 @@ def _guide_u8(guide: Any, shape: tuple[int, int]) -> np.ndarray:
     return out
 
 
+@dataclass
+class _Plan:
+    """The checked inputs of one SGM call and the choices made for them (shared by :func:`sgm` and
+    :func:`sgm_disparities`).
+
+    ``q``: the uint8 volume; ``qr``: its copy rotated by 180 degrees when the second pass walks a rotated
+    copy, else None; ``guide``: the uint8 guide (zeros without one); ``lut``: P2 per guide difference;
+    ``p1``, ``p2``, ``paths``: the penalties and directions; ``pad``: the kernels' padding value
+    ``65535 - p1``; ``cmax``: an upper bound of the uint8 costs; ``extra``: bytes of the quantised copy;
+    ``available``: bytes of memory available, read once for every choice of this call.
+    """
+
+    q: np.ndarray
+    qr: np.ndarray | None
+    guide: np.ndarray
+    lut: np.ndarray
+    p1: int
+    p2: int
+    paths: int
+    pad: Any
+    cmax: int
+    extra: int
+    available: int
+
+    def fits(self, nbytes: float) -> bool:
+        """Whether ``nbytes`` more fit in the memory available at the start of the call."""
+        return nbytes <= self.available
+
+    def two_threads(self) -> bool:
+        """Whether both uint16 pass halves (two S-sized buffers) fit (the output is not touched yet, so the
+        reading does not show it: ask for both halves)."""
+        return self.fits(self.q.size * 4 + self.extra)
+
+
 def _setup(volume: Any, paths: Any, p1: Any, p2: Any, guide: Any, p2_gamma: Any, cost_scale: Any,
-           locked: bool = False):
-    """Validated kernel inputs ``(q, g, lut, p1, p2, paths, pad, extra, cmax, qr)`` (``extra``: bytes of
-    the quantised copy; ``cmax``: an upper bound of the uint8 costs; ``qr``: the volume rotated by 180
-    degrees when the passes will use a rotated copy, else None: made here because the copy yields the
-    cost range on the way)."""
+           locked: bool = False) -> _Plan:
+    """Check the inputs of one SGM call and make its :class:`_Plan` (the rotated copy is made here because
+    it yields the cost range on the way)."""
     paths = check_int(paths, "paths")
     if paths not in (4, 8, 16):
         raise InputError(f"paths must be 4, 8 or 16, got {paths}")
@@ -165,11 +235,12 @@ def _setup(volume: Any, paths: Any, p1: Any, p2: Any, guide: Any, p2_gamma: Any,
     H, W, D = v.shape
     n = H * W * D
     extra = n if v.dtype != np.uint8 else 0
+    available = _validate.available_memory()
     check_memory(n * 2 + extra, f"SGM over a {W}x{H}x{D} cost volume",
-                 hint="reduce the number of disparities or the image size")
+                 hint="reduce the number of disparities or the image size", available=available)
     q, _, _ = quantize_volume(v, cost_scale)
     qr = None
-    if (paths == 4 and _fits(3 * n + extra)) or _rotate(n):
+    if _rotate(n, extra, paths, available):
         qr, lo, cmax = _rotated(q, locked)  # the passes' rotated copy, and the cost range on the way
     elif p1 is None or p2 is None:
         lo, cmax = _min_max(q)
@@ -193,7 +264,14 @@ def _setup(volume: Any, paths: Any, p1: Any, p2: Any, guide: Any, p2_gamma: Any,
         g = _guide_u8(guide, (H, W))
         gamma = check_float(p2_gamma, "p2_gamma", minimum=0, strict_min=True)
         lut = _p2_lut(p1, p2, gamma)
-    return q, g, lut, p1, p2, paths, np.uint16(65535 - p1), extra, cmax, qr
+    return _Plan(q=q, qr=qr, guide=g, lut=lut, p1=p1, p2=p2, paths=paths, pad=np.uint16(65535 - p1), cmax=cmax,
+                 extra=extra, available=available)
+
+
+def _rotate(n: int, extra: int, paths: int, available: int) -> bool:
+    """Whether the second pass walks a rotated copy of the volume (the fast path, one more volume of
+    memory): up to 256 MiB while memory allows; with 4 paths whenever the uint8 halves and the copy fit."""
+    return (paths == 4 and 3 * n + extra <= available) or (n <= _SCRATCH_KEEP and n * 5 <= available)
 
 
 def _rotated(q: np.ndarray, locked: bool) -> tuple[np.ndarray, int, int]:
@@ -205,27 +283,6 @@ def _rotated(q: np.ndarray, locked: bool) -> tuple[np.ndarray, int, int]:
     hi = np.empty(q.shape[0], np.uint8)
     row_threads(rotate_rows, q.shape[0], q, qr, lo, hi)
     return qr, int(lo.min()), int(hi.max())
-
-
-def _two_threads(n: int, extra: int) -> bool:
-    """Whether both uint16 pass halves (two S-sized buffers) fit in the available memory (the output is not
-    touched yet, so the available memory does not show it: ask for both halves)."""
-    return _fits(n * 4 + extra)
-
-
-def _fits(nbytes: int) -> bool:
-    """Whether ``nbytes`` more fit in the available memory."""
-    try:
-        check_memory(nbytes, "SGM scratch buffers")
-    except InputError:
-        return False
-    return True
-
-
-def _rotate(n: int) -> bool:
-    """Whether the second pass runs on a rotated copy of the volume (fast path, one more volume of
-    memory; used up to 256 MiB and while memory allows) rather than through reversed indices."""
-    return n <= _SCRATCH_KEEP and _fits(n * 5)
 
 
 def _cached(key: str, shape: tuple, locked: bool, dtype=np.uint16) -> np.ndarray:
@@ -246,26 +303,50 @@ def _keep(key: str, buf: np.ndarray, locked: bool) -> None:
 
 def sgm(volume: Any, *, paths: int = 8, p1: int | None = None, p2: int | None = None, guide: Any = None,
         p2_gamma: float = P2_GAMMA, cost_scale: float | None = None, out: np.ndarray | None = None) -> np.ndarray:
-    """Semi-global aggregation of a cost volume; returns the summed path costs ``S`` (uint16, (H, W, D)).
+    """Semi-global aggregation of a cost volume: the summed path costs ``S``.
+
+    Labels are then ``wta(S)``; ``S`` is itself a cost volume (lower = better) usable by any optimiser. When
+    only disparities are wanted, :func:`sgm_disparities` gives the same result faster.
 
     Parameters
     ----------
-    volume : (H, W, D) uint8, uint16 or float32 cost volume (lower = better).
-    paths : 4, 8 or 16 path directions.
-    p1, p2 : penalties for a disparity change of 1 and of more than 1, in 8-bit cost units; None = derived
-        from the cost range (module docstring). ``p2`` is raised to ``p1`` if smaller.
-    guide : optional (H, W) or (H, W, 3) image in [0, 255] that adapts P2 to its gradient along each path.
-    p2_gamma : intensity difference that halves P2 (only with ``guide``).
-    cost_scale : quantisation of non-uint8 volumes; None = map [min, max] onto [0, 255].
-    out : optional C-contiguous uint16 (H, W, D) array to write S into (returned).
+    volume : (H, W, D) array
+        Cost volume, lower = better (uint8, uint16 or float32 kept, other numeric dtypes converted to
+        float32; float costs must be finite).
+    paths : {4, 8, 16}, default 8
+        Path directions (module docstring).
+    p1, p2 : int, optional
+        Penalties for a disparity change of 1 and of more than 1, in the units of the 8-bit costs the kernel
+        sees; None = derived from the cost range (:func:`default_penalties`). ``p2`` is raised to ``p1`` if
+        smaller; ``paths * (Cmax + P2)`` must stay below 65536.
+    guide : (H, W) or (H, W, 3) array, optional
+        Image in [0, 255] (rounded to 8-bit luma) that adapts P2 to its gradient along each path; None =
+        constant P2.
+    p2_gamma : float, default P2_GAMMA
+        Guide intensity difference that halves P2 (only with ``guide``).
+    cost_scale : float, optional
+        Quantisation of non-uint8 volumes, ``q = clip(round(C * cost_scale), 0, 255)``; None = map
+        [min, max] onto [0, 255].
+    out : (H, W, D) uint16 array, optional
+        A writeable C-contiguous array to write S into (returned).
 
-    Labels are then ``wta(S)``; ``S`` is itself a cost volume (lower = better) usable by any optimiser.
-    When only disparities are wanted, :func:`sgm_disparities` gives the same result faster.
+    Returns
+    -------
+    (H, W, D) uint16
+        ``S = sum_r L_r``, at most ``paths * (Cmax + P2) < 65536``.
+
+    Raises
+    ------
+    InputError
+        For a bad volume, guide, penalties that could overflow uint16 (saying how large P2 may be) or a bad
+        ``out``.
+    ResourceError
+        When S does not fit in the available memory.
     """
     locked = _scratch_lock.acquire(blocking=False)
     try:
-        q, g, lut, p1, _, paths, pad, extra, _, qr = _setup(volume, paths, p1, p2, guide, p2_gamma, cost_scale,
-                                                            locked)
+        plan = _setup(volume, paths, p1, p2, guide, p2_gamma, cost_scale, locked)
+        q, qr, g, lut, p1, paths, pad = plan.q, plan.qr, plan.guide, plan.lut, plan.p1, plan.paths, plan.pad
         shape = q.shape
         if out is None:
             S0 = np.empty(shape, np.uint16)
@@ -275,7 +356,7 @@ def sgm(volume: Any, *, paths: int = 8, p1: int | None = None, p2: int | None = 
                 raise InputError(f"out must be a writeable C-contiguous uint16 array of shape {shape}, got "
                                  f"{getattr(out, 'dtype', type(out).__name__)} {getattr(out, 'shape', '')}")
             S0 = out
-        if _two_threads(q.size, extra):
+        if plan.two_threads():
             S1 = _cached("S1", shape, locked)
             _two_passes(q, qr, g, lut, p1, paths, S0, S1, pad)
             np.add(S0, S1[::-1, ::-1] if qr is not None else S1, out=S0)  # bounded: paths * (Cmax + P2) < 65536
@@ -326,31 +407,65 @@ def _sequential_passes(q, g, lut, p1, paths, S, pad, locked) -> None:
     k.sgm_pass_general(q, g, lut, p1, paths, True, S, True, pad)
 
 
-#: subpixel method -> code of stereo._nbmath (PARABOLA = 0, EQUIANGULAR = 1), as stereo.refine.subpixel names them
-SUBPIXEL_METHODS = {"parabola": 0, "equiangular": 1, "equal-angle": 1, "equal_angle": 1}
-
-
 def sgm_disparities(volume: Any, *, paths: int = 8, p1: int | None = None, p2: int | None = None,
                     guide: Any = None, p2_gamma: float = P2_GAMMA, cost_scale: float | None = None,
                     uniqueness: float = 0.0, min_disp: int = 0, subpixel: str | None = "equiangular",
-                    right: bool = True, lr_max_diff: float | None = None) -> tuple[np.ndarray, np.ndarray | None]:
+                    right: bool = True, lr_max_diff: float | None = None,
+                    measures_out: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray | None]:
     """SGM disparities of the left and right views, without materialising the aggregated volume.
 
-    Returns ``(disp_left, disp_right)``: float32 ``(H, W)`` maps, NaN = invalid; ``disp_right`` is None
-    when ``right`` is false. Equal bit for bit to the modular chain::
+    Equal bit for bit to the modular chain::
 
         S = sgm(volume, paths=..., p1=..., p2=..., guide=..., p2_gamma=..., cost_scale=...)
         disp_left = stereo.refine.subpixel(S, wta(S, uniqueness=uniqueness), method=subpixel, min_disp=min_disp)
         disp_right = stereo.refine.subpixel_right(S, wta_right(S, min_disp=min_disp), method=subpixel,
                                                   min_disp=min_disp)
 
-    ``subpixel=None``: integer disparities ``min_disp + label`` (NaN where the label is -1). ``uniqueness``
-    applies to the left view only (the right view is used for the left-right check). ``min_disp`` is the
-    disparity of hypothesis 0 (the volume does not know it). The SGM keywords are those of :func:`sgm`.
-    ``lr_max_diff`` (needs ``right``): the left map comes back left-right checked, equal to
-    ``stereo.refine.lr_check(disp_left, disp_right, max_diff=lr_max_diff)`` (each row is checked while it
-    is in cache); the right map is returned unchanged.
+    Parameters
+    ----------
+    volume : (H, W, D) array
+        Cost volume, lower = better (uint8, uint16 or float32 kept, other numeric dtypes converted to
+        float32; float costs must be finite).
+    paths, p1, p2, guide, p2_gamma, cost_scale
+        As for :func:`sgm`.
+    uniqueness : float, default 0
+        Percent in [0, 100]: keep a label only when the runner-up outside ``k*-1 .. k*+1`` is more than
+        ``uniqueness`` % worse (module docstring); 0 disables the test.
+        Applies to the left view only (the right view is used for the left-right check).
+    min_disp : int, default 0
+        Disparity of hypothesis 0 (the volume does not know it).
+    subpixel : {"parabola", "equiangular"} or None, default "equiangular"
+        Subpixel fit (:data:`stereo._nbmath.SUBPIXEL_METHODS`); None = integer disparities
+        ``min_disp + label``.
+    right : bool, default True
+        Also return the right view's map.
+    lr_max_diff : float, optional
+        With ``right``: the left map comes back left-right checked, equal to
+        ``stereo.refine.lr_check(disp_left, disp_right, max_diff=lr_max_diff)`` (each row checked while it is
+        in cache); the right map is returned unchanged.
+    measures_out : (H, W, 3) float32 array, optional
+        C-contiguous; receives per pixel, in the units of the aggregated cost S, the best sum ``S(k*)``, the
+        best sum outside ``k*-1 .. k*+1`` (the second peak of Hu & Mordohai's PKRN; NaN when the range has no
+        such hypothesis) and the curvature ``S(k*-1) - 2 S(k*) + S(k*+1)`` (NaN at the ends of the range):
+        the inputs of :mod:`stereo.refine.confidence`. Written by the fused pass (no aggregated volume is
+        kept); without it the pass does no extra work.
+
+    Returns
+    -------
+    disp_left : (H, W) float32
+        Left disparities in pixels, NaN = invalid.
+    disp_right : (H, W) float32 or None
+        Right-view disparities (NaN = invalid), None when ``right`` is false.
+
+    Raises
+    ------
+    InputError
+        As :func:`sgm`, plus more than 65535 hypotheses, an unknown subpixel method or ``lr_max_diff`` without
+        ``right``.
+    ResourceError
+        When the aggregation buffers do not fit in the available memory.
     """
+    from .._nbmath import SUBPIXEL_METHODS
     from . import _sgm_nb as k
     from ._wta import _factor
 
@@ -366,8 +481,8 @@ def sgm_disparities(volume: Any, *, paths: int = 8, p1: int | None = None, p2: i
         lr_max = np.float32(check_float(lr_max_diff, "lr_max_diff", minimum=0.0))
     locked = _scratch_lock.acquire(blocking=False)
     try:
-        q, g, lut, p1, p2, paths, pad, extra, cmax, qr = _setup(volume, paths, p1, p2, guide, p2_gamma,
-                                                                cost_scale, locked)
+        plan = _setup(volume, paths, p1, p2, guide, p2_gamma, cost_scale, locked)
+        q, qr, g, lut, p1, paths, pad = plan.q, plan.qr, plan.guide, plan.lut, plan.p1, plan.paths, plan.pad
         shape = q.shape
         H, W, D = shape
         if D > 65535:  # the kernel keeps right-view labels in uint16
@@ -376,8 +491,8 @@ def sgm_disparities(volume: Any, *, paths: int = 8, p1: int | None = None, p2: i
         out_r = np.empty((H, W), np.float32) if right else out_l  # not written when right is false
         # 4 paths with small costs and penalties: uint8 passes on the rotated copy (the same results, see
         # _sgm_nb.sgm_pass4_u8); with two uint8 halves that is 3 bytes per entry against the uint16 halves' 4
-        narrow = qr is not None and paths == 4 and 2 * (cmax + p2) <= 255
-        two = narrow or _two_threads(q.size, extra)
+        narrow = qr is not None and paths == 4 and 2 * (plan.cmax + plan.p2) <= 255
+        two = narrow or plan.two_threads()
         if narrow:
             S0 = _cached("S0", shape, locked, np.uint8)
             S1 = _cached("S1", shape, locked, np.uint8)
@@ -391,8 +506,15 @@ def sgm_disparities(volume: Any, *, paths: int = 8, p1: int | None = None, p2: i
             S1 = S0  # read with weight 0 by the fused pass
             qr = None  # not used: the passes run through reversed indices
             _sequential_passes(q, g, lut, p1, paths, S0, pad, locked)
+        if measures_out is None:
+            conf = np.empty((0, 0, 3), np.float32)
+        else:
+            conf = measures_out
+            if not (isinstance(conf, np.ndarray) and conf.dtype == np.float32 and conf.shape == (H, W, 3)
+                    and conf.flags.c_contiguous):
+                raise InputError(f"measures_out must be a C-contiguous float32 array of shape {(H, W, 3)}")
         fused = k.fused_disparities_packed if narrow and D <= 128 else k.fused_disparities
-        row_threads(fused, H, S0, S1, two, qr is not None, factor, md, method, right, lr_max, out_l, out_r)
+        row_threads(fused, H, S0, S1, two, qr is not None, factor, md, method, right, lr_max, out_l, out_r, conf)
         _keep("S0", S0, locked)
         if two:
             _keep("S1", S1, locked)

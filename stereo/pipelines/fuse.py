@@ -41,21 +41,27 @@ class Frame:
 
 @dataclass
 class FuseResult:
+    """Result of :func:`fuse`.
+
+    ``volume``: the :class:`~stereo.fusion.tsdf.TSDFVolume` (ray-cast it with :func:`render`); ``mesh``:
+    its zero level (None when ``mesh=False``); ``frames``: the names of the frames integrated, in order;
+    ``memory``: the volume's memory next to a dense grid's; ``options``: the settings used (voxel size and
+    truncation resolved); ``timings``: seconds of ``load`` (reading the depth maps), ``integrate`` (all
+    frames), ``mesh`` and ``total``.
+    """
+
     volume: TSDFVolume
     mesh: Mesh | None
     frames: list[str]
     memory: MemoryReport
-    integrate_seconds: list[float] = field(default_factory=list)
-    mesh_seconds: float = 0.0
-
-    @property
-    def seconds_per_frame(self) -> float:
-        return float(np.mean(self.integrate_seconds)) if self.integrate_seconds else 0.0
+    options: dict = field(default_factory=dict)
+    timings: dict[str, float] = field(default_factory=dict)
 
 
 def _stem(name: str) -> str:
-    return Path(name).stem if Path(name).suffix.lower() in (".png", ".jpg", ".jpeg", ".ppm", ".tif", ".tiff",
-                                                            ".bmp", ".pgm", ".pfm", ".npy") else name
+    from ..io.images import IMAGE_EXTENSIONS
+
+    return Path(name).stem if Path(name).suffix.lower() in IMAGE_EXTENSIONS + DEPTH_EXTS else name
 
 
 def _fit_camera(cam: Camera, shape: tuple[int, int], name: str) -> Camera:
@@ -134,7 +140,27 @@ def _array_frames(depths, cameras, colors) -> list[Frame]:
 
 def load_frames(depths=None, cameras=None, *, rgbd=None, images=None, colors=None, depth_scale: float | None = None,
                 step: int = 1, start: int = 0, max_frames: int | None = None) -> list[Frame]:
-    """The frames :func:`fuse` would integrate (same arguments)."""
+    """The frames :func:`fuse` would integrate (same arguments as :func:`fuse`).
+
+    Parameters
+    ----------
+    depths, cameras, rgbd, images, colors, depth_scale
+        As for :func:`fuse`.
+    step, start, max_frames : int
+        Frame selection (every ``step``-th from ``start``, at most ``max_frames``).
+
+    Returns
+    -------
+    list of Frame
+        Name, camera and lazy loaders of depth (and colour) of each frame, in order.
+
+    Raises
+    ------
+    InputError
+        For both or neither of ``rgbd`` and ``depths``/``cameras``, a bad selection, or no frame left.
+    FormatError
+        For unreadable folders or camera files.
+    """
     if rgbd is not None:
         if depths is not None or cameras is not None:
             raise InputError("give either rgbd or depths with cameras, not both")
@@ -159,7 +185,25 @@ def load_frames(depths=None, cameras=None, *, rgbd=None, images=None, colors=Non
 
 
 def default_voxel_size(depth: np.ndarray, camera: Camera) -> float:
-    """Three times the median pixel footprint ``z / f`` of a depth map (finer voxels leave holes)."""
+    """Three times the median pixel footprint ``z / f`` of a depth map (finer voxels leave holes).
+
+    Parameters
+    ----------
+    depth : (H, W) float array
+        Camera-frame z (world units); NaN and values <= 0 are ignored.
+    camera : Camera
+        Its camera (``f`` = the mean of the two focal lengths).
+
+    Returns
+    -------
+    float
+        Voxel edge in world units.
+
+    Raises
+    ------
+    InputError
+        When the map has no valid depth.
+    """
     d = depth[np.isfinite(depth) & (depth > 0)]
     if d.size == 0:
         raise InputError(f"depth map {camera.name!r} has no valid depth; cannot choose a voxel size")
@@ -168,40 +212,76 @@ def default_voxel_size(depth: np.ndarray, camera: Camera) -> float:
 
 
 def fuse(depths=None, cameras=None, *, rgbd=None, images=None, colors=None, voxel_size: float | None = None,
-         trunc: float | None = None, bounds=None, weight_cap: float = 64.0, weighting: str = "angle",
+         trunc: float | None = None, bbox=None, weight_cap: float = 64.0, weighting: str = "angle",
          max_depth: float | None = None, depth_scale: float | None = None, step: int = 1, start: int = 0,
          max_frames: int | None = None, mesh: bool = True, min_weight: float = 0.0,
-         callback: Callable[[int, int, str], None] | None = None) -> FuseResult:
-    """Fuse depth maps into a TSDF volume and extract its mesh.
+         progress: Callable[[int, int, str], None] | None = None) -> FuseResult:
+    """Fuse depth maps into a TSDF volume (Curless & Levoy 1996) and extract its mesh.
 
     Parameters
     ----------
-    depths, cameras : a depth folder and a camera file (or mapping), or sequences of depth arrays and Cameras.
-    rgbd : a 7-Scenes or TUM RGB-D folder instead of ``depths``/``cameras``.
-    images, colors : colour for the vertices (a folder with images named like the depth maps, or arrays).
-    voxel_size : world units; default three median pixel footprints of the first frame.
-    trunc : truncation mu, default 4 voxels. ``bounds``: ((xmin, ymin, zmin), (xmax, ymax, zmax)) clip box,
-        default unbounded (what the depth maps see). ``weight_cap``: cap of the running weight.
-    weighting : per-measurement weights: constant, angle, depth, angle+depth (see measurement_weights).
-    max_depth : ignore depth beyond this. ``step``/``start``/``max_frames``: frame subsampling.
-    callback : called as ``callback(i, n, name)`` after each frame (progress bars).
+    depths, cameras
+        A depth folder and a camera file (or mapping), or sequences of ``(H, W)`` float depth arrays (camera
+        z, NaN or 0 = invalid) and :class:`~stereo.geometry.camera.Camera` objects.
+    rgbd
+        A 7-Scenes or TUM RGB-D folder instead of ``depths``/``cameras``.
+    images, colors
+        Colour for the vertices: a folder with images named like the depth maps, or ``(H, W, 3)`` arrays.
+    voxel_size, trunc
+        Voxel edge in world units (default three median pixel footprints of the first frame) and the
+        truncation mu (default 4 voxels).
+    bbox
+        ``((xmin, ymin, zmin), (xmax, ymax, zmax))`` clip box; default unbounded (what the depth maps see).
+    weight_cap, weighting, max_depth, min_weight
+        Cap of the running weight; per-measurement weights (constant, angle, depth, angle+depth, see
+        :func:`stereo.fusion.tsdf.measurement_weights`); depth beyond ``max_depth`` is ignored; voxels
+        below ``min_weight`` are left out of the mesh.
+    depth_scale, step, start, max_frames
+        Scale of 16-bit PNG depth; frame subsampling.
+    mesh
+        Extract the mesh (False: only the volume).
+    progress
+        ``progress(done, total, label)``: frames integrated so far of all, label = the frame now running
+        (``"mesh"`` while meshing).
 
-    Raises InputError for mismatched depths/cameras, an empty volume (nothing observed inside the bounds),
+    Returns
+    -------
+    FuseResult
+        The volume, its mesh, the frames, ``options`` and ``timings``.
+
+    Raises InputError for mismatched depths/cameras, an empty volume (nothing observed inside the bbox),
     and ResourceError when the voxel size would need more memory than available (with the estimate).
+
+    Examples
+    --------
+    >>> from stereo.geometry.camera import Camera
+    >>> K = np.array([[60.0, 0, 32], [0, 60.0, 24], [0, 0, 1]])
+    >>> cams = [Camera(K, np.eye(3), np.array([-0.1 * i, 0, 0]), 64, 48, f"v{i}") for i in range(3)]
+    >>> res = fuse([np.full((48, 64), 2.0, np.float32)] * 3, cams, voxel_size=0.05)
+    >>> res.frames, bool(abs(np.median(res.mesh.vertices[:, 2]) - 2.0) < 0.05)
+    (['v0', 'v1', 'v2'], True)
     """
+    t_all = time.perf_counter()
     if weighting not in WEIGHTINGS:
         raise InputError(f"unknown weighting {weighting!r}; valid names: {', '.join(WEIGHTINGS)}")
     frames = load_frames(depths, cameras, rgbd=rgbd, images=images, colors=colors, depth_scale=depth_scale,
                          step=step, start=start, max_frames=max_frames)
+    t_load = 0.0
+    t0 = time.perf_counter()
     first = frames[0].load_depth()
+    t_load += time.perf_counter() - t0
     cam0 = _fit_camera(frames[0].camera, first.shape, frames[0].name)
     if voxel_size is None:
         voxel_size = default_voxel_size(first, cam0)
-    vol = TSDFVolume(voxel_size=voxel_size, trunc=trunc, weight_cap=weight_cap, bounds=bounds, max_depth=max_depth)
+    vol = TSDFVolume(voxel_size=voxel_size, trunc=trunc, weight_cap=weight_cap, bbox=bbox, max_depth=max_depth)
     d0 = np.where(np.isfinite(first) & (first > 0) & (first <= vol.max_depth), first, np.nan)
     check_fusion_memory(d0, cam0, vol.voxel_size, vol.trunc, len(frames))
-    times = []
+    t_int = 0.0
+    n = len(frames)
     for i, fr in enumerate(frames):
+        if progress is not None:
+            progress(i, n, fr.name)
+        t0 = time.perf_counter()
         d = first if i == 0 else fr.load_depth()
         cam = _fit_camera(fr.camera, d.shape, fr.name)
         col = fr.load_color()
@@ -209,32 +289,73 @@ def fuse(depths=None, cameras=None, *, rgbd=None, images=None, colors=None, voxe
             import cv2
 
             col = cv2.resize(np.asarray(col, np.float32), (d.shape[1], d.shape[0]), interpolation=cv2.INTER_AREA)
-        t0 = time.perf_counter()
+        t1 = time.perf_counter()
+        t_load += t1 - t0
         vol.integrate(d, cam, color=col, weighting=weighting)
-        times.append(time.perf_counter() - t0)
-        if callback is not None:
-            callback(i + 1, len(frames), fr.name)
+        t_int += time.perf_counter() - t1
     if vol.n_blocks == 0:
-        where = " inside the bounds" if bounds is not None else ""
+        where = " inside the bbox" if bbox is not None else ""
         raise InputError(f"empty volume: no valid depth of the {len(frames)} frames fell{where} within reach "
-                         f"(check the depth units, max_depth and bounds)")
+                         f"(check the depth units, max_depth and bbox)")
     m = None
     tm = 0.0
     if mesh:
+        if progress is not None:
+            progress(n, n, "mesh")
         t0 = time.perf_counter()
         m = vol.extract_mesh(min_weight=min_weight)
         tm = time.perf_counter() - t0
-    return FuseResult(vol, m, [f.name for f in frames], vol.memory(), times, tm)
+    if progress is not None:
+        progress(n, n, "done")
+    options = dict(voxel_size=vol.voxel_size, trunc=vol.trunc, bbox=None if bbox is None else
+                   tuple(tuple(map(float, c)) for c in (vol.lo, vol.hi)), weight_cap=vol.weight_cap,
+                   weighting=weighting, max_depth=None if max_depth is None else vol.max_depth,
+                   depth_scale=depth_scale, step=int(step), start=int(start), max_frames=max_frames, mesh=bool(mesh),
+                   min_weight=float(min_weight))
+    timings = {"load": t_load, "integrate": t_int, "mesh": tm, "total": time.perf_counter() - t_all}
+    return FuseResult(vol, m, [f.name for f in frames], vol.memory(), options, timings)
 
 
 def render(volume: TSDFVolume, camera: Camera, **kwargs) -> np.ndarray:
-    """Ray-cast ``volume`` into a depth map for ``camera`` (see :meth:`TSDFVolume.raycast`)."""
+    """Ray-cast a fused volume into a depth map (see :meth:`~stereo.fusion.tsdf.TSDFVolume.raycast`).
+
+    Parameters
+    ----------
+    volume : TSDFVolume
+        The fused volume (e.g. ``FuseResult.volume``).
+    camera : Camera
+        The view to render.
+    **kwargs
+        ``near``, ``far``, ``step``, ``min_weight`` of :meth:`~stereo.fusion.tsdf.TSDFVolume.raycast`.
+
+    Returns
+    -------
+    (camera.height, camera.width) float32
+        Camera-frame z of the surface, NaN where no surface is hit.
+    """
     return volume.raycast(camera, **kwargs)
 
 
 def read_render_camera(path, *, like: Camera) -> Camera:
-    """The camera to render for ``--render``: a 4x4 camera-to-world text file (7-Scenes ``.pose.txt``)
-    with the intrinsics and size of ``like``, or a camera file (first camera of cameras.json / par / COLMAP)."""
+    """The camera to render for ``--render``.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        A 4x4 camera-to-world text file (7-Scenes ``.pose.txt``: 16 numbers), or a camera file (its first
+        camera: cameras.json / ``*_par.txt`` / COLMAP).
+    like : Camera
+        Gives the intrinsics and size for a pose file.
+
+    Returns
+    -------
+    Camera
+
+    Raises
+    ------
+    FormatError
+        For a missing or unreadable file, or a camera file without cameras.
+    """
     from ..io.cameras import read_cameras
     from ..io.rgbd import read_pose_file
 
@@ -254,4 +375,93 @@ def read_render_camera(path, *, like: Camera) -> Camera:
     return next(iter(cams.values()))
 
 
-__all__ = ["fuse", "FuseResult", "Frame", "load_frames", "render", "read_render_camera", "default_voxel_size"]
+__all__ = ["fuse", "FuseResult", "Frame", "load_frames", "render", "read_render_camera", "default_voxel_size",
+           "fuse_points"]
+
+
+def _read_masks(masks, frames: list[Frame]) -> list[np.ndarray | None] | None:
+    """Masks for the frames: a folder of images named like the frames (non-zero = keep; any image extension),
+    or a sequence of arrays (None entries keep all)."""
+    if masks is None:
+        return None
+    if isinstance(masks, (str, os.PathLike)):
+        from ..io.images import read_image
+
+        root = Path(masks)
+        if not root.is_dir():
+            raise FormatError(f"mask folder {str(root)!r} does not exist")
+        out = []
+        for fr in frames:
+            stem = _stem(fr.name)
+            cands = sorted(q for q in root.glob(stem + ".*") if q.suffix.lower() in
+                           (".png", ".jpg", ".jpeg", ".pgm", ".ppm", ".bmp", ".tif", ".tiff"))
+            if not cands:
+                raise FormatError(f"no mask for depth map {fr.name!r} in {str(root)!r}")
+            out.append(read_image(cands[0], gray=True) > 0)
+        return out
+    out = list(masks)
+    if len(out) != len(frames):
+        raise InputError(f"masks must have one entry per depth map ({len(frames)}), got {len(out)}")
+    return out
+
+
+def fuse_points(depths=None, cameras=None, *, images=None, colors=None, masks=None, normals=None, bbox=None,
+                min_views: int | None = None, max_reproj_error: float | None = None,
+                max_depth_error: float | None = None, max_normal_error: float | None = None,
+                depth_scale: float | None = None, progress: Callable[[int, int, str], None] | None = None):
+    """Depth maps + cameras -> consistency-checked point cloud (:func:`stereo.fusion.points.fuse_depth_points`).
+
+    Parameters
+    ----------
+    depths, cameras
+        A depth folder (``<view>.pfm``, as written by ``stereo sweep --all``) and a camera file or mapping
+        whose names match the depth files' stems, or sequences of depth arrays and Cameras.
+    images, colors
+        Point colours: a folder of images named like the depth maps (resized to the depth maps), or arrays.
+    masks
+        Per-view masks (non-zero = keep): a folder of images named like the depth maps, or arrays; each
+        must have its depth map's size.
+    normals
+        Optional camera-frame normals ``(H, W, 3)`` per view (enables the normal test).
+    bbox
+        World box ``((xmin, ymin, zmin), (xmax, ymax, zmax))``; points outside are dropped.
+    min_views, max_reproj_error, max_depth_error, max_normal_error
+        See :func:`~stereo.fusion.points.fuse_depth_points`; None = :data:`~stereo.fusion.points.FUSION_DEFAULTS`.
+    depth_scale
+        Scale of 16-bit PNG depth maps.
+    progress
+        ``progress(done, total, label)``.
+
+    Returns
+    -------
+    :class:`stereo.fusion.points.PointCloud`
+    """
+    from ..fusion.points import FUSION_DEFAULTS, fuse_depth_points
+
+    t0 = time.perf_counter()
+    frames = load_frames(depths, cameras, images=images, colors=colors, depth_scale=depth_scale)
+    dl, cl, imgs = [], [], []
+    for fr in frames:
+        d = np.asarray(fr.load_depth(), np.float32)
+        cl.append(_fit_camera(fr.camera, d.shape, fr.name))
+        dl.append(d)
+        if images is not None or colors is not None:
+            col = fr.load_color()
+            if col is None:
+                raise InputError(f"no colour image for depth map {fr.name!r}")
+            col = np.asarray(col, np.float32)
+            if col.shape[:2] != d.shape:
+                import cv2
+
+                col = cv2.resize(col, (d.shape[1], d.shape[0]), interpolation=cv2.INTER_AREA)
+            imgs.append(col)
+    mk = _read_masks(masks, frames)
+    kw = {k: (FUSION_DEFAULTS[k] if v is None else v) for k, v in
+          dict(min_views=min_views, max_reproj_error=max_reproj_error, max_depth_error=max_depth_error,
+               max_normal_error=max_normal_error).items()}
+    t1 = time.perf_counter()
+    res = fuse_depth_points(dl, cl, images=imgs or None, masks=mk, normals=normals, bbox=bbox, progress=progress,
+                            **kw)
+    res.timings = dict(res.timings, load=t1 - t0, total=time.perf_counter() - t0)
+    res.options["frames"] = [f.name for f in frames]
+    return res

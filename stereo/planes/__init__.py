@@ -34,7 +34,9 @@ Entry points (:mod:`stereo.planes.engine`; every front end drives the same kerne
 
 Front ends: :func:`patchmatch_pair` (:mod:`stereo.planes.pair`, rectified pairs, coarse to fine with
 :func:`upsample_planes`; used by ``stereo.match(..., optimizer="patchmatch")`` with :data:`PAIR_DEFAULTS` and
-:data:`PAIR_SETTINGS`). Kernels live in ``_engine_nb.py``; importing this package
+:data:`PAIR_SETTINGS`) and :func:`patchmatch_views` (:mod:`stereo.planes.views`, posed views, per-pixel
+best-k view selection; used by ``stereo.sweep(..., optimizer="patchmatch")``). Kernels live in
+``_engine_nb.py``; importing this package
 imports no numba.
 """
 
@@ -65,6 +67,9 @@ _API = {
     "PAIR_CENSUS_WINDOW": "pair",
     "PAIR_WMF_RADIUS": "pair",
     "PAIR_WMF_SIGMA": "pair",
+    "patchmatch_views": "views",
+    "ViewPlanes": "views",
+    "MVS_SETTINGS": "views",
 }
 
 __all__ = sorted(_API)

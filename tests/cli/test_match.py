@@ -207,3 +207,49 @@ def test_match_patchmatch_bad_options(tmp_path, pair_files, args, words):
     r = run("match", lp, rp, "-o", tmp_path / "d.pfm", "--ndisp", 32, *args, "--quiet")
     assert r.exit_code == 1 and words in r.output and len(r.output.strip().splitlines()) == 1
     assert not (tmp_path / "d.pfm").exists()
+
+
+def test_progress_bar_draws_the_pipeline_callback(monkeypatch):
+    """The one CLI helper turns progress(done, total, label) into a click bar on a terminal, and gives
+    None (no reporting) otherwise."""
+    import io
+    import sys
+
+    from cli._common import progress_bar
+
+    with progress_bar(False, "x") as cb:  # CliRunner / pytest: stderr is not a terminal
+        assert cb is None
+    buf = io.StringIO()
+    buf.isatty = lambda: True
+    monkeypatch.setattr(sys, "stderr", buf)
+    pb = progress_bar(False, "matching")
+    with pb as cb:
+        for i in range(4):
+            cb(i, 4, f"step{i}")
+            assert pb.bar.pos == i and pb.bar.length == 4
+        cb(4, 4, "done")
+        assert pb.bar.pos == 4
+    assert "matching" in buf.getvalue()
+    with progress_bar(True, "x") as cb:
+        assert cb is None
+
+
+def test_match_patchmatch_confidence(tmp_path, pair_files):
+    """--confidence with PatchMatch: the left-right measure (no cost volume), in [0, 1] where valid."""
+    lp, rp, _, gt = pair_files
+    conf = tmp_path / "c.npy"
+    r = run("match", lp, rp, "-o", tmp_path / "d.npy", "--ndisp", 32, "--preset", "patchmatch", "--window", 11,
+            "--iterations", 1, "--confidence", conf, "--quiet")
+    assert r.exit_code == 0, r.output
+    c = np.load(conf)
+    d = np.load(tmp_path / "d.npy")
+    assert c.shape == gt.shape and np.array_equal(np.isfinite(c), np.isfinite(d))
+    assert np.nanmin(c) >= 0 and np.nanmax(c) <= 1 and np.nanmean(c) > 0.5
+
+
+def test_match_patchmatch_refuses_tiles(tmp_path, pair_files):
+    lp, rp, _, _ = pair_files
+    r = run("match", lp, rp, "-o", tmp_path / "d.pfm", "--ndisp", 32, "--preset", "patchmatch", "--tile", "32x32",
+            "--quiet")
+    assert r.exit_code == 1 and "tile" in r.output and len(r.output.strip().splitlines()) == 1
+    assert not (tmp_path / "d.pfm").exists()

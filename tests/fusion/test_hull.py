@@ -76,7 +76,7 @@ def test_hull_bad_inputs():
     shifted[0][:5, :5] = True
     shifted[1][-5:, -5:] = True
     with pytest.raises(InputError, match="empty"):
-        visual_hull(cams[:2], shifted[:2], bounds=((-1, -1, -1), (1, 1, 1)))
+        visual_hull(cams[:2], shifted[:2], bbox=((-1, -1, -1), (1, 1, 1)))
 
 
 def test_space_carve_stays_inside_the_hull():
@@ -106,9 +106,27 @@ def test_temple_sparse_ring(shared_data):
     h = visual_hull([cams[n] for n in names], sil, resolution=128)
     iou = silhouette_iou(h.mesh, [cams[n] for n in names], sil)
     assert iou.min() >= 0.95, iou
-    lo, hi = h.mesh.bounds()
+    lo, hi = h.mesh.bbox()
     bb_lo = np.array([-0.073568, 0.021728, -0.012445])
     bb_hi = np.array([0.028855, 0.181892, 0.062736])
     tol = 2 * h.voxel_size
     assert (lo <= bb_lo + tol).all() and (hi >= bb_hi - tol).all()   # contains the tight box
     assert (lo >= bb_lo - 0.15 * (bb_hi - bb_lo)).all() and (hi <= bb_hi + 0.15 * (bb_hi - bb_lo)).all()
+
+
+def test_hull_result_options_and_timings():
+    cams, sil = _views(4)
+    est = visual_hull(cams, sil, resolution=16)
+    assert est.options["bbox_source"] == "estimated" and est.options["resolution"] == 16
+    assert est.options["voxel_size"] == est.voxel_size
+    lo, hi = est.options["bbox"]
+    np.testing.assert_allclose(lo, est.origin)                 # the box the grid was built in
+    assert (np.asarray(hi) <= est.bbox[1] + 1e-9).all()
+    given = visual_hull(cams, sil, resolution=16, bbox=(lo, hi))
+    assert given.options["bbox_source"] == "given" and given.timings["bbox"] == 0.0
+    np.testing.assert_array_equal(given.values, est.values)    # the resolved box reproduces the hull
+    for t in (est.timings, given.timings):
+        assert set(t) == {"silhouettes", "bbox", "carve", "mesh", "total"}
+        assert all(v >= 0 for v in t.values())
+        assert t["total"] >= t["silhouettes"] + t["bbox"] + t["carve"] + t["mesh"] - 1e-6
+    assert not any(k.endswith("_seconds") for k in vars(est))
