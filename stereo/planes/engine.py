@@ -56,7 +56,21 @@ class Settings:
     neighbours: np.ndarray = field(default_factory=lambda: NEIGHBOURS.copy(), compare=False, repr=False)
 
     def checked(self) -> "Settings":
-        """These settings with every value checked (InputError naming the first bad one)."""
+        """These settings with every value checked.
+
+        Returns
+        -------
+        Settings
+            ``self``, unchanged.
+
+        Raises
+        ------
+        InputError
+            Naming the first value out of its range: ``window`` odd in [1, 101], ``step`` in [1, window],
+            ``gamma``, ``tau_c``, ``tau_g`` > 0, ``alpha`` in [0, 1], ``n_refine`` in [0, 64], ``levels`` in
+            [0, 40], ``min_cos`` in [0, 0.99], ``min_weight`` in [0, 0.5], ``neighbours`` (k, 2) offsets of
+            odd Manhattan length.
+        """
         check_window(self.window, "window", maximum=101)
         check_int(self.step, "step", minimum=1, maximum=max(1, self.window))
         for name in ("gamma", "tau_c", "tau_g"):
@@ -95,13 +109,49 @@ class Geometry:
 
     @staticmethod
     def rectified(sign: float = -1.0) -> "Geometry":
-        """The rectified pair seen from the left (``sign=-1``) or the right (``+1``) image."""
+        """The rectified pair seen from the left (``sign=-1``) or the right (``+1``) image.
+
+        Parameters
+        ----------
+        sign : float, default -1.0
+            Direction of the match: reference pixel (r, c) with disparity d matches source pixel
+            (r, c + sign * d); -1 when the reference is the left image, +1 when it is the right one.
+
+        Returns
+        -------
+        Geometry
+            Model ``"rectified"`` (plane values are disparities in pixels).
+        """
         return Geometry(model="rectified", sign=float(sign))
 
     @staticmethod
     def posed(K_ref, Ks, Rs, ts, *, topk: int = 1) -> "Geometry":
-        """Posed source views against a reference camera ``K_ref`` (3, 3): ``Ks`` (S, 3, 3) intrinsics,
-        ``Rs`` (S, 3, 3) and ``ts`` (S, 3) the relative poses ``X_s = R X_ref + t``."""
+        """Posed source views against a reference camera (plane-induced homographies).
+
+        Parameters
+        ----------
+        K_ref : array_like, shape (3, 3)
+            Intrinsics of the reference view (pixels).
+        Ks : array_like, shape (S, 3, 3)
+            Intrinsics of the ``S`` source views.
+        Rs : array_like, shape (S, 3, 3)
+            Rotations of the relative poses ``X_s = R X_ref + t``.
+        ts : array_like, shape (S, 3)
+            Translations of the relative poses (world units; plane values are depths in the same units).
+        topk : int, default 1
+            The cost of a plane is the mean of its ``topk`` lowest source-view costs (>= 1; more than ``S``
+            means all).
+
+        Returns
+        -------
+        Geometry
+            Model ``"homography"`` with ``A = K_s R K_ref^-1`` (S, 3, 3), ``b = K_s t`` (S, 3) and ``kinv``.
+
+        Raises
+        ------
+        InputError
+            If the three arrays do not describe the same positive number of views, or ``topk < 1``.
+        """
         K = np.asarray(K_ref, np.float64).reshape(3, 3)
         Ks = np.asarray(Ks, np.float64).reshape(-1, 3, 3)
         Rs = np.asarray(Rs, np.float64).reshape(-1, 3, 3)
@@ -115,7 +165,30 @@ class Geometry:
         return Geometry(model="homography", A=A, b=b, kinv=kinv, topk=check_int(topk, "topk", minimum=1))
 
     def arrays(self, nsrc: int):
-        """(model code, geom (S, 12) float64, kinv (9,) float64, topk) for the kernels."""
+        """The numbers the kernels take.
+
+        Parameters
+        ----------
+        nsrc : int
+            Number of source images the caller passes (must match the geometry: 1 for a rectified pair).
+
+        Returns
+        -------
+        model : int
+            Kernel code of the model (:data:`MODELS`).
+        geom : numpy.ndarray, float64, shape (S, 12)
+            Per source view ``A`` (row-major, 9) then ``b`` (3); for a rectified pair ``geom[0, 0]`` is the
+            sign and the rest 0.
+        kinv : numpy.ndarray, float64, shape (9,)
+            ``K_ref^-1`` row-major (zeros for a rectified pair).
+        topk : int
+            Views averaged per cost (1 for a rectified pair).
+
+        Raises
+        ------
+        InputError
+            For an unknown model or a number of source images the geometry does not describe.
+        """
         if self.model not in MODELS:
             raise InputError(f"unknown geometry model {self.model!r}; valid names: {', '.join(MODELS)}")
         code = MODELS[self.model]
@@ -135,7 +208,23 @@ class Geometry:
 def features(img) -> np.ndarray:
     """Matching features of an image: float32 ``(H, W, 4)``, channels R, G, B (gray repeated) and the
     horizontal gradient of the gray image by central differences ``(I(x + 1) - I(x - 1)) / 2`` (one-sided
-    at the borders)."""
+    at the borders).
+
+    Parameters
+    ----------
+    img : array_like, shape (H, W) or (H, W, 3)
+        Image with intensities in [0, 255].
+
+    Returns
+    -------
+    numpy.ndarray, float32, shape (H, W, 4)
+        R, G, B in [0, 255] and the horizontal gradient of the gray image (intensity per pixel).
+
+    Raises
+    ------
+    InputError
+        For a non-numeric or empty array, one that is not (H, W) or (H, W, 3), or non-finite values.
+    """
     a = as_image(img, "image")
     rgb = a if a.ndim == 3 else np.repeat(a[:, :, None], 3, axis=2)
     from .._validate import as_gray
@@ -216,8 +305,28 @@ def init_planes(ref: np.ndarray, srcs, geometry: Geometry, *, lo: float, hi: flo
 
 def plane_costs(ref: np.ndarray, srcs, geometry: Geometry, planes: np.ndarray, *,
                 settings: Settings = Settings(), codes=None) -> np.ndarray:
-    """Window cost (H, W) float32 of every pixel's plane in ``planes`` (H, W, 4) (e.g. after a front end
-    changed planes from outside, such as an initialisation from another method)."""
+    """Window cost of every pixel's plane (e.g. after a front end changed planes from outside, such as an
+    initialisation from another method).
+
+    Parameters
+    ----------
+    ref, srcs, geometry, settings, codes : as :func:`init_planes`.
+    planes : numpy.ndarray, float32, shape (H, W, 4)
+        ``(nx, ny, nz, value)`` per reference pixel (see :func:`init_planes`).
+
+    Returns
+    -------
+    numpy.ndarray, float32, shape (H, W)
+        Adaptive-weight mean of the truncated dissimilarity, in ``[0, (1 - alpha) tau_c + alpha tau_g]``
+        plus ``census_weight`` times the truncated census term when ``codes`` are given (a mean of ``topk``
+        views for posed views), inf for a plane seen edge-on or behind the camera.
+
+    Raises
+    ------
+    InputError
+        For source features that are not (S, H', W', 4), a geometry that does not match them, codes that
+        do not match the images, or bad ``settings``.
+    """
     from ._engine_nb import cost_kernel
 
     s = _sources(srcs)
@@ -271,8 +380,27 @@ def iterate(ref: np.ndarray, srcs, geometry: Geometry, planes: np.ndarray, costs
 
 def window_cost(ref: np.ndarray, srcs, geometry: Geometry, y: int, x: int, plane, *,
                 settings: Settings = Settings(), codes=None) -> float:
-    """Cost of one plane ``(nx, ny, nz, value)`` at reference pixel (y, x) (the kernel's own evaluation;
-    for tests and for front ends that score a few hypotheses)."""
+    """Cost of one plane at one reference pixel (the kernel's own evaluation; for tests and for front ends
+    that score a few hypotheses).
+
+    Parameters
+    ----------
+    ref, srcs, geometry, settings, codes : as :func:`init_planes`.
+    y, x : int
+        Row and column of the reference pixel (inside the image).
+    plane : array_like, shape (4,)
+        ``(nx, ny, nz, value)``: unit normal and disparity (rectified) or depth (posed) at the pixel.
+
+    Returns
+    -------
+    float
+        The window cost as in :func:`plane_costs` (inf for a plane seen edge-on or behind the camera).
+
+    Raises
+    ------
+    InputError
+        As :func:`plane_costs`.
+    """
     from ._engine_nb import plane_cost, window_setup
 
     s = _sources(srcs)
@@ -291,13 +419,34 @@ def window_cost(ref: np.ndarray, srcs, geometry: Geometry, y: int, x: int, plane
 
 
 def plane_values(planes: np.ndarray) -> np.ndarray:
-    """The value channel (disparity or depth at each pixel) of a plane map as float32 (H, W)."""
+    """The value channel (disparity or depth at each pixel) of a plane map.
+
+    Parameters
+    ----------
+    planes : numpy.ndarray, shape (H, W, 4)
+        ``(nx, ny, nz, value)`` per pixel.
+
+    Returns
+    -------
+    numpy.ndarray, float32, shape (H, W)
+        ``planes[:, :, 3]`` (a contiguous copy): disparities in pixels or depths in world units.
+    """
     return np.ascontiguousarray(planes[:, :, 3], dtype=np.float32)
 
 
 def disparity_planes(planes: np.ndarray) -> np.ndarray:
-    """``(a, b, c)`` per pixel, float32 (H, W, 3), of a disparity plane map: ``d(x, y) = a x + b y + c``
-    (x = column, y = row), from the unit normals and disparities (``a = -nx / nz``, ``b = -ny / nz``)."""
+    """The slope form of a disparity plane map: ``d(x, y) = a x + b y + c`` (x = column, y = row).
+
+    Parameters
+    ----------
+    planes : numpy.ndarray, float32, shape (H, W, 4)
+        ``(nx, ny, nz, d)`` per pixel: unit normal in (x, y, disparity) space and the disparity at the pixel.
+
+    Returns
+    -------
+    numpy.ndarray, float32, shape (H, W, 3)
+        ``(a, b, c)`` per pixel with ``a = -nx / nz``, ``b = -ny / nz``; inf or NaN where ``nz = 0``.
+    """
     H, W = planes.shape[:2]
     nz = planes[:, :, 2]
     a = -planes[:, :, 0] / nz
@@ -309,11 +458,34 @@ def disparity_planes(planes: np.ndarray) -> np.ndarray:
 
 def fill_from_planes(planes: np.ndarray, valid: np.ndarray, *, lo: float | None = None,
                      hi: float | None = None, return_source: bool = False):
-    """Dense disparity (H, W) float32 of a rectified plane map: valid pixels keep their disparity, each
-    invalid pixel takes the lower of the disparities the nearest valid pixels to its left and to its right
-    along the row predict there with their planes (Bleyer et al. 2011), clipped to [lo, hi] when given.
-    Rows without a valid pixel stay NaN. With ``return_source`` also returns the int64 (H, W) column whose
-    plane gave each pixel its value (the pixel's own column where valid or unfilled)."""
+    """Dense disparity of a rectified plane map: valid pixels keep their disparity, each invalid pixel takes
+    the lower of the disparities the nearest valid pixels to its left and to its right along the row predict
+    there with their planes (Bleyer et al. 2011; one side only at the row ends).
+
+    Parameters
+    ----------
+    planes : numpy.ndarray, float32, shape (H, W, 4)
+        ``(nx, ny, nz, d)`` per pixel (see :func:`disparity_planes`).
+    valid : numpy.ndarray, bool, shape (H, W)
+        Pixels whose plane is trusted (e.g. those passing the left-right check).
+    lo, hi : float, optional
+        Clip the result to ``[lo, hi]`` (pixels) when given.
+    return_source : bool
+        Also return the column whose plane gave each pixel its value.
+
+    Returns
+    -------
+    disparity : numpy.ndarray, float32, shape (H, W)
+        Disparity in pixels; NaN on rows without a valid pixel.
+    source : numpy.ndarray, int64, shape (H, W)
+        Only with ``return_source``: the column of the plane used (the pixel's own column where valid or
+        unfilled).
+
+    Raises
+    ------
+    InputError
+        If ``valid`` is not the plane map's size.
+    """
     from ._engine_nb import fill_kernel
 
     v = np.ascontiguousarray(valid, dtype=np.bool_)

@@ -49,20 +49,54 @@ class PairPlanes:
 
     @property
     def disparity(self) -> np.ndarray:
+        """float32 (H, W): disparity in pixels of the left view's planes (every pixel, no check)."""
         return plane_values(self.planes)
 
     @property
     def disparity_right(self) -> np.ndarray:
+        """float32 (H, W): disparity in pixels of the right view's planes (every pixel, no check)."""
         return plane_values(self.planes_right)
 
 
 def check_iterations(iterations) -> int:
-    """A positive iteration count (InputError otherwise)."""
+    """A positive iteration count.
+
+    Parameters
+    ----------
+    iterations : int
+        Iterations asked for (an integral float is accepted).
+
+    Returns
+    -------
+    int
+        ``iterations`` as an int, in [1, 1000].
+
+    Raises
+    ------
+    InputError
+        For a non-integer or a value outside [1, 1000].
+    """
     return check_int(iterations, "iterations", minimum=1, maximum=1000)
 
 
 def check_seed(seed) -> int:
-    """A seed: an integer in [0, 2**63) (bool, float and strings are refused)."""
+    """A seed of the plane engine's random stream.
+
+    Parameters
+    ----------
+    seed : int
+        An integer in [0, 2**63) (Python or NumPy integer; bool, float and strings are refused).
+
+    Returns
+    -------
+    int
+        ``seed`` as a Python int.
+
+    Raises
+    ------
+    InputError
+        For a non-integer or a value out of range.
+    """
     if isinstance(seed, (bool, np.bool_)) or not isinstance(seed, (int, np.integer)):
         raise InputError(f"seed must be a non-negative integer, got {seed!r}")
     if not 0 <= int(seed) < 2 ** 63:
@@ -71,9 +105,25 @@ def check_seed(seed) -> int:
 
 
 def upsample_planes(planes: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
-    """A disparity plane map of a half-size image brought to ``shape`` (H, W): each pixel takes the plane
-    of the coarse pixel that contains it, with its normal (slopes in (x, y, d) space do not change with the
-    scale) and twice the coarse disparity at its position ``((x + 0.5) / 2 - 0.5, (y + 0.5) / 2 - 0.5)``."""
+    """A disparity plane map of a half-size image brought to full size.
+
+    Each pixel takes the plane of the coarse pixel that contains it, with its normal (slopes in (x, y, d)
+    space do not change with the scale) and twice the coarse disparity at its position
+    ``((x + 0.5) / 2 - 0.5, (y + 0.5) / 2 - 0.5)``.
+
+    Parameters
+    ----------
+    planes : numpy.ndarray, float32, shape (h, w, 4)
+        ``(nx, ny, nz, d)`` per pixel of the half-size view (``nz > 0``).
+    shape : tuple of int
+        ``(H, W)`` of the full-size view, about ``(2 h, 2 w)`` (pixels beyond the coarse map take the last
+        coarse row or column).
+
+    Returns
+    -------
+    numpy.ndarray, float32, shape (H, W, 4)
+        The full-size plane map, disparities in full-size pixels.
+    """
     H, W = shape
     h, w = planes.shape[:2]
     ys = np.minimum(np.arange(H) // 2, h - 1)
@@ -103,22 +153,42 @@ def patchmatch_pair(left, right, *, min_disp: int, ndisp: int, iterations: int =
 
     Parameters
     ----------
-    left, right : (H, W) or (H, W, 3) arrays, intensities in [0, 255].
-    min_disp, ndisp : disparities are searched in ``[min_disp, min_disp + ndisp - 1]`` (continuous).
-    iterations : propagation iterations (each: red + black pass of both views); Bleyer et al. use 3.
-    seed : non-negative integer seed of the random initialisation and perturbations.
-    settings : :class:`stereo.planes.engine.Settings` (window, sampling step, cost parameters); ``window``
-        and ``step`` given here replace the ones of ``settings``.
-    scales : number of pyramid levels (1 = full size only); each coarser level halves the image, runs
-        ``coarse_iterations`` iterations and hands its planes up (:func:`upsample_planes`) as the next level's
-        starting point.
-    census_fn : ``f(image) -> (H, W) uint64`` census codes (e.g. :func:`stereo.costs.census.census_transform`);
+    left, right : array_like, shape (H, W) or (H, W, 3)
+        The rectified pair, intensities in [0, 255], same size.
+    min_disp, ndisp : int
+        Disparities are searched in ``[min_disp, min_disp + ndisp - 1]`` (continuous, pixels).
+    iterations : int, default 3
+        Propagation iterations at full size (each: red + black pass of both views), in [1, 1000]; Bleyer
+        et al. use 3.
+    seed : int, default 0
+        Non-negative seed of the random initialisation and perturbations (same seed, same result).
+    settings : Settings, optional
+        :class:`stereo.planes.engine.Settings` (window, sampling step, cost parameters); the window must be
+        at most ``2 * min(H, W) + 1``.
+    window, step : int, optional
+        Replace the support window and sampling step of ``settings``.
+    scales : int, default 1
+        Pyramid levels in [1, 8] (1 = full size only; levels stop below 16 pixels); each coarser level
+        halves the image, runs ``coarse_iterations`` iterations and hands its planes up
+        (:func:`upsample_planes`) as the next level's starting point.
+    coarse_iterations : int, default 3
+        Iterations on each coarser level, in [1, 1000].
+    census_fn : callable, optional
+        ``f(image) -> (H, W) uint64`` census codes (e.g. :func:`stereo.costs.census.census_transform`);
         with ``settings.census_weight > 0`` the window cost also compares the codes of each level's images.
-    progress : ``progress(done, total, label)`` after the initialisation and every iteration.
+    progress : callable, optional
+        ``progress(done, total, label)`` at the start (0), after the initialisation and every iteration.
 
     Returns
     -------
     PairPlanes
+        Plane maps and costs of both views, the settings used and timings per pyramid level.
+
+    Raises
+    ------
+    InputError
+        For images of different sizes, a bad ``iterations``, ``coarse_iterations``, ``scales``, ``seed`` or
+        ``settings``, or a window larger than the image allows.
     """
     t_all = time.perf_counter()
     lf, rt = check_pair(left, right)
