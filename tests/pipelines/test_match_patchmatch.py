@@ -60,3 +60,28 @@ def test_iterations_and_seed_are_refused_for_other_optimizers(planes_scene):
     for kw in (dict(iterations=3), dict(seed=1)):
         with pytest.raises(InputError, match="patchmatch"):
             stereo.match(left, right, ndisp=32, preset="default", **kw)
+
+
+def test_patchmatch_is_a_methods_entry_with_the_common_progress_and_confidence(planes_scene):
+    from stereo.pipelines.match import METHODS
+
+    assert not METHODS["patchmatch"].needs_volume
+    left, right, gt = planes_scene
+    calls = []
+    res = stereo.match(left, right, ndisp=32, preset="patchmatch", confidence=True,
+                       progress=lambda done, total, label: calls.append((done, total, label)), **FAST)
+    assert [c[0] for c in calls] == list(range(len(calls))) and calls[-1] == (calls[-1][1], calls[-1][1], "done")
+    assert {"lr", "plane_cost", "combined"} <= set(res.confidence_measures)
+    c, d = res.confidence, res.disparity
+    assert c.shape == gt.shape and np.array_equal(np.isfinite(c), np.isfinite(d))
+    assert np.nanmin(c) >= 0 and np.nanmax(c) <= 1
+    err = np.abs(d - gt)
+    ok = np.isfinite(d)
+    hi = ok & (c >= np.nanmedian(c))
+    assert err[hi].mean() < 0.9 * err[ok].mean()  # the confident half is the more accurate
+
+
+def test_patchmatch_refuses_forced_tiles(planes_scene):
+    left, right, _ = planes_scene
+    with pytest.raises(InputError, match="tile"):
+        stereo.match(left, right, ndisp=32, preset="patchmatch", tile=(32, 32), **FAST)
