@@ -113,7 +113,8 @@ def match_kwargs(preset, cost, window, optimizer, paths, p1, p2, lambda_ad, uniq
               help="Match only this rectangle of the left image (pixels); the rest is invalid.")
 @click.option("--confidence", "confidence_path", type=click.Path(dir_okay=False), default=None,
               help="Write the confidence in [0, 1] of every pixel of the disparity (.pfm with inf = invalid, or .npy "
-                   "with NaN): left-right difference, peak ratio and curvature of the aggregated cost, combined.")
+                   "with NaN): left-right difference, peak ratio and curvature of the aggregated cost, combined "
+                   "(patchmatch: the left-right difference).")
 @click.option("--depth", type=click.Path(dir_okay=False), default=None,
               help="Write the depth map (PFM; Z = baseline * f / (d + doffs), inf = invalid).")
 @click.option("--ply", type=click.Path(dir_okay=False), default=None, help="Write a coloured point cloud (binary PLY).")
