@@ -69,7 +69,8 @@ def _parse_mask(value: str):
 @overwrite_option
 @quiet_option
 @handle_errors
-def eval_cmd(pred, gt, gt_scale, pred_scale, masks, thresholds, confidence_path, dataset, preset, cost, window, optimizer, paths,
+def eval_cmd(pred, gt, gt_scale, pred_scale, masks, thresholds, confidence_path, dataset, preset, cost, window, optimizer,
+             iterations, seed, paths,
              p1, p2, lambda_ad, uniqueness, no_lr_check, no_subpixel, fill, compare, only_compare, scene_patterns, out, fmt,
              scheduler, overwrite, quiet):
     """Evaluate disparity maps against ground truth.
@@ -98,7 +99,7 @@ def eval_cmd(pred, gt, gt_scale, pred_scale, masks, thresholds, confidence_path,
     if only_compare and not compare:
         raise click.UsageError("--only-compare needs --compare LIST")
     kw = match_kwargs(preset, cost, window, optimizer, paths, p1, p2, lambda_ad, uniqueness, no_lr_check, no_subpixel,
-                      fill)
+                      fill, iterations, seed)
     _dataset(dataset, kw, compare, only_compare, scene_patterns, thresholds, out, fmt, overwrite, quiet, scheduler)
 
 

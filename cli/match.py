@@ -30,7 +30,8 @@ def match_options(f):
         click.option("--preset", type=click.Choice(list(PRESETS), case_sensitive=False), default="default",
                      show_default=True,
                      help="Method preset: fast (AD+census 5x5 + 4-path SGM), default (AD+census 7x9 + 4-path SGM), "
-                          "quality (default + weighted median), local (guided-filtered census + WTA). "
+                          "quality (default + weighted median), local (guided-filtered census + WTA), "
+                          "patchmatch (slanted-plane PatchMatch Stereo, no cost volume). "
                           "Options below override single settings of the preset."),
         click.option("--cost", type=click.Choice(list(COSTS), case_sensitive=False), default=None,
                      help="Matching cost (default: the preset's)."),
@@ -38,7 +39,11 @@ def match_options(f):
                      help="Cost window in pixels: odd K for a square, or HxW (e.g. 7x9 for census).",
                      callback=lambda ctx, p, v: parse_window(v)),
         click.option("--optimizer", type=click.Choice(list(METHODS), case_sensitive=False), default=None,
-                     help="wta = winner-take-all, dp = scanline dynamic programming, sgm = semi-global matching."),
+                     help="wta = winner-take-all, dp = scanline dynamic programming, sgm = semi-global matching, "
+                          "patchmatch = slanted-plane PatchMatch (Bleyer et al. 2011; --window is its support window)."),
+        click.option("--iterations", type=int, default=None,
+                     help="PatchMatch: propagation iterations at full size (default 3)."),
+        click.option("--seed", type=int, default=None, help="PatchMatch: seed of the random search (default 0)."),
         click.option("--paths", type=click.Choice(["4", "8", "16"]), default=None,
                      help="SGM path directions (default: the preset's)."),
         click.option("--p1", type=click.IntRange(min=0), default=None, help="SGM penalty for a disparity change of 1, in cost units (the presets' AD+census "
@@ -60,11 +65,16 @@ def match_options(f):
 
 
 def match_kwargs(preset, cost, window, optimizer, paths, p1, p2, lambda_ad, uniqueness, no_lr_check, no_subpixel,
-                 fill):
+                 fill, iterations=None, seed=None):
     """Keyword arguments of :func:`stereo.match` from the shared options."""
-    return dict(preset=preset.lower(), cost=cost, window=window, optimizer=optimizer,
-                paths=None if paths is None else int(paths), p1=p1, p2=p2, lambda_ad=lambda_ad, uniqueness=uniqueness,
-                lr_check=False if no_lr_check else None, subpixel=False if no_subpixel else None, fill=fill)
+    kw = dict(preset=preset.lower(), cost=cost, window=window, optimizer=optimizer,
+              paths=None if paths is None else int(paths), p1=p1, p2=p2, lambda_ad=lambda_ad, uniqueness=uniqueness,
+              lr_check=False if no_lr_check else None, subpixel=False if no_subpixel else None, fill=fill)
+    if iterations is not None:
+        kw["iterations"] = iterations
+    if seed is not None:
+        kw["seed"] = seed
+    return kw
 
 
 @click.command(context_settings={"help_option_names": ["-h", "--help"]})
@@ -103,10 +113,14 @@ def match_kwargs(preset, cost, window, optimizer, paths, p1, p2, lambda_ad, uniq
               help="Match only this rectangle of the left image (pixels); the rest is invalid.")
 @click.option("--confidence", "confidence_path", type=click.Path(dir_okay=False), default=None,
               help="Write the confidence in [0, 1] of every pixel of the disparity (.pfm with inf = invalid, or .npy "
-                   "with NaN): left-right difference, peak ratio and curvature of the aggregated cost, combined.")
+                   "with NaN): left-right difference, peak ratio and curvature of the aggregated cost, combined "
+                   "(patchmatch: the left-right difference).")
 @click.option("--depth", type=click.Path(dir_okay=False), default=None,
               help="Write the depth map (PFM; Z = baseline * f / (d + doffs), inf = invalid).")
 @click.option("--ply", type=click.Path(dir_okay=False), default=None, help="Write a coloured point cloud (binary PLY).")
+@click.option("--normals", type=click.Path(dir_okay=False), default=None,
+              help="PatchMatch: write the plane normals, .png (colour: RGB = (n + 1) / 2 of the unit normal in "
+                   "(column, row, disparity) space) or .npy (float32 H x W x 3).")
 @click.option("--preview", type=click.Path(dir_okay=False), default=None,
               help="Write a colourised disparity PNG (invalid in black); its range is printed.")
 @click.option("--scale", type=click.FloatRange(min=0, min_open=True), default=256.0, show_default=True,
@@ -126,14 +140,15 @@ def match_kwargs(preset, cost, window, optimizer, paths, p1, p2, lambda_ad, uniq
 @overwrite_option
 @quiet_option
 @handle_errors
-def match(left, right, output, ndisp, min_disp, calib, focal, baseline, preset, cost, window, optimizer, paths, p1,
-          p2, lambda_ad, uniqueness, no_lr_check, no_subpixel, fill, rig, alpha, frame, refine_rect, mask_path, roi,
-          confidence_path, depth, ply, preview, scale, gt, gt_scale, tile, max_memory, scheduler, overwrite, quiet):
+def match(left, right, output, ndisp, min_disp, calib, focal, baseline, preset, cost, window, optimizer, iterations,
+          seed, paths, p1, p2, lambda_ad, uniqueness, no_lr_check, no_subpixel, fill, rig, alpha, frame, refine_rect,
+          mask_path, roi, confidence_path, depth, ply, normals, preview, scale, gt, gt_scale, tile, max_memory,
+          scheduler, overwrite, quiet):
     """Disparity map of the rectified pair LEFT, RIGHT (left pixel (r, c) matches right (r, c - d))."""
     from stereo.errors import InputError
     from stereo.io import check_output_path
 
-    outputs = [("output", output), ("--depth", depth), ("--ply", ply), ("--preview", preview),
+    outputs = [("output", output), ("--depth", depth), ("--ply", ply), ("--normals", normals), ("--preview", preview),
                ("--confidence", confidence_path)]
     seen = {}
     for what, path in outputs:
@@ -145,6 +160,12 @@ def match(left, right, output, ndisp, min_disp, calib, focal, baseline, preset, 
             raise InputError(f"{what} and {seen[key]} name the same file {path!r}")
         seen[key] = what
     _check_disparity_extension(output)
+    if normals is not None:
+        if not str(normals).lower().endswith((".png", ".npy")):
+            raise InputError(f"--normals {normals!r}: unknown format; valid extensions: .png, .npy")
+        chosen = (optimizer or PRESETS[preset.lower()]["optimizer"]).lower()
+        if chosen != "patchmatch":
+            raise InputError("--normals needs a plane-based method: --optimizer patchmatch or --preset patchmatch")
     if (depth or ply) and calib is None and rig is None and (focal is None or baseline is None):
         raise InputError("--depth and --ply need --rig FILE or --calib FILE (or both --focal and --baseline)")
     if rig is not None and calib is not None:
@@ -195,7 +216,7 @@ def match(left, right, output, ndisp, min_disp, calib, focal, baseline, preset, 
     import stereo
 
     kw = match_kwargs(preset, cost, window, optimizer, paths, p1, p2, lambda_ad, uniqueness, no_lr_check, no_subpixel,
-                      fill)
+                      fill, iterations, seed)
     # with Dask the workers may read the files themselves (by path, when they share this filesystem)
     pair = (left, right) if scheduler != "threads" else (left_img, right_img)
     with progress_bar(quiet, "matching") as bar:
@@ -248,6 +269,8 @@ def match(left, right, output, ndisp, min_disp, calib, focal, baseline, preset, 
         pts, cols = res.points(**cam)
         write_ply(ply, pts, cols, overwrite=overwrite)
         info(f"point cloud: {len(pts)} points", quiet)
+    if normals:
+        _write_normals(normals, res.normals, overwrite)
     if preview:
         from stereo.io.preview import write_preview
 
@@ -255,6 +278,23 @@ def match(left, right, output, ndisp, min_disp, calib, focal, baseline, preset, 
         info(f"preview colour range: {lo:.2f} .. {hi:.2f} px", quiet)
     if gt_map is not None:
         click.echo(format_metrics(res.disparity, gt_map))
+
+
+def _write_normals(path, normals, overwrite):
+    """The normal map as .npy (float32 H x W x 3) or a colour PNG, written atomically."""
+    import numpy as np
+
+    if str(path).lower().endswith(".npy"):
+        from stereo.io._atomic import atomic_path
+
+        with atomic_path(path, overwrite=overwrite, what="--normals") as tmp:
+            with open(tmp, "wb") as fh:
+                np.save(fh, np.asarray(normals, np.float32))
+        return
+    from stereo.io.images import write_image
+
+    rgb = np.clip(np.rint((np.asarray(normals, np.float64) + 1.0) * 127.5), 0, 255).astype(np.uint8)
+    write_image(path, rgb, overwrite=overwrite)
 
 
 def _nan_to_inf(a):

@@ -52,6 +52,13 @@ from ._range import estimate_disparity_range
 #: on those benchmarks.
 #: ``local``    a purely local method: 7x9 census filtered by a guided filter (Hosni et al. 2011) +
 #:              winner-take-all + left-right check + subpixel + weighted median.
+#: ``patchmatch`` slanted-plane PatchMatch Stereo (Bleyer, Rhemann & Rother, BMVC 2011; :mod:`stereo.planes`):
+#:              a plane per pixel scored by an adaptive-support-weight window of colour and gradient
+#:              differences (plus a census term), coarse-to-fine, + left-right check; with ``fill`` the invalid
+#:              pixels take the lower of the two nearest valid planes along the row and a weighted median
+#:              smooths those pixels only; then a 3x3 median (as the SGM presets). No cost volume: memory and
+#:              time per iteration do not grow with the disparity range. ``window`` is the odd support window,
+#:              ``iterations`` and ``seed`` drive the search.
 PRESETS: dict[str, dict[str, Any]] = {
     "fast": dict(cost="ad-census", window=(5, 5), optimizer="sgm", paths=4, uniqueness=5.0, lr_check=True,
                  subpixel=True, speckle_size=0, median=3, weighted_median=False, cost_filter=None, lambda_ad=30.0,
@@ -65,6 +72,9 @@ PRESETS: dict[str, dict[str, Any]] = {
     "local": dict(cost="census", window=(7, 9), optimizer="wta", paths=8, uniqueness=0.0, lr_check=True,
                   subpixel=True, speckle_size=100, median=0, weighted_median=True, cost_filter="guided",
                   lambda_ad=None, max_cost=None),
+    "patchmatch": dict(cost="asw", window=None, optimizer="patchmatch", paths=4, uniqueness=0.0, lr_check=True,
+                       subpixel=True, speckle_size=0, median=3, weighted_median=True, cost_filter=None,
+                       lambda_ad=None, max_cost=None),
 }
 
 @dataclass
@@ -83,6 +93,11 @@ class MatchResult:
     rectified rig (its ``Q`` gives depth, OpenCV's ``reprojectImageTo3D`` convention), ``rectification`` the
     way back to the original left image (``depth(frame="original")``), ``original_left`` that image and
     ``report`` what the rectification measured and corrected.
+
+    Plane-based methods (``optimizer="patchmatch"``) also give the plane of every pixel: ``normals`` float32
+    ``(H, W, 3)`` unit normals in (column, row, disparity) space and ``planes`` float32 ``(H, W, 3)``
+    ``(a, b, c)`` with ``d = a * column + b * row + c`` (filled pixels carry the plane that filled them);
+    None otherwise.
     """
 
     disparity: np.ndarray
@@ -98,6 +113,8 @@ class MatchResult:
     rectification: Any = field(default=None, repr=False)
     original_left: np.ndarray | None = field(default=None, repr=False)
     report: dict = field(default_factory=dict)
+    normals: np.ndarray | None = field(default=None, repr=False)
+    planes: np.ndarray | None = field(default=None, repr=False)
 
     def depth(self, *, focal: float | None = None, baseline: float | None = None, doffs: float | None = None,
               frame: str = "rectified"):
@@ -239,6 +256,10 @@ class MatchPlan:
     #: minimum's neighbours, curvature; :func:`stereo.refine.cost_measures`) in ``measures``
     confidence: bool = False
     measures: np.ndarray | None = None
+    #: plane-based methods leave their float32 ``(H, W, 4)`` plane map ``(nx, ny, nz, d)`` here, and with
+    #: ``confidence`` the float32 ``(H, W)`` window cost of each pixel's plane in ``plane_costs``
+    planes: np.ndarray | None = None
+    plane_costs: np.ndarray | None = None
 
     @property
     def shape(self) -> tuple[int, int]:
@@ -256,11 +277,18 @@ class Method:
     whether :func:`cost_volume` is built first (``volume`` is None otherwise: a method that computes
     disparities from ``plan.left``/``plan.right`` directly, e.g. PatchMatch). ``memory_per_entry``: bytes
     per ``H * W * ndisp`` entry the method needs with its volume (the estimate checked up front).
+    ``refine``: None for the common :func:`refine_disparity`, or the method's own
+    ``refine(plan, disparity, disparity_right, lr_checked) -> disparity`` (e.g. PatchMatch's plane fill).
+    ``memory_per_pixel``: bytes per pixel of a method without a volume. ``tiles``: whether
+    :mod:`stereo.pipelines.tiled` may cut the pair for this method.
     """
 
     run: Callable[..., tuple]
     needs_volume: bool = True
     memory_per_entry: Callable[[dict], float] = lambda options: 5.0
+    refine: Callable[..., np.ndarray] | None = None
+    memory_per_pixel: float = 0.0
+    tiles: bool = True
 
 
 def _label_disparity(labels: np.ndarray, min_disp: int) -> np.ndarray:
@@ -343,11 +371,67 @@ def _run_sgm(plan: MatchPlan, volume: np.ndarray):
     return disp, disp_r, lr
 
 
+def _run_patchmatch(plan: MatchPlan, volume: None):
+    """Slanted-plane PatchMatch (:func:`stereo.planes.patchmatch_pair`): the plane maps of both views."""
+    import dataclasses
+
+    from .. import planes as pm
+
+    o = plan.options
+    settings = dataclasses.replace(pm.PAIR_SETTINGS, window=o["window"])
+    census_fn = None
+    if settings.census_weight > 0:
+        census_fn = _census_codes
+    kw = dict(pm.PAIR_DEFAULTS, iterations=o["iterations"])
+    res = pm.patchmatch_pair(plan.left, plan.right, min_disp=plan.min_disp, ndisp=plan.ndisp, seed=o["seed"],
+                             settings=settings, census_fn=census_fn, **kw)
+    o.update({k: v for k, v in res.options.items() if k not in ("min_disp", "ndisp")})
+    plan.planes = res.planes
+    if plan.confidence:  # no cost volume: the left-right measure and the plane's window cost
+        plan.plane_costs = res.costs
+    return res.disparity, res.disparity_right if o["lr_check"] else None, False
+
+
+def _census_codes(img: np.ndarray) -> np.ndarray:
+    from ..costs.census import census_transform
+    from ..planes import PAIR_CENSUS_WINDOW
+
+    return census_transform(img, window=PAIR_CENSUS_WINDOW)
+
+
+def _refine_planes(plan: MatchPlan, disp: np.ndarray, disp_r: np.ndarray | None, checked: bool) -> np.ndarray:
+    """PatchMatch's refinement (Bleyer et al. 2011): left-right check, then with ``fill`` the plane fill
+    (:func:`stereo.planes.fill_from_planes`) and a weighted median kept on the filled pixels only, then the
+    common median (:func:`refine_disparity` runs the shared steps)."""
+    from .. import planes as pm
+    from .. import refine
+
+    o = plan.options
+    disp = refine_disparity(disp, disparity_right=None if checked else disp_r, lr_max_diff=o["lr_max_diff"])
+    if o["fill"]:
+        valid = np.isfinite(disp)
+        if valid.any():
+            h = disp.shape[0]
+            lo, hi = float(plan.min_disp), float(plan.min_disp + plan.ndisp - 1)
+            disp, src = pm.fill_from_planes(plan.planes, valid, lo=lo, hi=hi, return_source=True)
+            plan.planes = plan.planes[np.arange(h)[:, None], src]
+            if o["weighted_median"] and not valid.all():
+                wm = refine.weighted_median(disp, plan.left, radius=pm.PAIR_WMF_RADIUS, sigma=pm.PAIR_WMF_SIGMA)
+                disp = np.where(valid, disp, wm).astype(np.float32)
+        if np.isnan(disp).any():
+            disp = refine_disparity(disp, fill=True)
+    return refine_disparity(disp, speckle_size=o["speckle_size"], speckle_range=o["speckle_range"],
+                            median=o["median"])
+
+
 #: matching method name -> :class:`Method`; the CLI's ``--optimizer`` choices. A new method is one entry.
 METHODS: dict[str, Method] = {
     "wta": Method(_run_wta, memory_per_entry=lambda o: 5.0),
     "dp": Method(_run_dp, memory_per_entry=lambda o: 9.0 + (4.0 if o["lr_check"] else 0.0)),
     "sgm": Method(_run_sgm, memory_per_entry=lambda o: 1.0 + 4.0 + (2.0 if o["paths"] == 16 else 0.0) + 2.0),
+    # no volume: a few plane maps of floats per pixel for both views and the pyramid
+    "patchmatch": Method(_run_patchmatch, needs_volume=False, memory_per_entry=lambda o: 0.0,
+                         refine=_refine_planes, memory_per_pixel=160.0, tiles=False),
 }
 
 
@@ -395,6 +479,12 @@ def plan_match(left, right, *, ndisp: int | None = None, min_disp: int | None = 
     o["preset"] = preset.lower()
     o["optimizer"] = str(o["optimizer"]).lower()
     check_choice(o["optimizer"], "optimizer", METHODS)
+    if o["optimizer"] == "patchmatch":
+        _plan_planes(o, given, overrides)
+    else:
+        for name in ("iterations", "seed"):
+            if overrides.get(name) is not None:
+                raise InputError(f"{name} applies to optimizer patchmatch only, not to optimizer {o['optimizer']!r}")
     from ..costs import COSTS
 
     o["cost"] = str(o["cost"]).lower()
@@ -454,7 +544,38 @@ def plan_match(left, right, *, ndisp: int | None = None, min_disp: int | None = 
 
 
 #: settings of :func:`match` that are not preset keys, with their defaults
-_EXTRA_DEFAULTS = dict(p1=None, p2=None, lr_max_diff=1.0, speckle_range=2.0, fill=False)
+_EXTRA_DEFAULTS = dict(p1=None, p2=None, lr_max_diff=1.0, speckle_range=2.0, fill=False, iterations=None, seed=None)
+
+
+def _plan_planes(o: dict, given: dict, overrides: dict) -> None:
+    """Resolve the settings of ``optimizer="patchmatch"`` in ``o``: its own slanted ASW window cost (the cost
+    settings of another preset's optimiser are ignored, given ones refused), the odd support window (given,
+    else the ``patchmatch`` preset's, else :data:`stereo.planes.PAIR_SETTINGS`), ``iterations`` and ``seed``."""
+    from .. import planes as pm
+
+    if given.get("cost") is not None and str(given["cost"]).lower() != "asw":
+        raise InputError(f"optimizer patchmatch scores planes with its own slanted adaptive-support-weight window "
+                         f"(cost 'asw'), got cost {given['cost']!r}")
+    for name in ("cost_filter", "lambda_ad", "max_cost"):
+        v = given.get(name)
+        if v not in (None, False) and str(v).lower() != "none":
+            raise InputError(f"{name} does not apply to optimizer patchmatch, got {v!r}")
+    win = given.get("window")
+    if win is None and PRESETS[o["preset"]]["optimizer"] == "patchmatch":
+        win = PRESETS[o["preset"]]["window"]
+    if isinstance(win, (tuple, list)):
+        if len(win) != 2 or win[0] != win[1]:
+            raise InputError(f"window must be one odd size K (a square window) for optimizer patchmatch, got {win!r}")
+        win = win[0]
+    settings = pm.PAIR_SETTINGS
+    if win is not None:
+        import dataclasses
+
+        settings = dataclasses.replace(settings, window=win).checked()
+    its = overrides.get("iterations")
+    o.update(cost="asw", cost_filter=None, lambda_ad=None, max_cost=None, window=settings.window,
+             iterations=pm.check_iterations(pm.PAIR_DEFAULTS["iterations"] if its is None else its),
+             seed=pm.check_seed(0 if overrides.get("seed") is None else overrides["seed"]))
 
 
 def _set_range(plan: MatchPlan, min_disp, ndisp) -> None:
@@ -464,8 +585,9 @@ def _set_range(plan: MatchPlan, min_disp, ndisp) -> None:
 def _one_piece(plan: MatchPlan) -> None:
     """Refuse, before allocating, a one-piece match the memory cannot hold; the images become float32."""
     h, w = plan.shape
-    per_entry = METHODS[plan.options["optimizer"]].memory_per_entry(plan.options)
-    check_memory(h * w * plan.ndisp * per_entry + 64 * h * w,
+    method = METHODS[plan.options["optimizer"]]
+    per_entry = method.memory_per_entry(plan.options)
+    check_memory(h * w * plan.ndisp * per_entry + (64 + method.memory_per_pixel) * h * w,
                  f"matching {w}x{h} pixels over {plan.ndisp} disparities", hint="reduce ndisp or the image size")
     plan.left, plan.right = check_pair(plan.left, plan.right)
 
@@ -596,8 +718,8 @@ def match(left, right, *, ndisp: int | None = None, min_disp: int | None = None,
           lr_check: bool | None = None, lr_max_diff: float = 1.0, subpixel: bool | None = None,
           speckle_size: int | None = None, speckle_range: float = 2.0, median: int | None = None,
           weighted_median: bool | None = None, cost_filter: str | None = None, lambda_ad: float | None = None,
-          max_cost: int | None = None, fill: bool = False, tile: Any = None, max_memory: Any = None,
-          scheduler: str = "threads", calib: Any = None,
+          max_cost: int | None = None, fill: bool = False, iterations: int | None = None, seed: int | None = None,
+          tile: Any = None, max_memory: Any = None, scheduler: str = "threads", calib: Any = None,
           progress: Callable[[int, int, str], None] | None = None, confidence: bool = False,
           rig: Any = None, alpha: float = 1.0, refine_rectification: bool | None = None, mask: Any = None,
           roi: Any = None) -> MatchResult:
@@ -615,7 +737,8 @@ def match(left, right, *, ndisp: int | None = None, min_disp: int | None = None,
     cost, window : str, int or (rows, cols)
         Matching cost (:data:`stereo.costs.COSTS`) and its window.
     optimizer : str
-        A key of :data:`METHODS`: ``wta``, ``dp`` or ``sgm``.
+        A key of :data:`METHODS`: ``wta``, ``dp``, ``sgm`` or ``patchmatch`` (slanted-plane PatchMatch, no
+        cost volume; its own cost, ``window`` = its odd support window; see :data:`PRESETS`).
     paths, p1, p2 : int
         SGM path directions (4, 8, 16) and penalties in 8-bit cost units (None = derived from the costs,
         :func:`stereo.optimize.default_penalties`).
@@ -626,14 +749,19 @@ def match(left, right, *, ndisp: int | None = None, min_disp: int | None = None,
     subpixel : bool
         Fit the costs around the winner (the fit of the cost's registry entry).
     speckle_size, speckle_range, median, weighted_median, fill
-        Refinement (:func:`refine_disparity`); ``fill`` makes the map dense (background-favouring).
+        Refinement (:func:`refine_disparity`); ``fill`` makes the map dense (background-favouring; with
+        ``patchmatch`` the plane fill, and ``weighted_median`` then smooths the filled pixels only).
     cost_filter : str
         ``"guided"`` (Hosni et al. 2011) or ``"none"``/False.
     lambda_ad, max_cost : float, int
         AD-census only: scale of the AD term and top of the uint8 cost scale (255 = full precision).
+    iterations, seed : int, optional
+        ``patchmatch`` only: propagation iterations at full size (default 3) and the seed of the random
+        search (default 0; the same seed gives the same map for any thread count).
     tile : str, (rows, cols), None or False
         None (default) matches in tiles when the memory estimate exceeds ``max_memory``; ``"HxW"`` or
         ``(rows, cols)`` forces tiles of that interior; False never tiles (see :mod:`stereo.pipelines.tiled`).
+        ``patchmatch`` never tiles (it needs no volume) and refuses forced tiles.
     max_memory : int or str, optional
         Memory budget in bytes or as ``"3G"`` (default: half the available memory, at most 4 GiB).
     scheduler : str
@@ -660,7 +788,8 @@ def match(left, right, *, ndisp: int | None = None, min_disp: int | None = None,
     Returns
     -------
     MatchResult
-        ``disparity`` float32 (H, W), NaN = invalid; ``options``; ``timings``.
+        ``disparity`` float32 (H, W), NaN = invalid; ``options``; ``timings``; ``normals`` / ``planes``
+        float32 (H, W, 3) with ``patchmatch``.
 
     Examples
     --------
@@ -681,7 +810,7 @@ def match(left, right, *, ndisp: int | None = None, min_disp: int | None = None,
                          lr_max_diff=lr_max_diff, subpixel=subpixel, speckle_size=speckle_size,
                          speckle_range=speckle_range, median=median, weighted_median=weighted_median,
                          cost_filter=cost_filter, lambda_ad=lambda_ad, max_cost=max_cost, fill=fill, calib=calib,
-                         progress=progress, confidence=confidence, tile=tile, max_memory=max_memory,
+                         iterations=iterations, seed=seed, progress=progress, confidence=confidence, tile=tile, max_memory=max_memory,
                          scheduler=scheduler)
     if confidence:
         if tile not in (None, False):
@@ -692,10 +821,16 @@ def match(left, right, *, ndisp: int | None = None, min_disp: int | None = None,
                       window=window, optimizer=optimizer, paths=paths, p1=p1, p2=p2, uniqueness=uniqueness,
                       lr_check=lr_check, lr_max_diff=lr_max_diff, subpixel=subpixel, speckle_size=speckle_size,
                       speckle_range=speckle_range, median=median, weighted_median=weighted_median,
-                      cost_filter=cost_filter, lambda_ad=lambda_ad, max_cost=max_cost, fill=fill)
+                      cost_filter=cost_filter, lambda_ad=lambda_ad, max_cost=max_cost, fill=fill,
+                      iterations=iterations, seed=seed)
     o = plan.options
     plan.confidence = bool(confidence)
     method = METHODS[o["optimizer"]]
+    if not method.tiles:
+        if tile not in (None, False):
+            raise InputError(f"optimizer {o['optimizer']} matches the whole image (no cost volume to bound): "
+                             f"drop tile=")
+        tile = False
     steps = _Stages(progress, (["range"] if plan.ndisp is None else []) + (["cost"] if method.needs_volume else [])
                     + ["optimize", "refine"])
     with trusted():  # the plan is checked: the wrappers below skip their full passes over the arrays
@@ -712,18 +847,30 @@ def match(left, right, *, ndisp: int | None = None, min_disp: int | None = None,
         volume = steps.run("cost", cost_volume, plan) if method.needs_volume else None
         disp, disp_r, checked = steps.run("optimize", method.run, plan, volume)
         del volume
-        disp = steps.run("refine", lambda: refine_disparity(
-            disp, disparity_right=None if checked else disp_r, left=plan.left, lr_max_diff=o["lr_max_diff"],
-            speckle_size=o["speckle_size"], speckle_range=o["speckle_range"], median=o["median"],
-            fill=o["fill"], weighted_median=o["weighted_median"]))
+        if method.refine is not None:
+            disp = steps.run("refine", method.refine, plan, disp, disp_r, checked)
+        else:
+            disp = steps.run("refine", lambda: refine_disparity(
+                disp, disparity_right=None if checked else disp_r, left=plan.left, lr_max_diff=o["lr_max_diff"],
+                speckle_size=o["speckle_size"], speckle_range=o["speckle_range"], median=o["median"],
+                fill=o["fill"], weighted_median=o["weighted_median"]))
     conf = None
     if confidence:
         from ..refine import confidence_maps
 
         t0 = time.perf_counter()
         conf = confidence_maps(disp, measures=plan.measures, disparity_right=disp_r)
+        if plan.plane_costs is not None:  # the plane's window cost, lower = better: 1 - cost / max
+            top = float(np.nanmax(plan.plane_costs)) if np.isfinite(plan.plane_costs).any() else 0.0
+            conf["plane_cost"] = np.where(np.isfinite(disp), 1.0 - plan.plane_costs / max(top, 1e-12),
+                                          np.nan).astype(np.float32)
         steps.timings["confidence"] = time.perf_counter() - t0
     o.update(min_disp=plan.min_disp, ndisp=plan.ndisp, confidence=bool(confidence))
+    planes = {}
+    if plan.planes is not None:
+        from ..planes import disparity_planes
+
+        planes = dict(normals=np.ascontiguousarray(plan.planes[:, :, :3]), planes=disparity_planes(plan.planes))
     return MatchResult(disparity=disp, min_disp=plan.min_disp, ndisp=plan.ndisp, options=o,
                        timings=steps.finish(t_all), calib=plan.calib, left=plan.left,
-                       confidence=None if conf is None else conf["combined"], confidence_measures=conf)
+                       confidence=None if conf is None else conf["combined"], confidence_measures=conf, **planes)

@@ -176,6 +176,39 @@ def test_help_does_not_import_numba():
     assert r.returncode == 0, r.stderr
 
 
+def test_match_patchmatch_writes_normals(tmp_path, pair_files):
+    lp, rp, gp, gt = pair_files
+    out, npng, nnpy = tmp_path / "d.pfm", tmp_path / "n.png", tmp_path / "n.npy"
+    r = run("match", lp, rp, "-o", out, "--ndisp", 32, "--optimizer", "patchmatch", "--cost", "asw", "--window", 11,
+            "--iterations", 2, "--seed", 3, "--fill", "--normals", npng, "--quiet")
+    assert r.exit_code == 0, r.output
+    import imageio.v3 as iio
+
+    img = iio.imread(npng)
+    assert img.shape == gt.shape + (3,) and img.dtype == np.uint8
+    r = run("match", lp, rp, "-o", tmp_path / "d2.pfm", "--ndisp", 32, "--preset", "patchmatch", "--window", 11,
+            "--iterations", 2, "--seed", 3, "--fill", "--normals", nnpy, "--quiet")
+    assert r.exit_code == 0, r.output
+    n = np.load(nnpy)
+    assert n.shape == gt.shape + (3,) and n.dtype == np.float32
+    assert np.allclose((n + 1) * 127.5, img, atol=0.51)
+
+
+@pytest.mark.parametrize("args, words", [
+    (["--preset", "patchmatch", "--iterations", "0"], "iterations"),
+    (["--preset", "patchmatch", "--window", "8"], "window"),
+    (["--preset", "default", "--normals", "n.png"], "--normals"),
+    (["--preset", "patchmatch", "--normals", "n.txt"], "--normals"),
+    (["--preset", "default", "--iterations", "3"], "patchmatch"),
+])
+def test_match_patchmatch_bad_options(tmp_path, pair_files, args, words):
+    lp, rp, _, _ = pair_files
+    args = [a if a != "n.png" and a != "n.txt" else str(tmp_path / a) for a in args]
+    r = run("match", lp, rp, "-o", tmp_path / "d.pfm", "--ndisp", 32, *args, "--quiet")
+    assert r.exit_code == 1 and words in r.output and len(r.output.strip().splitlines()) == 1
+    assert not (tmp_path / "d.pfm").exists()
+
+
 def test_progress_bar_draws_the_pipeline_callback(monkeypatch):
     """The one CLI helper turns progress(done, total, label) into a click bar on a terminal, and gives
     None (no reporting) otherwise."""
@@ -199,3 +232,24 @@ def test_progress_bar_draws_the_pipeline_callback(monkeypatch):
     assert "matching" in buf.getvalue()
     with progress_bar(True, "x") as cb:
         assert cb is None
+
+
+def test_match_patchmatch_confidence(tmp_path, pair_files):
+    """--confidence with PatchMatch: the left-right measure (no cost volume), in [0, 1] where valid."""
+    lp, rp, _, gt = pair_files
+    conf = tmp_path / "c.npy"
+    r = run("match", lp, rp, "-o", tmp_path / "d.npy", "--ndisp", 32, "--preset", "patchmatch", "--window", 11,
+            "--iterations", 1, "--confidence", conf, "--quiet")
+    assert r.exit_code == 0, r.output
+    c = np.load(conf)
+    d = np.load(tmp_path / "d.npy")
+    assert c.shape == gt.shape and np.array_equal(np.isfinite(c), np.isfinite(d))
+    assert np.nanmin(c) >= 0 and np.nanmax(c) <= 1 and np.nanmean(c) > 0.5
+
+
+def test_match_patchmatch_refuses_tiles(tmp_path, pair_files):
+    lp, rp, _, _ = pair_files
+    r = run("match", lp, rp, "-o", tmp_path / "d.pfm", "--ndisp", 32, "--preset", "patchmatch", "--tile", "32x32",
+            "--quiet")
+    assert r.exit_code == 1 and "tile" in r.output and len(r.output.strip().splitlines()) == 1
+    assert not (tmp_path / "d.pfm").exists()
