@@ -18,8 +18,40 @@ def quiet_option(f):
                         help="No progress bar and no summary lines on stderr.")(f)
 
 
+def max_pixels_option(f):
+    """``--max-pixels N``: the largest image (width x height) the readers decode (checked from the file
+    header before decoding); sets :func:`stereo.io.set_max_pixels` for the run."""
+
+    def set_limit(ctx, param, value):
+        if value is not None:
+            from stereo.io import set_max_pixels
+
+            set_max_pixels(value)
+        return value
+
+    from stereo._config import DEFAULT_MAX_PIXELS
+
+    return click.option("--max-pixels", type=click.IntRange(min=1), default=None, expose_value=False,
+                        callback=set_limit, is_eager=True,
+                        help=f"Refuse images larger than this many pixels before decoding them "
+                             f"(default {DEFAULT_MAX_PIXELS}).")(f)
+
+
+def output_plan(overwrite: bool, inputs=()):
+    """A :class:`stereo.io.OutputPlan` whose messages speak command-line options."""
+    from stereo.io import OutputPlan
+
+    return OutputPlan(overwrite=overwrite, inputs=inputs, hint="pass --overwrite")
+
+
+def warn(msg: str) -> None:
+    """A one-line warning on stderr (shown even with --quiet: the result is degenerate)."""
+    click.echo(f"warning: {msg}", err=True)
+
+
 def handle_errors(f):
-    """Turn library errors into a one-line message and exit code 1 (no traceback for user mistakes)."""
+    """Turn library errors into a one-line message and exit code 1 (no traceback for user mistakes);
+    an ``OSError`` (a file system refusing a read or a write) is one line too."""
 
     @functools.wraps(f)
     def wrapper(*args, **kwargs):
@@ -29,6 +61,11 @@ def handle_errors(f):
             return f(*args, **kwargs)
         except StereoError as e:
             raise click.ClickException(str(e).splitlines()[0] if str(e) else type(e).__name__) from None
+        except OSError as e:
+            where = f": {e.filename!r}" if getattr(e, "filename", None) else ""
+            raise click.ClickException(f"{e.strerror or e}{where}") from None
+        except RecursionError:
+            raise click.ClickException("input nested too deeply") from None
         except MemoryError:
             raise click.ClickException("out of memory; reduce the image size or the disparity range") from None
         except KeyboardInterrupt:

@@ -1,4 +1,4 @@
-"""Numba options in one place.
+"""Numba options and input limits in one place.
 
 This module must not import numba: ``import stereo`` stays light. Kernel modules do::
 
@@ -9,12 +9,71 @@ This module must not import numba: ``import stereo`` stays light. Kernel modules
     def _kernel(...): ...
 
 ``fastmath`` is set without ``nnan``/``ninf`` because NaN marks invalid disparities and must survive.
+
+Compiled kernels are cached (``cache=True``) so that the second run of a command does not compile again.
+Numba writes its cache next to the package (``__pycache__``) or in the user's cache folder
+(``$NUMBA_CACHE_DIR``, else ``~/.cache/numba``); when neither is writable (a read-only install run by a
+service account or in a container) numba would refuse to decorate the kernels. Then the cache goes to a
+folder in the system's temporary directory (``stereo-numba-cache-<uid>``), and if that is not writable
+either, kernels are compiled without a cache and one warning line says so.
 """
+
+from __future__ import annotations
+
+import os
+import sys
+import tempfile
+
+#: default largest image (declared width x height) that the readers of :mod:`stereo.io` decode:
+#: 100 megapixels, about 1.2 GB as float32 RGB (``stereo.io.set_max_pixels``, ``--max-pixels``)
+DEFAULT_MAX_PIXELS = 100_000_000
 
 FASTMATH = {"nsz", "arcp", "contract", "afn", "reassoc"}  # a set: numba rejects frozenset
 
+
+def _writable(folder: str) -> bool:
+    """Whether files can be created in ``folder`` (created if missing), tested by creating one."""
+    try:
+        os.makedirs(folder, exist_ok=True)
+        with tempfile.TemporaryFile(dir=folder):
+            pass
+        return True
+    except OSError:
+        return False
+
+
+def _user_cache_dir() -> str:
+    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+    return os.path.join(base, "numba")
+
+
+def _cache_setting() -> bool:
+    """Choose where numba caches (see the module docstring); False = compile without a cache."""
+    if os.environ.get("NUMBA_CACHE_DIR"):
+        if _writable(os.environ["NUMBA_CACHE_DIR"]):
+            return True
+    else:
+        pkg = os.path.dirname(os.path.abspath(__file__))
+        if _writable(os.path.join(pkg, "__pycache__")) or _writable(_user_cache_dir()):
+            return True
+    uid = os.getuid() if hasattr(os, "getuid") else "user"
+    fallback = os.path.join(tempfile.gettempdir(), f"stereo-numba-cache-{uid}")
+    if _writable(fallback):
+        os.environ["NUMBA_CACHE_DIR"] = fallback
+        numba_config = sys.modules.get("numba.core.config")
+        if numba_config is not None:  # numba already read its environment
+            numba_config.CACHE_DIR = fallback
+        return True
+    sys.stderr.write("stereo: warning: no writable folder for numba's cache (package folder, user cache, "
+                     "temporary folder); kernels are compiled on every run\n")
+    return False
+
+
+#: whether compiled kernels are cached on disk (see the module docstring)
+CACHE = _cache_setting()
+
 #: options for serial kernels
-JIT = dict(cache=True, nogil=True, fastmath=FASTMATH, error_model="numpy")
+JIT = dict(cache=CACHE, nogil=True, fastmath=FASTMATH, error_model="numpy")
 
 #: options for kernels that use ``numba.prange`` (only over disjoint outputs: results do not depend
 #: on the thread count)

@@ -120,3 +120,23 @@ def planes_scene():
     inside = (r > 24) & (r < 72) & (c > 40) & (c < 100)
     front[inside] = 14.0 + 6.0 * (c[inside] - 40) / 60.0
     return layered_pair([back, front], seed=3)
+
+
+def _unprivileged(cmd: list[str]) -> list[str]:
+    """``cmd`` run so that permission bits bind: as is for a normal user; for root (whose capabilities
+    ignore them) under ``setpriv`` without the file-permission capabilities. Skips the test when root
+    has no ``setpriv``."""
+    import shutil
+
+    if not hasattr(os, "getuid") or os.getuid() != 0:
+        return cmd
+    sp = shutil.which("setpriv")
+    if sp is None:
+        pytest.skip("running as root without setpriv: permission bits cannot be tested")
+    return [sp, "--bounding-set=-dac_override,-dac_read_search,-fowner", "--inh-caps=-dac_override", *cmd]
+
+
+@pytest.fixture
+def unprivileged():
+    """A function wrapping a command line so that file permission bits bind (see :func:`_unprivileged`)."""
+    return _unprivileged

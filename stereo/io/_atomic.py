@@ -1,14 +1,18 @@
-"""Atomic file output: write to a temporary file in the target folder, then rename."""
+"""Atomic file output of one file: write to a temporary file in the target folder, then rename.
+
+A run that writes several files plans them with :class:`stereo.io.OutputPlan` (all checked before any work,
+all renamed together at the end); the writers of :mod:`stereo.io` use :func:`atomic_path` for each file.
+"""
 
 from __future__ import annotations
 
 import contextlib
 import os
-import tempfile
 from pathlib import Path
 from typing import Iterator
 
 from ..errors import FormatError
+from .outputs import temp_name
 
 
 def check_output_path(path: str | os.PathLike, *, overwrite: bool = False, what: str = "output") -> Path:
@@ -20,7 +24,7 @@ def check_output_path(path: str | os.PathLike, *, overwrite: bool = False, what:
     if p.is_dir():
         raise FormatError(f"{what} {str(p)!r} is a folder, expected a file name")
     if p.exists() and not overwrite:
-        raise FormatError(f"{what} {str(p)!r} already exists; pass overwrite=True (--overwrite) to replace it")
+        raise FormatError(f"{what} {str(p)!r} already exists; pass overwrite=True to replace it")
     return p
 
 
@@ -29,18 +33,30 @@ def atomic_path(path: str | os.PathLike, *, overwrite: bool = True, what: str = 
     """Yield a temporary path next to ``path`` (same suffix); on success rename it onto ``path``.
 
     If the body raises (or the process is interrupted), the temporary file is removed and an existing
-    ``path`` is left untouched.
+    ``path`` is left untouched. Without ``overwrite`` the target is created exclusively (an existing or
+    concurrently created ``path`` is refused, never replaced). Temporaries are named as
+    :func:`stereo.io.outputs.temp_name` says, so a killed run's leftovers are removed by the next
+    :meth:`stereo.io.OutputPlan.check` of the folder.
     """
     p = check_output_path(path, overwrite=overwrite, what=what)
-    fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", suffix=f".tmp{p.suffix}", dir=p.parent if str(p.parent) else ".")
+    tmp_path = temp_name(p)
+    fd = os.open(tmp_path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)  # the umask applies
     os.close(fd)
-    tmp_path = Path(tmp)
-    umask = os.umask(0)
-    os.umask(umask)
-    os.chmod(tmp_path, 0o666 & ~umask)  # mkstemp creates 0600; outputs get the usual permissions
     try:
         yield tmp_path
-        os.replace(tmp_path, p)
+        if overwrite:
+            os.replace(tmp_path, p)
+        else:
+            try:
+                os.link(tmp_path, p)
+            except FileExistsError:
+                raise FormatError(f"{what} {str(p)!r} already exists; pass overwrite=True to replace it") from None
+            except OSError:
+                if os.path.lexists(p):
+                    raise FormatError(f"{what} {str(p)!r} already exists; pass overwrite=True to replace it") from None
+                os.replace(tmp_path, p)
+            else:
+                os.unlink(tmp_path)
     except BaseException:
         with contextlib.suppress(OSError):
             tmp_path.unlink()

@@ -28,7 +28,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ._files import read_bytes
+from ._files import read_text
 from ..errors import FormatError
 
 _INT_KEYS = ("width", "height", "ndisp", "isint")
@@ -119,11 +119,7 @@ def read_calib(path: str | os.PathLike) -> Calib:
     :class:`~stereo.errors.FormatError` for a missing file, a malformed line (naming its number), a
     repeated key, or values out of range (baseline, width, height, ndisp must be positive).
     """
-    p, data = read_bytes(path, "calib file")
-    try:
-        text = data.decode("utf-8")
-    except UnicodeDecodeError:
-        raise FormatError(f"calib file {str(p)!r} is not a text file") from None
+    p, text = read_text(path, "calib file")
     values: dict = {}
     extra: dict = {}
     for lineno, line in enumerate(text.splitlines(), start=1):

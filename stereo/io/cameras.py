@@ -55,6 +55,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import re
 from pathlib import Path
 from typing import Iterable, Mapping
 
@@ -63,9 +64,10 @@ import numpy as np
 from ..errors import FormatError, InputError
 from ..geometry.camera import Camera
 from ._atomic import atomic_path, check_output_path
+from ._files import image_header_size, read_bytes, read_text, resolve_in_folder
 
 __all__ = ["read_cameras", "read_par", "read_colmap", "read_vgg", "read_cameras_json", "write_cameras_json",
-           "undistort_image", "COLMAP_MODELS"]
+           "undistort_image", "view_stem", "view_stems", "COLMAP_MODELS"]
 
 #: COLMAP camera model -> number of parameters
 COLMAP_MODELS = {"SIMPLE_PINHOLE": 3, "PINHOLE": 4, "SIMPLE_RADIAL": 4, "RADIAL": 5, "OPENCV": 8}
@@ -93,28 +95,19 @@ def _make_camera(K, R, t, width, height, name, extra, where: str) -> Camera:
         raise FormatError(f"{where}: {e}") from None
 
 
-def _read_lines(path: Path) -> list[str]:
-    try:
-        return path.read_text().splitlines()
-    except UnicodeDecodeError:
-        raise FormatError(f"{str(path)!r} is not a text file") from None
-    except OSError as e:
-        raise FormatError(f"cannot read {str(path)!r}: {e.strerror or e}") from None
+def _read_lines(path: Path, what: str = "camera file") -> list[str]:
+    return read_text(path, what)[1].splitlines()
 
 
-def _image_size(path: Path) -> tuple[int, int] | None:
-    """(width, height) of an image file from its header, or None."""
-    if not path.is_file():
+def _image_size(folder: Path, name: str) -> tuple[int, int] | None:
+    """(width, height) of image ``name`` in ``folder`` from its header, or None (names that leave the
+    folder are refused)."""
+    path = resolve_in_folder(folder, name, "image name")
+    if path is None:
         return None
     try:
-        import imageio.v3 as iio
-
-        props = iio.improps(path)
-        shape = props.shape
-        if props.n_images is not None and props.n_images > 1 and len(shape) > 2 and props.is_batch:
-            shape = shape[1:]
-        return int(shape[1]), int(shape[0])
-    except Exception:  # unreadable header: the caller falls back
+        return image_header_size(read_bytes(path, "image file")[1])
+    except FormatError:  # unreadable: the caller falls back
         return None
 
 
@@ -134,6 +127,66 @@ def _points_range(cam: Camera, X: np.ndarray) -> tuple[float, float] | None:
     ok = (z > 0) & (uv[:, 0] >= -0.5) & (uv[:, 0] <= cam.width - 0.5) & (uv[:, 1] >= -0.5) & \
          (uv[:, 1] <= cam.height - 0.5)
     return _depth_range(z[ok])
+
+
+# ------------------------------------------------------------------------------------------ view names
+
+_STEM_EXTS = (".png", ".jpg", ".jpeg", ".ppm", ".pgm", ".pnm", ".tif", ".tiff", ".bmp", ".pfm", ".npy")
+
+
+def view_stem(name: str) -> str:
+    """The file stem under which per-view outputs of view ``name`` are written (``<stem>.pfm``, ``<stem>.png``),
+    and by which :func:`stereo.fuse` finds a camera for a depth file.
+
+    The rule: drop an image extension, join sub-folders with ``-`` (``cam0/0001.png`` -> ``cam0-0001``),
+    drop ``.``/``..`` parts, replace characters other than letters, digits and ``._+-`` with ``_`` and a
+    leading ``.`` with ``_`` (so every stem is a plain, visible file name inside the output folder). Use
+    :func:`view_stems` for a set of views: it refuses names whose stems collide.
+
+    Parameters
+    ----------
+    name : str
+        A view (image) name of a camera set.
+
+    Returns
+    -------
+    str
+        The stem, never empty.
+    """
+    parts = [q for q in re.split(r"[\\/]+", str(name)) if q not in ("", ".", "..")]
+    if parts and "." + parts[-1].rsplit(".", 1)[-1].lower() in _STEM_EXTS and "." in parts[-1]:
+        parts[-1] = parts[-1].rsplit(".", 1)[0]
+    stem = "-".join(p for p in parts if p)
+    stem = re.sub(r"[^A-Za-z0-9._+-]", "_", stem)
+    if not stem or stem.startswith("."):
+        stem = "_" + stem
+    return stem
+
+
+def view_stems(names: Iterable[str]) -> dict[str, str]:
+    """``{name: view_stem(name)}`` for a set of views; :class:`~stereo.errors.InputError` if two views would
+    get the same stem (e.g. ``a.png`` and ``a.jpg``), so no per-view output can replace another.
+
+    Parameters
+    ----------
+    names : iterable of str
+        The view names.
+
+    Returns
+    -------
+    dict
+        name -> stem, injective.
+    """
+    out: dict[str, str] = {}
+    by_stem: dict[str, str] = {}
+    for n in names:
+        s = view_stem(n)
+        if s in by_stem and by_stem[s] != n:
+            raise InputError(f"views {by_stem[s]!r} and {n!r} would both be written as {s!r}; rename one of the "
+                             f"images (or compute only one with --ref)")
+        by_stem[s] = n
+        out[n] = s
+    return out
 
 
 # ------------------------------------------------------------------------------------------ Middlebury
@@ -178,7 +231,7 @@ def read_par(path: str | os.PathLike, *, images_dir: str | os.PathLike | None = 
         if size is not None:
             w, h = int(size[0]), int(size[1])
         else:
-            wh = _image_size(folder / name)
+            wh = _image_size(folder, name)
             if wh is None:
                 w, h = round(2 * (K[0, 2] + 0.5)), round(2 * (K[1, 2] + 0.5))
                 extra["size_estimated"] = True
@@ -392,7 +445,7 @@ def read_vgg(folder: str | os.PathLike) -> dict[str, Camera]:
         t = -R @ C
         imgs = sorted(q for q in idir.glob(pf.stem + ".*") if q.suffix.lower() in (".jpg", ".jpeg", ".png", ".ppm", ".pgm", ".tif", ".tiff"))
         name = imgs[0].name if imgs else pf.stem + ".jpg"
-        wh = _image_size(idir / name)
+        wh = _image_size(idir, name)
         extra = {}
         if wh is None:
             wh = (round(2 * (K[0, 2] + 0.5)), round(2 * (K[1, 2] + 0.5)))
@@ -431,12 +484,13 @@ def _mat(v, shape, where, what):
 
 def read_cameras_json(path: str | os.PathLike) -> dict[str, Camera]:
     """Read the project's JSON camera format (see the module docstring)."""
-    p = Path(path)
-    text = "\n".join(_read_lines(p))
+    p, text = read_text(path, "cameras file")
     try:
         doc = json.loads(text)
     except json.JSONDecodeError as e:
         raise FormatError(f"{p.name} line {e.lineno}: invalid JSON ({e.msg})") from None
+    except RecursionError:
+        raise FormatError(f"{p.name}: JSON nested too deeply to be a camera file") from None
     if not isinstance(doc, dict) or not isinstance(doc.get("cameras"), list):
         raise FormatError(f"{p.name}: expected an object with a list \"cameras\"")
     cams: dict[str, Camera] = {}
@@ -454,7 +508,7 @@ def read_cameras_json(path: str | os.PathLike) -> dict[str, Camera]:
         t = _mat(c["t"], (3,), where, "t")
         try:
             w, h = int(c["width"]), int(c["height"])
-        except (TypeError, ValueError):
+        except (TypeError, ValueError, OverflowError):
             raise FormatError(f"{where}: width and height must be integers, got {c['width']!r}, {c['height']!r}") from None
         extra = {}
         if "depth_range" in c:
@@ -462,7 +516,7 @@ def read_cameras_json(path: str | os.PathLike) -> dict[str, Camera]:
             extra["depth_range"] = (float(dr[0]), float(dr[1]))
         if "distortion" in c:
             dist = c["distortion"]
-            if not isinstance(dist, dict) or "coeffs" not in dist:
+            if not isinstance(dist, dict) or not isinstance(dist.get("coeffs"), list):
                 raise FormatError(f"{where}: distortion must be an object with \"coeffs\"")
             co = _mat(dist["coeffs"], (len(dist["coeffs"]),), where, "distortion coeffs")
             extra["distortion"] = {"model": str(dist.get("model", "OPENCV")), "coeffs": co.tolist()}

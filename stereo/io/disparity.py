@@ -20,15 +20,15 @@ from pathlib import Path
 
 import numpy as np
 
-from ._files import existing_file, read_bytes
+from ._files import check_pixels, decode_image_bytes, existing_file, read_bytes
 from ..errors import FormatError, InputError
 from ._atomic import atomic_path, check_output_path
 
 READ_FORMATS = (".pfm", ".png", ".pgm", ".npy")
 WRITE_FORMATS = (".pfm", ".png", ".npy")
 
-_SCALE_HINT = ("pass the ground-truth scale (scale=..., --gt-scale S): Middlebury 2001 Tsukuba 16, Venus 8, "
-               "2003 Teddy/Cones 4, 2005/2006 third size 3")
+_SCALE_HINT = ("give its scale (--gt-scale S on the command line, scale= in Python): Middlebury 2001 Tsukuba 16, "
+               "Venus 8, 2003 Teddy/Cones 4, 2005/2006 third size 3")
 
 
 # ----------------------------------------------------------------------------------------------- PFM
@@ -39,6 +39,18 @@ def _read_file(p: Path, what: str) -> bytes:
 
 
 _TOKEN = re.compile(rb"\s*(\S+)")
+
+
+def _plausible(values: np.ndarray) -> float:
+    """Fraction of (a sample of) float32 values that look like data: 0, inf/NaN, or a magnitude in
+    [1e-30, 1e30]. Values read with the wrong byte order are mostly denormal or huge."""
+    s = values[:: max(1, values.size // 65536)]
+    if s.size == 0:
+        return 1.0
+    with np.errstate(all="ignore"):
+        m = np.abs(s.astype(np.float64))
+        ok = ~np.isfinite(m) | (m == 0) | ((m >= 1e-30) & (m <= 1e30))
+    return float(ok.mean())
 
 
 def read_pfm(path: str | os.PathLike) -> tuple[np.ndarray, float]:
@@ -70,6 +82,7 @@ def read_pfm(path: str | os.PathLike) -> tuple[np.ndarray, float]:
                           f"scale {s_tok[:16]!r}") from None
     if width < 1 or height < 1:
         raise FormatError(f"PFM file {str(p)!r} has an invalid size {width}x{height}")
+    check_pixels(width, height, p, "PFM file")
     if scale == 0 or not np.isfinite(scale):
         raise FormatError(f"PFM file {str(p)!r} has an invalid scale field {scale!r} (must be non-zero)")
     if pos >= len(data) or data[pos:pos + 1] not in (b"\n", b"\r", b" ", b"\t"):
@@ -86,6 +99,11 @@ def read_pfm(path: str | os.PathLike) -> tuple[np.ndarray, float]:
         )
     dtype = np.dtype("<f4") if scale < 0 else np.dtype(">f4")
     arr = np.frombuffer(data, dtype=dtype, count=count, offset=pos)
+    if _plausible(arr) < 0.5 and _plausible(arr.byteswap().view(arr.dtype)) > 0.9:
+        order = "little" if scale < 0 else "big"
+        raise FormatError(f"PFM file {str(p)!r} looks byte-swapped: its scale field {s_tok.decode(errors='replace')} "
+                          f"says {order}-endian, but most values read that way are denormal or huge while the other "
+                          f"byte order gives plausible values; the sign of the scale field is probably wrong")
     shape = (height, width, 3) if channels == 3 else (height, width)
     arr = np.ascontiguousarray(arr.reshape(shape)[::-1], dtype=np.float32)
     return arr, abs(scale)
@@ -187,15 +205,8 @@ def read_disparity(path: str | os.PathLike, *, scale: float | None = None) -> np
             d /= np.float32(scale)
         return d
     if ext in (".png", ".pgm"):
-        import cv2
-
         data = _read_file(p, "disparity file")
-        raw = None
-        if data:
-            try:
-                raw = cv2.imdecode(np.frombuffer(data, dtype=np.uint8), cv2.IMREAD_UNCHANGED)
-            except cv2.error:
-                raw = None
+        raw = decode_image_bytes(p, data, "disparity file")
         if raw is None:
             raise FormatError(f"cannot decode disparity file {str(p)!r}: not an image or corrupt")
         raw = _single_channel(raw, p)
@@ -270,8 +281,8 @@ def write_disparity(path: str | os.PathLike, disp, *, scale: float = 256.0, over
         if np.rint(hi * s) > 65535:
             raise InputError(
                 f"disparity to write to {str(p)!r} has max {hi:g}, more than a 16-bit PNG holds at scale {s:g} "
-                f"(at most {65535 / s:g}); pass a smaller scale, e.g. scale={_suggest_scale(hi):g} (--scale), "
-                "or use .pfm"
+                f"(at most {65535 / s:g}); use a smaller scale, e.g. {_suggest_scale(hi):g} (--scale on the command "
+                "line, scale= in Python), or .pfm"
             )
     q = np.zeros(d.shape, dtype=np.uint16)
     q[valid] = np.rint(d[valid].astype(np.float64) * s).astype(np.uint16)

@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from .._validate import as_gray
-from ._files import read_bytes
+from ._files import decode_image_bytes, read_bytes
 from ..errors import FormatError, InputError
 from ._atomic import atomic_path, check_output_path
 
@@ -37,6 +37,9 @@ _WRITE_FORMATS = {
     ".bmp": (False, True),
 }
 
+#: extensions :func:`write_image` writes
+WRITE_FORMATS = tuple(_WRITE_FORMATS)
+
 
 def _read_bytes(path: str | os.PathLike, what: str) -> tuple[Path, bytes]:
     """The whole content of an existing, non-empty regular file, or a FormatError naming it."""
@@ -45,13 +48,7 @@ def _read_bytes(path: str | os.PathLike, what: str) -> tuple[Path, bytes]:
 
 def _decode(p: Path, data: bytes) -> np.ndarray:
     """Decode image bytes to an integer (or float) array in RGB(A) / gray order, unscaled."""
-    import cv2
-
-    img = None
-    try:
-        img = cv2.imdecode(np.frombuffer(data, dtype=np.uint8), cv2.IMREAD_UNCHANGED)
-    except cv2.error:
-        img = None
+    img = decode_image_bytes(p, data, "image file")
     if img is not None:
         if img.ndim == 3 and img.shape[2] == 3:
             img = img[:, :, ::-1]

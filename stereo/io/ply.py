@@ -27,6 +27,9 @@ _PLY_TYPES = {
     "float": "f4", "float32": "f4", "double": "f8", "float64": "f8",
 }
 
+#: extensions :func:`write_ply` writes
+WRITE_FORMATS = (".ply",)
+
 
 class PlyData(NamedTuple):
     """What :func:`read_ply` returns; absent parts are ``None``."""
@@ -55,6 +58,8 @@ def write_ply(path: str | os.PathLike, points, colors=None, *, faces=None, norma
     that are rounded and clipped; ``normals`` ``(N, 3)``; ``faces`` ``(F, K)`` vertex indices in
     ``[0, N)`` (K >= 3, typically triangles). Refuses an existing file unless ``overwrite``.
     """
+    if Path(path).suffix.lower() not in WRITE_FORMATS:
+        raise InputError(f"PLY output {str(path)!r}: the extension must be .ply, got {Path(path).suffix or 'none'!r}")
     pts = _check_nx3(points, "points", None).astype(np.float32)
     n = pts.shape[0]
     if not np.isfinite(pts).all():

@@ -78,6 +78,9 @@ def colorize(disp, *, vmin: float | None = None, vmax: float | None = None,
     rgb[valid] = _lut(attr)[idx[valid]]
     return rgb, float(lo), float(hi)
 
+#: extensions :func:`write_preview` writes (8-bit colour formats)
+WRITE_FORMATS = (".png", ".ppm", ".pnm", ".tif", ".tiff", ".jpg", ".jpeg", ".bmp")
+
 
 def write_preview(path: str | os.PathLike, disp, *, vmin: float | None = None, vmax: float | None = None,
                   cmap: str = "turbo", overwrite: bool = False) -> tuple[float, float]:

@@ -34,6 +34,7 @@ import numpy as np
 
 from ..errors import FormatError, InputError
 from ..geometry.camera import Camera
+from ._files import decode_image_bytes, image_header_size, read_bytes, read_text, resolve_in_folder
 
 #: published TUM RGB-D colour-camera intrinsics (fx, fy, cx, cy) by sensor
 TUM_INTRINSICS = {
@@ -79,12 +80,8 @@ class RGBDFrame:
 
 def read_depth_png(path, *, scale: float, shape: tuple[int, int] | None = None) -> np.ndarray:
     """A 16-bit depth PNG as metres (``value / scale``), float32, NaN for 0 and 65535."""
-    import cv2
-
-    p = Path(path)
-    if not p.is_file():
-        raise FormatError(f"depth file {str(p)!r} does not exist")
-    raw = cv2.imread(str(p), cv2.IMREAD_UNCHANGED)
+    p, data = read_bytes(path, "depth file")
+    raw = decode_image_bytes(p, data, "depth file")
     if raw is None:
         raise FormatError(f"cannot decode depth file {str(p)!r}: not an image or corrupt")
     if raw.ndim != 2 or raw.dtype != np.uint16:
@@ -97,9 +94,10 @@ def read_depth_png(path, *, scale: float, shape: tuple[int, int] | None = None) 
 
 
 def _read_matrix(path: Path, shape: tuple[int, int], what: str) -> np.ndarray:
+    text = read_text(path, what)[1]
     try:
-        vals = np.array(path.read_text().split(), dtype=np.float64)
-    except (OSError, ValueError) as e:
+        vals = np.array(text.split(), dtype=np.float64)
+    except ValueError as e:
         raise FormatError(f"{what} {str(path)!r}: cannot read a {shape[0]}x{shape[1]} matrix ({e})") from None
     if vals.size != shape[0] * shape[1] or not np.isfinite(vals).all():
         raise FormatError(f"{what} {str(path)!r} must hold {shape[0] * shape[1]} finite numbers, got {vals.size}")
@@ -152,12 +150,14 @@ def _frames_slice(frames: list, step: int, start: int, max_frames: int | None) -
 
 
 def _image_size(path: Path) -> tuple[int, int]:
-    import cv2
-
-    raw = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
-    if raw is None:
-        raise FormatError(f"cannot decode depth file {str(path)!r}: not an image or corrupt")
-    return raw.shape[1], raw.shape[0]
+    p, data = read_bytes(path, "depth file")
+    wh = image_header_size(data)
+    if wh is None:
+        raw = decode_image_bytes(p, data, "depth file")
+        if raw is None:
+            raise FormatError(f"cannot decode depth file {str(path)!r}: not an image or corrupt")
+        wh = (raw.shape[1], raw.shape[0])
+    return wh
 
 
 def read_7scenes(folder, *, step: int = 1, start: int = 0, max_frames: int | None = None,
@@ -193,7 +193,7 @@ def _read_list(path: Path, ncols: int, what: str) -> list[list[str]]:
     if not path.is_file():
         raise FormatError(f"TUM RGB-D {what} {str(path)!r} does not exist")
     rows = []
-    for i, line in enumerate(path.read_text().splitlines(), 1):
+    for i, line in enumerate(read_text(path, f"TUM RGB-D {what}")[1].splitlines(), 1):
         s = line.strip()
         if not s or s.startswith("#"):
             continue
@@ -285,7 +285,7 @@ def read_tum(folder, *, step: int = 1, start: int = 0, max_frames: int | None = 
         T = np.eye(4)
         T[:3, :3] = _quat_to_R(*q)
         T[:3, 3] = t_cw
-        dpath = root / drows[i][1]
+        dpath = resolve_in_folder(root, drows[i][1], "depth file", exts=()) or root / drows[i][1]
         if size is None:
             size = _image_size(dpath) if dpath.is_file() else None
             if size is None:
@@ -294,7 +294,7 @@ def read_tum(folder, *, step: int = 1, start: int = 0, max_frames: int | None = 
         if rts.size:
             k = int(np.argmin(np.abs(rts - ts)))
             if abs(rts[k] - ts) <= max_time_diff:
-                cpath = root / rrows[k][1]
+                cpath = resolve_in_folder(root, rrows[k][1], "colour file", exts=()) or root / rrows[k][1]
         name = Path(drows[i][1]).stem
         frames.append(RGBDFrame(name, dpath, cpath, camera_from_pose(T, K, size[0], size[1], name),
                                 float(depth_scale), float(ts)))

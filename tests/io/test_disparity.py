@@ -178,7 +178,7 @@ def test_png_16bit_encoding_is_kitti(tmp_path):
 
 def test_png_too_large_for_scale(tmp_path):
     d = np.array([[300.0, 2.0]], dtype=np.float32)
-    with pytest.raises(InputError, match=r"max 300.*scale 256.*smaller scale, e\.g\. scale=128"):
+    with pytest.raises(InputError, match=r"max 300.*scale 256.*smaller scale, e\.g\. 128 \(--scale"):
         write_disparity(tmp_path / "d.png", d)
     assert not (tmp_path / "d.png").exists()
     write_disparity(tmp_path / "d.png", d, scale=128)

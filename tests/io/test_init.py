@@ -11,7 +11,11 @@ def test_reexports():
     import stereo.io as io
 
     for name in io.__all__:
-        assert callable(getattr(io, name)), name
+        v = getattr(io, name)
+        if name.isupper():  # constants: the formats tables and the default pixel limit
+            assert isinstance(v, (tuple, int)) and v, name
+        else:
+            assert callable(v), name
     for name in ("read_image", "write_image", "read_disparity", "write_disparity", "read_pfm", "write_pfm",
                  "read_calib", "Calib", "read_ply", "write_ply", "colorize", "write_preview"):
         assert name in io.__all__

@@ -1,0 +1,77 @@
+"""Read-only installs: when neither the package folder nor the user's cache folder is writable, kernels
+still compile (cached in a temporary folder, or uncached with one warning line) instead of crashing."""
+
+from __future__ import annotations
+
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parents[1]
+
+CODE = ("import numpy as np, stereo.costs as c; "
+        "v = c.build_volume(np.zeros((8, 12), np.float32), np.zeros((8, 12), np.float32), cost='ad', ndisp=4); "
+        "print('ok', v.shape)")
+
+
+@pytest.fixture
+def readonly_install():
+    """A copy of the package in a folder the test process cannot write to."""
+    base = Path(tempfile.mkdtemp(prefix="stereo-ro-"))
+    shutil.copytree(REPO / "stereo", base / "stereo", ignore=shutil.ignore_patterns("__pycache__"))
+    for root, dirs, files in os.walk(base):
+        for n in dirs + files:
+            os.chmod(os.path.join(root, n), 0o555 if n in dirs else 0o444)
+    os.chmod(base, 0o555)
+    yield base
+    for root, dirs, _ in os.walk(base):
+        for n in dirs:
+            os.chmod(os.path.join(root, n), 0o755)
+    os.chmod(base, 0o755)
+    shutil.rmtree(base, ignore_errors=True)
+
+
+def _run(install: Path, tmpdir: Path, unprivileged):
+    env = {k: v for k, v in os.environ.items() if not k.startswith(("NUMBA_", "XDG_", "STEREO_"))}
+    env.update(PYTHONPATH=str(install), HOME=str(install), TMPDIR=str(tmpdir))  # a read-only home
+    return subprocess.run(unprivileged([sys.executable, "-c", CODE]), cwd=str(install), env=env,
+                          capture_output=True, text=True, timeout=300)
+
+
+@pytest.mark.skipif(not hasattr(os, "getuid"), reason="POSIX permissions")
+def test_readonly_install_caches_in_a_temporary_folder(readonly_install, unprivileged):
+    tmp = Path(tempfile.mkdtemp(prefix="stereo-tmp-"))
+    os.chmod(tmp, 0o777)
+    try:
+        r = _run(readonly_install, tmp, unprivileged)
+        assert r.returncode == 0, r.stderr[-2000:]
+        assert "ok (8, 12, 4)" in r.stdout
+        assert "Traceback" not in r.stderr
+        caches = list(tmp.glob("stereo-numba-cache-*"))
+        assert caches and any(p.suffix in (".nbi", ".nbc") for p in caches[0].rglob("*")), r.stderr
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+
+
+def test_nothing_writable_runs_uncached_with_one_warning(monkeypatch, capsys):
+    """No writable folder at all (the temporary folder included): no cache, one warning line."""
+    import stereo._config as cfg
+
+    monkeypatch.delenv("NUMBA_CACHE_DIR", raising=False)
+    monkeypatch.setattr(cfg, "_writable", lambda folder: False)
+    assert cfg._cache_setting() is False
+    err = capsys.readouterr().err
+    lines = [ln for ln in err.splitlines() if ln.strip()]
+    assert len(lines) == 1 and "warning" in lines[0] and "cache" in lines[0]
+    import numba as nb
+
+    @nb.njit(**dict(cfg.JIT, cache=False))
+    def add_one(x):
+        return x + 1
+
+    assert add_one(1) == 2
