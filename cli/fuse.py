@@ -6,7 +6,7 @@ from pathlib import Path
 
 import click
 
-from ._common import handle_errors, info, overwrite_option, progress, quiet_option
+from ._common import handle_errors, info, max_pixels_option, output_plan, overwrite_option, progress, quiet_option
 
 MESH_EXTS = (".ply",)
 DEPTH_EXTS = (".pfm", ".png", ".npy")
@@ -65,6 +65,7 @@ def _parse_bounds(value):
                    "-o DEPTH.pfm output.")
 @overwrite_option
 @quiet_option
+@max_pixels_option
 @handle_errors
 def fuse(depths, cameras, images, rgbd, outputs, voxel_size, trunc, bounds, weight_cap, weighting, max_depth,
          step, max_frames, points, render_pose, overwrite, quiet):
@@ -94,12 +95,25 @@ def fuse(depths, cameras, images, rgbd, outputs, voxel_size, trunc, bounds, weig
     if render_pose is not None and not depth_out:
         raise click.UsageError("--render needs a depth map output: -o DEPTH.pfm")
 
-    from stereo.io._atomic import check_output_path
+    from stereo.errors import InputError
+    from stereo.io import DISPARITY_FORMATS, PLY_FORMATS
     from stereo.pipelines.fuse import fuse as run, load_frames, read_render_camera
 
-    for o in list(mesh_out) + list(depth_out) + ([points] if points else []):
-        check_output_path(o, overwrite=overwrite, what="output")
-    n = len(load_frames(depths, cameras, rgbd=rgbd, step=step, max_frames=max_frames))
+    inputs = [cameras, render_pose]
+    for d in (depths, rgbd, images):
+        if d is not None:
+            inputs += [p for p in Path(d).iterdir() if p.is_file()]
+    plan = output_plan(overwrite, inputs=inputs)
+    for o in mesh_out:
+        plan.add(o, what="mesh output", formats=PLY_FORMATS)
+    for o in depth_out:
+        plan.add(o, what="rendered depth output", formats=DISPARITY_FORMATS)
+    if points:
+        plan.add(points, what="--points", formats=PLY_FORMATS)
+    plan.check()
+    frames = load_frames(depths, cameras, rgbd=rgbd, step=step, max_frames=max_frames)
+    cam = read_render_camera(render_pose, like=frames[0].camera) if render_pose is not None else None
+    n = len(frames)
     with progress(range(n), label="fusing frames", quiet=quiet, length=n) as bar:
         step_bar = getattr(bar, "update", None)  # the null bar (no terminal, --quiet) yields the bare range
         res = run(depths, cameras, rgbd=rgbd, images=images, voxel_size=voxel_size, trunc=trunc, bounds=bounds,
@@ -110,23 +124,23 @@ def fuse(depths, cameras, images, rgbd, outputs, voxel_size, trunc, bounds, weig
          f"{res.seconds_per_frame * 1000:.0f} ms per frame; {res.memory}", quiet)
     if res.mesh is not None:
         info(f"mesh: {res.mesh.n_vertices} vertices, {res.mesh.n_faces} faces ({res.mesh_seconds:.2f} s)", quiet)
-    if mesh_out:
-        res.mesh.write(mesh_out[0], overwrite=overwrite)
-    if points:
-        res.mesh.write_points(points, overwrite=overwrite)
-    if render_pose is not None:
-        from stereo.io.disparity import write_disparity
-        from stereo.pipelines.fuse import load_frames as _lf
-
-        like = _lf(depths, cameras, rgbd=rgbd, max_frames=1)[0].camera
-        cam = read_render_camera(render_pose, like=like)
-        depth = vol.raycast(cam)
-        ext = Path(depth_out[0]).suffix.lower()
-        if ext == ".png":
-            write_disparity(depth_out[0], depth, scale=256.0, overwrite=overwrite)
-        else:
-            write_disparity(depth_out[0], depth, overwrite=overwrite)
+        if res.mesh.n_vertices == 0:
+            raise InputError(f"the fused mesh is empty (nothing written): no surface at voxel size "
+                             f"{vol.voxel_size:g}; check --voxel-size, --trunc and --bounds against the scene")
+    depth = None
+    if cam is not None:
         import numpy as np
 
+        depth = vol.raycast(cam)
         info(f"rendered {cam.width}x{cam.height} depth for {cam.name or render_pose}: "
              f"{np.isfinite(depth).mean():.0%} of pixels hit the surface", quiet)
+    from stereo.io.disparity import write_disparity
+
+    with plan.commit() as tmp:
+        if mesh_out:
+            res.mesh.write(tmp[Path(mesh_out[0])])
+        if points:
+            res.mesh.write_points(tmp[Path(points)])
+        if depth is not None:
+            out = Path(depth_out[0])
+            write_disparity(tmp[out], depth, **({"scale": 256.0} if out.suffix.lower() == ".png" else {}))

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import click
 
-from ._common import handle_errors, info, overwrite_option, quiet_option
+from ._common import handle_errors, info, max_pixels_option, output_plan, overwrite_option, quiet_option
 
 IMAGE_EXTS = (".png", ".jpg", ".jpeg", ".ppm", ".pgm", ".bmp", ".tif", ".tiff")
 
@@ -37,6 +37,7 @@ IMAGE_EXTS = (".png", ".jpg", ".jpeg", ".ppm", ".pgm", ".bmp", ".tif", ".tiff")
               help="Largest colour standard deviation (grey levels) of a kept voxel across views.")
 @overwrite_option
 @quiet_option
+@max_pixels_option
 @handle_errors
 def hull(cameras, images, output, masks, threshold, channel, min_luma, resolution, bounds, carve, carve_threshold,
          overwrite, quiet):
@@ -50,31 +51,30 @@ def hull(cameras, images, output, masks, threshold, channel, min_luma, resolutio
     box = _parse_bounds(bounds)
 
     from stereo.errors import FormatError
-    from stereo.fusion.hull import silhouette_iou, silhouettes_from_threshold, visual_hull
-    from stereo.io._atomic import check_output_path
+    from stereo.fusion.hull import check_hull_memory, silhouette_iou, silhouettes_from_threshold, visual_hull
+    from stereo.io import PLY_FORMATS, resolve_in_folder
     from stereo.io.cameras import read_cameras
     from stereo.io.images import read_image
 
-    check_output_path(output, overwrite=overwrite, what="output")
-    cams = read_cameras(cameras)
+    cams = read_cameras(cameras, images_dir=images)
     names = list(cams)
-    img_dir = Path(images)
-    imgs = []
-    for n in names:
-        p = img_dir / n
-        if not p.is_file():
-            cands = [q for q in img_dir.glob(Path(n).stem + ".*") if q.suffix.lower() in IMAGE_EXTS]
-            if not cands:
-                raise FormatError(f"no image for camera {n!r} in {str(img_dir)!r}")
-            p = cands[0]
-        imgs.append(read_image(p))
+
+    def find(folder, n, what):
+        p = resolve_in_folder(folder, n, "image name", exts=IMAGE_EXTS)
+        if p is None:
+            raise FormatError(f"no {what} for camera {n!r} in {str(folder)!r}")
+        return p
+
+    img_files = [find(Path(images), n, "image") for n in names]
+    mask_files = [find(Path(masks), n, "mask") for n in names] if masks is not None else []
+    plan = output_plan(overwrite, inputs=[cameras, *img_files, *mask_files])
+    plan.add(output, what="output", formats=PLY_FORMATS)
+    plan.check()
+    if box is not None:  # else visual_hull checks its grid once the bounds are found, before allocating it
+        check_hull_memory([cams[n] for n in names], resolution=resolution, bounds=box)
+    imgs = [read_image(p) for p in img_files]
     if masks is not None:
-        sil = []
-        for n in names:
-            cands = [q for q in Path(masks).glob(Path(n).stem + ".*") if q.suffix.lower() in IMAGE_EXTS]
-            if not cands:
-                raise FormatError(f"no mask for camera {n!r} in {masks!r}")
-            sil.append(read_image(cands[0], gray=True) > 0)
+        sil = [read_image(p, gray=True) > 0 for p in mask_files]
     else:
         sil = silhouettes_from_threshold(imgs, threshold, channel=channel, min_luma=min_luma)
     cam_list = [cams[n] for n in names]
@@ -92,4 +92,5 @@ def hull(cameras, images, output, masks, threshold, channel, min_luma, resolutio
         info(f"space carving removed {cr.carved} voxels in {cr.passes} passes "
              f"({cr.volume() / max(res.volume(), 1e-30):.1%} of the hull's volume left)", quiet)
         mesh = cr.mesh
-    mesh.write(output, overwrite=overwrite)
+    with plan.commit() as tmp:
+        mesh.write(tmp[Path(output)])

@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import click
 
-from ._common import handle_errors, info, overwrite_option, quiet_option, stage_bar
+from ._common import handle_errors, info, max_pixels_option, output_plan, overwrite_option, quiet_option, stage_bar, warn
 
 PRESET_NAMES = ["fast", "default", "quality", "local"]
 COST_NAMES = ["ad", "sd", "bt", "census", "sad", "ssd", "ncc", "zncc", "ad-census", "asw"]
@@ -61,7 +63,13 @@ def match_options(f):
 
 def match_kwargs(preset, cost, window, optimizer, paths, p1, p2, lambda_ad, uniqueness, no_lr_check, no_subpixel,
                  fill):
-    """Keyword arguments of :func:`stereo.match` from the shared options."""
+    """Keyword arguments of :func:`stereo.match` from the shared options (checked before any work)."""
+    for name, v in (("--p1", p1), ("--p2", p2)):
+        if v is not None and not (v >= 0 and float(v).is_integer()):
+            raise click.BadParameter(f"SGM penalties are whole numbers >= 0 in 8-bit cost units, got {v:g}",
+                                     param_hint=name)
+    if p1 is not None and p2 is not None and p2 < p1:
+        raise click.BadParameter(f"--p2 ({p2:g}) must be at least --p1 ({p1:g})", param_hint="--p2")
     return dict(preset=preset.lower(), cost=cost, window=window, optimizer=optimizer,
                 paths=None if paths is None else int(paths), p1=p1, p2=p2, lambda_ad=lambda_ad, uniqueness=uniqueness,
                 lr_check=False if no_lr_check else None, subpixel=False if no_subpixel else None, fill=fill)
@@ -84,7 +92,7 @@ def match_kwargs(preset, cost, window, optimizer, paths, p1, p2, lambda_ad, uniq
               help="Baseline (for --depth/--ply without --calib); depth comes out in its units.")
 @match_options
 @click.option("--depth", type=click.Path(dir_okay=False), default=None,
-              help="Write the depth map (PFM; Z = baseline * f / (d + doffs), inf = invalid).")
+              help="Write the depth map (.pfm, inf = invalid, or .npy; Z = baseline * f / (d + doffs)).")
 @click.option("--ply", type=click.Path(dir_okay=False), default=None, help="Write a coloured point cloud (binary PLY).")
 @click.option("--preview", type=click.Path(dir_okay=False), default=None,
               help="Write a colourised disparity PNG (invalid in black); its range is printed.")
@@ -97,27 +105,33 @@ def match_kwargs(preset, cost, window, optimizer, paths, p1, p2, lambda_ad, uniq
                    "Teddy/Cones 4 for the 8-bit Middlebury files).")
 @overwrite_option
 @quiet_option
+@max_pixels_option
 @handle_errors
 def match(left, right, output, ndisp, min_disp, calib, focal, baseline, preset, cost, window, optimizer, paths, p1,
           p2, lambda_ad, uniqueness, no_lr_check, no_subpixel, fill, depth, ply, preview, scale, gt, gt_scale, overwrite,
           quiet):
     """Disparity map of the rectified pair LEFT, RIGHT (left pixel (r, c) matches right (r, c - d))."""
     from stereo.errors import InputError
-    from stereo.io._atomic import check_output_path
+    from stereo.io import DISPARITY_FORMATS, PLY_FORMATS, PREVIEW_FORMATS
 
-    outputs = [("output", output), ("--depth", depth), ("--ply", ply), ("--preview", preview)]
-    seen = {}
-    for what, path in outputs:
-        if path is None:
-            continue
-        check_output_path(path, overwrite=overwrite, what=what)
-        key = str(click.format_filename(path))
-        if key in seen:
-            raise InputError(f"{what} and {seen[key]} name the same file {path!r}")
-        seen[key] = what
-    _check_disparity_extension(output)
+    kw = match_kwargs(preset, cost, window, optimizer, paths, p1, p2, lambda_ad, uniqueness, no_lr_check, no_subpixel,
+                      fill)
+    for name, v in (("--focal", focal), ("--baseline", baseline)):
+        if v is not None and not v > 0:
+            raise click.BadParameter(f"must be a positive number, got {v:g}", param_hint=name)
+    if calib is not None and (focal is not None or baseline is not None):
+        raise click.UsageError("--calib gives the focal length and the baseline; do not also give --focal/--baseline")
     if (depth or ply) and calib is None and (focal is None or baseline is None):
         raise InputError("--depth and --ply need --calib FILE (or both --focal and --baseline)")
+    plan = output_plan(overwrite, inputs=[left, right, calib, gt])
+    plan.add(output, what="output", formats=DISPARITY_FORMATS)
+    if depth:
+        plan.add(depth, what="--depth", formats=(".pfm", ".npy"))
+    if ply:
+        plan.add(ply, what="--ply", formats=PLY_FORMATS)
+    if preview:
+        plan.add(preview, what="--preview", formats=PREVIEW_FORMATS)
+    plan.check()
 
     from stereo.io.images import read_image
 
@@ -128,6 +142,12 @@ def match(left, right, output, ndisp, min_disp, calib, focal, baseline, preset, 
         from stereo.io.calib import read_calib
 
         cal = read_calib(calib)
+    if str(output).lower().endswith(".png"):
+        top = (min_disp or 0) + (ndisp if ndisp is not None else (cal.ndisp if cal is not None and cal.ndisp else 0))
+        if top and top * scale > 65535:
+            raise click.BadParameter(f"disparities up to {top} do not fit a 16-bit PNG at scale {scale:g} (at most "
+                                     f"{65535 / scale:g}); use a smaller --scale or a .pfm output",
+                                     param_hint="--scale")
     gt_map = None
     if gt is not None:
         from stereo.io.disparity import read_disparity
@@ -137,53 +157,47 @@ def match(left, right, output, ndisp, min_disp, calib, focal, baseline, preset, 
             raise InputError(f"ground truth {gt!r} is {gt_map.shape[1]}x{gt_map.shape[0]}, "
                              f"the images are {left_img.shape[1]}x{left_img.shape[0]}")
 
+    import numpy as np
+
     import stereo
 
-    kw = match_kwargs(preset, cost, window, optimizer, paths, p1, p2, lambda_ad, uniqueness, no_lr_check, no_subpixel,
-                      fill)
     with stage_bar(quiet) as on_stage:
         res = stereo.match(left_img, right_img, ndisp=ndisp, min_disp=min_disp, calib=cal, progress=on_stage, **kw)
     info(f"disparity range [{res.min_disp}, {res.min_disp + res.ndisp}), {res.options['cost']} + "
          f"{res.options['optimizer']}, {res.timings['total']:.2f} s", quiet)
+    if not np.isfinite(res.disparity).any():
+        warn("every disparity is invalid (check the disparity range and the pair)")
+    cam = dict(focal=focal, baseline=baseline) if cal is None else {}
+    z = res.depth(**cam) if depth else None
+    if z is not None and not np.isfinite(z).any():
+        warn("every depth is invalid (no disparity d with d + doffs > 0: check doffs in the calib file)")
+    pts = cols = None
+    if ply:
+        pts, cols = res.points(**cam)
+        if len(pts) == 0:
+            warn("the point cloud is empty (no valid depth)")
 
     from stereo.io.disparity import write_disparity
 
-    write_disparity(output, res.disparity, scale=scale, overwrite=overwrite)
-    cam = dict(focal=focal, baseline=baseline) if cal is None else {}
-    if depth:
-        from stereo.io.disparity import write_pfm
+    with plan.commit() as tmp:
+        write_disparity(tmp[Path(output)], res.disparity, scale=scale)
+        if depth:
+            write_disparity(tmp[Path(depth)], z)
+        if ply:
+            from stereo.io.ply import write_ply
 
-        write_pfm(depth, _nan_to_inf(res.depth(**cam)), overwrite=overwrite)
+            write_ply(tmp[Path(ply)], pts, cols)
+        lo = hi = None
+        if preview:
+            from stereo.io.preview import write_preview
+
+            lo, hi = write_preview(tmp[Path(preview)], res.disparity)
     if ply:
-        from stereo.io.ply import write_ply
-
-        pts, cols = res.points(**cam)
-        write_ply(ply, pts, cols, overwrite=overwrite)
         info(f"point cloud: {len(pts)} points", quiet)
     if preview:
-        from stereo.io.preview import write_preview
-
-        lo, hi = write_preview(preview, res.disparity, overwrite=overwrite)
         info(f"preview colour range: {lo:.2f} .. {hi:.2f} px", quiet)
     if gt_map is not None:
         click.echo(format_metrics(res.disparity, gt_map))
-
-
-def _nan_to_inf(a):
-    import numpy as np
-
-    out = np.array(a, dtype=np.float32)
-    out[~np.isfinite(out)] = np.inf
-    return out
-
-
-def _check_disparity_extension(path):
-    from stereo.errors import InputError
-
-    ext = str(path).lower().rsplit(".", 1)[-1] if "." in str(path) else ""
-    if ext not in ("pfm", "png", "npy"):
-        raise InputError(f"output {path!r}: unknown disparity format {('.' + ext) if ext else '(no extension)'}; "
-                         f"valid extensions: .pfm, .png, .npy")
 
 
 def format_metrics(pred, gt) -> str:

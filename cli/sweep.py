@@ -7,7 +7,7 @@ from pathlib import Path
 
 import click
 
-from ._common import handle_errors, info, overwrite_option, progress, quiet_option
+from ._common import handle_errors, info, max_pixels_option, output_plan, overwrite_option, progress, quiet_option
 
 COSTS = ["zncc", "sad", "ad", "ssd", "census"]
 _IMAGE_EXT = (".png", ".jpg", ".jpeg", ".ppm", ".pgm", ".pnm", ".tif", ".tiff", ".bmp")
@@ -31,11 +31,11 @@ def _default_images(cameras_path: Path, first: str) -> Path:
     return base
 
 
-def _write_confidence(path, conf, overwrite):
+def _write_confidence(path, conf):
     from stereo.io.disparity import write_disparity
 
     p = Path(path)
-    write_disparity(p, conf, scale=65535.0 if p.suffix.lower() == ".png" else 1.0, overwrite=overwrite)
+    write_disparity(p, conf, scale=65535.0 if p.suffix.lower() == ".png" else 1.0)
 
 
 def _inverse(depth):
@@ -108,6 +108,7 @@ def _inverse(depth):
               help="Compute a depth map for every view (or every --ref) into the folder -o, plus cameras.json.")
 @overwrite_option
 @quiet_option
+@max_pixels_option
 @handle_errors
 def sweep(cameras, images, refs, sources, num_sources, output, depth_range, bbox, planes, spacing, cost, window,
           aggregate, kbest, min_views, normals, optimizer, min_confidence, min_texture, scale, ply, preview,
@@ -128,32 +129,33 @@ def sweep(cameras, images, refs, sources, num_sources, output, depth_range, bbox
               cost=cost.lower(), window=window, aggregate=aggregate.lower(), k=kbest, min_views=min_views,
               normals=[tuple(n) for n in normals] or None, optimizer=optimizer.lower(),
               min_confidence=min_confidence, min_texture=min_texture, scale=scale)
+    from stereo.io import DISPARITY_FORMATS, PLY_FORMATS, PREVIEW_FORMATS, resolve_in_folder
     from stereo.io.cameras import read_cameras
 
-    cams = read_cameras(cameras)
-    img_dir = Path(images) if images else _default_images(Path(cameras), next(iter(cams)))
-    if all_views:
-        if src_names:
-            raise click.UsageError("--sources cannot be used with --all (each view picks its own sources)")
-        _sweep_all(cams, img_dir, list(refs) or None, Path(output), kw, num_sources, ply, preview, confidence,
-                   overwrite, quiet)
-        return
-    if len(refs) != 1:
+    if all_views and src_names:
+        raise click.UsageError("--sources cannot be used with --all (each view picks its own sources)")
+    if not all_views and len(refs) != 1:
         raise click.UsageError("give exactly one --ref NAME (or --all)")
+    cams = read_cameras(cameras, **({"images_dir": images} if images else {}))
+    img_dir = Path(images) if images else _default_images(Path(cameras), next(iter(cams)))
+    plan = output_plan(overwrite, inputs=[cameras])
+    plan.add_input(*[p for p in (resolve_in_folder(img_dir, n, "image name") for n in cams) if p is not None])
+    if all_views:
+        _sweep_all(cams, img_dir, list(refs) or None, Path(output), kw, num_sources, ply, preview, confidence,
+                   plan, quiet)
+        return
     ref = refs[0]
-    from stereo.io._atomic import check_output_path
-
-    for p, what in ((output, "depth output"), (ply, "point cloud"), (preview, "preview"),
-                    (confidence, "confidence output")):
+    for p, what, formats in ((output, "depth output", DISPARITY_FORMATS), (ply, "--ply", PLY_FORMATS),
+                             (preview, "--preview", PREVIEW_FORMATS), (confidence, "--confidence", DISPARITY_FORMATS)):
         if p is not None:
-            check_output_path(p, overwrite=overwrite, what=what)
+            plan.add(p, what=what, formats=formats)
+    plan.check()
     from stereo.pipelines.sweep import sweep as run
 
     total = planes * (1 + len(normals))
     bar = progress(range(total), label=f"sweeping {ref}", quiet=quiet, length=total)
     with bar:
         res = run(img_dir, cams, ref, sources=src_names or None, num_sources=num_sources, progress=bar.update, **kw)
-    _write_one(res, output, ply, preview, confidence, overwrite)
     import numpy as np
 
     ok = np.isfinite(res.depth)
@@ -161,82 +163,75 @@ def sweep(cameras, images, refs, sources, num_sources, output, depth_range, bbox
          f"{res.depths[0]:.4g}..{res.depths[-1]:.4g}, sources {', '.join(res.sources)}; "
          f"{100 * ok.mean():.1f} % valid; {sum(res.timings.values()):.1f} s", quiet)
     if not ok.any():
-        raise InputError("no valid depth: check the depth range and the source views")
+        raise InputError("no valid depth (nothing written): check the depth range and the source views")
+    with plan.commit() as tmp:
+        _write_one(res, tmp[Path(output)], ply and tmp[Path(ply)], preview and tmp[Path(preview)],
+                   confidence and tmp[Path(confidence)])
 
 
-def _write_one(res, output, ply, preview, confidence, overwrite):
+def _write_one(res, output, ply, preview, confidence):
     from stereo.io.disparity import write_disparity
 
-    write_disparity(output, res.depth, overwrite=overwrite)
+    write_disparity(output, res.depth)
     if confidence:
-        _write_confidence(confidence, res.confidence, overwrite)
+        _write_confidence(confidence, res.confidence)
     if preview:
         from stereo.io.preview import write_preview
 
-        write_preview(preview, _inverse(res.depth), overwrite=overwrite)
+        write_preview(preview, _inverse(res.depth))
     if ply:
         from stereo.io.ply import write_ply
 
         pts, cols = res.points()
-        write_ply(ply, pts, cols, overwrite=overwrite)
+        write_ply(ply, pts, cols)
 
 
-def _sweep_all(cams, img_dir, refs, out_dir: Path, kw, num_sources, ply, preview, confidence, overwrite, quiet):
+def _sweep_all(cams, img_dir, refs, out_dir: Path, kw, num_sources, ply, preview, confidence, plan, quiet):
     import numpy as np
 
-    from stereo.errors import FormatError
+    from stereo.errors import InputError
     from stereo.geometry.camera import Camera
-    from stereo.io._atomic import check_output_path
-    from stereo.io.cameras import write_cameras_json
+    from stereo.io import PLY_FORMATS
+    from stereo.io.cameras import view_stems, write_cameras_json
     from stereo.io.disparity import write_disparity
     from stereo.pipelines.sweep import load_views, sweep as run
 
     names = refs or list(cams)
-    for d in (out_dir, Path(preview) if preview else None, Path(confidence) if confidence else None):
-        if d is None:
-            continue
-        if d.exists() and not d.is_dir():
-            raise FormatError(f"with --all, {str(d)!r} must be a folder, but it is a file")
-        if not d.parent.is_dir():
-            raise FormatError(f"folder {str(d.parent)!r} does not exist (for {str(d)!r})")
-    # refuse existing outputs before the long computation
-    stems = {n: Path(n).stem for n in names}
-    plan = [out_dir / "cameras.json"] + [out_dir / f"{s}.pfm" for s in stems.values()]
-    if preview:
-        plan += [Path(preview) / f"{s}.png" for s in stems.values()]
-    if confidence:
-        plan += [Path(confidence) / f"{s}.pfm" for s in stems.values()]
-    if ply:
-        plan.append(Path(ply))
-    for p in plan:
-        if p.exists() and not overwrite:
-            raise FormatError(f"output {str(p)!r} already exists; pass --overwrite to replace it")
-    for d in (out_dir, Path(preview) if preview else None, Path(confidence) if confidence else None):
+    for r in names:
+        if r not in cams:
+            raise InputError(f"reference view {r!r} is not in the camera set")
+    stems = view_stems(names)  # one naming rule, injective (refused up front if two views collide)
+    # every output is planned and checked before the long computation
+    folders = [(out_dir, "depth maps"), (preview, "--preview"), (confidence, "--confidence")]
+    for d, what in folders:
         if d is not None:
-            d.mkdir(exist_ok=True)
+            plan.add_folder(d, what=f"{what} folder")
+    plan.add(out_dir / "cameras.json", what="cameras file", formats=(".json",))
+    for s in stems.values():
+        plan.add(out_dir / f"{s}.pfm", what="depth map")
+        if preview:
+            plan.add(Path(preview) / f"{s}.png", what="preview")
+        if confidence:
+            plan.add(Path(confidence) / f"{s}.pfm", what="confidence map")
     if ply:
-        check_output_path(ply, overwrite=overwrite, what="point cloud")
+        plan.add(ply, what="--ply", formats=PLY_FORMATS)
+    plan.check()
     scale = kw.pop("scale")
     scams, views = load_views(img_dir, cams, scale=scale)
-    for r in names:
-        if r not in scams:
-            from stereo.errors import InputError
-
-            raise InputError(f"reference view {r!r} is not in the camera set")
     written = {}
     clouds, colours = [], []
-    with progress(names, label="sweeping views", quiet=quiet, length=len(names)) as bar:
+    with plan.commit() as tmp, progress(names, label="sweeping views", quiet=quiet, length=len(names)) as bar:
         for r in bar:
             res = run(None, None, r, _views=(scams, views), num_sources=num_sources, **kw)
             views.drop(set())
             s = stems[r]
-            write_disparity(out_dir / f"{s}.pfm", res.depth, overwrite=overwrite)
+            write_disparity(tmp[out_dir / f"{s}.pfm"], res.depth)
             if confidence:
-                write_disparity(Path(confidence) / f"{s}.pfm", res.confidence, overwrite=overwrite)
+                write_disparity(tmp[Path(confidence) / f"{s}.pfm"], res.confidence)
             if preview:
                 from stereo.io.preview import write_preview
 
-                write_preview(Path(preview) / f"{s}.png", _inverse(res.depth), overwrite=overwrite)
+                write_preview(tmp[Path(preview) / f"{s}.png"], _inverse(res.depth))
             if ply:
                 pts, cols = res.points()
                 clouds.append(pts.astype(np.float32))
@@ -247,10 +242,10 @@ def _sweep_all(cams, img_dir, refs, out_dir: Path, kw, num_sources, ply, preview
             # one line per view when there is no progress bar (stderr not a terminal)
             info(f"{r}: sources {', '.join(res.sources)}; {100 * np.isfinite(res.depth).mean():.1f} % valid",
                  quiet or sys.stderr.isatty())
-    write_cameras_json(out_dir / "cameras.json", written, overwrite=overwrite)
-    if ply:
-        from stereo.io.ply import write_ply
+        write_cameras_json(tmp[out_dir / "cameras.json"], written)
+        if ply:
+            from stereo.io.ply import write_ply
 
-        write_ply(ply, np.concatenate(clouds) if clouds else np.zeros((0, 3), np.float32),
-                  np.concatenate(colours) if colours and colours[0] is not None else None, overwrite=overwrite)
+            write_ply(tmp[Path(ply)], np.concatenate(clouds) if clouds else np.zeros((0, 3), np.float32),
+                      np.concatenate(colours) if colours and colours[0] is not None else None)
     info(f"{len(written)} depth maps and cameras.json written to {str(out_dir)!r}", quiet)

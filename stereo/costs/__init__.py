@@ -64,18 +64,26 @@ ASW_TRUNCATE = 40.0 / 3.0
 
 
 def _asw_volume(left, right, *, min_disp=0, ndisp, window=35, truncate=ASW_TRUNCATE, gamma_c=None,
-                gamma_p=17.5):
+                gamma_p=17.5, progress=None):
     """Truncated AD (``truncate``, channel mean) aggregated with adaptive support weights (Yoon & Kweon).
 
     ``gamma_c=None`` uses :data:`stereo.costs.asw.GAMMA_C` (20; the paper's 5 is too selective with
     standard CIELab distances, see :mod:`stereo.costs.asw`)."""
-    from .asw import GAMMA_C, asw_aggregate
+    from .._validate import check_memory
+    from .asw import GAMMA_C, asw_aggregate, estimate_asw_memory
     from .pixel import ad_volume
 
     if gamma_c is None:
         gamma_c = GAMMA_C
+    import numpy as np
+
+    h, w = np.shape(left)[:2]
+    check_memory(estimate_asw_memory(h, w, int(ndisp), window=int(window) if isinstance(window, int) else 35),
+                 f"the ASW cost volume of {w}x{h} pixels over {ndisp} disparities",
+                 hint="reduce the disparity range or the image size")  # before the input volume exists
     vol = ad_volume(left, right, min_disp=min_disp, ndisp=ndisp, truncate=truncate)
-    return asw_aggregate(vol, left, right, window=window, gamma_c=gamma_c, gamma_p=gamma_p, min_disp=min_disp)
+    return asw_aggregate(vol, left, right, window=window, gamma_c=gamma_c, gamma_p=gamma_p, min_disp=min_disp,
+                         progress=progress)
 
 
 def build_volume(left: Any, right: Any, *, cost: str = "census", min_disp: int = 0, ndisp: int,

@@ -125,13 +125,14 @@ def _aggregate_row(vol, r, wl, wr, md, h, maxc, num, den, out):
 
 
 @nb.njit(**PJIT)
-def _asw_kernel(vol, labL, labRrev, md, h, inv_gc, spatial2, maxc, nblk, out):
+def _asw_kernel(vol, labL, labRrev, md, h, inv_gc, spatial2, maxc, r0, r1, nblk, out):
     """out[r, c, k] = sum_q wL(p, q) wR(p_d, q_d) vol[q, k] / sum_q wL(p, q) wR(p_d, q_d), with p = (r, c),
     p_d = (r, c - md - k) in the right image and q, q_d the same window offset around each.
 
     vol: float32 (H, W, D); labL: planar Lab (3, H, W) of the left image; labRrev: the same of the right
-    image with its columns reversed; spatial2: float32 (win * win,) squared spatial weights; nblk: number
-    of row blocks (parallel units; each allocates its weight tables once). Out-of-image hypotheses: maxc.
+    image with its columns reversed; spatial2: float32 (win * win,) squared spatial weights; rows r0..r1-1
+    are computed, in nblk row blocks (parallel units; each allocates its weight tables once).
+    Out-of-image hypotheses: maxc.
     """
     H, W, D = vol.shape
     win = 2 * h + 1
@@ -142,7 +143,12 @@ def _asw_kernel(vol, labL, labRrev, md, h, inv_gc, spatial2, maxc, nblk, out):
         wr = np.empty((no, W), dtype=np.float32)
         num = np.empty((W, D), dtype=np.float32)
         den = np.empty((W, D), dtype=np.float32)
-        for r in range(b * H // nblk, (b + 1) * H // nblk):
+        for r in range(r0 + b * (r1 - r0) // nblk, r0 + (b + 1) * (r1 - r0) // nblk):
             _row_weights(labL, r, h, False, inv_gc, spatial2, wl)
             _row_weights(labRrev, r, h, True, inv_gc, empty, wr)
             _aggregate_row(vol, r, wl, wr, md, h, maxc, num, den, out)
+
+
+def num_threads() -> int:
+    """numba's current thread count (each runs one row block with its own weight tables)."""
+    return int(nb.get_num_threads())

@@ -31,11 +31,11 @@ from typing import Any
 
 import numpy as np
 
-from .._validate import check_disparity_range, check_float, check_pair, check_window
+from .._validate import check_disparity_range, check_float, check_memory, check_pair, check_window
 from ..errors import InputError
 from ._common import alloc_volume, check_float_volume
 
-__all__ = ["GAMMA_C", "asw_aggregate", "lab_image"]
+__all__ = ["GAMMA_C", "asw_aggregate", "estimate_asw_memory", "lab_image"]
 
 #: default colour bandwidth (see the module docstring; the paper uses 5)
 GAMMA_C = 20.0
@@ -50,16 +50,55 @@ def lab_image(img: np.ndarray) -> np.ndarray:
     return np.ascontiguousarray(lab, dtype=np.float32)
 
 
+def _threads() -> int:
+    from ._asw_nb import num_threads
+
+    return num_threads()
+
+
+def estimate_asw_memory(height: int, width: int, ndisp: int, *, window: int = 35, threads: int | None = None,
+                        input_volume: bool = True) -> float:
+    """Bytes :func:`asw_aggregate` needs at most (with the pixel-cost volume it aggregates).
+
+    Parameters
+    ----------
+    height, width, ndisp : int
+        The volume's shape ``(H, W, D)``.
+    window : int
+        Odd side of the support window.
+    threads : int or None
+        numba threads (default: the current setting); each holds two weight tables of ``window**2 x W``
+        and two ``W x D`` sums.
+    input_volume : bool
+        Count the float32 input volume too (it is alive while the output is filled).
+
+    Returns
+    -------
+    float
+        float32 output (+ input) volume, the Lab images with scikit-image's float64 temporaries, and the
+        per-thread tables; ``bench/bench_memory.py asw`` prints measured peaks against it.
+    """
+    n = float(height) * width
+    t = _threads() if threads is None else int(threads)
+    vols = n * ndisp * 4 * (2 if input_volume else 1)
+    lab = n * 3 * 4 * 2 + n * 3 * 8 * 4  # two planar Lab images; rgb2lab's float64 work arrays
+    scratch = t * (2 * float(window) ** 2 * width * 4 + 2 * float(width) * ndisp * 4)
+    return vols + lab + scratch + 64 * 2**20
+
+
 def asw_aggregate(volume: Any, left: Any, right: Any, *, window: int = 35, gamma_c: float = GAMMA_C,
-                  gamma_p: float = 17.5, min_disp: int = 0) -> np.ndarray:
+                  gamma_p: float = 17.5, min_disp: int = 0, progress=None) -> np.ndarray:
     """Aggregate a pixel-cost volume with Yoon & Kweon's adaptive support weights (both images' weights).
 
     ``volume``: ``(H, W, D)`` pixel costs of the pair (any builder of :mod:`stereo.costs`, hypothesis ``k`` =
     disparity ``min_disp + k``); ``left``/``right``: the pair the volume was built from (colour gives
     colour weights; gray uses lightness only); ``window``: odd side of the square support window (at most
     101); ``gamma_c``: colour bandwidth in CIELab units (:data:`GAMMA_C`; the paper's value is 5);
-    ``gamma_p``: spatial bandwidth in pixels. Returns float32 ``(H, W, D)``: weighted means of the input costs, so within the input's range;
-    out-of-image hypotheses (``c - d < 0``) get the input volume's maximum cost.
+    ``gamma_p``: spatial bandwidth in pixels; ``progress``: ``progress(done_rows, total_rows, label)``
+    called as bands of rows finish (the aggregation takes minutes on large images). Returns float32
+    ``(H, W, D)``: weighted means of the input costs, so within the input's range; out-of-image hypotheses
+    (``c - d < 0``) get the input volume's maximum cost. Refuses (ResourceError) before allocating when
+    :func:`estimate_asw_memory` exceeds the available memory.
     """
     from ._asw_nb import _asw_kernel
 
@@ -73,6 +112,8 @@ def asw_aggregate(volume: Any, left: Any, right: Any, *, window: int = 35, gamma
     win = check_window(window, "window", maximum=101)
     gc = check_float(gamma_c, "gamma_c", minimum=0.0, strict_min=True)
     gp = check_float(gamma_p, "gamma_p", minimum=0.0, strict_min=True)
+    check_memory(estimate_asw_memory(H, W, D, window=win, input_volume=False),
+                 f"ASW aggregation of a {W}x{H}x{D} cost volume", hint="reduce the disparity range or the image size")
     h = win // 2
     dy, dx = np.mgrid[-h:h + 1, -h:h + 1]
     spatial2 = np.exp(-2.0 * np.hypot(dy, dx) / gp).astype(np.float32).ravel()  # both windows' term
@@ -80,6 +121,14 @@ def asw_aggregate(volume: Any, left: Any, right: Any, *, window: int = 35, gamma
     labRrev = np.ascontiguousarray(lab_image(rt).transpose(2, 0, 1)[:, :, ::-1])
     out = alloc_volume(H, W, D, np.float32, "the ASW-aggregated cost volume")
     maxc = np.float32(v.max())
-    nblk = min(H, 64)
-    _asw_kernel(v, labL, labRrev, md, h, np.float32(1.0 / gc), spatial2, maxc, nblk, out)
+    nbands = max(1, min(H, 32))  # progress after each band of rows
+    for i in range(nbands):
+        r0, r1 = i * H // nbands, (i + 1) * H // nbands
+        if progress is not None:
+            progress(r0, H, "adaptive support weights")
+        if r1 > r0:
+            _asw_kernel(v, labL, labRrev, md, h, np.float32(1.0 / gc), spatial2, maxc, r0, r1,
+                        min(r1 - r0, 2 * _threads()), out)
+    if progress is not None:
+        progress(H, H, "adaptive support weights")
     return out

@@ -181,15 +181,80 @@ def _initial_bounds(cams: list[Camera]) -> tuple[np.ndarray, np.ndarray]:
     return x - rad, x + rad
 
 
+#: bytes per cell on the finest level's boundary: the cell lists of the refinement (~60), the mesh of its
+#: ~2 triangles (marching cubes output, compaction and normals, ~300); the corner evaluation works in chunks
+_BOUNDARY_BYTES = 400
+#: cells whose corners are evaluated together (bounds that stage to about 100 MB)
+_CORNER_CHUNK = 1 << 18
+#: bytes per grid point: the grid (float32), its padded copy for marching cubes and skimage's work arrays
+_GRID_BYTES = 4 * 3
+#: the surface assumed up front: twice the area of the box's faces, in cells (a convex hull has at most
+#: that area once; the exact boundary is checked again before each allocation)
+_SURFACE_FACTOR = 2.0
+
+
+def _grid_dims(lo, hi, resolution: int) -> tuple[np.ndarray, float]:
+    ext = np.asarray(hi, np.float64) - np.asarray(lo, np.float64)
+    h = float(ext.max()) / resolution
+    return np.maximum(1, np.ceil(ext / h - 1e-9).astype(np.int64)), h
+
+
+def _hull_bytes(dims, n_cameras: int, image_pixels: int, boundary_cells: float | None = None) -> float:
+    d = np.asarray(dims, np.float64) + 1
+    if boundary_cells is None:
+        boundary_cells = _SURFACE_FACTOR * 2 * (d[0] * d[1] + d[1] * d[2] + d[0] * d[2])
+    return float(np.prod(d)) * _GRID_BYTES + boundary_cells * _BOUNDARY_BYTES + n_cameras * image_pixels * 12 \
+        + _CORNER_CHUNK * 8 * 60
+
+
+def estimate_hull_memory(cameras, *, resolution: int = 128, bounds=None) -> float:
+    """Bytes of memory :func:`visual_hull` needs at most for these cameras (before any image is read).
+
+    Parameters
+    ----------
+    cameras : sequence of Camera
+        The views (their image sizes give the distance maps' memory).
+    resolution : int
+        Cells along the longest side of the bounds.
+    bounds : ((xmin, ymin, zmin), (xmax, ymax, zmax)) or None
+        The box carved; None = a cube of ``resolution`` cells (the largest grid default bounds can give;
+        :func:`visual_hull` checks its real grid again once the bounds are found, before allocating it).
+
+    Returns
+    -------
+    float
+        The estimate: grid points x 12 bytes (the grid, its padded copy, marching cubes' work) plus a surface
+        of twice the box's face area in cells x 400 bytes (cell lists, mesh) plus the distance maps; the
+        boundary found while carving is checked again before each allocation. ``bench/bench_memory.py hull``
+        prints measured peaks against it.
+    """
+    res = check_int(resolution, "resolution", minimum=4, maximum=2048)
+    cams = list(cameras.values()) if isinstance(cameras, Mapping) else list(cameras)
+    if bounds is None:
+        dims = np.array([res, res, res], np.int64)
+    else:
+        b = np.asarray(bounds, np.float64)
+        dims, _ = _grid_dims(b[0], b[1], res)
+    pix = max((int(c.width) * int(c.height) for c in cams), default=0)
+    return _hull_bytes(dims, len(cams), pix)
+
+
+def check_hull_memory(cameras, *, resolution: int = 128, bounds=None) -> None:
+    """Refuse (:class:`~stereo.errors.ResourceError`) before any work a visual hull that
+    :func:`estimate_hull_memory` says does not fit in the available memory."""
+    res = check_int(resolution, "resolution", minimum=4, maximum=2048)
+    check_memory(estimate_hull_memory(cameras, resolution=res, bounds=bounds),
+                 f"the visual hull at resolution {res}", hint="use a smaller --resolution (resolution=)")
+
+
 def _carve(cams, sd, sizes, lo, hi, resolution):
     """Coarse-to-fine classification on a grid of ``resolution`` cells along the longest side."""
     from . import _hull_nb as K
 
-    ext = hi - lo
-    h = float(ext.max()) / resolution
-    dims = np.maximum(1, np.ceil(ext / h - 1e-9).astype(np.int64))
-    check_memory(float(np.prod(dims + 1)) * 4 * 2, f"visual hull grid {dims[0]}x{dims[1]}x{dims[2]}",
-                 hint="use a smaller resolution")
+    dims, h = _grid_dims(lo, hi, resolution)
+    what = f"visual hull grid {dims[0]}x{dims[1]}x{dims[2]}"
+    hint = "use a smaller resolution"
+    check_memory(_hull_bytes(dims, len(cams), int(sizes.prod(axis=1).max()) if len(sizes) else 0), what, hint=hint)
     grid = np.full(tuple(dims + 1), -_BIG, np.float32)
     camr = _cam_rows(cams)
     L = max(0, int(math.floor(math.log2(max(1, resolution / 8)))))
@@ -211,21 +276,25 @@ def _carve(cams, sd, sizes, lo, hi, resolution):
             boundary = undecided
             break
         scale //= 2
+        # the finest boundary and its mesh are known to be at most 8x the cells left undecided here
+        check_memory(float(len(undecided)) * 8 * _BOUNDARY_BYTES, what, hint=hint)
         kids = (undecided[:, None, :] * 2 + np.array([[a, b, c] for a in (0, 1) for b in (0, 1) for c in (0, 1)])[None])
         kids = kids.reshape(-1, 3)
         kids = kids[(kids * scale < dims).all(axis=1)]
         boundary = kids
     # exact f at the corners of the finest undecided cells
     n_eval = 0
-    if len(boundary):
-        corners = (boundary[:, None, :] + np.array([[a, b, c] for a in (0, 1) for b in (0, 1)
-                                                     for c in (0, 1)])[None]).reshape(-1, 3)
+    offsets = np.array([[a, b, c] for a in (0, 1) for b in (0, 1) for c in (0, 1)])[None]
+    flat = grid.reshape(-1)
+    for s in range(0, len(boundary), _CORNER_CHUNK):  # in chunks: the corner lists stay ~100 MB
+        corners = (boundary[s:s + _CORNER_CHUNK, None, :] + offsets).reshape(-1, 3)
         lin = np.unique(np.ravel_multi_index(corners.T, grid.shape))
+        del corners
         pts = np.stack(np.unravel_index(lin, grid.shape), -1)
         vals = np.empty(len(pts), np.float64)
         K.evaluate_points(np.ascontiguousarray(lo + pts * h), camr, sd, sizes, vals)
-        grid.reshape(-1)[lin] = np.clip(vals, -_BIG, _BIG).astype(np.float32)
-        n_eval = len(pts)
+        flat[lin] = np.clip(vals, -_BIG, _BIG).astype(np.float32)
+        n_eval += len(pts)
     return grid, h, n_eval
 
 
@@ -263,6 +332,9 @@ def visual_hull(cameras, silhouettes, *, resolution: int = 128, bounds=None, mar
     grid, h, n_eval = _carve(cams, sd, sizes, lo, hi, res)
     if not (grid >= 0).any():
         raise InputError("the visual hull is empty: the silhouettes have no common 3D region inside the bounds")
+    # marching cubes: a padded copy of the grid and its work arrays, a mesh of about 2 triangles per cell
+    check_memory(grid.size * (_GRID_BYTES - 4) + n_eval * _BOUNDARY_BYTES, "meshing the visual hull",
+                 hint="use a smaller resolution")
     mesh = hull_mesh(grid, lo, h)
     return HullResult(mesh, grid, lo.copy(), h, (lo.copy(), lo + (np.array(grid.shape) - 1) * h), n_eval)
 
@@ -300,5 +372,5 @@ def silhouette_iou(mesh: Mesh, cameras: Sequence[Camera], silhouettes: Sequence[
     return np.array(out)
 
 
-__all__ = ["visual_hull", "HullResult", "silhouettes_from_threshold", "project_mesh_mask", "silhouette_iou",
+__all__ = ["visual_hull", "HullResult", "estimate_hull_memory", "check_hull_memory", "silhouettes_from_threshold", "project_mesh_mask", "silhouette_iou",
            "hull_mesh"]

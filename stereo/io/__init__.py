@@ -8,7 +8,7 @@ Light to import (NumPy only; OpenCV is imported inside the functions that need i
 """
 
 from ._atomic import atomic_path, check_output_path
-from ._files import DEFAULT_MAX_PIXELS, max_pixels, set_max_pixels
+from ._files import DEFAULT_MAX_PIXELS, max_pixels, resolve_in_folder, set_max_pixels
 from .calib import Calib, read_calib
 from .disparity import WRITE_FORMATS as DISPARITY_FORMATS
 from .disparity import read_disparity, read_pfm, write_disparity, write_pfm
@@ -23,6 +23,6 @@ from .preview import colorize, write_preview
 __all__ = [
     "Calib", "DEFAULT_MAX_PIXELS", "DISPARITY_FORMATS", "IMAGE_FORMATS", "OutputPlan", "PLY_FORMATS",
     "PREVIEW_FORMATS", "PlyData", "atomic_path", "check_output_path", "colorize", "max_pixels", "read_calib",
-    "read_disparity", "read_image", "read_pfm", "read_ply", "set_max_pixels", "write_disparity", "write_image",
+    "read_disparity", "read_image", "read_pfm", "read_ply", "resolve_in_folder", "set_max_pixels", "write_disparity", "write_image",
     "write_pfm", "write_ply", "write_preview",
 ]

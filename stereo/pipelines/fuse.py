@@ -53,11 +53,6 @@ class FuseResult:
         return float(np.mean(self.integrate_seconds)) if self.integrate_seconds else 0.0
 
 
-def _stem(name: str) -> str:
-    return Path(name).stem if Path(name).suffix.lower() in (".png", ".jpg", ".jpeg", ".ppm", ".tif", ".tiff",
-                                                            ".bmp", ".pgm", ".pfm", ".npy") else name
-
-
 def _fit_camera(cam: Camera, shape: tuple[int, int], name: str) -> Camera:
     h, w = shape
     if (cam.height, cam.width) == (h, w):
@@ -86,8 +81,15 @@ def _folder_frames(depths, cameras, images, depth_scale) -> list[Frame]:
         cams = read_cameras(cameras)
     else:
         raise InputError("cameras must be a camera file path or a mapping name -> Camera for a depth folder")
-    by_stem = {_stem(n): c for n, c in cams.items()}
+    from ..io.cameras import view_stems
+
+    # the naming rule of `stereo sweep --all` (view_stem), refused if two cameras would share a depth file
+    by_stem = {s: n for n, s in view_stems(cams).items()}
     names = [p.stem for p in files]
+    twice = sorted({n for n in names if names.count(n) > 1})
+    if twice:
+        raise InputError(f"depth folder {str(root)!r} holds several depth maps of view {twice[0]!r} "
+                         f"({', '.join(p.name for p in files if p.stem == twice[0])}); keep one")
     missing = [n for n in names if n not in by_stem]
     if missing:
         raise InputError(f"depths and cameras do not match: {len(files)} depth maps, {len(cams)} cameras; "
@@ -97,19 +99,20 @@ def _folder_frames(depths, cameras, images, depth_scale) -> list[Frame]:
         raise FormatError(f"image folder {str(img_dir)!r} does not exist")
     out = []
     for p in files:
-        cam = by_stem[p.stem]
+        view = by_stem[p.stem]
+        cam = cams[view]
 
         def load(p=p):
             return read_disparity(p, scale=depth_scale) if p.suffix.lower() == ".png" else read_disparity(p)
 
-        def load_color(stem=p.stem):
+        def load_color(view=view):
             if img_dir is None:
                 return None
+            from ..io import resolve_in_folder
             from ..io.images import read_image
 
-            for q in sorted(img_dir.glob(stem + ".*")):
-                return read_image(q)
-            return None
+            q = resolve_in_folder(img_dir, view, "image name")
+            return None if q is None else read_image(q)
 
         out.append(Frame(p.stem, cam, load, load_color))
     return out

@@ -92,15 +92,9 @@ def _as_cameras(cameras) -> dict[str, Camera]:
 
 
 def _find_image(folder: Path, name: str) -> Path | None:
-    p = folder / name
-    if p.is_file():
-        return p
-    stem = Path(name).stem if Path(name).suffix.lower() in _IMAGE_EXT else name
-    for ext in _IMAGE_EXT:
-        q = folder / (stem + ext)
-        if q.is_file():
-            return q
-    return None
+    from ..io import resolve_in_folder
+
+    return resolve_in_folder(folder, name, "image name", exts=_IMAGE_EXT)
 
 
 class _Views:
@@ -148,7 +142,8 @@ class _Views:
         if img.shape[:2] != (cam.height, cam.width):
             if cam.extra.get("size_estimated"):
                 raise InputError(f"image {name!r} is {img.shape[1]}x{img.shape[0]} but its camera's size was "
-                                 f"estimated as {cam.width}x{cam.height}; give the image size")
+                                 f"estimated as {cam.width}x{cam.height} from the principal point (the camera file has no "
+                                 f"image size: keep the images next to it or name their folder)")
             raise InputError(f"image {name!r} is {img.shape[1]}x{img.shape[0]}, its camera says "
                              f"{cam.width}x{cam.height}")
         from ..io.cameras import undistort_image

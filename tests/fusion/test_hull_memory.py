@@ -1,0 +1,61 @@
+"""The visual hull's memory estimate bounds the measured peak, and the limit refuses before allocating."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from stereo.errors import ResourceError
+from stereo.fusion.hull import estimate_hull_memory, visual_hull
+from stereo.fusion.synthetic import orbit_cameras, scene_depth
+
+REPO = Path(__file__).resolve().parents[2]
+BOX = ((-0.6, -0.5, -0.7), (0.6, 0.55, 0.55))
+
+MEASURE = r"""
+import json, resource, sys
+import numpy as np
+from stereo.fusion.hull import estimate_hull_memory, visual_hull
+from stereo.fusion.synthetic import orbit_cameras, scene_depth
+res = int(sys.argv[1]); box = ((-0.6, -0.5, -0.7), (0.6, 0.55, 0.55))
+cams = orbit_cameras(12, radius=2.5, width=320, height=240, elevation=0.4)
+sil = [np.isfinite(scene_depth(c, spheres=[((0.05, -0.03, 0.02), 0.45)], boxes=[((-0.5, -0.2, -0.6), (0.3, 0.4, -0.1))]))
+       for c in cams]
+rss0 = int(open('/proc/self/statm').read().split()[1]) * resource.getpagesize()
+est = estimate_hull_memory(cams, resolution=res, bounds=box)
+visual_hull(cams, sil, resolution=res, bounds=box)
+peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
+print(json.dumps({"peak": peak - rss0, "estimate": est}))
+"""
+
+
+@pytest.mark.parametrize("resolution", [160, 320])
+def test_estimate_bounds_the_measured_peak(resolution):
+    r = subprocess.run([sys.executable, "-c", MEASURE, str(resolution)], capture_output=True, text=True,
+                       cwd=str(REPO), timeout=600)
+    assert r.returncode == 0, r.stderr[-2000:]
+    m = json.loads(r.stdout.strip().splitlines()[-1])
+    assert 0 < m["peak"] <= m["estimate"], m
+    assert m["estimate"] < 4 * m["peak"] + 200 * 2**20, m  # and not absurdly loose
+
+
+def test_limit_refuses_before_allocating(monkeypatch):
+    import tracemalloc
+
+    import stereo._validate as v
+
+    cams = orbit_cameras(6, radius=2.5, width=96, height=72, elevation=0.4)
+    sil = [np.isfinite(scene_depth(c, spheres=[((0.0, 0.0, 0.0), 0.5)])) for c in cams]
+    need = estimate_hull_memory(cams, resolution=2048, bounds=BOX)
+    monkeypatch.setattr(v, "available_memory", lambda: int(need / 2))
+    tracemalloc.start()
+    with pytest.raises(ResourceError, match="GiB"):
+        visual_hull(cams, sil, resolution=2048, bounds=BOX)
+    _, peak = tracemalloc.get_traced_memory()
+    tracemalloc.stop()
+    assert peak < 100 * 2**20  # the 2049^3 grid was never allocated
