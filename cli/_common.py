@@ -23,10 +23,9 @@ def max_pixels_option(f):
     header before decoding); sets :func:`stereo.io.set_max_pixels` for the run."""
 
     def set_limit(ctx, param, value):
-        if value is not None:
-            from stereo.io import set_max_pixels
+        from stereo.io import set_max_pixels
 
-            set_max_pixels(value)
+        set_max_pixels(value)  # None: the default (every run starts from it)
         return value
 
     from stereo._config import DEFAULT_MAX_PIXELS

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import click
 
-from ._common import handle_errors, info, overwrite_option, quiet_option, stage_bar
+from ._common import handle_errors, info, output_plan, overwrite_option, quiet_option, stage_bar
 
 # Calibration of scikit-image's quarter-size Motorcycle pair, as given in skimage.data.stereo_motorcycle's
 # documentation (Middlebury 2014, Scharstein et al., GCPR 2014).
@@ -32,17 +32,15 @@ def demo(out, preset, overwrite, quiet):
     from skimage import data
 
     import stereo
-    from stereo.errors import FormatError
-    from stereo.io._atomic import check_output_path
 
     folder = Path(out)
-    if folder.exists() and not folder.is_dir():
-        raise FormatError(f"--out {out!r} exists and is not a folder")
     names = {k: folder / v for k, v in dict(disparity="disparity.pfm", depth="depth.pfm", ply="points.ply",
                                             preview="preview.png").items()}
-    if folder.is_dir():
-        for p in names.values():
-            check_output_path(p, overwrite=overwrite)
+    plan = output_plan(overwrite)
+    plan.add_folder(folder, what="--out")
+    for k, p in names.items():
+        plan.add(p, what=k)
+    plan.check()
     left, right, gt = data.stereo_motorcycle()
     gt = np.where(np.isfinite(gt), gt, np.nan).astype(np.float32)
     finite = gt[np.isfinite(gt)]
@@ -50,19 +48,19 @@ def demo(out, preset, overwrite, quiet):
     info(f"Motorcycle {left.shape[1]}x{left.shape[0]}, {ndisp} disparities, preset {preset}", quiet)
     with stage_bar(quiet) as on_stage:
         res = stereo.match(left, right, ndisp=ndisp, preset=preset, fill=True, progress=on_stage)
-    folder.mkdir(parents=True, exist_ok=True)
 
     from stereo.io.disparity import write_disparity, write_pfm
     from stereo.io.ply import write_ply
     from stereo.io.preview import write_preview
 
     cam = dict(focal=MOTORCYCLE_FOCAL, baseline=MOTORCYCLE_BASELINE, doffs=MOTORCYCLE_DOFFS)
-    write_disparity(names["disparity"], res.disparity, overwrite=overwrite)
     depth = res.depth(**cam)
-    write_pfm(names["depth"], np.where(np.isfinite(depth), depth, np.inf).astype(np.float32), overwrite=overwrite)
     pts, cols = res.points(cx=MOTORCYCLE_CX, cy=MOTORCYCLE_CY, **cam)
-    write_ply(names["ply"], pts, cols, overwrite=overwrite)
-    write_preview(names["preview"], res.disparity, overwrite=overwrite)
+    with plan.commit() as tmp:
+        write_disparity(tmp[names["disparity"]], res.disparity)
+        write_pfm(tmp[names["depth"]], np.where(np.isfinite(depth), depth, np.inf).astype(np.float32))
+        write_ply(tmp[names["ply"]], pts, cols)
+        write_preview(tmp[names["preview"]], res.disparity)
 
     from .match import format_metrics
 

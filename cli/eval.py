@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import click
 
-from ._common import handle_errors, info, overwrite_option, progress, quiet_option
+from ._common import handle_errors, info, max_pixels_option, output_plan, overwrite_option, progress, quiet_option
 from .match import match_kwargs, match_options
 
 BASELINE_NAMES = ("opencv-sgbm", "opencv-bm")
@@ -64,6 +64,7 @@ def _parse_mask(value: str):
               help="What is printed on stdout: an aligned table, CSV or JSON.")
 @overwrite_option
 @quiet_option
+@max_pixels_option
 @handle_errors
 def eval_cmd(pred, gt, gt_scale, pred_scale, masks, thresholds, dataset, preset, cost, window, optimizer, paths,
              p1, p2, lambda_ad, uniqueness, no_lr_check, no_subpixel, fill, compare, only_compare, scene_patterns, out, fmt,
@@ -115,6 +116,14 @@ def _single(pred, gt, gt_scale, pred_scale, masks, thresholds, fmt):
             raise InputError(f"--mask: two masks are named {name!r}; name them with NAME=FILE")
         regions[name] = read_mask(path, shape=g.shape)
     res = evaluate_regions(p, g, regions, thresholds=tuple(thresholds) or DEFAULT_THRESHOLDS)
+    empty = [name for name, m in res.items() if not m.get("n")]
+    if len(empty) == len(res):
+        raise InputError(f"no pixel to evaluate: GT {gt!r} has no known disparity"
+                         f"{' inside the masks' if regions else ''}")
+    from ._common import warn
+
+    for name in empty:
+        warn(f"region {name!r} holds no pixel with known ground truth; its metrics are undefined")
     click.echo(metrics_table(res, fmt=fmt), nl=False)
 
 
@@ -128,7 +137,8 @@ def _dataset(root, kw, compare, only_compare, patterns, thresholds, out, fmt, ov
 
     from stereo.evaluate.datasets import find_scenes
     from stereo.evaluate.metrics import DEFAULT_THRESHOLDS
-    from stereo.evaluate.run import check_outputs, evaluate_scene, method_table, select_scenes
+    from stereo.errors import FormatError
+    from stereo.evaluate.run import TABLE_FILES, evaluate_scene, method_table, output_paths, select_scenes
     from stereo.evaluate.tables import errors_of, format_table, to_csv, to_json, write_tables
     from stereo.pipelines.baselines import get_method
 
@@ -142,8 +152,18 @@ def _dataset(root, kw, compare, only_compare, patterns, thresholds, out, fmt, ov
     methods = method_table(methods)
     scenes = select_scenes(find_scenes(root), patterns)
     if out is not None:
-        check_outputs(scenes, methods, out, overwrite=overwrite)
-        Path(out).mkdir(exist_ok=True)
+        o = Path(out)
+        planned = [o / f for f in TABLE_FILES] + [p for s in scenes for m in methods
+                                                  for p in output_paths(s, m, o).values()]
+        existing = [p for p in planned if p.exists()]
+        if existing and not overwrite:
+            raise FormatError(f"{len(existing)} of the {len(planned)} outputs planned in {out!r} exist already (from "
+                              f"an earlier or interrupted run, e.g. {str(existing[0])!r}); pass --overwrite to compute "
+                              f"them again, or choose another --out")
+        plan = output_plan(overwrite, inputs=[])
+        plan.add_folder(o, what="--out")
+        plan.check()
+        o.mkdir(exist_ok=True)
     ts = tuple(thresholds) or DEFAULT_THRESHOLDS
     info(f"{len(scenes)} scene(s), method(s): {', '.join(methods)}", quiet)
     rows = []

@@ -188,8 +188,9 @@ class OutputPlan:
 
     def _check_folder(self, folder: Path, what: str, target: Path, pending: set[Path], probed: dict) -> None:
         real = _identity(folder)[0]
-        if real in pending:
+        if real in pending and not folder.exists():
             return  # created by commit(); its own parent is checked below
+        real = str(folder)  # probe each spelling: realpath hides a missing folder in "missing/.."
         if real in probed:
             if probed[real]:
                 raise FormatError(probed[real].replace("{what}", what).replace("{target}", repr(str(target))))

@@ -166,6 +166,10 @@ def match(left, right, *, ndisp: int | None = None, min_disp: int | None = None,
         from ..io.calib import read_calib
 
         calib = read_calib(calib)
+    from ..io.calib import Calib
+
+    if calib is not None and not isinstance(calib, Calib):
+        raise InputError(f"calib must be a calib.txt path or a stereo.io.Calib, got {type(calib).__name__}")
     lf, rt = check_pair(_load(left, "left image"), _load(right, "right image"))
     h, w = lf.shape[:2]
     if calib is not None:

@@ -153,7 +153,7 @@ def test_dataset_with_baselines(tmp_path):
     assert {r["method"] for r in rows} == {"opencv-sgbm", "opencv-bm"} and len(rows) == 2 * 2 * 3
     # a second run refuses to overwrite, before matching anything
     r = _run("--dataset", root, "--compare", "opencv-bm", "--only-compare", "--out", out)
-    assert r.exit_code == 1 and "already exists" in r.output
+    assert r.exit_code == 1 and "exist already" in r.output and "--overwrite" in r.output
     r = _run("--dataset", root, "--compare", "opencv-bm", "--only-compare", "--out", out, "--overwrite",
              "--format", "csv", "--scene", "v2/two")
     assert r.exit_code == 0 and r.stdout.splitlines()[0].startswith("dataset,scene,method,region")

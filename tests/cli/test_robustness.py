@@ -1,0 +1,302 @@
+"""Hostile and careless inputs across the commands: one-line errors before any work, no lost file, no
+silent wrong output (issue: hardening)."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from click.testing import CliRunner
+
+from cli.main import main
+from stereo.io.disparity import write_pfm
+
+REPO = Path(__file__).resolve().parents[2]
+
+
+def run(*args):
+    return CliRunner().invoke(main, [str(a) for a in args])
+
+
+def one_line_error(r, *words):
+    assert r.exit_code == 1, (r.exit_code, r.output, r.exception)
+    assert isinstance(r.exception, SystemExit), repr(r.exception)
+    lines = [ln for ln in r.output.splitlines() if ln.strip()]
+    assert len(lines) == 1 and lines[0].startswith("Error:"), r.output
+    for w in words:
+        assert w in lines[0], (w, lines[0])
+    assert "overwrite=True" not in lines[0]
+    return lines[0]
+
+
+@pytest.fixture
+def pair(tmp_path):
+    import imageio.v3 as iio
+
+    g = np.random.default_rng(0)
+    a = (g.random((40, 64)) * 255).astype(np.uint8)
+    iio.imwrite(tmp_path / "left.png", a)
+    iio.imwrite(tmp_path / "right.png", np.roll(a, -3, axis=1))
+    return tmp_path / "left.png", tmp_path / "right.png"
+
+
+@pytest.fixture
+def no_compute(monkeypatch):
+    """Fail the test if a command starts computing (every refusal must come before)."""
+    import stereo
+
+    def boom(*a, **k):
+        raise AssertionError("the computation started")
+
+    monkeypatch.setattr(stereo, "match", boom)
+    import stereo.pipelines.sweep as ps
+
+    monkeypatch.setattr(ps, "sweep", boom)
+    import stereo.pipelines.fuse as pf
+
+    monkeypatch.setattr(pf, "fuse", boom)
+
+
+def listing(d):
+    return sorted(p.name for p in Path(d).iterdir())
+
+
+# ---------------------------------------------------------------- 1. unwritable folder, OSError at write time
+
+def test_unwritable_output_folder_is_refused_before_matching(pair, tmp_path, unprivileged):
+    lp, rp = pair
+    ro = tmp_path / "ro"
+    ro.mkdir()
+    os.chmod(ro, 0o555)
+    os.chmod(tmp_path, 0o755)
+    try:
+        cmd = unprivileged([sys.executable, "-m", "cli.main", "match", str(lp), str(rp), "-o", str(ro / "d.pfm"),
+                            "--ndisp", "16"])
+        env = dict(os.environ, PYTHONPATH=str(REPO))
+        r = subprocess.run(cmd, cwd=str(REPO), env=env, capture_output=True, text=True, timeout=300)
+    finally:
+        os.chmod(ro, 0o755)
+    assert r.returncode == 1, r.stderr
+    assert "Traceback" not in r.stderr and "not writable" in r.stderr
+    assert "disparity range" not in r.stderr  # refused before matching
+    assert listing(ro) == []
+
+
+def test_oserror_while_writing_is_one_line_and_writes_nothing(pair, tmp_path, monkeypatch):
+    import errno
+
+    import stereo.io.outputs as outputs
+
+    lp, rp = pair
+    out = tmp_path / "out"
+    out.mkdir()
+
+    def full(*a, **k):
+        raise OSError(errno.ENOSPC, "No space left on device", str(a[1]))
+
+    monkeypatch.setattr(outputs.os, "link", full)
+    r = run("match", lp, rp, "-o", out / "d.pfm", "--ndisp", 16, "--preview", out / "p.png", "-q", "--preset", "fast")
+    one_line_error(r, "No space left")
+    assert listing(out) == []
+
+
+# ----------------------------------------------------------- 2. an output that is an input or another output
+
+def test_output_naming_an_input_is_refused(pair, tmp_path, no_compute, monkeypatch):
+    lp, rp = pair
+    before = lp.read_bytes()
+    monkeypatch.chdir(tmp_path)
+    one_line_error(run("match", lp, rp, "-o", "./left.png", "--ndisp", 16, "--overwrite"), "input")
+    os.symlink(lp, tmp_path / "link.png")
+    one_line_error(run("match", lp, rp, "-o", "link.png", "--ndisp", 16, "--overwrite"), "input")
+    os.link(rp, tmp_path / "hard.png")
+    one_line_error(run("match", lp, rp, "-o", "hard.png", "--ndisp", 16, "--overwrite"), "input")
+    one_line_error(run("match", lp, rp, "-o", "d.pfm", "--depth", "./d.pfm", "--focal", 100, "--baseline", 1,
+                       "--ndisp", 16), "same file")
+    one_line_error(run("match", lp, rp, "-o", "d.pfm", "--preview", tmp_path / "sub" / ".." / "d.png",
+                       "--ndisp", 16), "folder does not exist")
+    assert lp.read_bytes() == before and not (tmp_path / "d.pfm").exists()
+
+
+def test_fuse_points_and_mesh_the_same_file(tmp_path, no_compute):
+    d = tmp_path / "depths"
+    d.mkdir()
+    write_pfm(d / "a.pfm", np.ones((4, 4), np.float32))
+    (tmp_path / "cameras.json").write_text('{"cameras": []}')
+    r = run("fuse", "--depths", d, "--cameras", tmp_path / "cameras.json", "-o", tmp_path / "m.ply",
+            "--points", tmp_path / "m.ply")
+    one_line_error(r, "same file")
+
+
+# ----------------------------------------------------------------- 6, 7. late validation, silent wrong outputs
+
+def test_options_are_validated_before_matching(pair, tmp_path, no_compute):
+    lp, rp = pair
+    o = tmp_path / "d.pfm"
+    r = run("match", lp, rp, "-o", o, "--ndisp", 16, "--depth", tmp_path / "z.pfm", "--focal", 0, "--baseline", 1)
+    assert r.exit_code == 2 and "--focal" in r.output
+    one_line_error(run("match", lp, rp, "-o", o, "--ndisp", 16, "--preview", tmp_path / "x.pfm"), ".png")
+    one_line_error(run("match", lp, rp, "-o", o, "--ndisp", 16, "--depth", tmp_path / "z.png", "--focal", 10,
+                       "--baseline", 1), ".pfm")
+    r = run("match", lp, rp, "-o", tmp_path / "d.png", "--ndisp", 320, "--scale", 256)
+    assert r.exit_code == 2 and "--scale" in r.output
+    r = run("match", lp, rp, "-o", o, "--ndisp", 16, "--p1", 10.5)
+    assert r.exit_code == 2 and "--p1" in r.output
+    r = run("match", lp, rp, "-o", o, "--ndisp", 16, "--p1", 10, "--p2", 5)
+    assert r.exit_code == 2 and "--p2" in r.output
+    (tmp_path / "calib.txt").write_text("cam0=[100 0 30; 0 100 20; 0 0 1]\nbaseline=10\n")
+    r = run("match", lp, rp, "-o", o, "--ndisp", 16, "--calib", tmp_path / "calib.txt", "--focal", 10)
+    assert r.exit_code == 2 and "--calib" in r.output
+    assert listing(tmp_path) == ["calib.txt", "left.png", "right.png"]
+
+
+def test_hull_writes_only_ply(tmp_path, no_compute):
+    (tmp_path / "imgs").mkdir()
+    (tmp_path / "c.json").write_text('{"cameras": []}')
+    r = run("hull", "--cameras", tmp_path / "c.json", "--images", tmp_path / "imgs", "-o", tmp_path / "mesh.obj")
+    assert r.exit_code == 1 and ".ply" in r.output
+
+
+def test_degenerate_depth_warns(pair, tmp_path):
+    lp, rp = pair
+    (tmp_path / "calib.txt").write_text("cam0=[100 0 30; 0 100 20; 0 0 1]\nbaseline=10\ndoffs=-1000\n")
+    r = CliRunner().invoke(main, ["match", str(lp), str(rp), "-o", str(tmp_path / "d.pfm"), "--ndisp", "16",
+                                  "--calib", str(tmp_path / "calib.txt"), "--depth", str(tmp_path / "z.pfm"), "-q",
+                                  "--preset", "fast"])
+    assert r.exit_code == 0, r.output
+    assert "warning: every depth is invalid" in r.output
+
+
+def test_match_refuses_a_calib_it_would_ignore():
+    import stereo
+    from stereo.errors import InputError
+
+    g = np.random.default_rng(1).random((20, 40)).astype(np.float32) * 255
+    with pytest.raises(InputError, match="calib"):
+        stereo.match(g, g, ndisp=8, calib={"baseline": 1.0})
+
+
+def test_eval_over_no_pixel_is_an_error(tmp_path):
+    write_pfm(tmp_path / "p.pfm", np.ones((4, 5), np.float32))
+    write_pfm(tmp_path / "g.pfm", np.full((4, 5), np.inf, np.float32))
+    one_line_error(run("eval", tmp_path / "p.pfm", tmp_path / "g.pfm"), "no pixel")
+
+
+# ------------------------------------------------------------------------------ 9. unbounded reads
+
+@pytest.mark.skipif(not os.path.exists("/dev/zero"), reason="no /dev/zero")
+def test_devices_and_fifos_are_refused(pair, tmp_path, no_compute):
+    lp, _ = pair
+    one_line_error(run("match", lp, "/dev/zero", "-o", tmp_path / "d.pfm", "--ndisp", 16), "not a regular file")
+    fifo = tmp_path / "fifo.png"
+    os.mkfifo(fifo)
+    one_line_error(run("match", lp, fifo, "-o", tmp_path / "d.pfm", "--ndisp", 16), "not a regular file")
+
+
+def _png_declaring(path, w, h):
+    import struct
+    import zlib
+
+    def chunk(t, data):
+        return struct.pack(">I", len(data)) + t + data + struct.pack(">I", zlib.crc32(t + data) & 0xFFFFFFFF)
+
+    raw = zlib.compress(b"\x00" * 1000)
+    path.write_bytes(b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", struct.pack(">IIBBBBB", w, h, 8, 0, 0, 0, 0))
+                     + chunk(b"IDAT", raw) + chunk(b"IEND", b""))
+
+
+def test_huge_declared_image_is_refused_before_decoding(pair, tmp_path):
+    import tracemalloc
+
+    from stereo.errors import FormatError
+    from stereo.io import read_image
+
+    _png_declaring(tmp_path / "bomb.png", 30000, 30000)
+    tracemalloc.start()
+    with pytest.raises(FormatError, match="declares 30000x30000"):
+        read_image(tmp_path / "bomb.png")
+    _, peak = tracemalloc.get_traced_memory()
+    tracemalloc.stop()
+    assert peak < 50 * 2**20
+    lp, _ = pair
+    one_line_error(run("match", lp, tmp_path / "bomb.png", "-o", tmp_path / "d.pfm", "--ndisp", 16), "--max-pixels")
+    r = run("match", lp, lp, "-o", tmp_path / "d.pfm", "--ndisp", 16, "--max-pixels", 100)
+    one_line_error(r, "limit of 100")
+
+
+# ------------------------------------------------------------------ 10. all outputs of a run, or none
+
+def test_a_failed_rename_leaves_no_new_output(pair, tmp_path, monkeypatch):
+    import stereo.io.outputs as outputs
+
+    lp, rp = pair
+    out = tmp_path / "out"
+    out.mkdir()
+    real_link = os.link
+    calls = []
+
+    def second_fails(src, dst, *a, **k):
+        calls.append(dst)
+        if len(calls) == 2:
+            raise KeyboardInterrupt
+        return real_link(src, dst, *a, **k)
+
+    monkeypatch.setattr(outputs.os, "link", second_fails)
+    r = run("match", lp, rp, "-o", out / "d.pfm", "--preview", out / "p.png", "--ndisp", 16, "-q", "--preset", "fast")
+    assert r.exit_code != 0 and len(calls) == 2
+    assert listing(out) == []  # the first output was taken back, no temporary is left
+
+
+def test_stale_temporaries_are_removed_and_concurrent_outputs_not_replaced(pair, tmp_path, monkeypatch):
+    import stereo
+
+    lp, rp = pair
+    out = tmp_path / "out"
+    out.mkdir()
+    dead = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"], capture_output=True, text=True)
+    stale = out / f".d.pfm.{int(dead.stdout)}-abcd1234.stereo-tmp.pfm"
+    stale.write_bytes(b"half")
+    old_style = out / ".d.pfm.k3j4h5g6.tmp.pfm"
+    old_style.write_bytes(b"half")
+    real = stereo.match
+
+    def concurrent(*a, **k):  # another run creates the output while this one computes
+        (out / "d.pfm").write_bytes(b"theirs")
+        return real(*a, **k)
+
+    monkeypatch.setattr(stereo, "match", concurrent)
+    r = run("match", lp, rp, "-o", out / "d.pfm", "--ndisp", 16, "-q", "--preset", "fast")
+    one_line_error(r, "appeared while")
+    assert (out / "d.pfm").read_bytes() == b"theirs"
+    assert listing(out) == ["d.pfm"]
+
+
+# ------------------------------------------------------------------------------------ 11. smaller items
+
+def test_messages_name_the_option_not_the_keyword(pair, tmp_path):
+    lp, rp = pair
+    (tmp_path / "d.pfm").write_bytes(b"x")
+    one_line_error(run("match", lp, rp, "-o", tmp_path / "d.pfm", "--ndisp", 16), "--overwrite")
+
+
+def test_denoise_lambda_does_not_depend_on_units(tmp_path):
+    from stereo.io.disparity import read_disparity
+
+    g = np.random.default_rng(3)
+    clean = np.where(np.arange(48)[None] < 24, 1.0, 1.5) * np.ones((32, 1))
+    noisy = (clean + g.normal(0, 0.01, clean.shape)).astype(np.float32)  # metres
+    outs = []
+    for unit, f in (("m", 1.0), ("mm", 1000.0)):
+        write_pfm(tmp_path / f"{unit}.pfm", noisy * np.float32(f))
+        r = run("denoise", tmp_path / f"{unit}.pfm", "-o", tmp_path / f"{unit}_tv.pfm", "--lambda", 0.5, "-q")
+        assert r.exit_code == 0, r.output
+        outs.append(read_disparity(tmp_path / f"{unit}_tv.pfm") / np.float32(f))
+    np.testing.assert_allclose(outs[0], outs[1], rtol=1e-4, atol=1e-5)
+    err = np.sqrt(np.mean((outs[0] - clean) ** 2))
+    assert err < 0.6 * np.sqrt(np.mean((noisy - clean) ** 2))  # and it does denoise at that lambda
+    r = run("denoise", tmp_path / "m.pfm", "-o", tmp_path / "x.pfm", "--lambda", 1, "--iterations", 10**9)
+    assert r.exit_code == 2
