@@ -56,6 +56,7 @@ def handle_errors(f):
     def wrapper(*args, **kwargs):
         from stereo.errors import StereoError
 
+        _terminate_as_interrupt()
         try:
             return f(*args, **kwargs)
         except StereoError as e:
@@ -72,6 +73,24 @@ def handle_errors(f):
             sys.exit(130)
 
     return wrapper
+
+
+def _terminate_as_interrupt() -> None:
+    """SIGTERM (kill, a service manager stopping us) unwinds like Ctrl-C, so temporaries are removed and no
+    output is left half-written; during the final renames it is held back (stereo.io.OutputPlan)."""
+    import signal
+    import threading
+
+    if threading.current_thread() is not threading.main_thread():
+        return
+
+    def handler(signum, frame):
+        raise KeyboardInterrupt
+
+    try:
+        signal.signal(signal.SIGTERM, handler)
+    except (ValueError, OSError):  # not available here
+        pass
 
 
 def progress(iterable, *, label: str, quiet: bool, length: int | None = None):

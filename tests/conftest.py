@@ -1,15 +1,68 @@
 """Shared fixtures. Real datasets are read from ../shared/data (or $STEREO_DATA) and tests that need
-them skip cleanly when they are absent."""
+them skip cleanly when they are absent.
+
+Which ``stereo`` is tested: the installed package (``pip install ".[test]" && python -m pytest``, as CI
+does), so that a packaging mistake fails the tests; the source tree is removed from ``sys.path`` and the
+run stops if ``stereo`` would still come from it. Developers test the source tree by putting it on
+``PYTHONPATH`` explicitly (``PYTHONPATH=$PWD python -m pytest``) or with ``STEREO_TEST_SOURCE=1``.
+"""
 
 from __future__ import annotations
 
 import os
+import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
 
 REPO = Path(__file__).resolve().parents[1]
+
+
+def _same(entry: str, folder: Path) -> bool:
+    try:
+        return Path(entry or os.getcwd()).resolve() == folder
+    except OSError:
+        return False
+
+
+#: "source" when the source tree is tested on purpose, else "installed"
+TEST_MODE = ("source" if os.environ.get("STEREO_TEST_SOURCE") == "1"
+             or any(_same(p, REPO) for p in os.environ.get("PYTHONPATH", "").split(os.pathsep) if p)
+             else "installed")
+if TEST_MODE == "installed":  # `python -m pytest` put the current folder (the source tree) first
+    sys.path[:] = [p for p in sys.path if not _same(p, REPO)]
+
+
+def pytest_configure(config):
+    try:
+        import stereo
+    except ImportError:
+        pytest.exit("stereo is not installed: pip install \".[test]\" (or test the source tree with "
+                    "PYTHONPATH=$PWD python -m pytest)", returncode=4)
+    where = Path(stereo.__file__).resolve().parent
+    if TEST_MODE == "installed" and REPO in where.parents:
+        pytest.exit(f"stereo would be imported from the source tree ({where}), not the installed package; "
+                    f"install it with pip install \".[test]\" (not -e), or set STEREO_TEST_SOURCE=1", returncode=4)
+
+
+@pytest.fixture
+def package_env(tmp_path):
+    """(env, cwd) for subprocesses that must import the same ``stereo`` as the tests."""
+    import stereo
+
+    env = dict(os.environ)
+    root = str(Path(stereo.__file__).resolve().parents[1])
+    env["PYTHONPATH"] = root if TEST_MODE == "source" else os.pathsep.join(
+        p for p in env.get("PYTHONPATH", "").split(os.pathsep) if p and not _same(p, REPO))
+    return env, str(tmp_path)
+
+
+def package_dir() -> Path:
+    """The folder of the ``stereo`` package under test."""
+    import stereo
+
+    return Path(stereo.__file__).resolve().parent
 
 
 def shared_data_dir() -> Path | None:

@@ -12,7 +12,6 @@ from pathlib import Path
 
 import pytest
 
-REPO = Path(__file__).resolve().parents[1]
 
 CODE = ("import numpy as np, stereo.costs as c; "
         "v = c.build_volume(np.zeros((8, 12), np.float32), np.zeros((8, 12), np.float32), cost='ad', ndisp=4); "
@@ -21,9 +20,12 @@ CODE = ("import numpy as np, stereo.costs as c; "
 
 @pytest.fixture
 def readonly_install():
-    """A copy of the package in a folder the test process cannot write to."""
+    """A copy of the package under test in a folder the test process cannot write to."""
+    import stereo
+
     base = Path(tempfile.mkdtemp(prefix="stereo-ro-"))
-    shutil.copytree(REPO / "stereo", base / "stereo", ignore=shutil.ignore_patterns("__pycache__"))
+    shutil.copytree(Path(stereo.__file__).resolve().parent, base / "stereo",
+                    ignore=shutil.ignore_patterns("__pycache__"))
     for root, dirs, files in os.walk(base):
         for n in dirs + files:
             os.chmod(os.path.join(root, n), 0o555 if n in dirs else 0o444)

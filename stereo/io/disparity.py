@@ -41,16 +41,16 @@ def _read_file(p: Path, what: str) -> bytes:
 _TOKEN = re.compile(rb"\s*(\S+)")
 
 
-def _plausible(values: np.ndarray) -> float:
-    """Fraction of (a sample of) float32 values that look like data: 0, inf/NaN, or a magnitude in
-    [1e-30, 1e30]. Values read with the wrong byte order are mostly denormal or huge."""
+def _log_spread(values: np.ndarray) -> float:
+    """Standard deviation of log2 |v| over (a sample of) the finite non-zero float32 values: a few units
+    for real maps, about 70 for values read in the wrong byte order (their exponent bits are random)."""
     s = values[:: max(1, values.size // 65536)]
-    if s.size == 0:
-        return 1.0
     with np.errstate(all="ignore"):
         m = np.abs(s.astype(np.float64))
-        ok = ~np.isfinite(m) | (m == 0) | ((m >= 1e-30) & (m <= 1e30))
-    return float(ok.mean())
+        m = m[np.isfinite(m) & (m > 0)]
+        if m.size < 16:
+            return 0.0
+        return float(np.std(np.log2(m)))
 
 
 def read_pfm(path: str | os.PathLike) -> tuple[np.ndarray, float]:
@@ -99,11 +99,11 @@ def read_pfm(path: str | os.PathLike) -> tuple[np.ndarray, float]:
         )
     dtype = np.dtype("<f4") if scale < 0 else np.dtype(">f4")
     arr = np.frombuffer(data, dtype=dtype, count=count, offset=pos)
-    if _plausible(arr) < 0.5 and _plausible(arr.byteswap().view(arr.dtype)) > 0.9:
+    if _log_spread(arr) > 20 and _log_spread(arr.byteswap().view(arr.dtype)) < 10:
         order = "little" if scale < 0 else "big"
         raise FormatError(f"PFM file {str(p)!r} looks byte-swapped: its scale field {s_tok.decode(errors='replace')} "
-                          f"says {order}-endian, but most values read that way are denormal or huge while the other "
-                          f"byte order gives plausible values; the sign of the scale field is probably wrong")
+                          f"says {order}-endian, but the values read that way span hundreds of orders of magnitude while "
+                          f"the other byte order gives plausible values; the sign of the scale field is probably wrong")
     shape = (height, width, 3) if channels == 3 else (height, width)
     arr = np.ascontiguousarray(arr.reshape(shape)[::-1], dtype=np.float32)
     return arr, abs(scale)
@@ -145,6 +145,26 @@ def _check_scale(scale, name: str = "scale") -> float:
     if not (np.isfinite(s) and s > 0):
         raise InputError(f"{name} must be a positive number, got {scale!r}")
     return s
+
+
+def _npy_header(p: Path):
+    """(shape, dtype) declared by a .npy header, read with a bounded read; FormatError if the header is
+    malformed or the file is shorter than the array it declares."""
+    import io
+
+    size = p.stat().st_size
+    with open(p, "rb") as f:
+        head = f.read(min(size, 1 << 16))
+    fmt = np.lib.format
+    b = io.BytesIO(head)
+    version = fmt.read_magic(b)
+    if version not in ((1, 0), (2, 0), (3, 0)):
+        raise FormatError(f"disparity file {str(p)!r} is not a valid .npy file (format version {version})")
+    reader = fmt.read_array_header_1_0 if version == (1, 0) else fmt.read_array_header_2_0
+    shape, _, dtype = reader(b)
+    if int(np.prod(shape, dtype=object)) * dtype.itemsize > size - b.tell():
+        raise FormatError(f"disparity file {str(p)!r} is truncated: its header declares shape {shape}")
+    return shape, dtype
 
 
 def _single_channel(a: np.ndarray, p: Path) -> np.ndarray:
@@ -190,9 +210,17 @@ def read_disparity(path: str | os.PathLike, *, scale: float | None = None) -> np
         return d
     if ext == ".npy":
         try:
+            shape, dtype = _npy_header(p)
+            if len(shape) in (2, 3):
+                check_pixels(shape[1], shape[0], p, "disparity file")
             arr = np.load(p, allow_pickle=False)
-        except (OSError, ValueError, EOFError) as e:
-            raise FormatError(f"disparity file {str(p)!r} is not a valid .npy file: {e}") from None
+        except FormatError:
+            raise
+        except Exception as e:  # NumPy raises many types for corrupt headers (SyntaxError, TokenError, ...)
+            raise FormatError(f"disparity file {str(p)!r} is not a valid .npy file: "
+                              f"{str(e).splitlines()[0][:100] if str(e) else type(e).__name__}") from None
+        if not isinstance(arr, np.ndarray):
+            raise FormatError(f"disparity file {str(p)!r} is not a .npy array file")
         if arr.ndim == 3 and arr.shape[2] == 1:
             arr = arr[:, :, 0]
         if arr.ndim != 2 or arr.size == 0:

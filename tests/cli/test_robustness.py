@@ -15,7 +15,6 @@ from click.testing import CliRunner
 from cli.main import main
 from stereo.io.disparity import write_pfm
 
-REPO = Path(__file__).resolve().parents[2]
 
 
 def run(*args):
@@ -67,7 +66,7 @@ def listing(d):
 
 # ---------------------------------------------------------------- 1. unwritable folder, OSError at write time
 
-def test_unwritable_output_folder_is_refused_before_matching(pair, tmp_path, unprivileged):
+def test_unwritable_output_folder_is_refused_before_matching(pair, tmp_path, unprivileged, package_env):
     lp, rp = pair
     ro = tmp_path / "ro"
     ro.mkdir()
@@ -76,8 +75,8 @@ def test_unwritable_output_folder_is_refused_before_matching(pair, tmp_path, unp
     try:
         cmd = unprivileged([sys.executable, "-m", "cli.main", "match", str(lp), str(rp), "-o", str(ro / "d.pfm"),
                             "--ndisp", "16"])
-        env = dict(os.environ, PYTHONPATH=str(REPO))
-        r = subprocess.run(cmd, cwd=str(REPO), env=env, capture_output=True, text=True, timeout=300)
+        env, cwd = package_env
+        r = subprocess.run(cmd, cwd=cwd, env=env, capture_output=True, text=True, timeout=300)
     finally:
         os.chmod(ro, 0o755)
     assert r.returncode == 1, r.stderr
@@ -300,3 +299,59 @@ def test_denoise_lambda_does_not_depend_on_units(tmp_path):
     assert err < 0.6 * np.sqrt(np.mean((noisy - clean) ** 2))  # and it does denoise at that lambda
     r = run("denoise", tmp_path / "m.pfm", "-o", tmp_path / "x.pfm", "--lambda", 1, "--iterations", 10**9)
     assert r.exit_code == 2
+
+
+# ------------------------------------------------------------- 4. sweep --all names, fuse by the same rule
+
+@pytest.fixture(scope="module")
+def nested_scene(tmp_path_factory):
+    import imageio.v3 as iio
+
+    from stereo.geometry.synthetic import make_scene
+    from stereo.io.cameras import write_cameras_json
+
+    d = tmp_path_factory.mktemp("nested")
+    s = make_scene(views=3, width=96, height=72)
+    names = {}
+    for i, (k, img) in enumerate(s.images.items()):
+        n = f"cam{i}/0001.png"  # every view has the same file name in its own folder
+        (d / f"cam{i}").mkdir()
+        iio.imwrite(d / n, np.clip(np.rint(img), 0, 255).astype(np.uint8))
+        names[n] = s.cameras[k]
+    write_cameras_json(d / "cameras.json", names)
+    return d, s
+
+
+def test_sweep_all_with_repeated_file_names_writes_every_view(nested_scene, tmp_path):
+    from stereo.io.cameras import read_cameras
+
+    d, s = nested_scene
+    out = tmp_path / "depths"
+    r = run("sweep", "--cameras", d / "cameras.json", "--images", d, "--all", "-o", out, "--depth-range", 5, 14,
+            "--planes", 16, "-q")
+    assert r.exit_code == 0, r.output
+    assert listing(out) == ["cam0-0001.pfm", "cam1-0001.pfm", "cam2-0001.pfm", "cameras.json"]
+    assert len(read_cameras(out / "cameras.json")) == 3
+    from stereo.pipelines.fuse import load_frames
+
+    frames = load_frames(str(out), str(out / "cameras.json"))
+    assert sorted(f.name for f in frames) == ["cam0-0001", "cam1-0001", "cam2-0001"]
+    cams = read_cameras(out / "cameras.json")
+    for f in frames:  # each depth map got its own view's camera
+        assert np.allclose(f.camera.t, cams[f.name.replace("-", "/") + ".png"].t)
+
+
+def test_sweep_all_refuses_colliding_names_up_front(nested_scene, tmp_path, no_compute):
+    from stereo.io.cameras import read_cameras, write_cameras_json
+
+    d, s = nested_scene
+    cams = list(read_cameras(d / "cameras.json").values())
+    write_cameras_json(tmp_path / "c.json", {"a.png": cams[0], "a.jpg": cams[1]})
+    import imageio.v3 as iio
+
+    iio.imwrite(tmp_path / "a.png", np.zeros((72, 96), np.uint8))
+    iio.imwrite(tmp_path / "a.jpg", np.zeros((72, 96), np.uint8))
+    r = run("sweep", "--cameras", tmp_path / "c.json", "--images", tmp_path, "--all", "-o", tmp_path / "out",
+            "--depth-range", 5, 14)
+    one_line_error(r, "both be written")
+    assert not (tmp_path / "out").exists()

@@ -6,7 +6,6 @@ from __future__ import annotations
 import json
 import subprocess
 import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -15,7 +14,6 @@ from stereo.costs import build_volume
 from stereo.costs.asw import asw_aggregate, estimate_asw_memory
 from stereo.errors import ResourceError
 
-REPO = Path(__file__).resolve().parents[2]
 
 MEASURE = r"""
 import json, resource, sys
@@ -35,8 +33,9 @@ print(json.dumps({"peak": peak - rss0, "estimate": est}))
 """
 
 
-def test_estimate_bounds_the_measured_peak():
-    r = subprocess.run([sys.executable, "-c", MEASURE], capture_output=True, text=True, cwd=str(REPO), timeout=600)
+def test_estimate_bounds_the_measured_peak(package_env):
+    env, cwd = package_env
+    r = subprocess.run([sys.executable, "-c", MEASURE], capture_output=True, text=True, cwd=cwd, env=env, timeout=600)
     assert r.returncode == 0, r.stderr[-2000:]
     m = json.loads(r.stdout.strip().splitlines()[-1])
     vol = 960 * 720 * 48 * 4

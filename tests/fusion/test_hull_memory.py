@@ -5,7 +5,6 @@ from __future__ import annotations
 import json
 import subprocess
 import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -14,7 +13,6 @@ from stereo.errors import ResourceError
 from stereo.fusion.hull import estimate_hull_memory, visual_hull
 from stereo.fusion.synthetic import orbit_cameras, scene_depth
 
-REPO = Path(__file__).resolve().parents[2]
 BOX = ((-0.6, -0.5, -0.7), (0.6, 0.55, 0.55))
 
 MEASURE = r"""
@@ -35,9 +33,10 @@ print(json.dumps({"peak": peak - rss0, "estimate": est}))
 
 
 @pytest.mark.parametrize("resolution", [160, 320])
-def test_estimate_bounds_the_measured_peak(resolution):
+def test_estimate_bounds_the_measured_peak(resolution, package_env):
+    env, cwd = package_env
     r = subprocess.run([sys.executable, "-c", MEASURE, str(resolution)], capture_output=True, text=True,
-                       cwd=str(REPO), timeout=600)
+                       cwd=cwd, env=env, timeout=600)
     assert r.returncode == 0, r.stderr[-2000:]
     m = json.loads(r.stdout.strip().splitlines()[-1])
     assert 0 < m["peak"] <= m["estimate"], m
