@@ -1,8 +1,9 @@
 """Measured memory peaks against the estimates that guard them (visual hull, ASW cost).
 
-Each case runs in a fresh subprocess; its peak resident memory (``ru_maxrss``) minus the resident memory
-just before the call is compared with the estimate the library checks before allocating. The estimate
-must bound the peak (ratio peak / estimate <= 1).
+Each case runs in a fresh subprocess: the kernels are loaded by a tiny call, the peak resident memory is
+reset (``/proc/self/clear_refs``), and the peak (``VmHWM``) during the call minus the resident memory just
+before it is compared with the estimate the library checks before allocating. The estimate must bound the
+peak (ratio peak / estimate <= 1). Linux only.
 
     python bench/bench_memory.py hull --resolution 128 256 384
     python bench/bench_memory.py asw --size 640x480 --ndisp 64
@@ -17,6 +18,10 @@ import sys
 
 HULL = r"""
 import json, resource, sys
+def _kib(key):
+    for ln in open('/proc/self/status'):
+        if ln.startswith(key):
+            return int(ln.split()[1]) * 1024
 import numpy as np
 from stereo.fusion.hull import estimate_hull_memory, visual_hull
 from stereo.fusion.synthetic import orbit_cameras, scene_depth
@@ -26,15 +31,21 @@ cams = orbit_cameras(12, radius=2.5, width=640, height=480, elevation=0.4)
 sil = [np.isfinite(scene_depth(c, spheres=[((0.05, -0.03, 0.02), 0.45)], boxes=[((-0.5, -0.2, -0.6), (0.3, 0.4, -0.1))]))
        for c in cams]
 box = ((-0.6, -0.5, -0.7), (0.6, 0.55, 0.55))
-rss0 = int(open('/proc/self/statm').read().split()[1]) * resource.getpagesize()
+visual_hull(cams, sil, resolution=16, bounds=box)  # load the compiled kernels
+open('/proc/self/clear_refs', 'w').write('5')  # reset the peak (VmHWM) after loading the kernels
+rss0 = _kib('VmRSS')
 est = estimate_hull_memory(cams, resolution=res, bounds=box)
 h = visual_hull(cams, sil, resolution=res, bounds=box)
-peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
+peak = _kib('VmHWM')
 print(json.dumps({"resolution": res, "grid": list(h.values.shape), "peak": peak - rss0, "estimate": est}))
 """
 
 ASW = r"""
 import json, resource, sys
+def _kib(key):
+    for ln in open('/proc/self/status'):
+        if ln.startswith(key):
+            return int(ln.split()[1]) * 1024
 import numpy as np
 from stereo.costs import build_volume
 from stereo.costs.asw import estimate_asw_memory
@@ -43,11 +54,12 @@ g = np.random.default_rng(0)
 left = g.uniform(0, 255, (h, w, 3)).astype(np.float32)
 right = np.roll(left, -4, axis=1)
 build_volume(left[:8, :40], right[:8, :40], cost="asw", ndisp=4, window=5)  # load the compiled kernels
-rss0 = int(open('/proc/self/statm').read().split()[1]) * resource.getpagesize()
+open('/proc/self/clear_refs', 'w').write('5')  # reset the peak (VmHWM) after loading the kernels
+rss0 = _kib('VmRSS')
 base = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
 est = estimate_asw_memory(h, w, nd, window=win)
 v = build_volume(left, right, cost="asw", ndisp=nd, window=win)
-peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
+peak = _kib('VmHWM')
 print(json.dumps({"size": f"{w}x{h}", "ndisp": nd, "peak": peak - rss0, "estimate": est, "base": base - rss0}))
 """
 

@@ -19,6 +19,7 @@ import argparse
 import hashlib
 import json
 import os
+import re
 import shutil
 import signal
 import struct
@@ -393,6 +394,7 @@ def main(argv=None):
         ]
         for r in rows:
             msg = r["message"].replace("|", "\\|").replace(str(Path(tempfile.gettempdir())), "/tmp")
+            msg = re.sub(r"\b\d+\.\d+ s\b", "T s", msg)  # timings vary between runs
             verdict = "ok" if not r["problems"] else "**" + "; ".join(r["problems"]) + "**"
             lines.append(f"| {r['name']} | {r['expect']} | {r['rc']} | {msg} | {verdict} |")
         lines += ["", "Commands (run in the case's folder):", ""]

@@ -17,6 +17,10 @@ from stereo.errors import ResourceError
 
 MEASURE = r"""
 import json, resource, sys
+def _kib(key):
+    for ln in open('/proc/self/status'):
+        if ln.startswith(key):
+            return int(ln.split()[1]) * 1024
 import numpy as np
 from stereo.costs import build_volume
 from stereo.costs.asw import estimate_asw_memory
@@ -25,10 +29,11 @@ g = np.random.default_rng(0)
 left = g.uniform(0, 255, (h, w, 3)).astype(np.float32)
 right = np.roll(left, -4, axis=1)
 build_volume(left[:8, :40], right[:8, :40], cost="asw", ndisp=4, window=5)
-rss0 = int(open('/proc/self/statm').read().split()[1]) * resource.getpagesize()
+open('/proc/self/clear_refs', 'w').write('5')  # reset the peak (VmHWM) after loading the kernels
+rss0 = _kib('VmRSS')
 est = estimate_asw_memory(h, w, nd, window=win)
 build_volume(left, right, cost="asw", ndisp=nd, window=win)
-peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
+peak = _kib('VmHWM')
 print(json.dumps({"peak": peak - rss0, "estimate": est}))
 """
 

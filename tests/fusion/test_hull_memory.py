@@ -17,6 +17,10 @@ BOX = ((-0.6, -0.5, -0.7), (0.6, 0.55, 0.55))
 
 MEASURE = r"""
 import json, resource, sys
+def _kib(key):
+    for ln in open('/proc/self/status'):
+        if ln.startswith(key):
+            return int(ln.split()[1]) * 1024
 import numpy as np
 from stereo.fusion.hull import estimate_hull_memory, visual_hull
 from stereo.fusion.synthetic import orbit_cameras, scene_depth
@@ -24,10 +28,12 @@ res = int(sys.argv[1]); box = ((-0.6, -0.5, -0.7), (0.6, 0.55, 0.55))
 cams = orbit_cameras(12, radius=2.5, width=320, height=240, elevation=0.4)
 sil = [np.isfinite(scene_depth(c, spheres=[((0.05, -0.03, 0.02), 0.45)], boxes=[((-0.5, -0.2, -0.6), (0.3, 0.4, -0.1))]))
        for c in cams]
-rss0 = int(open('/proc/self/statm').read().split()[1]) * resource.getpagesize()
+visual_hull(cams, sil, resolution=16, bounds=box)  # load the compiled kernels
+open('/proc/self/clear_refs', 'w').write('5')  # reset the peak (VmHWM) after loading the kernels
+rss0 = _kib('VmRSS')
 est = estimate_hull_memory(cams, resolution=res, bounds=box)
 visual_hull(cams, sil, resolution=res, bounds=box)
-peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
+peak = _kib('VmHWM')
 print(json.dumps({"peak": peak - rss0, "estimate": est}))
 """
 
