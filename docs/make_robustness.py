@@ -346,6 +346,47 @@ def _depths(d):
     write_cameras_json(d / "depths" / "cameras.json", {k: s.cameras[k] for k in s.depths})
 
 
+def kill_trials(template: Path, env, tries: int = 11) -> dict:
+    """SIGKILL an --overwrite run with four outputs at spread-out times (most inside the write phase):
+    afterwards the outputs must be all old or all new, never a mix, and the next run removes any temporary."""
+    outs = ["d.pfm", "z.pfm", "c.ply", "p.png"]
+    args = ["match", "left.png", "right.png", "-o", "d.pfm", "--calib", "calib.txt", "--depth", "z.pfm", "--ply",
+            "c.ply", "--preview", "p.png", "--overwrite", "-q"]
+    d = Path(tempfile.mkdtemp(prefix="stereo-robust-kill-"))
+    mixes = leftovers = 0
+    states = []
+    try:
+        shutil.copytree(template, d, dirs_exist_ok=True)
+        cmd = [*_UNPRIVILEGED, sys.executable, "-m", "cli.main", *args]
+        subprocess.run(cmd, cwd=d, env=env, capture_output=True, timeout=TIMEOUT)  # the first outputs
+        t0 = time.perf_counter()
+        subprocess.run(cmd, cwd=d, env=env, capture_output=True, timeout=TIMEOUT)
+        total = time.perf_counter() - t0
+        import imageio.v3 as iio
+
+        left = iio.imread(d / "left.png")
+        for i in range(tries):
+            iio.imwrite(d / "right.png", np.roll(left, -(5 + i), axis=1))  # new outputs differ from the old
+            old = {o: hashlib.sha256((d / o).read_bytes()).hexdigest() for o in outs}
+            proc = subprocess.Popen(cmd, cwd=d, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+            time.sleep(total * (0.5 + 0.6 * i / max(1, tries - 1)))  # the second half of the run, the writes
+            proc.kill()
+            proc.wait()
+            new = {o: hashlib.sha256((d / o).read_bytes()).hexdigest() if (d / o).exists() else None for o in outs}
+            changed = [o for o in outs if new[o] != old[o]]
+            states.append("new" if len(changed) == len(outs) else "old" if not changed else "MIX")
+            mixes += 0 < len(changed) < len(outs) or None in new.values()
+        subprocess.run(cmd, cwd=d, env=env, capture_output=True, timeout=TIMEOUT)
+        leftovers = len([p for p in d.rglob(".*") if ".stereo-tmp" in p.name])
+    finally:
+        shutil.rmtree(d, ignore_errors=True)
+    problems = ([f"{mixes} runs left a mix of old and new outputs"] if mixes else []) + \
+        ([f"{leftovers} temporaries left after the next run"] if leftovers else [])
+    return dict(name=f"SIGKILL at {tries} times around the end of an --overwrite run with 4 outputs",
+                command="stereo " + " ".join(args) + "  (killed)", expect="all old or all new", rc="-9",
+                message="outputs after each kill: " + " ".join(states), seconds=0.0, problems=problems)
+
+
 # ----------------------------------------------------------------------------------------------- main
 
 def main(argv=None):
@@ -364,6 +405,9 @@ def main(argv=None):
             rows.append(r)
             print(f"{'ok ' if not r['problems'] else 'BAD'} {r['name']}: exit {r['rc']} {r['message'][:90]}"
                   f"{'  <- ' + '; '.join(r['problems']) if r['problems'] else ''}", file=sys.stderr)
+        r = kill_trials(template, env)
+        rows.append(r)
+        print(f"{'ok ' if not r['problems'] else 'BAD'} {r['name']}: {r['message']}", file=sys.stderr)
     finally:
         shutil.rmtree(template, ignore_errors=True)
     n_tb = sum("traceback" in r["problems"] for r in rows)

@@ -41,7 +41,7 @@ def pytest_configure(config):
         pytest.exit("stereo is not installed: pip install \".[test]\" (or test the source tree with "
                     "PYTHONPATH=$PWD python -m pytest)", returncode=4)
     where = Path(stereo.__file__).resolve().parent
-    if TEST_MODE == "installed" and REPO in where.parents:
+    if TEST_MODE == "installed" and where == REPO / "stereo":
         pytest.exit(f"stereo would be imported from the source tree ({where}), not the installed package; "
                     f"install it with pip install \".[test]\" (not -e), or set STEREO_TEST_SOURCE=1", returncode=4)
 
