@@ -6,6 +6,7 @@ before it is compared with the estimate the library checks before allocating. Th
 peak (ratio peak / estimate <= 1). Linux only.
 
     python bench/bench_memory.py hull --resolution 128 256 384
+    python bench/bench_memory.py hull --resolution 256 512 --temple ../shared/data/middlebury_mview/templeSparseRing
     python bench/bench_memory.py asw --size 640x480 --ndisp 64
 """
 
@@ -38,6 +39,30 @@ est = estimate_hull_memory(cams, resolution=res, bounds=box)
 h = visual_hull(cams, sil, resolution=res, bounds=box)
 peak = _kib('VmHWM')
 print(json.dumps({"resolution": res, "grid": list(h.values.shape), "peak": peak - rss0, "estimate": est}))
+"""
+
+TEMPLE = r"""
+import json, sys
+from pathlib import Path
+from stereo.fusion.hull import estimate_hull_memory, silhouettes_from_threshold, visual_hull
+from stereo.io.cameras import read_cameras
+from stereo.io.images import read_image
+def _kib(key):
+    for ln in open('/proc/self/status'):
+        if ln.startswith(key):
+            return int(ln.split()[1]) * 1024
+d = Path(sys.argv[2])
+cams = read_cameras(next(d.glob("*_par.txt")), images_dir=d)
+cl = list(cams.values())
+sil = silhouettes_from_threshold([read_image(d / n) for n in cams], 25, channel="chroma", min_luma=10)
+visual_hull(cl, sil, resolution=16)  # load the compiled kernels
+open('/proc/self/clear_refs', 'w').write('5')
+rss0 = _kib('VmRSS')
+res = int(sys.argv[1])
+h = visual_hull(cl, sil, resolution=res)
+peak = _kib('VmHWM') - rss0
+print(json.dumps({"resolution": res, "grid": list(h.values.shape), "peak": peak,
+                  "estimate": estimate_hull_memory(cl, resolution=res, bounds=h.bounds)}))
 """
 
 ASW = r"""
@@ -76,6 +101,8 @@ def main(argv=None):
     sub = ap.add_subparsers(dest="what", required=True)
     a = sub.add_parser("hull")
     a.add_argument("--resolution", type=int, nargs="+", default=[128, 256, 384])
+    a.add_argument("--temple", default=None, metavar="DIR",
+                   help="the Middlebury templeSparseRing folder instead of the synthetic scene (default bounds)")
     b = sub.add_parser("asw")
     b.add_argument("--size", nargs="+", default=["320x240", "640x480"])
     b.add_argument("--ndisp", type=int, default=64)
@@ -85,8 +112,9 @@ def main(argv=None):
     print("|---|---|---|---|")
     worst = 0.0
     if args.what == "hull":
-        cases = [run(HULL, r) for r in args.resolution]
-        names = [f"hull resolution {c['resolution']} (grid {'x'.join(map(str, c['grid']))})" for c in cases]
+        cases = [run(TEMPLE, r, args.temple) if args.temple else run(HULL, r) for r in args.resolution]
+        names = [f"{'temple ' if args.temple else ''}hull resolution {c['resolution']} "
+                 f"(grid {'x'.join(map(str, c['grid']))})" for c in cases]
     else:
         cases = [run(ASW, *s.split("x"), args.ndisp, args.window) for s in args.size]
         names = [f"asw {c['size']}, {c['ndisp']} disparities, window {args.window}" for c in cases]
