@@ -132,6 +132,7 @@ class stage_bar:
         self.label = label
         self.bar = None
         self.done = 0
+        self.current = None
 
     def __enter__(self):
         if self.quiet or not sys.stderr.isatty():
@@ -141,6 +142,10 @@ class stage_bar:
         self.bar.__enter__()
 
         def on_stage(name):
+            if self.current and name.split()[0] == self.current:  # "cost 40%": progress within the stage
+                self.bar.update(0, name)
+                return
+            self.current = name.split()[0] if name else name
             if self.done:
                 self.bar.update(1, name)
             else:

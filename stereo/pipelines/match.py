@@ -151,7 +151,8 @@ def match(left, right, *, ndisp: int | None = None, min_disp: int | None = None,
     keyword overrides one setting of it (None keeps the preset's; ``cost_filter="none"`` or False switches
     the preset's cost filter off; ``max_cost`` is the top of the uint8 AD-census scale, 255 for full
     precision). ``fill`` makes the map dense (background-favouring hole filling).
-    ``progress`` is called with the name of each stage as it starts.
+    ``progress`` is called with the name of each stage as it starts (and with ``"cost NN%"`` while the slow
+    asw cost runs).
     """
     t_all = time.perf_counter()
     timings: dict[str, float] = {}
@@ -213,6 +214,8 @@ def match(left, right, *, ndisp: int | None = None, min_disp: int | None = None,
             cost_kw["lambda_ad"] = check_float(opts["lambda_ad"], "lambda_ad", minimum=0, strict_min=True)
         if opts.get("max_cost") is not None:
             cost_kw["max_cost"] = check_int(opts["max_cost"], "max_cost", minimum=1)
+    if str(opts["cost"]).lower() == "asw" and progress is not None:  # minutes on large images: report rows
+        cost_kw["progress"] = lambda done, total, label: progress(f"cost {100 * done // max(total, 1)}%")
     vol = build_volume(lf, rt, cost=opts["cost"], min_disp=min_disp, ndisp=ndisp, window=opts["window"], **cost_kw)
     guide = as_gray(lf)
     cfilter = opts["cost_filter"]

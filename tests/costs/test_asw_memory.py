@@ -75,3 +75,15 @@ def test_progress_reports_rows():
     np.testing.assert_array_equal(out, ref)
     assert calls[0] == (0, 40) and calls[-1] == (40, 40)
     assert len(calls) > 2 and all(a[0] <= b[0] for a, b in zip(calls, calls[1:]))
+
+
+def test_match_reports_asw_progress():
+    import stereo
+
+    g = np.random.default_rng(4)
+    left = g.uniform(0, 255, (40, 60)).astype(np.float32)
+    calls = []
+    stereo.match(left, np.roll(left, -2, axis=1), ndisp=8, cost="asw", window=5, optimizer="wta",
+                 progress=calls.append)
+    pct = [c for c in calls if c.startswith("cost ")]
+    assert calls[0] == "cost" and pct[0] == "cost 0%" and pct[-1] == "cost 100%" and "optimize" in calls
