@@ -32,11 +32,11 @@ cams = orbit_cameras(12, radius=2.5, width=640, height=480, elevation=0.4)
 sil = [np.isfinite(scene_depth(c, spheres=[((0.05, -0.03, 0.02), 0.45)], boxes=[((-0.5, -0.2, -0.6), (0.3, 0.4, -0.1))]))
        for c in cams]
 box = ((-0.6, -0.5, -0.7), (0.6, 0.55, 0.55))
-visual_hull(cams, sil, resolution=16, bounds=box)  # load the compiled kernels
+visual_hull(cams, sil, resolution=16, bbox=box)  # load the compiled kernels
 open('/proc/self/clear_refs', 'w').write('5')  # reset the peak (VmHWM) after loading the kernels
 rss0 = _kib('VmRSS')
-est = estimate_hull_memory(cams, resolution=res, bounds=box)
-h = visual_hull(cams, sil, resolution=res, bounds=box)
+est = estimate_hull_memory(cams, resolution=res, bbox=box)
+h = visual_hull(cams, sil, resolution=res, bbox=box)
 peak = _kib('VmHWM')
 print(json.dumps({"resolution": res, "grid": list(h.values.shape), "peak": peak - rss0, "estimate": est}))
 """
@@ -62,7 +62,7 @@ res = int(sys.argv[1])
 h = visual_hull(cl, sil, resolution=res)
 peak = _kib('VmHWM') - rss0
 print(json.dumps({"resolution": res, "grid": list(h.values.shape), "peak": peak,
-                  "estimate": estimate_hull_memory(cl, resolution=res, bounds=h.bounds)}))
+                  "estimate": estimate_hull_memory(cl, resolution=res, bbox=h.bbox)}))
 """
 
 ASW = r"""

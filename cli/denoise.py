@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import click
+from stereo.refine.denoise import MODELS
 
 from ._common import handle_errors, info, max_pixels_option, output_plan, overwrite_option, quiet_option
 
@@ -14,7 +15,7 @@ MAX_ITERATIONS = 100_000
 @click.argument("input_path", metavar="IN", type=click.Path(exists=True, dir_okay=False))
 @click.option("-o", "--output", required=True, type=click.Path(dir_okay=False),
               help="Output map (.pfm float, .png 16-bit with --out-scale, .npy).")
-@click.option("--model", type=click.Choice(["quadratic", "tv", "huber"]), default="tv", show_default=True,
+@click.option("--model", type=click.Choice(list(MODELS)), default="tv", show_default=True,
               help="Prior |grad D|^p: quadratic (p = 2, conjugate gradients), tv (p = 1, Chambolle-Pock), huber.")
 @click.option("--lambda", "lam", type=click.FloatRange(min=0, min_open=True), required=True,
               help="lambda in E(D) = sum 1/2 (g - D)^2 + 1/(2 lambda) |grad D|^p over the map divided by its "

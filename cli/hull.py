@@ -6,9 +6,8 @@ from pathlib import Path
 
 import click
 
-from ._common import handle_errors, info, max_pixels_option, output_plan, overwrite_option, quiet_option
+from ._common import bbox_option, handle_errors, max_pixels_option, output_plan, info, overwrite_option, quiet_option
 
-IMAGE_EXTS = (".png", ".jpg", ".jpeg", ".ppm", ".pgm", ".bmp", ".tif", ".tiff")
 
 
 @click.command("hull")
@@ -28,9 +27,8 @@ IMAGE_EXTS = (".png", ".jpg", ".jpeg", ".ppm", ".pgm", ".bmp", ".tif", ".tiff")
 @click.option("--min-luma", type=click.FloatRange(0, 255), default=0.0, show_default=True,
               help="Also require this grey level.")
 @click.option("--resolution", type=click.IntRange(4, 2048), default=128, show_default=True,
-              help="Voxels along the longest side of the bounds (refined coarse to fine).")
-@click.option("--bounds", default=None, metavar="XMIN YMIN ZMIN XMAX YMAX ZMAX",
-              help="Box to carve (world units; default: found from the cameras and silhouettes).")
+              help="Voxels along the longest side of the box (refined coarse to fine).")
+@bbox_option("Box to carve (min and max corner, world units; default: found from the cameras and silhouettes).")
 @click.option("--carve", is_flag=True, default=False,
               help="Then remove photo-inconsistent voxels (space carving, Kutulakos & Seitz 2000; needs textured surfaces).")
 @click.option("--carve-threshold", type=click.FloatRange(min=0), default=20.0, show_default=True,
@@ -39,28 +37,24 @@ IMAGE_EXTS = (".png", ".jpg", ".jpeg", ".ppm", ".pgm", ".bmp", ".tif", ".tiff")
 @quiet_option
 @max_pixels_option
 @handle_errors
-def hull(cameras, images, output, masks, threshold, channel, min_luma, resolution, bounds, carve, carve_threshold,
+def hull(cameras, images, output, masks, threshold, channel, min_luma, resolution, bbox, carve, carve_threshold,
          overwrite, quiet):
     """Visual hull of posed silhouettes, meshed with marching cubes.
 
     \b
     stereo hull --cameras templeSR_par.txt --images templeSparseRing/ -o hull.ply --channel chroma --threshold 25
     """
-    from cli.fuse import _parse_bounds
-
-    box = _parse_bounds(bounds)
-
     from stereo.errors import FormatError
     from stereo.fusion.hull import check_hull_memory, silhouette_iou, silhouettes_from_threshold, visual_hull
-    from stereo.io import PLY_FORMATS, resolve_in_folder
+    from stereo.io import PLY_FORMATS
     from stereo.io.cameras import read_cameras
-    from stereo.io.images import read_image
+    from stereo.io.images import find_image, read_image
 
     cams = read_cameras(cameras, images_dir=images)
     names = list(cams)
 
     def find(folder, n, what):
-        p = resolve_in_folder(folder, n, "image name", exts=IMAGE_EXTS)
+        p = find_image(folder, n)  # names that leave the folder are refused
         if p is None:
             raise FormatError(f"no {what} for camera {n!r} in {str(folder)!r}")
         return p
@@ -70,27 +64,28 @@ def hull(cameras, images, output, masks, threshold, channel, min_luma, resolutio
     plan = output_plan(overwrite, inputs=[cameras, *img_files, *mask_files])
     plan.add(output, what="output", formats=PLY_FORMATS)
     plan.check()
-    if box is not None:  # else visual_hull checks its grid once the bounds are found, before allocating it
-        check_hull_memory([cams[n] for n in names], resolution=resolution, bounds=box)
+    if bbox is not None:  # else visual_hull checks its grid once the box is found, before allocating it
+        check_hull_memory([cams[n] for n in names], resolution=resolution, bbox=bbox)
     imgs = [read_image(p) for p in img_files]
     if masks is not None:
         sil = [read_image(p, gray=True) > 0 for p in mask_files]
     else:
         sil = silhouettes_from_threshold(imgs, threshold, channel=channel, min_luma=min_luma)
     cam_list = [cams[n] for n in names]
-    res = visual_hull(cam_list, sil, resolution=resolution, bounds=box)
+    res = visual_hull(cam_list, sil, resolution=resolution, bbox=bbox)
     mesh = res.mesh
     iou = silhouette_iou(mesh, cam_list, sil)
-    lo, hi = mesh.bounds()
-    info(f"visual hull of {len(names)} views at voxel {res.voxel_size:.4g}: {mesh.n_faces} faces; bounds "
+    lo, hi = mesh.bbox()
+    info(f"visual hull of {len(names)} views at voxel {res.voxel_size:.4g}: {mesh.n_faces} faces; bbox "
          f"({', '.join(f'{v:.4f}' for v in lo)}) .. ({', '.join(f'{v:.4f}' for v in hi)}); silhouette IoU min {iou.min():.3f} "
-         f"mean {iou.mean():.3f}", quiet)
+         f"mean {iou.mean():.3f} ({res.timings['total']:.1f} s)", quiet)
     if carve:
         from stereo.fusion.carve import space_carve
 
         cr = space_carve(cam_list, imgs, res, threshold=carve_threshold)
         info(f"space carving removed {cr.carved} voxels in {cr.passes} passes "
-             f"({cr.volume() / max(res.volume(), 1e-30):.1%} of the hull's volume left)", quiet)
+             f"({cr.volume() / max(res.volume(), 1e-30):.1%} of the hull's volume left; {cr.timings['total']:.1f} s)",
+             quiet)
         mesh = cr.mesh
     with plan.commit() as tmp:
         mesh.write(tmp[Path(output)])

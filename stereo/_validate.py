@@ -6,12 +6,33 @@ message that names the parameter, what was expected and what was received.
 
 from __future__ import annotations
 
+import contextlib
+import contextvars
 import os
-from typing import Any, Mapping
+from typing import Any, Iterator, Mapping
 
 import numpy as np
 
 from .errors import InputError, ResourceError
+
+_TRUSTED = contextvars.ContextVar("stereo_trusted_inputs", default=False)
+
+
+@contextlib.contextmanager
+def trusted() -> Iterator[None]:
+    """The internal entry of the wrappers for a pipeline that checked its inputs once at its edge.
+
+    Inside the block, the full passes over already-converted arrays (finiteness of images, guides and
+    float cost volumes) are skipped: a pipeline enters it after :func:`check_pair` & co. have run on its
+    inputs, and everything it passes inward comes from those arrays or from the library's own builders
+    (finite by construction). Shapes, dtypes, ranges and scalar knobs are still checked (cheap), and
+    results are the same bits: the skipped checks only ever raise.
+    """
+    token = _TRUSTED.set(True)
+    try:
+        yield
+    finally:
+        _TRUSTED.reset(token)
 
 
 def as_image(img: Any, name: str = "image") -> np.ndarray:
@@ -30,8 +51,9 @@ def as_image(img: Any, name: str = "image") -> np.ndarray:
         raise InputError(f"{name} must have shape (H, W) or (H, W, 3), got {a.shape}")
     if a.shape[0] < 1 or a.shape[1] < 1:
         raise InputError(f"{name} must not be empty, got shape {a.shape}")
+    checked = _TRUSTED.get() and a.dtype == np.float32 and a.flags.c_contiguous
     a = np.ascontiguousarray(a, dtype=np.float32)
-    if not np.isfinite(a).all():
+    if not checked and not np.isfinite(a).all():
         raise InputError(f"{name} must contain only finite values (found NaN or inf)")
     return a
 
@@ -119,6 +141,21 @@ def check_disparity_range(min_disp: Any, ndisp: Any, width: int) -> tuple[int, i
     return md, nd
 
 
+def check_bbox(bbox: Any, name: str = "bbox") -> tuple[np.ndarray, np.ndarray]:
+    """A scene box ``((xmin, ymin, zmin), (xmax, ymax, zmax))`` with finite ``min < max`` on every axis.
+
+    Returns ``(lo, hi)``: float64 ``(3,)`` copies."""
+    try:
+        b = np.array(bbox, dtype=np.float64)
+    except (TypeError, ValueError):
+        b = None
+    if b is None or b.shape != (2, 3) or not np.isfinite(b).all() or (b[1] <= b[0]).any():
+        got = b.tolist() if b is not None else repr(bbox)
+        raise InputError(f"{name} must be ((xmin, ymin, zmin), (xmax, ymax, zmax)) with finite min < max on every "
+                         f"axis, got {got}")
+    return b[0].copy(), b[1].copy()
+
+
 def check_choice(value: Any, name: str, registry: Mapping[str, Any]) -> Any:
     """Resolve a string choice through ``registry``; the error lists the valid names."""
     if isinstance(value, str) and value.lower() in registry:
@@ -153,26 +190,22 @@ def check_volume(volume: Any, name: str = "cost volume") -> np.ndarray:
         if not (np.issubdtype(v.dtype, np.floating) or np.issubdtype(v.dtype, np.integer)):
             raise InputError(f"{name} must be numeric, got dtype {v.dtype}")
         v = v.astype(np.float32)
+    checked = _TRUSTED.get() and v.flags.c_contiguous
     v = np.ascontiguousarray(v)
-    if v.dtype == np.float32 and not np.isfinite(v).all():
+    if v.dtype == np.float32 and not checked and not np.isfinite(v).all():
         raise InputError(f"{name} must contain only finite costs (found NaN or inf)")
     return v
 
 
-_MEM_CACHE = [0.0, 0]  # (monotonic time, bytes) of the last reading
-
-
 def available_memory() -> int:
-    """Bytes of memory this process can reasonably use (MemAvailable, else 80 % of physical). Readings
-    less than 20 ms old are reused (one call of ``match`` asks several times)."""
-    import time
+    """Bytes of memory this process can reasonably use, read now.
 
-    now = time.monotonic()
-    if now - _MEM_CACHE[0] < 0.02:
-        return _MEM_CACHE[1]
-    _MEM_CACHE[1] = _read_available_memory()
-    _MEM_CACHE[0] = now
-    return _MEM_CACHE[1]
+    Returns
+    -------
+    int
+        ``MemAvailable`` of ``/proc/meminfo``, else 80 % of the physical memory, else 8 GiB.
+    """
+    return _read_available_memory()
 
 
 def _read_available_memory() -> int:
@@ -189,9 +222,10 @@ def _read_available_memory() -> int:
         return 8 << 30
 
 
-def check_memory(nbytes: float, what: str, *, hint: str = "") -> None:
-    """Refuse, before allocating, work whose estimate exceeds the available memory."""
-    avail = available_memory()
+def check_memory(nbytes: float, what: str, *, hint: str = "", available: int | None = None) -> None:
+    """Refuse, before allocating, work whose estimate exceeds the available memory (``available``: a
+    reading of :func:`available_memory` the caller made for several decisions; default: read now)."""
+    avail = available_memory() if available is None else available
     if nbytes > avail:
         msg = (f"{what} would need about {nbytes / 2**30:.1f} GiB of memory, more than the "
                f"{avail / 2**30:.1f} GiB available")

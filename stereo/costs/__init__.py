@@ -38,62 +38,77 @@ __all__ = ["COSTS", "CostInfo", "build_volume"]
 
 
 class CostInfo(NamedTuple):
-    """Registry entry: builder location, its default ``window`` and what ``window`` means."""
+    """Registry entry: builder location, its default ``window``, what ``window`` means and the subpixel
+    fit that suits the cost's shape around its minimum (``"equiangular"`` for L1-like costs with a cusp,
+    ``"parabola"`` for squared or otherwise smooth ones; see :mod:`stereo.refine.subpixel`)."""
 
     module: str
     function: str
     default_window: Any
     window_meaning: str
+    subpixel: str
 
 
 COSTS: dict[str, CostInfo] = {
-    "ad": CostInfo("stereo.costs.pixel", "ad_volume", None, "none (pixel cost)"),
-    "sd": CostInfo("stereo.costs.pixel", "sd_volume", None, "none (pixel cost)"),
-    "bt": CostInfo("stereo.costs.pixel", "bt_volume", None, "none (pixel cost)"),
-    "census": CostInfo("stereo.costs.census", "census_volume", (7, 9), "census window (rows, cols) or odd k"),
-    "sad": CostInfo("stereo.costs.window", "sad_volume", 9, "aggregation window (odd k or (rows, cols))"),
-    "ssd": CostInfo("stereo.costs.window", "ssd_volume", 9, "aggregation window (odd k or (rows, cols))"),
-    "ncc": CostInfo("stereo.costs.window", "ncc_volume", 9, "correlation window (odd k or (rows, cols))"),
-    "zncc": CostInfo("stereo.costs.window", "zncc_volume", 9, "correlation window (odd k or (rows, cols))"),
-    "ad-census": CostInfo("stereo.costs.census", "ad_census_volume", (7, 9), "census window"),
-    "asw": CostInfo("stereo.costs", "_asw_volume", 35, "square support window (odd k)"),
+    "ad": CostInfo("stereo.costs.pixel", "ad_volume", None, "none (pixel cost)", "equiangular"),
+    "sd": CostInfo("stereo.costs.pixel", "sd_volume", None, "none (pixel cost)", "parabola"),
+    "bt": CostInfo("stereo.costs.pixel", "bt_volume", None, "none (pixel cost)", "equiangular"),
+    "census": CostInfo("stereo.costs.census", "census_volume", (7, 9), "census window (rows, cols) or odd k",
+                       "equiangular"),
+    "sad": CostInfo("stereo.costs.window", "sad_volume", 9, "aggregation window (odd k or (rows, cols))",
+                    "equiangular"),
+    "ssd": CostInfo("stereo.costs.window", "ssd_volume", 9, "aggregation window (odd k or (rows, cols))",
+                    "parabola"),
+    "ncc": CostInfo("stereo.costs.window", "ncc_volume", 9, "correlation window (odd k or (rows, cols))",
+                    "parabola"),
+    "zncc": CostInfo("stereo.costs.window", "zncc_volume", 9, "correlation window (odd k or (rows, cols))",
+                     "parabola"),
+    "ad-census": CostInfo("stereo.costs.census", "ad_census_volume", (7, 9), "census window", "equiangular"),
+    "asw": CostInfo("stereo.costs.asw", "asw_volume", 35, "square support window (odd k)", "parabola"),
 }
-
-#: Yoon & Kweon's truncation T = 40 on the RGB sum, as a threshold on the channel mean used here
-ASW_TRUNCATE = 40.0 / 3.0
-
-
-def _asw_volume(left, right, *, min_disp=0, ndisp, window=35, truncate=ASW_TRUNCATE, gamma_c=None,
-                gamma_p=17.5, progress=None):
-    """Truncated AD (``truncate``, channel mean) aggregated with adaptive support weights (Yoon & Kweon).
-
-    ``gamma_c=None`` uses :data:`stereo.costs.asw.GAMMA_C` (20; the paper's 5 is too selective with
-    standard CIELab distances, see :mod:`stereo.costs.asw`)."""
-    from .._validate import check_memory
-    from .asw import GAMMA_C, asw_aggregate, estimate_asw_memory
-    from .pixel import ad_volume
-
-    if gamma_c is None:
-        gamma_c = GAMMA_C
-    import numpy as np
-
-    h, w = np.shape(left)[:2]
-    check_memory(estimate_asw_memory(h, w, int(ndisp), window=int(window) if isinstance(window, int) else 35),
-                 f"the ASW cost volume of {w}x{h} pixels over {ndisp} disparities",
-                 hint="reduce the disparity range or the image size")  # before the input volume exists
-    vol = ad_volume(left, right, min_disp=min_disp, ndisp=ndisp, truncate=truncate)
-    return asw_aggregate(vol, left, right, window=window, gamma_c=gamma_c, gamma_p=gamma_p, min_disp=min_disp,
-                         progress=progress)
 
 
 def build_volume(left: Any, right: Any, *, cost: str = "census", min_disp: int = 0, ndisp: int,
                  window: Any = None, **kw: Any):
     """Build the cost volume named ``cost`` (see the table above) for a rectified pair.
 
-    ``window=None`` uses the cost's default; pixel costs (ad, sd, bt) accept only None or 1. Further
-    keyword arguments go to the builder (e.g. ``truncate`` for ad/sd/bt/sad/ssd/asw, ``lambda_ad``,
-    ``lambda_census``, ``dtype`` for ad-census, ``gamma_c``, ``gamma_p`` for asw). Unknown cost names
-    raise :class:`~stereo.errors.InputError` listing the valid ones.
+    Parameters
+    ----------
+    left, right : (H, W) or (H, W, 3) array
+        The rectified pair, intensities in [0, 255] (computed as float32; a gray/colour mix is compared in
+        gray). Must be finite and of the same size.
+    cost : str, default "census"
+        A name of :data:`COSTS` (case-insensitive).
+    min_disp : int, default 0
+        Smallest disparity (>= 0); hypothesis ``k`` is disparity ``min_disp + k``.
+    ndisp : int
+        Number of hypotheses (>= 1, ``min_disp + ndisp <=`` the image width).
+    window : int or (rows, cols), optional
+        The cost's window; None uses the cost's default. Pixel costs (ad, sd, bt) accept only None or 1.
+    **kw
+        Further keywords of the builder (e.g. ``truncate`` for ad/sd/bt/sad/ssd/asw, ``lambda_ad``,
+        ``lambda_census``, ``dtype``, ``max_cost`` for ad-census, ``gamma_c``, ``gamma_p`` for asw).
+
+    Returns
+    -------
+    (H, W, ndisp) array
+        C-contiguous, lower = better; dtype and range per cost as in the table (uint8 for census and the
+        default ad-census, float32 otherwise).
+
+    Raises
+    ------
+    InputError
+        For an unknown cost (listing the valid ones), a window given to a pixel cost, an option the builder
+        does not take, or the builder's own errors.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> left = np.tile(np.arange(12, dtype=np.float32) * 20, (4, 1))
+    >>> right = np.roll(left, -2, axis=1)          # the scene shifted by 2 pixels
+    >>> vol = build_volume(left, right, cost="ad", ndisp=4)
+    >>> vol.shape, vol.dtype, vol[2, 6].tolist()    # pixel (2, 6) matches at d = 2
+    ((4, 12, 4), dtype('float32'), [40.0, 20.0, 0.0, 20.0])
     """
     info = check_choice(cost, "cost", COSTS)
     name = cost.lower()
@@ -104,8 +119,7 @@ def build_volume(left: Any, right: Any, *, cost: str = "census", min_disp: int =
         args = {}
     else:
         args = {"window": info.default_window if window is None else window}
-    fn = globals()[info.function] if info.module == __name__ else getattr(
-        importlib.import_module(info.module), info.function)
+    fn = getattr(importlib.import_module(info.module), info.function)
     try:
         return fn(left, right, min_disp=min_disp, ndisp=ndisp, **args, **kw)
     except TypeError as exc:  # an unknown keyword for this builder

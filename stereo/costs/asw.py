@@ -35,14 +35,28 @@ from .._validate import check_disparity_range, check_float, check_memory, check_
 from ..errors import InputError
 from ._common import alloc_volume, check_float_volume
 
-__all__ = ["GAMMA_C", "asw_aggregate", "estimate_asw_memory", "lab_image"]
+__all__ = ["ASW_TRUNCATE", "GAMMA_C", "asw_aggregate", "asw_volume", "estimate_asw_memory", "lab_image"]
 
 #: default colour bandwidth (see the module docstring; the paper uses 5)
 GAMMA_C = 20.0
 
+#: Yoon & Kweon's truncation T = 40 on the RGB sum, as a threshold on the channel mean used here
+ASW_TRUNCATE = 40.0 / 3.0
+
 
 def lab_image(img: np.ndarray) -> np.ndarray:
-    """CIELab (D65) of a float32 RGB or gray image in [0, 255], float32 ``(H, W, 3)``."""
+    """CIELab (D65) of an image (skimage's ``rgb2lab`` of the RGB clipped to [0, 255] and scaled to [0, 1]).
+
+    Parameters
+    ----------
+    img : (H, W) or (H, W, 3) float array
+        RGB or gray (replicated to RGB) in [0, 255].
+
+    Returns
+    -------
+    (H, W, 3) float32
+        L in [0, 100], a and b in their usual ranges.
+    """
     from skimage.color import rgb2lab
 
     rgb = img if img.ndim == 3 else np.repeat(img[:, :, None], 3, axis=2)
@@ -90,15 +104,39 @@ def asw_aggregate(volume: Any, left: Any, right: Any, *, window: int = 35, gamma
                   gamma_p: float = 17.5, min_disp: int = 0, progress=None) -> np.ndarray:
     """Aggregate a pixel-cost volume with Yoon & Kweon's adaptive support weights (both images' weights).
 
-    ``volume``: ``(H, W, D)`` pixel costs of the pair (any builder of :mod:`stereo.costs`, hypothesis ``k`` =
-    disparity ``min_disp + k``); ``left``/``right``: the pair the volume was built from (colour gives
-    colour weights; gray uses lightness only); ``window``: odd side of the square support window (at most
-    101); ``gamma_c``: colour bandwidth in CIELab units (:data:`GAMMA_C`; the paper's value is 5);
-    ``gamma_p``: spatial bandwidth in pixels; ``progress``: ``progress(done_rows, total_rows, label)``
-    called as bands of rows finish (the aggregation takes minutes on large images). Returns float32
-    ``(H, W, D)``: weighted means of the input costs, so within the input's range; out-of-image hypotheses
-    (``c - d < 0``) get the input volume's maximum cost. Refuses (ResourceError) before allocating when
-    :func:`estimate_asw_memory` exceeds the available memory.
+    Parameters
+    ----------
+    volume : (H, W, D) array
+        Pixel costs of the pair (any builder of :mod:`stereo.costs`, hypothesis ``k`` = disparity
+        ``min_disp + k``; converted to float32).
+    left, right : (H, W) or (H, W, 3) array
+        The rectified pair, intensities in [0, 255] (computed as float32; a gray/colour mix is compared in
+        gray). Must be finite and of the same size.
+        The pair the volume was built from: colour gives colour weights, gray uses lightness only.
+    window : int, default 35
+        Odd side of the square support window (at most 101).
+    gamma_c : float, default GAMMA_C
+        Colour bandwidth in CIELab units (> 0; :data:`GAMMA_C` = 20, the paper's value is 5).
+    gamma_p : float, default 17.5
+        Spatial bandwidth in pixels (> 0).
+    min_disp : int, default 0
+        Disparity of hypothesis 0 (``min_disp + D`` at most the width).
+    progress : callable, optional
+        ``progress(done_rows, total_rows, label)``, called as bands of rows finish (the aggregation takes
+        minutes on large images).
+
+    Returns
+    -------
+    (H, W, D) float32
+        Weighted means of the input costs, so within the input's range; out-of-image hypotheses
+        (``c - d < 0``) get the input volume's maximum cost.
+
+    Raises
+    ------
+    InputError
+        For a volume of another size than the images, a bad window, range or bandwidth.
+    ResourceError
+        Before allocating, when :func:`estimate_asw_memory` exceeds the available memory.
     """
     from ._asw_nb import _asw_kernel
 
@@ -132,3 +170,46 @@ def asw_aggregate(volume: Any, left: Any, right: Any, *, window: int = 35, gamma
     if progress is not None:
         progress(H, H, "adaptive support weights")
     return out
+
+
+def asw_volume(left: Any, right: Any, *, min_disp: int = 0, ndisp: int, window: int = 35,
+               truncate: float = ASW_TRUNCATE, gamma_c: float = GAMMA_C, gamma_p: float = 17.5,
+               progress=None) -> np.ndarray:
+    """Truncated AD aggregated with adaptive support weights (Yoon & Kweon 2006): the ``asw`` cost.
+
+    Parameters
+    ----------
+    left, right : (H, W) or (H, W, 3) array
+        The rectified pair, intensities in [0, 255].
+    min_disp, ndisp : int
+        Hypothesis ``k`` is disparity ``min_disp + k``, ``0 <= k < ndisp``.
+    window : int
+        Odd side of the square support window (the paper's 35).
+    truncate : float
+        Truncation of the absolute difference (channel mean; :data:`ASW_TRUNCATE` = the paper's 40 on the
+        RGB sum).
+    gamma_c, gamma_p : float
+        Colour (CIELab units, :data:`GAMMA_C`) and spatial (pixels) bandwidths of the weights.
+    progress : callable, optional
+        As for :func:`asw_aggregate`.
+
+    Returns
+    -------
+    (H, W, ndisp) float32
+        Weighted means of the truncated AD, lower = better; out-of-image hypotheses get ``truncate``.
+
+    Raises
+    ------
+    ResourceError
+        Before anything is allocated, when :func:`estimate_asw_memory` (input and output volumes, Lab
+        images, per-thread tables) exceeds the available memory.
+    """
+    from .pixel import ad_volume
+
+    h, w = np.shape(left)[:2]
+    check_memory(estimate_asw_memory(h, w, int(ndisp), window=int(window) if isinstance(window, int) else 35),
+                 f"the ASW cost volume of {w}x{h} pixels over {ndisp} disparities",
+                 hint="reduce the disparity range or the image size")  # before the input volume exists
+    vol = ad_volume(left, right, min_disp=min_disp, ndisp=ndisp, truncate=truncate)
+    return asw_aggregate(vol, left, right, window=window, gamma_c=gamma_c, gamma_p=gamma_p, min_disp=min_disp,
+                         progress=progress)

@@ -27,8 +27,18 @@ IMAGE_EXTS = (".png", ".jpg", ".jpeg", ".ppm", ".pgm", ".pnm", ".tif", ".tiff", 
 
 
 def set_max_pixels(limit: int | None) -> int:
-    """Set the largest image (width x height) readers accept; None restores the default. Returns the
-    previous limit."""
+    """Set the largest image (width x height) the readers accept (checked from the header, before decoding).
+
+    Parameters
+    ----------
+    limit : int or None
+        Pixels; None restores :data:`DEFAULT_MAX_PIXELS`.
+
+    Returns
+    -------
+    int
+        The previous limit (to restore it).
+    """
     old = _LIMIT[0]
     if limit is None:
         _LIMIT[0] = DEFAULT_MAX_PIXELS
@@ -44,7 +54,13 @@ def set_max_pixels(limit: int | None) -> int:
 
 
 def max_pixels() -> int:
-    """The current pixel limit of the readers (see :func:`set_max_pixels`)."""
+    """The current pixel limit of the readers.
+
+    Returns
+    -------
+    int
+        Largest width x height decoded (see :func:`set_max_pixels`).
+    """
     return _LIMIT[0]
 
 
@@ -145,11 +161,30 @@ def decode_image_bytes(p, data: bytes, what: str):
 
 
 def resolve_in_folder(folder: str | os.PathLike, name: str, what: str, *, exts=IMAGE_EXTS) -> Path | None:
-    """The file for image ``name`` (read from a camera file) in ``folder``: ``folder/name`` if it is a file,
-    else ``folder/<stem><ext>`` for the first existing ``ext`` of ``exts``; None if none exists.
+    """The file for image ``name`` (read from a camera file) inside ``folder``.
 
-    A ``name`` that is absolute or resolves outside ``folder`` (``..``, links pointing out) raises a
-    FormatError that does not reveal whether such a file exists.
+    Parameters
+    ----------
+    folder : path
+        The image folder.
+    name : str
+        A file name or stem from a camera file (par, COLMAP, JSON, TUM lists).
+    what : str
+        How messages name it (e.g. ``"image name"``).
+    exts : tuple of str
+        Extensions tried, in order, for ``<stem><ext>`` when ``folder/name`` is not a file.
+
+    Returns
+    -------
+    Path or None
+        ``folder/name`` if it is a file, else ``folder/<stem><ext>`` for the first existing ``ext``; None if
+        none exists.
+
+    Raises
+    ------
+    FormatError
+        When ``name`` is absolute or resolves outside ``folder`` (``..``, links pointing out); the message
+        does not reveal whether such a file exists.
     """
     d = Path(folder)
     pure = PurePath(name)

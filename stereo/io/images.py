@@ -18,11 +18,39 @@ from pathlib import Path
 import numpy as np
 
 from .._validate import as_gray
-from ._files import decode_image_bytes, read_bytes
+from ._files import IMAGE_EXTS, decode_image_bytes, read_bytes, resolve_in_folder
 from ..errors import FormatError, InputError
 from ._atomic import atomic_path, check_output_path
 
 _PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
+
+#: file extensions of the image formats this package reads, in the order :func:`find_image` tries them
+IMAGE_EXTENSIONS = IMAGE_EXTS
+
+
+def find_image(folder: str | os.PathLike, name: str) -> Path | None:
+    """The image file of view ``name`` in ``folder``, or None.
+
+    Parameters
+    ----------
+    folder : path
+        Folder to look in.
+    name : str
+        A file name (``"im0.png"``) or a stem (``"im0"``).
+
+    Returns
+    -------
+    Path or None
+        ``folder / name`` when it is a file, else the first ``folder / (stem + ext)`` that is a file, ``ext``
+        taken from :data:`IMAGE_EXTENSIONS` in order (``stem`` is ``name`` without an image extension).
+
+    Raises
+    ------
+    FormatError
+        When ``name`` (read from a camera file) is absolute or resolves outside ``folder`` (see
+        :func:`stereo.io.resolve_in_folder`).
+    """
+    return resolve_in_folder(folder, name, "image name", exts=IMAGE_EXTENSIONS)
 
 # extensions write_image accepts -> (supports 16 bit, supports colour)
 _WRITE_FORMATS = {
@@ -72,15 +100,33 @@ def _decode(p: Path, data: bytes) -> np.ndarray:
     return img
 
 
-def read_image(path: str | os.PathLike, *, gray: bool = False) -> np.ndarray:
-    """Read an image file as C-contiguous float32 in ``[0, 255]``: ``(H, W)`` gray or ``(H, W, 3)`` RGB.
+def read_image(path: str | os.PathLike, *, gray: bool = False, keep_8bit: bool = False) -> np.ndarray:
+    """Read an image file in the toolkit's layout.
 
     8-bit files keep their values, 16-bit files are scaled by 255/65535, 1-bit files map to {0, 255};
     floating-point files (e.g. float TIFF) are returned unchanged. RGBA loses its alpha channel and palette
-    images are expanded to RGB. ``gray=True`` converts colour to luma (ITU-R BT.601 weights).
+    images are expanded to RGB. The EXIF orientation is not applied.
 
-    Raises :class:`~stereo.errors.FormatError` for a missing file, a folder, or a file that is not a
-    decodable image.
+    Parameters
+    ----------
+    path : str or os.PathLike
+        Any format OpenCV decodes (PNG, PPM/PGM, JPEG, TIFF, BMP), or imageio/Pillow as a fallback (GIF).
+    gray : bool, default False
+        Convert colour to luma (ITU-R BT.601 weights).
+    keep_8bit : bool, default False
+        Return 8-bit files (without ``gray``) as uint8 with the same values, a quarter of the memory (the
+        tiled matcher converts them tile by tile).
+
+    Returns
+    -------
+    (H, W) or (H, W, 3) float32 (uint8 with ``keep_8bit`` for 8-bit files)
+        C-contiguous, gray or RGB, intensities in [0, 255].
+
+    Raises
+    ------
+    FormatError
+        For a missing or empty file, a folder, a file that is not a decodable image, an unsupported layout,
+        NaN/inf pixels, or integer values outside 0..65535.
     """
     p, data = _read_bytes(path, "image file")
     img = _decode(p, data)
@@ -89,6 +135,8 @@ def read_image(path: str | os.PathLike, *, gray: bool = False) -> np.ndarray:
     if not (img.ndim == 2 or (img.ndim == 3 and img.shape[2] == 3)) or img.size == 0:
         raise FormatError(f"image file {str(p)!r} has an unsupported layout {img.shape}; expected gray or RGB")
     if img.dtype == np.uint8:
+        if keep_8bit and not gray:
+            return np.ascontiguousarray(img)
         out = img.astype(np.float32)
     elif img.dtype == np.uint16:
         out = img.astype(np.float32) * np.float32(255.0 / 65535.0)
@@ -134,10 +182,31 @@ def _to_storable(img, p: Path) -> np.ndarray:
 def write_image(path: str | os.PathLike, img, *, overwrite: bool = False) -> Path:
     """Write an image atomically; the format follows the extension (.png .pgm .ppm .pnm .tif .tiff .jpg .bmp).
 
-    ``img`` is ``(H, W)`` or ``(H, W, 3)`` RGB (an alpha channel is dropped). uint16 arrays are written as
-    16-bit files (PNG, PGM/PPM, TIFF); uint8 arrays as is; anything else as 8-bit after rounding and
-    clipping to ``[0, 255]``. ``.pgm`` needs a gray image. Refuses an existing file unless ``overwrite``.
-    Returns the path written.
+    uint16 arrays are written as 16-bit files (PNG, PGM/PPM, TIFF); uint8 arrays as is; bool as {0, 255};
+    anything else as 8-bit after rounding and clipping to [0, 255]. JPEG quality is 95.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        Output file.
+    img : (H, W) or (H, W, 3) array
+        Gray or RGB (an alpha channel is dropped); ``.pgm`` needs a gray image, gray written to ``.ppm``
+        becomes three equal channels.
+    overwrite : bool, default False
+        Replace an existing file (otherwise refused).
+
+    Returns
+    -------
+    pathlib.Path
+        The path written.
+
+    Raises
+    ------
+    InputError
+        For an unknown extension, a bad shape or dtype, NaN/inf values, 16-bit data for an 8-bit format or
+        colour for ``.pgm``.
+    FormatError
+        For an unusable output path or a failed encoding.
     """
     import cv2
 

@@ -59,8 +59,19 @@ _OLD_TMP_RE = re.compile(r"^\..+\.[a-z0-9_]{8}\.tmp(\.[^./]*)?$")
 
 
 def temp_name(target: str | os.PathLike) -> Path:
-    """A fresh temporary path next to ``target``, with the same extension (so writers that choose the
-    format by extension write the target's format): ``.<name>.<pid>-<token>.stereo-tmp<ext>``."""
+    """A fresh temporary path next to ``target``.
+
+    Parameters
+    ----------
+    target : path
+        The output file.
+
+    Returns
+    -------
+    Path
+        ``.<name>.<pid>-<token>.stereo-tmp<ext>`` in the target's folder, with the target's extension (so
+        writers that choose the format by extension write the target's format).
+    """
     p = Path(target)
     return p.with_name(f".{p.name}.{os.getpid()}-{secrets.token_hex(4)}{_SUFFIX}{p.suffix}")
 
@@ -80,8 +91,18 @@ def _pid_alive(pid: int) -> bool:
 
 
 def remove_stale_temporaries(folder: str | os.PathLike) -> list[Path]:
-    """Remove the temporaries of our own naming in ``folder`` whose process no longer runs (and those of
-    the earlier ``.NAME.<random>.tmp.EXT`` naming). Returns the paths removed; errors are ignored."""
+    """Remove the temporaries of our own naming in ``folder`` whose process no longer runs.
+
+    Parameters
+    ----------
+    folder : path
+        An output folder.
+
+    Returns
+    -------
+    list of Path
+        The files removed (also those of the earlier ``.NAME.<random>.tmp.EXT`` naming); errors are ignored.
+    """
     removed = []
     try:
         entries = list(os.scandir(folder))
@@ -159,15 +180,34 @@ class OutputPlan:
     # ------------------------------------------------------------------------------------ planning
 
     def add_input(self, *paths: str | os.PathLike) -> None:
-        """Declare more files the run reads (e.g. images named by a camera file)."""
+        """Declare more files the run reads (e.g. images named by a camera file).
+
+        Parameters
+        ----------
+        *paths : path
+            Input files or folders (None is skipped).
+        """
         self.inputs.extend(Path(p) for p in paths if p is not None)
         self._checked = False
 
     def add(self, path: str | os.PathLike, *, what: str = "output",
             formats: Iterable[str] | None = None) -> Path:
-        """Plan the output file ``path`` (``what`` names it in messages; ``formats``: the extensions its
-        writer produces, e.g. ``(".pfm", ".png", ".npy")``; None = any). Returns ``path`` as a Path, the
-        key of :meth:`commit`'s mapping."""
+        """Plan an output file.
+
+        Parameters
+        ----------
+        path : path
+            The output file.
+        what : str
+            How messages name it (e.g. ``"--depth"``).
+        formats : iterable of str, optional
+            The extensions its writer produces, e.g. ``stereo.io.DISPARITY_FORMATS``; None = any.
+
+        Returns
+        -------
+        Path
+            ``path`` as a Path: the key of :meth:`commit`'s mapping.
+        """
         p = Path(path)
         fm = None if formats is None else tuple(f.lower() for f in formats)
         self.outputs.append(PlannedOutput(p, what, fm))
@@ -175,7 +215,20 @@ class OutputPlan:
         return p
 
     def add_folder(self, path: str | os.PathLike, *, what: str = "output folder") -> Path:
-        """Plan a folder the run creates if missing (its outputs are :meth:`add`-ed separately)."""
+        """Plan a folder the run creates if missing (its outputs are :meth:`add`-ed separately).
+
+        Parameters
+        ----------
+        path : path
+            The folder; its parent must exist.
+        what : str
+            How messages name it.
+
+        Returns
+        -------
+        Path
+            ``path`` as a Path.
+        """
         p = Path(path)
         self.folders.append((p, what))
         self._checked = False
@@ -269,10 +322,18 @@ class OutputPlan:
 
     @contextlib.contextmanager
     def commit(self) -> Iterator[Mapping[Path, Path]]:
-        """Yield ``{target: temporary}`` for every planned output (also indexable by the path given to
-        :meth:`add`); after the body, rename all temporaries onto their targets. If the body raises, or
-        a target appeared meanwhile (without ``overwrite``), no target is created or replaced and the
-        temporaries are removed; an ``OSError`` becomes a :class:`~stereo.errors.FormatError`."""
+        """Context manager: temporaries for every planned output, renamed onto their targets at the end.
+
+        If the body raises, or a target appeared meanwhile (without ``overwrite``), no target is created or
+        replaced and the temporaries are removed; an ``OSError`` becomes a
+        :class:`~stereo.errors.FormatError`. Calls :meth:`check` first if it has not run.
+
+        Yields
+        ------
+        dict Path -> Path
+            ``{target: temporary}``, keyed by the paths :meth:`add` returned; write each output to its
+            temporary inside the ``with`` block.
+        """
         if not self._checked:
             self.check()
         created: list[Path] = []

@@ -1,6 +1,7 @@
 """stereo.optimize: label selection on (H, W, D) cost volumes.
 
-- :func:`wta`, :func:`wta_right`: winner-take-all labels of the left / right view (OpenCV-style uniqueness).
+- :func:`wta`, :func:`wta_right`: winner-take-all labels of the left / right view (OpenCV-style uniqueness);
+  :func:`wta_confidence`: left labels with the peak-ratio confidence (the same runner-up rule).
 - :func:`dp`: scanline dynamic programming with an occlusion state (and :func:`dp_energy`).
 - :func:`sgm`: semi-global matching; returns the aggregated volume ``S``, which :func:`optimize` turns into
   labels with :func:`wta`.
@@ -30,6 +31,7 @@ OPTIMIZERS = {
 _API = {
     "wta": "_wta",
     "wta_right": "_wta",
+    "wta_confidence": "_wta",
     "dp": "_dp",
     "dp_energy": "_dp",
     "default_dp_penalties": "_dp",
@@ -44,10 +46,28 @@ __all__ = ["OPTIMIZERS", "optimize"] + sorted(_API)
 
 
 def optimize(volume: Any, *, optimizer: str = "wta", **kw: Any):
-    """Labels (int32 (H, W), -1 = invalid) of ``volume`` with the named optimiser.
+    """Labels of ``volume`` with the named optimiser.
 
-    ``wta`` and ``dp`` take their own keywords; ``sgm`` takes the keywords of :func:`sgm` plus
-    ``uniqueness`` for the WTA on the aggregated volume.
+    Parameters
+    ----------
+    volume : (H, W, D) array
+        Cost volume, lower = better (uint8, uint16 or float32 kept, other numeric dtypes converted to
+        float32; float costs must be finite).
+    optimizer : {"wta", "dp", "sgm"}, default "wta"
+        A name of :data:`OPTIMIZERS`.
+    **kw
+        Keywords of the optimiser: :func:`wta` and :func:`dp` take their own; ``sgm`` takes those of
+        :func:`sgm` plus ``uniqueness`` for the WTA on the aggregated volume.
+
+    Returns
+    -------
+    (H, W) int32
+        Labels in [0, D), -1 = invalid (failed uniqueness, or occluded for ``dp``).
+
+    Raises
+    ------
+    InputError
+        For an unknown optimiser (listing the valid ones) or the optimiser's own errors.
     """
     from .._validate import check_choice
 

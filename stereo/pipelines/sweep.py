@@ -9,6 +9,7 @@ Depth is the reference camera's z in the units of the cameras' translation; NaN 
 
 from __future__ import annotations
 
+import inspect
 import math
 import os
 import time
@@ -18,22 +19,20 @@ from typing import Callable, Mapping, Sequence
 
 import numpy as np
 
-from .._validate import as_gray, as_image, check_choice, check_float, check_int
+from .._validate import as_gray, as_image, check_choice, check_float, check_int, trusted
 from ..errors import FormatError, InputError
 from ..geometry.camera import Camera
 
-__all__ = ["sweep", "sweep_all", "SweepResult", "select_sources", "resolve_depth_range", "load_views",
+__all__ = ["sweep", "sweep_all", "SweepResult", "SWEEP_OPTIMIZERS", "select_sources", "resolve_depth_range", "load_views",
            "bbox_depth_range"]
 
-_OPTIMIZERS = {"wta": "wta", "sgm": "sgm"}
+#: optimiser name -> itself (the one table of the choices; the CLI's --optimizer)
+SWEEP_OPTIMIZERS = {"wta": "wta", "sgm": "sgm"}
 
 #: SGM penalties for sweep volumes (float costs that sgm quantises to the full 8-bit range, R = 255):
 #: P1 = 0.2 R, P2 = 1.5 R. Smoother than the pair default (0.4 R, 1.2 R): on Tsukuba's five views (bad-1
 #: nonocc, zncc best-k) 3.99 % against 4.81 % with the pair default.
 SWEEP_PENALTIES = (51, 382)
-_SUBPIXEL = {"ad": "equiangular", "sad": "equiangular", "census": "equiangular", "ssd": "parabola",
-             "zncc": "parabola"}
-_IMAGE_EXT = (".png", ".jpg", ".jpeg", ".ppm", ".pgm", ".pnm", ".tif", ".tiff", ".bmp")
 
 
 @dataclass
@@ -41,9 +40,10 @@ class SweepResult:
     """Result of :func:`sweep`.
 
     ``depth``: float32 ``(H, W)`` reference-camera depth, NaN = invalid. ``confidence``: float32 ``(H, W)``
-    peak ratio in [0, 1] (:func:`stereo.costs.sweep.sweep_confidence`; 0 where invalid). ``depths``: the
+    peak ratio in [0, 1] (:func:`stereo.optimize.wta_confidence`; 0 where invalid). ``depths``: the
     plane depths swept. ``camera``: the reference camera. ``labels``: int32 winning plane per pixel
-    (-1 = invalid). ``timings``: seconds per stage.
+    (-1 = invalid). ``options``: the settings used (depth range, sources, penalties resolved). ``timings``:
+    seconds per stage (``load``, ``volume``, ``optimize``, ``refine``) and ``total``.
     """
 
     depth: np.ndarray
@@ -54,10 +54,19 @@ class SweepResult:
     sources: list[str]
     labels: np.ndarray
     image: np.ndarray | None = field(default=None, repr=False)
+    options: dict = field(default_factory=dict)
     timings: dict[str, float] = field(default_factory=dict)
 
     def points(self) -> tuple[np.ndarray, np.ndarray | None]:
-        """World points ``(N, 3)`` of the valid pixels and their colours ``(N, 3)`` uint8 (or None)."""
+        """Back-projected valid pixels of the depth map.
+
+        Returns
+        -------
+        points : (N, 3) float64
+            World coordinates of the pixels with a finite depth, in row-major order.
+        colors : (N, 3) uint8 or None
+            Their colours in the reference image (grey replicated), None without an image.
+        """
         X = self.camera.backproject(self.depth)
         ok = np.isfinite(self.depth)
         cols = None
@@ -67,7 +76,20 @@ class SweepResult:
         return X[ok], cols
 
     def disparity(self, focal: float, baseline: float) -> np.ndarray:
-        """Disparity-equivalent ``focal * baseline / depth`` (NaN where invalid)."""
+        """Disparity-equivalent of the depth map, ``focal * baseline / depth``.
+
+        Parameters
+        ----------
+        focal : float
+            Focal length in pixels.
+        baseline : float
+            Baseline in the units of the depth.
+
+        Returns
+        -------
+        (H, W) float32
+            NaN where the depth is invalid.
+        """
         with np.errstate(divide="ignore", invalid="ignore"):
             return (float(focal) * float(baseline) / self.depth).astype(np.float32)
 
@@ -91,12 +113,6 @@ def _as_cameras(cameras) -> dict[str, Camera]:
     raise InputError(f"cameras must be a mapping name -> Camera or a camera file, got {type(cameras).__name__}")
 
 
-def _find_image(folder: Path, name: str) -> Path | None:
-    from ..io import resolve_in_folder
-
-    return resolve_in_folder(folder, name, "image name", exts=_IMAGE_EXT)
-
-
 class _Views:
     """Lazy access to the (undistorted) images of the camera set, checked against the cameras."""
 
@@ -109,9 +125,11 @@ class _Views:
             folder = Path(images)
             if not folder.is_dir():
                 raise FormatError(f"images folder {str(folder)!r} does not exist")
+            from ..io.images import find_image
+
             self.files = {}
             for name in cameras:
-                p = _find_image(folder, name)
+                p = find_image(folder, name)
                 if p is None:
                     raise FormatError(f"image missing for camera {name!r}: no such file in {str(folder)!r}")
                 self.files[name] = p
@@ -165,9 +183,32 @@ class _Views:
 
 
 def load_views(images, cameras, *, scale: float = 1.0) -> tuple[dict[str, Camera], "_Views"]:
-    """Check images against cameras (both ways); returns the (scaled) cameras and a lazy image accessor.
+    """Check images against cameras (both ways) and give lazy access to the images.
 
-    ``scale`` resizes every image (``cv2.INTER_AREA`` when shrinking) and its camera (``Camera.scaled``).
+    Parameters
+    ----------
+    images : str, os.PathLike or mapping name -> image
+        A folder with the images named in the camera set, or a mapping of arrays or paths with the cameras'
+        names.
+    cameras : str, os.PathLike or mapping name -> Camera
+        A camera file (:func:`stereo.io.cameras.read_cameras`) or the cameras.
+    scale : float, default 1
+        Resize every image (``cv2.INTER_AREA`` when shrinking) and its camera (``Camera.scaled``), in
+        (0, 4].
+
+    Returns
+    -------
+    cameras : dict name -> Camera
+        The (scaled) cameras.
+    views : _Views
+        Lazy accessor: ``views.get(name)`` gives the (undistorted, scaled) float32 image.
+
+    Raises
+    ------
+    InputError
+        For views without image or images without camera, or a bad scale.
+    FormatError
+        For missing folders or image files.
     """
     scale = check_float(scale, "scale", minimum=0.0, strict_min=True, maximum=4.0)
     cams = _as_cameras(cameras)
@@ -192,9 +233,27 @@ def _check_range(depth_range) -> tuple[float, float]:
 
 
 def bbox_depth_range(camera: Camera, bbox, *, margin: float = 0.05) -> tuple[float, float]:
-    """Depth range of an axis-aligned world box ``((x0, y0, z0), (x1, y1, z1))`` seen from ``camera``.
+    """Depth range of an axis-aligned world box seen from ``camera``: the depths of its 8 corners, widened by
+    ``margin``; the near end is kept in front of the camera.
 
-    The depths of its 8 corners, widened by ``margin`` (relative); the near end is kept in front of the camera.
+    Parameters
+    ----------
+    camera : Camera
+        The reference view.
+    bbox : ((x0, y0, z0), (x1, y1, z1))
+        The box, finite, min < max on every axis.
+    margin : float, default 0.05
+        Relative widening of both ends.
+
+    Returns
+    -------
+    near, far : float
+        Camera-frame depths, ``0 < near < far``.
+
+    Raises
+    ------
+    InputError
+        For a bad box or a box entirely behind the camera.
     """
     try:
         lo, hi = (np.asarray(b, dtype=np.float64).reshape(3) for b in bbox)
@@ -212,8 +271,28 @@ def bbox_depth_range(camera: Camera, bbox, *, margin: float = 0.05) -> tuple[flo
 
 
 def resolve_depth_range(camera: Camera, *, depth_range=None, bbox=None) -> tuple[float, float]:
-    """The depth range: ``depth_range`` if given, else the camera's ``extra["depth_range"]`` (COLMAP / VGG
-    3D points seen by the view, or the JSON file), else the range of ``bbox``."""
+    """The depth range of a reference view: ``depth_range`` if given, else the camera's
+    ``extra["depth_range"]`` (COLMAP / VGG 3D points seen by the view, or the JSON file), else the range of
+    ``bbox``.
+
+    Parameters
+    ----------
+    camera : Camera
+        The reference view.
+    depth_range : (near, far), optional
+        Explicit range, ``0 < near < far``.
+    bbox : ((x0, y0, z0), (x1, y1, z1)), optional
+        Scene box (:func:`bbox_depth_range`).
+
+    Returns
+    -------
+    near, far : float
+
+    Raises
+    ------
+    InputError
+        For a bad range or box, or when none of the three is available.
+    """
     if depth_range is not None:
         return _check_range(depth_range)
     if camera.extra and camera.extra.get("depth_range") is not None:
@@ -230,10 +309,25 @@ def select_sources(cameras: Mapping[str, Camera], ref: str, count: int, *, depth
                    min_angle: float = 1.0, max_angle: float = 45.0) -> list[str]:
     """The ``count`` cameras nearest to ``ref`` (centre distance) with a sufficient baseline.
 
-    With ``depth`` (a typical scene depth of the reference), a candidate must see the scene point on the
-    reference's principal ray at that depth, in front of it and inside its image, under a triangulation
-    angle between ``min_angle`` and ``max_angle`` degrees. Without ``depth`` only coincident centres are
-    excluded.
+    Parameters
+    ----------
+    cameras : mapping name -> Camera
+        The camera set.
+    ref : str
+        Name of the reference view.
+    count : int
+        Number of sources wanted.
+    depth : float, optional
+        A typical scene depth of the reference: a candidate must then see the point on the reference's
+        principal ray at that depth, in front of it and inside its image, under a triangulation angle between
+        ``min_angle`` and ``max_angle``. Without it only coincident centres are excluded.
+    min_angle, max_angle : float, default 1, 45
+        Triangulation angle bounds in degrees (with ``depth``).
+
+    Returns
+    -------
+    list of str
+        At most ``count`` names, nearest first.
     """
     rc = cameras[ref]
     C0 = rc.center
@@ -291,8 +385,8 @@ def sweep(images, cameras, ref: str, *, sources: Sequence[str] | None = None, nu
           window: int = 5, aggregate: str = "sum", k: int | None = None, min_views: int = 1,
           normals: Sequence | None = None, optimizer: str = "wta", paths: int = 8, p1: int | None = None,
           p2: int | None = None, subpixel: bool = True, min_confidence: float = 0.0, min_texture: float = 0.0,
-          drop_ends: bool = True, scale: float = 1.0, progress: Callable[[int], None] | None = None,
-          _views=None) -> SweepResult:
+          drop_ends: bool = True, scale: float = 1.0,
+          progress: Callable[[int, int, str], None] | None = None) -> SweepResult:
     """Plane-sweep depth map of view ``ref``.
 
     Parameters
@@ -333,23 +427,47 @@ def sweep(images, cameras, ref: str, *, sources: Sequence[str] | None = None, nu
         Resize the images (and cameras) by this factor first (e.g. 0.5 for a quick run); the depth map and
         ``result.camera`` are then at that size.
     progress
-        Called with the number of planes finished (increments).
+        ``progress(done, total, label)``: planes swept so far of all (0 first, ``total`` last).
+
+    Returns
+    -------
+    SweepResult
+        ``depth`` (H, W) float32 (NaN = invalid), ``confidence``, ``labels``, the planes and the cameras;
+        ``options`` the settings used and ``timings`` seconds per stage.
+
+    Examples
+    --------
+    >>> from stereo.geometry.synthetic import make_scene
+    >>> scene = make_scene(views=3, width=64, height=48)
+    >>> near, far = 0.9 * float(np.nanmin(scene.depths[scene.ref])), 1.1 * float(np.nanmax(scene.depths[scene.ref]))
+    >>> res = sweep(scene.images, scene.cameras, scene.ref, depth_range=(near, far), planes=32)
+    >>> res.depth.shape, res.depth.dtype
+    ((48, 64), dtype('float32'))
+    >>> bool(np.isfinite(res.depth).mean() > 0.8)
+    True
     """
     t0 = time.perf_counter()
-    from ..costs.sweep import sweep_confidence, sweep_max_cost, sweep_volume
+    cams, views = load_views(images, cameras, scale=scale)
+    res = _sweep_view(cams, views, ref, t0=t0, sources=sources, num_sources=num_sources, depth_range=depth_range, bbox=bbox, planes=planes, spacing=spacing, cost=cost, window=window, aggregate=aggregate, k=k, min_views=min_views, normals=normals, optimizer=optimizer, paths=paths, p1=p1, p2=p2, subpixel=subpixel, min_confidence=min_confidence, min_texture=min_texture, drop_ends=drop_ends, progress=progress)
+    res.options["scale"] = float(scale)
+    return res
+
+
+def _sweep_view(cams, views, ref, *, t0, sources, num_sources, depth_range, bbox, planes, spacing, cost, window,
+                aggregate, k, min_views, normals, optimizer, paths, p1, p2, subpixel, min_confidence, min_texture,
+                drop_ends, progress) -> SweepResult:
+    """:func:`sweep` of one view of loaded views (``cams``, ``views`` from :func:`load_views`)."""
+    from ..costs.sweep import sweep_max_cost, sweep_volume
+    from ..optimize import wta_confidence
     from ..geometry.homography import depth_planes
 
-    if _views is None:
-        cams, views = load_views(images, cameras, scale=scale)
-    else:
-        cams, views = _views
     if not isinstance(ref, str) or ref not in cams:
         raise InputError(f"reference view {ref!r} is not in the camera set ({len(cams)} views, e.g. "
                          f"{', '.join(list(cams)[:3])})")
-    opt = check_choice(optimizer, "optimizer", _OPTIMIZERS)
+    opt = check_choice(optimizer, "optimizer", SWEEP_OPTIMIZERS)
     from ..costs.sweep import SWEEP_COSTS
 
-    check_choice(cost, "cost", SWEEP_COSTS)
+    cost_info = check_choice(cost, "cost", SWEEP_COSTS)
     planes = check_int(planes, "planes", minimum=2, maximum=65535)
     min_confidence = check_float(min_confidence, "min_confidence", minimum=0.0, maximum=1.0)
     min_texture = check_float(min_texture, "min_texture", minimum=0.0)
@@ -376,65 +494,110 @@ def sweep(images, cameras, ref: str, *, sources: Sequence[str] | None = None, nu
     ref_img = views.get(ref)
     src_imgs = [views.get(s) for s in src]
     t1 = time.perf_counter()
-    vol, cnt = sweep_volume(ref_img, src_imgs, rcam, [cams[s] for s in src], depths, cost=cost, window=window,
-                            aggregate=aggregate, k=k, min_views=min_views, normals=normals, progress=progress)
-    t2 = time.perf_counter()
-    maxcost = sweep_max_cost(cost, 1 if cost.lower() == "ad" else window)
-    if opt == "sgm":
-        from ..optimize import sgm
+    with trusted():  # the images were checked on loading (views.get); the inner wrappers skip it
+        vol, cnt = sweep_volume(ref_img, src_imgs, rcam, [cams[s] for s in src], depths, cost=cost, window=window,
+                                aggregate=aggregate, k=k, min_views=min_views, normals=normals, progress=progress)
+        t2 = time.perf_counter()
+        maxcost = sweep_max_cost(cost, 1 if cost.lower() == "ad" else window)
+        if opt == "sgm":
+            from ..optimize import sgm
 
-        if p1 is None and p2 is None:
-            p1, p2 = SWEEP_PENALTIES
-        agg = sgm(vol, paths=paths, p1=p1, p2=p2, guide=as_gray(ref_img))
-    else:
-        agg = vol
-    labels, conf = sweep_confidence(agg)
-    t3 = time.perf_counter()
-    H, W = labels.shape
-    rr, cc = np.indices((H, W))
-    unseen = vol[rr, cc, labels] >= np.float32(maxcost)
-    bad = unseen | (conf < min_confidence)
-    if drop_ends:
-        bad |= (labels == 0) | (labels == planes - 1)
-    if min_texture > 0:
-        bad |= _local_std(as_gray(ref_img), max(3, int(window))) < min_texture
-    if subpixel:
-        from ..refine.subpixel import subpixel as fit
+            if p1 is None and p2 is None:
+                p1, p2 = SWEEP_PENALTIES
+            agg = sgm(vol, paths=paths, p1=p1, p2=p2, guide=as_gray(ref_img))
+            p1, p2 = (None if p is None else int(p) for p in (p1, p2))
+        else:
+            agg = vol
+        labels, conf = wta_confidence(agg)
+        t3 = time.perf_counter()
+        H, W = labels.shape
+        rr, cc = np.indices((H, W))
+        unseen = vol[rr, cc, labels] >= np.float32(maxcost)
+        bad = unseen | (conf < min_confidence)
+        if drop_ends:
+            bad |= (labels == 0) | (labels == planes - 1)
+        if min_texture > 0:
+            bad |= _local_std(as_gray(ref_img), max(3, int(window))) < min_texture
+        if subpixel:
+            from ..refine.subpixel import subpixel as fit
 
-        frac = fit(agg, labels, method=_SUBPIXEL[cost.lower()]).astype(np.float64)
-    else:
-        frac = labels.astype(np.float64)
-    frac[bad] = np.nan
-    depth = _labels_to_depth(frac, depths)
-    labels = np.where(bad, -1, labels).astype(np.int32)
-    conf = np.where(bad, 0.0, conf).astype(np.float32)
+            frac = fit(agg, labels, method=cost_info.subpixel).astype(np.float64)
+        else:
+            frac = labels.astype(np.float64)
+        frac[bad] = np.nan
+        depth = _labels_to_depth(frac, depths)
+        labels = np.where(bad, -1, labels).astype(np.int32)
+        conf = np.where(bad, 0.0, conf).astype(np.float32)
     t4 = time.perf_counter()
+    options = dict(sources=list(src), depth_range=(float(near), float(far)), planes=planes, spacing=spacing,
+                   cost=cost.lower(), window=int(window), aggregate=aggregate, k=k, min_views=min_views,
+                   normals=None if not normals else [tuple(map(float, n)) for n in normals], optimizer=opt,
+                   paths=paths if opt == "sgm" else None, p1=p1 if opt == "sgm" else None,
+                   p2=p2 if opt == "sgm" else None, subpixel=bool(subpixel), min_confidence=min_confidence,
+                   min_texture=min_texture, drop_ends=bool(drop_ends))
     return SweepResult(depth=depth, confidence=conf, depths=depths, camera=rcam, name=ref, sources=src,
-                       labels=labels, image=ref_img,
-                       timings={"load": t1 - t0, "volume": t2 - t1, "optimize": t3 - t2, "refine": t4 - t3})
+                       labels=labels, image=ref_img, options=options,
+                       timings={"load": t1 - t0, "volume": t2 - t1, "optimize": t3 - t2, "refine": t4 - t3,
+                                "total": t4 - t0})
 
 
 def sweep_all(images, cameras, *, refs: Sequence[str] | None = None,
-              on_result: Callable[[SweepResult], None] | None = None, **kwargs) -> dict[str, SweepResult]:
+              on_result: Callable[[SweepResult], None] | None = None, keep: bool = True,
+              progress: Callable[[int, int, str], None] | None = None, **kwargs) -> dict[str, SweepResult]:
     """:func:`sweep` of every view (or of ``refs``), each against its own nearest sources.
 
-    ``on_result`` is called with each result as it is finished (e.g. to write it and free memory; the
-    returned dict then still holds every result). Other keywords go to :func:`sweep`; ``sources`` is not
-    allowed (each view picks its own).
+    Parameters
+    ----------
+    images, cameras
+        As for :func:`sweep` (the images are loaded once and dropped after each view).
+    refs : sequence of str, optional
+        The views to compute (default: every camera), checked before any work.
+    on_result : callable, optional
+        Called with each :class:`SweepResult` as it is finished (e.g. to write it).
+    keep : bool
+        Keep the results in the returned dict; False hands them only to ``on_result`` (memory stays that
+        of one view).
+    progress : callable, optional
+        ``progress(done, total, label)``: views finished so far of all, label = the view being computed.
+    **kwargs
+        Any keyword of :func:`sweep` except ``sources`` (each view picks its own) and ``progress``.
+
+    Returns
+    -------
+    dict
+        View name -> :class:`SweepResult` in the order computed (empty when ``keep`` is false).
     """
-    if "sources" in kwargs and kwargs["sources"] is not None:
+    if kwargs.get("sources") is not None:
         raise InputError("sweep_all chooses the sources of each view; do not pass sources")
     kwargs.pop("sources", None)
-    cams, views = load_views(images, cameras, scale=kwargs.pop("scale", 1.0))
+    unknown = sorted(set(kwargs) - set(_SWEEP_KNOBS) - {"scale"})
+    if unknown:
+        raise InputError(f"sweep_all got unknown keyword(s) {', '.join(unknown)}; valid: "
+                         f"{', '.join(sorted(set(_SWEEP_KNOBS) | {'scale'}))}")
+    scale = kwargs.pop("scale", 1.0)
+    settings = dict(_SWEEP_KNOBS, **kwargs)
+    cams, views = load_views(images, cameras, scale=scale)
     names = list(cams) if refs is None else [str(r) for r in refs]
     for r in names:
         if r not in cams:
             raise InputError(f"reference view {r!r} is not in the camera set")
     out: dict[str, SweepResult] = {}
-    for r in names:
-        res = sweep(None, None, r, _views=(cams, views), **kwargs)
+    for i, r in enumerate(names):
+        if progress is not None:
+            progress(i, len(names), r)
+        res = _sweep_view(cams, views, r, t0=time.perf_counter(), **settings)
+        res.options["scale"] = float(scale)
         views.drop(set())
-        out[r] = res
+        if keep:
+            out[r] = res
         if on_result is not None:
             on_result(res)
+    if progress is not None:
+        progress(len(names), len(names), "done")
     return out
+
+
+#: the keywords of one view's sweep (sweep's keyword-only parameters but scale) with their defaults
+_SWEEP_KNOBS = {n: p.default for n, p in inspect.signature(sweep).parameters.items()
+                if p.kind is inspect.Parameter.KEYWORD_ONLY and n not in ("scale", "progress", "sources")}
+_SWEEP_KNOBS.update(progress=None, sources=None)

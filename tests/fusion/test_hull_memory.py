@@ -28,11 +28,11 @@ res = int(sys.argv[1]); box = ((-0.6, -0.5, -0.7), (0.6, 0.55, 0.55))
 cams = orbit_cameras(12, radius=2.5, width=320, height=240, elevation=0.4)
 sil = [np.isfinite(scene_depth(c, spheres=[((0.05, -0.03, 0.02), 0.45)], boxes=[((-0.5, -0.2, -0.6), (0.3, 0.4, -0.1))]))
        for c in cams]
-visual_hull(cams, sil, resolution=16, bounds=box)  # load the compiled kernels
+visual_hull(cams, sil, resolution=16, bbox=box)  # load the compiled kernels
 open('/proc/self/clear_refs', 'w').write('5')  # reset the peak (VmHWM) after loading the kernels
 rss0 = _kib('VmRSS')
-est = estimate_hull_memory(cams, resolution=res, bounds=box)
-visual_hull(cams, sil, resolution=res, bounds=box)
+est = estimate_hull_memory(cams, resolution=res, bbox=box)
+visual_hull(cams, sil, resolution=res, bbox=box)
 peak = _kib('VmHWM')
 print(json.dumps({"peak": peak - rss0, "estimate": est}))
 """
@@ -56,11 +56,11 @@ def test_limit_refuses_before_allocating(monkeypatch):
 
     cams = orbit_cameras(6, radius=2.5, width=96, height=72, elevation=0.4)
     sil = [np.isfinite(scene_depth(c, spheres=[((0.0, 0.0, 0.0), 0.5)])) for c in cams]
-    need = estimate_hull_memory(cams, resolution=2048, bounds=BOX)
+    need = estimate_hull_memory(cams, resolution=2048, bbox=BOX)
     monkeypatch.setattr(v, "available_memory", lambda: int(need / 2))
     tracemalloc.start()
     with pytest.raises(ResourceError, match="GiB"):
-        visual_hull(cams, sil, resolution=2048, bounds=BOX)
+        visual_hull(cams, sil, resolution=2048, bbox=BOX)
     _, peak = tracemalloc.get_traced_memory()
     tracemalloc.stop()
     assert peak < 100 * 2**20  # the 2049^3 grid was never allocated
