@@ -17,6 +17,8 @@ COMMANDS = {
     "hull": ("cli.hull", "hull", "Visual hull / space carving from posed silhouettes."),
     "denoise": ("cli.denoise", "denoise", "Denoise a depth or disparity map (quadratic, TV, Huber)."),
     "render": ("cli.render", "render", "Picture of a mesh or point cloud PLY (fuse, hull, sweep --ply)."),
+    "calibrate": ("cli.calibrate", "calibrate", "Calibrate a stereo rig from views of a chessboard or ChArUco board."),
+    "rectify": ("cli.rectify", "rectify", "Rectify a stereo pair with a rig file, or without one (uncalibrated)."),
 }
 
 

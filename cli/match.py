@@ -94,6 +94,25 @@ def match_kwargs(preset, cost, window, optimizer, paths, p1, p2, lambda_ad, uniq
 @click.option("--baseline", type=float, default=None,
               help="Baseline (for --depth/--ply without --calib); depth comes out in its units.")
 @match_options
+@click.option("--rig", type=click.Path(dir_okay=False), default=None,
+              help="Rig file (OpenCV YAML/XML with K1 D1 K2 D2 R T image_size, JSON, Middlebury calib.txt, KITTI "
+                   "calibration): the pair is rectified first; the disparity is in the rectified left frame and "
+                   "--depth/--ply use the rectified Q (units of T).")
+@click.option("--alpha", type=click.FloatRange(0, 1), default=1.0, show_default=True,
+              help="With --rig: 0 keeps only pixels valid in both rectified views, 1 every original pixel.")
+@click.option("--frame", type=click.Choice(["rectified", "original"]), default="rectified", show_default=True,
+              help="With --rig: 'original' writes --depth on the original left image's pixel grid (Z in that "
+                   "camera's frame) and --ply points in that camera's frame.")
+@click.option("--refine-rectification/--no-refine-rectification", "refine_rect", default=None,
+              help="Correct the residual vertical disparity (row offset, rotation, scale) measured from feature "
+                   "matches before matching (default: on with --rig).")
+@click.option("--mask", "mask_path", type=click.Path(dir_okay=False), default=None,
+              help="Image of the left view's size: pixels where it is 0 are not matched and invalid in the output.")
+@click.option("--roi", type=int, nargs=4, default=None, metavar="X Y W H",
+              help="Match only this rectangle of the left image (pixels); the rest is invalid.")
+@click.option("--confidence", "confidence_path", type=click.Path(dir_okay=False), default=None,
+              help="Write the confidence in [0, 1] of every pixel of the disparity (.pfm with inf = invalid, or .npy "
+                   "with NaN): left-right difference, peak ratio and curvature of the aggregated cost, combined.")
 @click.option("--depth", type=click.Path(dir_okay=False), default=None,
               help="Write the depth map (.pfm, inf = invalid, or .npy; Z = baseline * f / (d + doffs)).")
 @click.option("--ply", type=click.Path(dir_okay=False), default=None, help="Write a coloured point cloud (binary PLY).")
@@ -118,8 +137,8 @@ def match_kwargs(preset, cost, window, optimizer, paths, p1, p2, lambda_ad, uniq
 @max_pixels_option
 @handle_errors
 def match(left, right, output, ndisp, min_disp, calib, focal, baseline, preset, cost, window, optimizer, paths, p1,
-          p2, lambda_ad, uniqueness, no_lr_check, no_subpixel, fill, depth, ply, preview, scale, gt, gt_scale, tile,
-          max_memory, scheduler, overwrite, quiet):
+          p2, lambda_ad, uniqueness, no_lr_check, no_subpixel, fill, rig, alpha, frame, refine_rect, mask_path, roi,
+          confidence_path, depth, ply, preview, scale, gt, gt_scale, tile, max_memory, scheduler, overwrite, quiet):
     """Disparity map of the rectified pair LEFT, RIGHT (left pixel (r, c) matches right (r, c - d))."""
     from stereo.errors import InputError
     from stereo.io import DISPARITY_FORMATS, PLY_FORMATS, PREVIEW_FORMATS
@@ -129,11 +148,16 @@ def match(left, right, output, ndisp, min_disp, calib, focal, baseline, preset, 
     for name, v in (("--focal", focal), ("--baseline", baseline)):
         if v is not None and not v > 0:
             raise click.BadParameter(f"must be a positive number, got {v:g}", param_hint=name)
-    if calib is not None and (focal is not None or baseline is not None):
-        raise click.UsageError("--calib gives the focal length and the baseline; do not also give --focal/--baseline")
-    if (depth or ply) and calib is None and (focal is None or baseline is None):
-        raise InputError("--depth and --ply need --calib FILE (or both --focal and --baseline)")
-    plan = output_plan(overwrite, inputs=[left, right, calib, gt])
+    if (calib is not None or rig is not None) and (focal is not None or baseline is not None):
+        raise click.UsageError("--calib/--rig give the focal length and the baseline; do not also give "
+                               "--focal/--baseline")
+    if (depth or ply) and calib is None and rig is None and (focal is None or baseline is None):
+        raise InputError("--depth and --ply need --rig FILE or --calib FILE (or both --focal and --baseline)")
+    if rig is not None and calib is not None:
+        raise InputError("give --rig or --calib, not both (a Middlebury calib.txt can be passed as --rig)")
+    if frame == "original" and rig is None:
+        raise InputError("--frame original needs --rig (the original frame is the unrectified left camera's)")
+    plan = output_plan(overwrite, inputs=[left, right, calib, gt, rig, mask_path])
     plan.add(output, what="output", formats=DISPARITY_FORMATS)
     if depth:
         plan.add(depth, what="--depth", formats=(".pfm", ".npy"))
@@ -141,6 +165,8 @@ def match(left, right, output, ndisp, min_disp, calib, focal, baseline, preset, 
         plan.add(ply, what="--ply", formats=PLY_FORMATS)
     if preview:
         plan.add(preview, what="--preview", formats=PREVIEW_FORMATS)
+    if confidence_path:
+        plan.add(confidence_path, what="--confidence", formats=(".pfm", ".npy"))
     plan.check()
 
     from stereo.io.images import read_image
@@ -151,6 +177,18 @@ def match(left, right, output, ndisp, min_disp, calib, focal, baseline, preset, 
         max_memory = parse_size(max_memory, "--max-memory")
     left_img = read_image(left, keep_8bit=True)
     right_img = read_image(right, keep_8bit=True)
+    rig_obj = mask = None
+    if rig is not None:
+        from stereo.io.rig import read_rig
+
+        rig_obj = read_rig(rig, image_size=(left_img.shape[1], left_img.shape[0]))
+        rig_obj.check_size(left_img.shape[1], left_img.shape[0])
+    if mask_path is not None:
+        m = read_image(mask_path, gray=True)
+        if m.shape != left_img.shape[:2]:
+            raise InputError(f"--mask {mask_path!r} is {m.shape[1]}x{m.shape[0]}, the left image is "
+                             f"{left_img.shape[1]}x{left_img.shape[0]}")
+        mask = m > 0
     cal = None
     if calib is not None:
         from stereo.io.calib import read_calib
@@ -178,16 +216,31 @@ def match(left, right, output, ndisp, min_disp, calib, focal, baseline, preset, 
     # with Dask the workers may read the files themselves (by path, when they share this filesystem)
     pair = (left, right) if scheduler != "threads" else (left_img, right_img)
     with progress_bar(quiet, "matching") as bar:
-        res = stereo.match(*pair, ndisp=ndisp, min_disp=min_disp, calib=cal, progress=bar, tile=tile,
-                           max_memory=max_memory, scheduler=scheduler, **kw)
+        if rig_obj is not None or mask is not None or roi is not None or refine_rect or confidence_path:
+            res = stereo.match(left_img, right_img, ndisp=ndisp, min_disp=min_disp, calib=cal, progress=bar,
+                               rig=rig_obj, alpha=alpha, refine_rectification=refine_rect, mask=mask, roi=roi,
+                               confidence=confidence_path is not None, tile=tile, max_memory=max_memory,
+                               scheduler=scheduler, **kw)
+        else:
+            res = stereo.match(*pair, ndisp=ndisp, min_disp=min_disp, calib=cal, progress=bar, tile=tile,
+                               max_memory=max_memory, scheduler=scheduler, **kw)
     tiles = (f", {res.options['tiles']} tiles of {res.options['tile'][0]}x{res.options['tile'][1]}"
              if res.options.get("tiles") else "")
     info(f"disparity range [{res.min_disp}, {res.min_disp + res.ndisp}), {res.options['cost']} + "
          f"{res.options['optimizer']}{tiles}, {res.timings['total']:.2f} s", quiet)
+    if "rectification" in res.report:
+        info(f"rectification: {res.report['rectification']}; disparity in the rectified left frame "
+             f"{res.disparity.shape[1]}x{res.disparity.shape[0]}", quiet)
+    if "row_correction" in res.report:
+        from .rectify import format_row_correction
+
+        info(format_row_correction(res.report["row_correction"]), quiet)
 
     if not np.isfinite(res.disparity).any():
         warn("every disparity is invalid (check the disparity range and the pair)")
-    cam = dict(focal=focal, baseline=baseline) if cal is None else {}
+    cam = dict(focal=focal, baseline=baseline) if cal is None and rig_obj is None else {}
+    if rig_obj is not None:
+        cam = dict(frame=frame)
     z = res.depth(**cam) if depth else None
     if z is not None and not np.isfinite(z).any():
         warn("every depth is invalid (no disparity d with d + doffs > 0: check doffs in the calib file)")
@@ -201,6 +254,8 @@ def match(left, right, output, ndisp, min_disp, calib, focal, baseline, preset, 
 
     with plan.commit() as tmp:
         write_disparity(tmp[Path(output)], res.disparity, scale=scale)
+        if confidence_path:
+            write_disparity(tmp[Path(confidence_path)], res.confidence)
         if depth:
             write_disparity(tmp[Path(depth)], z)
         if ply:

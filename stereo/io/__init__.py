@@ -19,10 +19,11 @@ from .ply import WRITE_FORMATS as PLY_FORMATS
 from .ply import PlyData, read_ply, write_ply
 from .preview import WRITE_FORMATS as PREVIEW_FORMATS
 from .preview import colorize, write_preview
+from .rig import read_rig, write_rig
 
 __all__ = [
     "Calib", "DEFAULT_MAX_PIXELS", "DISPARITY_FORMATS", "IMAGE_FORMATS", "OutputPlan", "PLY_FORMATS",
     "PREVIEW_FORMATS", "PlyData", "atomic_path", "check_output_path", "colorize", "max_pixels", "read_calib",
-    "read_disparity", "read_image", "read_pfm", "read_ply", "resolve_in_folder", "set_max_pixels", "write_disparity", "write_image",
-    "write_pfm", "write_ply", "write_preview",
+    "read_disparity", "read_image", "read_pfm", "read_ply", "read_rig", "resolve_in_folder", "set_max_pixels",
+    "write_disparity", "write_image", "write_pfm", "write_ply", "write_preview", "write_rig",
 ]

@@ -75,7 +75,14 @@ class MatchResult:
     range searched; ``options`` holds the settings actually used (preset resolved, estimated range, the
     left-right check as run); ``timings`` seconds per stage (``range`` when estimated, ``cost`` when the
     method builds a volume, ``optimize``, ``refine``) and ``total``. What needs a camera is a method:
-    :meth:`depth`, :meth:`points`.
+    :meth:`depth`, :meth:`points`. ``confidence`` (with
+    ``match(..., confidence=True)``) is float32 ``(H, W)`` in [0, 1], NaN where the disparity is invalid
+    (:mod:`stereo.refine.confidence`), and ``confidence_measures`` the single measures it combines.
+
+    With a rig (``match(..., rig=...)``) the disparity is in the *rectified* left frame: ``rig`` is the
+    rectified rig (its ``Q`` gives depth, OpenCV's ``reprojectImageTo3D`` convention), ``rectification`` the
+    way back to the original left image (``depth(frame="original")``), ``original_left`` that image and
+    ``report`` what the rectification measured and corrected.
     """
 
     disparity: np.ndarray
@@ -85,15 +92,28 @@ class MatchResult:
     timings: dict = field(default_factory=dict)
     calib: Any = None
     left: np.ndarray | None = field(default=None, repr=False)
+    confidence: np.ndarray | None = field(default=None, repr=False)
+    confidence_measures: dict | None = field(default=None, repr=False)
+    rig: Any = None
+    rectification: Any = field(default=None, repr=False)
+    original_left: np.ndarray | None = field(default=None, repr=False)
+    report: dict = field(default_factory=dict)
 
-    def depth(self, *, focal: float | None = None, baseline: float | None = None, doffs: float | None = None):
+    def depth(self, *, focal: float | None = None, baseline: float | None = None, doffs: float | None = None,
+              frame: str = "rectified"):
         """Depth map ``Z = focal * baseline / (d + doffs)``, float32 (H, W), NaN = invalid.
+
+        With a rig (``match(..., rig=...)``) Z comes from the rectified rig's ``Q``.
 
         Parameters
         ----------
         focal, baseline, doffs : float, optional
             Focal length (pixels), baseline (depth comes out in its units) and principal-point offset of
-            the two views; default from the ``calib`` given to :func:`match` (millimetres for Middlebury).
+            the two views; default from the ``calib`` given to :func:`match` (millimetres for Middlebury)
+            or from the rig.
+        frame : {"rectified", "original"}
+            With a rig: ``"original"`` gives Z in the original left camera's frame on the original left
+            image's pixel grid (:meth:`original_frame`).
 
         Returns
         -------
@@ -102,11 +122,17 @@ class MatchResult:
         """
         from ..geometry.disparity import disparity_to_depth
 
+        if self.rig is not None and focal is None and baseline is None:
+            if _frame(frame) == "original":
+                return self.original_frame()["depth"]
+            from ..geometry.rig import reproject
+
+            return reproject(self.disparity, self.rig.disparity_to_depth_matrix())[..., 2].copy()
         f, b, o = self._camera(focal, baseline, doffs)
         return disparity_to_depth(self.disparity, focal=f, baseline=b, doffs=o)
 
     def points(self, *, focal: float | None = None, baseline: float | None = None, doffs: float | None = None,
-               cx: float | None = None, cy: float | None = None):
+               cx: float | None = None, cy: float | None = None, frame: str = "rectified"):
         """Coloured point cloud of the valid pixels.
 
         Parameters
@@ -115,6 +141,9 @@ class MatchResult:
             As for :meth:`depth`.
         cx, cy : float, optional
             Principal point of the left view (default from ``calib``, else the image centre).
+        frame : {"rectified", "original"}
+            With a rig: points from ``Q`` in the rectified left camera's frame, or (``"original"``) in the
+            original left camera's frame coloured from the original left image.
 
         Returns
         -------
@@ -123,7 +152,18 @@ class MatchResult:
         colours : (N, 3) uint8
             Their colours in the left image.
         """
-        from ..geometry.disparity import disparity_to_points
+        from ..geometry.disparity import _colors, disparity_to_points
+
+        if self.rig is not None and focal is None and baseline is None:
+            if _frame(frame) == "original":
+                pts, img = self.original_frame()["points"], self.original_left
+            else:
+                from ..geometry.rig import reproject
+
+                pts, img = reproject(self.disparity, self.rig.disparity_to_depth_matrix()), self.left
+            ok = np.isfinite(pts).all(axis=-1)
+            cols = None if img is None else _colors(img, ok.shape, ok)
+            return np.ascontiguousarray(pts[ok], dtype=np.float32), cols
 
         f, b, o = self._camera(focal, baseline, doffs)
         h, w = self.disparity.shape
@@ -133,6 +173,27 @@ class MatchResult:
         cx = (w - 1) / 2 if cx is None else cx
         cy = (h - 1) / 2 if cy is None else cy
         return disparity_to_points(self.disparity, focal=f, baseline=b, doffs=o, cx=cx, cy=cy, image=self.left)
+
+    def original_frame(self) -> dict:
+        """The disparity resampled once onto the original left pixel grid, computed on first use and kept.
+
+        Returns
+        -------
+        dict
+            ``disparity`` (H, W) float32, and ``depth`` (H, W) / ``points`` (H, W, 3) float32 in the original
+            left camera's frame (:meth:`stereo.geometry.rectify.Rectification.disparity_to_original`).
+        """
+        if self.rectification is None:
+            if self.rig is None:
+                raise InputError("frame='original' needs a match with a rig (match(..., rig=...))")
+            from ..geometry.rig import reproject
+
+            pts = reproject(self.disparity, self.rig.disparity_to_depth_matrix())
+            return {"disparity": self.disparity, "points": pts, "depth": pts[..., 2].copy()}
+        cache = self.report.setdefault("_original", {})
+        if not cache:
+            cache.update(self.rectification.disparity_to_original(self.disparity))
+        return cache
 
     def _camera(self, focal, baseline, doffs):
         if self.calib is not None:
@@ -145,6 +206,14 @@ class MatchResult:
         return (check_float(focal, "focal", minimum=0, strict_min=True),
                 check_float(baseline, "baseline", minimum=0, strict_min=True),
                 check_float(0.0 if doffs is None else doffs, "doffs"))
+
+
+_FRAMES = {"rectified": "rectified", "original": "original"}
+
+
+def _frame(frame):
+    return check_choice(frame, "frame", _FRAMES)
+
 
 
 # ------------------------------------------------------------------------------------------- the plan
@@ -166,6 +235,10 @@ class MatchPlan:
     min_disp: int | None = None
     ndisp: int | None = None
     calib: Any = None
+    #: set ``confidence`` to make the method leave its cost measures (best cost, runner-up outside the
+    #: minimum's neighbours, curvature; :func:`stereo.refine.cost_measures`) in ``measures``
+    confidence: bool = False
+    measures: np.ndarray | None = None
 
     @property
     def shape(self) -> tuple[int, int]:
@@ -212,12 +285,20 @@ def _labels_to_maps(volume, labels, labels_right, plan):
     return disp, disp_r
 
 
+def _keep_measures(plan: MatchPlan, volume: np.ndarray, labels: np.ndarray) -> None:
+    if plan.confidence:
+        from ..refine import cost_measures
+
+        plan.measures = cost_measures(volume, labels)
+
+
 def _run_wta(plan: MatchPlan, volume: np.ndarray):
     from .. import optimize as opt
 
     o = plan.options
     labels = opt.wta(volume, uniqueness=o["uniqueness"])
     labels_r = opt.wta_right(volume, min_disp=plan.min_disp) if o["lr_check"] else None
+    _keep_measures(plan, volume, labels)
     return _labels_to_maps(volume, labels, labels_r, plan) + (False,)
 
 
@@ -238,6 +319,7 @@ def _run_dp(plan: MatchPlan, volume: np.ndarray):
     from .. import optimize as opt
 
     labels = opt.dp(volume)
+    _keep_measures(plan, volume, labels)
     labels_r = None
     if plan.options["lr_check"]:
         labels_r = np.ascontiguousarray(opt.dp(_mirrored_right_volume(volume, plan.min_disp))[:, ::-1])
@@ -252,10 +334,12 @@ def _run_sgm(plan: MatchPlan, volume: np.ndarray):
 
     o = plan.options
     lr = bool(o["lr_check"])
+    if plan.confidence:  # the measures come out of the fused pass (no extra work without them)
+        plan.measures = np.empty(volume.shape[:2] + (3,), np.float32)
     disp, disp_r = sgm_disparities(volume, paths=o["paths"], p1=o["p1"], p2=o["p2"], guide=as_gray(plan.left),
                                    uniqueness=o["uniqueness"], min_disp=plan.min_disp,
                                    subpixel=COSTS[o["cost"]].subpixel if o["subpixel"] else None, right=lr,
-                                   lr_max_diff=o["lr_max_diff"] if lr else None)
+                                   lr_max_diff=o["lr_max_diff"] if lr else None, measures_out=plan.measures)
     return disp, disp_r, lr
 
 
@@ -518,7 +602,9 @@ def match(left, right, *, ndisp: int | None = None, min_disp: int | None = None,
           weighted_median: bool | None = None, cost_filter: str | None = None, lambda_ad: float | None = None,
           max_cost: int | None = None, fill: bool = False, tile: Any = None, max_memory: Any = None,
           scheduler: str = "threads", calib: Any = None,
-          progress: Callable[[int, int, str], None] | None = None) -> MatchResult:
+          progress: Callable[[int, int, str], None] | None = None, confidence: bool = False,
+          rig: Any = None, alpha: float = 1.0, refine_rectification: bool | None = None, mask: Any = None,
+          roi: Any = None) -> MatchResult:
     """Disparity map of a rectified pair: range -> cost volume -> optimiser -> refinement.
 
     Parameters
@@ -561,6 +647,19 @@ def match(left, right, *, ndisp: int | None = None, min_disp: int | None = None,
         Middlebury calib.txt: the range, and the camera for :meth:`MatchResult.depth`.
     progress : callable, optional
         ``progress(done, total, label)``: steps (or tiles) finished so far of all, label = what runs now.
+    confidence : bool
+        Also compute ``MatchResult.confidence`` in [0, 1] (:mod:`stereo.refine.confidence`).
+    rig : :class:`stereo.geometry.rig.Rig` or path, optional
+        The pair is unrectified: rectify it with this rig first (:func:`stereo.pipelines.rigmatch.match_rig`);
+        the disparity is then in the rectified left frame and ``depth``/``points`` use the rig's ``Q``.
+    alpha : float
+        With ``rig``: 0 keeps only pixels valid in both rectified views, 1 every original pixel.
+    refine_rectification : bool, optional
+        Correct the residual vertical disparity from feature matches (default: on with ``rig``).
+    mask : (H, W) bool array, optional
+        Pixels of the left image to match; the others come out invalid.
+    roi : (x, y, width, height), optional
+        A rectangle of the left image to match (the same as a rectangular ``mask``).
 
     Returns
     -------
@@ -577,6 +676,21 @@ def match(left, right, *, ndisp: int | None = None, min_disp: int | None = None,
     >>> res.options["cost"], res.options["optimizer"], res.options["lr_check"]
     ('ad-census', 'sgm', True)
     """
+    if rig is not None or mask is not None or roi is not None or refine_rectification:
+        from .rigmatch import match_rig
+
+        return match_rig(left, right, rig=rig, alpha=alpha, refine_rectification=refine_rectification, mask=mask,
+                         roi=roi, ndisp=ndisp, min_disp=min_disp, preset=preset, cost=cost, window=window,
+                         optimizer=optimizer, paths=paths, p1=p1, p2=p2, uniqueness=uniqueness, lr_check=lr_check,
+                         lr_max_diff=lr_max_diff, subpixel=subpixel, speckle_size=speckle_size,
+                         speckle_range=speckle_range, median=median, weighted_median=weighted_median,
+                         cost_filter=cost_filter, lambda_ad=lambda_ad, max_cost=max_cost, fill=fill, calib=calib,
+                         progress=progress, confidence=confidence, tile=tile, max_memory=max_memory,
+                         scheduler=scheduler)
+    if confidence:
+        if tile not in (None, False):
+            raise InputError("confidence is computed on the whole image, not per tile: drop tile= (or confidence)")
+        tile = False  # the measures come from one fused pass over the whole image
     t_all = time.perf_counter()
     plan = plan_match(left, right, ndisp=ndisp, min_disp=min_disp, preset=preset, calib=calib, cost=cost,
                       window=window, optimizer=optimizer, paths=paths, p1=p1, p2=p2, uniqueness=uniqueness,
@@ -584,6 +698,7 @@ def match(left, right, *, ndisp: int | None = None, min_disp: int | None = None,
                       speckle_range=speckle_range, median=median, weighted_median=weighted_median,
                       cost_filter=cost_filter, lambda_ad=lambda_ad, max_cost=max_cost, fill=fill)
     o = plan.options
+    plan.confidence = bool(confidence)
     method = METHODS[o["optimizer"]]
     steps = _Stages(progress, (["range"] if plan.ndisp is None else []) + (["cost"] if method.needs_volume else [])
                     + ["optimize", "refine"])
@@ -605,6 +720,14 @@ def match(left, right, *, ndisp: int | None = None, min_disp: int | None = None,
             disp, disparity_right=None if checked else disp_r, left=plan.left, lr_max_diff=o["lr_max_diff"],
             speckle_size=o["speckle_size"], speckle_range=o["speckle_range"], median=o["median"],
             fill=o["fill"], weighted_median=o["weighted_median"]))
-    o.update(min_disp=plan.min_disp, ndisp=plan.ndisp)
+    conf = None
+    if confidence:
+        from ..refine import confidence_maps
+
+        t0 = time.perf_counter()
+        conf = confidence_maps(disp, measures=plan.measures, disparity_right=disp_r)
+        steps.timings["confidence"] = time.perf_counter() - t0
+    o.update(min_disp=plan.min_disp, ndisp=plan.ndisp, confidence=bool(confidence))
     return MatchResult(disparity=disp, min_disp=plan.min_disp, ndisp=plan.ndisp, options=o,
-                       timings=steps.finish(t_all), calib=plan.calib, left=plan.left)
+                       timings=steps.finish(t_all), calib=plan.calib, left=plan.left,
+                       confidence=None if conf is None else conf["combined"], confidence_measures=conf)
