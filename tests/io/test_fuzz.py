@@ -28,12 +28,16 @@ FUZZ = settings(max_examples=EXAMPLES, deadline=None, suppress_health_check=list
 
 def _valid_files() -> dict[str, bytes]:
     """One small valid file per format, written by our writers or in the format's own layout."""
+    with tempfile.TemporaryDirectory(prefix="stereo-fuzz-") as tmp:
+        return _write_valid_files(Path(tmp))
+
+
+def _write_valid_files(d: Path) -> dict[str, bytes]:
     import cv2
 
     from stereo.io.disparity import write_disparity, write_pfm
     from stereo.io.ply import write_ply
 
-    d = Path(tempfile.mkdtemp(prefix="stereo-fuzz-"))
     g = np.random.default_rng(0)
     out = {}
     write_pfm(d / "a.pfm", g.uniform(0, 50, (6, 7)).astype(np.float32))
