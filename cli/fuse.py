@@ -12,6 +12,8 @@ from ._common import (bbox_option, handle_errors, info, max_pixels_option, outpu
 
 MESH_EXTS = (".ply",)
 DEPTH_EXTS = (".pfm", ".png", ".npy")
+#: the value of --points given without a path: point fusion
+POINT_FUSION = ":point-fusion:"
 
 
 @click.command("fuse")
@@ -44,25 +46,50 @@ DEPTH_EXTS = (".pfm", ".png", ".npy")
               help="Ignore depth beyond this (world units; default: none).")
 @click.option("--step", type=click.IntRange(min=1), default=1, show_default=True, help="Use every STEP-th frame.")
 @click.option("--max-frames", type=click.IntRange(min=1), default=None, help="Use at most this many frames.")
-@click.option("--points", type=click.Path(dir_okay=False), default=None,
-              help="Also write the mesh vertices as a point cloud PLY (colours, normals).")
+@click.option("--points", type=click.Path(dir_okay=False), default=None, is_flag=False, flag_value=POINT_FUSION,
+              help="Alone (no value): consistency-checked point fusion instead of TSDF; -o cloud.ply receives "
+                   "the points confirmed by --min-views other depth maps (reprojection <= 2 px, depth within "
+                   "1 %; COLMAP stereo_fusion's defaults). With a value PATH: also write the TSDF mesh's "
+                   "vertices as a point cloud PLY.")
+@click.option("--min-views", type=click.IntRange(min=1), default=None,
+              help="Point fusion: other depth maps that must confirm a point (default 2).")
+@click.option("--masks", type=click.Path(exists=True, file_okay=False), default=None,
+              help="Point fusion: folder of masks named like the depth maps (non-zero = keep).")
+@click.option("--max-reproj-error", type=click.FloatRange(min=0, min_open=True), default=None,
+              help="Point fusion: largest reprojection error in pixels (default 2).")
+@click.option("--max-depth-error", type=click.FloatRange(min=0, min_open=True), default=None,
+              help="Point fusion: largest relative depth difference (default 0.01).")
 @click.option("--render", "render_pose", type=click.Path(exists=True, dir_okay=False), default=None,
               help="Ray-cast the volume for this camera: a 4x4 camera-to-world text file (7-Scenes .pose.txt; "
                    "intrinsics of the first frame) or a camera file (its first camera); write it to the "
                    "-o DEPTH.pfm output.")
+@click.option("--track", "track_poses", is_flag=True, default=False,
+              help="With --rgbd: estimate the poses by tracking each frame against the model (as `stereo track`) "
+                   "instead of reading them; the first frame is at the identity.")
 @overwrite_option
 @quiet_option
 @max_pixels_option
 @handle_errors
 def fuse(depths, cameras, images, rgbd, outputs, voxel_size, trunc, bbox, weight_cap, weighting, max_depth,
-         step, max_frames, points, render_pose, overwrite, quiet):
+         step, max_frames, points, min_views, masks, max_reproj_error, max_depth_error, render_pose, track_poses,
+         overwrite, quiet):
     """Fuse depth maps into one surface (TSDF, Curless & Levoy 1996) and write its mesh.
 
     \b
     stereo fuse --depths out/ --cameras out/cameras.json -o mesh.ply
     stereo fuse --rgbd 7scenes/ -o room.ply --voxel-size 0.01 --trunc 0.04
     stereo fuse --rgbd 7scenes/ -o room.ply --render frame-000001.pose.txt -o frame1.pfm
+    stereo fuse --rgbd frames/ --track -o room.ply
+    stereo fuse --depths out/ --cameras out/cameras.json -o cloud.ply --points
     """
+    if points == POINT_FUSION:
+        _point_fusion(depths, cameras, images, rgbd, outputs, bbox, min_views, masks, max_reproj_error,
+                      max_depth_error, render_pose, overwrite, quiet)
+        return
+    for name, v in (("--min-views", min_views), ("--masks", masks), ("--max-reproj-error", max_reproj_error),
+                    ("--max-depth-error", max_depth_error)):
+        if v is not None:
+            raise click.UsageError(f"{name} goes with point fusion (--points without a value)")
     if (rgbd is None) == (depths is None):
         raise click.UsageError("give either --depths DIR --cameras FILE, or --rgbd DIR")
     if depths is not None and cameras is None:
@@ -81,16 +108,16 @@ def fuse(depths, cameras, images, rgbd, outputs, voxel_size, trunc, bbox, weight
         raise click.UsageError(f"output {depth_out[0]!r} is a depth map: it needs --render POSE")
     if render_pose is not None and not depth_out:
         raise click.UsageError("--render needs a depth map output: -o DEPTH.pfm")
+    if track_poses:
+        if rgbd is None:
+            raise click.UsageError("--track needs --rgbd DIR")
+        if bbox is not None or render_pose is not None:
+            raise click.UsageError("--track does not combine with --bbox or --render")
 
-    from stereo.errors import InputError
     from stereo.io import DISPARITY_FORMATS, PLY_FORMATS
     from stereo.pipelines.fuse import fuse as run, load_frames, read_render_camera
 
-    inputs = [cameras, render_pose]
-    for d in (depths, rgbd, images):
-        if d is not None:
-            inputs += [p for p in Path(d).iterdir() if p.is_file()]
-    plan = output_plan(overwrite, inputs=inputs)
+    plan = output_plan(overwrite, inputs=_input_files(cameras, render_pose, folders=(depths, rgbd, images)))
     for o in mesh_out:
         plan.add(o, what="mesh output", formats=PLY_FORMATS)
     for o in depth_out:
@@ -98,6 +125,9 @@ def fuse(depths, cameras, images, rgbd, outputs, voxel_size, trunc, bbox, weight
     if points:
         plan.add(points, what="--points", formats=PLY_FORMATS)
     plan.check()
+    if track_poses:
+        _fuse_tracked(rgbd, voxel_size, trunc, max_frames, step, max_depth, mesh_out, points, plan, quiet)
+        return
     cam = None
     if render_pose is not None:  # checked before fusing
         like = load_frames(depths, cameras, rgbd=rgbd, max_frames=1)[0].camera
@@ -112,9 +142,7 @@ def fuse(depths, cameras, images, rgbd, outputs, voxel_size, trunc, bbox, weight
     if res.mesh is not None:
         info(f"mesh: {res.mesh.n_vertices} vertices, {res.mesh.n_faces} faces ({res.timings['mesh']:.2f} s)",
              quiet)
-        if res.mesh.n_vertices == 0:
-            raise InputError(f"the fused mesh is empty (nothing written): no surface at voxel size "
-                             f"{vol.voxel_size:g}; check --voxel-size, --trunc and --bbox against the scene")
+        _refuse_empty(res.mesh, vol.voxel_size)
     depth = None
     if cam is not None:
         import numpy as np
@@ -132,3 +160,70 @@ def fuse(depths, cameras, images, rgbd, outputs, voxel_size, trunc, bbox, weight
         if depth is not None:
             out = Path(depth_out[0])
             write_disparity(tmp[out], depth, **({"scale": 256.0} if out.suffix.lower() == ".png" else {}))
+
+
+def _input_files(*files, folders=()):
+    """The files a run reads: the given ones and every regular file of the given folders (None skipped)."""
+    out = [f for f in files if f is not None]
+    for d in folders:
+        if d is not None:
+            out += [p for p in Path(d).iterdir() if p.is_file()]
+    return out
+
+
+def _refuse_empty(mesh, voxel_size):
+    """A one-line error (nothing written) for a fused mesh without vertices."""
+    from stereo.errors import InputError
+
+    if mesh.n_vertices == 0:
+        raise InputError(f"the fused mesh is empty (nothing written): no surface at voxel size "
+                         f"{voxel_size:g}; check --voxel-size, --trunc and --bbox against the scene")
+
+
+def _fuse_tracked(rgbd, voxel_size, trunc, max_frames, step, max_depth, mesh_out, points, plan, quiet):
+    """``--track``: poses estimated by tracking each frame against the model, then the mesh outputs."""
+    from stereo.pipelines.track import track as run_track
+
+    with progress_bar(quiet, "tracking frames") as bar:
+        res = run_track(rgbd, voxel_size=voxel_size, trunc=trunc, max_frames=max_frames, step=step,
+                        max_depth=max_depth, progress=bar)
+    info(f"tracked {len(res.status) - res.n_lost} of {len(res.status)} frames ({res.n_lost} lost)", quiet)
+    m = res.mesh()
+    info(f"mesh: {m.n_vertices} vertices, {m.n_faces} faces", quiet)
+    _refuse_empty(m, res.options.get("voxel_size", voxel_size or 0.0))
+    with plan.commit() as tmp:
+        if mesh_out:
+            m.write(tmp[Path(mesh_out[0])])
+        if points:
+            m.write_points(tmp[Path(points)])
+
+
+def _point_fusion(depths, cameras, images, rgbd, outputs, bbox, min_views, masks, max_reproj_error,
+                  max_depth_error, render_pose, overwrite, quiet):
+    """``--points``: consistency-checked point fusion of a depth folder into one PLY cloud."""
+    if rgbd is not None or depths is None or cameras is None:
+        raise click.UsageError("point fusion (--points) needs --depths DIR --cameras FILE")
+    if render_pose is not None:
+        raise click.UsageError("--render goes with TSDF fusion, not with point fusion (--points)")
+    if len(outputs) != 1 or Path(outputs[0]).suffix.lower() not in MESH_EXTS:
+        raise click.BadParameter("point fusion writes one point cloud: give -o CLOUD.ply once", param_hint="-o")
+    from stereo.io import PLY_FORMATS
+    from stereo.pipelines.fuse import fuse_points
+
+    plan = output_plan(overwrite, inputs=_input_files(cameras, folders=(depths, images, masks)))
+    plan.add(outputs[0], what="point cloud", formats=PLY_FORMATS)
+    plan.check()
+    with progress_bar(quiet, "fusing points") as bar:
+        res = fuse_points(depths, cameras, images=images, masks=masks, bbox=bbox, min_views=min_views,
+                          max_reproj_error=max_reproj_error, max_depth_error=max_depth_error, progress=bar)
+    o = res.options
+    info(f"fused {o['views']} depth maps into {len(res.points)} points (each confirmed by >= {o['min_views']} "
+         f"other maps; reprojection <= {o['max_reproj_error']:g} px, depth within {100 * o['max_depth_error']:g} %) "
+         f"in {res.timings['total']:.1f} s", quiet)
+    if len(res.points) == 0:
+        from stereo.errors import InputError
+
+        raise InputError("point fusion kept no point (nothing written): no pixel is confirmed by --min-views "
+                         "other depth maps; check the depth maps, --min-views and the error limits")
+    with plan.commit() as tmp:
+        res.write(tmp[Path(outputs[0])])
