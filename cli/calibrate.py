@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import click
 
-from ._common import handle_errors, info, overwrite_option, progress_bar, quiet_option
+from ._common import handle_errors, info, max_pixels_option, output_plan, overwrite_option, progress_bar, quiet_option
 
 
 @click.command("calibrate", context_settings={"help_option_names": ["-h", "--help"]})
@@ -25,6 +25,7 @@ from ._common import handle_errors, info, overwrite_option, progress_bar, quiet_
               help="Rig file: .yaml/.yml/.xml (OpenCV FileStorage, keys K1 D1 K2 D2 R T image_size) or .json.")
 @overwrite_option
 @quiet_option
+@max_pixels_option
 @handle_errors
 def calibrate(left, right, board, square, kind, marker, dictionary, rational, output, overwrite, quiet):
     """Calibrate a stereo rig from views of a calibration board.
@@ -37,15 +38,14 @@ def calibrate(left, right, board, square, kind, marker, dictionary, rational, ou
     """
     from stereo.errors import InputError
     from stereo.geometry.calibration import parse_board
-    from stereo.io._atomic import check_output_path
+    import glob
 
     if not square > 0:
         raise InputError(f"--square must be positive (the side of one square), got {square:g}")
     cols, rows = parse_board(board)
-    check_output_path(output, overwrite=overwrite, what="output")
-    ext = str(output).lower().rsplit(".", 1)[-1]
-    if ext not in ("yaml", "yml", "xml", "json"):
-        raise InputError(f"output {output!r}: rig files are .yaml, .yml, .xml or .json")
+    plan = output_plan(overwrite, inputs=sorted(glob.glob(left)) + sorted(glob.glob(right)))
+    plan.add(output, what="output", formats=(".yaml", ".yml", ".xml", ".json"))
+    plan.check()
 
     from stereo.io.rig import write_rig
     from stereo.pipelines.calibrate import calibrate as run
@@ -63,5 +63,8 @@ def calibrate(left, right, board, square, kind, marker, dictionary, rational, ou
     worst = ", ".join(f"{n} ({e:.3f} px)" for n, e in res.worst_views(3))
     info(f"worst views: {worst}", quiet)
     info(f"f = {r.K1[0, 0]:.2f} / {r.K2[0, 0]:.2f} px, baseline {r.baseline:.6g} (units of --square)", quiet)
-    write_rig(output, r, overwrite=overwrite)
+    from pathlib import Path
+
+    with plan.commit() as tmp:
+        write_rig(tmp[Path(output)], r)
     info(f"wrote {output}", quiet)

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import click
 
-from ._common import handle_errors, info, overwrite_option, progress_bar, quiet_option
+from ._common import handle_errors, info, max_pixels_option, output_plan, overwrite_option, progress_bar, quiet_option
 
 
 def is_16bit(path) -> bool:
@@ -53,6 +53,7 @@ def format_row_correction(corr: dict) -> str:
                    "when enough matches are found).")
 @overwrite_option
 @quiet_option
+@max_pixels_option
 @handle_errors
 def rectify(left, right, rig, outdir, alpha, refine, overwrite, quiet):
     """Rectify the pair LEFT, RIGHT so that left (r, c) matches right (r, c - d), d >= 0.
@@ -61,21 +62,13 @@ def rectify(left, right, rig, outdir, alpha, refine, overwrite, quiet):
     stereo rectify L.png R.png --rig rig.yaml -o rect/
     stereo rectify L.png R.png -o rect/            (uncalibrated: no metric depth)
     """
-    from stereo.errors import InputError
-    from stereo.io._atomic import check_output_path
-
     out = Path(outdir)
-    if out.exists() and not out.is_dir():
-        raise InputError(f"--output {outdir!r} is a file, expected a folder")
-    if not out.parent.is_dir():
-        raise InputError(f"--output: the parent folder of {outdir!r} does not exist")
     names = ["left.png", "right.png", "rig.yaml" if rig else "rectification.yaml"]
-    if out.is_dir():
-        for n in names:
-            check_output_path(out / n, overwrite=overwrite, what="output")
-    for p in (left, right):
-        if Path(p).resolve().parent == out.resolve() and Path(p).name in names:
-            raise InputError(f"input {p!r} would be overwritten by an output of the same name in {outdir!r}")
+    plan = output_plan(overwrite, inputs=[left, right, rig])
+    plan.add_folder(out, what="--output")
+    for n in names:
+        plan.add(out / n, what="output")
+    plan.check()
 
     from stereo.io.images import read_image, write_image
     from stereo.pipelines.rectify import rectify as run
@@ -100,35 +93,33 @@ def rectify(left, right, rig, outdir, alpha, refine, overwrite, quiet):
         info(format_row_correction(rep["row_correction"]), quiet)
     info(f"residual vertical disparity: median {rep['residual_dy']:.3f} px over {rep['residual_matches']} feature "
          f"matches", quiet)
-    out.mkdir(exist_ok=True)
     sixteen = is_16bit(left) and is_16bit(right)
-    write_image(out / "left.png", to_storable(res.left, sixteen), overwrite=overwrite)
-    write_image(out / "right.png", to_storable(res.right, sixteen), overwrite=overwrite)
-    if res.rig is not None:
-        from stereo.io.rig import write_rig
+    with plan.commit() as tmp:
+        write_image(tmp[out / "left.png"], to_storable(res.left, sixteen))
+        write_image(tmp[out / "right.png"], to_storable(res.right, sixteen))
+        if res.rig is not None:
+            from stereo.io.rig import write_rig
 
-        write_rig(out / "rig.yaml", res.rig, overwrite=overwrite)
-    else:
-        _write_homographies(out / "rectification.yaml", res, overwrite)
+            write_rig(tmp[out / "rig.yaml"], res.rig)
+        else:
+            _write_homographies(tmp[out / "rectification.yaml"], res)
     info(f"wrote {', '.join(str(out / n) for n in names)}", quiet)
 
 
-def _write_homographies(path, res, overwrite):
+def _write_homographies(path, res):
+    """The uncalibrated rectification (H1, H2, F, inliers, residual, image size) as OpenCV FileStorage YAML."""
     import cv2
     import numpy as np
 
-    from stereo.io._atomic import atomic_path
-
     rc = res.rectification
-    with atomic_path(path, overwrite=overwrite, what="output") as tmp:
-        fs = cv2.FileStorage(str(tmp), cv2.FILE_STORAGE_WRITE)
-        fs.write("H1", rc.H1)
-        fs.write("H2", rc.H2)
-        fs.write("F", np.asarray(rc.report["F"], np.float64))
-        fs.write("inliers", int(rc.report["inliers"]))
-        fs.write("residual_dy", float(res.report["residual_dy"]))
-        fs.startWriteStruct("image_size", cv2.FileNode_SEQ | cv2.FileNode_FLOW)
-        for v in rc.size:
-            fs.write("", int(v))
-        fs.endWriteStruct()
-        fs.release()
+    fs = cv2.FileStorage(str(path), cv2.FILE_STORAGE_WRITE)
+    fs.write("H1", rc.H1)
+    fs.write("H2", rc.H2)
+    fs.write("F", np.asarray(rc.report["F"], np.float64))
+    fs.write("inliers", int(rc.report["inliers"]))
+    fs.write("residual_dy", float(res.report["residual_dy"]))
+    fs.startWriteStruct("image_size", cv2.FileNode_SEQ | cv2.FileNode_FLOW)
+    for v in rc.size:
+        fs.write("", int(v))
+    fs.endWriteStruct()
+    fs.release()

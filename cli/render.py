@@ -7,7 +7,7 @@ import click
 from stereo.render.raster import COLOR_MODES
 from stereo.render.view import UP_AXES
 
-from ._common import handle_errors, info, overwrite_option, quiet_option
+from ._common import handle_errors, info, max_pixels_option, output_plan, overwrite_option, quiet_option
 
 BACKGROUNDS = {"white": (255, 255, 255), "black": (0, 0, 0), "gray": (128, 128, 128)}
 
@@ -46,6 +46,7 @@ BACKGROUNDS = {"white": (255, 255, 255), "black": (0, 0, 0), "gray": (128, 128, 
               help="Also write the depth of the picture: camera z in world units, .pfm (inf = nothing) or .npy (NaN).")
 @overwrite_option
 @quiet_option
+@max_pixels_option
 @handle_errors
 def render(model, output, cameras, view_name, azimuth, elevation, distance, up, fov, size, as_points, point_radius,
            color, no_shading, background, antialias, depth, overwrite, quiet):
@@ -65,22 +66,13 @@ def render(model, output, cameras, view_name, azimuth, elevation, distance, up, 
         raise InputError(f"{', '.join(orbit_given)} set an orbit and cannot be combined with --cameras")
     if view_name is not None and cameras is None:
         raise InputError("--view names a camera of --cameras FILE; give the camera file too")
-    from stereo.io import check_output_path
+    from stereo.io import IMAGE_FORMATS
 
-    model_path = Path(model).resolve()
-    seen = {}
-    for what, p in (("output", output), ("--depth", depth)):
-        if p is None:
-            continue
-        check_output_path(p, overwrite=overwrite, what=what)
-        key = Path(p).resolve()
-        if key == model_path:
-            raise InputError(f"{what} {p!r} is the input model")
-        if key in seen:
-            raise InputError(f"{what} and {seen[key]} name the same file {p!r}")
-        seen[key] = what
-    if depth is not None and Path(depth).suffix.lower() not in (".pfm", ".npy"):
-        raise InputError(f"--depth must end in .pfm or .npy (float depth), got {depth!r}")
+    plan = output_plan(overwrite, inputs=[model, cameras])
+    plan.add(output, what="output", formats=IMAGE_FORMATS)
+    if depth is not None:
+        plan.add(depth, what="--depth", formats=(".pfm", ".npy"))
+    plan.check()
 
     from stereo.render import check_size, fit_camera, load_model, orbit_camera, pick_camera, render as draw
 
@@ -106,13 +98,12 @@ def render(model, output, cameras, view_name, azimuth, elevation, distance, up, 
         raise InputError("--point-radius applies to points and MODEL is a mesh; add --points to draw its vertices")
     res = draw(mdl, cam, mode=mode, color=color, shading=not no_shading, background=BACKGROUNDS[background],
                supersample=antialias, **({"radius": point_radius} if point_radius is not None else {}))
-    from stereo.io import write_image
+    from stereo.io import write_disparity, write_image
 
-    write_image(output, res.image, overwrite=overwrite)
-    if depth is not None:
-        from stereo.io import write_disparity
-
-        write_disparity(depth, res.depth, overwrite=overwrite)
+    with plan.commit() as tmp:
+        write_image(tmp[Path(output)], res.image)
+        if depth is not None:
+            write_disparity(tmp[Path(depth)], res.depth)
     o = res.options
     what = (f"{o['faces']} faces" if o["mode"] == "mesh"
             else f"{o['points']} points (radius {o['point_radius']:.3g})")

@@ -7,37 +7,34 @@ from pathlib import Path
 
 import click
 
-from ._common import handle_errors, info, overwrite_option, quiet_option
+from ._common import handle_errors, info, max_pixels_option, output_plan, overwrite_option, quiet_option
 
 MAP_NAMES = ("tsdf", "surfels")  # checked against stereo.pipelines.track.MAPS by the tests
 
 
-def _check_outputs(output, mesh, poses_dir, rgbd, overwrite):
+def _plan_outputs(output, mesh, poses_dir, rgbd, names, overwrite):
+    """Every output of the run checked before any work: the trajectory, the model and one pose file per frame
+    (a lost frame's is left out)."""
     from stereo.errors import InputError
-    from stereo.io._atomic import check_output_path
+    from stereo.io import PLY_FORMATS
 
-    outs = [Path(output)] + ([Path(mesh)] if mesh else [])
-    check_output_path(output, overwrite=overwrite, what="trajectory output")
-    if mesh:
-        if Path(mesh).suffix.lower() != ".ply":
-            raise InputError(f"--mesh must be a .ply file, got {mesh!r}")
-        check_output_path(mesh, overwrite=overwrite, what="mesh output")
-    if len({p.resolve() for p in outs}) < len(outs):
-        raise InputError("the trajectory and the mesh outputs must be different files")
-    for p in outs:
-        parent = p.resolve().parent
-        if parent == Path(rgbd).resolve() and p.name.startswith("frame-"):
+    root = Path(rgbd).resolve()
+    if poses_dir and Path(poses_dir).resolve() == root:
+        raise InputError("--poses-dir must not be the input folder (its pose files would be read as given poses)")
+    for p in (output, mesh):
+        if p and Path(p).resolve().parent == root and Path(p).name.startswith("frame-"):
             raise InputError(f"output {str(p)!r} would land among the input frames of {rgbd!r}")
-        import os
-
-        if not os.access(parent, os.W_OK):
-            raise InputError(f"output folder {str(parent)!r} is not writable (for {str(p)!r})")
+    plan = output_plan(overwrite, inputs=[p for p in Path(rgbd).iterdir() if p.is_file()])
+    plan.add(output, what="trajectory output")
+    if mesh:
+        plan.add(mesh, what="--mesh", formats=PLY_FORMATS)
+    poses = {}
     if poses_dir:
-        pd = Path(poses_dir)
-        if pd.resolve() == Path(rgbd).resolve():
-            raise InputError("--poses-dir must not be the input folder (its pose files would be replaced)")
-        if pd.exists() and not pd.is_dir():
-            raise InputError(f"--poses-dir {poses_dir!r} is a file, expected a folder")
+        plan.add_folder(poses_dir, what="--poses-dir")
+        for n in names:
+            poses[n] = plan.add(Path(poses_dir) / f"{n}.pose.txt", what="pose file", required=False)
+    plan.check()
+    return plan, poses
 
 
 @click.command("track")
@@ -69,6 +66,7 @@ def _check_outputs(output, mesh, poses_dir, rgbd, overwrite):
               help="Raw depth units per metre (default 1000 for 7-Scenes, 5000 for TUM).")
 @overwrite_option
 @quiet_option
+@max_pixels_option
 @handle_errors
 def track(rgbd, output, mesh, map_name, voxel_size, trunc, photometric, max_frames, step, init_from_first_pose,
           poses_dir, depth_scale, overwrite, quiet):
@@ -83,11 +81,11 @@ def track(rgbd, output, mesh, map_name, voxel_size, trunc, photometric, max_fram
 
     if depth_scale is not None and not depth_scale > 0:
         raise InputError(f"--depth-scale must be positive (raw depth units per metre), got {depth_scale:g}")
-    _check_outputs(output, mesh, poses_dir, rgbd, overwrite)
-
     from stereo.pipelines.track import DEFAULT_PHOTOMETRIC, load_track_frames, track as run
 
-    n = len(load_track_frames(rgbd, step=step, max_frames=max_frames, depth_scale=depth_scale)[0])
+    frames = load_track_frames(rgbd, step=step, max_frames=max_frames, depth_scale=depth_scale)[0]
+    n = len(frames)
+    plan, pose_files = _plan_outputs(output, mesh, poses_dir, rgbd, [f.name for f in frames], overwrite)
     bar = None
     if not quiet and sys.stderr.isatty():
         bar = click.progressbar(length=n, label="tracking", file=sys.stderr, item_show_func=lambda s: s)
@@ -113,15 +111,25 @@ def track(rgbd, output, mesh, map_name, voxel_size, trunc, photometric, max_fram
         info(f"  {nm}: {s}", quiet)
     if len(lost) > 10:
         info(f"  ... and {len(lost) - 10} more", quiet)
-    res.write_tum(output, overwrite=overwrite)
+    m = res.mesh() if mesh and map_name == "tsdf" else None
+    if m is not None:
+        info(f"mesh: {m.n_vertices} vertices, {m.n_faces} faces", quiet)
+        if m.n_vertices == 0:
+            raise InputError("the model's mesh is empty (nothing written): check --voxel-size and --trunc "
+                             "against the scene")
+    with plan.commit() as tmp:
+        res.write_tum(tmp[Path(output)])
+        if poses_dir:
+            from stereo.io.rgbd import write_pose_file
+
+            for name, T, ok in zip(res.names, res.poses, res.tracked):
+                if ok:
+                    write_pose_file(tmp[pose_files[name]], T)
+        if m is not None:
+            m.write(tmp[Path(mesh)])
+        elif mesh:
+            res.model.write_ply(tmp[Path(mesh)])
     if poses_dir:
-        k = res.write_pose_files(poses_dir, overwrite=overwrite)
-        info(f"wrote {k} pose files to {poses_dir}", quiet)
-    if mesh:
-        if map_name == "tsdf":
-            m = res.mesh()
-            m.write(mesh, overwrite=overwrite)
-            info(f"mesh: {m.n_vertices} vertices, {m.n_faces} faces", quiet)
-        else:
-            res.model.write_ply(mesh, overwrite=overwrite)
-            info(f"surfels: {res.model.n_stable()} stable of {len(res.model)}", quiet)
+        info(f"wrote {int(res.tracked.sum())} pose files to {poses_dir}", quiet)
+    if mesh and m is None:
+        info(f"surfels: {res.model.n_stable()} stable of {len(res.model)}", quiet)

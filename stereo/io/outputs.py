@@ -146,6 +146,7 @@ class PlannedOutput:
     path: Path
     what: str
     formats: tuple[str, ...] | None
+    required: bool = True
 
 
 class OutputPlan:
@@ -191,7 +192,7 @@ class OutputPlan:
         self._checked = False
 
     def add(self, path: str | os.PathLike, *, what: str = "output",
-            formats: Iterable[str] | None = None) -> Path:
+            formats: Iterable[str] | None = None, required: bool = True) -> Path:
         """Plan an output file.
 
         Parameters
@@ -202,6 +203,9 @@ class OutputPlan:
             How messages name it (e.g. ``"--depth"``).
         formats : iterable of str, optional
             The extensions its writer produces, e.g. ``stereo.io.DISPARITY_FORMATS``; None = any.
+        required : bool
+            False for an output the run may leave out once it has computed (e.g. the pose file of a frame
+            that turns out lost): checked like every output, placed only if its temporary was written.
 
         Returns
         -------
@@ -210,7 +214,7 @@ class OutputPlan:
         """
         p = Path(path)
         fm = None if formats is None else tuple(f.lower() for f in formats)
-        self.outputs.append(PlannedOutput(p, what, fm))
+        self.outputs.append(PlannedOutput(p, what, fm, bool(required)))
         self._checked = False
         return p
 
@@ -286,16 +290,16 @@ class OutputPlan:
         seen: list[tuple[PlannedOutput, Path, object]] = []
         for o in self.outputs:
             p = o.path
+            real, ino = _identity(p)
+            for src, sreal, sino in ins:
+                if real == sreal or (ino is not None and ino == sino):
+                    raise FormatError(f"{o.what} {str(p)!r} is the input {str(src)!r}; choose another output name")
             if o.formats is not None and p.suffix.lower() not in o.formats:
                 ext = p.suffix or "(no extension)"
                 raise InputError(f"{o.what} {str(p)!r}: cannot write {ext} files; valid extensions: "
                                  f"{', '.join(o.formats)}")
             if not p.name or p.name in (".", ".."):
                 raise FormatError(f"{o.what} {str(p)!r} is not a file name")
-            real, ino = _identity(p)
-            for src, sreal, sino in ins:
-                if real == sreal or (ino is not None and ino == sino):
-                    raise FormatError(f"{o.what} {str(p)!r} is the input {str(src)!r}; choose another output name")
             for other, oreal, oino in seen:
                 if real == oreal or (ino is not None and ino == oino):
                     raise FormatError(f"{o.what} {str(p)!r} and {other.what} {str(other.path)!r} are the same file; "
@@ -349,7 +353,7 @@ class OutputPlan:
             for o in self.outputs:
                 temps[o.path] = temp_name(o.path)
             yield temps
-            missing = [o for o in self.outputs if not temps[o.path].exists()]
+            missing = [o for o in self.outputs if o.required and not temps[o.path].exists()]
             if missing:
                 raise RuntimeError(f"{missing[0].what} {str(missing[0].path)!r} was planned but not written")
             self._rename_all(temps)
@@ -381,6 +385,8 @@ class OutputPlan:
         try:
             for o in self.outputs:
                 tmp, target = temps[o.path], o.path
+                if not o.required and not os.path.lexists(tmp):
+                    continue  # left out by the run
                 if self.overwrite:
                     os.replace(tmp, target)
                     continue

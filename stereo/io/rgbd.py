@@ -210,6 +210,33 @@ def read_pose_file(path, *, K: np.ndarray, width: int, height: int) -> Camera:
     return camera_from_pose(_read_matrix(p, (4, 4), "pose file"), K, width, height, p.stem)
 
 
+def write_pose_file(path, pose, *, overwrite: bool = False) -> Path:
+    """Write a 4x4 camera-to-world matrix as a 7-Scenes ``.pose.txt`` text file (atomically).
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The pose file.
+    pose : (4, 4) array_like
+        Camera-to-world matrix.
+    overwrite : bool
+        Replace an existing file (default: refuse it).
+
+    Returns
+    -------
+    Path
+        The path written; :func:`read_pose_file` reads it back.
+    """
+    from ._atomic import atomic_path
+
+    T = np.asarray(pose, np.float64)
+    if T.shape != (4, 4) or not np.isfinite(T).all():
+        raise InputError(f"pose must be a finite 4x4 matrix, got shape {T.shape}")
+    with atomic_path(path, overwrite=overwrite, what="pose file") as tmp:
+        np.savetxt(tmp, T, fmt="%.9f")
+    return Path(path)
+
+
 def _frames_slice(frames: list, step: int, start: int, max_frames: int | None) -> list:
     if int(step) < 1:
         raise InputError(f"step must be a positive integer, got {step}")
@@ -523,4 +550,4 @@ def read_rgbd(folder, *, layout: str = "auto", step: int = 1, start: int = 0,
 
 
 __all__ = ["RGBDFrame", "read_rgbd", "read_7scenes", "read_tum", "detect_rgbd_layout", "read_depth_png",
-           "camera_from_pose", "read_pose_file", "tum_intrinsics", "TUM_INTRINSICS"]
+           "camera_from_pose", "read_pose_file", "write_pose_file", "tum_intrinsics", "TUM_INTRINSICS"]

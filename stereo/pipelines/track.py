@@ -101,9 +101,21 @@ class TrackResult:
         return write_tum(path, self.timestamps[keep], self.poses[keep], overwrite=overwrite)
 
     def write_pose_files(self, folder, *, overwrite: bool = False) -> int:
-        """One 7-Scenes-style ``<name>.pose.txt`` (4x4 camera-to-world) per tracked frame into ``folder``
-        (created if missing); returns the number of files written."""
-        from ..io._atomic import atomic_path
+        """One 7-Scenes-style ``<name>.pose.txt`` (4x4 camera to world) per tracked frame into ``folder``.
+
+        Parameters
+        ----------
+        folder : str or os.PathLike
+            Output folder (created if missing).
+        overwrite : bool
+            Replace existing pose files (default: refuse them).
+
+        Returns
+        -------
+        int
+            The number of files written (lost frames get none).
+        """
+        from ..io.rgbd import write_pose_file
 
         root = Path(folder)
         if root.exists() and not root.is_dir():
@@ -111,11 +123,9 @@ class TrackResult:
         root.mkdir(parents=True, exist_ok=True)
         n = 0
         for name, T, ok in zip(self.names, self.poses, self.tracked):
-            if not ok:
-                continue
-            with atomic_path(root / f"{name}.pose.txt", overwrite=overwrite, what="pose file") as tmp:
-                np.savetxt(tmp, T, fmt="%.9f")
-            n += 1
+            if ok:
+                write_pose_file(root / f"{name}.pose.txt", T, overwrite=overwrite)
+                n += 1
         return n
 
 

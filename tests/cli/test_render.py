@@ -76,8 +76,8 @@ def test_bad_inputs(files, tmp_path):
         ((files / "cube.ply", "-o", out, "--view", "front"), 1, "give the camera file"),
         ((files / "cube.ply", "-o", out, "--point-radius", 0.1), 1, "add --points"),
         ((files / "cube.ply", "-o", out, "--color", "rgb"), 1, "vertex colours"),
-        ((files / "cube.ply", "-o", files / "cube.ply", "--overwrite"), 1, "is the input model"),
-        ((files / "cube.ply", "-o", out, "--depth", tmp_path / "d.png"), 1, ".pfm or .npy"),
+        ((files / "cube.ply", "-o", files / "cube.ply", "--overwrite"), 1, "is the input"),
+        ((files / "cube.ply", "-o", out, "--depth", tmp_path / "d.png"), 1, "valid extensions: .pfm, .npy"),
         ((files / "cube.ply", "-o", tmp_path / "nodir" / "x.png"), 1, "folder does not exist"),
         ((files / "cube.ply", "-o", out, "--elevation", 90), 2, "elevation"),
     ]

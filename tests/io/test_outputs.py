@@ -52,6 +52,29 @@ def test_all_or_nothing(tmp_path):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["a.pfm", "b.pfm"]
 
 
+def test_optional_outputs_may_be_left_out(tmp_path):
+    d = np.ones((3, 4), np.float32)
+    (tmp_path / "in.pfm").write_bytes(b"x")
+    plan = OutputPlan(inputs=[tmp_path / "in.pfm"])
+    a = plan.add(tmp_path / "a.pfm")
+    b = plan.add(tmp_path / "b.pfm", required=False)
+    plan.add(tmp_path / "in.pfm", required=False)
+    with pytest.raises(FormatError, match="is the input"):  # checked like every output
+        plan.check()
+    plan = OutputPlan()
+    a, b = plan.add(tmp_path / "a.pfm"), plan.add(tmp_path / "b.pfm", required=False)
+    with plan.commit() as tmp:
+        write_disparity(tmp[a], d)  # b left out
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["a.pfm", "in.pfm"]
+    plan = OutputPlan()
+    c = plan.add(tmp_path / "c.pfm")
+    plan.add(tmp_path / "e.pfm", required=False)
+    with pytest.raises(RuntimeError, match="planned but not written"):  # a required one may not be
+        with plan.commit() as tmp:
+            pass
+    assert not (tmp_path / "c.pfm").exists() and c == tmp_path / "c.pfm"
+
+
 def test_folders_are_created_at_commit_and_removed_if_empty(tmp_path):
     plan = OutputPlan()
     out = plan.add_folder(tmp_path / "out")
