@@ -242,8 +242,9 @@ def cases() -> list[Case]:
         Case("stale temporary of a killed run", [*M, "-o", "d.pfm", "--ndisp", 16], "accepted", ["d.pfm"],
              setup=lambda d: (d / ".d.pfm.999999-deadbeef.stereo-tmp.pfm").write_bytes(b"half"),
              check=_gone(".d.pfm.999999-deadbeef.stereo-tmp.pfm"), changes=[".d.pfm.999999-deadbeef.stereo-tmp.pfm"]),
-        Case("SIGTERM during the run (--overwrite)", [*M, "-o", "precious.pfm", "--ndisp", 16, "--overwrite",
-                                                     "--preset", "quality"], "refused", interrupt=2.5),
+        Case("SIGTERM during the run (--overwrite)", ["match", "big_l.png", "big_r.png", "-o", "precious.pfm",
+                                                     "--ndisp", 128, "--overwrite", "--preset", "quality"],
+             "refused", interrupt=2.5, setup=_big_pair),  # a pair that takes well over 2.5 s
         # ----- options
         Case("--focal 0", [*M, "-o", "d.pfm", "--ndisp", 16, "--depth", "z.pfm", "--focal", 0, "--baseline", 1],
              "refused", ["d.pfm", "z.pfm"]),
@@ -293,7 +294,112 @@ def cases() -> list[Case]:
         Case("hull -o a link to an input image", ["hull", "--cameras", "scene/cameras.json", "--images", "scene",
                                                  "-o", "view0.ply", "--overwrite"], "refused",
              setup=lambda d: os.symlink(d / "scene" / "view0.png", d / "view0.ply")),
+        Case("hull --threshold 250 (empty silhouettes)", ["hull", "--cameras", "scene/cameras.json", "--images",
+                                                         "scene", "-o", "h.ply", "--threshold", 250], "refused",
+             ["h.ply"]),
+        Case("hull --max-holes 0 (silhouette check)", ["hull", "--cameras", "scene/cameras.json", "--images",
+                                                      "scene", "-o", "h.ply", "--no-fill-holes", "--close", 0,
+                                                      "--max-holes", 0], "refused", ["h.ply"]),
+        # ----- point fusion, sweep options
+        Case("fuse --points (point fusion)", ["fuse", "--depths", "depths", "--cameras", "depths/cameras.json",
+                                              "-o", "cloud.ply", "--points"], "accepted", ["cloud.ply"],
+             setup=_depths, check=_is_ply("cloud.ply")),
+        Case("fuse --points -o a link to cameras.json", ["fuse", "--depths", "depths", "--cameras",
+                                                         "depths/cameras.json", "-o", "c.ply", "--points",
+                                                         "--overwrite"], "refused",
+             setup=lambda d: (_depths(d), os.link(d / "depths" / "cameras.json", d / "c.ply"))),
+        Case("fuse --min-views without --points", ["fuse", "--depths", "depths", "--cameras", "depths/cameras.json",
+                                                   "-o", "m.ply", "--min-views", 2], "refused", ["m.ply"],
+             setup=_depths),
+        Case("fuse --points --masks folder without masks", ["fuse", "--depths", "depths", "--cameras",
+                                                            "depths/cameras.json", "-o", "cloud.ply", "--points",
+                                                            "--masks", "nomasks"], "refused", ["cloud.ply"],
+             setup=lambda d: (_depths(d), (d / "nomasks").mkdir())),
+        Case("sweep --geometric without --all", [*S, "--ref", "view0.png", "-o", "z.pfm", "--geometric"], "refused",
+             ["z.pfm"]),
+        # ----- tracking
+        Case("track -o names an input (--overwrite)", ["track", "--rgbd", "rgbd", "-o", "rgbd/camera-intrinsics.txt",
+                                                       "--overwrite"], "refused", setup=_rgbd),
+        Case("track --poses-dir is the input folder", ["track", "--rgbd", "rgbd", "-o", "p.txt", "--poses-dir",
+                                                       "rgbd"], "refused", ["p.txt"], setup=_rgbd),
+        Case("track --mesh m.obj", ["track", "--rgbd", "rgbd", "-o", "p.txt", "--mesh", "m.obj"], "refused",
+             ["p.txt", "m.obj"], setup=_rgbd),
+        Case("track into a read-only folder", ["track", "--rgbd", "rgbd", "-o", "ro/p.txt"], "refused",
+             ["ro/p.txt"], setup=lambda d: (_rgbd(d), _readonly_folder(d))),
+        Case("track an empty folder", ["track", "--rgbd", "scene", "-o", "p.txt"], "refused", ["p.txt"]),
+        Case("track --depth-scale 0", ["track", "--rgbd", "rgbd", "-o", "p.txt", "--depth-scale", 0], "refused",
+             ["p.txt"], setup=_rgbd),
+        Case("fuse --track -o a link to a depth frame", ["fuse", "--rgbd", "rgbd", "--track", "-o", "m.ply",
+                                                         "--overwrite"], "refused",
+             setup=lambda d: (_rgbd(d), os.link(d / "rgbd" / "frame-000000.depth.png", d / "m.ply"))),
+        Case("fuse --track without --rgbd", ["fuse", "--depths", "depths", "--cameras", "depths/cameras.json",
+                                             "--track", "-o", "m.ply"], "refused", ["m.ply"], setup=_depths),
+        # ----- rigs: calibrate, rectify, match --confidence
+        Case("calibrate --square 0", ["calibrate", "--left", "L*.png", "--right", "R*.png", "--square", 0, "-o",
+                                      "rig.yaml"], "refused", ["rig.yaml"]),
+        Case("calibrate --board 9by6", ["calibrate", "--left", "left.png", "--right", "right.png", "--board", "9by6",
+                                        "--square", 0.025, "-o", "rig.yaml"], "refused", ["rig.yaml"]),
+        Case("calibrate -o rig.txt", ["calibrate", "--left", "left.png", "--right", "right.png", "--square", 0.025,
+                                      "-o", "rig.txt"], "refused", ["rig.txt"]),
+        Case("calibrate: pattern matching nothing", ["calibrate", "--left", "L*.png", "--right", "R*.png",
+                                                     "--square", 0.025, "-o", "rig.yaml"], "refused", ["rig.yaml"]),
+        Case("calibrate: no board in the images", ["calibrate", "--left", "left.png", "--right", "right.png",
+                                                   "--square", 0.025, "-o", "rig.yaml"], "refused", ["rig.yaml"]),
+        Case("calibrate -o a link to a left image", ["calibrate", "--left", "left.png", "--right", "right.png",
+                                                     "--square", 0.025, "-o", "rig.yaml", "--overwrite"], "refused",
+             setup=lambda d: os.link(d / "left.png", d / "rig.yaml")),
+        Case("rectify -o the inputs' folder (--overwrite)", ["rectify", "left.png", "right.png", "-o", ".",
+                                                             "--overwrite"], "refused"),
+        Case("rectify -o a file", ["rectify", "left.png", "right.png", "-o", "precious.pfm"], "refused"),
+        Case("rectify into a read-only folder", ["rectify", "left.png", "right.png", "-o", "ro/rect"], "refused",
+             ["ro/rect"], setup=_readonly_folder),
+        Case("rectify --rig garbage", ["rectify", "left.png", "right.png", "--rig", "calib.txt", "-o", "rect"],
+             "refused", ["rect"]),
+        Case("match --confidence c.png", [*M, "-o", "d.pfm", "--ndisp", 16, "--confidence", "c.png"], "refused",
+             ["d.pfm", "c.png"]),
+        Case("match --confidence names -o", [*M, "-o", "d.pfm", "--ndisp", 16, "--confidence", "./d.pfm"],
+             "refused", ["d.pfm"]),
+        # ----- render
+        Case("render a mesh", ["render", "cube.ply", "-o", "v.png", "--depth", "v.pfm"], "accepted",
+             ["v.png", "v.pfm"], setup=_cube, check=_is_pfm("v.pfm")),
+        Case("render -o a link to the model", ["render", "cube.ply", "-o", "v.png", "--overwrite"], "refused",
+             setup=lambda d: (_cube(d), os.link(d / "cube.ply", d / "v.png"))),
+        Case("render --depth d.png", ["render", "cube.ply", "-o", "v.png", "--depth", "d.png"], "refused",
+             ["v.png", "d.png"], setup=_cube),
+        Case("render a PLY that is not one", ["render", "precious.pfm", "-o", "v.png"], "refused", ["v.png"]),
+        Case("render into a read-only folder", ["render", "cube.ply", "-o", "ro/v.png"], "refused", ["ro/v.png"],
+             setup=lambda d: (_cube(d), _readonly_folder(d))),
+        Case("render --size 0x0", ["render", "cube.ply", "-o", "v.png", "--size", "0x0"], "refused", ["v.png"],
+             setup=_cube),
     ]
+
+
+def _big_pair(d):
+    import imageio.v3 as iio
+
+    a = (np.random.default_rng(1).random((900, 1200)) * 255).astype(np.uint8)
+    iio.imwrite(d / "big_l.png", a)
+    iio.imwrite(d / "big_r.png", np.roll(a, -20, axis=1))
+
+
+def _rgbd(d):
+    """A tiny 7-Scenes-style folder: two depth frames of a wall with colour and intrinsics."""
+    import imageio.v3 as iio
+
+    (d / "rgbd").mkdir()
+    np.savetxt(d / "rgbd" / "camera-intrinsics.txt", np.array([[50.0, 0, 32], [0, 50.0, 24], [0, 0, 1]]))
+    for i in range(2):
+        iio.imwrite(d / "rgbd" / f"frame-{i:06d}.depth.png", np.full((48, 64), 1000 + 10 * i, np.uint16))
+        iio.imwrite(d / "rgbd" / f"frame-{i:06d}.color.png", np.full((48, 64, 3), 128, np.uint8))
+
+
+def _cube(d):
+    from stereo.io.ply import write_ply
+
+    v = np.array([[x, y, z] for x in (0, 1) for y in (0, 1) for z in (0, 1)], np.float32)
+    f = np.array([[0, 1, 3], [0, 3, 2], [4, 6, 7], [4, 7, 5], [0, 4, 5], [0, 5, 1],
+                  [2, 3, 7], [2, 7, 6], [0, 2, 6], [0, 6, 4], [1, 5, 7], [1, 7, 3]], np.int32)
+    write_ply(d / "cube.ply", v, faces=f)
 
 
 def _swapped_pfm() -> bytes:
@@ -393,6 +499,8 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--out", default=str(REPO / "docs" / "robustness.md"))
     ap.add_argument("--check", action="store_true", help="print the summary only")
+    ap.add_argument("--only", default=None, metavar="TEXT",
+                    help="run only the cases whose name contains TEXT (implies --check)")
     args = ap.parse_args(argv)
     sys.path.insert(0, str(REPO))
     env = dict(os.environ, PYTHONPATH=str(REPO))
@@ -401,13 +509,18 @@ def main(argv=None):
         base_inputs(template)
         rows = []
         for c in cases():
+            if args.only is not None and args.only not in c.name:
+                continue
             r = run_case(c, template, env)
             rows.append(r)
             print(f"{'ok ' if not r['problems'] else 'BAD'} {r['name']}: exit {r['rc']} {r['message'][:90]}"
                   f"{'  <- ' + '; '.join(r['problems']) if r['problems'] else ''}", file=sys.stderr)
-        r = kill_trials(template, env)
-        rows.append(r)
-        print(f"{'ok ' if not r['problems'] else 'BAD'} {r['name']}: {r['message']}", file=sys.stderr)
+        if args.only is not None:
+            args.check = True
+        else:
+            r = kill_trials(template, env)
+            rows.append(r)
+            print(f"{'ok ' if not r['problems'] else 'BAD'} {r['name']}: {r['message']}", file=sys.stderr)
     finally:
         shutil.rmtree(template, ignore_errors=True)
     n_tb = sum("traceback" in r["problems"] for r in rows)
