@@ -69,7 +69,8 @@ def test_image_names_must_stay_in_their_folder(tmp_path):
         (tmp_path / "x_par.txt").write_text(f"1\n{name} {K} {R} 0 0 1\n")
         with pytest.raises(FormatError, match="outside the image folder") as e:
             read_par(tmp_path / "x_par.txt", images_dir=img)
-        assert "16" not in str(e.value) and "exist" not in str(e.value)  # says nothing about the file
+        msg = str(e.value).replace(str(tmp_path), "")  # the temporary folder's name may hold digits
+        assert "16" not in msg and "exist" not in msg  # says nothing about the file
     os.symlink(tmp_path / "secret.png", img / "link.png")
     (tmp_path / "x_par.txt").write_text(f"1\nlink.png {K} {R} 0 0 1\n")
     with pytest.raises(FormatError, match="outside the image folder"):
