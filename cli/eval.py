@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import click
 
-from ._common import handle_errors, info, overwrite_option, progress_bar, quiet_option, scheduler_option
+from ._common import (handle_errors, info, max_pixels_option, output_plan, overwrite_option, progress_bar,
+                      quiet_option, scheduler_option)
 from .match import match_kwargs, match_options
 
 BASELINE_NAMES = ("opencv-sgbm", "opencv-bm")
@@ -68,6 +69,7 @@ def _parse_mask(value: str):
 @scheduler_option("scenes (with --dataset)")
 @overwrite_option
 @quiet_option
+@max_pixels_option
 @handle_errors
 def eval_cmd(pred, gt, gt_scale, pred_scale, masks, thresholds, confidence_path, dataset, preset, cost, window, optimizer,
              iterations, seed, paths,
@@ -122,6 +124,14 @@ def _single(pred, gt, gt_scale, pred_scale, masks, thresholds, fmt, confidence_p
             raise InputError(f"--mask: two masks are named {name!r}; name them with NAME=FILE")
         regions[name] = read_mask(path, shape=g.shape)
     res = evaluate_regions(p, g, regions, thresholds=tuple(thresholds) or DEFAULT_THRESHOLDS)
+    empty = [name for name, m in res.items() if not m.get("n")]
+    if len(empty) == len(res):
+        raise InputError(f"no pixel to evaluate: GT {gt!r} has no known disparity"
+                         f"{' inside the masks' if regions else ''}")
+    from ._common import warn
+
+    for name in empty:
+        warn(f"region {name!r} holds no pixel with known ground truth; its metrics are undefined")
     click.echo(metrics_table(res, fmt=fmt), nl=False)
     if confidence_path is not None:
         click.echo(_confidence_report(confidence_path, p, g, regions, tuple(thresholds) or (2.0,)), nl=False)
@@ -154,9 +164,12 @@ def _method_name(kw):
 
 
 def _dataset(root, kw, compare, only_compare, patterns, thresholds, out, fmt, overwrite, quiet, scheduler="threads"):
+    from pathlib import Path
+
+    from stereo.errors import FormatError
     from stereo.evaluate.datasets import find_scenes
     from stereo.evaluate.metrics import DEFAULT_THRESHOLDS
-    from stereo.evaluate.run import evaluate_dataset, method_table, select_scenes
+    from stereo.evaluate.run import TABLE_FILES, evaluate_dataset, method_table, output_paths, select_scenes
     from stereo.evaluate.tables import errors_of, format_table, to_csv, to_json
     from stereo.pipelines.baselines import get_method
 
@@ -169,6 +182,18 @@ def _dataset(root, kw, compare, only_compare, patterns, thresholds, out, fmt, ov
         specs[name] = (name, fill, {})
     methods = method_table({k: get_method(m, fill=f, **o) for k, (m, f, o) in specs.items()})
     scenes = select_scenes(find_scenes(root), patterns)
+    if out is not None:
+        o = Path(out)
+        planned = [o / f for f in TABLE_FILES] + [p for s in scenes for m in methods
+                                                  for p in output_paths(s, m, o).values()]
+        existing = [p for p in planned if p.exists()]
+        if existing and not overwrite:
+            raise FormatError(f"{len(existing)} of the {len(planned)} outputs planned in {out!r} exist already (from "
+                              f"an earlier or interrupted run, e.g. {str(existing[0])!r}); pass --overwrite to compute "
+                              f"them again, or choose another --out")
+        plan = output_plan(overwrite, inputs=[])
+        plan.add_folder(o, what="--out")
+        plan.check()
     ts = tuple(thresholds) or DEFAULT_THRESHOLDS
     info(f"{len(scenes)} scene(s), method(s): {', '.join(methods)}", quiet)
     with progress_bar(quiet, "evaluating") as bar:

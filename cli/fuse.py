@@ -7,7 +7,8 @@ from pathlib import Path
 import click
 from stereo.fusion.tsdf import WEIGHTINGS
 
-from ._common import bbox_option, handle_errors, info, overwrite_option, progress_bar, quiet_option
+from ._common import (bbox_option, handle_errors, info, max_pixels_option, output_plan, overwrite_option,
+                      progress_bar, quiet_option)
 
 MESH_EXTS = (".ply",)
 DEPTH_EXTS = (".pfm", ".png", ".npy")
@@ -67,6 +68,7 @@ POINT_FUSION = ":point-fusion:"
                    "instead of reading them; the first frame is at the identity.")
 @overwrite_option
 @quiet_option
+@max_pixels_option
 @handle_errors
 def fuse(depths, cameras, images, rgbd, outputs, voxel_size, trunc, bbox, weight_cap, weighting, max_depth,
          step, max_frames, points, min_views, masks, max_reproj_error, max_depth_error, render_pose, track_poses,
@@ -106,29 +108,30 @@ def fuse(depths, cameras, images, rgbd, outputs, voxel_size, trunc, bbox, weight
         raise click.UsageError(f"output {depth_out[0]!r} is a depth map: it needs --render POSE")
     if render_pose is not None and not depth_out:
         raise click.UsageError("--render needs a depth map output: -o DEPTH.pfm")
-
-    from stereo.io import check_output_path
-    from stereo.pipelines.fuse import fuse as run, load_frames, read_render_camera
-
-    for o in list(mesh_out) + list(depth_out) + ([points] if points else []):
-        check_output_path(o, overwrite=overwrite, what="output")
     if track_poses:
         if rgbd is None:
             raise click.UsageError("--track needs --rgbd DIR")
         if bbox is not None or render_pose is not None:
             raise click.UsageError("--track does not combine with --bbox or --render")
-        from stereo.pipelines.track import track as run_track
 
-        with progress_bar(quiet, "tracking frames") as bar:
-            res = run_track(rgbd, voxel_size=voxel_size, trunc=trunc, max_frames=max_frames, step=step,
-                            max_depth=max_depth, progress=bar)
-        info(f"tracked {len(res.status) - res.n_lost} of {len(res.status)} frames ({res.n_lost} lost)", quiet)
-        m = res.mesh()
-        if mesh_out:
-            m.write(mesh_out[0], overwrite=overwrite)
-        if points:
-            m.write_points(points, overwrite=overwrite)
+    from stereo.io import DISPARITY_FORMATS, PLY_FORMATS
+    from stereo.pipelines.fuse import fuse as run, load_frames, read_render_camera
+
+    plan = output_plan(overwrite, inputs=_input_files(cameras, render_pose, folders=(depths, rgbd, images)))
+    for o in mesh_out:
+        plan.add(o, what="mesh output", formats=PLY_FORMATS)
+    for o in depth_out:
+        plan.add(o, what="rendered depth output", formats=DISPARITY_FORMATS)
+    if points:
+        plan.add(points, what="--points", formats=PLY_FORMATS)
+    plan.check()
+    if track_poses:
+        _fuse_tracked(rgbd, voxel_size, trunc, max_frames, step, max_depth, mesh_out, points, plan, quiet)
         return
+    cam = None
+    if render_pose is not None:  # checked before fusing
+        like = load_frames(depths, cameras, rgbd=rgbd, max_frames=1)[0].camera
+        cam = read_render_camera(render_pose, like=like)
     with progress_bar(quiet, "fusing frames") as bar:
         res = run(depths, cameras, rgbd=rgbd, images=images, voxel_size=voxel_size, trunc=trunc, bbox=bbox,
                   weight_cap=weight_cap, weighting=weighting, max_depth=max_depth, step=step,
@@ -139,25 +142,60 @@ def fuse(depths, cameras, images, rgbd, outputs, voxel_size, trunc, bbox, weight
     if res.mesh is not None:
         info(f"mesh: {res.mesh.n_vertices} vertices, {res.mesh.n_faces} faces ({res.timings['mesh']:.2f} s)",
              quiet)
-    if mesh_out:
-        res.mesh.write(mesh_out[0], overwrite=overwrite)
-    if points:
-        res.mesh.write_points(points, overwrite=overwrite)
-    if render_pose is not None:
-        from stereo.io.disparity import write_disparity
-
-        like = load_frames(depths, cameras, rgbd=rgbd, max_frames=1)[0].camera
-        cam = read_render_camera(render_pose, like=like)
-        depth = vol.raycast(cam)
-        ext = Path(depth_out[0]).suffix.lower()
-        if ext == ".png":
-            write_disparity(depth_out[0], depth, scale=256.0, overwrite=overwrite)
-        else:
-            write_disparity(depth_out[0], depth, overwrite=overwrite)
+        _refuse_empty(res.mesh, vol.voxel_size)
+    depth = None
+    if cam is not None:
         import numpy as np
 
+        depth = vol.raycast(cam)
         info(f"rendered {cam.width}x{cam.height} depth for {cam.name or render_pose}: "
              f"{np.isfinite(depth).mean():.0%} of pixels hit the surface", quiet)
+    from stereo.io.disparity import write_disparity
+
+    with plan.commit() as tmp:
+        if mesh_out:
+            res.mesh.write(tmp[Path(mesh_out[0])])
+        if points:
+            res.mesh.write_points(tmp[Path(points)])
+        if depth is not None:
+            out = Path(depth_out[0])
+            write_disparity(tmp[out], depth, **({"scale": 256.0} if out.suffix.lower() == ".png" else {}))
+
+
+def _input_files(*files, folders=()):
+    """The files a run reads: the given ones and every regular file of the given folders (None skipped)."""
+    out = [f for f in files if f is not None]
+    for d in folders:
+        if d is not None:
+            out += [p for p in Path(d).iterdir() if p.is_file()]
+    return out
+
+
+def _refuse_empty(mesh, voxel_size):
+    """A one-line error (nothing written) for a fused mesh without vertices."""
+    from stereo.errors import InputError
+
+    if mesh.n_vertices == 0:
+        raise InputError(f"the fused mesh is empty (nothing written): no surface at voxel size "
+                         f"{voxel_size:g}; check --voxel-size, --trunc and --bbox against the scene")
+
+
+def _fuse_tracked(rgbd, voxel_size, trunc, max_frames, step, max_depth, mesh_out, points, plan, quiet):
+    """``--track``: poses estimated by tracking each frame against the model, then the mesh outputs."""
+    from stereo.pipelines.track import track as run_track
+
+    with progress_bar(quiet, "tracking frames") as bar:
+        res = run_track(rgbd, voxel_size=voxel_size, trunc=trunc, max_frames=max_frames, step=step,
+                        max_depth=max_depth, progress=bar)
+    info(f"tracked {len(res.status) - res.n_lost} of {len(res.status)} frames ({res.n_lost} lost)", quiet)
+    m = res.mesh()
+    info(f"mesh: {m.n_vertices} vertices, {m.n_faces} faces", quiet)
+    _refuse_empty(m, res.options.get("voxel_size", voxel_size or 0.0))
+    with plan.commit() as tmp:
+        if mesh_out:
+            m.write(tmp[Path(mesh_out[0])])
+        if points:
+            m.write_points(tmp[Path(points)])
 
 
 def _point_fusion(depths, cameras, images, rgbd, outputs, bbox, min_views, masks, max_reproj_error,
@@ -169,15 +207,23 @@ def _point_fusion(depths, cameras, images, rgbd, outputs, bbox, min_views, masks
         raise click.UsageError("--render goes with TSDF fusion, not with point fusion (--points)")
     if len(outputs) != 1 or Path(outputs[0]).suffix.lower() not in MESH_EXTS:
         raise click.BadParameter("point fusion writes one point cloud: give -o CLOUD.ply once", param_hint="-o")
-    from stereo.io import check_output_path
+    from stereo.io import PLY_FORMATS
     from stereo.pipelines.fuse import fuse_points
 
-    check_output_path(outputs[0], overwrite=overwrite, what="point cloud")
+    plan = output_plan(overwrite, inputs=_input_files(cameras, folders=(depths, images, masks)))
+    plan.add(outputs[0], what="point cloud", formats=PLY_FORMATS)
+    plan.check()
     with progress_bar(quiet, "fusing points") as bar:
         res = fuse_points(depths, cameras, images=images, masks=masks, bbox=bbox, min_views=min_views,
                           max_reproj_error=max_reproj_error, max_depth_error=max_depth_error, progress=bar)
-    res.write(outputs[0], overwrite=overwrite)
     o = res.options
     info(f"fused {o['views']} depth maps into {len(res.points)} points (each confirmed by >= {o['min_views']} "
          f"other maps; reprojection <= {o['max_reproj_error']:g} px, depth within {100 * o['max_depth_error']:g} %) "
          f"in {res.timings['total']:.1f} s", quiet)
+    if len(res.points) == 0:
+        from stereo.errors import InputError
+
+        raise InputError("point fusion kept no point (nothing written): no pixel is confirmed by --min-views "
+                         "other depth maps; check the depth maps, --min-views and the error limits")
+    with plan.commit() as tmp:
+        res.write(tmp[Path(outputs[0])])

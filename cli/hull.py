@@ -6,7 +6,7 @@ from pathlib import Path
 
 import click
 
-from ._common import bbox_option, handle_errors, info, overwrite_option, quiet_option
+from ._common import bbox_option, handle_errors, max_pixels_option, output_plan, info, overwrite_option, quiet_option
 
 
 
@@ -44,38 +44,40 @@ from ._common import bbox_option, handle_errors, info, overwrite_option, quiet_o
               help="Largest colour standard deviation (grey levels) of a kept voxel across views.")
 @overwrite_option
 @quiet_option
+@max_pixels_option
 @handle_errors
 def hull(cameras, images, output, masks, threshold, channel, min_luma, close_px, fill_holes, max_holes, resolution,
-         bbox, carve, carve_threshold,
-         overwrite, quiet):
+         bbox, carve, carve_threshold, overwrite, quiet):
     """Visual hull of posed silhouettes, meshed with marching cubes.
 
     \b
     stereo hull --cameras templeSR_par.txt --images templeSparseRing/ -o hull.ply --channel chroma --threshold 25
     """
     from stereo.errors import FormatError
-    from stereo.fusion.hull import silhouette_iou, silhouettes_from_threshold, visual_hull
-    from stereo.io import check_output_path
+    from stereo.fusion.hull import check_hull_memory, silhouette_iou, silhouettes_from_threshold, visual_hull
+    from stereo.io import PLY_FORMATS
     from stereo.io.cameras import read_cameras
     from stereo.io.images import find_image, read_image
 
-    check_output_path(output, overwrite=overwrite, what="output")
-    cams = read_cameras(cameras)
+    cams = read_cameras(cameras, images_dir=images)
     names = list(cams)
-    img_dir = Path(images)
-    imgs = []
-    for n in names:
-        p = find_image(img_dir, n)
+
+    def find(folder, n, what):
+        p = find_image(folder, n)  # names that leave the folder are refused
         if p is None:
-            raise FormatError(f"no image for camera {n!r} in {str(img_dir)!r}")
-        imgs.append(read_image(p))
+            raise FormatError(f"no {what} for camera {n!r} in {str(folder)!r}")
+        return p
+
+    img_files = [find(Path(images), n, "image") for n in names]
+    mask_files = [find(Path(masks), n, "mask") for n in names] if masks is not None else []
+    plan = output_plan(overwrite, inputs=[cameras, *img_files, *mask_files])
+    plan.add(output, what="output", formats=PLY_FORMATS)
+    plan.check()
+    if bbox is not None:  # else visual_hull checks its grid once the box is found, before allocating it
+        check_hull_memory([cams[n] for n in names], resolution=resolution, bbox=bbox)
+    imgs = [read_image(p) for p in img_files]
     if masks is not None:
-        sil = []
-        for n in names:
-            p = find_image(masks, n)
-            if p is None:
-                raise FormatError(f"no mask for camera {n!r} in {masks!r}")
-            sil.append(read_image(p, gray=True) > 0)
+        sil = [read_image(p, gray=True) > 0 for p in mask_files]
     else:
         sil = silhouettes_from_threshold(imgs, threshold, channel=channel, min_luma=min_luma)
     sil = _checked_silhouettes(names, sil, close_px, fill_holes, max_holes, quiet)
@@ -95,7 +97,8 @@ def hull(cameras, images, output, masks, threshold, channel, min_luma, close_px,
              f"({cr.volume() / max(res.volume(), 1e-30):.1%} of the hull's volume left; {cr.timings['total']:.1f} s)",
              quiet)
         mesh = cr.mesh
-    mesh.write(output, overwrite=overwrite)
+    with plan.commit() as tmp:
+        mesh.write(tmp[Path(output)])
 
 
 def _checked_silhouettes(names, sil, close_px, fill_holes, max_holes, quiet):

@@ -2,12 +2,15 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import click
 
 from stereo.costs import COSTS
 from stereo.pipelines.match import METHODS, PRESETS
 
-from ._common import handle_errors, info, overwrite_option, progress_bar, quiet_option, scheduler_option
+from ._common import (handle_errors, info, max_pixels_option, output_plan, overwrite_option, progress_bar,
+                      quiet_option, scheduler_option, warn)
 
 
 def parse_window(value):
@@ -66,7 +69,13 @@ def match_options(f):
 
 def match_kwargs(preset, cost, window, optimizer, paths, p1, p2, lambda_ad, uniqueness, no_lr_check, no_subpixel,
                  fill, iterations=None, seed=None):
-    """Keyword arguments of :func:`stereo.match` from the shared options."""
+    """Keyword arguments of :func:`stereo.match` from the shared options (checked before any work)."""
+    for name, v in (("--p1", p1), ("--p2", p2)):
+        if v is not None and not (v >= 0 and float(v).is_integer()):
+            raise click.BadParameter(f"SGM penalties are whole numbers >= 0 in 8-bit cost units, got {v:g}",
+                                     param_hint=name)
+    if p1 is not None and p2 is not None and p2 < p1:
+        raise click.BadParameter(f"--p2 ({p2:g}) must be at least --p1 ({p1:g})", param_hint="--p2")
     kw = dict(preset=preset.lower(), cost=cost, window=window, optimizer=optimizer,
               paths=None if paths is None else int(paths), p1=p1, p2=p2, lambda_ad=lambda_ad, uniqueness=uniqueness,
               lr_check=False if no_lr_check else None, subpixel=False if no_subpixel else None, fill=fill)
@@ -116,7 +125,7 @@ def match_kwargs(preset, cost, window, optimizer, paths, p1, p2, lambda_ad, uniq
                    "with NaN): left-right difference, peak ratio and curvature of the aggregated cost, combined "
                    "(patchmatch: the left-right difference).")
 @click.option("--depth", type=click.Path(dir_okay=False), default=None,
-              help="Write the depth map (PFM; Z = baseline * f / (d + doffs), inf = invalid).")
+              help="Write the depth map (.pfm, inf = invalid, or .npy; Z = baseline * f / (d + doffs)).")
 @click.option("--ply", type=click.Path(dir_okay=False), default=None, help="Write a coloured point cloud (binary PLY).")
 @click.option("--normals", type=click.Path(dir_okay=False), default=None,
               help="PatchMatch: write the plane normals, .png (colour: RGB = (n + 1) / 2 of the unit normal in "
@@ -139,6 +148,7 @@ def match_kwargs(preset, cost, window, optimizer, paths, p1, p2, lambda_ad, uniq
 @scheduler_option("tiles")
 @overwrite_option
 @quiet_option
+@max_pixels_option
 @handle_errors
 def match(left, right, output, ndisp, min_disp, calib, focal, baseline, preset, cost, window, optimizer, iterations,
           seed, paths, p1, p2, lambda_ad, uniqueness, no_lr_check, no_subpixel, fill, rig, alpha, frame, refine_rect,
@@ -146,38 +156,39 @@ def match(left, right, output, ndisp, min_disp, calib, focal, baseline, preset, 
           scheduler, overwrite, quiet):
     """Disparity map of the rectified pair LEFT, RIGHT (left pixel (r, c) matches right (r, c - d))."""
     from stereo.errors import InputError
-    from stereo.io import check_output_path
+    from stereo.io import DISPARITY_FORMATS, PLY_FORMATS, PREVIEW_FORMATS
 
-    outputs = [("output", output), ("--depth", depth), ("--ply", ply), ("--normals", normals), ("--preview", preview),
-               ("--confidence", confidence_path)]
-    seen = {}
-    for what, path in outputs:
-        if path is None:
-            continue
-        check_output_path(path, overwrite=overwrite, what=what)
-        key = str(click.format_filename(path))
-        if key in seen:
-            raise InputError(f"{what} and {seen[key]} name the same file {path!r}")
-        seen[key] = what
-    _check_disparity_extension(output)
+    kw = match_kwargs(preset, cost, window, optimizer, paths, p1, p2, lambda_ad, uniqueness, no_lr_check, no_subpixel,
+                      fill, iterations, seed)
     if normals is not None:
-        if not str(normals).lower().endswith((".png", ".npy")):
-            raise InputError(f"--normals {normals!r}: unknown format; valid extensions: .png, .npy")
         chosen = (optimizer or PRESETS[preset.lower()]["optimizer"]).lower()
         if chosen != "patchmatch":
             raise InputError("--normals needs a plane-based method: --optimizer patchmatch or --preset patchmatch")
+    for name, v in (("--focal", focal), ("--baseline", baseline)):
+        if v is not None and not v > 0:
+            raise click.BadParameter(f"must be a positive number, got {v:g}", param_hint=name)
+    if (calib is not None or rig is not None) and (focal is not None or baseline is not None):
+        raise click.UsageError("--calib/--rig give the focal length and the baseline; do not also give "
+                               "--focal/--baseline")
     if (depth or ply) and calib is None and rig is None and (focal is None or baseline is None):
         raise InputError("--depth and --ply need --rig FILE or --calib FILE (or both --focal and --baseline)")
     if rig is not None and calib is not None:
         raise InputError("give --rig or --calib, not both (a Middlebury calib.txt can be passed as --rig)")
     if frame == "original" and rig is None:
         raise InputError("--frame original needs --rig (the original frame is the unrectified left camera's)")
-    if confidence_path is not None and not str(confidence_path).lower().endswith((".pfm", ".npy")):
-        raise InputError(f"--confidence {confidence_path!r}: the confidence map is written as .pfm or .npy")
-    for p in (left, right):
-        for what, path in outputs:
-            if path is not None and click.format_filename(path) == click.format_filename(p):
-                raise InputError(f"{what} {path!r} is also an input image")
+    plan = output_plan(overwrite, inputs=[left, right, calib, gt, rig, mask_path])
+    plan.add(output, what="output", formats=DISPARITY_FORMATS)
+    if depth:
+        plan.add(depth, what="--depth", formats=(".pfm", ".npy"))
+    if ply:
+        plan.add(ply, what="--ply", formats=PLY_FORMATS)
+    if preview:
+        plan.add(preview, what="--preview", formats=PREVIEW_FORMATS)
+    if normals:
+        plan.add(normals, what="--normals", formats=(".png", ".npy"))
+    if confidence_path:
+        plan.add(confidence_path, what="--confidence", formats=(".pfm", ".npy"))
+    plan.check()
 
     from stereo.io.images import read_image
     from stereo.pipelines.tiled import parse_size, parse_tile
@@ -204,6 +215,12 @@ def match(left, right, output, ndisp, min_disp, calib, focal, baseline, preset, 
         from stereo.io.calib import read_calib
 
         cal = read_calib(calib)
+    if str(output).lower().endswith(".png"):
+        top = (min_disp or 0) + (ndisp if ndisp is not None else (cal.ndisp if cal is not None and cal.ndisp else 0))
+        if top and top * scale > 65535:
+            raise click.BadParameter(f"disparities up to {top} do not fit a 16-bit PNG at scale {scale:g} (at most "
+                                     f"{65535 / scale:g}); use a smaller --scale or a .pfm output",
+                                     param_hint="--scale")
     gt_map = None
     if gt is not None:
         from stereo.io.disparity import read_disparity
@@ -213,10 +230,10 @@ def match(left, right, output, ndisp, min_disp, calib, focal, baseline, preset, 
             raise InputError(f"ground truth {gt!r} is {gt_map.shape[1]}x{gt_map.shape[0]}, "
                              f"the images are {left_img.shape[1]}x{left_img.shape[0]}")
 
+    import numpy as np
+
     import stereo
 
-    kw = match_kwargs(preset, cost, window, optimizer, paths, p1, p2, lambda_ad, uniqueness, no_lr_check, no_subpixel,
-                      fill, iterations, seed)
     # with Dask the workers may read the files themselves (by path, when they share this filesystem)
     pair = (left, right) if scheduler != "threads" else (left_img, right_img)
     with progress_bar(quiet, "matching") as bar:
@@ -240,78 +257,59 @@ def match(left, right, output, ndisp, min_disp, calib, focal, baseline, preset, 
 
         info(format_row_correction(res.report["row_correction"]), quiet)
 
-    from stereo.io.disparity import write_disparity
-
-    write_disparity(output, res.disparity, scale=scale, overwrite=overwrite)
+    if not np.isfinite(res.disparity).any():
+        warn("every disparity is invalid (check the disparity range and the pair)")
     cam = dict(focal=focal, baseline=baseline) if cal is None and rig_obj is None else {}
     if rig_obj is not None:
         cam = dict(frame=frame)
-    if confidence_path:
-        if str(confidence_path).lower().endswith(".npy"):
-            import numpy as np
-
-            from stereo.io._atomic import atomic_path
-
-            with atomic_path(confidence_path, overwrite=overwrite, what="--confidence") as tmp:
-                with open(tmp, "wb") as fh:
-                    np.save(fh, res.confidence)
-        else:
-            from stereo.io.disparity import write_pfm
-
-            write_pfm(confidence_path, _nan_to_inf(res.confidence), overwrite=overwrite)
-    if depth:
-        from stereo.io.disparity import write_pfm
-
-        write_pfm(depth, _nan_to_inf(res.depth(**cam)), overwrite=overwrite)
+    z = res.depth(**cam) if depth else None
+    if z is not None and not np.isfinite(z).any():
+        warn("every depth is invalid (no disparity d with d + doffs > 0: check doffs in the calib file)")
+    pts = cols = None
     if ply:
-        from stereo.io.ply import write_ply
-
         pts, cols = res.points(**cam)
-        write_ply(ply, pts, cols, overwrite=overwrite)
-        info(f"point cloud: {len(pts)} points", quiet)
-    if normals:
-        _write_normals(normals, res.normals, overwrite)
-    if preview:
-        from stereo.io.preview import write_preview
+        if len(pts) == 0:
+            warn("the point cloud is empty (no valid depth)")
 
-        lo, hi = write_preview(preview, res.disparity, overwrite=overwrite)
+    from stereo.io.disparity import write_disparity
+
+    with plan.commit() as tmp:
+        write_disparity(tmp[Path(output)], res.disparity, scale=scale)
+        if confidence_path:
+            write_disparity(tmp[Path(confidence_path)], res.confidence)
+        if depth:
+            write_disparity(tmp[Path(depth)], z)
+        if ply:
+            from stereo.io.ply import write_ply
+
+            write_ply(tmp[Path(ply)], pts, cols)
+        if normals:
+            _write_normals(tmp[Path(normals)], res.normals)
+        lo = hi = None
+        if preview:
+            from stereo.io.preview import write_preview
+
+            lo, hi = write_preview(tmp[Path(preview)], res.disparity)
+    if ply:
+        info(f"point cloud: {len(pts)} points", quiet)
+    if preview:
         info(f"preview colour range: {lo:.2f} .. {hi:.2f} px", quiet)
     if gt_map is not None:
         click.echo(format_metrics(res.disparity, gt_map))
 
 
-def _write_normals(path, normals, overwrite):
-    """The normal map as .npy (float32 H x W x 3) or a colour PNG, written atomically."""
+def _write_normals(path, normals):
+    """The normal map as .npy (float32 H x W x 3) or a colour PNG (RGB = (n + 1) / 2), at ``path``."""
     import numpy as np
 
     if str(path).lower().endswith(".npy"):
-        from stereo.io._atomic import atomic_path
-
-        with atomic_path(path, overwrite=overwrite, what="--normals") as tmp:
-            with open(tmp, "wb") as fh:
-                np.save(fh, np.asarray(normals, np.float32))
+        with open(path, "wb") as fh:
+            np.save(fh, np.asarray(normals, np.float32))
         return
     from stereo.io.images import write_image
 
     rgb = np.clip(np.rint((np.asarray(normals, np.float64) + 1.0) * 127.5), 0, 255).astype(np.uint8)
-    write_image(path, rgb, overwrite=overwrite)
-
-
-def _nan_to_inf(a):
-    import numpy as np
-
-    out = np.array(a, dtype=np.float32)
-    out[~np.isfinite(out)] = np.inf
-    return out
-
-
-def _check_disparity_extension(path):
-    from stereo.errors import InputError
-
-    ext = str(path).lower().rsplit(".", 1)[-1] if "." in str(path) else ""
-    if ext not in ("pfm", "png", "npy"):
-        raise InputError(f"output {path!r}: unknown disparity format {('.' + ext) if ext else '(no extension)'}; "
-                         f"valid extensions: .pfm, .png, .npy")
+    write_image(path, rgb, overwrite=True)
 
 
 def format_metrics(pred, gt) -> str:

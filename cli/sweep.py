@@ -10,8 +10,8 @@ from stereo.costs.sweep import SWEEP_AGGREGATES, SWEEP_COSTS
 from stereo.geometry.homography import SPACINGS
 from stereo.pipelines.sweep import PRESETS, SWEEP_OPTIMIZERS
 
-from ._common import (bbox_option, handle_errors, info, overwrite_option, progress_bar, quiet_option,
-                      scheduler_option)
+from ._common import (bbox_option, handle_errors, info, max_pixels_option, output_plan, overwrite_option,
+                      progress_bar, quiet_option, scheduler_option)
 
 
 
@@ -33,11 +33,11 @@ def _default_images(cameras_path: Path, first: str) -> Path:
     return base
 
 
-def _write_confidence(path, conf, overwrite):
+def _write_confidence(path, conf):
     from stereo.io.disparity import write_disparity
 
     p = Path(path)
-    write_disparity(p, conf, scale=65535.0 if p.suffix.lower() == ".png" else 1.0, overwrite=overwrite)
+    write_disparity(p, conf, scale=65535.0 if p.suffix.lower() == ".png" else 1.0)
 
 
 def _inverse(depth):
@@ -120,6 +120,7 @@ def _inverse(depth):
 @scheduler_option("views (with --all)")
 @overwrite_option
 @quiet_option
+@max_pixels_option
 @handle_errors
 def sweep(cameras, images, refs, sources, num_sources, preset, output, depth_range, bbox, planes, spacing, cost,
           window, aggregate, kbest, min_views, normals, optimizer, median, weighted_median, min_confidence,
@@ -141,36 +142,38 @@ def sweep(cameras, images, refs, sources, num_sources, preset, output, depth_ran
               k=kbest, min_views=min_views, normals=[tuple(n) for n in normals] or None,
               optimizer=optimizer.lower() if optimizer else None, median=None if median is None else int(median),
               weighted_median=weighted_median, min_confidence=min_confidence, min_texture=min_texture, scale=scale)
+    from stereo.io import DISPARITY_FORMATS, PLY_FORMATS, PREVIEW_FORMATS
     from stereo.io.cameras import read_cameras
+    from stereo.io.images import find_image
 
-    cams = read_cameras(cameras)
-    img_dir = Path(images) if images else _default_images(Path(cameras), next(iter(cams)))
-    if all_views:
-        if src_names:
-            raise click.UsageError("--sources cannot be used with --all (each view picks its own sources)")
-        if geometric and scheduler != "threads":
-            raise click.UsageError("--geometric runs with the threads scheduler (it needs every view's depth map)")
-        _sweep_all(cams, img_dir, list(refs) or None, Path(output), dict(kw, geometric=geometric) if geometric else kw,
-                   num_sources, ply, preview, confidence, overwrite, quiet, scheduler)
-        return
-    if geometric:
+    if all_views and src_names:
+        raise click.UsageError("--sources cannot be used with --all (each view picks its own sources)")
+    if all_views and geometric and scheduler != "threads":
+        raise click.UsageError("--geometric runs with the threads scheduler (it needs every view's depth map)")
+    if not all_views and geometric:
         raise click.UsageError("--geometric checks the views against each other: it needs --all")
-    if scheduler != "threads":
+    if not all_views and scheduler != "threads":
         raise click.UsageError("--scheduler applies to --all (one task per view)")
-    if len(refs) != 1:
+    if not all_views and len(refs) != 1:
         raise click.UsageError("give exactly one --ref NAME (or --all)")
+    cams = read_cameras(cameras, **({"images_dir": images} if images else {}))
+    img_dir = Path(images) if images else _default_images(Path(cameras), next(iter(cams)))
+    plan = output_plan(overwrite, inputs=[cameras])
+    plan.add_input(*[p for p in (find_image(img_dir, n) for n in cams) if p is not None])
+    if all_views:
+        _sweep_all(cams, img_dir, list(refs) or None, Path(output), dict(kw, geometric=geometric) if geometric else kw,
+                   num_sources, ply, preview, confidence, plan, quiet, scheduler)
+        return
     ref = refs[0]
-    from stereo.io import check_output_path
-
-    for p, what in ((output, "depth output"), (ply, "point cloud"), (preview, "preview"),
-                    (confidence, "confidence output")):
+    for p, what, formats in ((output, "depth output", DISPARITY_FORMATS), (ply, "--ply", PLY_FORMATS),
+                             (preview, "--preview", PREVIEW_FORMATS), (confidence, "--confidence", DISPARITY_FORMATS)):
         if p is not None:
-            check_output_path(p, overwrite=overwrite, what=what)
+            plan.add(p, what=what, formats=formats)
+    plan.check()
     from stereo.pipelines.sweep import sweep as run
 
     with progress_bar(quiet, f"sweeping {ref}") as bar:
         res = run(img_dir, cams, ref, sources=src_names or None, num_sources=num_sources, progress=bar, **kw)
-    _write_one(res, output, ply, preview, confidence, overwrite)
     import numpy as np
 
     ok = np.isfinite(res.depth)
@@ -178,7 +181,10 @@ def sweep(cameras, images, refs, sources, num_sources, preset, output, depth_ran
          f"{res.depths[0]:.4g}..{res.depths[-1]:.4g}, sources {_source_list(res)}; "
          f"{100 * ok.mean():.1f} % valid; {res.timings['total']:.1f} s", quiet)
     if not ok.any():
-        raise InputError("no valid depth: check the depth range and the source views")
+        raise InputError("no valid depth (nothing written): check the depth range and the source views")
+    with plan.commit() as tmp:
+        _write_one(res, tmp[Path(output)], ply and tmp[Path(ply)], preview and tmp[Path(preview)],
+                   confidence and tmp[Path(confidence)])
 
 
 def _source_list(res) -> str:
@@ -187,71 +193,65 @@ def _source_list(res) -> str:
     return ", ".join(f"{s} ({ang[s]:.1f} deg)" if s in ang else s for s in res.sources)
 
 
-def _write_one(res, output, ply, preview, confidence, overwrite):
+def _write_one(res, output, ply, preview, confidence):
     from stereo.io.disparity import write_disparity
 
-    write_disparity(output, res.depth, overwrite=overwrite)
+    write_disparity(output, res.depth)
     if confidence:
-        _write_confidence(confidence, res.confidence, overwrite)
+        _write_confidence(confidence, res.confidence)
     if preview:
         from stereo.io.preview import write_preview
 
-        write_preview(preview, _inverse(res.depth), overwrite=overwrite)
+        write_preview(preview, _inverse(res.depth))
     if ply:
         from stereo.io.ply import write_ply
 
         pts, cols = res.points()
-        write_ply(ply, pts, cols, overwrite=overwrite)
+        write_ply(ply, pts, cols)
 
 
-def _sweep_all(cams, img_dir, refs, out_dir: Path, kw, num_sources, ply, preview, confidence, overwrite, quiet,
+def _sweep_all(cams, img_dir, refs, out_dir: Path, kw, num_sources, ply, preview, confidence, plan, quiet,
                scheduler="threads"):
     import numpy as np
 
-    from stereo.errors import FormatError
+    from stereo.errors import InputError
     from stereo.geometry.camera import Camera
-    from stereo.io import check_output_path
-    from stereo.io.cameras import write_cameras_json
+    from stereo.io import PLY_FORMATS
+    from stereo.io.cameras import view_stems, write_cameras_json
     from stereo.io.disparity import write_disparity
     from stereo.pipelines.sweep import sweep_all
 
     names = refs or list(cams)
-    for d in (out_dir, Path(preview) if preview else None, Path(confidence) if confidence else None):
-        if d is None:
-            continue
-        if d.exists() and not d.is_dir():
-            raise FormatError(f"with --all, {str(d)!r} must be a folder, but it is a file")
-        if not d.parent.is_dir():
-            raise FormatError(f"folder {str(d.parent)!r} does not exist (for {str(d)!r})")
-    # refuse existing outputs before the long computation
-    stems = {n: Path(n).stem for n in names}
-    plan = [out_dir / "cameras.json"] + [out_dir / f"{s}.pfm" for s in stems.values()]
-    if preview:
-        plan += [Path(preview) / f"{s}.png" for s in stems.values()]
-    if confidence:
-        plan += [Path(confidence) / f"{s}.pfm" for s in stems.values()]
-    if ply:
-        plan.append(Path(ply))
-    for p in plan:
-        if p.exists() and not overwrite:
-            raise FormatError(f"output {str(p)!r} already exists; pass --overwrite to replace it")
-    for d in (out_dir, Path(preview) if preview else None, Path(confidence) if confidence else None):
+    for r in names:
+        if r not in cams:
+            raise InputError(f"reference view {r!r} is not in the camera set")
+    stems = view_stems(names)  # one naming rule, injective (refused up front if two views collide)
+    # every output is planned and checked before the long computation
+    for d, what in ((out_dir, "depth maps"), (preview, "--preview"), (confidence, "--confidence")):
         if d is not None:
-            d.mkdir(exist_ok=True)
+            plan.add_folder(d, what=f"{what} folder")
+    plan.add(out_dir / "cameras.json", what="cameras file", formats=(".json",))
+    for s in stems.values():
+        plan.add(out_dir / f"{s}.pfm", what="depth map")
+        if preview:
+            plan.add(Path(preview) / f"{s}.png", what="preview")
+        if confidence:
+            plan.add(Path(confidence) / f"{s}.pfm", what="confidence map")
     if ply:
-        check_output_path(ply, overwrite=overwrite, what="point cloud")
+        plan.add(ply, what="--ply", formats=PLY_FORMATS)
+    plan.check()
     written = {}
     clouds, colours = [], []
 
     def write(res):
         s = stems[res.name]
-        write_disparity(out_dir / f"{s}.pfm", res.depth, overwrite=overwrite)
+        write_disparity(tmp[out_dir / f"{s}.pfm"], res.depth)
         if confidence:
-            write_disparity(Path(confidence) / f"{s}.pfm", res.confidence, overwrite=overwrite)
+            write_disparity(tmp[Path(confidence) / f"{s}.pfm"], res.confidence)
         if preview:
             from stereo.io.preview import write_preview
 
-            write_preview(Path(preview) / f"{s}.png", _inverse(res.depth), overwrite=overwrite)
+            write_preview(tmp[Path(preview) / f"{s}.png"], _inverse(res.depth))
         if ply:
             pts, cols = res.points()
             clouds.append(pts.astype(np.float32))
@@ -263,7 +263,7 @@ def _sweep_all(cams, img_dir, refs, out_dir: Path, kw, num_sources, ply, preview
         info(f"{res.name}: sources {_source_list(res)}; {100 * np.isfinite(res.depth).mean():.1f} % valid",
              quiet or sys.stderr.isatty())
 
-    with progress_bar(quiet, "sweeping views") as bar:
+    with plan.commit() as tmp, progress_bar(quiet, "sweeping views") as bar:
         if scheduler == "threads":
             sweep_all(img_dir, cams, refs=names, on_result=write, keep=False, progress=bar, num_sources=num_sources,
                       **kw)
@@ -273,10 +273,10 @@ def _sweep_all(cams, img_dir, refs, out_dir: Path, kw, num_sources, ply, preview
             for res in sweep_views(img_dir, cams, names, scheduler=scheduler, progress=bar, num_sources=num_sources,
                                    **kw):
                 write(res)
-    write_cameras_json(out_dir / "cameras.json", written, overwrite=overwrite)
-    if ply:
-        from stereo.io.ply import write_ply
+        write_cameras_json(tmp[out_dir / "cameras.json"], written)
+        if ply:
+            from stereo.io.ply import write_ply
 
-        write_ply(ply, np.concatenate(clouds) if clouds else np.zeros((0, 3), np.float32),
-                  np.concatenate(colours) if colours and colours[0] is not None else None, overwrite=overwrite)
+            write_ply(tmp[Path(ply)], np.concatenate(clouds) if clouds else np.zeros((0, 3), np.float32),
+                      np.concatenate(colours) if colours and colours[0] is not None else None)
     info(f"{len(written)} depth maps and cameras.json written to {str(out_dir)!r}", quiet)

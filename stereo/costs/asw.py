@@ -31,11 +31,11 @@ from typing import Any
 
 import numpy as np
 
-from .._validate import check_disparity_range, check_float, check_pair, check_window
+from .._validate import check_disparity_range, check_float, check_memory, check_pair, check_window
 from ..errors import InputError
 from ._common import alloc_volume, check_float_volume
 
-__all__ = ["ASW_TRUNCATE", "GAMMA_C", "asw_aggregate", "asw_volume", "lab_image"]
+__all__ = ["ASW_TRUNCATE", "GAMMA_C", "asw_aggregate", "asw_volume", "estimate_asw_memory", "lab_image"]
 
 #: default colour bandwidth (see the module docstring; the paper uses 5)
 GAMMA_C = 20.0
@@ -64,8 +64,44 @@ def lab_image(img: np.ndarray) -> np.ndarray:
     return np.ascontiguousarray(lab, dtype=np.float32)
 
 
+def _threads() -> int:
+    from ._asw_nb import num_threads
+
+    return num_threads()
+
+
+def estimate_asw_memory(height: int, width: int, ndisp: int, *, window: int = 35, threads: int | None = None,
+                        input_volume: bool = True) -> float:
+    """Bytes :func:`asw_aggregate` needs at most (with the pixel-cost volume it aggregates).
+
+    Parameters
+    ----------
+    height, width, ndisp : int
+        The volume's shape ``(H, W, D)``.
+    window : int
+        Odd side of the support window.
+    threads : int or None
+        numba threads (default: the current setting); each holds two weight tables of ``window**2 x W``
+        and two ``W x D`` sums.
+    input_volume : bool
+        Count the float32 input volume too (it is alive while the output is filled).
+
+    Returns
+    -------
+    float
+        float32 output (+ input) volume, the Lab images with scikit-image's float64 temporaries, and the
+        per-thread tables; ``bench/bench_memory.py asw`` prints measured peaks against it.
+    """
+    n = float(height) * width
+    t = _threads() if threads is None else int(threads)
+    vols = n * ndisp * 4 * (2 if input_volume else 1)
+    lab = n * 3 * 4 * 2 + n * 3 * 8 * 4  # two planar Lab images; rgb2lab's float64 work arrays
+    scratch = t * (2 * float(window) ** 2 * width * 4 + 2 * float(width) * ndisp * 4)
+    return vols + lab + scratch + 64 * 2**20
+
+
 def asw_aggregate(volume: Any, left: Any, right: Any, *, window: int = 35, gamma_c: float = GAMMA_C,
-                  gamma_p: float = 17.5, min_disp: int = 0) -> np.ndarray:
+                  gamma_p: float = 17.5, min_disp: int = 0, progress=None) -> np.ndarray:
     """Aggregate a pixel-cost volume with Yoon & Kweon's adaptive support weights (both images' weights).
 
     Parameters
@@ -85,6 +121,9 @@ def asw_aggregate(volume: Any, left: Any, right: Any, *, window: int = 35, gamma
         Spatial bandwidth in pixels (> 0).
     min_disp : int, default 0
         Disparity of hypothesis 0 (``min_disp + D`` at most the width).
+    progress : callable, optional
+        ``progress(done_rows, total_rows, label)``, called as bands of rows finish (the aggregation takes
+        minutes on large images).
 
     Returns
     -------
@@ -97,7 +136,7 @@ def asw_aggregate(volume: Any, left: Any, right: Any, *, window: int = 35, gamma
     InputError
         For a volume of another size than the images, a bad window, range or bandwidth.
     ResourceError
-        When the output would not fit in memory.
+        Before allocating, when :func:`estimate_asw_memory` exceeds the available memory.
     """
     from ._asw_nb import _asw_kernel
 
@@ -111,6 +150,8 @@ def asw_aggregate(volume: Any, left: Any, right: Any, *, window: int = 35, gamma
     win = check_window(window, "window", maximum=101)
     gc = check_float(gamma_c, "gamma_c", minimum=0.0, strict_min=True)
     gp = check_float(gamma_p, "gamma_p", minimum=0.0, strict_min=True)
+    check_memory(estimate_asw_memory(H, W, D, window=win, input_volume=False),
+                 f"ASW aggregation of a {W}x{H}x{D} cost volume", hint="reduce the disparity range or the image size")
     h = win // 2
     dy, dx = np.mgrid[-h:h + 1, -h:h + 1]
     spatial2 = np.exp(-2.0 * np.hypot(dy, dx) / gp).astype(np.float32).ravel()  # both windows' term
@@ -118,13 +159,22 @@ def asw_aggregate(volume: Any, left: Any, right: Any, *, window: int = 35, gamma
     labRrev = np.ascontiguousarray(lab_image(rt).transpose(2, 0, 1)[:, :, ::-1])
     out = alloc_volume(H, W, D, np.float32, "the ASW-aggregated cost volume")
     maxc = np.float32(v.max())
-    nblk = min(H, 64)
-    _asw_kernel(v, labL, labRrev, md, h, np.float32(1.0 / gc), spatial2, maxc, nblk, out)
+    nbands = max(1, min(H, 32))  # progress after each band of rows
+    for i in range(nbands):
+        r0, r1 = i * H // nbands, (i + 1) * H // nbands
+        if progress is not None:
+            progress(r0, H, "adaptive support weights")
+        if r1 > r0:
+            _asw_kernel(v, labL, labRrev, md, h, np.float32(1.0 / gc), spatial2, maxc, r0, r1,
+                        min(r1 - r0, 2 * _threads()), out)
+    if progress is not None:
+        progress(H, H, "adaptive support weights")
     return out
 
 
 def asw_volume(left: Any, right: Any, *, min_disp: int = 0, ndisp: int, window: int = 35,
-               truncate: float = ASW_TRUNCATE, gamma_c: float = GAMMA_C, gamma_p: float = 17.5) -> np.ndarray:
+               truncate: float = ASW_TRUNCATE, gamma_c: float = GAMMA_C, gamma_p: float = 17.5,
+               progress=None) -> np.ndarray:
     """Truncated AD aggregated with adaptive support weights (Yoon & Kweon 2006): the ``asw`` cost.
 
     Parameters
@@ -140,13 +190,26 @@ def asw_volume(left: Any, right: Any, *, min_disp: int = 0, ndisp: int, window: 
         RGB sum).
     gamma_c, gamma_p : float
         Colour (CIELab units, :data:`GAMMA_C`) and spatial (pixels) bandwidths of the weights.
+    progress : callable, optional
+        As for :func:`asw_aggregate`.
 
     Returns
     -------
     (H, W, ndisp) float32
         Weighted means of the truncated AD, lower = better; out-of-image hypotheses get ``truncate``.
+
+    Raises
+    ------
+    ResourceError
+        Before anything is allocated, when :func:`estimate_asw_memory` (input and output volumes, Lab
+        images, per-thread tables) exceeds the available memory.
     """
     from .pixel import ad_volume
 
+    h, w = np.shape(left)[:2]
+    check_memory(estimate_asw_memory(h, w, int(ndisp), window=int(window) if isinstance(window, int) else 35),
+                 f"the ASW cost volume of {w}x{h} pixels over {ndisp} disparities",
+                 hint="reduce the disparity range or the image size")  # before the input volume exists
     vol = ad_volume(left, right, min_disp=min_disp, ndisp=ndisp, truncate=truncate)
-    return asw_aggregate(vol, left, right, window=window, gamma_c=gamma_c, gamma_p=gamma_p, min_disp=min_disp)
+    return asw_aggregate(vol, left, right, window=window, gamma_c=gamma_c, gamma_p=gamma_p, min_disp=min_disp,
+                         progress=progress)

@@ -20,15 +20,15 @@ from pathlib import Path
 
 import numpy as np
 
-from ._files import existing_file, read_bytes
+from ._files import check_pixels, decode_image_bytes, existing_file, read_bytes
 from ..errors import FormatError, InputError
 from ._atomic import atomic_path, check_output_path
 
 READ_FORMATS = (".pfm", ".png", ".pgm", ".npy")
 WRITE_FORMATS = (".pfm", ".png", ".npy")
 
-_SCALE_HINT = ("pass the ground-truth scale (scale=..., --gt-scale S): Middlebury 2001 Tsukuba 16, Venus 8, "
-               "2003 Teddy/Cones 4, 2005/2006 third size 3")
+_SCALE_HINT = ("give its scale (--gt-scale S on the command line, scale= in Python): Middlebury 2001 Tsukuba 16, "
+               "Venus 8, 2003 Teddy/Cones 4, 2005/2006 third size 3")
 
 
 # ----------------------------------------------------------------------------------------------- PFM
@@ -39,6 +39,18 @@ def _read_file(p: Path, what: str) -> bytes:
 
 
 _TOKEN = re.compile(rb"\s*(\S+)")
+
+
+def _log_spread(values: np.ndarray) -> float:
+    """Standard deviation of log2 |v| over (a sample of) the finite non-zero float32 values: a few units
+    for real maps, about 70 for values read in the wrong byte order (their exponent bits are random)."""
+    s = values[:: max(1, values.size // 65536)]
+    with np.errstate(all="ignore"):
+        m = np.abs(s.astype(np.float64))
+        m = m[np.isfinite(m) & (m > 0)]
+        if m.size < 16:
+            return 0.0
+        return float(np.std(np.log2(m)))
 
 
 def read_pfm(path: str | os.PathLike) -> tuple[np.ndarray, float]:
@@ -83,6 +95,7 @@ def read_pfm(path: str | os.PathLike) -> tuple[np.ndarray, float]:
                           f"scale {s_tok[:16]!r}") from None
     if width < 1 or height < 1:
         raise FormatError(f"PFM file {str(p)!r} has an invalid size {width}x{height}")
+    check_pixels(width, height, p, "PFM file")
     if scale == 0 or not np.isfinite(scale):
         raise FormatError(f"PFM file {str(p)!r} has an invalid scale field {scale!r} (must be non-zero)")
     if pos >= len(data) or data[pos:pos + 1] not in (b"\n", b"\r", b" ", b"\t"):
@@ -99,6 +112,11 @@ def read_pfm(path: str | os.PathLike) -> tuple[np.ndarray, float]:
         )
     dtype = np.dtype("<f4") if scale < 0 else np.dtype(">f4")
     arr = np.frombuffer(data, dtype=dtype, count=count, offset=pos)
+    if _log_spread(arr) > 20 and _log_spread(arr.byteswap().view(arr.dtype)) < 10:
+        order = "little" if scale < 0 else "big"
+        raise FormatError(f"PFM file {str(p)!r} looks byte-swapped: its scale field {s_tok.decode(errors='replace')} "
+                          f"says {order}-endian, but the values read that way span hundreds of orders of magnitude while "
+                          f"the other byte order gives plausible values; the sign of the scale field is probably wrong")
     shape = (height, width, 3) if channels == 3 else (height, width)
     arr = np.ascontiguousarray(arr.reshape(shape)[::-1], dtype=np.float32)
     return arr, abs(scale)
@@ -162,6 +180,26 @@ def _check_scale(scale, name: str = "scale") -> float:
     return s
 
 
+def _npy_header(p: Path):
+    """(shape, dtype) declared by a .npy header, read with a bounded read; FormatError if the header is
+    malformed or the file is shorter than the array it declares."""
+    import io
+
+    size = p.stat().st_size
+    with open(p, "rb") as f:
+        head = f.read(min(size, 1 << 16))
+    fmt = np.lib.format
+    b = io.BytesIO(head)
+    version = fmt.read_magic(b)
+    if version not in ((1, 0), (2, 0), (3, 0)):
+        raise FormatError(f"disparity file {str(p)!r} is not a valid .npy file (format version {version})")
+    reader = fmt.read_array_header_1_0 if version == (1, 0) else fmt.read_array_header_2_0
+    shape, _, dtype = reader(b)
+    if int(np.prod(shape, dtype=object)) * dtype.itemsize > size - b.tell():
+        raise FormatError(f"disparity file {str(p)!r} is truncated: its header declares shape {shape}")
+    return shape, dtype
+
+
 def _single_channel(a: np.ndarray, p: Path) -> np.ndarray:
     """Disparity images are sometimes stored as 3-channel PNGs with equal channels: keep channel 0."""
     if a.ndim == 3 and a.shape[2] in (3, 4):
@@ -221,9 +259,17 @@ def read_disparity(path: str | os.PathLike, *, scale: float | None = None) -> np
         return d
     if ext == ".npy":
         try:
+            shape, dtype = _npy_header(p)
+            if len(shape) in (2, 3):
+                check_pixels(shape[1], shape[0], p, "disparity file")
             arr = np.load(p, allow_pickle=False)
-        except (OSError, ValueError, EOFError) as e:
-            raise FormatError(f"disparity file {str(p)!r} is not a valid .npy file: {e}") from None
+        except FormatError:
+            raise
+        except Exception as e:  # NumPy raises many types for corrupt headers (SyntaxError, TokenError, ...)
+            raise FormatError(f"disparity file {str(p)!r} is not a valid .npy file: "
+                              f"{str(e).splitlines()[0][:100] if str(e) else type(e).__name__}") from None
+        if not isinstance(arr, np.ndarray):
+            raise FormatError(f"disparity file {str(p)!r} is not a .npy array file")
         if arr.ndim == 3 and arr.shape[2] == 1:
             arr = arr[:, :, 0]
         if arr.ndim != 2 or arr.size == 0:
@@ -236,15 +282,8 @@ def read_disparity(path: str | os.PathLike, *, scale: float | None = None) -> np
             d /= np.float32(scale)
         return d
     if ext in (".png", ".pgm"):
-        import cv2
-
         data = _read_file(p, "disparity file")
-        raw = None
-        if data:
-            try:
-                raw = cv2.imdecode(np.frombuffer(data, dtype=np.uint8), cv2.IMREAD_UNCHANGED)
-            except cv2.error:
-                raw = None
+        raw = decode_image_bytes(p, data, "disparity file")
         if raw is None:
             raise FormatError(f"cannot decode disparity file {str(p)!r}: not an image or corrupt")
         raw = _single_channel(raw, p)
@@ -351,8 +390,8 @@ def write_disparity(path: str | os.PathLike, disp, *, scale: float = 256.0, over
         if np.rint(hi * s) > 65535:
             raise InputError(
                 f"disparity to write to {str(p)!r} has max {hi:g}, more than a 16-bit PNG holds at scale {s:g} "
-                f"(at most {65535 / s:g}); pass a smaller scale, e.g. scale={_suggest_scale(hi):g} (--scale), "
-                "or use .pfm"
+                f"(at most {65535 / s:g}); use a smaller scale, e.g. {_suggest_scale(hi):g} (--scale on the command "
+                "line, scale= in Python), or .pfm"
             )
     q = np.zeros(d.shape, dtype=np.uint16)
     q[valid] = np.rint(d[valid].astype(np.float64) * s).astype(np.uint16)

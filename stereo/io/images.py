@@ -18,14 +18,14 @@ from pathlib import Path
 import numpy as np
 
 from .._validate import as_gray
-from ._files import read_bytes
+from ._files import IMAGE_EXTS, decode_image_bytes, read_bytes, resolve_in_folder
 from ..errors import FormatError, InputError
 from ._atomic import atomic_path, check_output_path
 
 _PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 
 #: file extensions of the image formats this package reads, in the order :func:`find_image` tries them
-IMAGE_EXTENSIONS = (".png", ".jpg", ".jpeg", ".ppm", ".pgm", ".pnm", ".tif", ".tiff", ".bmp")
+IMAGE_EXTENSIONS = IMAGE_EXTS
 
 
 def find_image(folder: str | os.PathLike, name: str) -> Path | None:
@@ -43,17 +43,14 @@ def find_image(folder: str | os.PathLike, name: str) -> Path | None:
     Path or None
         ``folder / name`` when it is a file, else the first ``folder / (stem + ext)`` that is a file, ``ext``
         taken from :data:`IMAGE_EXTENSIONS` in order (``stem`` is ``name`` without an image extension).
+
+    Raises
+    ------
+    FormatError
+        When ``name`` (read from a camera file) is absolute or resolves outside ``folder`` (see
+        :func:`stereo.io.resolve_in_folder`).
     """
-    folder = Path(folder)
-    p = folder / name
-    if p.is_file():
-        return p
-    stem = Path(name).stem if Path(name).suffix.lower() in IMAGE_EXTENSIONS else name
-    for ext in IMAGE_EXTENSIONS:
-        q = folder / (stem + ext)
-        if q.is_file():
-            return q
-    return None
+    return resolve_in_folder(folder, name, "image name", exts=IMAGE_EXTENSIONS)
 
 # extensions write_image accepts -> (supports 16 bit, supports colour)
 _WRITE_FORMATS = {
@@ -68,6 +65,9 @@ _WRITE_FORMATS = {
     ".bmp": (False, True),
 }
 
+#: extensions :func:`write_image` writes
+WRITE_FORMATS = tuple(_WRITE_FORMATS)
+
 
 def _read_bytes(path: str | os.PathLike, what: str) -> tuple[Path, bytes]:
     """The whole content of an existing, non-empty regular file, or a FormatError naming it."""
@@ -76,13 +76,7 @@ def _read_bytes(path: str | os.PathLike, what: str) -> tuple[Path, bytes]:
 
 def _decode(p: Path, data: bytes) -> np.ndarray:
     """Decode image bytes to an integer (or float) array in RGB(A) / gray order, unscaled."""
-    import cv2
-
-    img = None
-    try:
-        img = cv2.imdecode(np.frombuffer(data, dtype=np.uint8), cv2.IMREAD_UNCHANGED)
-    except cv2.error:
-        img = None
+    img = decode_image_bytes(p, data, "image file")
     if img is not None:
         if img.ndim == 3 and img.shape[2] == 3:
             img = img[:, :, ::-1]

@@ -34,6 +34,7 @@ import numpy as np
 
 from ..errors import FormatError, InputError
 from ..geometry.camera import Camera
+from ._files import decode_image_bytes, image_header_size, read_bytes, read_text, resolve_in_folder
 
 #: published TUM RGB-D colour-camera intrinsics (fx, fy, cx, cy) by sensor
 TUM_INTRINSICS = {
@@ -111,12 +112,8 @@ def read_depth_png(path, *, scale: float, shape: tuple[int, int] | None = None) 
     FormatError
         For a missing or undecodable file, a file that is not single-channel 16-bit, or the wrong size.
     """
-    import cv2
-
-    p = Path(path)
-    if not p.is_file():
-        raise FormatError(f"depth file {str(p)!r} does not exist")
-    raw = cv2.imread(str(p), cv2.IMREAD_UNCHANGED)
+    p, data = read_bytes(path, "depth file")
+    raw = decode_image_bytes(p, data, "depth file")
     if raw is None:
         raise FormatError(f"cannot decode depth file {str(p)!r}: not an image or corrupt")
     if raw.ndim != 2 or raw.dtype != np.uint16:
@@ -129,9 +126,10 @@ def read_depth_png(path, *, scale: float, shape: tuple[int, int] | None = None) 
 
 
 def _read_matrix(path: Path, shape: tuple[int, int], what: str) -> np.ndarray:
+    text = read_text(path, what)[1]
     try:
-        vals = np.array(path.read_text().split(), dtype=np.float64)
-    except (OSError, ValueError) as e:
+        vals = np.array(text.split(), dtype=np.float64)
+    except ValueError as e:
         raise FormatError(f"{what} {str(path)!r}: cannot read a {shape[0]}x{shape[1]} matrix ({e})") from None
     if vals.size != shape[0] * shape[1] or not np.isfinite(vals).all():
         raise FormatError(f"{what} {str(path)!r} must hold {shape[0] * shape[1]} finite numbers, got {vals.size}")
@@ -212,6 +210,33 @@ def read_pose_file(path, *, K: np.ndarray, width: int, height: int) -> Camera:
     return camera_from_pose(_read_matrix(p, (4, 4), "pose file"), K, width, height, p.stem)
 
 
+def write_pose_file(path, pose, *, overwrite: bool = False) -> Path:
+    """Write a 4x4 camera-to-world matrix as a 7-Scenes ``.pose.txt`` text file (atomically).
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The pose file.
+    pose : (4, 4) array_like
+        Camera-to-world matrix.
+    overwrite : bool
+        Replace an existing file (default: refuse it).
+
+    Returns
+    -------
+    Path
+        The path written; :func:`read_pose_file` reads it back.
+    """
+    from ._atomic import atomic_path
+
+    T = np.asarray(pose, np.float64)
+    if T.shape != (4, 4) or not np.isfinite(T).all():
+        raise InputError(f"pose must be a finite 4x4 matrix, got shape {T.shape}")
+    with atomic_path(path, overwrite=overwrite, what="pose file") as tmp:
+        np.savetxt(tmp, T, fmt="%.9f")
+    return Path(path)
+
+
 def _frames_slice(frames: list, step: int, start: int, max_frames: int | None) -> list:
     if int(step) < 1:
         raise InputError(f"step must be a positive integer, got {step}")
@@ -226,12 +251,14 @@ def _frames_slice(frames: list, step: int, start: int, max_frames: int | None) -
 
 
 def _image_size(path: Path) -> tuple[int, int]:
-    import cv2
-
-    raw = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
-    if raw is None:
-        raise FormatError(f"cannot decode depth file {str(path)!r}: not an image or corrupt")
-    return raw.shape[1], raw.shape[0]
+    p, data = read_bytes(path, "depth file")
+    wh = image_header_size(data)
+    if wh is None:
+        raw = decode_image_bytes(p, data, "depth file")
+        if raw is None:
+            raise FormatError(f"cannot decode depth file {str(path)!r}: not an image or corrupt")
+        wh = (raw.shape[1], raw.shape[0])
+    return wh
 
 
 def read_7scenes(folder, *, step: int = 1, start: int = 0, max_frames: int | None = None,
@@ -294,7 +321,7 @@ def _read_list(path: Path, ncols: int, what: str) -> list[list[str]]:
     if not path.is_file():
         raise FormatError(f"TUM RGB-D {what} {str(path)!r} does not exist")
     rows = []
-    for i, line in enumerate(path.read_text().splitlines(), 1):
+    for i, line in enumerate(read_text(path, f"TUM RGB-D {what}")[1].splitlines(), 1):
         s = line.strip()
         if not s or s.startswith("#"):
             continue
@@ -404,6 +431,11 @@ def read_tum(folder, *, step: int = 1, start: int = 0, max_frames: int | None = 
         g = np.array([[float(v) for v in r[:8]] for r in grows])
     except ValueError as e:
         raise FormatError(f"TUM RGB-D folder {str(root)!r}: non-numeric timestamp or pose ({e})") from None
+    if not (np.isfinite(g).all() and np.isfinite(dts).all() and np.isfinite(rts).all()):
+        raise FormatError(f"TUM RGB-D folder {str(root)!r}: timestamps and poses must be finite numbers")
+    bad = np.flatnonzero(~(np.linalg.norm(g[:, 4:8], axis=1) > 0))
+    if bad.size:
+        raise FormatError(f"{str(root / 'groundtruth.txt')!r}: the quaternion of pose {int(bad[0]) + 1} is zero")
     g = g[np.argsort(g[:, 0], kind="stable")]
     gts = g[:, 0]
     K = tum_intrinsics(root) if K is None else np.asarray(K, np.float64).reshape(3, 3)
@@ -432,7 +464,7 @@ def read_tum(folder, *, step: int = 1, start: int = 0, max_frames: int | None = 
         T = np.eye(4)
         T[:3, :3] = _quat_to_R(*q)
         T[:3, 3] = t_cw
-        dpath = root / drows[i][1]
+        dpath = resolve_in_folder(root, drows[i][1], "depth file", exts=()) or root / drows[i][1]
         if size is None:
             size = _image_size(dpath) if dpath.is_file() else None
             if size is None:
@@ -441,7 +473,7 @@ def read_tum(folder, *, step: int = 1, start: int = 0, max_frames: int | None = 
         if rts.size:
             k = int(np.argmin(np.abs(rts - ts)))
             if abs(rts[k] - ts) <= max_time_diff:
-                cpath = root / rrows[k][1]
+                cpath = resolve_in_folder(root, rrows[k][1], "colour file", exts=()) or root / rrows[k][1]
         name = Path(drows[i][1]).stem
         frames.append(RGBDFrame(name, dpath, cpath, camera_from_pose(T, K, size[0], size[1], name),
                                 float(depth_scale), float(ts)))
@@ -518,4 +550,4 @@ def read_rgbd(folder, *, layout: str = "auto", step: int = 1, start: int = 0,
 
 
 __all__ = ["RGBDFrame", "read_rgbd", "read_7scenes", "read_tum", "detect_rgbd_layout", "read_depth_png",
-           "camera_from_pose", "read_pose_file", "tum_intrinsics", "TUM_INTRINSICS"]
+           "camera_from_pose", "read_pose_file", "write_pose_file", "tum_intrinsics", "TUM_INTRINSICS"]

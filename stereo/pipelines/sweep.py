@@ -190,7 +190,8 @@ class _Views:
         if img.shape[:2] != (cam.height, cam.width):
             if cam.extra.get("size_estimated"):
                 raise InputError(f"image {name!r} is {img.shape[1]}x{img.shape[0]} but its camera's size was "
-                                 f"estimated as {cam.width}x{cam.height}; give the image size")
+                                 f"estimated as {cam.width}x{cam.height} from the principal point (the camera file has no "
+                                 f"image size: keep the images next to it or name their folder)")
             raise InputError(f"image {name!r} is {img.shape[1]}x{img.shape[0]}, its camera says "
                              f"{cam.width}x{cam.height}")
         from ..io.cameras import undistort_image
@@ -765,7 +766,7 @@ def _sweep_view(cams, views, ref, *, t0, preset, sources, num_sources, depth_ran
             bad |= gate
         if frac is None:
             if subpixel:
-                from ..refine.subpixel import subpixel as fit
+                from ..refine import subpixel as fit  # the function (importing the module would shadow it)
 
                 frac = fit(agg, labels, method=cost_info.subpixel).astype(np.float64)
             else:

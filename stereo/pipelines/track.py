@@ -161,7 +161,7 @@ class TrackResult:
         FormatError
             If ``folder`` is a file, or a pose file exists without ``overwrite``.
         """
-        from ..io._atomic import atomic_path
+        from ..io.rgbd import write_pose_file
 
         root = Path(folder)
         if root.exists() and not root.is_dir():
@@ -169,11 +169,9 @@ class TrackResult:
         root.mkdir(parents=True, exist_ok=True)
         n = 0
         for name, T, ok in zip(self.names, self.poses, self.tracked):
-            if not ok:
-                continue
-            with atomic_path(root / f"{name}.pose.txt", overwrite=overwrite, what="pose file") as tmp:
-                np.savetxt(tmp, T, fmt="%.9f")
-            n += 1
+            if ok:
+                write_pose_file(root / f"{name}.pose.txt", T, overwrite=overwrite)
+                n += 1
         return n
 
 
