@@ -1,9 +1,11 @@
 """Speed of `stereo.match` end to end against OpenCV, measured in one run on the same inputs.
 
 Prints, for Middlebury v2 Teddy (450x375, 64 disparities):
-- warm time of each preset (cost + optimiser + refinement, median of repeats) and OpenCV StereoSGBM MODE_HH /
-  StereoBM on the same pair, with the ratio ours / OpenCV HH (target for `default`: <= 0.5);
-- a cold first run (empty numba cache, new process) and a warm CLI run (`stereo match`, new process);
+- the CPU model, then the warm time of each preset (cost + optimiser + refinement, median of repeats) and
+  OpenCV StereoSGBM MODE_HH / MODE_SGBM_3WAY / StereoBM on the same pair, with the ratios ours / OpenCV HH and
+  ours / OpenCV 3WAY (OpenCV's fastest SGM mode; targets: `default` <= 1.0, `fast` <= 0.6 of 3WAY);
+- a cold first run (empty numba cache, new process) and a warm CLI run (`stereo match`, new process), next
+  to `python -c "import numpy, cv2, numba"` in a new process and the ratio of the two;
 - `stereo --help` wall time (must not import numba);
 - with ``--growth``: `default` against OpenCV HH as the image grows (0.25 to 4 MP, Teddy resized, D=64)
   and as the disparity range grows (64 to 512 at 1 MP), with ns per W*H*D (flat = linear growth);
@@ -46,26 +48,31 @@ def main():
 
     import stereo
     from stereo.io.images import read_image
-    from stereo.pipelines.baselines import opencv_bm, opencv_sgbm
+    from stereo.pipelines.baselines import opencv_bm, opencv_sgbm, opencv_sgbm3way
+    from stereo.pipelines.match import PRESETS
 
     left = read_image(scene / "imL.png")
     right = read_image(scene / "imR.png")
     ndisp = 64
+    print(f"CPU: {cpu_model()}, {os.cpu_count()} logical CPUs")
     print(f"Teddy {left.shape[1]}x{left.shape[0]}, {ndisp} disparities, cv2 threads {cv2.getNumThreads()}, "
           f"numba threads {__import__('numba').get_num_threads()}")
 
     t_hh = median_time(lambda: opencv_sgbm(left, right, ndisp=ndisp), args.repeat)
+    t_3w = median_time(lambda: opencv_sgbm3way(left, right, ndisp=ndisp), args.repeat)
     t_bm = median_time(lambda: opencv_bm(left, right, ndisp=ndisp), args.repeat)
-    print(f"{'method':<28}{'ms':>9}{'ratio to HH':>13}")
-    print(f"{'opencv StereoSGBM MODE_HH':<28}{t_hh * 1e3:9.1f}{1.0:13.2f}")
-    print(f"{'opencv StereoBM':<28}{t_bm * 1e3:9.1f}{t_bm / t_hh:13.2f}")
-    for preset in ["fast", "default", "quality", "local"]:
+    row = lambda name, t: print(f"{name:<30}{t * 1e3:9.1f}{t / t_hh:13.2f}{t / t_3w:15.2f}")  # noqa: E731
+    print(f"{'method':<30}{'ms':>9}{'ratio to HH':>13}{'ratio to 3WAY':>15}")
+    row("opencv StereoSGBM MODE_HH", t_hh)
+    row("opencv StereoSGBM SGBM_3WAY", t_3w)
+    row("opencv StereoBM", t_bm)
+    presets = [p for p in ("fast", "default", "quality", "local", "patchmatch") if p in PRESETS]
+    for preset in presets:
         for fill in (False, True):
             fn = lambda: stereo.match(left, right, ndisp=ndisp, preset=preset, fill=fill)  # noqa: E731
             fn()  # compile / warm
             t = median_time(fn, args.repeat)
-            name = f"stereo {preset}{' --fill' if fill else ''}"
-            print(f"{name:<28}{t * 1e3:9.1f}{t / t_hh:13.2f}")
+            row(f"stereo {preset}{' --fill' if fill else ''}", t)
     res = stereo.match(left, right, ndisp=ndisp, preset="default", fill=True)
     print("default stage times (ms): " + ", ".join(f"{k} {v * 1e3:.1f}" for k, v in res.timings.items()))
     if args.growth:
@@ -91,13 +98,42 @@ def main():
             t0 = time.perf_counter()
             subprocess.run(cmd, env=env, check=True)
             times.append(time.perf_counter() - t0)
-        print(f"warm CLI `stereo match` end to end (new process, cache filled): {min(times):.2f} s")
+        t_cli = min(times)
+        print(f"warm CLI `stereo match` end to end (new process, cache filled): {t_cli:.2f} s")
+        times = []
+        for _ in range(3):
+            t0 = time.perf_counter()
+            subprocess.run([sys.executable, "-c", "import numpy, cv2, numba"], env=env, check=True)
+            times.append(time.perf_counter() - t0)
+        t_imp = min(times)
+        print(f'`python -c "import numpy, cv2, numba"` (new process): {t_imp:.2f} s; '
+              f"warm `stereo match` / that: {t_cli / t_imp:.2f} (target <= 1.5)")
         times = []
         for _ in range(3):
             t0 = time.perf_counter()
             subprocess.run(stereo_cmd + ["--help"], env=env, check=True, capture_output=True)
             times.append(time.perf_counter() - t0)
         print(f"`stereo --help`: {min(times):.3f} s")
+
+
+def cpu_model() -> str:
+    """The CPU's model name (from `lscpu`, else /proc/cpuinfo, else the platform module)."""
+    import platform
+
+    try:
+        out = subprocess.run(["lscpu"], capture_output=True, text=True, check=True).stdout
+        for ln in out.splitlines():
+            if ln.strip().startswith("Model name:"):
+                return ln.split(":", 1)[1].strip()
+    except (OSError, subprocess.CalledProcessError):
+        pass
+    try:
+        for ln in open("/proc/cpuinfo"):
+            if ln.startswith("model name"):
+                return ln.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or "unknown"
 
 
 BIG_CODE = """

@@ -1,4 +1,4 @@
-"""Accuracy of our presets next to OpenCV StereoBM / StereoSGBM, measured in one run on the same inputs.
+"""Accuracy of our presets next to OpenCV StereoBM / StereoSGBM (MODE_HH and MODE_SGBM_3WAY), measured in one run on the same inputs.
 
 1. Middlebury v2 (Tsukuba, Venus, Teddy; `middlebury_v2eval`), dense output (every method's invalid pixels
    filled by the same background-favouring fill): bad-1 (% of pixels with error > 1 px) in the nonocc / all /
@@ -25,7 +25,7 @@ HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 from _common import data_dir  # noqa: E402
 
-DEFAULT_METHODS = "opencv-bm,opencv-sgbm,local,fast,default,quality"
+DEFAULT_METHODS = "opencv-bm,opencv-sgbm,opencv-sgbm3way,local,fast,default,quality"
 PUBLISHED = {"SGM (Hirschmüller 2008)": (3.26, 1.00, 6.02), "ASW (Yoon & Kweon 2006)": (1.38, 0.71, 7.88)}
 
 
@@ -58,7 +58,7 @@ def main():
         run_method(fn, s, 16 * math.ceil(s.ndisp / 16))
 
     print("Middlebury v2, dense output, bad-1 (%) per region; time per scene in ms")
-    head = f"{'method':<14}" + "".join(f"{s + ' ' + r:>15}" for s in order for r in regions) + f"{'avg9':>8}"
+    head = f"{'method':<16}" + "".join(f"{s + ' ' + r:>15}" for s in order for r in regions) + f"{'avg9':>8}"
     head += "".join(f"{'ms ' + s:>12}" for s in order)
     print(head)
     table = {}
@@ -72,19 +72,23 @@ def main():
             cells += [m[r]["bad-1"] for r in regions]
             times.append(t)
         table[name] = cells
-        print(f"{name:<14}" + "".join(f"{c:15.2f}" for c in cells) + f"{np.mean(cells):8.2f}"
+        print(f"{name:<16}" + "".join(f"{c:15.2f}" for c in cells) + f"{np.mean(cells):8.2f}"
               + "".join(f"{t * 1e3:12.1f}" for t in times))
     for name, (a, b, c) in PUBLISHED.items():
         print(f"  published nonocc, {name}: Tsukuba {a}, Venus {b}, Teddy {c}")
-    if "opencv-sgbm" in table:
-        ref = table["opencv-sgbm"]
+    for peer in ("opencv-sgbm", "opencv-sgbm3way"):
+        if peer not in table:
+            continue
+        ref = table[peer]
         for name, cells in table.items():
             if name.startswith("opencv"):
                 continue
             wins = sum(c < r for c, r in zip(cells, ref))
-            nonocc_all = all(cells[i] < ref[i] for i in range(len(cells)) if i % 3 != 2)
-            print(f"  {name}: beats opencv-sgbm in {wins}/9 cells, in nonocc+all of every scene: {nonocc_all}, "
-                  f"avg {np.mean(cells):.2f} vs {np.mean(ref):.2f}")
+            nonocc_all = all(cells[i] <= ref[i] for i in range(len(cells)) if i % 3 != 2)
+            lost = [f"{order[i // 3]} {regions[i % 3]}" for i in range(len(cells)) if cells[i] > ref[i]]
+            print(f"  {name}: beats {peer} in {wins}/9 cells, at least as good in nonocc+all of every scene: "
+                  f"{nonocc_all}, avg {np.mean(cells):.2f} vs {np.mean(ref):.2f}"
+                  + (f"; loses {', '.join(lost)}" if lost else ""))
     if "opencv-bm" in table:
         ref = table["opencv-bm"]
         for name, cells in table.items():
@@ -98,7 +102,7 @@ def main():
     if not scenes14:
         return
     print("\nMiddEval3 training (quarter size), dense output, bad-2 (%) over nonocc")
-    print(f"{'scene':<14}" + "".join(f"{n:>13}" for n in methods))
+    print(f"{'scene':<14}" + "".join(f"{n:>16}" for n in methods))
     sums = {n: [] for n in methods}
     for s in scenes14:
         row = []
@@ -107,8 +111,8 @@ def main():
             v = evaluate_regions(d, s.gt, {"nonocc": s.masks["nonocc"]}, thresholds=(2.0,))["nonocc"]["bad-2"]
             sums[name].append(v)
             row.append(v)
-        print(f"{s.name.split('/')[-1]:<14}" + "".join(f"{v:13.2f}" for v in row))
-    print(f"{'average':<14}" + "".join(f"{np.mean(v):13.2f}" for v in sums.values()))
+        print(f"{s.name.split('/')[-1]:<14}" + "".join(f"{v:16.2f}" for v in row))
+    print(f"{'average':<14}" + "".join(f"{np.mean(v):16.2f}" for v in sums.values()))
 
 
 if __name__ == "__main__":

@@ -8,16 +8,18 @@ from ._common import (handle_errors, info, max_pixels_option, output_plan, overw
                       quiet_option, scheduler_option)
 from .match import match_kwargs, match_options
 
-BASELINE_NAMES = ("opencv-sgbm", "opencv-bm")
-
 
 def _parse_compare(ctx, param, value):
     names = []
     for v in value or ():
         names += [s.strip().lower() for s in v.split(",") if s.strip()]
-    bad = [n for n in names if n not in BASELINE_NAMES]
+    if not names:
+        return []
+    from stereo.pipelines.baselines import BASELINES  # the one table of peers
+
+    bad = [n for n in names if n not in BASELINES]
     if bad:
-        raise click.BadParameter(f"unknown method {bad[0]!r}; valid: {', '.join(BASELINE_NAMES)}",
+        raise click.BadParameter(f"unknown method {bad[0]!r}; valid: {', '.join(BASELINES)}",
                                  param_hint="--compare")
     return list(dict.fromkeys(names))
 
@@ -55,7 +57,8 @@ def _parse_mask(value: str):
 @match_options
 @click.option("--compare", multiple=True, callback=_parse_compare, metavar="LIST",
               help="With --dataset: also run these OpenCV peers, comma-separated: opencv-sgbm (StereoSGBM "
-                   "MODE_HH, block 5), opencv-bm (StereoBM, block 9). --fill applies to them too.")
+                   "MODE_HH, block 5), opencv-sgbm3way (the same in MODE_SGBM_3WAY), opencv-bm (StereoBM, "
+                   "block 9). --fill applies to them too.")
 @click.option("--only-compare", is_flag=True, default=False,
               help="With --dataset: run only the --compare methods, not ours.")
 @click.option("--scene", "scene_patterns", multiple=True, metavar="GLOB",

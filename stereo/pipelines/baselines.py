@@ -1,7 +1,7 @@
 """OpenCV peers, one call each, in the toolkit's conventions (float32 disparity, NaN = invalid).
 
 They are the reference every accuracy and speed figure is compared with (bench/, ``stereo eval
---compare``). Both run on the gray (BT.601 luma) image rounded to uint8, so that OpenCV's penalties mean
+--compare``). All run on the gray (BT.601 luma) image rounded to uint8, so that OpenCV's penalties mean
 what they say for one channel.
 
 - :func:`opencv_sgbm`: ``cv2.StereoSGBM`` (Hirschmüller, "Stereo processing by semiglobal matching and mutual
@@ -9,6 +9,9 @@ what they say for one channel.
   ``mode=MODE_HH`` (full 8 paths), ``blockSize=5``, ``P1=8*25``, ``P2=32*25`` (8/32 x channels x
   blockSize^2 with one channel), ``uniquenessRatio=10``, ``speckleWindowSize=100``, ``speckleRange=2``,
   ``disp12MaxDiff=1``, ``preFilterCap=63``.
+- :func:`opencv_sgbm3way`: the same ``cv2.StereoSGBM`` with the same parameters in ``mode=MODE_SGBM_3WAY``
+  (OpenCV's fastest SGM mode: costs aggregated along fewer directions in one pass per row band); a user
+  who wants speed from OpenCV picks this one, so it is the speed peer.
 - :func:`opencv_bm`: ``cv2.StereoBM`` (Konolige's block matcher) with ``blockSize=9``, X-Sobel pre-filter
   (``preFilterCap=31``), ``textureThreshold=10``, ``uniquenessRatio=15``, ``speckleWindowSize=100``,
   ``speckleRange=2``, ``disp12MaxDiff=1``.
@@ -85,9 +88,44 @@ def opencv_sgbm(left: Any, right: Any, *, ndisp: int, min_disp: int = 0, fill: b
     """
     import cv2
 
+    return _sgbm(left, right, ndisp, min_disp, fill, cv2.STEREO_SGBM_MODE_HH)
+
+
+def opencv_sgbm3way(left: Any, right: Any, *, ndisp: int, min_disp: int = 0, fill: bool = False) -> np.ndarray:
+    """Disparity of a rectified pair by OpenCV StereoSGBM, MODE_SGBM_3WAY, with the parameters of :func:`opencv_sgbm`.
+
+    Parameters
+    ----------
+    left, right : (H, W) or (H, W, 3) array
+        The rectified pair in [0, 255] (matched as 8-bit luma).
+    ndisp : int
+        Disparities searched; rounded up to a multiple of 16 for OpenCV (``min_disp`` plus that must stay
+        below the width).
+    min_disp : int, default 0
+        Smallest disparity.
+    fill : bool, default False
+        Make the map dense with :func:`stereo.refine.fill_holes` (``mode="background"``).
+
+    Returns
+    -------
+    (H, W) float32
+        Disparity in pixels (OpenCV's 1/16 steps), NaN = invalid (none with ``fill`` when any pixel is valid).
+
+    Raises
+    ------
+    InputError
+        For a bad pair or range.
+    """
+    import cv2
+
+    return _sgbm(left, right, ndisp, min_disp, fill, cv2.STEREO_SGBM_MODE_SGBM_3WAY)
+
+
+def _sgbm(left, right, ndisp, min_disp, fill, mode):
+    import cv2
+
     g_l, g_r, md, num = _prepare(left, right, ndisp, min_disp)
-    sgbm = cv2.StereoSGBM_create(minDisparity=md, numDisparities=num, mode=cv2.STEREO_SGBM_MODE_HH,
-                                 **SGBM_PARAMS)
+    sgbm = cv2.StereoSGBM_create(minDisparity=md, numDisparities=num, mode=mode, **SGBM_PARAMS)
     return _finish(sgbm.compute(g_l, g_r), md, fill)
 
 
@@ -134,7 +172,8 @@ def opencv_bm(left: Any, right: Any, *, ndisp: int, min_disp: int = 0, fill: boo
 
 
 #: name -> function(left, right, *, ndisp, min_disp=0, fill=False) -> float32 disparity
-BASELINES: dict[str, Callable[..., np.ndarray]] = {"opencv-sgbm": opencv_sgbm, "opencv-bm": opencv_bm}
+BASELINES: dict[str, Callable[..., np.ndarray]] = {"opencv-sgbm": opencv_sgbm, "opencv-sgbm3way": opencv_sgbm3way,
+                                                   "opencv-bm": opencv_bm}
 
 
 def get_method(name: str, *, fill: bool = False, **options) -> Callable[..., np.ndarray]:
@@ -143,7 +182,7 @@ def get_method(name: str, *, fill: bool = False, **options) -> Callable[..., np.
     Parameters
     ----------
     name : str
-        An OpenCV baseline (:data:`BASELINES`: ``opencv-sgbm``, ``opencv-bm``) or one of our presets
+        An OpenCV baseline (:data:`BASELINES`: ``opencv-sgbm``, ``opencv-sgbm3way``, ``opencv-bm``) or one of our presets
         (``stereo.pipelines.match.PRESETS``: ``fast``, ``default``, ``quality`` ...); case-insensitive.
     fill : bool, default False
         Dense output (background hole filling, the same for every method).

@@ -160,6 +160,18 @@ def test_dataset_with_baselines(tmp_path):
     assert {ln.split(",")[1] for ln in r.stdout.splitlines()[1:]} == {"v2/two"}
 
 
+def test_dataset_compare_sgbm3way_and_unknown_peer(tmp_path):
+    root = _write_dataset(tmp_path / "data")
+    r = _run("--dataset", root, "--compare", "opencv-sgbm3way", "--only-compare", "--fill", "--format", "json")
+    assert r.exit_code == 0, r.output
+    rows = json.loads(r.stdout)
+    assert {x["method"] for x in rows} == {"opencv-sgbm3way"}
+    per_scene = [x for x in rows if x["region"] == "all" and x["scene"].startswith("v2/")]
+    assert len(per_scene) == 2 and all(x["value"] < 15.0 for x in per_scene)  # constant 5 px shift, dense
+    r = _run("--dataset", root, "--compare", "opencv-sgbm4way", "--only-compare")
+    assert r.exit_code != 0 and "opencv-sgbm4way" in r.output and "opencv-sgbm3way" in r.output
+
+
 def test_dataset_one_bad_scene_reported(tmp_path):
     root = _write_dataset(tmp_path / "data", bad=True)
     r = _run("--dataset", root, "--compare", "opencv-bm", "--only-compare", "--format", "json")

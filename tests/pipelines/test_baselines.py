@@ -4,7 +4,7 @@ import pytest
 
 from stereo.errors import InputError
 from stereo.evaluate.metrics import evaluate_disparity
-from stereo.pipelines.baselines import BASELINES, get_method, opencv_bm, opencv_sgbm
+from stereo.pipelines.baselines import BASELINES, get_method, opencv_bm, opencv_sgbm, opencv_sgbm3way
 
 
 def _pair(h=60, w=120, d=6, seed=3):
@@ -18,12 +18,14 @@ def _pair(h=60, w=120, d=6, seed=3):
     return left, right, gt
 
 
-def test_sgbm_equals_direct_opencv_call():
+@pytest.mark.parametrize("fn, mode", [(opencv_sgbm, cv2.STEREO_SGBM_MODE_HH),
+                                      (opencv_sgbm3way, cv2.STEREO_SGBM_MODE_SGBM_3WAY)])
+def test_sgbm_equals_direct_opencv_call(fn, mode):
     left, right, _ = _pair()
-    out = opencv_sgbm(left, right, ndisp=20)  # rounded up to 32
+    out = fn(left, right, ndisp=20)  # rounded up to 32
     sgbm = cv2.StereoSGBM_create(minDisparity=0, numDisparities=32, blockSize=5, P1=200, P2=800, disp12MaxDiff=1,
                                  preFilterCap=63, uniquenessRatio=10, speckleWindowSize=100, speckleRange=2,
-                                 mode=cv2.STEREO_SGBM_MODE_HH)
+                                 mode=mode)
     raw = sgbm.compute(np.rint(left).astype(np.uint8), np.rint(right).astype(np.uint8))
     ref = raw.astype(np.float32) / 16
     ref[raw < 0] = np.nan
@@ -31,7 +33,7 @@ def test_sgbm_equals_direct_opencv_call():
     assert np.array_equal(np.isnan(out), np.isnan(ref)) and np.allclose(out[~np.isnan(out)], ref[~np.isnan(ref)])
 
 
-@pytest.mark.parametrize("fn", [opencv_sgbm, opencv_bm])
+@pytest.mark.parametrize("fn", [opencv_sgbm, opencv_sgbm3way, opencv_bm])
 def test_recovers_a_shift(fn):
     left, right, gt = _pair()
     d = fn(left, right, ndisp=16)
@@ -64,9 +66,10 @@ def test_bad_input_and_registry():
         opencv_bm(left, right, ndisp=115)
     with pytest.raises(InputError, match="same size"):
         opencv_sgbm(left, right[:, :-1], ndisp=16)
-    assert set(BASELINES) == {"opencv-sgbm", "opencv-bm"}
-    f = get_method("OpenCV-SGBM", fill=True)
-    assert np.isfinite(f(left, right, ndisp=16, min_disp=0)).all()
+    assert set(BASELINES) == {"opencv-sgbm", "opencv-sgbm3way", "opencv-bm"}
+    for name in ("OpenCV-SGBM", "opencv-sgbm3way"):
+        f = get_method(name, fill=True)
+        assert np.isfinite(f(left, right, ndisp=16, min_disp=0)).all()
     with pytest.raises(InputError, match="unknown method"):
         get_method("nope")
     with pytest.raises(InputError, match="no options"):
