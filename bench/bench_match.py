@@ -11,7 +11,7 @@ Prints, for Middlebury v2 Teddy (450x375, 64 disparities):
   and as the disparity range grows (64 to 512 at 1 MP), with ns per W*H*D (flat = linear growth);
 - with ``--big``: a 3000x2000 pair with 256 disparities, time and peak resident memory (separate processes).
 
-Usage: python bench/bench_match.py [--data DIR] [--repeat N] [--growth] [--big]
+Usage: python bench/bench_match.py [--data DIR] [--repeat N] [--presets a,b] [--growth] [--big]
 """
 
 from __future__ import annotations
@@ -35,6 +35,8 @@ def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--data", default=None)
     ap.add_argument("--repeat", type=int, default=7)
+    ap.add_argument("--presets", default="fast,default,quality,local,patchmatch",
+                    help="comma-separated presets to time (those that exist; default: all of these)")
     ap.add_argument("--big", action="store_true",
                     help="also match a 3000x2000 pair (Motorcycle upscaled) with 256 disparities in separate "
                          "processes and print the peak resident memory of ours and of OpenCV MODE_HH")
@@ -66,7 +68,7 @@ def main():
     row("opencv StereoSGBM MODE_HH", t_hh)
     row("opencv StereoSGBM SGBM_3WAY", t_3w)
     row("opencv StereoBM", t_bm)
-    presets = [p for p in ("fast", "default", "quality", "local", "patchmatch") if p in PRESETS]
+    presets = [p for p in (x.strip() for x in args.presets.split(",")) if p in PRESETS]
     for preset in presets:
         for fill in (False, True):
             fn = lambda: stereo.match(left, right, ndisp=ndisp, preset=preset, fill=fill)  # noqa: E731
