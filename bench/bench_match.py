@@ -3,7 +3,8 @@
 Prints, for Middlebury v2 Teddy (450x375, 64 disparities):
 - the CPU model, then the warm time of each preset (cost + optimiser + refinement, median of repeats) and
   OpenCV StereoSGBM MODE_HH / MODE_SGBM_3WAY / StereoBM on the same pair, with the ratios ours / OpenCV HH and
-  ours / OpenCV 3WAY (OpenCV's fastest SGM mode; targets: `default` <= 1.0, `fast` <= 0.6 of 3WAY);
+  ours / OpenCV 3WAY (OpenCV's fastest SGM mode; targets: `default` <= 1.0, `fast` <= 0.6 of 3WAY), each
+  preset's ratios from rounds interleaved with both SGBM modes;
 - a cold first run (empty numba cache, new process) and a warm CLI run (`stereo match`, new process), next
   to `python -c "import numpy, cv2, numba"` in a new process and the ratio of the two;
 - `stereo --help` wall time (must not import numba);
@@ -68,13 +69,17 @@ def main():
     row("opencv StereoSGBM MODE_HH", t_hh)
     row("opencv StereoSGBM SGBM_3WAY", t_3w)
     row("opencv StereoBM", t_bm)
+    # each preset is timed in rounds interleaved with both SGBM modes, its ratios from the same rounds, so
+    # that a neighbour's load drifting over the run shifts ours and the peers alike
+    hh = lambda: opencv_sgbm(left, right, ndisp=ndisp)  # noqa: E731
+    w3 = lambda: opencv_sgbm3way(left, right, ndisp=ndisp)  # noqa: E731
     presets = [p for p in (x.strip() for x in args.presets.split(",")) if p in PRESETS]
     for preset in presets:
         for fill in (False, True):
             fn = lambda: stereo.match(left, right, ndisp=ndisp, preset=preset, fill=fill)  # noqa: E731
             fn()  # compile / warm
-            t = median_time(fn, args.repeat)
-            row(f"stereo {preset}{' --fill' if fill else ''}", t)
+            t, th, tw = interleaved_times([fn, hh, w3], args.repeat)
+            print(f"{'stereo ' + preset + (' --fill' if fill else ''):<30}{t * 1e3:9.1f}{t / th:13.2f}{t / tw:15.2f}")
     res = stereo.match(left, right, ndisp=ndisp, preset="default", fill=True)
     print("default stage times (ms): " + ", ".join(f"{k} {v * 1e3:.1f}" for k, v in res.timings.items()))
     if args.growth:
@@ -116,6 +121,17 @@ def main():
             subprocess.run(stereo_cmd + ["--help"], env=env, check=True, capture_output=True)
             times.append(time.perf_counter() - t0)
         print(f"`stereo --help`: {min(times):.3f} s")
+
+
+def interleaved_times(fns, repeat):
+    """Median wall time in seconds of each of ``fns``, called in turn for ``repeat`` rounds."""
+    times = [[] for _ in fns]
+    for _ in range(max(1, repeat)):
+        for f, ts in zip(fns, times):
+            t0 = time.perf_counter()
+            f()
+            ts.append(time.perf_counter() - t0)
+    return [float(np.median(ts)) for ts in times]
 
 
 def cpu_model() -> str:
