@@ -188,12 +188,12 @@ def test_local_cluster_tiles_equal_serial_bytes(steps_pair, cluster, tmp_path):
 
 
 def test_dask_worker_errors_are_stereo_errors(cluster):
+    # the task function must be importable by the workers: test modules are not (--import-mode=importlib),
+    # so a standard-library function that raises on this input (math.log(0): ValueError) stands in
+    import math
+
     with pytest.raises(StereoError):
-        run_tasks(_fails, [1], scheduler=cluster.scheduler_address)
-
-
-def _fails(x):
-    raise ZeroDivisionError("boom")
+        run_tasks(math.log, [0], scheduler=cluster.scheduler_address)
 
 
 def test_without_dask_the_error_names_the_extra(monkeypatch):
