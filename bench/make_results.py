@@ -14,7 +14,7 @@ lowest in bold) and shows one bar chart per dataset (`docs/img/results_<dataset>
 needs matplotlib, the `bench` extra: `pip install ".[bench]"`; without it the charts are left out).
 
 Usage:
-    python bench/make_results.py [--data DIR] [--methods fast,default,quality,local,opencv-sgbm,opencv-bm]
+    python bench/make_results.py [--data DIR] [--methods fast,default,quality,local,opencv-sgbm,opencv-sgbm3way,opencv-bm]
                                  [--out docs/results.md] [--datasets v2,2005,2014,kitti,things] [--no-fill]
                                  [--no-charts]
 """
@@ -41,7 +41,7 @@ DATASETS = {
     "things": ("FlyingThings3D samples (clean pass, 960x540): bad-1 % (regions derived from the ground truth)",
                ["flyingthings3d_samples"]),
 }
-DEFAULT_METHODS = "fast,default,quality,local,opencv-sgbm,opencv-bm"
+DEFAULT_METHODS = "fast,default,quality,local,opencv-sgbm,opencv-sgbm3way,opencv-bm"
 
 
 def _warm_up(methods) -> dict[str, str]:
