@@ -48,9 +48,10 @@ def index_map(pos, n, cam, idx, zbuf):
 
 @nb.njit(**JIT)
 def _measurement(vmap, nmap, v, u, r, t, fx, cx, cy, hd2):
-    """World point and normal of pixel (v, u), its radius (a disc covering the pixel footprint at the
-    viewing angle, ``z / (sqrt 2 f cos)``, cos clamped at 0.25) and its weight alpha (Gaussian in the distance
-    from the image centre, sigma 0.6 of the half diagonal ``sqrt(hd2)``)."""
+    """World point and normal of pixel (v, u), its radius (the pixel's diagonal footprint at the viewing
+    angle, ``sqrt 2 z / (f cos)`` with cos clamped at 0.5, the radius of Whelan et al.'s ElasticFusion: each
+    disc reaches its neighbours' centres, so splats from other viewpoints leave no holes) and its weight alpha
+    (Gaussian in the distance from the image centre, sigma 0.6 of the half diagonal ``sqrt(hd2)``)."""
     z = vmap[v, u, 2]
     x0 = vmap[v, u, 0] - t[0]
     x1 = vmap[v, u, 1] - t[1]
@@ -64,9 +65,9 @@ def _measurement(vmap, nmap, v, u, r, t, fx, cx, cy, hd2):
     nz = r[2] * m0 + r[5] * m1 + r[8] * m2
     vn = math.sqrt(vmap[v, u, 0] ** 2 + vmap[v, u, 1] ** 2 + z * z)
     cosv = abs(m0 * vmap[v, u, 0] + m1 * vmap[v, u, 1] + m2 * z) / vn
-    if cosv < 0.25:
-        cosv = 0.25
-    rm = 0.7071 * z / (fx * cosv)
+    if cosv < 0.5:
+        cosv = 0.5
+    rm = 1.41421356 * z / (fx * cosv)
     du = u - cx
     dv = v - cy
     alpha = math.exp(-((du * du + dv * dv) / hd2) / (2.0 * 0.36))
@@ -199,11 +200,59 @@ def add_surfels(vmap, nmap, rgb, use_color, cam, frame, new_flag, pos, nrm, rad,
 
 
 @nb.njit(**JIT)
-def splat(pos, nrm, rad, conf, born, n, cam, min_conf, born_after, depth, normals):
-    """Render the surfels as oriented discs (Zwicker et al. 2001's splats without blending): every surfel
-    with ``conf >= min_conf`` or ``born > born_after`` covers the pixels whose ray meets its disc; the
-    nearest intersection wins. ``depth`` (camera z) and ``normals`` (camera frame, toward the camera) must be
-    NaN-filled on entry; ``zbuf`` is kept in ``depth`` (NaN = empty)."""
+def _disc(pos, nrm, rad, s, r, t, fx, fy, cx, cy, w, h):
+    """Camera-frame centre, normal facing the camera and its plane offset, and the pixel box of surfel ``s``'s
+    disc (``u0 > u1`` when it is behind the camera or off the image)."""
+    xc, yc, zc = _to_camera(r, t, pos[s, 0], pos[s, 1], pos[s, 2])
+    if zc <= 1e-6:
+        return xc, yc, zc, 0.0, 0.0, 0.0, 0.0, 1, 0, 1, 0
+    n0 = r[0] * nrm[s, 0] + r[1] * nrm[s, 1] + r[2] * nrm[s, 2]
+    n1 = r[3] * nrm[s, 0] + r[4] * nrm[s, 1] + r[5] * nrm[s, 2]
+    n2 = r[6] * nrm[s, 0] + r[7] * nrm[s, 1] + r[8] * nrm[s, 2]
+    npd = n0 * xc + n1 * yc + n2 * zc
+    if npd > 0.0:
+        n0, n1, n2, npd = -n0, -n1, -n2, -npd  # face the camera
+    uc = fx * xc / zc + cx
+    vc = fy * yc / zc + cy
+    rho = fx * rad[s] / zc + 0.5
+    u0 = max(int(math.floor(uc - rho)), 0)
+    u1 = min(int(math.ceil(uc + rho)), w - 1)
+    v0 = max(int(math.floor(vc - rho)), 0)
+    v1 = min(int(math.ceil(vc + rho)), h - 1)
+    return xc, yc, zc, n0, n1, n2, npd, u0, u1, v0, v1
+
+
+@nb.njit(**JIT)
+def _ray_disc(a, b, fx, fy, cx, cy, xc, yc, zc, n0, n1, n2, npd, r2):
+    """Camera z where the ray of pixel (b, a) meets the disc (centre ``xc yc zc``, normal ``n``, squared
+    radius ``r2``), or -1 if it misses."""
+    dx = (a - cx) / fx
+    dy = (b - cy) / fy
+    den = n0 * dx + n1 * dy + n2
+    if abs(den) < 1e-6:
+        return -1.0
+    zz = npd / den
+    if zz <= 1e-6:
+        return -1.0
+    ex = zz * dx - xc
+    ey = zz * dy - yc
+    ez = zz - zc
+    if ex * ex + ey * ey + ez * ez > r2:
+        return -1.0
+    return zz
+
+
+@nb.njit(**JIT)
+def splat(pos, nrm, rad, conf, born, n, cam, min_conf, born_after, tol_rel, depth, normals):
+    """Render the surfels as oriented discs (Zwicker, Pfister, van Baar & Gross, "Surface splatting",
+    SIGGRAPH 2001, with a depth test and flat weights): every surfel with ``conf >= min_conf`` or
+    ``born > born_after`` covers the pixels whose ray meets its disc.
+
+    A first pass keeps the nearest intersection per pixel. With ``tol_rel > 0`` a second pass blends: every
+    disc meeting the pixel's ray within ``tol_rel * z`` behind the nearest one adds its depth and normal
+    weighted by its confidence, so that overlapping discs of one noisy surface give their weighted mean
+    instead of the nearest of them. ``depth`` (camera z) and ``normals`` (camera frame, toward the camera)
+    must be NaN-filled on entry."""
     h, w = depth.shape
     fx, fy, cx, cy = cam[0], cam[1], cam[2], cam[3]
     r = cam[4:13]
@@ -211,37 +260,12 @@ def splat(pos, nrm, rad, conf, born, n, cam, min_conf, born_after, depth, normal
     for s in range(n):
         if conf[s] < min_conf and born[s] <= born_after:
             continue
-        xc, yc, zc = _to_camera(r, t, pos[s, 0], pos[s, 1], pos[s, 2])
-        if zc <= 1e-6:
-            continue
-        n0 = r[0] * nrm[s, 0] + r[1] * nrm[s, 1] + r[2] * nrm[s, 2]
-        n1 = r[3] * nrm[s, 0] + r[4] * nrm[s, 1] + r[5] * nrm[s, 2]
-        n2 = r[6] * nrm[s, 0] + r[7] * nrm[s, 1] + r[8] * nrm[s, 2]
-        npd = n0 * xc + n1 * yc + n2 * zc
-        if npd > 0.0:
-            n0, n1, n2, npd = -n0, -n1, -n2, -npd  # face the camera
-        uc = fx * xc / zc + cx
-        vc = fy * yc / zc + cy
-        rho = fx * rad[s] / zc + 0.5
-        u0 = max(int(math.floor(uc - rho)), 0)
-        u1 = min(int(math.ceil(uc + rho)), w - 1)
-        v0 = max(int(math.floor(vc - rho)), 0)
-        v1 = min(int(math.ceil(vc + rho)), h - 1)
+        xc, yc, zc, n0, n1, n2, npd, u0, u1, v0, v1 = _disc(pos, nrm, rad, s, r, t, fx, fy, cx, cy, w, h)
         r2 = rad[s] * rad[s]
         for b in range(v0, v1 + 1):
-            dy = (b - cy) / fy
             for a in range(u0, u1 + 1):
-                dx = (a - cx) / fx
-                den = n0 * dx + n1 * dy + n2
-                if abs(den) < 1e-6:
-                    continue
-                zz = npd / den
-                if zz <= 1e-6:
-                    continue
-                ex = zz * dx - xc
-                ey = zz * dy - yc
-                ez = zz - zc
-                if ex * ex + ey * ey + ez * ez > r2:
+                zz = _ray_disc(a, b, fx, fy, cx, cy, xc, yc, zc, n0, n1, n2, npd, r2)
+                if zz < 0.0:
                     continue
                 cur = depth[b, a]
                 if cur == cur and cur <= zz:
@@ -250,3 +274,33 @@ def splat(pos, nrm, rad, conf, born, n, cam, min_conf, born_after, depth, normal
                 normals[b, a, 0] = n0
                 normals[b, a, 1] = n1
                 normals[b, a, 2] = n2
+    if tol_rel <= 0.0:
+        return
+    acc = np.zeros((h, w, 5), np.float64)  # weight, weighted z, weighted normal
+    for s in range(n):
+        if conf[s] < min_conf and born[s] <= born_after:
+            continue
+        xc, yc, zc, n0, n1, n2, npd, u0, u1, v0, v1 = _disc(pos, nrm, rad, s, r, t, fx, fy, cx, cy, w, h)
+        r2 = rad[s] * rad[s]
+        c = max(conf[s], 1e-6)
+        for b in range(v0, v1 + 1):
+            for a in range(u0, u1 + 1):
+                zz = _ray_disc(a, b, fx, fy, cx, cy, xc, yc, zc, n0, n1, n2, npd, r2)
+                if zz < 0.0 or zz > depth[b, a] * (1.0 + tol_rel):
+                    continue
+                acc[b, a, 0] += c
+                acc[b, a, 1] += c * zz
+                acc[b, a, 2] += c * n0
+                acc[b, a, 3] += c * n1
+                acc[b, a, 4] += c * n2
+    for b in range(h):
+        for a in range(w):
+            ws = acc[b, a, 0]
+            if ws <= 0.0:
+                continue
+            depth[b, a] = acc[b, a, 1] / ws
+            q = math.sqrt(acc[b, a, 2] ** 2 + acc[b, a, 3] ** 2 + acc[b, a, 4] ** 2)
+            if q > 1e-12:
+                normals[b, a, 0] = acc[b, a, 2] / q
+                normals[b, a, 1] = acc[b, a, 3] / q
+                normals[b, a, 2] = acc[b, a, 4] / q

@@ -13,13 +13,20 @@ frame at a known pose:
    position, normal and colour; its confidence grows by the measurement's weight alpha (a Gaussian of the
    distance from the image centre, sigma 0.6 of the half diagonal) and its radius may only shrink (finer
    measurements refine it);
-3. **new surfels** for measurements no surfel explains, with radius ``z / (sqrt 2 f cos theta)`` (a disc that
-   covers the pixel footprint at the viewing angle theta);
+3. **new surfels** for measurements no surfel explains, with radius ``sqrt 2 z / (f cos theta)`` (the pixel's
+   diagonal footprint at the viewing angle theta, cos clamped at 0.5, as in Whelan et al.'s ElasticFusion:
+   neighbouring discs overlap, so the splats of another viewpoint leave no holes);
 4. **removal** of unstable surfels: those still below ``c_stable`` confidence ``t_max`` frames after their
    creation, and unstable ones that a measurement sees through (free-space violation).
 
 Rendering splats the stable surfels (and those younger than ``t_max`` frames) as discs into depth and normal
-maps, the model prediction a tracker aligns to, as the TSDF's ray cast does.
+maps, the model prediction a tracker aligns to, as the TSDF's ray cast does. The discs within a depth band of
+the nearest one are averaged by confidence (surface splatting, Zwicker et al. 2001): the nearest of several
+noisy layers of one surface would bias the prediction toward the camera.
+
+The fused depth is bilateral-filtered first (``smooth``), as KinectFusion filters its measurements: on the
+7-Scenes frames at 2-4 m, normals of the raw depth fail the normal gate so often that most measurements
+became duplicate surfels (``bench/bench_tracking.py``, the surfel ray-cast metric).
 """
 
 from __future__ import annotations
@@ -32,51 +39,10 @@ import numpy as np
 
 from ..errors import InputError
 from ..geometry.camera import Camera
+from ..geometry.depthmap import bilateral_depth, depth_normals
 from .tsdf import _cam_params, _check_camera, _check_depth
 
 _BYTES_PER_SURFEL = 12 + 12 + 4 + 4 + 12 + 4 + 4  # pos, normal, radius, confidence, colour, seen, born
-
-
-def depth_normals(depth: np.ndarray, K: np.ndarray, *, max_rel: float = 0.05) -> np.ndarray:
-    """Camera-frame unit normals of a depth map (cross product of central differences of the back-projected
-    points, toward the camera); NaN where a neighbour is missing or across a depth jump (``max_rel * z``).
-
-    Parameters
-    ----------
-    depth : numpy.ndarray, float, shape (H, W)
-        Camera z (world units), NaN = invalid.
-    K : numpy.ndarray, shape (3, 3)
-        Pinhole intrinsics (pixels; skew is ignored).
-    max_rel : float, default 0.05
-        A 4-neighbour whose depth differs by more than ``max_rel * z`` marks a depth jump (normal NaN).
-
-    Returns
-    -------
-    numpy.ndarray, float32, shape (H, W, 3)
-        Unit normals in the camera frame, oriented toward the camera; NaN on the 1-pixel image border,
-        next to invalid depth and across jumps (all NaN for images smaller than 3x3).
-    """
-    d = np.asarray(depth, np.float64)
-    h, w = d.shape
-    v, u = np.mgrid[0:h, 0:w].astype(np.float64)
-    P = np.stack([(u - K[0, 2]) / K[0, 0] * d, (v - K[1, 2]) / K[1, 1] * d, d], axis=-1)
-    out = np.full((h, w, 3), np.nan)
-    if h < 3 or w < 3:
-        return out.astype(np.float32)
-    dx = P[1:-1, 2:] - P[1:-1, :-2]
-    dy = P[2:, 1:-1] - P[:-2, 1:-1]
-    n = np.cross(dx, dy)
-    z = d[1:-1, 1:-1]
-    with np.errstate(invalid="ignore"):
-        jump = np.maximum.reduce([np.abs(d[1:-1, 2:] - z), np.abs(d[1:-1, :-2] - z), np.abs(d[2:, 1:-1] - z),
-                                  np.abs(d[:-2, 1:-1] - z)]) > max_rel * z
-        nn = np.linalg.norm(n, axis=-1, keepdims=True)
-        n = n / nn
-        flip = (n * P[1:-1, 1:-1]).sum(-1, keepdims=True) > 0
-        n = np.where(flip, -n, n)
-        n[jump | ~np.isfinite(nn[..., 0]) | (nn[..., 0] <= 0)] = np.nan
-    out[1:-1, 1:-1] = n
-    return out.astype(np.float32)
 
 
 @dataclass
@@ -112,6 +78,14 @@ class SurfelMap:
         Measurements farther than this (world units, > 0) are ignored; default: none.
     initial_capacity : int, default 65536
         Surfels allocated up front (at least 16); the storage doubles when it fills.
+    smooth : bool, default True
+        Fuse the bilateral-filtered depth (:func:`stereo.geometry.depthmap.bilateral_depth`, KinectFusion's
+        measurement filter) instead of the raw one, and take the normals from it when none are given: raw
+        central-difference normals of a structured-light sensor are too noisy beyond about 2 m for the
+        normal gate, and each rejected measurement becomes a duplicate surfel.
+    blend : float, default None
+        Depth band of :meth:`render`'s blending as a fraction of the depth (>= 0; 0 keeps the nearest disc
+        only); default ``max_rel``, the association gate.
 
     Raises
     ------
@@ -122,7 +96,8 @@ class SurfelMap:
     """
 
     def __init__(self, *, c_stable: float = 3.0, t_max: int = 10, max_rel: float = 0.015, max_angle: float = 20.0,
-                 max_depth: float | None = None, initial_capacity: int = 1 << 16):
+                 max_depth: float | None = None, initial_capacity: int = 1 << 16, smooth: bool = True,
+                 blend: float | None = None):
         from .._validate import check_float, check_int
 
         self.c_stable = check_float(c_stable, "c_stable", minimum=0.0, strict_min=True)
@@ -131,6 +106,8 @@ class SurfelMap:
         self.max_angle = check_float(max_angle, "max_angle", minimum=0.0, maximum=90.0)
         self.max_depth = np.inf if max_depth is None else check_float(max_depth, "max_depth", minimum=0.0,
                                                                       strict_min=True)
+        self.smooth = bool(smooth)
+        self.blend = self.max_rel if blend is None else check_float(blend, "blend", minimum=0.0)
         self.n = 0
         self.n_frames = 0
         self.has_color = False
@@ -207,7 +184,7 @@ class SurfelMap:
             RGB (or gray) in [0, 255] registered to the depth.
         normals : numpy.ndarray, float32, shape (H, W, 3), optional
             Camera-frame unit normals (NaN = unknown), e.g. from a tracker's filtered depth; default
-            :func:`depth_normals` of ``depth``.
+            :func:`depth_normals` of ``depth`` (smoothed first with ``smooth``).
 
         Returns
         -------
@@ -226,6 +203,8 @@ class SurfelMap:
         camera = _check_camera(camera)
         d = _check_depth(depth, camera)
         d[d > self.max_depth] = np.nan
+        if self.smooth:
+            d = bilateral_depth(d)
         h, w = d.shape
         K = camera.K
         if normals is None:
@@ -283,6 +262,9 @@ class SurfelMap:
     def render(self, camera: Camera, *, stable_only: bool = False) -> tuple[np.ndarray, np.ndarray]:
         """Splat the surfels into a depth map and a normal map seen by ``camera``.
 
+        Discs that meet a pixel's ray within ``blend * z`` of the nearest one are averaged, weighted by their
+        confidence (the overlapping discs of one noisy surface give their mean, not the nearest of them).
+
         Parameters
         ----------
         camera : Camera
@@ -294,7 +276,7 @@ class SurfelMap:
         Returns
         -------
         depth : numpy.ndarray, float32, shape (H, W)
-            Camera z of the nearest splat (world units), NaN where no surfel.
+            Camera z of the splats (world units), NaN where no surfel.
         normals : numpy.ndarray, float32, shape (H, W, 3)
             Unit normals in the camera frame, facing the camera, NaN where no surfel.
 
@@ -310,7 +292,7 @@ class SurfelMap:
         normals = np.full((camera.height, camera.width, 3), np.nan, np.float32)
         born_after = np.iinfo(np.int32).max if stable_only else self.n_frames - 1 - self.t_max
         S.splat(self._pos, self._nrm, self._rad, self._conf, self._born, self.n, _cam_params(camera),
-                self.c_stable, int(born_after), depth, normals)
+                self.c_stable, int(born_after), float(self.blend), depth, normals)
         return depth, normals
 
     def write_ply(self, path: str | os.PathLike, *, stable_only: bool = True, overwrite: bool = False) -> Path:

@@ -23,6 +23,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..errors import InputError
+from ..geometry.depthmap import bilateral_depth
 
 #: intensity residuals are in [0, 1]; ``photometric = 1`` makes a full-range intensity difference weigh
 #: like ``PHOTO_SCALE`` metres of point-to-plane distance
@@ -77,36 +78,6 @@ class Pyramid:
     def n_valid(self) -> int:
         """Pixels of the finest level with a vertex and a normal."""
         return int(np.isfinite(self.levels[0].nmap[..., 2]).sum())
-
-
-def bilateral_depth(depth: np.ndarray, *, sigma_space: float = 4.5, sigma_depth: float = 0.03,
-                    diameter: int = 7) -> np.ndarray:
-    """Edge-preserving smoothing of a depth map (OpenCV's bilateral filter; invalid pixels stay invalid and
-    get no weight: they are 0 inside the filter, far outside the ``sigma_depth`` range kernel).
-
-    Parameters
-    ----------
-    depth : numpy.ndarray, float32, shape (H, W)
-        Camera z in metres; NaN, 0 or negative = invalid.
-    sigma_space : float, default 4.5
-        Spatial sigma in pixels.
-    sigma_depth : float, default 0.03
-        Range sigma in depth units (KinectFusion's 3 cm).
-    diameter : int, default 7
-        Filter window in pixels.
-
-    Returns
-    -------
-    numpy.ndarray, float32, shape (H, W)
-        Filtered depth, NaN where the input was invalid.
-    """
-    import cv2
-
-    d = np.asarray(depth, np.float32)
-    valid = np.isfinite(d) & (d > 0)
-    z = np.where(valid, d, np.float32(0.0)).astype(np.float32)
-    out = cv2.bilateralFilter(z, int(diameter), float(sigma_depth), float(sigma_space))
-    return np.where(valid & (out > 0), out, np.float32(np.nan)).astype(np.float32)
 
 
 def _gradients(g: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

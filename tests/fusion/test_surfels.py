@@ -65,7 +65,7 @@ def test_radius_follows_depth_and_only_shrinks():
     s = m.surfels()
     centre = np.argmin(np.linalg.norm(s.positions[:, :2], axis=1))  # viewed head-on
     r_far = s.radii[centre]
-    np.testing.assert_allclose(r_far, 2.0 / (np.sqrt(2) * F), rtol=1e-3)
+    np.testing.assert_allclose(r_far, np.sqrt(2) * 2.0 / F, rtol=1e-3)  # the pixel diagonal at z = 2
     m.integrate(plane(1.5), cam((0, 0, -0.5)))  # the same wall from closer (z 1.5 in this camera)
     s = m.surfels()
     assert len(s.radii) == (H - 2) * (W - 2)
@@ -149,3 +149,38 @@ def test_bad_inputs():
         m.integrate(plane(), cam(), color=np.zeros((H, W + 1, 3), np.float32))
     with pytest.raises(ValueError):
         SurfelMap(c_stable=0)
+
+
+def test_render_blends_the_layers_within_the_band_by_confidence():
+    # two layers of one wall 1 cm apart: a tight association gate keeps them apart
+    m = SurfelMap(max_rel=0.005, c_stable=1.0, blend=0.015)
+    m.integrate(plane(1.0), cam())
+    m.integrate(plane(1.0), cam())  # confidence 2 alpha
+    m.integrate(plane(1.01), cam())  # a second layer, confidence alpha
+    m.integrate(plane(1.3), cam())  # far outside the band: never blended in
+    d, n = m.render(cam())
+    c = d[H // 2 - 2:H // 2 + 2, W // 2 - 2:W // 2 + 2]
+    np.testing.assert_allclose(c, (2 * 1.0 + 1.01) / 3, atol=2e-4)
+    np.testing.assert_allclose(n[H // 2, W // 2], [0, 0, -1.0], atol=1e-5)
+    m.blend = 0.0  # nearest disc only
+    np.testing.assert_allclose(m.render(cam())[0][H // 2 - 2:H // 2 + 2, W // 2 - 2:W // 2 + 2], 1.0, atol=1e-6)
+
+
+def test_smoothing_keeps_a_noisy_far_wall_one_layer():
+    # a wall at 3 m with 1 cm sensor noise and a Kinect's focal length (a 5 mm pixel footprint), seen twice:
+    # raw central-difference normals scatter by tens of degrees there, fail the 20-degree gate, and the
+    # second frame mostly adds duplicates
+    rng = np.random.default_rng(3)
+    kinect = Camera(np.array([[585.0, 0, (W - 1) / 2], [0, 585.0, (H - 1) / 2], [0, 0, 1]]), np.eye(3),
+                    np.zeros(3), W, H)
+    frames = [plane(3.0) + rng.normal(0, 0.01, (H, W)).astype(np.float32) for _ in range(2)]
+    counts = {}
+    for smooth in (True, False):
+        m = SurfelMap(smooth=smooth)
+        n1 = m.integrate(frames[0], kinect)
+        counts[smooth] = m.integrate(frames[1], kinect) / n1
+        if smooth:
+            s = m.surfels()
+            assert np.abs(s.positions[:, 2] - 3.0).mean() < 0.006  # averaged toward the true wall
+    assert counts[True] < 1.1
+    assert counts[False] > 1.3  # measured 1.05 against 1.52
