@@ -182,7 +182,7 @@ _AD_STEP = 48
 
 def ad_census_volume(left: Any, right: Any, *, min_disp: int = 0, ndisp: int, window: Any = (7, 9),
                      lambda_ad: float = 10.0, lambda_census: float = 30.0, dtype: str = "uint8",
-                     max_cost: int = 255) -> np.ndarray:
+                     max_cost: int = 255, out: np.ndarray | None = None) -> np.ndarray:
     """AD-census hybrid cost of Mei et al. (2011).
 
     ``C = rho(C_census, lambda_census) + rho(C_AD, lambda_ad)`` with ``rho(c, lam) = 1 - exp(-c / lam)``,
@@ -211,6 +211,9 @@ def ad_census_volume(left: Any, right: Any, *, min_disp: int = 0, ndisp: int, wi
     max_cost : int, default 255
         Largest uint8 cost, in [1, 255]. A small value (e.g. 31) lets 4-path SGM run in 8-bit arithmetic
         (:func:`stereo.optimize.sgm_disparities`). Ignored for float32.
+    out : (H, W, ndisp) array, optional
+        A writeable C-contiguous array of the result's dtype to write into (returned), e.g. a buffer kept
+        between calls (its pages are then not faulted in again).
 
     Returns
     -------
@@ -237,7 +240,12 @@ def ad_census_volume(left: Any, right: Any, *, min_disp: int = 0, ndisp: int, wi
     L, R, md, nd = prepare_pair(left, right, min_disp, ndisp)
     H, W = L.shape[:2]
     check_window_fits(rows, cols, H, W, "census window")
-    out = alloc_volume(H, W, nd, out_dtype, "the AD-census cost volume")
+    if out is None:
+        out = alloc_volume(H, W, nd, out_dtype, "the AD-census cost volume")
+    elif not (isinstance(out, np.ndarray) and out.dtype == out_dtype and out.shape == (H, W, nd)
+              and out.flags.c_contiguous and out.flags.writeable):
+        raise InputError(f"out must be a writeable C-contiguous {np.dtype(out_dtype).name} array of shape "
+                         f"{(H, W, nd)}, got {getattr(out, 'dtype', type(out).__name__)} {getattr(out, 'shape', '')}")
     if out_dtype == np.uint8:
         CL, CR, Lp, Rrev = _code_pair(L, R, rows, cols, planar=True)
         # one table over (hamming, sum of |dR|+|dG|+|dB| of the images rounded to 8 bits)

@@ -51,8 +51,9 @@ the rotated pass then walks memory forwards, which is about 1.4x faster than thr
 When both do not fit in the available memory (``check_memory``) the passes run one after the other
 into the one output (same result, one thread); when even S does not fit, the call is refused up front
 with the estimate. There is no strip mode: SGM's vertical paths make strips approximate,
-and S itself is the result. A small second buffer (up to 256 MiB) is kept between calls so that repeated
-calls of one size do not pay page faults again; ``out=`` reuses the output.
+and S itself is the result. Scratch buffers (up to 256 MiB each) are kept between calls in the process's
+arena (:mod:`stereo._arena`, freed when idle) so that repeated calls of one size do not pay page faults
+again; ``out=`` reuses the output.
 
 uint8 mode (:func:`sgm_disparities`, 4 paths): when ``2 * (max cost + P2) <= 255`` (e.g. the presets'
 5-bit costs) and memory allows, both passes run in uint8 arithmetic and write uint8 per-pass sums (3 bytes
@@ -65,6 +66,15 @@ runs the left WTA (with uniqueness), the right-view WTA and the subpixel fits th
 (bit for bit) what ``sgm`` followed by ``wta``, ``wta_right`` and ``stereo.refine.subpixel`` /
 ``subpixel_right`` return, without writing S and reading it back four times. Both halves are then
 scratch, kept between calls (up to 256 MiB each); the memory rule is the one of ``sgm``.
+
+Two-stage sweeps (:func:`sgm_disparities`, 4 paths, at most 128 hypotheses, ``3 * (max cost + P2) <= 255``,
+e.g. the presets' 5-bit costs with their default penalties): no rotated copy and no pass halves. One thread
+sweeps the top half of the rows downwards while the other sweeps the bottom half upwards, each computing
+both horizontal paths and its vertical path and writing their uint8 sum (one buffer of ``H*W*D`` bytes);
+then each continues its vertical sweep into the other half, adds its path to that sum, which gives S one
+row at a time, and decides the row's disparities (both views, subpixel, left-right check) while it is in
+cache. The same integer sums, hence the same results bit for bit, in 2 bytes per entry (volume included)
+instead of 4.
 """
 
 from __future__ import annotations
@@ -75,7 +85,7 @@ from typing import Any
 
 import numpy as np
 
-from .. import _validate
+from .. import _arena, _validate
 from .._validate import as_gray, as_image, check_choice, check_float, check_int, check_memory, check_volume
 from .._parallel import row_threads, run_pair
 from ..errors import InputError
@@ -87,7 +97,6 @@ P2_GAMMA = 16.0
 
 _SCRATCH_KEEP = 256 << 20
 _scratch_lock = threading.Lock()
-_scratch: dict[str, Any] = {"S0": None, "S1": None, "rot": None}
 
 
 def quantize_volume(volume: np.ndarray, cost_scale: float | None = None) -> tuple[np.ndarray, float, float]:
@@ -225,9 +234,10 @@ class _Plan:
 
 
 def _setup(volume: Any, paths: Any, p1: Any, p2: Any, guide: Any, p2_gamma: Any, cost_scale: Any,
-           locked: bool = False) -> _Plan:
+           locked: bool = False, rotate: bool = True) -> _Plan:
     """Check the inputs of one SGM call and make its :class:`_Plan` (the rotated copy is made here because
-    it yields the cost range on the way)."""
+    it yields the cost range on the way; ``rotate=False``: no copy, the cost range always read, so that
+    ``cmax`` is the volume's maximum and the caller can choose the kernel by it)."""
     paths = check_int(paths, "paths")
     if paths not in (4, 8, 16):
         raise InputError(f"paths must be 4, 8 or 16, got {paths}")
@@ -240,9 +250,9 @@ def _setup(volume: Any, paths: Any, p1: Any, p2: Any, guide: Any, p2_gamma: Any,
                  hint="reduce the number of disparities or the image size", available=available)
     q, _, _ = quantize_volume(v, cost_scale)
     qr = None
-    if _rotate(n, extra, paths, available):
+    if rotate and _rotate(n, extra, paths, available):
         qr, lo, cmax = _rotated(q, locked)  # the passes' rotated copy, and the cost range on the way
-    elif p1 is None or p2 is None:
+    elif p1 is None or p2 is None or not rotate:
         lo, cmax = _min_max(q)
     else:
         lo, cmax = 0, 255  # the bound below then holds for any uint8 costs, without a pass over the volume
@@ -286,19 +296,16 @@ def _rotated(q: np.ndarray, locked: bool) -> tuple[np.ndarray, int, int]:
 
 
 def _cached(key: str, shape: tuple, locked: bool, dtype=np.uint16) -> np.ndarray:
-    """The kept scratch buffer ``key`` if it has this shape and dtype (only while holding the lock), else a
-    new one."""
+    """The scratch buffer ``key`` of the last call (:mod:`stereo._arena`, so its pages are not faulted in
+    again) when it fits, else a new one; only while holding the lock (the caller then gives it back)."""
     if locked:
-        c = _scratch[key]
-        if c is not None and c.shape == shape and c.dtype == dtype:
-            return c
-        _scratch[key] = None
+        return _arena.take("sgm." + key, shape, dtype)
     return np.empty(shape, dtype)
 
 
 def _keep(key: str, buf: np.ndarray, locked: bool) -> None:
     if locked and buf.nbytes <= _SCRATCH_KEEP:
-        _scratch[key] = buf
+        _arena.give("sgm." + key, buf)
 
 
 def sgm(volume: Any, *, paths: int = 8, p1: int | None = None, p2: int | None = None, guide: Any = None,
@@ -402,9 +409,43 @@ def _sequential_passes(q, g, lut, p1, paths, S, pad, locked) -> None:
     from . import _sgm_nb as k
 
     if locked:
-        _scratch["S1"] = _scratch["rot"] = None
+        _arena.release()
     k.sgm_pass_general(q, g, lut, p1, paths, False, S, False, pad)
     k.sgm_pass_general(q, g, lut, p1, paths, True, S, True, pad)
+
+
+def _split(plan: _Plan) -> bool:
+    """Whether :func:`sgm_disparities` runs the two-stage 4-path sweeps (:func:`_split_sweeps`): 4 paths, at
+    most 128 hypotheses, ``3 * (max cost + P2) <= 255`` (the sum of three path costs fits uint8) and memory
+    for one uint8 buffer of the volume's size."""
+    D = plan.q.shape[2]
+    return (plan.paths == 4 and D <= 128 and 3 * (plan.cmax + plan.p2) <= 255
+            and plan.fits(plan.q.size + plan.extra))
+
+
+def _split_sweeps(q, g, lut, p1, X, pad, factor, md, method, right, lr_max, out_l, out_r, conf) -> None:
+    """4-path SGM and the fused disparity decisions in two stages of two threads, without a rotated copy and
+    without writing the two pass halves (the volume is read twice, ``X`` written once and read once).
+
+    The top half of the rows is swept top to bottom by one thread while the other sweeps the bottom half
+    bottom to top; for each row both compute the horizontal paths (both directions) and their own vertical
+    path, and write the sum of these three into ``X`` (:func:`_sgm_nb.sgm4_u8_sweep_first`). Then each thread
+    continues its vertical sweep into the other half, where ``X`` lacks only that path: adding it gives S row
+    by row, and the row's disparities are decided while it is in cache
+    (:func:`_sgm_nb.sgm4_u8_sweep_second`). Integer sums of the same path costs as the two-pass kernels:
+    the same S, hence the same disparities bit for bit, for any number of threads (with one thread the four
+    parts run in order)."""
+    from . import _sgm_nb as k
+
+    H, W, D = q.shape
+    h = H // 2
+    state = [(k._row_buffer(W, D, pad), np.zeros(W + 4, np.uint8)) for _ in range(2)]
+    (Va, MVa), (Vb, MVb) = state
+    run_pair(lambda: k.sgm4_u8_sweep_first(q, g, lut, p1, 0, h, 1, Va, MVa, X, pad),
+             lambda: k.sgm4_u8_sweep_first(q, g, lut, p1, H - 1, H - h, -1, Vb, MVb, X, pad))
+    tail = (factor, md, method, right, lr_max, out_l, out_r, conf)
+    run_pair(lambda: k.sgm4_u8_sweep_second(q, g, lut, p1, h, H - h, 1, Va, MVa, X, pad, *tail),
+             lambda: k.sgm4_u8_sweep_second(q, g, lut, p1, h - 1, h, -1, Vb, MVb, X, pad, *tail))
 
 
 def sgm_disparities(volume: Any, *, paths: int = 8, p1: int | None = None, p2: int | None = None,
@@ -481,14 +522,30 @@ def sgm_disparities(volume: Any, *, paths: int = 8, p1: int | None = None, p2: i
         lr_max = np.float32(check_float(lr_max_diff, "lr_max_diff", minimum=0.0))
     locked = _scratch_lock.acquire(blocking=False)
     try:
-        plan = _setup(volume, paths, p1, p2, guide, p2_gamma, cost_scale, locked)
-        q, qr, g, lut, p1, paths, pad = plan.q, plan.qr, plan.guide, plan.lut, plan.p1, plan.paths, plan.pad
+        plan = _setup(volume, paths, p1, p2, guide, p2_gamma, cost_scale, locked, rotate=False)
+        q, g, lut, p1, paths, pad = plan.q, plan.guide, plan.lut, plan.p1, plan.paths, plan.pad
         shape = q.shape
         H, W, D = shape
         if D > 65535:  # the kernel keeps right-view labels in uint16
             raise InputError(f"the number of hypotheses must be at most 65535 for sgm_disparities, got {D}")
         out_l = np.empty((H, W), np.float32)
         out_r = np.empty((H, W), np.float32) if right else out_l  # not written when right is false
+        if measures_out is None:
+            conf = np.empty((0, 0, 3), np.float32)
+        else:
+            conf = measures_out
+            if not (isinstance(conf, np.ndarray) and conf.dtype == np.float32 and conf.shape == (H, W, 3)
+                    and conf.flags.c_contiguous):
+                raise InputError(f"measures_out must be a C-contiguous float32 array of shape {(H, W, 3)}")
+        if _split(plan):
+            X = _cached("S0", shape, locked, np.uint8)
+            _split_sweeps(q, g, lut, p1, X, np.uint8(255 - p1), factor, md, method, right, lr_max, out_l, out_r,
+                          conf)
+            _keep("S0", X, locked)
+            return out_l, (out_r if right else None)
+        qr = None
+        if _rotate(q.size, plan.extra, paths, plan.available):
+            qr, _, _ = _rotated(q, locked)
         # 4 paths with small costs and penalties: uint8 passes on the rotated copy (the same results, see
         # _sgm_nb.sgm_pass4_u8); with two uint8 halves that is 3 bytes per entry against the uint16 halves' 4
         narrow = qr is not None and paths == 4 and 2 * (plan.cmax + plan.p2) <= 255
@@ -506,13 +563,6 @@ def sgm_disparities(volume: Any, *, paths: int = 8, p1: int | None = None, p2: i
             S1 = S0  # read with weight 0 by the fused pass
             qr = None  # not used: the passes run through reversed indices
             _sequential_passes(q, g, lut, p1, paths, S0, pad, locked)
-        if measures_out is None:
-            conf = np.empty((0, 0, 3), np.float32)
-        else:
-            conf = measures_out
-            if not (isinstance(conf, np.ndarray) and conf.dtype == np.float32 and conf.shape == (H, W, 3)
-                    and conf.flags.c_contiguous):
-                raise InputError(f"measures_out must be a C-contiguous float32 array of shape {(H, W, 3)}")
         fused = k.fused_disparities_packed if narrow and D <= 128 else k.fused_disparities
         row_threads(fused, H, S0, S1, two, qr is not None, factor, md, method, right, lr_max, out_l, out_r, conf)
         _keep("S0", S0, locked)

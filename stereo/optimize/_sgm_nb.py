@@ -335,6 +335,40 @@ def sgm_pass4_u8(vol, guide, lut, p1, paths, S, pad):
         MP, MQ = MQ, MP
 
 
+@nb.njit(inline="always", **JIT)
+def _left_pick(r, best, kb16, packed, y, x, factor, min_disp, method, out, conf, want):
+    """The left decision of pixel (y, x) from its row ``r`` of S (``packed``: keys ``sum << 7 | d``), its best
+    sum ``best`` and first best index ``kb16``: the confidence measures (``want``), the uniqueness test and the
+    subpixel fit, written into ``out[y, x]`` and ``conf[y, x]`` (see :func:`_left_row`)."""
+    D = r.shape[0]
+    kb = np.int64(kb16)
+    sh = _U16(7) if packed else _U16(0)  # R holds sum << sh
+    if want:
+        conf[y, x, 0] = np.float32(best)
+        conf[y, x, 1] = np.float32(np.nan)
+        conf[y, x, 2] = np.float32(np.nan)
+        if kb > 0 and kb < D - 1:
+            conf[y, x, 2] = np.float32(np.float64(r[kb - 1] >> sh) + np.float64(r[kb + 1] >> sh)
+                                       - 2.0 * np.float64(best))
+    if (factor > 0.0 or want) and (kb >= 2 or kb + 2 < D):
+        other = _U16(0xFFFF)
+        k1 = _U16(kb16 - _U16(1))
+        for d in range(D):
+            v = _U16(r[d] >> sh)
+            pen = _U16(_U16(0) - _U16(_U16(_U16(d) - k1) <= _U16(2)))  # 0xFFFF where |d - kb| <= 1
+            other = min(other, max(v, pen))
+        if want:
+            conf[y, x, 1] = np.float32(other)
+        if factor > 0.0 and np.float64(other) <= np.float64(best) * factor:
+            out[y, x] = np.nan
+            return
+    off = 0.0
+    if method >= 0 and kb > 0 and kb < D - 1:
+        off = subpixel_offset(np.float64(r[kb - 1] >> sh), np.float64(r[kb] >> sh), np.float64(r[kb + 1] >> sh),
+                              method)
+    out[y, x] = np.float32(min_disp + kb + off)
+
+
 @nb.njit(**JIT)
 def _left_row(S0, S1, m, rot, packed, y, R, factor, min_disp, method, out, conf):
     """Sums row y of S = S0 + m * S1 into ``R`` (W, D), with ``S1`` in the frame rotated by 180 degrees
@@ -363,7 +397,6 @@ def _left_row(S0, S1, m, rot, packed, y, R, factor, min_disp, method, out, conf)
         s1 = S1[H - 1 - y, W - 1 - x] if rot else S1[y, x]
         if packed:
             # sums < 512 and D <= 128: (sum << 7 | d) in 16 bits, whose minimum gives both the best sum and
-            # its first index in one pass
             # its first index in one pass; R keeps the keys (the right view then needs no labels)
             bk = _U16(0xFFFF)
             for d in range(D):
@@ -381,32 +414,7 @@ def _left_row(S0, S1, m, rot, packed, y, R, factor, min_disp, method, out, conf)
             kb16 = Du
             for d in range(D):
                 kb16 = min(kb16, _U16(d) if r[d] == best else Du)
-        kb = np.int64(kb16)
-        sh = _U16(7) if packed else _U16(0)  # R holds sum << sh
-        if want:
-            conf[y, x, 0] = np.float32(best)
-            conf[y, x, 1] = np.float32(np.nan)
-            conf[y, x, 2] = np.float32(np.nan)
-            if kb > 0 and kb < D - 1:
-                conf[y, x, 2] = np.float32(np.float64(r[kb - 1] >> sh) + np.float64(r[kb + 1] >> sh)
-                                           - 2.0 * np.float64(best))
-        if (factor > 0.0 or want) and (kb >= 2 or kb + 2 < D):
-            other = _U16(0xFFFF)
-            k1 = _U16(kb16 - _U16(1))
-            for d in range(D):
-                v = _U16(r[d] >> sh)
-                pen = _U16(_U16(0) - _U16(_U16(_U16(d) - k1) <= _U16(2)))  # 0xFFFF where |d - kb| <= 1
-                other = min(other, max(v, pen))
-            if want:
-                conf[y, x, 1] = np.float32(other)
-            if factor > 0.0 and np.float64(other) <= np.float64(best) * factor:
-                out[y, x] = np.nan
-                continue
-        off = 0.0
-        if method >= 0 and kb > 0 and kb < D - 1:
-            off = subpixel_offset(np.float64(r[kb - 1] >> sh), np.float64(r[kb] >> sh), np.float64(r[kb + 1] >> sh),
-                                  method)
-        out[y, x] = np.float32(min_disp + kb + off)
+        _left_pick(r, best, kb16, packed, y, x, factor, min_disp, method, out, conf, want)
 
 
 @nb.njit(**JIT)
@@ -515,3 +523,179 @@ def fused_disparities_packed(S0, S1, two, rot, factor, min_disp, method, right, 
     and its index come from one pass over packed ``sum << 7 | d`` keys. A separate entry point (the
     packing as a constant) because as a run-time flag it slowed both variants."""
     _fused(S0, S1, two, rot, True, factor, min_disp, method, right, lr_max, out_left, out_right, conf, y0, y1)
+
+
+@nb.njit(**JIT)
+def _vertical_q(guide, lut, y, yp, x):
+    """P2 of the vertical step from row ``yp`` to row ``y`` at column ``x`` (``lut[0]`` when ``yp`` is
+    outside the image: the path then starts with L = C whatever the penalty)."""
+    if yp < 0 or yp >= guide.shape[0]:
+        return lut[0]
+    return lut[abs(np.int32(guide[y, x]) - np.int32(guide[yp, x]))]
+
+
+@nb.njit(**JIT)
+def _copy_state(src, msrc, dst, mdst):
+    for i in range(src.shape[0]):
+        mdst[i] = msrc[i]
+        for d in range(src.shape[1]):
+            dst[i, d] = src[i, d]
+
+
+@nb.njit(**JIT)
+def _sweep_buffers(V, MV, pad):
+    """Scratch of one sweep kernel, carved from one allocation at staggered offsets (each part starts 576
+    bytes past a page boundary of its own, apart from the others): the previous- and current-row path
+    buffers ``P``, ``Q`` (``P`` a copy of the caller's state ``V``) and their minima ``MP``, ``MQ``, the
+    horizontal path vectors ``A``, ``B``, a uint8 row ``T`` (W, D), a uint16 row ``R`` (W, D) and ``lane``
+    = 0 .. D - 1 as uint16 (loaded: a vector of 64-bit ``d`` truncated in a d-loop is slow), and a uint16
+    (W,) ``best`` for the right view. With
+    separately allocated buffers their placement was left to the allocator, and at unlucky distances
+    (equal low 12 address bits of a load and an earlier store) the d-loops ran 6-20x slower."""
+    W = V.shape[0] - 4
+    D = V.shape[1] - 2
+    n = (W + 4) * (D + 2)
+    page = ((n + 4095) // 4096) * 4096
+    rpage = ((2 * W * D + 4095) // 4096) * 4096
+    step = page + 576
+    buf = np.empty(9 * step + rpage + 576 + 64, np.uint8)
+    P = buf[0:n].reshape((W + 4, D + 2))
+    Q = buf[step:step + n].reshape((W + 4, D + 2))
+    T = buf[2 * step:2 * step + W * D].reshape((W, D))
+    A = buf[3 * step:3 * step + D + 2]
+    B = buf[3 * step + 1152:3 * step + 1152 + D + 2]
+    MP = buf[4 * step:4 * step + W + 4]
+    MQ = buf[5 * step:5 * step + W + 4]
+    R = buf[6 * step:6 * step + 2 * W * D].view(np.uint16).reshape((W, D))
+    o = 6 * step + rpage + 576
+    lane = buf[o:o + 2 * D].view(np.uint16)
+    for d in range(D):
+        lane[d] = d
+    o += step
+    best = buf[o:o + 2 * W].view(np.uint16)
+    for i in range(W + 4):
+        MQ[i] = 0
+        Q[i, 0] = pad
+        Q[i, D + 1] = pad
+        for d in range(1, D + 1):
+            Q[i, d] = 0
+    A[0] = pad
+    A[D + 1] = pad
+    B[0] = pad
+    B[D + 1] = pad
+    _copy_state(V, MV, P, MP)
+    return P, MP, Q, MQ, A, B, T, R, lane, best
+
+
+@nb.njit(**JIT)
+def sgm4_u8_sweep_first(vol, guide, lut, p1, first, count, step, V, MV, X, pad):
+    """First half of a vertical sweep of the two-stage 4-path SGM (uint8 arithmetic, see
+    :func:`stereo.optimize._sgm._split_sweeps`): rows ``first, first + step, ...`` (``count`` rows, ``step``
+    +1 = top to bottom, -1 = bottom to top). For each row the three path costs left-to-right, right-to-left
+    and along the sweep are computed and their sum is written into ``X`` (uint8; the caller checks
+    ``3 * (max cost + P2) <= 255``, so nothing overflows and the recursion is the one of
+    :func:`sgm_pass4_u8`). ``V`` (W + 4, D + 2) and ``MV`` (W + 4) hold the sweep's path costs of the
+    previous row and their minima: zero state in, the last row's state out (copied: see
+    :func:`_sweep_buffers`)."""
+    H = vol.shape[0]
+    W = vol.shape[1]
+    D = vol.shape[2]
+    p1 = _U8(p1)
+    P, MP, Q, MQ, A, B, T, _, _, _ = _sweep_buffers(V, MV, pad)
+    for i in range(count):
+        y = first + i * step
+        yp = y - step
+        # left to right and along the sweep: T = L_lr + L_v
+        for d in range(1, D + 1):
+            A[d] = 0
+        m0 = _U8(0)
+        for x in range(W):
+            xp = x + 2
+            b0 = _U8(m0 + _U8(_q(guide, lut, y, x, 0, -1, False)))
+            m2 = MP[xp]
+            b2 = _U8(m2 + _U8(_vertical_q(guide, lut, y, yp, x)))
+            n0 = _U8(0xFF)
+            n2 = _U8(0xFF)
+            t = T[x]
+            for d in range(D):
+                c = vol[y, x, d]
+                v0 = _U8(c + _U8(min(min(A[d + 1], _U8(min(A[d], A[d + 2]) + p1)), b0) - m0))
+                v2 = _U8(c + _U8(min(min(P[xp, d + 1], _U8(min(P[xp, d], P[xp, d + 2]) + p1)), b2) - m2))
+                B[d + 1] = v0
+                Q[xp, d + 1] = v2
+                t[d] = _U8(v0 + v2)
+                n0 = min(n0, v0)
+                n2 = min(n2, v2)
+            MQ[xp] = n2
+            m0 = n0
+            A, B = B, A
+        # right to left: X = T + L_rl
+        for d in range(1, D + 1):
+            A[d] = 0
+        m0 = _U8(0)
+        for xx in range(W):
+            x = W - 1 - xx
+            q0 = lut[0] if xx == 0 else lut[abs(np.int32(guide[y, x]) - np.int32(guide[y, x + 1]))]
+            b0 = _U8(m0 + _U8(q0))
+            n0 = _U8(0xFF)
+            t = T[x]
+            o = X[y, x]
+            for d in range(D):
+                c = vol[y, x, d]
+                v0 = _U8(c + _U8(min(min(A[d + 1], _U8(min(A[d], A[d + 2]) + p1)), b0) - m0))
+                B[d + 1] = v0
+                o[d] = _U8(t[d] + v0)
+                n0 = min(n0, v0)
+            m0 = n0
+            A, B = B, A
+        P, Q = Q, P
+        MP, MQ = MQ, MP
+    _copy_state(P, MP, V, MV)
+
+
+@nb.njit(**JIT)
+def sgm4_u8_sweep_second(vol, guide, lut, p1, first, count, step, V, MV, X, pad, factor, min_disp, method, right,
+                         lr_max, out_left, out_right, conf):
+    """Second half of a vertical sweep (see :func:`sgm4_u8_sweep_first`): on rows ``first, first + step,
+    ...`` (``count`` rows) the sweep's path cost continues from the state ``V``, ``MV`` and is added to ``X``,
+    which the other sweep's first half filled with the other three paths: that is S, as packed keys
+    ``S << 7 | d`` (S < 512, D <= 128) of one row in cache, from which the row's left disparities (WTA with
+    uniqueness, subpixel, measures), right disparities and left-right check are computed exactly as in
+    :func:`fused_disparities_packed`."""
+    H = vol.shape[0]
+    W = vol.shape[1]
+    D = vol.shape[2]
+    want = conf.shape[0] > 0
+    p1 = _U8(p1)
+    P, MP, Q, MQ, _, _, _, R, lane, best = _sweep_buffers(V, MV, pad)
+    for i in range(count):
+        y = first + i * step
+        yp = y - step
+        for x in range(W):
+            xp = x + 2
+            m2 = MP[xp]
+            b2 = _U8(m2 + _U8(_vertical_q(guide, lut, y, yp, x)))
+            n2 = _U8(0xFF)
+            bk = _U16(0xFFFF)
+            r = R[x]
+            s = X[y, x]
+            for d in range(D):
+                c = vol[y, x, d]
+                v2 = _U8(c + _U8(min(min(P[xp, d + 1], _U8(min(P[xp, d], P[xp, d + 2]) + p1)), b2) - m2))
+                Q[xp, d + 1] = v2
+                n2 = min(n2, v2)
+                key = _U16(_U16(_U16(_U16(s[d]) + _U16(v2)) << _U16(7)) | lane[d])
+                r[d] = key
+                bk = min(bk, key)
+            MQ[xp] = n2
+            _left_pick(r, _U16(bk >> _U16(7)), _U16(bk & _U16(127)), True, y, x, factor, min_disp, method,
+                       out_left, conf, want)
+        if right:
+            _right_row_packed(R, y, min_disp, method, best, out_right)
+            if lr_max >= 0:
+                for x in range(W):
+                    if not lr_consistent(out_left[y, x], out_right, y, x, lr_max):
+                        out_left[y, x] = np.nan
+        P, Q = Q, P
+        MP, MQ = MQ, MP
+    _copy_state(P, MP, V, MV)

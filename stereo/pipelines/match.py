@@ -22,6 +22,7 @@ from typing import Any, Callable
 
 import numpy as np
 
+from .. import _arena
 from .._validate import (as_gray, check_choice, check_disparity_range, check_float, check_int, check_memory,
                          check_pair, trusted)
 from ..errors import InputError
@@ -260,6 +261,9 @@ class MatchPlan:
     #: ``confidence`` the float32 ``(H, W)`` window cost of each pixel's plane in ``plane_costs``
     planes: np.ndarray | None = None
     plane_costs: np.ndarray | None = None
+    #: set by :func:`match` (which gives the volume back after the optimiser): :func:`cost_volume` then
+    #: builds the AD-census volume in a buffer of :mod:`stereo._arena`
+    volume_buffer: bool = False
 
     @property
     def shape(self) -> tuple[int, int]:
@@ -547,6 +551,9 @@ def plan_match(left, right, *, ndisp: int | None = None, min_disp: int | None = 
     return plan
 
 
+#: the arena key of the cost volume :func:`match` builds
+_VOLUME_KEY = "match.volume"
+
 #: settings of :func:`match` that are not preset keys, with their defaults
 _EXTRA_DEFAULTS = dict(p1=None, p2=None, lr_max_diff=1.0, speckle_range=2.0, fill=False, iterations=None, seed=None)
 
@@ -641,6 +648,9 @@ def cost_volume(plan: MatchPlan) -> np.ndarray:
 
     o = plan.options
     kw = {k: o[k] for k in ("lambda_ad", "max_cost") if o[k] is not None}
+    if o["cost"] == "ad-census" and plan.volume_buffer:
+        # the arena's buffer of the last call of this size: no page faults on a fresh volume
+        kw["out"] = _arena.take(_VOLUME_KEY, plan.shape + (plan.ndisp,), np.uint8)
     vol = build_volume(plan.left, plan.right, cost=o["cost"], min_disp=plan.min_disp, ndisp=plan.ndisp,
                        window=o["window"], **kw)
     if o["cost_filter"] == "guided":
@@ -848,8 +858,11 @@ def match(left, right, *, ndisp: int | None = None, min_disp: int | None = None,
             if res is not None:
                 return res
         _one_piece(plan)
+        plan.volume_buffer = True
         volume = steps.run("cost", cost_volume, plan) if method.needs_volume else None
         disp, disp_r, checked = steps.run("optimize", method.run, plan, volume)
+        if volume is not None and volume.dtype == np.uint8:
+            _arena.give(_VOLUME_KEY, volume)  # nothing refers to it any more: kept for the next call
         del volume
         if method.refine is not None:
             disp = steps.run("refine", method.refine, plan, disp, disp_r, checked)

@@ -170,6 +170,7 @@ def test_uint8_passes_equal_the_modular_chain(guided, rng, monkeypatch):
     calls = []
     from stereo.optimize import _sgm_nb
 
+    monkeypatch.setattr(_sgm, "_split", lambda plan: False)  # the two-pass uint8 kernel, not the sweeps
     real = _sgm_nb.sgm_pass4_u8
     monkeypatch.setattr(_sgm_nb, "sgm_pass4_u8", lambda *a: (calls.append(1), real(*a))[1])
     # the last one has more than 128 hypotheses: uint8 passes, unpacked argmin
@@ -207,3 +208,78 @@ def test_lr_check_needs_the_right_view(rng):
         sgm_disparities(C, right=False, lr_max_diff=1.0)
     with pytest.raises(InputError, match="lr_max_diff"):
         sgm_disparities(C, lr_max_diff=-1.0)
+
+
+def _spy_split(monkeypatch):
+    calls = []
+    real = _sgm._split_sweeps
+    monkeypatch.setattr(_sgm, "_split_sweeps", lambda *a: (calls.append(1), real(*a))[1])
+    return calls
+
+
+@pytest.mark.parametrize("guided", [False, True], ids=["const-p2", "guided"])
+def test_split_sweeps_equal_the_modular_chain(guided, rng, monkeypatch):
+    """4 paths with 3 * (max cost + P2) <= 255 and D <= 128 take the two-stage sweeps (no rotated copy, no
+    pass halves); bit for bit the uint16 chain's result, including costs and penalties right at the bound,
+    heights of 1 and 2 (a stage of one thread empty), one column and one hypothesis."""
+    calls = _spy_split(monkeypatch)
+    cases = [((23, 31, 13), 31, None), ((9, 40, 17), 40, (20, 45)), ((6, 8, 5), 2, None), ((1, 9, 5), 31, None),
+             ((2, 7, 3), 31, None), ((8, 1, 4), 31, None), ((4, 6, 1), 31, None), ((7, 130, 128), 31, None),
+             ((11, 17, 6), 60, (25, 25))]
+    n = 0
+    for shape, cmax, p in cases:
+        for min_disp in (0, 3):
+            for uniq, method in ((0.0, "equiangular"), (5.0, "parabola"), (10.0, None)):
+                C = rng.integers(0, cmax + 1, shape).astype(np.uint8)
+                C.flat[0] = cmax
+                g = rng.random(shape[:2]) * 255 if guided else None
+                kw = dict(paths=4, guide=g)
+                if p is not None:
+                    kw.update(p1=p[0], p2=p[1])
+                k = len(calls)
+                got = sgm_disparities(C, uniqueness=uniq, min_disp=min_disp, subpixel=method, **kw)
+                assert len(calls) == k + 1  # the sweeps ran
+                ref = chain(C, uniqueness=uniq, min_disp=min_disp, subpixel=method, **kw)
+                assert_same(got[0], ref[0])
+                assert_same(got[1], ref[1])
+                n += 1
+    assert n == len(cases) * 6
+
+
+def test_split_sweeps_measures_and_lr_check(rng, monkeypatch):
+    """The sweeps' confidence measures and in-pass left-right check equal the two-pass kernels'."""
+    calls = _spy_split(monkeypatch)
+    C = rng.integers(0, 32, (19, 41, 12)).astype(np.uint8)
+    g = rng.random((19, 41)) * 255
+    kw = dict(paths=4, guide=g, uniqueness=5.0, min_disp=2, lr_max_diff=1.0)
+    m_split = np.empty((19, 41, 3), np.float32)
+    got = sgm_disparities(C, measures_out=m_split, **kw)
+    assert len(calls) == 1
+    monkeypatch.setattr(_sgm, "_split", lambda plan: False)
+    m_ref = np.empty((19, 41, 3), np.float32)
+    ref = sgm_disparities(C, measures_out=m_ref, **kw)
+    assert len(calls) == 1
+    assert_same(got[0], ref[0])
+    assert_same(got[1], ref[1])
+    assert m_split.tobytes() == m_ref.tobytes()
+    left, none = sgm_disparities(C, right=False, uniqueness=5.0, guide=g, paths=4)
+    assert none is None
+
+
+def test_split_sweeps_thread_count_independent(rng, monkeypatch):
+    import numba
+
+    calls = _spy_split(monkeypatch)
+    C = rng.integers(0, 32, (37, 29, 11)).astype(np.uint8)  # odd height: the halves differ by one row
+    g = rng.random((37, 29)) * 255
+    kw = dict(paths=4, guide=g, uniqueness=5.0, min_disp=2, lr_max_diff=1.0)
+    two = sgm_disparities(C, **kw)
+    n = numba.get_num_threads()
+    try:
+        numba.set_num_threads(1)
+        one = sgm_disparities(C, **kw)
+    finally:
+        numba.set_num_threads(n)
+    assert len(calls) == 2
+    assert_same(one[0], two[0])
+    assert_same(one[1], two[1])

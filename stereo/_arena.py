@@ -1,0 +1,113 @@
+"""Large scratch buffers kept between calls: a per-process arena, released when idle.
+
+A fresh array of hundreds of MB costs a page fault per 4 KiB page on its first touch, which on these
+machines took longer than the kernel that fills it (matching at 4 MP slowed down by a third relative to
+OpenCV). A kernel wrapper that needs a large buffer only for the duration of a call :func:`take` s it and
+:func:`give` s it back; the next call of the same size reuses the same pages. A buffer is lent to one caller
+at a time (taking removes it from the arena), so concurrent calls never share one. Everything kept is
+dropped after :data:`IDLE_SECONDS` without a :func:`give`, or at once by :func:`release`, and never more
+than :data:`MAX_KEEP` bytes are kept (larger buffers are simply freed).
+
+No numba here: any layer may use it.
+"""
+
+from __future__ import annotations
+
+import threading
+from typing import Any
+
+import numpy as np
+
+__all__ = ["take", "give", "release", "kept_bytes", "IDLE_SECONDS", "MAX_KEEP"]
+
+#: seconds without a :func:`give` after which the kept buffers are freed
+IDLE_SECONDS = 10.0
+#: most bytes kept in all
+MAX_KEEP = 1 << 30
+
+_lock = threading.Lock()
+_kept: dict[str, np.ndarray] = {}  # key -> flat uint8 buffer
+_timer: threading.Timer | None = None
+
+
+def take(key: str, shape: tuple, dtype: Any) -> np.ndarray:
+    """A C-contiguous array of ``shape`` and ``dtype`` (uninitialised): the buffer kept under ``key`` when it
+    has room (between 1 and 1.25 times the bytes needed), else a new one.
+
+    Parameters
+    ----------
+    key : str
+        Name of the buffer (one per purpose, e.g. ``"match.volume"``).
+    shape : tuple of int
+        Shape of the array.
+    dtype : numpy dtype
+        Its element type.
+
+    Returns
+    -------
+    ndarray
+        Owned by the caller until it is given back with :func:`give`.
+    """
+    dt = np.dtype(dtype)
+    nbytes = int(np.prod(shape, dtype=np.int64)) * dt.itemsize
+    with _lock:
+        buf = _kept.pop(key, None)
+    if buf is not None and nbytes <= buf.nbytes <= nbytes + nbytes // 4 and nbytes > 0:
+        return buf[:nbytes].view(dt).reshape(shape)
+    return np.empty(shape, dt)
+
+
+def _base(arr: np.ndarray) -> np.ndarray | None:
+    """The flat uint8 buffer behind ``arr`` (its own bytes when it owns them), or None when ``arr`` is not a
+    C-contiguous array of whole bytes from the start of its buffer."""
+    if not isinstance(arr, np.ndarray) or not arr.flags.c_contiguous:
+        return None
+    base = arr
+    while isinstance(base.base, np.ndarray):
+        base = base.base
+    if base.ctypes.data != arr.ctypes.data or not base.flags.c_contiguous:
+        return None
+    return base.reshape(-1).view(np.uint8)
+
+
+def give(key: str, arr: np.ndarray) -> None:
+    """Keep ``arr``'s buffer under ``key`` for the next :func:`take` (the caller must not use ``arr`` any more).
+
+    Parameters
+    ----------
+    key : str
+        The name it was taken under.
+    arr : ndarray
+        An array from :func:`take` (or any C-contiguous array the caller owns).
+    """
+    flat = _base(arr)
+    if flat is None or flat.nbytes > MAX_KEEP:
+        return
+    global _timer
+    with _lock:
+        _kept.pop(key, None)
+        total = sum(b.nbytes for b in _kept.values())
+        if total + flat.nbytes > MAX_KEEP:
+            _kept.clear()
+        _kept[key] = flat
+        if _timer is not None:
+            _timer.cancel()
+        _timer = threading.Timer(IDLE_SECONDS, release)
+        _timer.daemon = True
+        _timer.start()
+
+
+def release() -> None:
+    """Free every kept buffer now."""
+    global _timer
+    with _lock:
+        _kept.clear()
+        if _timer is not None and _timer is not threading.current_thread():
+            _timer.cancel()
+        _timer = None
+
+
+def kept_bytes() -> int:
+    """Bytes kept in the arena now (int)."""
+    with _lock:
+        return sum(b.nbytes for b in _kept.values())
