@@ -75,9 +75,14 @@ def _planar_u8_kernel(img, reverse, out, y0, y1):
     for r in range(y0, y1):
         for ch in range(3):
             src = min(ch, C - 1)
-            for c in range(W):
-                v = min(max(np.rint(img[r, c, src]), np.float32(0.0)), np.float32(255.0))
-                out[ch, r, W - 1 - c if reverse else c] = np.uint8(v)
+            if reverse:  # two loops: a per-pixel select of the column made this kernel 3x slower
+                for c in range(W):
+                    v = min(max(np.rint(img[r, c, src]), np.float32(0.0)), np.float32(255.0))
+                    out[ch, r, W - 1 - c] = np.uint8(v)
+            else:
+                for c in range(W):
+                    v = min(max(np.rint(img[r, c, src]), np.float32(0.0)), np.float32(255.0))
+                    out[ch, r, c] = np.uint8(v)
 
 
 @nb.njit(inline="always", **JIT)

@@ -336,10 +336,11 @@ def sgm_pass4_u8(vol, guide, lut, p1, paths, S, pad):
 
 
 @nb.njit(inline="always", **JIT)
-def _left_pick(r, best, kb16, packed, y, x, factor, min_disp, method, out, conf, want):
+def _left_pick(r, best, kb16, packed, y, x, factor, min_disp, method, out, conf, want, lane):
     """The left decision of pixel (y, x) from its row ``r`` of S (``packed``: keys ``sum << 7 | d``), its best
     sum ``best`` and first best index ``kb16``: the confidence measures (``want``), the uniqueness test and the
-    subpixel fit, written into ``out[y, x]`` and ``conf[y, x]`` (see :func:`_left_row`)."""
+    subpixel fit, written into ``out[y, x]`` and ``conf[y, x]`` (see :func:`_left_row`). ``lane``: 0 .. D - 1
+    as uint16 (loaded rather than the loop index truncated, which kept the d-loop from vectorising well)."""
     D = r.shape[0]
     kb = np.int64(kb16)
     sh = _U16(7) if packed else _U16(0)  # R holds sum << sh
@@ -355,7 +356,7 @@ def _left_pick(r, best, kb16, packed, y, x, factor, min_disp, method, out, conf,
         k1 = _U16(kb16 - _U16(1))
         for d in range(D):
             v = _U16(r[d] >> sh)
-            pen = _U16(_U16(0) - _U16(_U16(_U16(d) - k1) <= _U16(2)))  # 0xFFFF where |d - kb| <= 1
+            pen = _U16(_U16(0) - _U16(_U16(lane[d] - k1) <= _U16(2)))  # 0xFFFF where |d - kb| <= 1
             other = min(other, max(v, pen))
         if want:
             conf[y, x, 1] = np.float32(other)
@@ -370,7 +371,7 @@ def _left_pick(r, best, kb16, packed, y, x, factor, min_disp, method, out, conf,
 
 
 @nb.njit(**JIT)
-def _left_row(S0, S1, m, rot, packed, y, R, factor, min_disp, method, out, conf):
+def _left_row(S0, S1, m, rot, packed, y, R, factor, min_disp, method, out, conf, lane):
     """Sums row y of S = S0 + m * S1 into ``R`` (W, D), with ``S1`` in the frame rotated by 180 degrees
     (the second pass's own frame) when ``rot``, and writes the left disparities of that row (``packed``:
     the halves are uint8, so sums stay below 512, and D <= 128; R then holds ``sum << 7 | d``): WTA
@@ -414,7 +415,7 @@ def _left_row(S0, S1, m, rot, packed, y, R, factor, min_disp, method, out, conf)
             kb16 = Du
             for d in range(D):
                 kb16 = min(kb16, _U16(d) if r[d] == best else Du)
-        _left_pick(r, best, kb16, packed, y, x, factor, min_disp, method, out, conf, want)
+        _left_pick(r, best, kb16, packed, y, x, factor, min_disp, method, out, conf, want, lane)
 
 
 @nb.njit(**JIT)
@@ -492,8 +493,11 @@ def _fused(S0, S1, two, rot, packed, factor, min_disp, method, right, lr_max, ou
     R = np.empty((W, D), np.uint16)
     best = np.empty(W, np.uint16)
     lab = np.empty(W, np.uint16)
+    lane = np.empty(D, np.uint16)
+    for d in range(D):
+        lane[d] = d
     for y in range(y0, y1):
-        _left_row(S0, S1, m, rot, packed, y, R, factor, min_disp, method, out_left, conf)
+        _left_row(S0, S1, m, rot, packed, y, R, factor, min_disp, method, out_left, conf, lane)
         if right:
             if packed:
                 _right_row_packed(R, y, min_disp, method, best, out_right)
@@ -689,7 +693,7 @@ def sgm4_u8_sweep_second(vol, guide, lut, p1, first, count, step, V, MV, X, pad,
                 bk = min(bk, key)
             MQ[xp] = n2
             _left_pick(r, _U16(bk >> _U16(7)), _U16(bk & _U16(127)), True, y, x, factor, min_disp, method,
-                       out_left, conf, want)
+                       out_left, conf, want, lane)
         if right:
             _right_row_packed(R, y, min_disp, method, best, out_right)
             if lr_max >= 0:
