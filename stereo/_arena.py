@@ -14,6 +14,7 @@ No numba here: any layer may use it.
 from __future__ import annotations
 
 import threading
+import time
 from typing import Any
 
 import numpy as np
@@ -27,7 +28,8 @@ MAX_KEEP = 1 << 30
 
 _lock = threading.Lock()
 _kept: dict[str, np.ndarray] = {}  # key -> flat uint8 buffer
-_timer: threading.Timer | None = None
+_timer: threading.Timer | None = None  # one timer per idle period, re-armed while buffers are in use
+_last_give = 0.0
 
 
 def take(key: str, shape: tuple, dtype: Any) -> np.ndarray:
@@ -83,18 +85,38 @@ def give(key: str, arr: np.ndarray) -> None:
     flat = _base(arr)
     if flat is None or flat.nbytes > MAX_KEEP:
         return
-    global _timer
+    global _last_give
     with _lock:
         _kept.pop(key, None)
         total = sum(b.nbytes for b in _kept.values())
         if total + flat.nbytes > MAX_KEEP:
             _kept.clear()
         _kept[key] = flat
-        if _timer is not None:
-            _timer.cancel()
-        _timer = threading.Timer(IDLE_SECONDS, release)
-        _timer.daemon = True
-        _timer.start()
+        _last_give = time.monotonic()
+        if _timer is None:
+            _arm(IDLE_SECONDS)
+
+
+def _arm(seconds: float) -> None:
+    global _timer
+    _timer = threading.Timer(seconds, _expire)
+    _timer.daemon = True
+    _timer.start()
+
+
+def _expire() -> None:
+    """The timer: free the buffers when nothing was given back for :data:`IDLE_SECONDS`, else wait for the
+    rest of that time."""
+    global _timer
+    with _lock:
+        if _timer is not threading.current_thread():
+            return  # released meanwhile
+        left = _last_give + IDLE_SECONDS - time.monotonic()
+        if left > 0 and _kept:
+            _arm(left)
+            return
+        _kept.clear()
+        _timer = None
 
 
 def release() -> None:
@@ -102,7 +124,7 @@ def release() -> None:
     global _timer
     with _lock:
         _kept.clear()
-        if _timer is not None and _timer is not threading.current_thread():
+        if _timer is not None:
             _timer.cancel()
         _timer = None
 
