@@ -11,6 +11,7 @@ neighbours (``rows * cols - 1 <= 64``, e.g. 7x9 or 9x7 = 62 bits, 5x13 = 64 bits
 
 from __future__ import annotations
 
+import functools
 from typing import Any
 
 import numpy as np
@@ -178,6 +179,17 @@ def _planar_u8(img: np.ndarray, reverse: bool = False, threads: bool = True) -> 
         _planar_u8_kernel(*args, 0, img.shape[0])
     return out
 
+@functools.lru_cache(maxsize=8)
+def _hybrid_lut(lam_c: float, lam_ad: float, top: int) -> np.ndarray:
+    """The uint8 table of the hybrid cost over (hamming, sum of |dR|+|dG|+|dB| of the images rounded to 8
+    bits), index ``hamming * 768 + sad``. Kept (50 000 exponentials per call otherwise); the kernels only
+    read it (it is not flagged read-only: numba would compile another specialisation)."""
+    h = np.arange(MAX_BITS + 1, dtype=np.float64)[:, None]
+    sad = np.arange(768, dtype=np.float64)[None, :]
+    both = (1.0 - np.exp(-h / lam_c)) + (1.0 - np.exp(-(sad / 3.0) / lam_ad))
+    return np.minimum(np.rint(top / 2.0 * both), top).astype(np.uint8).ravel()
+
+
 #: the AD term is tabulated at steps of 1/48 intensity: exact for 8-bit gray (multiples of 1) and 8-bit
 #: RGB (channel means are multiples of 1/3)
 _AD_STEP = 48
@@ -251,11 +263,7 @@ def ad_census_volume(left: Any, right: Any, *, min_disp: int = 0, ndisp: int, wi
                          f"{(H, W, nd)}, got {getattr(out, 'dtype', type(out).__name__)} {getattr(out, 'shape', '')}")
     if out_dtype == np.uint8:
         CL, CR, Lp, Rrev = _code_pair(L, R, rows, cols, planar=True)
-        # one table over (hamming, sum of |dR|+|dG|+|dB| of the images rounded to 8 bits)
-        h = np.arange(MAX_BITS + 1, dtype=np.float64)[:, None]
-        sad = np.arange(768, dtype=np.float64)[None, :]
-        both = (1.0 - np.exp(-h / lam_c)) + (1.0 - np.exp(-(sad / 3.0) / lam_ad))
-        lut = np.minimum(np.rint(top / 2.0 * both), top).astype(np.uint8).ravel()
+        lut = _hybrid_lut(lam_c, lam_ad, top)
         row_threads(_ad_census_kernel, H, Lp, Rrev, CL, np.ascontiguousarray(CR[:, ::-1]), md, lut, np.uint8(top), out)
     else:
         CL, CR = _code_pair(L, R, rows, cols)
