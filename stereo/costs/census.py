@@ -11,6 +11,7 @@ neighbours (``rows * cols - 1 <= 64``, e.g. 7x9 or 9x7 = 62 bits, 5x13 = 64 bits
 
 from __future__ import annotations
 
+import functools
 from typing import Any
 
 import numpy as np
@@ -60,8 +61,11 @@ def census_bits(window: Any = (7, 9)) -> int:
 def _codes(gray: np.ndarray, rows: int, cols: int, threads: bool = True) -> np.ndarray:
     from ._census_nb import _census_kernel
 
+    import cv2
+
     hr, hc = rows // 2, cols // 2
-    padded = np.pad(gray, ((hr, hr), (hc, hc)), mode="edge")
+    # border replication (numpy.pad's "edge"), 10x faster through OpenCV
+    padded = cv2.copyMakeBorder(np.ascontiguousarray(gray, dtype=np.float32), hr, hr, hc, hc, cv2.BORDER_REPLICATE)
     out = np.empty(gray.shape, dtype=np.uint64)
     if threads:
         row_threads(_census_kernel, gray.shape[0], padded, hr, hc, out)
@@ -175,6 +179,17 @@ def _planar_u8(img: np.ndarray, reverse: bool = False, threads: bool = True) -> 
         _planar_u8_kernel(*args, 0, img.shape[0])
     return out
 
+@functools.lru_cache(maxsize=8)
+def _hybrid_lut(lam_c: float, lam_ad: float, top: int) -> np.ndarray:
+    """The uint8 table of the hybrid cost over (hamming, sum of |dR|+|dG|+|dB| of the images rounded to 8
+    bits), index ``hamming * 768 + sad``. Kept (50 000 exponentials per call otherwise); the kernels only
+    read it (it is not flagged read-only: numba would compile another specialisation)."""
+    h = np.arange(MAX_BITS + 1, dtype=np.float64)[:, None]
+    sad = np.arange(768, dtype=np.float64)[None, :]
+    both = (1.0 - np.exp(-h / lam_c)) + (1.0 - np.exp(-(sad / 3.0) / lam_ad))
+    return np.minimum(np.rint(top / 2.0 * both), top).astype(np.uint8).ravel()
+
+
 #: the AD term is tabulated at steps of 1/48 intensity: exact for 8-bit gray (multiples of 1) and 8-bit
 #: RGB (channel means are multiples of 1/3)
 _AD_STEP = 48
@@ -182,7 +197,7 @@ _AD_STEP = 48
 
 def ad_census_volume(left: Any, right: Any, *, min_disp: int = 0, ndisp: int, window: Any = (7, 9),
                      lambda_ad: float = 10.0, lambda_census: float = 30.0, dtype: str = "uint8",
-                     max_cost: int = 255) -> np.ndarray:
+                     max_cost: int = 255, out: np.ndarray | None = None) -> np.ndarray:
     """AD-census hybrid cost of Mei et al. (2011).
 
     ``C = rho(C_census, lambda_census) + rho(C_AD, lambda_ad)`` with ``rho(c, lam) = 1 - exp(-c / lam)``,
@@ -211,6 +226,9 @@ def ad_census_volume(left: Any, right: Any, *, min_disp: int = 0, ndisp: int, wi
     max_cost : int, default 255
         Largest uint8 cost, in [1, 255]. A small value (e.g. 31) lets 4-path SGM run in 8-bit arithmetic
         (:func:`stereo.optimize.sgm_disparities`). Ignored for float32.
+    out : (H, W, ndisp) array, optional
+        A writeable C-contiguous array of the result's dtype to write into (returned), e.g. a buffer kept
+        between calls (its pages are then not faulted in again).
 
     Returns
     -------
@@ -237,14 +255,15 @@ def ad_census_volume(left: Any, right: Any, *, min_disp: int = 0, ndisp: int, wi
     L, R, md, nd = prepare_pair(left, right, min_disp, ndisp)
     H, W = L.shape[:2]
     check_window_fits(rows, cols, H, W, "census window")
-    out = alloc_volume(H, W, nd, out_dtype, "the AD-census cost volume")
+    if out is None:
+        out = alloc_volume(H, W, nd, out_dtype, "the AD-census cost volume")
+    elif not (isinstance(out, np.ndarray) and out.dtype == out_dtype and out.shape == (H, W, nd)
+              and out.flags.c_contiguous and out.flags.writeable):
+        raise InputError(f"out must be a writeable C-contiguous {np.dtype(out_dtype).name} array of shape "
+                         f"{(H, W, nd)}, got {getattr(out, 'dtype', type(out).__name__)} {getattr(out, 'shape', '')}")
     if out_dtype == np.uint8:
         CL, CR, Lp, Rrev = _code_pair(L, R, rows, cols, planar=True)
-        # one table over (hamming, sum of |dR|+|dG|+|dB| of the images rounded to 8 bits)
-        h = np.arange(MAX_BITS + 1, dtype=np.float64)[:, None]
-        sad = np.arange(768, dtype=np.float64)[None, :]
-        both = (1.0 - np.exp(-h / lam_c)) + (1.0 - np.exp(-(sad / 3.0) / lam_ad))
-        lut = np.minimum(np.rint(top / 2.0 * both), top).astype(np.uint8).ravel()
+        lut = _hybrid_lut(lam_c, lam_ad, top)
         row_threads(_ad_census_kernel, H, Lp, Rrev, CL, np.ascontiguousarray(CR[:, ::-1]), md, lut, np.uint8(top), out)
     else:
         CL, CR = _code_pair(L, R, rows, cols)
