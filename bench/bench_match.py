@@ -5,14 +5,16 @@ Prints, for Middlebury v2 Teddy (450x375, 64 disparities):
   OpenCV StereoSGBM MODE_HH / MODE_SGBM_3WAY / StereoBM on the same pair, with the ratios ours / OpenCV HH and
   ours / OpenCV 3WAY (OpenCV's fastest SGM mode; targets: `default` <= 1.0, `fast` <= 0.6 of 3WAY), each
   preset's ratios from rounds interleaved with both SGBM modes;
-- a cold first run (empty numba cache, new process) and a warm CLI run (`stereo match`, new process), next
-  to `python -c "import numpy, cv2, numba"` in a new process and the ratio of the two;
+- cold first runs (empty numba cache, new process) of `stereo demo` (target <= 8 s) and of the library match,
+  and the warm CLI `stereo match` (new process, cache filled) in rounds interleaved with
+  `python -c "import numpy, cv2, numba"`, best and median of both and their ratio (target <= 1.5);
 - `stereo --help` wall time (must not import numba);
 - with ``--growth``: `default` against OpenCV HH as the image grows (0.25 to 4 MP, Teddy resized, D=64)
   and as the disparity range grows (64 to 512 at 1 MP), with ns per W*H*D (flat = linear growth);
 - with ``--big``: a 3000x2000 pair with 256 disparities, time and peak resident memory (separate processes).
 
-Usage: python bench/bench_match.py [--data DIR] [--repeat N] [--presets a,b] [--growth] [--big]
+Usage: python bench/bench_match.py [--data DIR] [--repeat N] [--presets a,b] [--part all|speed|startup]
+       [--startup-repeat N] [--growth] [--big]
 """
 
 from __future__ import annotations
@@ -41,12 +43,25 @@ def main():
     ap.add_argument("--big", action="store_true",
                     help="also match a 3000x2000 pair (Motorcycle upscaled) with 256 disparities in separate "
                          "processes and print the peak resident memory of ours and of OpenCV MODE_HH")
+    ap.add_argument("--part", choices=["all", "speed", "startup"], default="all",
+                    help="speed: the in-process preset timings only; startup: the new-process timings only "
+                         "(cold first runs, warm CLI against the imports)")
+    ap.add_argument("--startup-repeat", type=int, default=5, help="rounds of the warm CLI / import timings")
     ap.add_argument("--growth", action="store_true",
                     help="also print the time of `default` against image size (0.25..4 MP) and disparity range "
                          "(64..512), next to OpenCV MODE_HH")
     args = ap.parse_args()
     root = data_dir(args.data)
     scene = root / "middlebury_v2eval" / "teddy"
+    print(f"CPU: {cpu_model()}, {os.cpu_count()} logical CPUs")
+    if args.part != "startup":
+        speed(scene, args)
+    if args.part != "speed":
+        startup(scene, args.startup_repeat)
+
+
+def speed(scene: Path, args):
+    """In-process warm times of the presets against OpenCV (and --growth)."""
     import cv2
 
     import stereo
@@ -57,7 +72,6 @@ def main():
     left = read_image(scene / "imL.png")
     right = read_image(scene / "imR.png")
     ndisp = 64
-    print(f"CPU: {cpu_model()}, {os.cpu_count()} logical CPUs")
     print(f"Teddy {left.shape[1]}x{left.shape[0]}, {ndisp} disparities, cv2 threads {cv2.getNumThreads()}, "
           f"numba threads {__import__('numba').get_num_threads()}")
 
@@ -85,41 +99,58 @@ def main():
     if args.growth:
         growth(left, right)
 
-    # cold run: new process with an empty numba cache
-    with tempfile.TemporaryDirectory() as cache, tempfile.TemporaryDirectory() as out:
-        env = dict(os.environ, NUMBA_CACHE_DIR=cache)
-        code = ("import time; t=time.perf_counter(); import stereo; from stereo.io.images import read_image;"
+
+def _timed(cmd, env, cwd=None) -> float:
+    t0 = time.perf_counter()
+    r = subprocess.run(cmd, env=env, cwd=cwd, capture_output=True, text=True)
+    dt = time.perf_counter() - t0
+    if r.returncode:
+        sys.exit(f"{' '.join(map(str, cmd))} failed:\n{r.stderr[-2000:]}")
+    return dt
+
+
+def startup(scene: Path, repeat: int = 5):
+    """First-run and start-up times, each in a new process: the cold `stereo demo` and library match with an
+    empty numba cache, then the warm `stereo match` (cache filled) in rounds interleaved with
+    `python -c "import numpy, cv2, numba"`, best and median of each and their ratios; `stereo --help`.
+
+    The source tree is run as an installed package runs: with Python's bytecode cache (pip compiles it at
+    install; PYTHONDONTWRITEBYTECODE would make every run compile the package's sources again), kept in a
+    temporary folder (PYTHONPYCACHEPREFIX) so the tree stays clean."""
+    stereo_cmd = [sys.executable, "-m", "cli.main"]  # the console script `stereo`, also from a source tree
+    with tempfile.TemporaryDirectory() as tmp:
+        tmp = Path(tmp)
+        base = {k: v for k, v in os.environ.items() if k not in ("PYTHONDONTWRITEBYTECODE", "NUMBA_CACHE_DIR")}
+        base.update(PYTHONPYCACHEPREFIX=str(tmp / "pyc"), PYTHONPATH=os.pathsep.join(
+            [str(HERE.parent)] + [p for p in os.environ.get("PYTHONPATH", "").split(os.pathsep) if p]))
+        subprocess.run([sys.executable, "-m", "compileall", "-q", str(HERE.parent / "stereo"), str(HERE.parent / "cli")],
+                       env=base, check=True)  # what pip does at install
+        env = dict(base, NUMBA_CACHE_DIR=str(tmp / "numba-demo"))
+        t = _timed(stereo_cmd + ["demo", "--out", str(tmp / "demo"), "-q"], env, cwd=tmp)
+        print(f"cold first run `stereo demo` end to end (empty numba cache, new process): {t:.2f} s (target <= 8)")
+        env = dict(base, NUMBA_CACHE_DIR=str(tmp / "numba"))
+        code = ("import stereo; from stereo.io.images import read_image;"
                 f"l=read_image({str(scene / 'imL.png')!r}); r=read_image({str(scene / 'imR.png')!r});"
-                "stereo.match(l, r, ndisp=64, preset='default', fill=True); print(time.perf_counter()-t)")
-        t0 = time.perf_counter()
-        r = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True)
-        if r.returncode:
-            print(r.stderr)
-        print(f"cold first run (empty numba cache, new process): {time.perf_counter() - t0:.2f} s")
-        stereo_cmd = [sys.executable, "-m", "cli.main"]  # the console script `stereo`, also from a source tree
-        cmd = stereo_cmd + ["match", str(scene / "imL.png"), str(scene / "imR.png"), "-o", f"{out}/d.pfm",
-               "--ndisp", "64", "--fill", "--overwrite", "-q"]
-        subprocess.run(cmd, env=env, check=True)  # populate this cache
-        times = []
-        for _ in range(3):
-            t0 = time.perf_counter()
-            subprocess.run(cmd, env=env, check=True)
-            times.append(time.perf_counter() - t0)
-        t_cli = min(times)
-        print(f"warm CLI `stereo match` end to end (new process, cache filled): {t_cli:.2f} s")
-        times = []
-        for _ in range(3):
-            t0 = time.perf_counter()
-            subprocess.run([sys.executable, "-c", "import numpy, cv2, numba"], env=env, check=True)
-            times.append(time.perf_counter() - t0)
-        t_imp = min(times)
-        print(f'`python -c "import numpy, cv2, numba"` (new process): {t_imp:.2f} s; '
-              f"warm `stereo match` / that: {t_cli / t_imp:.2f} (target <= 1.5)")
-        times = []
-        for _ in range(3):
-            t0 = time.perf_counter()
-            subprocess.run(stereo_cmd + ["--help"], env=env, check=True, capture_output=True)
-            times.append(time.perf_counter() - t0)
+                "stereo.match(l, r, ndisp=64, preset='default', fill=True)")
+        t = _timed([sys.executable, "-c", code], env)
+        print(f"cold first run library match, default --fill (empty numba cache, new process): {t:.2f} s")
+        cmd = stereo_cmd + ["match", str(scene / "imL.png"), str(scene / "imR.png"), "-o", str(tmp / "d.pfm"),
+                            "--ndisp", "64", "--fill", "--overwrite", "-q"]
+        _timed(cmd, env)  # the CLI's own kernels, if any beyond the library's
+        imp = [sys.executable, "-c", "import numpy, cv2, numba"]
+        t_cli, t_imp = [], []
+        for _ in range(max(1, repeat)):
+            t_imp.append(_timed(imp, env))
+            t_cli.append(_timed(cmd, env))
+        best = lambda ts: min(ts)  # noqa: E731
+        med = lambda ts: float(np.median(ts))  # noqa: E731
+        print(f"{'new process, cache filled':<44}{'best s':>8}{'median s':>10}   ({len(t_cli)} interleaved rounds)")
+        print(f"{'warm `stereo match` Teddy end to end':<44}{best(t_cli):8.2f}{med(t_cli):10.2f}")
+        print(f"{'python -c \"import numpy, cv2, numba\"':<44}{best(t_imp):8.2f}{med(t_imp):10.2f}")
+        ratios = [a / b for a, b in zip(t_cli, t_imp)]
+        print(f"{'ratio (target <= 1.5)':<44}{best(t_cli) / best(t_imp):8.2f}{med(t_cli) / med(t_imp):10.2f}"
+              f"   (per round: median {med(ratios):.2f})")
+        times = [_timed(stereo_cmd + ["--help"], env) for _ in range(3)]
         print(f"`stereo --help`: {min(times):.3f} s")
 
 

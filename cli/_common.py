@@ -63,6 +63,7 @@ def handle_errors(f):
         from stereo.errors import StereoError
 
         _terminate_as_interrupt()
+        _announce_first_compile(not kwargs.get("quiet"))
         try:
             return f(*args, **kwargs)
         except StereoError as e:
@@ -79,6 +80,26 @@ def handle_errors(f):
             sys.exit(130)
 
     return wrapper
+
+
+_compile_notice = {"on": False}
+
+
+def _say_compiling() -> None:
+    if _compile_notice["on"]:
+        clear = "\r\033[K" if sys.stderr.isatty() else ""  # over a progress bar being drawn
+        click.echo(f"{clear}stereo: compiling the numba kernels this command needs, once (some seconds; later runs "
+                   "load them from the cache)", err=True)
+
+
+def _announce_first_compile(on: bool) -> None:
+    """One line on stderr when this run compiles kernels (the first run after installing or upgrading), so
+    that a first run that takes seconds longer does not look hung; ``--quiet`` silences it like the other
+    summary lines. At most one line per process."""
+    from stereo._config import on_first_compile
+
+    _compile_notice["on"] = on
+    on_first_compile(_say_compiling)
 
 
 def _terminate_as_interrupt() -> None:

@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import importlib
+import importlib.util
 
 import click
 
@@ -57,8 +58,16 @@ def _version() -> str:
         return stereo.__version__
 
 
+def _print_version(ctx, param, value):
+    # the version is looked up only when asked for (importlib.metadata costs a tenth of a second at start-up)
+    if value and not ctx.resilient_parsing:
+        click.echo(f"stereo {_version()}")
+        ctx.exit()
+
+
 @click.group(cls=LazyGroup, context_settings={"help_option_names": ["-h", "--help"]})
-@click.version_option(version=_version(), prog_name="stereo", message="%(prog)s %(version)s")
+@click.option("--version", is_flag=True, expose_value=False, is_eager=True, callback=_print_version,
+              help="Show the version and exit.")
 def main():
     """Classical stereo and multi-view stereo: disparity from rectified pairs, depth from posed image
     sets, evaluation against ground truth and fusion into 3D models."""

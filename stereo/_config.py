@@ -23,6 +23,7 @@ from __future__ import annotations
 import os
 import sys
 import tempfile
+import threading
 
 #: default largest image (declared width x height) that the readers of :mod:`stereo.io` decode:
 #: 100 megapixels, about 1.2 GB as float32 RGB (``stereo.io.set_max_pixels``, ``--max-pixels``)
@@ -69,12 +70,50 @@ def _cache_setting() -> bool:
     return False
 
 
-#: whether compiled kernels are cached on disk (see the module docstring)
-CACHE = _cache_setting()
+_NUMBA_OPTIONS = ("CACHE", "JIT", "PJIT")
 
-#: options for serial kernels
-JIT = dict(cache=CACHE, nogil=True, fastmath=FASTMATH, error_model="numpy")
 
-#: options for kernels that use ``numba.prange`` (only over disjoint outputs: results do not depend
-#: on the thread count)
-PJIT = dict(JIT, parallel=True)
+def __getattr__(name: str):
+    """``CACHE``, ``JIT`` and ``PJIT`` are computed on first use, by the first kernel module: that is when
+    numba is imported anyway, so :mod:`stereo._numba` (fast loading of cached kernels, first-compile notice)
+    is set up then, and a process that never runs a kernel never probes the cache folders."""
+    if name not in _NUMBA_OPTIONS:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    g = globals()
+    with _lock:
+        if name in g:  # another thread got here first
+            return g[name]
+        _set_numba_options(g)
+    from . import _numba  # noqa: F401  (after NUMBA_CACHE_DIR is settled)
+
+    return g[name]
+
+
+_lock = threading.Lock()
+
+
+def _set_numba_options(g: dict) -> None:
+    #: whether compiled kernels are cached on disk (see the module docstring)
+    g["CACHE"] = cache = _cache_setting()
+    #: options for serial kernels
+    g["JIT"] = jit = dict(cache=cache, nogil=True, fastmath=FASTMATH, error_model="numpy")
+    #: options for kernels that use ``numba.prange`` (only over disjoint outputs: results do not depend
+    #: on the thread count)
+    g["PJIT"] = dict(jit, parallel=True)
+
+
+_first_compile: list = []
+
+
+def on_first_compile(callback) -> None:
+    """Call ``callback()`` (once per process) when a kernel of this package is about to be compiled because
+    the cache does not hold it: the first run after installing takes seconds longer, and the command line
+    says so (:mod:`stereo._numba`). Registering the same callback again does nothing."""
+    if callback not in _first_compile:
+        _first_compile.append(callback)
+
+
+def notify_first_compile() -> None:
+    """Run the :func:`on_first_compile` callbacks once (called by :mod:`stereo._numba` on a cache miss)."""
+    while _first_compile:
+        _first_compile.pop(0)()

@@ -77,3 +77,69 @@ def test_nothing_writable_runs_uncached_with_one_warning(monkeypatch, capsys):
         return x + 1
 
     assert add_one(1) == 2
+
+
+# a small kernel of the package (stereo.refine's left-right check), run in a new process; prints its result,
+# whether numba's full target refresh happened (it imports numba.np.arraymath) and whether the first-compile
+# callbacks ran, then compiles a new function in the same process (numba refreshes then, as it always does)
+FAST_CODE = """
+import sys, numpy as np, numba as nb
+import stereo._config as cfg
+fired = []
+cfg.on_first_compile(lambda: fired.append(1))
+from stereo.refine import lr_check
+rng = np.random.default_rng(3)
+dl = rng.uniform(0, 5, (9, 14)).astype(np.float32); dl[2, 3] = np.nan
+dr = rng.uniform(0, 5, (9, 14)).astype(np.float32)
+out = lr_check(dl, dr, max_diff=1.0)
+out = out[0] if isinstance(out, tuple) else out
+refreshed = 'numba.np.arraymath' in sys.modules
+@nb.njit
+def later(a):
+    return a.sum()
+assert later(np.arange(4.0)) == 6.0
+print(out.tobytes().hex(), refreshed, len(fired))
+"""
+
+
+def _fast(cache_dir, **env):
+    e = {k: v for k, v in os.environ.items() if not k.startswith(("NUMBA_", "STEREO_"))}
+    e.update(NUMBA_CACHE_DIR=str(cache_dir), **env)
+    r = subprocess.run([sys.executable, "-c", FAST_CODE], env=e, capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr[-2000:]
+    out, refreshed, fired = r.stdout.split()
+    return out, refreshed == "True", int(fired)
+
+
+def test_cached_kernels_load_without_numba_refresh(tmp_path):
+    """A cold run compiles (numba refreshes, the first-compile callbacks run once); a warm run loads the
+    kernel without numba's full refresh and without the callbacks, with the same result; numba's own path
+    (STEREO_NUMBA_FAST_LOAD=0) gives the same result too; a function compiled afterwards still works."""
+    cold, cold_refreshed, cold_fired = _fast(tmp_path)
+    warm, warm_refreshed, warm_fired = _fast(tmp_path)
+    slow, slow_refreshed, slow_fired = _fast(tmp_path, STEREO_NUMBA_FAST_LOAD="0")
+    assert cold_refreshed and cold_fired == 1
+    assert not warm_refreshed and warm_fired == 0
+    assert slow_refreshed and slow_fired == 0
+    assert warm == cold == slow
+
+
+def test_first_compile_notice_once_and_not_quiet(capsys):
+    from cli._common import _announce_first_compile
+
+    import stereo._config as cfg
+
+    saved = list(cfg._first_compile)
+    try:
+        cfg._first_compile.clear()
+        _announce_first_compile(False)  # --quiet
+        cfg.notify_first_compile()
+        assert capsys.readouterr().err == ""
+        _announce_first_compile(True)
+        _announce_first_compile(True)  # a second command in the same process registers nothing new
+        cfg.notify_first_compile()
+        cfg.notify_first_compile()
+        lines = [ln for ln in capsys.readouterr().err.splitlines() if ln.strip()]
+        assert len(lines) == 1 and "compiling" in lines[0] and "cache" in lines[0]
+    finally:
+        cfg._first_compile[:] = saved
