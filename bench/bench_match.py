@@ -146,7 +146,8 @@ def startup(scene: Path, repeat: int = 5):
         med = lambda ts: float(np.median(ts))  # noqa: E731
         print(f"{'new process, cache filled':<44}{'best s':>8}{'median s':>10}   ({len(t_cli)} interleaved rounds)")
         print(f"{'warm `stereo match` Teddy end to end':<44}{best(t_cli):8.2f}{med(t_cli):10.2f}")
-        print(f"{'python -c \"import numpy, cv2, numba\"':<44}{best(t_imp):8.2f}{med(t_imp):10.2f}")
+        label = 'python -c "import numpy, cv2, numba"'
+        print(f"{label:<44}{best(t_imp):8.2f}{med(t_imp):10.2f}")
         ratios = [a / b for a, b in zip(t_cli, t_imp)]
         print(f"{'ratio (target <= 1.5)':<44}{best(t_cli) / best(t_imp):8.2f}{med(t_cli) / med(t_imp):10.2f}"
               f"   (per round: median {med(ratios):.2f})")
