@@ -120,6 +120,16 @@ def read_text(path: str | os.PathLike, what: str) -> tuple[Path, str]:
 def image_header_size(data: bytes) -> tuple[int, int] | None:
     """(width, height) declared by an image file's header, read without decoding the pixels; None when
     the format is not recognised."""
+    if data[:8] == b"\x89PNG\r\n\x1a\n" and data[12:16] == b"IHDR" and len(data) >= 33:
+        # a PNG's first chunk, read here (as Pillow reads it, CRC checked): Pillow's import and plugin set-up
+        # cost more than a command's whole start-up budget allows
+        import struct
+        import zlib
+
+        (length,) = struct.unpack(">I", data[8:12])
+        w, h = struct.unpack(">II", data[16:24])
+        if length == 13 and w > 0 and h > 0 and zlib.crc32(data[12:29]) == struct.unpack(">I", data[29:33])[0]:
+            return int(w), int(h)
     import io
     import warnings
 

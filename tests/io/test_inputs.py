@@ -112,3 +112,24 @@ def test_view_stems_are_one_injective_rule():
 
     with pytest.raises(InputError, match="both be written"):
         view_stems(["a.png", "a.jpg"])
+
+
+def test_png_header_size_read_without_pillow_agrees_with_pillow(tmp_path):
+    """PNG sizes come from the IHDR chunk without importing Pillow; they agree with Pillow's, and a PNG whose
+    IHDR checksum is wrong is left to Pillow (which refuses it) as before."""
+    import io
+
+    import imageio.v3 as iio
+    from PIL import Image
+
+    from stereo.io._files import image_header_size
+
+    rng = np.random.default_rng(5)
+    for shape, dtype in [((7, 13), np.uint8), ((20, 3, 3), np.uint8), ((5, 300), np.uint16), ((1, 1), np.uint8)]:
+        img = rng.integers(0, 200, shape).astype(dtype)
+        data = iio.imwrite("<bytes>", img, extension=".png")
+        with Image.open(io.BytesIO(data)) as im:
+            assert image_header_size(data) == im.size == (shape[1], shape[0])
+        bad = bytearray(data)
+        bad[17] ^= 0x40  # the width changes, the checksum does not
+        assert image_header_size(bytes(bad)) is None
