@@ -123,8 +123,8 @@ def startup(scene: Path, repeat: int = 5):
         base = {k: v for k, v in os.environ.items() if k not in ("PYTHONDONTWRITEBYTECODE", "NUMBA_CACHE_DIR")}
         base.update(PYTHONPYCACHEPREFIX=str(tmp / "pyc"), PYTHONPATH=os.pathsep.join(
             [str(HERE.parent)] + [p for p in os.environ.get("PYTHONPATH", "").split(os.pathsep) if p]))
-        subprocess.run([sys.executable, "-m", "compileall", "-q", str(HERE.parent / "stereo"), str(HERE.parent / "cli")],
-                       env=base, check=True)  # what pip does at install
+        pkgs = [str(HERE.parent / "stereo"), str(HERE.parent / "cli")]
+        subprocess.run([sys.executable, "-m", "compileall", "-q"] + pkgs, env=base, check=True)  # as pip installs
         env = dict(base, NUMBA_CACHE_DIR=str(tmp / "numba-demo"))
         t = _timed(stereo_cmd + ["demo", "--out", str(tmp / "demo"), "-q"], env, cwd=tmp)
         print(f"cold first run `stereo demo` end to end (empty numba cache, new process): {t:.2f} s (target <= 8)")

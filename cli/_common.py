@@ -102,6 +102,89 @@ def _announce_first_compile(on: bool) -> None:
     on_first_compile(_say_compiling)
 
 
+# compiles the refinement kernels of `match` on a small synthetic map (NaN holes, a speckle) with the settings
+# given as JSON in argv[1]; run by background_refine_compile in a second process
+_REFINE_WARMUP = """
+import json, sys
+import numpy as np
+from stereo.pipelines.match import refine_disparity
+d = np.tile(np.linspace(0, 20, 48, dtype=np.float32), (32, 1))
+d[5:9, 10:14] = np.nan
+d[20, 30] = 40.0
+refine_disparity(d, **json.loads(sys.argv[1]))
+"""
+
+
+class background_refine_compile:
+    """Context manager around a ``match``: when this run finds the numba cache cold (its first cache miss,
+    i.e. a first run), a second process compiles the refinement kernels while this one compiles the cost and
+    optimiser kernels, and the refine stage waits for it, then loads them from the cache instead of
+    compiling them again (two cores: the first run is shorter by about the refinement's compile time).
+
+    ``options`` are the ``stereo.match`` keywords the command passes (``preset`` and overrides); the
+    refine settings are taken from them. ``progress`` is the command's progress callback (or None);
+    ``__enter__`` returns the one to give ``stereo.match``. The second process is stopped on exit if it is
+    still running."""
+
+    def __init__(self, options: dict, progress):
+        from stereo.pipelines.match import PRESETS
+
+        o = dict(PRESETS.get(str(options.get("preset", "default")).lower(), PRESETS["default"]))
+        o.update({k: v for k, v in options.items() if v is not None})
+        self.enabled = o.get("optimizer") in ("sgm", "wta", "dp")  # the methods refined by refine_disparity
+        self.settings = dict(speckle_size=int(o.get("speckle_size") or 0),
+                             speckle_range=float(o.get("speckle_range", 2.0)),
+                             median=int(o.get("median") or 0), fill=bool(o.get("fill")))
+        self.inner = progress
+        self.proc = None
+
+    def _start(self):
+        import json
+        import os
+        import subprocess
+
+        import stereo
+
+        root = os.path.dirname(os.path.dirname(os.path.abspath(stereo.__file__)))
+        env = dict(os.environ)  # NUMBA_CACHE_DIR as settled by stereo._config
+        env["PYTHONPATH"] = os.pathsep.join([root] + [p for p in env.get("PYTHONPATH", "").split(os.pathsep) if p])
+        try:
+            self.proc = subprocess.Popen([sys.executable, "-c", _REFINE_WARMUP, json.dumps(self.settings)], env=env,
+                                         stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
+                                         stderr=subprocess.DEVNULL)
+        except OSError:  # no second process: this one compiles everything, as without it
+            self.proc = None
+
+    def progress(self, done, total, label):
+        if label == "refine" and self.proc is not None:
+            import subprocess
+
+            try:
+                self.proc.wait(timeout=120)
+            except subprocess.TimeoutExpired:  # compile here (the cache takes whichever finishes)
+                pass
+        if self.inner is not None:
+            self.inner(done, total, label)
+
+    def __enter__(self):
+        if not self.enabled:
+            return self.inner
+        from stereo._config import on_first_compile
+
+        on_first_compile(self._start)
+        return self.progress
+
+    def __exit__(self, *exc):
+        if self.enabled:
+            from stereo._config import forget_first_compile
+
+            forget_first_compile(self._start)
+        if self.proc is not None and self.proc.poll() is None:
+            self.proc.terminate()
+            self.proc.wait()
+        return False
+
+
 def _terminate_as_interrupt() -> None:
     """SIGTERM (kill, a service manager stopping us) unwinds like Ctrl-C, so temporaries are removed and no
     output is left half-written; during the final renames it is held back (stereo.io.OutputPlan)."""

@@ -15,8 +15,9 @@ Set ``STEREO_NUMBA_FAST_LOAD=0`` to use numba's path for this package too (the r
 First-compile notice
 --------------------
 The first time a kernel of this package is not found in the cache (a first run after installing, or after an
-upgrade), the callbacks registered with :func:`stereo._config.on_first_compile` run once per process: the
-command line prints one line that kernels are being compiled.
+upgrade), :data:`on_miss` runs: :mod:`stereo._config` sets it to run the callbacks registered with
+:func:`stereo._config.on_first_compile` once per process (the command line prints one line that kernels
+are being compiled).
 """
 
 from __future__ import annotations
@@ -25,8 +26,6 @@ import os
 
 from numba.core import caching as _caching
 from numba.core.runtime import nrt as _nrt
-
-from . import _config
 
 _PREFIX = __name__.split(".")[0] + "."
 _numba_load_overload = _caching.Cache.load_overload
@@ -48,7 +47,7 @@ def _load_overload(self, sig, target_context):
     else:
         cres = _numba_load_overload(self, sig, target_context)
     if cres is None:
-        _config.notify_first_compile()
+        on_miss()
     return cres
 
 
@@ -57,6 +56,10 @@ def _fast_load_supported() -> bool:
     return all((hasattr(_caching.Cache, "_load_overload"), hasattr(_caching.Cache, "_guard_against_spurious_io_errors"),
                 hasattr(getattr(_nrt, "rtsys", None), "initialize")))
 
+
+#: called when a kernel of this package is not in the cache (a compile follows); set by :mod:`stereo._config`
+#: (this module sits below it and does not import it)
+on_miss = lambda: None  # noqa: E731
 
 #: whether this package's cached kernels load without numba's full refresh (see the module docstring)
 FAST_LOAD = os.environ.get("STEREO_NUMBA_FAST_LOAD", "1") != "0" and _fast_load_supported()

@@ -11,7 +11,7 @@ ROOT = Path(__file__).resolve().parents[1]
 
 # rank of each layer; a module may import only layers of strictly lower rank (or its own package)
 RANK = {
-    "errors": 0, "_config": 0, "_numba": 0.1, "_validate": 0.5, "_nbmath": 0.25,
+    "errors": 0, "_numba": 0, "_config": 0.05, "_validate": 0.5, "_nbmath": 0.25,
     "geometry": 1, "io": 1.5,  # io readers build geometry.Camera objects: io sits just above geometry
     "costs": 2, "optimize": 2, "refine": 2, "evaluate": 2, "fusion": 2, "planes": 2, "render": 2, "tracking": 2,
     "pipelines": 3,

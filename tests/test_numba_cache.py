@@ -143,3 +143,38 @@ def test_first_compile_notice_once_and_not_quiet(capsys):
         assert len(lines) == 1 and "compiling" in lines[0] and "cache" in lines[0]
     finally:
         cfg._first_compile[:] = saved
+
+
+def test_background_refine_compile_fills_the_cache(tmp_path, monkeypatch):
+    """On a cold cache the CLI compiles the refinement kernels in a second process: it leaves them in the
+    cache the run uses; the progress callback the command gets passes every call on, waiting for that
+    process when the refine stage starts; nothing is started for a method refined otherwise, or when no
+    kernel had to be compiled."""
+    from cli._common import background_refine_compile
+
+    import stereo._config as cfg
+
+    monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path))
+    saved = list(cfg._first_compile)
+    calls = []
+    try:
+        cfg._first_compile.clear()
+        with background_refine_compile(dict(preset="patchmatch", fill=True), None) as p:
+            assert p is None and cfg._first_compile == []
+        with background_refine_compile(dict(preset="default"), None) as p:
+            pass  # no compile happened: nothing started, the callback is dropped
+        assert cfg._first_compile == []
+        bg = background_refine_compile(dict(preset="default", fill=True), lambda *a: calls.append(a))
+        with bg as p:
+            assert bg.settings == dict(speckle_size=100, speckle_range=2.0, median=3, fill=True)
+            cfg.notify_first_compile()  # what stereo._numba does on the first cache miss
+            assert bg.proc is not None
+            p(0, 3, "cost")
+            assert bg.proc.poll() is None or bg.proc.returncode == 0
+            p(2, 3, "refine")
+            assert bg.proc.returncode == 0
+        assert calls == [(0, 3, "cost"), (2, 3, "refine")]
+    finally:
+        cfg._first_compile[:] = saved
+    names = {p.name.split("-")[0] for p in tmp_path.rglob("*.nbi")}
+    assert {"_filters_nb._nan_median3", "_fill_nb._fill_rows", "_filters_nb._valid_range"} <= names, names
