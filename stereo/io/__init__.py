@@ -7,19 +7,24 @@ regular files only and refuse images larger than :func:`max_pixels` (see :func:`
 Light to import (NumPy only; OpenCV is imported inside the functions that need it, numba never).
 """
 
-from ._atomic import atomic_path, check_output_path
-from ._files import DEFAULT_MAX_PIXELS, max_pixels, resolve_in_folder, set_max_pixels
-from .calib import Calib, read_calib
-from .disparity import WRITE_FORMATS as DISPARITY_FORMATS
-from .disparity import read_disparity, read_pfm, write_disparity, write_pfm
-from .images import WRITE_FORMATS as IMAGE_FORMATS
-from .images import read_image, write_image
-from .outputs import OutputPlan
-from .ply import WRITE_FORMATS as PLY_FORMATS
-from .ply import PlyData, read_ply, write_ply
-from .preview import WRITE_FORMATS as PREVIEW_FORMATS
-from .preview import colorize, write_preview
-from .rig import read_rig, write_rig
+from .._lazy import lazy_getattr
+
+# public name -> submodule defining it, or (module, attribute); loaded on first use, so that a command pays
+# only for the readers and writers it calls
+_API = {
+    "atomic_path": "_atomic", "check_output_path": "_atomic",
+    "DEFAULT_MAX_PIXELS": "_files", "max_pixels": "_files", "resolve_in_folder": "_files", "set_max_pixels": "_files",
+    "Calib": "calib", "read_calib": "calib",
+    "DISPARITY_FORMATS": ("stereo.io.disparity", "WRITE_FORMATS"),
+    "read_disparity": "disparity", "read_pfm": "disparity", "write_disparity": "disparity", "write_pfm": "disparity",
+    "IMAGE_FORMATS": ("stereo.io.images", "WRITE_FORMATS"), "read_image": "images", "write_image": "images",
+    "OutputPlan": "outputs",
+    "PLY_FORMATS": ("stereo.io.ply", "WRITE_FORMATS"), "PlyData": "ply", "read_ply": "ply", "write_ply": "ply",
+    "PREVIEW_FORMATS": ("stereo.io.preview", "WRITE_FORMATS"), "colorize": "preview", "write_preview": "preview",
+    "read_rig": "rig", "write_rig": "rig",
+}
+
+__getattr__ = lazy_getattr(__name__, _API, globals())
 
 __all__ = [
     "Calib", "DEFAULT_MAX_PIXELS", "DISPARITY_FORMATS", "IMAGE_FORMATS", "OutputPlan", "PLY_FORMATS",
@@ -27,3 +32,7 @@ __all__ = [
     "read_disparity", "read_image", "read_pfm", "read_ply", "read_rig", "resolve_in_folder", "set_max_pixels",
     "write_disparity", "write_image", "write_pfm", "write_ply", "write_preview", "write_rig",
 ]
+
+
+def __dir__():
+    return __all__
