@@ -11,6 +11,8 @@ numba's runtime (NRT) has to be set up. So the kernels of this package load with
 (:func:`_load_overload`); numba still refreshes everything before it compiles anything, so a cache miss, or
 any other numba code in the process, behaves as before. Functions of other packages keep numba's own path.
 Set ``STEREO_NUMBA_FAST_LOAD=0`` to use numba's path for this package too (the results are the same).
+Likewise the cache folder's writability is tested once per folder, not once per kernel at import
+(:func:`_ensure_cache_path`).
 
 First-compile notice
 --------------------
@@ -23,11 +25,13 @@ are being compiled).
 from __future__ import annotations
 
 import os
+import tempfile
 
 from numba.core import caching as _caching
 from numba.core.runtime import nrt as _nrt
 
 _PREFIX = __name__.split(".")[0] + "."
+_PKG_DIR = os.path.dirname(os.path.abspath(__file__)) + os.sep
 _numba_load_overload = _caching.Cache.load_overload
 
 
@@ -64,5 +68,23 @@ on_miss = lambda: None  # noqa: E731
 #: whether this package's cached kernels load without numba's full refresh (see the module docstring)
 FAST_LOAD = os.environ.get("STEREO_NUMBA_FAST_LOAD", "1") != "0" and _fast_load_supported()
 
+_numba_ensure_cache_path = _caching._CacheLocator.ensure_cache_path
+_writable_checked: set = set()
+
+
+def _ensure_cache_path(self):
+    """``numba.core.caching._CacheLocator.ensure_cache_path`` that, for this package's kernels, tests that
+    the cache folder is writable (by creating a temporary file) once per folder and process instead of once
+    per kernel as each module is imported (the folder is still created if it went missing)."""
+    if not str(getattr(self, "_py_file", "")).startswith(_PKG_DIR):
+        return _numba_ensure_cache_path(self)
+    path = self.get_cache_path()
+    os.makedirs(path, exist_ok=True)
+    if path not in _writable_checked:
+        tempfile.TemporaryFile(dir=path).close()
+        _writable_checked.add(path)
+
+
 if getattr(_caching.Cache.load_overload, "__module__", None) != __name__:
     _caching.Cache.load_overload = _load_overload
+    _caching._CacheLocator.ensure_cache_path = _ensure_cache_path
