@@ -100,13 +100,19 @@ def speed(scene: Path, args):
         growth(left, right)
 
 
-def _timed(cmd, env, cwd=None) -> float:
+def _timed(cmd, env, cwd=None, cpu=False):
+    """Wall seconds of a new process running ``cmd`` (and, with ``cpu``, the CPU seconds of it and the
+    processes it waited for: on a shared machine the less noisy figure)."""
+    import resource
+
+    r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.perf_counter()
     r = subprocess.run(cmd, env=env, cwd=cwd, capture_output=True, text=True)
     dt = time.perf_counter() - t0
+    r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
     if r.returncode:
         sys.exit(f"{' '.join(map(str, cmd))} failed:\n{r.stderr[-2000:]}")
-    return dt
+    return (dt, r1.ru_utime + r1.ru_stime - r0.ru_utime - r0.ru_stime) if cpu else dt
 
 
 def startup(scene: Path, repeat: int = 5):
@@ -126,14 +132,16 @@ def startup(scene: Path, repeat: int = 5):
         pkgs = [str(HERE.parent / "stereo"), str(HERE.parent / "cli")]
         subprocess.run([sys.executable, "-m", "compileall", "-q"] + pkgs, env=base, check=True)  # as pip installs
         env = dict(base, NUMBA_CACHE_DIR=str(tmp / "numba-demo"))
-        t = _timed(stereo_cmd + ["demo", "--out", str(tmp / "demo"), "-q"], env, cwd=tmp)
-        print(f"cold first run `stereo demo` end to end (empty numba cache, new process): {t:.2f} s (target <= 8)")
+        t, c = _timed(stereo_cmd + ["demo", "--out", str(tmp / "demo"), "-q"], env, cwd=tmp, cpu=True)
+        print(f"cold first run `stereo demo` end to end (empty numba cache, new process): {t:.2f} s (target <= 8; "
+              f"CPU {c:.1f} s)")
         env = dict(base, NUMBA_CACHE_DIR=str(tmp / "numba"))
         code = ("import stereo; from stereo.io.images import read_image;"
                 f"l=read_image({str(scene / 'imL.png')!r}); r=read_image({str(scene / 'imR.png')!r});"
                 "stereo.match(l, r, ndisp=64, preset='default', fill=True)")
-        t = _timed([sys.executable, "-c", code], env)
-        print(f"cold first run library match, default --fill (empty numba cache, new process): {t:.2f} s")
+        t, c = _timed([sys.executable, "-c", code], env, cpu=True)
+        print(f"cold first run library match, default --fill (empty numba cache, new process): {t:.2f} s "
+              f"(CPU {c:.1f} s)")
         cmd = stereo_cmd + ["match", str(scene / "imL.png"), str(scene / "imR.png"), "-o", str(tmp / "d.pfm"),
                             "--ndisp", "64", "--fill", "--overwrite", "-q"]
         _timed(cmd, env)  # the CLI's own kernels, if any beyond the library's
