@@ -35,6 +35,7 @@ if TEST_MODE == "installed":  # `python -m pytest` put the current folder (the s
 
 
 def pytest_configure(config):
+    config.addinivalue_line("markers", "compile_notice: keep the command line's first-compile notice on")
     try:
         import stereo
     except ImportError:
@@ -44,6 +45,20 @@ def pytest_configure(config):
     if TEST_MODE == "installed" and where == REPO / "stereo":
         pytest.exit(f"stereo would be imported from the source tree ({where}), not the installed package; "
                     f"install it with pip install \".[test]\" (not -e), or set STEREO_TEST_SOURCE=1", returncode=4)
+
+
+@pytest.fixture(autouse=True)
+def _quiet_first_compile(request, monkeypatch):
+    """The command line's one-line notice that kernels are being compiled (cli._common) goes to whichever
+    test compiles a kernel first on a cold cache: tests that count a command's output lines would depend on
+    the order and on the cache. It is off except in tests marked ``compile_notice``, which check it."""
+    if request.node.get_closest_marker("compile_notice"):
+        return
+    try:
+        import cli._common as common
+    except ImportError:  # the CLI is not importable here
+        return
+    monkeypatch.setattr(common, "_say_compiling", lambda: None)
 
 
 @pytest.fixture

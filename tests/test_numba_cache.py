@@ -124,6 +124,7 @@ def test_cached_kernels_load_without_numba_refresh(tmp_path):
     assert warm == cold == slow
 
 
+@pytest.mark.compile_notice
 def test_first_compile_notice_once_and_not_quiet(capsys):
     from cli._common import _announce_first_compile
 
@@ -178,3 +179,40 @@ def test_background_refine_compile_fills_the_cache(tmp_path, monkeypatch):
         cfg._first_compile[:] = saved
     names = {p.name.split("-")[0] for p in tmp_path.rglob("*.nbi")}
     assert {"_filters_nb._nan_median3", "_fill_nb._fill_rows", "_filters_nb._valid_range"} <= names, names
+
+
+@pytest.mark.compile_notice
+def test_match_says_once_that_it_compiles_unless_quiet(tmp_path, monkeypatch, planes_scene):
+    """`stereo match` prints the notice once when kernels compile during the run (simulated: the first cache
+    miss is reported as stereo._numba reports it), and nothing with --quiet."""
+    import imageio.v3 as iio
+    import numpy as np
+    from click.testing import CliRunner
+
+    import stereo
+    import stereo._config as cfg
+    from cli.main import main
+
+    left, right, _ = planes_scene
+    lp, rp = tmp_path / "l.png", tmp_path / "r.png"
+    iio.imwrite(lp, left.astype(np.uint8))
+    iio.imwrite(rp, right.astype(np.uint8))
+    real = stereo.match
+
+    def compiling_match(*a, **k):
+        cfg.notify_first_compile()
+        cfg.notify_first_compile()  # a second kernel missing: still one line
+        return real(*a, **k)
+
+    monkeypatch.setattr(stereo, "match", compiling_match)
+    saved = list(cfg._first_compile)
+    try:
+        for quiet, expected in ((False, 1), (True, 0)):
+            cfg._first_compile.clear()
+            args = ["match", str(lp), str(rp), "-o", str(tmp_path / "d.pfm"), "--ndisp", "16", "--preset", "fast",
+                    "--overwrite"] + (["-q"] if quiet else [])
+            r = CliRunner().invoke(main, args, catch_exceptions=False)
+            assert r.exit_code == 0, r.output
+            assert r.output.count("compiling the numba kernels") == expected, r.output
+    finally:
+        cfg._first_compile[:] = saved
