@@ -77,3 +77,142 @@ def test_nothing_writable_runs_uncached_with_one_warning(monkeypatch, capsys):
         return x + 1
 
     assert add_one(1) == 2
+
+
+# a small kernel of the package (stereo.refine's left-right check), run in a new process; prints its result,
+# whether numba's full target refresh happened (it imports numba.np.arraymath) and whether the first-compile
+# callbacks ran, then compiles a new function in the same process (numba refreshes then, as it always does)
+FAST_CODE = """
+import sys, numpy as np, numba as nb
+import stereo._config as cfg
+fired = []
+cfg.on_first_compile(lambda: fired.append(1))
+from stereo.refine import lr_check
+rng = np.random.default_rng(3)
+dl = rng.uniform(0, 5, (9, 14)).astype(np.float32); dl[2, 3] = np.nan
+dr = rng.uniform(0, 5, (9, 14)).astype(np.float32)
+out = lr_check(dl, dr, max_diff=1.0)
+out = out[0] if isinstance(out, tuple) else out
+refreshed = 'numba.np.arraymath' in sys.modules
+@nb.njit
+def later(a):
+    return a.sum()
+assert later(np.arange(4.0)) == 6.0
+print(out.tobytes().hex(), refreshed, len(fired))
+"""
+
+
+def _fast(cache_dir, **env):
+    e = {k: v for k, v in os.environ.items() if not k.startswith(("NUMBA_", "STEREO_"))}
+    e.update(NUMBA_CACHE_DIR=str(cache_dir), **env)
+    r = subprocess.run([sys.executable, "-c", FAST_CODE], env=e, capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr[-2000:]
+    out, refreshed, fired = r.stdout.split()
+    return out, refreshed == "True", int(fired)
+
+
+def test_cached_kernels_load_without_numba_refresh(tmp_path):
+    """A cold run compiles (numba refreshes, the first-compile callbacks run once); a warm run loads the
+    kernel without numba's full refresh and without the callbacks, with the same result; numba's own path
+    (STEREO_NUMBA_FAST_LOAD=0) gives the same result too; a function compiled afterwards still works."""
+    cold, cold_refreshed, cold_fired = _fast(tmp_path)
+    warm, warm_refreshed, warm_fired = _fast(tmp_path)
+    slow, slow_refreshed, slow_fired = _fast(tmp_path, STEREO_NUMBA_FAST_LOAD="0")
+    assert cold_refreshed and cold_fired == 1
+    assert not warm_refreshed and warm_fired == 0
+    assert slow_refreshed and slow_fired == 0
+    assert warm == cold == slow
+
+
+@pytest.mark.compile_notice
+def test_first_compile_notice_once_and_not_quiet(capsys):
+    from cli._common import _announce_first_compile
+
+    import stereo._config as cfg
+
+    saved = list(cfg._first_compile)
+    try:
+        cfg._first_compile.clear()
+        _announce_first_compile(False)  # --quiet
+        cfg.notify_first_compile()
+        assert capsys.readouterr().err == ""
+        _announce_first_compile(True)
+        _announce_first_compile(True)  # a second command in the same process registers nothing new
+        cfg.notify_first_compile()
+        cfg.notify_first_compile()
+        lines = [ln for ln in capsys.readouterr().err.splitlines() if ln.strip()]
+        assert len(lines) == 1 and "compiling" in lines[0] and "cache" in lines[0]
+    finally:
+        cfg._first_compile[:] = saved
+
+
+def test_background_refine_compile_fills_the_cache(tmp_path, monkeypatch):
+    """On a cold cache the CLI compiles the refinement kernels in a second process: it leaves them in the
+    cache the run uses; the progress callback the command gets passes every call on, waiting for that
+    process when the refine stage starts; nothing is started for a method refined otherwise, or when no
+    kernel had to be compiled."""
+    from cli._common import background_refine_compile
+
+    import stereo._config as cfg
+
+    monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path))
+    saved = list(cfg._first_compile)
+    calls = []
+    try:
+        cfg._first_compile.clear()
+        with background_refine_compile(dict(preset="patchmatch", fill=True), None) as p:
+            assert p is None and cfg._first_compile == []
+        with background_refine_compile(dict(preset="default"), None) as p:
+            pass  # no compile happened: nothing started, the callback is dropped
+        assert cfg._first_compile == []
+        bg = background_refine_compile(dict(preset="default", fill=True), lambda *a: calls.append(a))
+        with bg as p:
+            assert bg.settings == dict(speckle_size=100, speckle_range=2.0, median=3, fill=True)
+            cfg.notify_first_compile()  # what stereo._numba does on the first cache miss
+            assert bg.proc is not None
+            p(0, 3, "cost")
+            assert bg.proc.poll() is None or bg.proc.returncode == 0
+            p(2, 3, "refine")
+            assert bg.proc.returncode == 0
+        assert calls == [(0, 3, "cost"), (2, 3, "refine")]
+    finally:
+        cfg._first_compile[:] = saved
+    names = {p.name.split("-")[0] for p in tmp_path.rglob("*.nbi")}
+    assert {"_filters_nb._nan_median3", "_fill_nb._fill_rows", "_filters_nb._valid_range"} <= names, names
+
+
+@pytest.mark.compile_notice
+def test_match_says_once_that_it_compiles_unless_quiet(tmp_path, monkeypatch, planes_scene):
+    """`stereo match` prints the notice once when kernels compile during the run (simulated: the first cache
+    miss is reported as stereo._numba reports it), and nothing with --quiet."""
+    import imageio.v3 as iio
+    import numpy as np
+    from click.testing import CliRunner
+
+    import stereo
+    import stereo._config as cfg
+    from cli.main import main
+
+    left, right, _ = planes_scene
+    lp, rp = tmp_path / "l.png", tmp_path / "r.png"
+    iio.imwrite(lp, left.astype(np.uint8))
+    iio.imwrite(rp, right.astype(np.uint8))
+    real = stereo.match
+
+    def compiling_match(*a, **k):
+        cfg.notify_first_compile()
+        cfg.notify_first_compile()  # a second kernel missing: still one line
+        return real(*a, **k)
+
+    monkeypatch.setattr(stereo, "match", compiling_match)
+    saved = list(cfg._first_compile)
+    try:
+        for quiet, expected in ((False, 1), (True, 0)):
+            cfg._first_compile.clear()
+            args = ["match", str(lp), str(rp), "-o", str(tmp_path / "d.pfm"), "--ndisp", "16", "--preset", "fast",
+                    "--overwrite"] + (["-q"] if quiet else [])
+            r = CliRunner().invoke(main, args, catch_exceptions=False)
+            assert r.exit_code == 0, r.output
+            assert r.output.count("compiling the numba kernels") == expected, r.output
+    finally:
+        cfg._first_compile[:] = saved
