@@ -85,26 +85,37 @@ def _warp_tile(src, stride, hs, ws, Hm, a, r0, c0, H, W, rad, wt, mt, xi, fxs, f
     for j in range(EC):
         ucol[j] = np.float64(c0 - rad + j)
     istride = np.uint32(stride)
+    n = jhi - jlo
+    # views starting at the first column inside the image: indices straight from range(n) carry no
+    # wraparound check, so both loops below vectorise (pass 1) or run without per-element branches (pass 2)
+    uv = ucol[jlo:jhi]
+    xv = xi[:n]
+    fxv = fxs[:n]
+    fyv = fys[:n]
     for e in range(ER):
         r = r0 - rad + e
+        wr = wt[e]
+        mr = mt[e]
         if r < 0 or r >= H:
             for j in range(EC):
-                wt[e, j] = 0.0
-                mt[e, j] = 0.0
+                wr[j] = 0.0
+                mr[j] = 0.0
             continue
         for j in range(jlo):
-            wt[e, j] = 0.0
-            mt[e, j] = 0.0
+            wr[j] = 0.0
+            mr[j] = 0.0
         for j in range(jhi, EC):
-            wt[e, j] = 0.0
-            mt[e, j] = 0.0
+            wr[j] = 0.0
+            mr[j] = 0.0
         v = np.float64(r)
         b0 = Hm[0, 1] * v + Hm[0, 2]
         b1 = Hm[1, 1] * v + Hm[1, 2]
         b2 = Hm[2, 1] * v + Hm[2, 2]
         ai = a[1] * v + a[2]
-        for j in range(jlo, jhi):
-            u = ucol[j]
+        wv = wt[e, jlo:jhi]
+        mv = mt[e, jlo:jhi]
+        for j in range(n):
+            u = uv[j]
             q3 = h20 * u + b2
             front = (a0 * u + ai > 0.0) & (q3 > 1e-12)
             iq = 1.0 / q3
@@ -116,22 +127,108 @@ def _warp_tile(src, stride, hs, ws, Hm, a, r0, c0, H, W, rad, wt, mt, xi, fxs, f
             x0 = min(np.floor(xc), x0max)
             y0 = min(np.floor(yc), y0max)
             cell = y0 * stride + x0
-            xi[j] = np.uint32(np.int32(cell)) if ok else np.uint32(0)
-            fxs[j] = np.float32(xc - x0) if ok else np.float32(0.0)
-            fys[j] = np.float32(yc - y0) if ok else np.float32(0.0)
-            oks[j] = np.float32(1.0) if ok else np.float32(0.0)
-        for j in range(jlo, jhi):
-            i0 = xi[j]
-            fx = fxs[j]
+            xv[j] = np.uint32(np.int32(cell)) if ok else np.uint32(0)
+            fxv[j] = np.float32(xc - x0) if ok else np.float32(0.0)
+            fyv[j] = np.float32(yc - y0) if ok else np.float32(0.0)
+            mv[j] = np.float32(1.0) if ok else np.float32(0.0)
+        for j in range(n):
+            i0 = xv[j]
+            fx = fxv[j]
             s00 = src[i0]
             s01 = src[i0 + 1]
             s10 = src[i0 + istride]
             s11 = src[i0 + istride + 1]
             top = s00 + fx * (s01 - s00)
             bot = s10 + fx * (s11 - s10)
-            m = oks[j]
-            wt[e, j] = (top + fys[j] * (bot - top)) * m
-            mt[e, j] = m
+            wv[j] = (top + fyv[j] * (bot - top)) * mv[j]
+
+
+@nb.njit(**JIT)
+def _warp_tile_shift(src, stride, hs, ws, Hm, a, r0, c0, H, W, rad, wt, mt):
+    """:func:`_warp_tile` for a homography that shifts rows: ``x' = u + sx``, ``y' = v + sy`` (``Hm / Hm[2, 2]``).
+
+    The fronto-parallel plane homographies of a rectified camera line with one ``K`` and one ``R`` (a
+    multi-baseline rig, Okutomi & Kanade 1993) are such shifts, to rounding (``row_shift_flags`` in
+    :mod:`stereo.costs.sweep`, which also requires ``a[0] = 0``). A tile row then reads
+    two source rows at one offset with one pair of bilinear weights, so the interior of the row is a
+    vectorised blend of contiguous samples; the columns whose sample cell leaves the source (where the
+    border pixels are extended) take the formulas of :func:`_warp_tile`.
+    """
+    ER, EC = wt.shape
+    xmax = ws - 1.0
+    ymax = hs - 1.0
+    xhi = ws - 0.5
+    yhi = hs - 0.5
+    x0max = np.float64(max(ws - 2, 0))
+    y0max = np.float64(max(hs - 2, 0))
+    jlo = min(EC, max(0, rad - c0))
+    jhi = max(jlo, min(EC, W - c0 + rad))
+    sx = Hm[0, 2] / Hm[2, 2]
+    sy = Hm[1, 2] / Hm[2, 2]
+    fsx = np.floor(sx)
+    fx = np.float32(sx - fsx)
+    ib = np.int64(fsx)
+    # tile columns whose cell (u + ib, u + ib + 1) lies inside the source: ja <= j < jb (u = c0 - rad + j)
+    ja = min(max(jlo, -ib - (c0 - rad)), jhi)
+    jb = max(ja, min(jhi, ws - 2 - ib - (c0 - rad) + 1))
+    for e in range(ER):
+        r = r0 - rad + e
+        wr = wt[e]
+        mr = mt[e]
+        v = np.float64(r)
+        y = v + sy
+        ai = a[1] * v + a[2]  # a[0] = 0: whether the plane is in front is one test per row
+        if r < 0 or r >= H or not ((y >= -0.5) & (y <= yhi) & (ai > 0.0)):
+            for j in range(EC):
+                wr[j] = 0.0
+                mr[j] = 0.0
+            continue
+        for j in range(jlo):
+            wr[j] = 0.0
+            mr[j] = 0.0
+        for j in range(jhi, EC):
+            wr[j] = 0.0
+            mr[j] = 0.0
+        yc = min(max(y, 0.0), ymax)
+        y0 = min(np.floor(yc), y0max)
+        fy = np.float32(yc - y0)
+        row = np.int64(y0) * stride
+        for j in range(jlo, ja):
+            _warp_px(src, stride, row, fy, np.float64(c0 - rad + j) + sx, xmax, xhi, x0max, wr, mr, j)
+        for j in range(jb, jhi):
+            _warp_px(src, stride, row, fy, np.float64(c0 - rad + j) + sx, xmax, xhi, x0max, wr, mr, j)
+        m = jb - ja
+        if m <= 0:
+            continue
+        base = row + (c0 - rad + ja) + ib
+        s0 = src[base:base + m + 1]
+        s1 = src[base + stride:base + stride + m + 1]
+        wv = wr[ja:jb]
+        mv = mr[ja:jb]
+        for j in range(m):
+            top = s0[j] + fx * (s0[j + 1] - s0[j])
+            bot = s1[j] + fx * (s1[j + 1] - s1[j])
+            wv[j] = top + fy * (bot - top)
+            mv[j] = 1.0
+
+
+@nb.njit(**JIT)
+def _warp_px(src, stride, row, fy, x, xmax, xhi, x0max, wr, mr, j):
+    """One sample of :func:`_warp_tile_shift` by the general formulas (source row ``row``, weight ``fy``)."""
+    ok = (x >= -0.5) & (x <= xhi)
+    xc = min(max(x, 0.0), xmax)
+    x0 = min(np.floor(xc), x0max)
+    f = np.float32(xc - x0)
+    i0 = row + np.int64(x0)
+    s00 = src[i0]
+    s01 = src[i0 + 1]
+    s10 = src[i0 + stride]
+    s11 = src[i0 + stride + 1]
+    top = s00 + f * (s01 - s00)
+    bot = s10 + f * (s11 - s10)
+    m = np.float32(1.0) if ok else np.float32(0.0)
+    wr[j] = (top + fy * (bot - top)) * m
+    mr[j] = m
 
 
 @nb.njit(**JIT)
@@ -365,7 +462,7 @@ def _tile_aggregate(costs, oks, r0, c0, th, tw, k, agg, kbest, min_views, maxcos
 
 
 @nb.njit(**PJIT)
-def _sweep_tiles(ref, srcs, stride, sizes, homs, avec, k0, k1, code, rad, agg, kbest, min_views, maxcost, nfull, sr,
+def _sweep_tiles(ref, srcs, stride, sizes, homs, shift, avec, k0, k1, code, rad, agg, kbest, min_views, maxcost, nfull, sr,
                  vr, vol, cnt):
     """Planes ``k0 <= k < k1`` of the sweep volume: per task (tile x plane chunk) warp, score, aggregate.
 
@@ -424,8 +521,12 @@ def _sweep_tiles(ref, srcs, stride, sizes, homs, avec, k0, k1, code, rad, agg, k
         ucol = np.empty(EC, dtype=np.float64)
         for k in range(ka, kb):
             for s in range(S):
-                _warp_tile(srcs[s], stride, sizes[s, 0], sizes[s, 1], homs[s, k], avec[k], r0, c0, H, W, rad, wt, mt, xi,
-                           fxs, fys, okr, ucol)
+                if shift[s, k]:
+                    _warp_tile_shift(srcs[s], stride, sizes[s, 0], sizes[s, 1], homs[s, k], avec[k], r0, c0, H, W, rad,
+                                     wt, mt)
+                else:
+                    _warp_tile(srcs[s], stride, sizes[s, 0], sizes[s, 1], homs[s, k], avec[k], r0, c0, H, W, rad, wt,
+                               mt, xi, fxs, fys, okr, ucol)
                 if code == COST_CENSUS:
                     _tile_census(reft, wt, mt, rad, th, tw, costs[s], oks[s])
                 else:

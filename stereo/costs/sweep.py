@@ -135,6 +135,47 @@ def _family(ref_cam: Camera, n, depths: np.ndarray) -> tuple[np.ndarray, np.ndar
     return n, depths * float(n @ rays[i])
 
 
+#: largest deviation (pixels, anywhere on the reference image and its window margin) of a plane homography
+#: from a pure row shift for the kernel to warp it as one (:func:`row_shift_flags`)
+ROW_SHIFT_TOL = 1e-7
+
+
+def row_shift_flags(homs: np.ndarray, avec: np.ndarray, height: int, width: int, rad: int) -> np.ndarray:
+    """Which plane homographies the kernel may warp as pure row shifts (``x' = u + sx``, ``y' = v + sy``).
+
+    With ``N = H / H[2, 2]``, ``u' - (u + sx) = ((N00 - 1) u + N01 v - (u + sx)(N20 u + N21 v)) / (1 + N20 u + N21 v)``
+    (and likewise for ``v'``); a homography qualifies when ``H[2, 2] > 0``, the plane's ``a[0]`` is 0 (the
+    front test is one per row) and this bound over the reference image plus ``rad`` pixels stays within
+    :data:`ROW_SHIFT_TOL`: fronto-parallel planes seen by a rectified camera line with one ``K``.
+
+    Parameters
+    ----------
+    homs : float64 ``(S, D, 3, 3)``
+        Plane homographies (reference pixel -> source pixel) per source view and plane.
+    avec : float64 ``(D, 3)``
+        Inverse depth of plane ``k`` at pixel ``(u, v)`` is ``avec[k] . (u, v, 1)``.
+    height, width, rad : int
+        Reference image size and window radius.
+
+    Returns
+    -------
+    uint8 ``(S, D)``
+        1 where the shift warp applies.
+    """
+    h22 = homs[..., 2, 2]
+    ok = h22 > 0
+    N = homs / np.where(ok, h22, 1.0)[..., None, None]
+    U = width - 1.0 + rad
+    V = height - 1.0 + rad
+    den = 1.0 - np.abs(N[..., 2, 0]) * U - np.abs(N[..., 2, 1]) * V
+    proj = np.abs(N[..., 2, 0]) * U + np.abs(N[..., 2, 1]) * V
+    ex = np.abs(N[..., 0, 0] - 1.0) * U + np.abs(N[..., 0, 1]) * V + (U + np.abs(N[..., 0, 2])) * proj
+    ey = np.abs(N[..., 1, 0]) * U + np.abs(N[..., 1, 1] - 1.0) * V + (V + np.abs(N[..., 1, 2])) * proj
+    ok &= (den > 0.5) & (np.maximum(ex, ey) <= ROW_SHIFT_TOL * np.maximum(den, 0.5))
+    ok &= (avec[:, 0] == 0.0)[None, :]
+    return ok.astype(np.uint8)
+
+
 def sweep_volume(ref_image, src_images: Sequence, ref_cam: Camera, src_cams: Sequence[Camera], depths, *,
                  cost: str = "zncc", window: int = 5, aggregate: str = "sum", k: int | None = None,
                  min_views: int = 1, normals: Sequence | None = None,
@@ -253,6 +294,7 @@ def sweep_volume(ref_image, src_images: Sequence, ref_cam: Camera, src_cams: Seq
             R_rel, t_rel = relative_pose(ref_cam, cam)
             homs[i] = sweep_homographies(ref_cam.K, cam.K, R_rel, t_rel, n, off)
         avec = np.ascontiguousarray((Kinv_T @ n)[None, :] / off[:, None])  # 1/z = a . (u, v, 1)
+        shift = row_shift_flags(homs, avec, H, W, rad)
         if fi == 0:
             tv, tc = vol, cnt
         else:
@@ -260,7 +302,7 @@ def sweep_volume(ref_image, src_images: Sequence, ref_cam: Camera, src_cams: Seq
             tc = np.empty((H, W, D), dtype=np.uint8)
         for k0 in range(0, D, block):
             k1 = min(D, k0 + block)
-            K._sweep_tiles(ref, flat, ws, sizes, homs, avec, k0, k1, code, rad, agg, kbest, min_views, maxcost,
+            K._sweep_tiles(ref, flat, ws, sizes, homs, shift, avec, k0, k1, code, rad, agg, kbest, min_views, maxcost,
                            nfull, rsum, rvar, tv, tc)
             done += k1 - k0
             if progress is not None:

@@ -282,3 +282,89 @@ def test_same_volume_for_any_thread_count_and_plane_blocks(rng):
     for v, c in out[1:]:
         np.testing.assert_array_equal(v, out[0][0])
         np.testing.assert_array_equal(c, out[0][1])
+
+
+def _rectified_line(rng, H, W, S=3):
+    """Cameras on a line with one K and R = I (plane homographies are row shifts), subpixel and vertical offsets."""
+    K = np.array([[14.0, 0, (W - 1) / 2], [0, 14.0, (H - 1) / 2], [0, 0, 1]])
+    ref_cam = Camera(K, np.eye(3), np.zeros(3), W, H, "ref")
+    cams = [Camera(K, np.eye(3), -np.array([0.37 * (i - 1) + 0.21, 0.03 * i, 0.0]), W + 3 * (i % 2), H, f"s{i}")
+            for i in range(S)]
+    ref = rng.uniform(0, 255, (H, W)).astype(np.float32)
+    srcs = [rng.uniform(0, 255, (c.height, c.width)).astype(np.float32) for c in cams]
+    return ref, srcs, ref_cam, cams
+
+
+@pytest.mark.parametrize("cost", ["sad", "zncc", "census", "ssd"])
+def test_row_shift_warp_matches_numpy_reference(rng, cost):
+    """A rectified camera line takes the row-shift warp (flags set), across tiles and at the source borders."""
+    from stereo.costs import _sweep_nb as K
+    from stereo.costs.sweep import row_shift_flags
+    from stereo.geometry.homography import sweep_homographies
+
+    H, W = K.TILE_H + 3, K.TILE_W + 9
+    ref, srcs, ref_cam, cams = _rectified_line(rng, H, W)
+    depths = np.array([0.6, 1.3, 4.0])
+    n = np.array([0.0, 0.0, 1.0])
+    homs = np.stack([sweep_homographies(ref_cam.K, c.K, *relative_pose(ref_cam, c), n, depths) for c in cams])
+    avec = (np.linalg.inv(ref_cam.K).T @ n)[None, :] / depths[:, None]
+    assert row_shift_flags(homs, avec, H, W, 1).all()
+    vol, cnt = sweep_volume(ref, srcs, ref_cam, cams, depths, cost=cost, window=3)
+    rv, rc = _reference_volume(ref, srcs, ref_cam, cams, depths, cost, 3, "sum", 3, 1)
+    np.testing.assert_array_equal(cnt, rc)
+    assert 0 < (cnt < 3).sum() < cnt.size
+    scale = 65025.0 if cost == "ssd" else 255.0 if cost == "sad" else 1.0
+    if cost == "census":  # a comparison may flip on a rounding-level tie of two warped samples
+        assert np.mean(np.abs(vol - rv) > 1e-4) < 1e-3
+    else:
+        np.testing.assert_allclose(vol, rv, rtol=1e-4, atol=2e-5 * scale)
+
+
+def test_row_shift_flags_reject_other_homographies(rng):
+    """Rotated or zooming sources, slanted planes and far image corners do not pass as row shifts."""
+    from stereo.costs.sweep import ROW_SHIFT_TOL, row_shift_flags
+
+    sx = np.array([[1.0, 0, 3.25], [0, 1.0, -0.5], [0, 0, 1.0]])
+    a = np.array([[0.0, 0.0, 0.5]])
+    assert row_shift_flags(sx[None, None], a, 100, 200, 2).all()
+    assert row_shift_flags(2.0 * sx[None, None], a, 100, 200, 2).all()  # scale of H does not matter
+    assert not row_shift_flags(-sx[None, None], a, 100, 200, 2).any()  # behind the camera
+    assert not row_shift_flags(sx[None, None], np.array([[1e-3, 0.0, 0.5]]), 100, 200, 2).any()
+    for i, j in ((0, 0), (0, 1), (1, 0), (1, 1), (2, 0), (2, 1)):
+        h = sx.copy()
+        h[i, j] += 1e-6
+        assert not row_shift_flags(h[None, None], a, 100, 200, 2).any(), (i, j)
+        h[i, j] = sx[i, j] + 0.1 * ROW_SHIFT_TOL / 400 / (400 if i == 2 else 1)  # projective terms scale with u^2
+        assert row_shift_flags(h[None, None], a, 100, 200, 2).all(), (i, j)
+
+
+def test_row_shift_warp_equals_general_warp(rng):
+    """The kernel with the row-shift warp and with the general warp on the same rectified set: same volume."""
+    from stereo.costs import _sweep_nb as K
+    from stereo.costs.sweep import row_shift_flags
+    from stereo.geometry.homography import sweep_homographies
+
+    H, W = 40, 150
+    ref, srcs, ref_cam, cams = _rectified_line(rng, H, W)
+    depths = np.linspace(0.5, 5.0, 18)
+    n = np.array([0.0, 0.0, 1.0])
+    homs = np.ascontiguousarray(
+        np.stack([sweep_homographies(ref_cam.K, c.K, *relative_pose(ref_cam, c), n, depths) for c in cams]))
+    avec = np.ascontiguousarray((np.linalg.inv(ref_cam.K).T @ n)[None, :] / depths[:, None])
+    flags = row_shift_flags(homs, avec, H, W, 2)
+    assert flags.all()
+    hs, ws = H, W + 3
+    stack = np.zeros((3, hs, ws), np.float32)
+    for i, s in enumerate(srcs):
+        stack[i, :, : s.shape[1]] = s
+    sizes = np.array([s.shape for s in srcs], np.int64)
+    z32, z64 = np.zeros((1, 1), np.float32), np.zeros((1, 1))
+    out = []
+    for f in (flags, np.zeros_like(flags)):
+        vol = np.empty((H, W, len(depths)), np.float32)
+        cnt = np.empty((H, W, len(depths)), np.uint8)
+        K._sweep_tiles(ref, stack.reshape(3, -1), ws, sizes, homs, f, avec, 0, len(depths), K.COST_SSD, 2,
+                       K.AGG_SUM, 3, 1, np.float32(65025), z32, z64, z64, vol, cnt)
+        out.append((vol, cnt))
+    np.testing.assert_array_equal(out[0][1], out[1][1])
+    np.testing.assert_allclose(out[0][0], out[1][0], rtol=1e-6, atol=1e-3)
