@@ -7,14 +7,21 @@ Prints, in one run on this machine:
    col3 -> col4 disparity f B / z and scored with bad-1 on the v2 ``nonocc`` mask, for col3 + col4 alone and
    for all five views, for a few settings.
 2. Throughput of the cost volume, ``pixels x planes x source views / s``, of
-   :func:`stereo.costs.sweep.sweep_volume` against a plain implementation in the same process: for every
-   plane and view ``cv2.warpPerspective`` (bilinear, with a warped validity mask) plus ``cv2.boxFilter``
-   window sums, the same cost (windowed mean AD, or 1 - ZNCC over the seen samples) and masking, averaged
-   over the views that see a pixel. Settings: SAD and ZNCC 5x5, 2 and 4 source views, 64 and 128 planes, on
-   Tsukuba (384 x 288) and on Tsukuba resized to 640 x 480 (K scaled with it). Ours and the peer run
-   alternately ``--repeat`` times; each line gives the median of the per-repeat speed ratios (the machine
-   is shared and noisy, so only a ratio measured side by side means anything) and the share of identical
-   WTA labels, which shows the two compute the same volume.
+   :func:`stereo.costs.sweep.sweep_volume` against a plain implementation in the same process, written as a
+   user of OpenCV would: for every plane and view, ``cv2.warpPerspective`` of the source (bilinear,
+   ``WARP_INVERSE_MAP``, constant border 0) and of an all-ones image (nearest, the validity mask), the
+   per-pixel term in NumPy (``|ref - w| * m``; for ZNCC ``m``, ``m ref``, ``m ref^2``, ``w``, ``w^2``,
+   ``w ref`` in float64), window sums with ``cv2.boxFilter`` (unnormalised, constant border), the same cost
+   (windowed mean AD over the seen samples, or 1 - ZNCC with the reference statistics over the seen
+   samples, flat windows scoring 1) and masking, averaged over the views that see a pixel. Settings: SAD and
+   ZNCC 5x5, 2 and 4 source views, 64 and 128 planes, on Tsukuba (384 x 288) and on Tsukuba resized to
+   640 x 480 (K scaled with it). Tsukuba's cameras lie on a rectified line (geometry ``line``: the plane
+   homographies are row shifts, which :mod:`stereo.costs.sweep` warps as such); rows ``rotated`` turn each
+   source camera by 1-2 degrees about a different axis, so that every homography is a general one (the
+   volumes then mean nothing for accuracy, only for speed). Ours and the peer run alternately ``--repeat``
+   times; each line gives the median of the per-repeat speed ratios (the machine is shared and noisy, so
+   only a ratio measured side by side means anything) and the share of identical WTA labels, which shows
+   the two compute the same volume.
 
 Usage: python bench/bench_sweep.py [--data DIR] [--repeat N] [--part all|accuracy|speed] [--quick] [--threads N]
 """
@@ -146,6 +153,21 @@ def _resized(imgs, cams, width, height):
     return out_i, out_c
 
 
+def _rotated(cam, i):
+    """``cam`` turned about its centre by 1 + i/2 degrees about the x, y or z axis (by ``i``): a general pose."""
+    from stereo.geometry.camera import Camera
+
+    a = np.deg2rad(1.0 + 0.5 * i)
+    c, s = np.cos(a), np.sin(a)
+    p, q = [(1, 2), (0, 2), (0, 1)][i % 3]
+    Rx = np.eye(3)
+    Rx[p, p] = Rx[q, q] = c
+    Rx[p, q], Rx[q, p] = -s, s
+    C = -cam.R.T @ cam.t
+    R = Rx @ cam.R
+    return Camera(cam.K, R, -R @ C, cam.width, cam.height, cam.name)
+
+
 def speed(imgs, cams, f, B, repeat, quick, threads=None):
     """Part 2: throughput of sweep_volume against the cv2.warpPerspective peer, side by side.
 
@@ -169,17 +191,20 @@ def speed(imgs, cams, f, B, repeat, quick, threads=None):
     peers = {"sad": opencv_sweep_sad, "zncc": opencv_sweep_zncc}
     sets = {4: ["col1", "col2", "col4", "col5"], 2: ["col2", "col4"]}
     sizes = [(384, 288), (640, 480)]
-    configs = [(sz, S, D) for sz in sizes for S, D in ((4, 64), (4, 128), (2, 64))]
+    configs = [(sz, S, D, "line") for sz in sizes for S, D in ((4, 64), (4, 128), (2, 64))]
+    configs += [((384, 288), 4, 64, "rotated"), ((640, 480), 2, 64, "rotated")]
     if quick:
-        configs = [((384, 288), 4, 64), ((640, 480), 2, 128)]
-    print(f"   {'cost':4s} {'image':>7s} {'views':>5s} {'planes':>6s} {'stereo M/s':>10s} {'cv2 M/s':>8s} "
-          f"{'ratio':>6s} {'(min-max)':>11s} {'same WTA':>8s}")
-    ratios = []
-    for (w, h), S, D in configs:
+        configs = [((384, 288), 4, 64, "line"), ((640, 480), 2, 128, "line"), ((384, 288), 4, 64, "rotated")]
+    print(f"   {'cost':4s} {'image':>7s} {'views':>5s} {'planes':>6s} {'geometry':>8s} {'stereo M/s':>10s} "
+          f"{'cv2 M/s':>8s} {'ratio':>6s} {'(min-max)':>11s} {'same WTA':>8s}")
+    ratios = {"line": [], "rotated": []}
+    for (w, h), S, D, geom in configs:
         im, cm = (imgs, cams) if (w, h) == (384, 288) else _resized(imgs, cams, w, h)
         ref = as_gray(im["col3"])
         srcs = [as_gray(im[n]) for n in sets[S]]
         scams = [cm[n] for n in sets[S]]
+        if geom == "rotated":
+            scams = [_rotated(c, i) for i, c in enumerate(scams)]
         depths = depth_planes(f * B / 16.0, f * B / 0.5, D)
         work = h * w * D * S
         for cost in ("sad", "zncc"):
@@ -196,12 +221,14 @@ def speed(imgs, cams, f, B, repeat, quick, threads=None):
                     ts.append(time.perf_counter() - t0)
             r = sorted(p / o for p, o in zip(t_p, t_o))
             ratio = r[len(r) // 2]
-            ratios.append(ratio)
-            print(f"   {cost:4s} {w:3d}x{h:3d} {S:5d} {D:6d} {work / np.median(t_o) / 1e6:10.1f} "
+            ratios[geom].append(ratio)
+            print(f"   {cost:4s} {w:3d}x{h:3d} {S:5d} {D:6d} {geom:>8s} {work / np.median(t_o) / 1e6:10.1f} "
                   f"{work / np.median(t_p) / 1e6:8.1f} {ratio:5.2f}x {r[0]:5.2f}-{r[-1]:4.2f}x {100 * same:7.1f}%",
                   flush=True)
-    print(f"   median ratio over all settings {sorted(ratios)[len(ratios) // 2]:.2f}x "
-          f"(> 1: stereo.costs.sweep.sweep_volume is faster)")
+    for geom, rs in ratios.items():
+        if rs:
+            print(f"   median ratio over the {geom} settings {sorted(rs)[len(rs) // 2]:.2f}x "
+                  f"(> 1: stereo.costs.sweep.sweep_volume is faster)")
 
 
 def main():

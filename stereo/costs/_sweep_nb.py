@@ -414,37 +414,41 @@ def _tile_census(reft, wt, mt, rad, th, tw, cost, ok):
 
 
 @nb.njit(**JIT)
-def _tile_aggregate(costs, oks, r0, c0, th, tw, k, agg, kbest, min_views, maxcost, vol, cnt, buf, acc, nv):
-    """Combine the per-view costs of plane ``k`` on a tile: mean over the seeing views, or mean of the best ``kbest``.
+def _tile_aggregate(costs, oks, th, tw, agg, kbest, min_views, maxcost, pv, pc, buf, acc):
+    """Combine the per-view costs of one plane on a tile: mean over the seeing views, or mean of the best ``kbest``.
 
-    Unseen views have cost 0 and ``oks`` 0 (:func:`_tile_cost`, :func:`_tile_census`).
+    Unseen views have cost 0 and ``oks`` 0 (:func:`_tile_cost`, :func:`_tile_census`). The plane's costs and
+    view counts go to the tile buffers ``pv``, ``pc`` (contiguous rows; :func:`_store_chunk` moves them
+    into the volume).
     """
     S = costs.shape[0]
     for i in range(th):
-        r = r0 + i
+        prow = pv[i, :tw]
+        crow = pc[i, :tw]
         if agg == AGG_SUM:
             for jo in range(tw):
                 acc[jo] = 0.0
-                nv[jo] = 0
+                crow[jo] = 0
             for s in range(S):
+                cs = costs[s, i, :tw]
+                os_ = oks[s, i, :tw]
                 for jo in range(tw):
-                    acc[jo] += costs[s, i, jo]
-                    nv[jo] += oks[s, i, jo]
+                    acc[jo] += cs[jo]
+                    crow[jo] = np.uint8(crow[jo] + os_[jo])
+            # float32 division of float32 operands rounds as float64 division then float32 rounding did
             for jo in range(tw):
-                n = nv[jo]
-                cnt[r, c0 + jo, k] = n
-                vol[r, c0 + jo, k] = maxcost if (n < min_views) | (n == 0) else acc[jo] / n
+                n = crow[jo]
+                prow[jo] = maxcost if (n < min_views) | (n == 0) else acc[jo] / np.float32(n)
             continue
         for jo in range(tw):
-            c = c0 + jo
             n = 0
             for s in range(S):
                 if oks[s, i, jo] != 0:
                     buf[n] = costs[s, i, jo]
                     n += 1
-            cnt[r, c, k] = n
+            crow[jo] = n
             if n < min_views or n == 0:
-                vol[r, c, k] = maxcost
+                prow[jo] = maxcost
                 continue
             # insertion sort of the n (few) costs, then the mean of the smallest min(kbest, n)
             for m in range(1, n):
@@ -458,7 +462,24 @@ def _tile_aggregate(costs, oks, r0, c0, th, tw, k, agg, kbest, min_views, maxcos
             a = 0.0
             for m in range(mm):
                 a += buf[m]
-            vol[r, c, k] = np.float32(a / mm)
+            prow[jo] = np.float32(a / mm)
+
+
+@nb.njit(**JIT)
+def _store_chunk(pl, plc, r0, c0, th, tw, ka, kb, vol, cnt):
+    """Move a task's planes ``ka <= k < kb`` from its plane-major buffers into the volume (pixel-major).
+
+    Per pixel the planes of a chunk are one contiguous run of the volume, so each cache line of it is
+    written once per task rather than once per plane.
+    """
+    nk = kb - ka
+    for i in range(th):
+        vrow = vol[r0 + i, c0:c0 + tw, ka:kb]
+        crow = cnt[r0 + i, c0:c0 + tw, ka:kb]
+        for jo in range(tw):
+            for kk in range(nk):
+                vrow[jo, kk] = pl[kk, i, jo]
+                crow[jo, kk] = plc[kk, i, jo]
 
 
 @nb.njit(**PJIT)
@@ -513,7 +534,8 @@ def _sweep_tiles(ref, srcs, stride, sizes, homs, shift, avec, k0, k1, code, rad,
         pf = np.empty(TILE_W, dtype=np.uint8)
         buf = np.empty(S, dtype=np.float32)
         acc = np.empty(TILE_W, dtype=np.float32)
-        nv = np.empty(TILE_W, dtype=np.uint8)
+        pl = np.empty((PLANE_CHUNK, TILE_H, TILE_W), dtype=np.float32)
+        plc = np.empty((PLANE_CHUNK, TILE_H, TILE_W), dtype=np.uint8)
         xi = np.empty(EC, dtype=np.uint32)
         fxs = np.empty(EC, dtype=np.float32)
         fys = np.empty(EC, dtype=np.float32)
@@ -532,7 +554,8 @@ def _sweep_tiles(ref, srcs, stride, sizes, homs, shift, avec, k0, k1, code, rad,
                 else:
                     _tile_cost(reft, wt, mt, rad, code, r0, c0, th, tw, nfull, sr, vr, costs[s], oks[s], cm, f1,
                                c1, c2, c3, rn, g1, r1, r2, r3, rsr, rvr, pf)
-            _tile_aggregate(costs, oks, r0, c0, th, tw, k, agg, kbest, min_views, maxcost, vol, cnt, buf, acc, nv)
+            _tile_aggregate(costs, oks, th, tw, agg, kbest, min_views, maxcost, pl[k - ka], plc[k - ka], buf, acc)
+        _store_chunk(pl, plc, r0, c0, th, tw, ka, kb, vol, cnt)
 
 
 @nb.njit(**PJIT)
