@@ -230,7 +230,11 @@ def _cost_shift(src, scodes, wbuf, cbuf, n, wsum, sign, nx, ny, nz, v, x0, y0, a
     With census codes (``scodes`` (H, W) uint64, ``beta > 0``) each sample adds ``beta min(hamming, tau_h)``
     between its code and the code of the nearest source pixel. Stops early and returns inf once the partial
     sum shows the cost exceeds ``bound`` (every term is non-negative, so the decision is the same as after
-    the full sum)."""
+    the full sum).
+
+    Indices are unsigned (no negative-index wrap-around code per load) and the nearest census column is
+    chosen without a branch (a fractional part above or below one half is a coin flip for the branch
+    predictor); the arithmetic is the reference expression, sample by sample in window order."""
     H, W, _ = src.shape
     a = -nx / nz
     b = -ny / nz
@@ -246,19 +250,21 @@ def _cost_shift(src, scodes, wbuf, cbuf, n, wsum, sign, nx, ny, nz, v, x0, y0, a
         xs = min(max(xs, np.float32(0.0)), wmax)
         xi = min(int(xs), W - 2)
         f = xs - xi
-        r = int(qy)
+        r = np.uint64(qy)
+        u0 = np.uint64(xi)
+        u1 = u0 + np.uint64(1)
         g = np.float32(1.0) - f
-        s0 = g * src[r, xi, 0] + f * src[r, xi + 1, 0]
-        s1 = g * src[r, xi, 1] + f * src[r, xi + 1, 1]
-        s2 = g * src[r, xi, 2] + f * src[r, xi + 1, 2]
-        s3 = g * src[r, xi, 3] + f * src[r, xi + 1, 3]
+        s0 = g * src[r, u0, 0] + f * src[r, u1, 0]
+        s1 = g * src[r, u0, 1] + f * src[r, u1, 1]
+        s2 = g * src[r, u0, 2] + f * src[r, u1, 2]
+        s3 = g * src[r, u0, 3] + f * src[r, u1, 3]
         rho = _rho(s0, s1, s2, s3, wbuf[i, 3], wbuf[i, 4], wbuf[i, 5], wbuf[i, 6], alpha, tau_c, tau_g)
         if use_codes:
-            xn = xi + 1 if f >= 0.5 else xi
+            xn = u0 + np.uint64(f >= 0.5)
             ham = np.float32(popcount64(cbuf[i] ^ scodes[r, xn]))
             rho += beta * min(ham, tau_h)
         acc += wbuf[i, 2] * rho
-        if (i & 15) == 15 and acc > lim:
+        if acc > lim:
             return np.float32(np.inf)
     return acc / wsum
 
@@ -285,11 +291,12 @@ def bilinear(img, u, v, out):
 
 @nb.njit(**JIT)
 def _cost_homography(src, scodes, g, kinv, wbuf, cbuf, n, wsum, nx, ny, nz, v, x0, y0, alpha, tau_c, tau_g, beta,
-                     tau_h, samp):
+                     tau_h, samp, bound):
     """Window cost against one posed source view: ``H = A + b (n^T K^-1) / d0`` with ``A = K_s R K^-1``,
     ``b = K_s t`` (``g[0:9]``, ``g[9:12]``) and ``d0 = n . X0`` (plane ``n . X = d0``); samples that
     leave the source image get the truncation cost ``(1 - alpha) tau_c + alpha tau_g (+ beta tau_h)``; the
-    census term (if on) compares with the code of the nearest source pixel."""
+    census term (if on) compares with the code of the nearest source pixel. Returns inf as soon as the
+    partial sum shows the cost exceeds ``bound`` (terms are non-negative)."""
     d0 = v * _dot_ray(HOMOGRAPHY, kinv, nx, ny, nz, x0, y0)
     # m = n^T K^-1 / d0
     m0 = (nx * kinv[0] + ny * kinv[3] + nz * kinv[6]) / d0
@@ -309,6 +316,7 @@ def _cost_homography(src, scodes, g, kinv, wbuf, cbuf, n, wsum, nx, ny, nz, v, x
     if use_codes:
         worst += beta * tau_h
     acc = 0.0
+    lim = bound * wsum
     for i in range(n):
         qx = wbuf[i, 0]
         qy = wbuf[i, 1]
@@ -324,6 +332,8 @@ def _cost_homography(src, scodes, g, kinv, wbuf, cbuf, n, wsum, nx, ny, nz, v, x
                     ham = np.float32(popcount64(cbuf[i] ^ scodes[int(vv + 0.5), int(u + 0.5)]))
                     r += beta * min(ham, tau_h)
         acc += wbuf[i, 2] * r
+        if acc > lim:
+            return np.float32(np.inf)
     return np.float32(acc / wsum)
 
 
@@ -337,7 +347,7 @@ def plane_cost(model, srcs, scodes, geom, kinv, topk, wbuf, cbuf, n, wsum, nx, n
     with ``geom[s]`` their 12 numbers. ``scodes``: (S, H, W) uint64 census codes of the sources ((S, 0, 0)
     when the census term is off; ``cbuf`` holds the window's codes). ``scratch``: float32 of size >= nsrc + 4. Infinite if the plane is
     seen edge-on. ``bound``: the caller only needs to know whether the cost is below it (inf may be
-    returned for costs above it; RECTIFIED only, homography costs are always complete)."""
+    returned for costs above it)."""
     if model == RECTIFIED:
         if nz <= 0.0:
             return np.float32(np.inf)
@@ -347,10 +357,13 @@ def plane_cost(model, srcs, scodes, geom, kinv, topk, wbuf, cbuf, n, wsum, nx, n
         return np.float32(np.inf)
     ns = srcs.shape[0]
     samp = scratch[ns:]
+    k = min(max(topk, 1), ns)
+    # a view whose cost exceeds k * bound either is not among the k lowest (its value does not matter) or
+    # makes their mean exceed the bound: it may stop early at that bound and count as inf
+    vbound = bound * np.float32(k)
     for s in range(ns):
         scratch[s] = _cost_homography(srcs[s], scodes[s], geom[s], kinv, wbuf, cbuf, n, wsum, nx, ny, nz, v, x0, y0, alpha,
-                                      tau_c, tau_g, beta, tau_h, samp)
-    k = min(max(topk, 1), ns)
+                                      tau_c, tau_g, beta, tau_h, samp, vbound)
     tot = np.float32(0.0)
     for j in range(k):  # partial selection sort of the k best
         best = j
