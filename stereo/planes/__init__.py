@@ -26,8 +26,8 @@ Entry points (:mod:`stereo.planes.engine`; every front end drives the same kerne
   ``codes=(reference, sources)`` uint64 census codes (e.g. ``stereo.costs.census_transform`` of every view,
   computed by the caller since sibling packages do not import each other) for the census term of the cost
   (``Settings.census_weight``).
-- Kernels (``_engine_nb``) for front ends that need their own loop: ``window_setup`` / ``plane_cost`` (score
-  planes at one pixel), ``pixel_key`` / ``uniform`` (the counter-based random stream), ``random_normal``,
+- Kernels (``_engine_nb``) for front ends that need their own loop: ``window_buffers`` / ``window_setup`` /
+  ``plane_cost`` (score planes at one pixel), ``pixel_key`` / ``uniform`` (the counter-based random stream), ``random_normal``,
   ``perturb``, ``bilinear``; the model codes ``RECTIFIED`` / ``HOMOGRAPHY``.
 - :func:`plane_values`, :func:`disparity_planes` (``a, b, c`` with ``d = a x + b y + c``),
   :func:`fill_from_planes` (Bleyer et al.'s fill by the lower of the two nearest valid planes on the row).

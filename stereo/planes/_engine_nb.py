@@ -10,8 +10,9 @@ random numbers, random planes, perturbations, red-black checkerboard passes, bil
 adaptive-support-weight window) is shared.
 
 Features: ``(H, W, 4)`` float32 per view, channels R, G, B and the horizontal gray gradient
-(:func:`stereo.planes.engine.features`). Window buffers: ``wbuf (n, 8)`` float32 per thread, columns qx,
-qy, weight, the reference features (4) and a spare.
+(:func:`stereo.planes.engine.features`). Window buffers (:func:`window_buffers`, one pair per thread):
+``wbuf`` float32 rows qx, qy, weight, the reference features (4) and the weight class; ``cbuf`` uint64
+the census codes of the samples.
 """
 
 import math
@@ -170,6 +171,19 @@ def perturb(key, draw, model, kinv, x, y, nx, ny, nz, v, dv, dn, lo, hi, min_cos
     return px, py, pz, np.float32(v2)
 
 
+#: weight classes of the window samples: class ``min(int(2 e), NCLASS - 1)`` for the weight ``exp(-e)``
+NCLASS = 16
+
+
+@nb.njit(**JIT)
+def window_buffers(h, step):
+    """Per-thread window buffers for half-size ``h`` and sampling ``step``: ``wbuf`` float32 ``(2 m, 8)`` and
+    ``cbuf`` uint64 ``(2 m + NCLASS + 1,)`` with ``m`` the most samples a window can have (the second halves
+    and the tail are working space of :func:`window_setup`)."""
+    m = ((2 * h) // step + 1) ** 2
+    return np.empty((2 * m, 8), np.float32), np.empty(2 * m + NCLASS + 1, np.uint64)
+
+
 @nb.njit(**JIT)
 def window_setup(ref, rcodes, y, x, h, step, inv_gamma, min_w, wbuf, cbuf):
     """Fill ``wbuf`` with the window samples of reference pixel (y, x): offsets ``-h, -h + step, ... <= h``
@@ -177,12 +191,20 @@ def window_setup(ref, rcodes, y, x, h, step, inv_gamma, min_w, wbuf, cbuf):
     ``exp(-|I_p - I_q|_1 / gamma)`` and the four reference features; samples with a weight below ``min_w``
     are left out (their share of the cost is negligible). ``rcodes``: (H, W) uint64 census codes of the
     reference view (an empty (0, 0) array when the census term is off); each sample's code goes to ``cbuf``.
+    Buffers from :func:`window_buffers`.
+
+    The samples are ordered heaviest first (by weight class, window order within a class), so that a
+    candidate plane's partial cost reaches the bound of an early stop sooner; the cost is the same sum.
     Returns (count, sum of weights)."""
     H, W, _ = ref.shape
+    m = wbuf.shape[0] // 2
     use_codes = rcodes.shape[0] == H
     c0 = ref[y, x, 0]
     c1 = ref[y, x, 1]
     c2 = ref[y, x, 2]
+    cnt = cbuf[2 * m:]
+    for k in range(NCLASS + 1):
+        cnt[k] = 0
     n = 0
     wsum = np.float32(0.0)
     for dy in range(-h, h + 1, step):
@@ -196,20 +218,34 @@ def window_setup(ref, rcodes, y, x, h, step, inv_gamma, min_w, wbuf, cbuf):
             f0 = ref[qy, qx, 0]
             f1 = ref[qy, qx, 1]
             f2 = ref[qy, qx, 2]
-            wgt = np.float32(math.exp(-(abs(f0 - c0) + abs(f1 - c1) + abs(f2 - c2)) * inv_gamma))
+            e = (abs(f0 - c0) + abs(f1 - c1) + abs(f2 - c2)) * inv_gamma
+            wgt = np.float32(math.exp(-e))
             if wgt < min_w:
                 continue
-            wbuf[n, 0] = qx
-            wbuf[n, 1] = qy
-            wbuf[n, 2] = wgt
-            wbuf[n, 3] = f0
-            wbuf[n, 4] = f1
-            wbuf[n, 5] = f2
-            wbuf[n, 6] = ref[qy, qx, 3]
+            j = m + n
+            wbuf[j, 0] = qx
+            wbuf[j, 1] = qy
+            wbuf[j, 2] = wgt
+            wbuf[j, 3] = f0
+            wbuf[j, 4] = f1
+            wbuf[j, 5] = f2
+            wbuf[j, 6] = ref[qy, qx, 3]
+            cls = min(np.uint64(e * np.float32(2.0)), np.uint64(NCLASS - 1))
+            wbuf[j, 7] = np.float32(cls)
+            cnt[cls + np.uint64(1)] += np.uint64(1)
             if use_codes:
-                cbuf[n] = rcodes[qy, qx]
+                cbuf[j] = rcodes[qy, qx]
             wsum += wgt
             n += 1
+    for k in range(NCLASS):  # counting sort by class: cnt[k] = first slot of class k
+        cnt[k + 1] += cnt[k]
+    for j in range(m, m + n):
+        cls = np.uint64(wbuf[j, 7])
+        d = cnt[cls]
+        cnt[cls] = d + np.uint64(1)
+        for k in range(8):
+            wbuf[d, k] = wbuf[j, k]
+        cbuf[d] = cbuf[j]
     return n, wsum
 
 
@@ -388,10 +424,8 @@ def init_kernel(model, ref, srcs, rcodes, scodes, geom, kinv, topk, seed, view, 
     """Random planes (value uniform in [lo, hi], normal uniform on the hemisphere facing the camera) and
     their costs, for every pixel; rows in parallel (each writes its own row)."""
     H, W, _ = ref.shape
-    nmax = ((2 * h) // step + 1) ** 2
     for y in nb.prange(H):
-        wbuf = np.empty((nmax, 8), np.float32)
-        cbuf = np.empty(nmax, np.uint64)
+        wbuf, cbuf = window_buffers(h, step)
         scratch = np.empty(srcs.shape[0] + 8, np.float32)
         for x in range(W):
             key = pixel_key(seed, view, 0, y * W + x)
@@ -412,10 +446,8 @@ def cost_kernel(model, ref, srcs, rcodes, scodes, geom, kinv, topk, h, step, inv
                 beta, tau_h, planes, costs):
     """``costs[y, x]`` = cost of ``planes[y, x]`` at every pixel (rows in parallel)."""
     H, W, _ = ref.shape
-    nmax = ((2 * h) // step + 1) ** 2
     for y in nb.prange(H):
-        wbuf = np.empty((nmax, 8), np.float32)
-        cbuf = np.empty(nmax, np.uint64)
+        wbuf, cbuf = window_buffers(h, step)
         scratch = np.empty(srcs.shape[0] + 8, np.float32)
         for x in range(W):
             n, wsum = window_setup(ref, rcodes, y, x, h, step, inv_gamma, min_w, wbuf, cbuf)
@@ -464,13 +496,11 @@ def checkerboard_pass(model, colour, ref, srcs, rcodes, scodes, geom, kinv, topk
     ``dn0 * scale``), and keeps the lowest cost. Every random number is drawn from the pixel's key for
     (seed, view, it), so the result is the same for any thread count."""
     H, W, _ = ref.shape
-    nmax = ((2 * h) // step + 1) ** 2
     nnb = nbrs.shape[0]
     use_view = other.shape[0] == H and model == RECTIFIED
     sign = np.int64(geom[0, 0]) if model == RECTIFIED else 0
     for y in nb.prange(H):
-        wbuf = np.empty((nmax, 8), np.float32)
-        cbuf = np.empty(nmax, np.uint64)
+        wbuf, cbuf = window_buffers(h, step)
         scratch = np.empty(srcs.shape[0] + 8, np.float32)
         fy = np.float32(y)
         for x in range((y + colour) % 2, W, 2):

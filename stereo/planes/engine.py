@@ -401,16 +401,14 @@ def window_cost(ref: np.ndarray, srcs, geometry: Geometry, y: int, x: int, plane
     InputError
         As :func:`plane_costs`.
     """
-    from ._engine_nb import plane_cost, window_setup
+    from ._engine_nb import plane_cost, window_buffers, window_setup
 
     s = _sources(srcs)
     code, geom, kinv, topk = geometry.arrays(s.shape[0])
     h, step, ig, mw, al, tc, tg, cw, ct = _common(settings)
     ref = np.ascontiguousarray(ref, np.float32)
     rc, sc = _codes(codes, ref, s.shape[0])
-    nmax = ((2 * h) // step + 1) ** 2
-    wbuf = np.empty((nmax, 8), np.float32)
-    cbuf = np.empty(nmax, np.uint64)
+    wbuf, cbuf = window_buffers(h, step)
     n, wsum = window_setup(ref, rc, int(y), int(x), h, step, ig, mw, wbuf, cbuf)
     p = np.asarray(plane, np.float32)
     return float(plane_cost(code, s, sc, geom, kinv, topk, wbuf, cbuf, n, wsum, p[0], p[1], p[2], p[3],
