@@ -220,8 +220,7 @@ def window_setup(ref, rcodes, y, x, h, step, inv_gamma, min_w, wbuf, cbuf):
             f2 = ref[qy, qx, 2]
             e = (abs(f0 - c0) + abs(f1 - c1) + abs(f2 - c2)) * inv_gamma
             wgt = np.float32(math.exp(-e))
-            if wgt < min_w:
-                continue
+            keep = wgt >= min_w  # written anyway and overwritten by the next sample if dropped: no branch
             j = m + n
             wbuf[j, 0] = qx
             wbuf[j, 1] = qy
@@ -232,11 +231,11 @@ def window_setup(ref, rcodes, y, x, h, step, inv_gamma, min_w, wbuf, cbuf):
             wbuf[j, 6] = ref[qy, qx, 3]
             cls = min(np.uint64(e * np.float32(2.0)), np.uint64(NCLASS - 1))
             wbuf[j, 7] = np.float32(cls)
-            cnt[cls + np.uint64(1)] += np.uint64(1)
+            cnt[cls + np.uint64(1)] += np.uint64(keep)
             if use_codes:
                 cbuf[j] = rcodes[qy, qx]
-            wsum += wgt
-            n += 1
+            wsum += wgt * np.float32(keep)
+            n += np.int64(keep)
     for k in range(NCLASS):  # counting sort by class: cnt[k] = first slot of class k
         cnt[k + 1] += cnt[k]
     for j in range(m, m + n):
