@@ -139,8 +139,9 @@ def speed(root):
     print("\nTeddy 450x375, 64 disparities, warm (best of runs): wall s, CPU s (all threads)")
     print(f"  patchmatch   wall {pm[0]:8.2f}  cpu {pm[1]:8.2f}")
     print(f"  opencv HH    wall {hh[0]:8.3f}  cpu {hh[1]:8.3f}")
-    print(f"  ratio patchmatch / HH: {pm[0] / hh[0]:.0f}x wall; target <= 10 s wall on 2 cores: "
-          f"{'met' if pm[0] <= 10 else 'missed'}")
+    print(f"  ratio patchmatch / HH: {pm[0] / hh[0]:.0f}x wall, {pm[1] / hh[1]:.0f}x CPU; target <= 10 s wall on 2 "
+          f"cores: {'met' if pm[0] <= 10 else 'missed'} (wall on a shared machine is an upper bound: CPU "
+          f"{pm[1]:.1f} s over the 2 cores is {pm[1] / 2:.1f} s if both are free)")
 
 
 def growth(root):
@@ -154,6 +155,7 @@ def growth(root):
           f"(all threads) and CPU s per MP")
     print(f"{'MP':>6}{'size':>12}{'ndisp':>7}{'pm wall':>9}{'pm cpu':>9}{'cpu/MP':>8}{'HH wall':>9}{'HH cpu':>8}"
           f"{'cpu/MP':>8}")
+    per_mp = []
     for mp in (0.25, 1.0, 2.0):
         f = np.sqrt(mp * 1e6 / (450 * 375))
         w, h = int(round(450 * f)), int(round(375 * f))
@@ -163,8 +165,11 @@ def growth(root):
         pm = _time(lambda: stereo.match(L, R, ndisp=nd, preset="patchmatch", fill=True, **GROWTH_KW), repeat=1)
         hh = _time(lambda: opencv_sgbm(L, R, ndisp=nd, fill=True), repeat=1)
         real = w * h / 1e6
+        per_mp.append((pm[1] / real, hh[1] / real))
         print(f"{real:6.2f}{f'{w}x{h}':>12}{nd:7d}{pm[0]:9.1f}{pm[1]:9.1f}{pm[1] / real:8.1f}{hh[0]:9.2f}{hh[1]:8.2f}"
               f"{hh[1] / real:8.2f}", flush=True)
+    print(f"  CPU per MP at 2 MP / at 0.25 MP (1.0 = linear in pixels): patchmatch {per_mp[-1][0] / per_mp[0][0]:.2f}, "
+          f"HH {per_mp[-1][1] / per_mp[0][1]:.2f}")
 
 
 _MEM_CHILD = r"""
