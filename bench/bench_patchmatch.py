@@ -140,8 +140,8 @@ def speed(root):
     print(f"  patchmatch   wall {pm[0]:8.2f}  cpu {pm[1]:8.2f}")
     print(f"  opencv HH    wall {hh[0]:8.3f}  cpu {hh[1]:8.3f}")
     print(f"  ratio patchmatch / HH: {pm[0] / hh[0]:.0f}x wall, {pm[1] / hh[1]:.0f}x CPU; target <= 10 s wall on 2 "
-          f"cores: {'met' if pm[0] <= 10 else 'missed'} (wall on a shared machine is an upper bound: CPU "
-          f"{pm[1]:.1f} s over the 2 cores is {pm[1] / 2:.1f} s if both are free)")
+          f"cores: {'met' if pm[0] <= 10 else 'missed'} (on a shared machine wall is inflated by other work; "
+          f"CPU / 2 = {pm[1] / 2:.1f} s is the wall time on 2 free cores if both threads stay busy)")
 
 
 def growth(root):

@@ -134,6 +134,59 @@ def test_window_cost_matches_numpy_reference(step):
             assert got_r == pytest.approx(_ref_cost_shift(fr, fl, y, x, plane, st, +1), rel=2e-4, abs=1e-4)
 
 
+def _bounded_costs(ref, srcs, geo, y, x, plane, st, bound, codes=None):
+    """(full cost, cost with an early-stop bound) of one plane at one pixel, from the kernels."""
+    from stereo.planes import _engine_nb as K
+    from stereo.planes.engine import _codes, _common, _sources
+
+    s = _sources(srcs)
+    code, geom, kinv, topk = geo.arrays(s.shape[0])
+    h, step, ig, mw, al, tc, tg, cw, ct = _common(st)
+    rc, sc = _codes(codes, ref, s.shape[0])
+    wbuf, cbuf = K.window_buffers(h, step)
+    n, wsum = K.window_setup(ref, rc, y, x, h, step, ig, mw, wbuf, cbuf)
+    p = np.asarray(plane, np.float32)
+    out = []
+    for b in (np.inf, bound):
+        out.append(float(K.plane_cost(code, s, sc, geom, kinv, topk, wbuf, cbuf, n, wsum, p[0], p[1], p[2], p[3],
+                                      np.float32(x), np.float32(y), al, tc, tg, cw, ct,
+                                      np.empty(s.shape[0] + 8, np.float32), np.float32(b))))
+    return out
+
+
+def test_early_stop_changes_no_decision():
+    """With a bound the kernel returns the exact cost when it is below the bound and may return inf only when
+    the cost is above it (rectified pair with census codes; posed views with the mean of the 2 best of 3)."""
+    from stereo.costs.census import census_transform
+
+    left, right, gt, _ = _slanted()
+    fl, fr = features(left), features(right)
+    codes = (census_transform(left, window=(5, 5)), census_transform(right, window=(5, 5)))
+    st = Settings(window=15, step=2, census_weight=0.1)
+    f, B = 80.0, 0.5
+    K = np.array([[f, 0, 48.0], [0, f, 30.0], [0, 0, 1]])
+    posed = Geometry.posed(K, np.stack([K] * 3), np.stack([np.eye(3)] * 3),
+                           np.array([[-B, 0, 0], [-0.5 * B, 0, 0], [B, 0, 0]]), topk=2)
+    rng = np.random.default_rng(5)
+    stopped = 0
+    for _ in range(40):
+        y, x = int(rng.integers(0, 60)), int(rng.integers(0, 96))
+        n = _unit(rng.uniform(-0.3, 0.3), rng.uniform(-0.3, 0.3))
+        for geo, srcs, plane, cd in [
+                (Geometry.rectified(-1), fr, np.array([*n, gt[y, x] + rng.uniform(-3, 3)], np.float32), codes),
+                (posed, np.stack([fr, fr, fl]), np.array([*-n, f * B / gt[y, x] * rng.uniform(0.8, 1.2)], np.float32),
+                 None)]:
+            full, _ = _bounded_costs(fl, srcs, geo, y, x, plane, st, np.inf, codes=cd)
+            for frac in (0.5, 0.9, 0.999, 1.001, 1.5):
+                _, got = _bounded_costs(fl, srcs, geo, y, x, plane, st, full * frac, codes=cd)
+                if frac > 1:
+                    assert got == full
+                else:
+                    assert got == full or got == np.inf
+                    stopped += got == np.inf
+    assert stopped > 50  # the bound does stop evaluations early
+
+
 def test_homography_cost_matches_numpy_reference_and_rectified_model():
     left, right, gt, (a, b, c) = _slanted()
     fl, fr = features(left), features(right)
