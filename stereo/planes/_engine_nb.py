@@ -10,8 +10,9 @@ random numbers, random planes, perturbations, red-black checkerboard passes, bil
 adaptive-support-weight window) is shared.
 
 Features: ``(H, W, 4)`` float32 per view, channels R, G, B and the horizontal gray gradient
-(:func:`stereo.planes.engine.features`). Window buffers: ``wbuf (n, 8)`` float32 per thread, columns qx,
-qy, weight, the reference features (4) and a spare.
+(:func:`stereo.planes.engine.features`). Window buffers (:func:`window_buffers`, one pair per thread):
+``wbuf`` float32 rows qx, qy, weight, the reference features (4) and the weight class; ``cbuf`` uint64
+the census codes of the samples.
 """
 
 import math
@@ -170,6 +171,19 @@ def perturb(key, draw, model, kinv, x, y, nx, ny, nz, v, dv, dn, lo, hi, min_cos
     return px, py, pz, np.float32(v2)
 
 
+#: weight classes of the window samples: class ``min(int(2 e), NCLASS - 1)`` for the weight ``exp(-e)``
+NCLASS = 16
+
+
+@nb.njit(**JIT)
+def window_buffers(h, step):
+    """Per-thread window buffers for half-size ``h`` and sampling ``step``: ``wbuf`` float32 ``(2 m, 8)`` and
+    ``cbuf`` uint64 ``(2 m + NCLASS + 1,)`` with ``m`` the most samples a window can have (the second halves
+    and the tail are working space of :func:`window_setup`)."""
+    m = ((2 * h) // step + 1) ** 2
+    return np.empty((2 * m, 8), np.float32), np.empty(2 * m + NCLASS + 1, np.uint64)
+
+
 @nb.njit(**JIT)
 def window_setup(ref, rcodes, y, x, h, step, inv_gamma, min_w, wbuf, cbuf):
     """Fill ``wbuf`` with the window samples of reference pixel (y, x): offsets ``-h, -h + step, ... <= h``
@@ -177,12 +191,20 @@ def window_setup(ref, rcodes, y, x, h, step, inv_gamma, min_w, wbuf, cbuf):
     ``exp(-|I_p - I_q|_1 / gamma)`` and the four reference features; samples with a weight below ``min_w``
     are left out (their share of the cost is negligible). ``rcodes``: (H, W) uint64 census codes of the
     reference view (an empty (0, 0) array when the census term is off); each sample's code goes to ``cbuf``.
+    Buffers from :func:`window_buffers`.
+
+    The samples are ordered heaviest first (by weight class, window order within a class), so that a
+    candidate plane's partial cost reaches the bound of an early stop sooner; the cost is the same sum.
     Returns (count, sum of weights)."""
     H, W, _ = ref.shape
+    m = wbuf.shape[0] // 2
     use_codes = rcodes.shape[0] == H
     c0 = ref[y, x, 0]
     c1 = ref[y, x, 1]
     c2 = ref[y, x, 2]
+    cnt = cbuf[2 * m:]
+    for k in range(NCLASS + 1):
+        cnt[k] = 0
     n = 0
     wsum = np.float32(0.0)
     for dy in range(-h, h + 1, step):
@@ -196,20 +218,33 @@ def window_setup(ref, rcodes, y, x, h, step, inv_gamma, min_w, wbuf, cbuf):
             f0 = ref[qy, qx, 0]
             f1 = ref[qy, qx, 1]
             f2 = ref[qy, qx, 2]
-            wgt = np.float32(math.exp(-(abs(f0 - c0) + abs(f1 - c1) + abs(f2 - c2)) * inv_gamma))
-            if wgt < min_w:
-                continue
-            wbuf[n, 0] = qx
-            wbuf[n, 1] = qy
-            wbuf[n, 2] = wgt
-            wbuf[n, 3] = f0
-            wbuf[n, 4] = f1
-            wbuf[n, 5] = f2
-            wbuf[n, 6] = ref[qy, qx, 3]
+            e = (abs(f0 - c0) + abs(f1 - c1) + abs(f2 - c2)) * inv_gamma
+            wgt = np.float32(math.exp(-e))
+            keep = wgt >= min_w  # written anyway and overwritten by the next sample if dropped: no branch
+            j = m + n
+            wbuf[j, 0] = qx
+            wbuf[j, 1] = qy
+            wbuf[j, 2] = wgt
+            wbuf[j, 3] = f0
+            wbuf[j, 4] = f1
+            wbuf[j, 5] = f2
+            wbuf[j, 6] = ref[qy, qx, 3]
+            cls = min(np.uint64(e * np.float32(2.0)), np.uint64(NCLASS - 1))
+            wbuf[j, 7] = np.float32(cls)
+            cnt[cls + np.uint64(1)] += np.uint64(keep)
             if use_codes:
-                cbuf[n] = rcodes[qy, qx]
-            wsum += wgt
-            n += 1
+                cbuf[j] = rcodes[qy, qx]
+            wsum += wgt * np.float32(keep)
+            n += np.int64(keep)
+    for k in range(NCLASS):  # counting sort by class: cnt[k] = first slot of class k
+        cnt[k + 1] += cnt[k]
+    for j in range(m, m + n):
+        cls = np.uint64(wbuf[j, 7])
+        d = cnt[cls]
+        cnt[cls] = d + np.uint64(1)
+        for k in range(8):
+            wbuf[d, k] = wbuf[j, k]
+        cbuf[d] = cbuf[j]
     return n, wsum
 
 
@@ -230,7 +265,11 @@ def _cost_shift(src, scodes, wbuf, cbuf, n, wsum, sign, nx, ny, nz, v, x0, y0, a
     With census codes (``scodes`` (H, W) uint64, ``beta > 0``) each sample adds ``beta min(hamming, tau_h)``
     between its code and the code of the nearest source pixel. Stops early and returns inf once the partial
     sum shows the cost exceeds ``bound`` (every term is non-negative, so the decision is the same as after
-    the full sum)."""
+    the full sum).
+
+    Indices are unsigned (no negative-index wrap-around code per load) and the nearest census column is
+    chosen without a branch (a fractional part above or below one half is a coin flip for the branch
+    predictor); the arithmetic is the reference expression, sample by sample in window order."""
     H, W, _ = src.shape
     a = -nx / nz
     b = -ny / nz
@@ -246,19 +285,21 @@ def _cost_shift(src, scodes, wbuf, cbuf, n, wsum, sign, nx, ny, nz, v, x0, y0, a
         xs = min(max(xs, np.float32(0.0)), wmax)
         xi = min(int(xs), W - 2)
         f = xs - xi
-        r = int(qy)
+        r = np.uint64(qy)
+        u0 = np.uint64(xi)
+        u1 = u0 + np.uint64(1)
         g = np.float32(1.0) - f
-        s0 = g * src[r, xi, 0] + f * src[r, xi + 1, 0]
-        s1 = g * src[r, xi, 1] + f * src[r, xi + 1, 1]
-        s2 = g * src[r, xi, 2] + f * src[r, xi + 1, 2]
-        s3 = g * src[r, xi, 3] + f * src[r, xi + 1, 3]
+        s0 = g * src[r, u0, 0] + f * src[r, u1, 0]
+        s1 = g * src[r, u0, 1] + f * src[r, u1, 1]
+        s2 = g * src[r, u0, 2] + f * src[r, u1, 2]
+        s3 = g * src[r, u0, 3] + f * src[r, u1, 3]
         rho = _rho(s0, s1, s2, s3, wbuf[i, 3], wbuf[i, 4], wbuf[i, 5], wbuf[i, 6], alpha, tau_c, tau_g)
         if use_codes:
-            xn = xi + 1 if f >= 0.5 else xi
+            xn = u0 + np.uint64(f >= 0.5)
             ham = np.float32(popcount64(cbuf[i] ^ scodes[r, xn]))
             rho += beta * min(ham, tau_h)
         acc += wbuf[i, 2] * rho
-        if (i & 15) == 15 and acc > lim:
+        if acc > lim:
             return np.float32(np.inf)
     return acc / wsum
 
@@ -285,11 +326,12 @@ def bilinear(img, u, v, out):
 
 @nb.njit(**JIT)
 def _cost_homography(src, scodes, g, kinv, wbuf, cbuf, n, wsum, nx, ny, nz, v, x0, y0, alpha, tau_c, tau_g, beta,
-                     tau_h, samp):
+                     tau_h, samp, bound):
     """Window cost against one posed source view: ``H = A + b (n^T K^-1) / d0`` with ``A = K_s R K^-1``,
     ``b = K_s t`` (``g[0:9]``, ``g[9:12]``) and ``d0 = n . X0`` (plane ``n . X = d0``); samples that
     leave the source image get the truncation cost ``(1 - alpha) tau_c + alpha tau_g (+ beta tau_h)``; the
-    census term (if on) compares with the code of the nearest source pixel."""
+    census term (if on) compares with the code of the nearest source pixel. Returns inf as soon as the
+    partial sum shows the cost exceeds ``bound`` (terms are non-negative)."""
     d0 = v * _dot_ray(HOMOGRAPHY, kinv, nx, ny, nz, x0, y0)
     # m = n^T K^-1 / d0
     m0 = (nx * kinv[0] + ny * kinv[3] + nz * kinv[6]) / d0
@@ -309,6 +351,7 @@ def _cost_homography(src, scodes, g, kinv, wbuf, cbuf, n, wsum, nx, ny, nz, v, x
     if use_codes:
         worst += beta * tau_h
     acc = 0.0
+    lim = bound * wsum
     for i in range(n):
         qx = wbuf[i, 0]
         qy = wbuf[i, 1]
@@ -324,6 +367,8 @@ def _cost_homography(src, scodes, g, kinv, wbuf, cbuf, n, wsum, nx, ny, nz, v, x
                     ham = np.float32(popcount64(cbuf[i] ^ scodes[int(vv + 0.5), int(u + 0.5)]))
                     r += beta * min(ham, tau_h)
         acc += wbuf[i, 2] * r
+        if acc > lim:
+            return np.float32(np.inf)
     return np.float32(acc / wsum)
 
 
@@ -337,7 +382,7 @@ def plane_cost(model, srcs, scodes, geom, kinv, topk, wbuf, cbuf, n, wsum, nx, n
     with ``geom[s]`` their 12 numbers. ``scodes``: (S, H, W) uint64 census codes of the sources ((S, 0, 0)
     when the census term is off; ``cbuf`` holds the window's codes). ``scratch``: float32 of size >= nsrc + 4. Infinite if the plane is
     seen edge-on. ``bound``: the caller only needs to know whether the cost is below it (inf may be
-    returned for costs above it; RECTIFIED only, homography costs are always complete)."""
+    returned for costs above it)."""
     if model == RECTIFIED:
         if nz <= 0.0:
             return np.float32(np.inf)
@@ -347,10 +392,13 @@ def plane_cost(model, srcs, scodes, geom, kinv, topk, wbuf, cbuf, n, wsum, nx, n
         return np.float32(np.inf)
     ns = srcs.shape[0]
     samp = scratch[ns:]
+    k = min(max(topk, 1), ns)
+    # a view whose cost exceeds k * bound either is not among the k lowest (its value does not matter) or
+    # makes their mean exceed the bound: it may stop early at that bound and count as inf
+    vbound = bound * np.float32(k)
     for s in range(ns):
         scratch[s] = _cost_homography(srcs[s], scodes[s], geom[s], kinv, wbuf, cbuf, n, wsum, nx, ny, nz, v, x0, y0, alpha,
-                                      tau_c, tau_g, beta, tau_h, samp)
-    k = min(max(topk, 1), ns)
+                                      tau_c, tau_g, beta, tau_h, samp, vbound)
     tot = np.float32(0.0)
     for j in range(k):  # partial selection sort of the k best
         best = j
@@ -375,10 +423,8 @@ def init_kernel(model, ref, srcs, rcodes, scodes, geom, kinv, topk, seed, view, 
     """Random planes (value uniform in [lo, hi], normal uniform on the hemisphere facing the camera) and
     their costs, for every pixel; rows in parallel (each writes its own row)."""
     H, W, _ = ref.shape
-    nmax = ((2 * h) // step + 1) ** 2
     for y in nb.prange(H):
-        wbuf = np.empty((nmax, 8), np.float32)
-        cbuf = np.empty(nmax, np.uint64)
+        wbuf, cbuf = window_buffers(h, step)
         scratch = np.empty(srcs.shape[0] + 8, np.float32)
         for x in range(W):
             key = pixel_key(seed, view, 0, y * W + x)
@@ -399,10 +445,8 @@ def cost_kernel(model, ref, srcs, rcodes, scodes, geom, kinv, topk, h, step, inv
                 beta, tau_h, planes, costs):
     """``costs[y, x]`` = cost of ``planes[y, x]`` at every pixel (rows in parallel)."""
     H, W, _ = ref.shape
-    nmax = ((2 * h) // step + 1) ** 2
     for y in nb.prange(H):
-        wbuf = np.empty((nmax, 8), np.float32)
-        cbuf = np.empty(nmax, np.uint64)
+        wbuf, cbuf = window_buffers(h, step)
         scratch = np.empty(srcs.shape[0] + 8, np.float32)
         for x in range(W):
             n, wsum = window_setup(ref, rcodes, y, x, h, step, inv_gamma, min_w, wbuf, cbuf)
@@ -451,13 +495,11 @@ def checkerboard_pass(model, colour, ref, srcs, rcodes, scodes, geom, kinv, topk
     ``dn0 * scale``), and keeps the lowest cost. Every random number is drawn from the pixel's key for
     (seed, view, it), so the result is the same for any thread count."""
     H, W, _ = ref.shape
-    nmax = ((2 * h) // step + 1) ** 2
     nnb = nbrs.shape[0]
     use_view = other.shape[0] == H and model == RECTIFIED
     sign = np.int64(geom[0, 0]) if model == RECTIFIED else 0
     for y in nb.prange(H):
-        wbuf = np.empty((nmax, 8), np.float32)
-        cbuf = np.empty(nmax, np.uint64)
+        wbuf, cbuf = window_buffers(h, step)
         scratch = np.empty(srcs.shape[0] + 8, np.float32)
         fy = np.float32(y)
         for x in range((y + colour) % 2, W, 2):
