@@ -7,15 +7,22 @@ with those frames' measured depth: the median absolute depth difference over pix
 the share of measured pixels that the mesh reproduces within 2 cm (missing = not reproduced). Also prints
 integration time per 640x480 frame, meshing time and peak memory (resident-set growth) for both.
 
+Memory and accuracy come from one pass of each method alone. The times come from ``--rounds`` further rounds
+in which both build fresh volumes frame by frame in turn (who goes first alternates) and then mesh in turn, so
+the load of a shared machine falls on both alike; the table gives the median over the rounds and the ratios
+are those of the same rounds. OpenMP threads wait passively (``OMP_WAIT_POLICY=PASSIVE`` unless set): on a
+busy machine spinning threads made Open3D's integration 10-20x slower (numba's omp layer shares the setting).
+
 Open3D is optional (bench only): ``pip install open3d-cpu==0.19.*`` (it needs Debian's libusb-1.0-0).
 open3d-cpu 0.19's ScalableTSDFVolume integrates on CPU; 0.20.0's does not.
 
-    python bench/bench_fusion.py [--voxel 0.01] [--trunc 0.04] [--eval-step 1]
+    python bench/bench_fusion.py [--voxel 0.01] [--trunc 0.04] [--eval-step 1] [--rounds 3]
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import time
 from pathlib import Path
@@ -24,6 +31,7 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
+os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")  # before numba's or Open3D's OpenMP starts
 
 
 def rss_reset():
@@ -82,6 +90,7 @@ def main():
     ap.add_argument("--mesh-out", default=None, help="write our mesh here (PLY)")
     ap.add_argument("--weighting", default="angle",
                     help="our per-measurement weights (as stereo fuse --weighting): constant, angle, depth or angle+depth")
+    ap.add_argument("--rounds", type=int, default=3, help="interleaved timing rounds (0: times of the memory pass)")
     args = ap.parse_args()
 
     from stereo.fusion.tsdf import TSDFVolume
@@ -102,13 +111,16 @@ def main():
     warm.extract_mesh()
     warm.raycast(fused[0].camera.scaled(0.1))
     del warm
+
+    def ours_new():
+        return TSDFVolume(voxel_size=args.voxel, trunc=args.trunc)
+
+    def ours_step(vol, i):
+        vol.integrate(depths[i], fused[i].camera, color=colors[i], weighting=args.weighting)
+
     base = rss_reset()
-    vol = TSDFVolume(voxel_size=args.voxel, trunc=args.trunc)
-    t_int = []
-    for d, c, f in zip(depths, colors, fused):
-        t0 = time.perf_counter()
-        vol.integrate(d, f.camera, color=c, weighting=args.weighting)
-        t_int.append(time.perf_counter() - t0)
+    vol = ours_new()
+    t_int = [timed(ours_step, vol, i) for i in range(len(fused))]
     t0 = time.perf_counter()
     mesh = vol.extract_mesh()
     t_mesh = time.perf_counter() - t0
@@ -137,39 +149,73 @@ def main():
         e = np.concatenate(errs)
         rows.append((name, 1000 * np.median(e), good / total, 1000 * ti, tm, peak / 2**20, extra))
 
-    add_row("ours, TSDF ray cast", ours_tsdf, np.mean(t_int), t_mesh, peak_ours, f"{1000 * t_ray:.0f} ms/view ray cast")
+    ours_ti, ours_tm = float(np.mean(t_int)), t_mesh
     if o3d is not None:
-        ml = o3d.geometry.TriangleMesh()
-        ml.vertices = o3d.utility.Vector3dVector(mesh.vertices.astype(np.float64))
-        ml.triangles = o3d.utility.Vector3iVector(mesh.faces.astype(np.int32))
-        add_row("ours, mesh ray cast", raycast_mesh(o3d, ml, lcams), np.mean(t_int), t_mesh, peak_ours)
+        import cv2
 
         intr = o3d.camera.PinholeCameraIntrinsic(640, 480, *fused[0].camera.K[[0, 1, 0, 1], [0, 1, 2, 2]])
-        raws = []
+        raws = [(cv2.imread(str(f.depth_path), cv2.IMREAD_UNCHANGED),
+                 np.ascontiguousarray(np.clip(f.load_color(), 0, 255).astype(np.uint8))) for f in fused]
+        poses = []
         for f in fused:
-            import cv2
-
-            raws.append((cv2.imread(str(f.depth_path), cv2.IMREAD_UNCHANGED),
-                         np.ascontiguousarray(np.clip(f.load_color(), 0, 255).astype(np.uint8))))
-        base = rss_reset()
-        tv = o3d.pipelines.integration.ScalableTSDFVolume(
-            voxel_length=args.voxel, sdf_trunc=args.trunc, color_type=o3d.pipelines.integration.TSDFVolumeColorType.RGB8)
-        t_o = []
-        for (draw, col), f in zip(raws, fused):
             T = np.eye(4)
             T[:3, :3] = f.camera.R
             T[:3, 3] = f.camera.t
-            t0 = time.perf_counter()
+            poses.append(T)
+
+        def o3d_new():
+            return o3d.pipelines.integration.ScalableTSDFVolume(
+                voxel_length=args.voxel, sdf_trunc=args.trunc,
+                color_type=o3d.pipelines.integration.TSDFVolumeColorType.RGB8)
+
+        def o3d_step(tv, i):
+            draw, col = raws[i]
             rgbd = o3d.geometry.RGBDImage.create_from_color_and_depth(
                 o3d.geometry.Image(col), o3d.geometry.Image(draw), depth_scale=1000.0, depth_trunc=100.0,
                 convert_rgb_to_intensity=False)
-            tv.integrate(rgbd, intr, T)
-            t_o.append(time.perf_counter() - t0)
+            tv.integrate(rgbd, intr, poses[i])
+
+        base = rss_reset()
+        tv = o3d_new()
+        t_o = [timed(o3d_step, tv, i) for i in range(len(fused))]
         t0 = time.perf_counter()
         om = tv.extract_triangle_mesh()
         t_om = time.perf_counter() - t0
         peak_o = peak_since(base)
-        add_row("Open3D ScalableTSDF, mesh ray cast", raycast_mesh(o3d, om, lcams), np.mean(t_o), t_om, peak_o,
+        o3d_ti, o3d_tm = float(np.mean(t_o)), t_om
+
+        # timing rounds: fresh volumes, frames in turn, then meshing in turn
+        rounds = []
+        for r in range(args.rounds):
+            va, vb = ours_new(), o3d_new()
+            ta, tb = [], []
+            for i in range(len(fused)):
+                pair = [(ta, ours_step, va), (tb, o3d_step, vb)]
+                for ts, fn, v in (pair if (i + r) % 2 == 0 else pair[::-1]):
+                    ts.append(timed(fn, v, i))
+            pair = [(va.extract_mesh, []), (vb.extract_triangle_mesh, [])]
+            for fn, ts in (pair if r % 2 == 0 else pair[::-1]):
+                ts.append(timed(fn))
+            rounds.append((np.mean(ta), pair[0][1][0], np.mean(tb), pair[1][1][0]))
+            print(f"round {r + 1}: integration ours {1000 * rounds[-1][0]:.1f} / Open3D {1000 * rounds[-1][2]:.1f} ms "
+                  f"per frame = {rounds[-1][0] / rounds[-1][2]:.2f}x; meshing {rounds[-1][1]:.3f} / "
+                  f"{rounds[-1][3]:.3f} s = {rounds[-1][1] / rounds[-1][3]:.2f}x", flush=True)
+            del va, vb
+        if rounds:
+            a = np.array(rounds)
+            ours_ti, ours_tm, o3d_ti, o3d_tm = (float(x) for x in np.median(a, axis=0))
+            r_int = float(np.median(a[:, 0] / a[:, 2]))
+            r_mesh = float(np.median(a[:, 1] / a[:, 3]))
+        else:
+            r_int, r_mesh = ours_ti / o3d_ti, ours_tm / o3d_tm
+
+    add_row("ours, TSDF ray cast", ours_tsdf, ours_ti, ours_tm, peak_ours, f"{1000 * t_ray:.0f} ms/view ray cast")
+    if o3d is not None:
+        ml = o3d.geometry.TriangleMesh()
+        ml.vertices = o3d.utility.Vector3dVector(mesh.vertices.astype(np.float64))
+        ml.triangles = o3d.utility.Vector3iVector(mesh.faces.astype(np.int32))
+        add_row("ours, mesh ray cast", raycast_mesh(o3d, ml, lcams), ours_ti, ours_tm, peak_ours)
+        add_row("Open3D ScalableTSDF, mesh ray cast", raycast_mesh(o3d, om, lcams), o3d_ti, o3d_tm, peak_o,
                 f"{len(om.triangles)} faces")
 
     print(f"ours: {mesh.n_vertices} vertices, {mesh.n_faces} faces; {mem}")
@@ -177,10 +223,17 @@ def main():
     print(f"{'method':38s} {'median mm':>9s} {'<2cm':>6s} {'ms/frame':>9s} {'mesh s':>7s} {'peak MiB':>9s}")
     for name, med, cov, ti, tm, pk, extra in rows:
         print(f"{name:38s} {med:9.2f} {cov:6.3f} {ti:9.1f} {tm:7.2f} {pk:9.0f}  {extra}")
-    if o3d is not None and len(rows) >= 3:
-        o = rows[-1]
-        print(f"\nratios ours/Open3D: integration {rows[0][3] / o[3]:.2f}x time, meshing {rows[0][4] / o[4]:.2f}x, "
-              f"peak memory {rows[0][5] / max(o[5], 1e-9):.2f}x")
+    if o3d is not None:
+        how = f"median of {args.rounds} interleaved rounds" if args.rounds else "one pass each"
+        print(f"\nratios ours/Open3D ({how}): integration {r_int:.2f}x time, meshing {r_mesh:.2f}x, "
+              f"peak memory {rows[0][5] / max(rows[-1][5], 1e-9):.2f}x")
+
+
+def timed(fn, *a):
+    """Wall time of ``fn(*a)`` in seconds."""
+    t0 = time.perf_counter()
+    fn(*a)
+    return time.perf_counter() - t0
 
 
 if __name__ == "__main__":
