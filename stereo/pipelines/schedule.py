@@ -141,8 +141,11 @@ class DaskSession:
         if self.scheduler == "processes":
             n = max(1, min(os.cpu_count() or 1, self.workers or (os.cpu_count() or 1)))
             kw = {} if self.memory_limit is None else {"memory_limit": int(self.memory_limit)}
+            # the scheduler's HTTP server on a free local port: its default, 8787, may belong to another
+            # cluster (distributed then warns and moves), and nothing here needs a fixed one
             self.cluster = distributed.LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                                                    dashboard_address=None, silence_logs=logging.ERROR, **kw)
+                                                    dashboard_address="127.0.0.1:0", silence_logs=logging.ERROR,
+                                                    **kw)
             self.client = distributed.Client(self.cluster, set_as_default=False)
             self.threads = _threads_for(n)
         else:

@@ -164,8 +164,8 @@ def cluster():
     distributed = pytest.importorskip("distributed")
     import logging
 
-    c = distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None,
-                                 silence_logs=logging.ERROR)
+    c = distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                 dashboard_address="127.0.0.1:0", silence_logs=logging.ERROR)
     yield c
     c.close()
 
