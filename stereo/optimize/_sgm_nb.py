@@ -301,7 +301,6 @@ def sgm_pass4_u8(vol, guide, lut, p1, paths, S, pad):
     H = vol.shape[0]
     W = vol.shape[1]
     D = vol.shape[2]
-    p1 = _U8(p1)
     A = _path_row(D, pad)
     B = _path_row(D, pad)
     P = _row_buffer(W, D, pad)
@@ -309,30 +308,42 @@ def sgm_pass4_u8(vol, guide, lut, p1, paths, S, pad):
     MP = np.zeros(W + 4, np.uint8)
     MQ = np.zeros(W + 4, np.uint8)
     for y in range(H):
-        for d in range(1, D + 1):
-            A[d] = 0
-        m0 = _U8(0)
-        for x in range(W):
-            xp = x + 2
-            b0 = _U8(m0 + _U8(_q(guide, lut, y, x, 0, -1, False)))
-            m2 = MP[xp]
-            b2 = _U8(m2 + _U8(_q(guide, lut, y, x, -1, 0, False)))
-            n0 = _U8(0xFF)
-            n2 = _U8(0xFF)
-            for d in range(D):
-                c = vol[y, x, d]
-                v0 = _U8(c + _U8(min(min(A[d + 1], _U8(min(A[d], A[d + 2]) + p1)), b0) - m0))
-                v2 = _U8(c + _U8(min(min(P[xp, d + 1], _U8(min(P[xp, d], P[xp, d + 2]) + p1)), b2) - m2))
-                B[d + 1] = v0
-                Q[xp, d + 1] = v2
-                S[y, x, d] = _U8(v0 + v2)
-                n0 = min(n0, v0)
-                n2 = min(n2, v2)
-            MQ[xp] = n2
-            m0 = n0
-            A, B = B, A
+        _forward_row_u8(vol, guide, lut, p1, y, y - 1, P, MP, Q, MQ, A, B, S[y])
         P, Q = Q, P
         MP, MQ = MQ, MP
+
+
+@nb.njit(**JIT)
+def _forward_row_u8(vol, guide, lut, p1, y, yp, P, MP, Q, MQ, A, B, out):
+    """One row ``y`` of the uint8 forward recursion (:func:`sgm_pass4_u8`): the left-to-right path and the
+    vertical path from row ``yp`` (its path costs ``P`` and minima ``MP``; this row's go into ``Q``, ``MQ``;
+    ``A``, ``B`` hold the horizontal path's vectors), the sum of the two written into ``out`` (W, D)."""
+    W = vol.shape[1]
+    D = vol.shape[2]
+    p1 = _U8(p1)
+    for d in range(1, D + 1):
+        A[d] = 0
+    m0 = _U8(0)
+    for x in range(W):
+        xp = x + 2
+        b0 = _U8(m0 + _U8(_q(guide, lut, y, x, 0, -1, False)))
+        m2 = MP[xp]
+        b2 = _U8(m2 + _U8(_vertical_q(guide, lut, y, yp, x)))
+        n0 = _U8(0xFF)
+        n2 = _U8(0xFF)
+        o = out[x]
+        for d in range(D):
+            c = vol[y, x, d]
+            v0 = _U8(c + _U8(min(min(A[d + 1], _U8(min(A[d], A[d + 2]) + p1)), b0) - m0))
+            v2 = _U8(c + _U8(min(min(P[xp, d + 1], _U8(min(P[xp, d], P[xp, d + 2]) + p1)), b2) - m2))
+            B[d + 1] = v0
+            Q[xp, d + 1] = v2
+            o[d] = _U8(v0 + v2)
+            n0 = min(n0, v0)
+            n2 = min(n2, v2)
+        MQ[xp] = n2
+        m0 = n0
+        A, B = B, A
 
 
 @nb.njit(inline="always", **JIT)
@@ -609,30 +620,7 @@ def sgm4_u8_sweep_first(vol, guide, lut, p1, first, count, step, V, MV, X, pad):
     for i in range(count):
         y = first + i * step
         yp = y - step
-        # left to right and along the sweep: T = L_lr + L_v
-        for d in range(1, D + 1):
-            A[d] = 0
-        m0 = _U8(0)
-        for x in range(W):
-            xp = x + 2
-            b0 = _U8(m0 + _U8(_q(guide, lut, y, x, 0, -1, False)))
-            m2 = MP[xp]
-            b2 = _U8(m2 + _U8(_vertical_q(guide, lut, y, yp, x)))
-            n0 = _U8(0xFF)
-            n2 = _U8(0xFF)
-            t = T[x]
-            for d in range(D):
-                c = vol[y, x, d]
-                v0 = _U8(c + _U8(min(min(A[d + 1], _U8(min(A[d], A[d + 2]) + p1)), b0) - m0))
-                v2 = _U8(c + _U8(min(min(P[xp, d + 1], _U8(min(P[xp, d], P[xp, d + 2]) + p1)), b2) - m2))
-                B[d + 1] = v0
-                Q[xp, d + 1] = v2
-                t[d] = _U8(v0 + v2)
-                n0 = min(n0, v0)
-                n2 = min(n2, v2)
-            MQ[xp] = n2
-            m0 = n0
-            A, B = B, A
+        _forward_row_u8(vol, guide, lut, p1, y, yp, P, MP, Q, MQ, A, B, T)  # T = L_lr + L_v
         # right to left: X = T + L_rl
         for d in range(1, D + 1):
             A[d] = 0

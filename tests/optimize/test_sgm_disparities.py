@@ -112,19 +112,24 @@ def test_min_disp_beyond_width_gives_nan_right_view(rng):
     assert_same(right, chain(C, min_disp=7)[1])
 
 
-def test_thread_count_and_memory_mode_independent(rng, monkeypatch):
+def _one_thread(fn):
+    """``fn()`` with numba limited to one thread (the two-thread stages then run one after the other)."""
     import numba
 
+    n = numba.get_num_threads()
+    try:
+        numba.set_num_threads(1)
+        return fn()
+    finally:
+        numba.set_num_threads(n)
+
+
+def test_thread_count_and_memory_mode_independent(rng, monkeypatch):
     C = rng.integers(0, 120, (37, 29, 11)).astype(np.uint8)  # several row blocks, the last one partial
     g = rng.random((37, 29)) * 255
     kw = dict(paths=8, guide=g, uniqueness=5.0, min_disp=2)
     ref = sgm_disparities(C, **kw)
-    n = numba.get_num_threads()
-    try:
-        numba.set_num_threads(1)
-        one = sgm_disparities(C, **kw)
-    finally:
-        numba.set_num_threads(n)
+    one = _one_thread(lambda: sgm_disparities(C, **kw))
     # two threads without the rotated copy (the second pass through reversed indices)
     monkeypatch.setattr(_sgm, "_rotate", lambda *a: False)
     unrot = sgm_disparities(C, **kw)
@@ -264,22 +269,16 @@ def test_split_sweeps_measures_and_lr_check(rng, monkeypatch):
     assert m_split.tobytes() == m_ref.tobytes()
     left, none = sgm_disparities(C, right=False, uniqueness=5.0, guide=g, paths=4)
     assert none is None
+    assert_same(left, chain(C, uniqueness=5.0, guide=g, paths=4)[0])
 
 
 def test_split_sweeps_thread_count_independent(rng, monkeypatch):
-    import numba
-
     calls = _spy_split(monkeypatch)
     C = rng.integers(0, 32, (37, 29, 11)).astype(np.uint8)  # odd height: the halves differ by one row
     g = rng.random((37, 29)) * 255
     kw = dict(paths=4, guide=g, uniqueness=5.0, min_disp=2, lr_max_diff=1.0)
     two = sgm_disparities(C, **kw)
-    n = numba.get_num_threads()
-    try:
-        numba.set_num_threads(1)
-        one = sgm_disparities(C, **kw)
-    finally:
-        numba.set_num_threads(n)
+    one = _one_thread(lambda: sgm_disparities(C, **kw))
     assert len(calls) == 2
     assert_same(one[0], two[0])
     assert_same(one[1], two[1])
