@@ -532,44 +532,6 @@ def raycast(cam, height, width, keys, vals, tsdf, weight, voxel, mu, step_frac, 
                 tt += step
 
 
-@nb.njit(**JIT)
-def gather_chunk(keys, vals, tsdf, weight, color, i0, j0, k0, out_t, out_w, out_c):
-    """Copy the voxels ``(i0 + a, j0 + b, k0 + c)`` into dense arrays (absent blocks: tsdf 1, weight 0).
-
-    ``i0, j0, k0`` are multiples of the block size; one hash look-up per overlapping block."""
-    n0, n1, n2 = out_t.shape
-    out_t[:] = 1.0
-    out_w[:] = 0.0
-    out_c[:] = 0
-    bx0 = i0 // B
-    by0 = j0 // B
-    bz0 = k0 // B
-    for qa in range((n0 + B - 1) // B):
-        for qb in range((n1 + B - 1) // B):
-            for qc in range((n2 + B - 1) // B):
-                bi = _lookup(keys, vals, bx0 + qa, by0 + qb, bz0 + qc)
-                if bi < 0:
-                    continue
-                for a in range(B):
-                    x = qa * B + a
-                    if x >= n0:
-                        break
-                    for b in range(B):
-                        y = qb * B + b
-                        if y >= n1:
-                            break
-                        for c in range(B):
-                            z = qc * B + c
-                            if z >= n2:
-                                break
-                            li = (a * B + b) * B + c
-                            out_t[x, y, z] = tsdf[bi, li]
-                            out_w[x, y, z] = weight[bi, li]
-                            out_c[x, y, z, 0] = color[bi, li, 0]
-                            out_c[x, y, z, 1] = color[bi, li, 1]
-                            out_c[x, y, z, 2] = color[bi, li, 2]
-
-
 @nb.njit(**PJIT)
 def sample_points(keys, vals, tsdf, weight, color, pts, inv_voxel, out_t, out_ok, out_c):
     """Trilinear TSDF and colour at world points ``pts`` (N, 3); ``out_ok`` False where a corner is unobserved

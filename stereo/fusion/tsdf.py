@@ -21,14 +21,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .._parallel import row_threads
 from .._validate import available_memory, check_bbox, check_float, check_memory
 from ..errors import InputError
 from ..geometry.camera import Camera
-from .mesh import Mesh, compact, edge_keys, empty_mesh, marching_cubes_grid, merge_by_key
+from .mesh import Mesh, empty_mesh
 
 BLOCK = 8
 _BYTES_PER_VOXEL = 4 + 4 + 3  # tsdf float32, weight float32, colour 3 x uint8
-_CHUNK = 4  # blocks per side of a meshing chunk (32^3 voxels + 1 border)
 _RAY_TILE = 8  # pixels per side of the tiles of the ray cast's block depth-range map
 
 WEIGHTINGS = ("constant", "angle", "depth", "angle+depth")
@@ -425,75 +425,87 @@ class TSDFVolume:
     def extract_mesh(self, *, min_weight: float = 0.0, color: bool | None = None) -> Mesh:
         """Marching cubes on the zero level of the TSDF where weights exceed ``min_weight``.
 
-        Works chunk by chunk (4^3 blocks plus a one-voxel border gathered from the neighbours), so memory stays
-        proportional to a chunk, not to the bounding box; vertices on chunk borders are merged.
+        Works on the allocated blocks only (no dense copy): one vertex per crossed voxel edge, shared by every
+        cube and block that uses it, face ambiguities resolved by the asymptotic decider so that neighbouring
+        cubes agree (a crack-free surface); see :mod:`stereo.fusion._blockmesh_nb`. A triangle is kept when each
+        of its vertices lies on an edge with both ends observed.
 
         Parameters
         ----------
         min_weight : float, default 0
             Only voxels with a larger weight count as observed.
         color : bool, optional
-            Interpolate vertex colours trilinearly; default: when a frame was integrated with colour.
+            Vertex colours (interpolated along the voxel edge); default: when a frame was integrated with colour.
 
         Returns
         -------
         Mesh
             Vertices float32 (V, 3) in world units (clipped to ``bbox`` when the volume has one), faces int32
-            (F, 3), colours uint8 (V, 3) or None, unit normals float32 (V, 3) pointing toward free space.
+            (F, 3) wound counter-clockwise seen from free space, colours uint8 (V, 3) or None, unit normals
+            float32 (V, 3) pointing toward free space (central differences of the trilinear TSDF, half a voxel
+            either side).
         """
-        from . import _tsdf_nb as K
+        from . import _blockmesh_nb as M
 
         want_color = self.has_color if color is None else bool(color)
         n = self.n_blocks
         if n == 0:
             return empty_mesh(want_color)
-        ch = np.unique(np.floor_divide(self.coords[:n], _CHUNK), axis=0)
-        side = _CHUNK * BLOCK + 1
-        tb = np.empty((side, side, side), np.float32)
-        wb = np.empty((side, side, side), np.float32)
-        cb = np.empty((side, side, side, 3), np.uint8)
-        all_v, all_f, nv = [], [], 0
-        for c in ch:
-            i0, j0, k0 = (int(x) for x in c * _CHUNK * BLOCK)
-            K.gather_chunk(self.keys, self.vals, self.tsdf, self.weight, self.color, i0, j0, k0, tb, wb, cb)
-            valid = wb > min_weight
-            if not valid.any():
-                continue
-            tv = np.where(valid, tb, np.float32(1.0))
-            v, f = marching_cubes_grid(tv, valid, level=0.0, spacing=1.0)
-            if f.size == 0:
-                continue
-            all_v.append(v + (i0, j0, k0))
-            all_f.append(f + nv)
-            nv += v.shape[0]
-        if not all_f:
+        mw = float(min_weight)
+        nbr = np.empty((n, 27), np.int32)
+        row_threads(M.block_neighbours, n, self.keys, self.vals, self.coords, nbr)
+        mask = np.empty((n, BLOCK ** 3), np.uint8)
+        ntri = np.empty((n, BLOCK ** 3), np.uint8)
+        vcnt = np.empty(n, np.int64)
+        ccnt = np.empty(n, np.int64)
+        fcnt = np.empty(n, np.int64)
+        tcount, ttri = _case_tables()
+        row_threads(M.mesh_counts, n, self.tsdf, self.weight, nbr, mw, tcount, mask, vcnt, ccnt, ntri, fcnt)
+        voff = np.zeros(n + 1, np.int64)
+        np.cumsum(vcnt, out=voff[1:])
+        foff = np.zeros(n + 1, np.int64)
+        np.cumsum(fcnt, out=foff[1:])
+        if foff[-1] == 0:
             return empty_mesh(want_color)
-        V = np.concatenate(all_v)
-        F = np.concatenate(all_f)
-        V, F = merge_by_key(V, F, edge_keys(V))
-        V, F, _ = compact(V, F)
-        verts = V * self.voxel_size
+        nv = int(voff[-1])
+        pre = np.empty((n, BLOCK ** 3), np.uint16)
+        verts = np.empty((nv, 3), np.float64)
+        colors = np.empty((nv if want_color else 0, 3), np.uint8)
+        normals = np.empty((nv, 3), np.float32)
+        row_threads(M.place_vertices, n, self.tsdf, self.weight, self.color, self.coords, nbr, mask, voff,
+                    self.voxel_size, want_color, pre, verts, colors, normals)
+        faces = np.empty((int(foff[-1]), 3), np.int32)
+        row_threads(M.fill_triangles, n, self.tsdf, self.weight, nbr, mw, tcount, ttri, mask, pre, voff, ccnt, ntri,
+                    foff, want_color, faces, verts, colors, normals)
+        del nbr, mask, pre, ntri
         if self.bounded:
             inside = ((verts >= self.lo) & (verts <= self.hi)).all(axis=1)
             if not inside.all():
-                F = F[inside[F].all(axis=1)]
-                verts, F, _ = compact(verts, F)
-        tval, ok, col = self.sample(verts)
-        normals = self._gradient_normals(verts)
-        return Mesh(verts.astype(np.float32), F.astype(np.int32), col if want_color else None, normals)
+                faces = faces[inside[faces].all(axis=1)]
+        used = np.zeros(nv, np.bool_)
+        used[faces] = True
+        if not used.all():  # vertices only on dropped triangles (unobserved edges, bbox)
+            remap = np.cumsum(used, dtype=np.int64) - 1
+            faces = remap[faces]
+            verts, normals = verts[used], normals[used]
+            colors = colors[used] if want_color else colors
+        return Mesh(verts.astype(np.float32), faces.astype(np.int32), colors if want_color else None, normals)
 
-    def _gradient_normals(self, verts: np.ndarray) -> np.ndarray:
-        """Unit TSDF gradients at the vertices (central differences of the trilinear field, half a voxel)."""
-        h = 0.5 * self.voxel_size
-        g = np.zeros_like(verts)
-        for ax in range(3):
-            e = np.zeros(3)
-            e[ax] = h
-            tp, okp, _ = self.sample(verts + e)
-            tm, okm, _ = self.sample(verts - e)
-            g[:, ax] = np.where(okp & okm, tp - tm, 0.0)
-        nrm = np.linalg.norm(g, axis=1, keepdims=True)
-        return np.where(nrm > 0, g / np.maximum(nrm, 1e-30), 0.0).astype(np.float32)
+
+_CASES: tuple[np.ndarray, np.ndarray] | None = None
+
+
+def _case_tables() -> tuple[np.ndarray, np.ndarray]:
+    """The marching-cubes case tables of :func:`stereo.fusion._blockmesh_nb.case_tables`, built once."""
+    global _CASES
+    if _CASES is None:
+        from . import _blockmesh_nb as M
+
+        tcount = np.empty(256, np.int64)
+        ttri = np.zeros((256, 12, 3), np.int64)
+        M.case_tables(tcount, ttri)
+        _CASES = (tcount, ttri)
+    return _CASES
 
 
 def estimate_blocks(depth: np.ndarray, camera: Camera, voxel_size: float, trunc: float) -> float:
