@@ -76,6 +76,12 @@ def alloc_frame(depth, cam, mu, voxel, max_depth, lo, hi, stride,
     pool = coords.shape[0]
     bedge = voxel * B
     inv_b = 1.0 / bedge
+    # the last block handled: consecutive samples (along a ray, and from one pixel to the next) mostly fall in
+    # it, and handling a block twice changes nothing, so it is skipped without a hash look-up
+    lbx = np.int32(0)
+    lby = np.int32(0)
+    lbz = np.int32(0)
+    have_last = False
     for v in range(0, h, stride):
         for u in range(0, w, stride):
             d = depth[v, u]
@@ -104,6 +110,8 @@ def alloc_frame(depth, cam, mu, voxel, max_depth, lo, hi, stride,
                 bx = np.int32(math.floor(px * inv_b))
                 by = np.int32(math.floor(py * inv_b))
                 bz = np.int32(math.floor(pz * inv_b))
+                if have_last and bx == lbx and by == lby and bz == lbz:
+                    continue
                 hh = _hash(bx, by, bz, mask)
                 idx = -1
                 while True:
@@ -131,6 +139,10 @@ def alloc_frame(depth, cam, mu, voxel, max_depth, lo, hi, stride,
                     stamp[idx] = frame_id
                     touched[n_touched[0]] = idx
                     n_touched[0] += 1
+                lbx = bx
+                lby = by
+                lbz = bz
+                have_last = True
     return 0
 
 
@@ -581,12 +593,12 @@ def sample_points(keys, vals, tsdf, weight, color, pts, inv_voxel, out_t, out_ok
 
 
 @nb.njit(**JIT)
-def angle_weights(d, fx, fy, cx, cy, out):
+def angle_weights(d, fx, fy, cx, cy, out, r0, r1):
     """``out = clip(cos, 0.05, 1)`` where the depth ``d`` is finite (0 elsewhere), with ``cos`` the cosine
     between the viewing ray and the normal from central differences of the back-projected points (0 where
-    the normal is undefined: image border, a missing neighbour)."""
+    the normal is undefined: image border, a missing neighbour); rows ``r0 <= r < r1``."""
     H, W = d.shape
-    for r in range(H):
+    for r in range(r0, r1):
         for c in range(W):
             z = d[r, c]
             if not np.isfinite(z):

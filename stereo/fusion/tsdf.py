@@ -88,7 +88,11 @@ def measurement_weights(depth: np.ndarray, camera: Camera, *, model: str = "angl
     if model not in WEIGHTINGS:
         raise InputError(f"unknown weighting {model!r}; valid names: {', '.join(WEIGHTINGS)}")
     camera = _check_camera(camera)
-    d = _check_depth(depth, camera)
+    return _weights(_check_depth(depth, camera), camera, model)
+
+
+def _weights(d: np.ndarray, camera: Camera, model: str) -> np.ndarray:
+    """:func:`measurement_weights` of a checked depth map (float32, NaN where invalid)."""
     valid = np.isfinite(d)
     w = valid.astype(np.float32)
     if not valid.any() or model == "constant":
@@ -98,8 +102,10 @@ def measurement_weights(depth: np.ndarray, camera: Camera, *, model: str = "angl
 
         K = camera.K
         cosw = np.empty(d.shape, np.float32)
-        angle_weights(np.ascontiguousarray(d, dtype=np.float32), float(K[0, 0]), float(K[1, 1]), float(K[0, 2]),
-                      float(K[1, 2]), cosw)
+        row_threads(angle_weights, d.shape[0], d, float(K[0, 0]), float(K[1, 1]), float(K[0, 2]), float(K[1, 2]),
+                    cosw)
+        if model == "angle":
+            return cosw  # already 0 where the depth is invalid
         w = w * cosw
     if "depth" in model:
         zref = float(np.nanmedian(d))
@@ -310,7 +316,9 @@ class TSDFVolume:
                 raise InputError("weights must be finite and non-negative")
             wm = np.ascontiguousarray(wm)
         elif weighting != "constant":
-            wm = measurement_weights(d, camera, model=weighting)
+            if weighting not in WEIGHTINGS:
+                raise InputError(f"unknown weighting {weighting!r}; valid names: {', '.join(WEIGHTINGS)}")
+            wm = _weights(d, camera, weighting)
         else:
             wm = None
         cam = _cam_params(camera)
