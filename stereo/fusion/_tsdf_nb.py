@@ -76,6 +76,12 @@ def alloc_frame(depth, cam, mu, voxel, max_depth, lo, hi, stride,
     pool = coords.shape[0]
     bedge = voxel * B
     inv_b = 1.0 / bedge
+    # the last block handled: consecutive samples (along a ray, and from one pixel to the next) mostly fall in
+    # it, and handling a block twice changes nothing, so it is skipped without a hash look-up
+    lbx = np.int32(0)
+    lby = np.int32(0)
+    lbz = np.int32(0)
+    have_last = False
     for v in range(0, h, stride):
         for u in range(0, w, stride):
             d = depth[v, u]
@@ -104,6 +110,8 @@ def alloc_frame(depth, cam, mu, voxel, max_depth, lo, hi, stride,
                 bx = np.int32(math.floor(px * inv_b))
                 by = np.int32(math.floor(py * inv_b))
                 bz = np.int32(math.floor(pz * inv_b))
+                if have_last and bx == lbx and by == lby and bz == lbz:
+                    continue
                 hh = _hash(bx, by, bz, mask)
                 idx = -1
                 while True:
@@ -131,6 +139,10 @@ def alloc_frame(depth, cam, mu, voxel, max_depth, lo, hi, stride,
                     stamp[idx] = frame_id
                     touched[n_touched[0]] = idx
                     n_touched[0] += 1
+                lbx = bx
+                lby = by
+                lbz = bz
+                have_last = True
     return 0
 
 
@@ -532,44 +544,6 @@ def raycast(cam, height, width, keys, vals, tsdf, weight, voxel, mu, step_frac, 
                 tt += step
 
 
-@nb.njit(**JIT)
-def gather_chunk(keys, vals, tsdf, weight, color, i0, j0, k0, out_t, out_w, out_c):
-    """Copy the voxels ``(i0 + a, j0 + b, k0 + c)`` into dense arrays (absent blocks: tsdf 1, weight 0).
-
-    ``i0, j0, k0`` are multiples of the block size; one hash look-up per overlapping block."""
-    n0, n1, n2 = out_t.shape
-    out_t[:] = 1.0
-    out_w[:] = 0.0
-    out_c[:] = 0
-    bx0 = i0 // B
-    by0 = j0 // B
-    bz0 = k0 // B
-    for qa in range((n0 + B - 1) // B):
-        for qb in range((n1 + B - 1) // B):
-            for qc in range((n2 + B - 1) // B):
-                bi = _lookup(keys, vals, bx0 + qa, by0 + qb, bz0 + qc)
-                if bi < 0:
-                    continue
-                for a in range(B):
-                    x = qa * B + a
-                    if x >= n0:
-                        break
-                    for b in range(B):
-                        y = qb * B + b
-                        if y >= n1:
-                            break
-                        for c in range(B):
-                            z = qc * B + c
-                            if z >= n2:
-                                break
-                            li = (a * B + b) * B + c
-                            out_t[x, y, z] = tsdf[bi, li]
-                            out_w[x, y, z] = weight[bi, li]
-                            out_c[x, y, z, 0] = color[bi, li, 0]
-                            out_c[x, y, z, 1] = color[bi, li, 1]
-                            out_c[x, y, z, 2] = color[bi, li, 2]
-
-
 @nb.njit(**PJIT)
 def sample_points(keys, vals, tsdf, weight, color, pts, inv_voxel, out_t, out_ok, out_c):
     """Trilinear TSDF and colour at world points ``pts`` (N, 3); ``out_ok`` False where a corner is unobserved
@@ -619,12 +593,12 @@ def sample_points(keys, vals, tsdf, weight, color, pts, inv_voxel, out_t, out_ok
 
 
 @nb.njit(**JIT)
-def angle_weights(d, fx, fy, cx, cy, out):
+def angle_weights(d, fx, fy, cx, cy, out, r0, r1):
     """``out = clip(cos, 0.05, 1)`` where the depth ``d`` is finite (0 elsewhere), with ``cos`` the cosine
     between the viewing ray and the normal from central differences of the back-projected points (0 where
-    the normal is undefined: image border, a missing neighbour)."""
+    the normal is undefined: image border, a missing neighbour); rows ``r0 <= r < r1``."""
     H, W = d.shape
-    for r in range(H):
+    for r in range(r0, r1):
         for c in range(W):
             z = d[r, c]
             if not np.isfinite(z):
