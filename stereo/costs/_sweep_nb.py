@@ -4,9 +4,10 @@ The cost volume is built by one fused kernel, :func:`_sweep_tiles`: ``prange`` o
 tile of ``TILE_H x TILE_W`` reference pixels times one chunk of at most ``PLANE_CHUNK`` planes. For every
 plane and source view the task warps the source into the tile plus a halo of ``rad`` pixels (bilinear,
 with its validity mask), sums the window terms with running column sums and direct row sums, scores the
-tile and aggregates over the views, so every intermediate buffer is a few tens of kB and stays in cache,
-and the task's part of the volume (``TILE_H x TILE_W`` pixels x one 64-byte line of planes) stays in L2
-while its planes are written. The tiling is fixed (it does not depend on the thread count) and the tasks
+tile and aggregates over the views into plane-major task buffers, which :func:`_store_chunk` moves into the
+volume once per chunk (each pixel's run of ``PLANE_CHUNK`` planes written in one pass). Homographies that
+are pure row shifts (a rectified camera line, flagged by the wrapper) take :func:`_warp_tile_shift`, a
+vectorised blend of contiguous source rows; others the general :func:`_warp_tile`. The tiling is fixed (it does not depend on the thread count) and the tasks
 write disjoint parts of the volume, so results are bit-identical for any number of threads.
 
 Kernels never raise. Buffers are allocated once per task, never per pixel or per plane.
