@@ -328,7 +328,8 @@ class _TSDFMap:
 
         self.model = TSDFVolume(voxel_size=voxel_size, trunc=trunc, max_depth=max_depth)
 
-    def integrate(self, depth, camera, color, normals):
+    def integrate(self, depth, camera, color, level):
+        # KinectFusion integrates the raw depth; the filtered one (``level``) is for tracking
         self.model.integrate(depth, camera, color=color, weighting="angle")
 
     def render(self, camera):
@@ -339,10 +340,11 @@ class _SurfelMap:
     def __init__(self, voxel_size, trunc, max_depth):
         from ..fusion.surfels import SurfelMap
 
-        self.model = SurfelMap(max_depth=max_depth)
+        # the tracker's pyramid has filtered the depth already (the same bilateral filter the map would apply)
+        self.model = SurfelMap(max_depth=max_depth, smooth=False)
 
-    def integrate(self, depth, camera, color, normals):
-        self.model.integrate(depth, camera, color=color, normals=normals)
+    def integrate(self, depth, camera, color, level):
+        self.model.integrate(level.vmap[:, :, 2], camera, color=color, normals=level.nmap)
 
     def render(self, camera):
         return self.model.render(camera)
@@ -563,7 +565,7 @@ def track(frames, *, K=None, colors=None, map: str = "tsdf", voxel_size: float |
         timings["track"] += time.perf_counter() - t0
         cam = camera_from_pose(T, Km, w, h, fr.name)
         t0 = time.perf_counter()
-        gmap.integrate(d, cam, col, pyr.levels[0].nmap)
+        gmap.integrate(d, cam, col, pyr.levels[0])
         timings["integrate"] += time.perf_counter() - t0
         t0 = time.perf_counter()
         rd, rn = gmap.render(cam)
