@@ -149,6 +149,10 @@ def test_bad_inputs():
         m.integrate(plane(), cam(), color=np.zeros((H, W + 1, 3), np.float32))
     with pytest.raises(ValueError):
         SurfelMap(c_stable=0)
+    with pytest.raises(ValueError, match="blend"):
+        SurfelMap(blend=-0.01)
+    with pytest.raises(ValueError, match="blend"):
+        SurfelMap(blend=float("nan"))
 
 
 def test_render_blends_the_layers_within_the_band_by_confidence():
