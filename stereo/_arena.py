@@ -8,18 +8,25 @@ at a time (taking removes it from the arena), so concurrent calls never share on
 dropped after :data:`IDLE_SECONDS` without a :func:`give`, or at once by :func:`release`, and never more
 than :data:`MAX_KEEP` bytes are kept (larger buffers are simply freed).
 
+The first :func:`take` also asks the C library (glibc) to keep freed heap memory in the process
+(:func:`keep_heap`): the buffers of about a megabyte that every call allocates and frees (census codes,
+padded images, disparity maps) were otherwise handed back to the system and faulted in again, about 1300
+page faults per Teddy match (4-5 ms of 40 on these virtual machines).
+
 No numba here: any layer may use it.
 """
 
 from __future__ import annotations
 
+import os
+import sys
 import threading
 import time
 from typing import Any
 
 import numpy as np
 
-__all__ = ["take", "give", "release", "kept_bytes", "IDLE_SECONDS", "MAX_KEEP"]
+__all__ = ["take", "give", "release", "kept_bytes", "keep_heap", "IDLE_SECONDS", "MAX_KEEP"]
 
 #: seconds without a :func:`give` after which the kept buffers are freed
 IDLE_SECONDS = 10.0
@@ -30,6 +37,43 @@ _lock = threading.Lock()
 _kept: dict[str, np.ndarray] = {}  # key -> flat uint8 buffer
 _timer: threading.Timer | None = None  # one timer per idle period, re-armed while buffers are in use
 _last_give = 0.0
+_heap_kept = False
+
+#: glibc ``mallopt`` settings of :func:`keep_heap`: blocks below 32 MiB come from the heap (not a fresh
+#: mapping), and up to 128 MiB of free memory at its top stays in the process
+_M_TRIM_THRESHOLD, _M_MMAP_THRESHOLD = -1, -3
+HEAP_MMAP_THRESHOLD = 32 << 20
+HEAP_TRIM_THRESHOLD = 128 << 20
+
+
+def keep_heap() -> bool:
+    """Once per process, on Linux with glibc: keep freed memory of up to :data:`HEAP_TRIM_THRESHOLD` bytes in
+    the heap and serve blocks below :data:`HEAP_MMAP_THRESHOLD` from it, so that repeated calls reuse pages
+    instead of faulting fresh ones in (``mallopt`` ``M_TRIM_THRESHOLD`` / ``M_MMAP_THRESHOLD``; glibc's own
+    defaults adapt the same thresholds at run time, up to 32 MiB, but trim the heap in between).
+    ``STEREO_KEEP_HEAP=0`` in the environment leaves the C library as it is.
+
+    Returns
+    -------
+    bool
+        Whether the settings were applied by this call.
+    """
+    global _heap_kept
+    if _heap_kept:
+        return False
+    _heap_kept = True
+    if not sys.platform.startswith("linux") or os.environ.get("STEREO_KEEP_HEAP", "1") == "0":
+        return False
+    import ctypes
+
+    try:
+        mallopt = ctypes.CDLL(None).mallopt  # the process's C library
+    except (OSError, AttributeError):
+        return False
+    mallopt.argtypes = [ctypes.c_int, ctypes.c_int]
+    mallopt.restype = ctypes.c_int
+    return bool(mallopt(_M_MMAP_THRESHOLD, HEAP_MMAP_THRESHOLD)) and bool(mallopt(_M_TRIM_THRESHOLD,
+                                                                                  HEAP_TRIM_THRESHOLD))
 
 
 def take(key: str, shape: tuple, dtype: Any) -> np.ndarray:
@@ -50,6 +94,8 @@ def take(key: str, shape: tuple, dtype: Any) -> np.ndarray:
     ndarray
         Owned by the caller until it is given back with :func:`give`.
     """
+    if not _heap_kept:
+        keep_heap()
     dt = np.dtype(dtype)
     nbytes = int(np.prod(shape, dtype=np.int64)) * dt.itemsize
     with _lock:

@@ -78,3 +78,46 @@ def test_match_keeps_its_volume_and_gives_the_same_result(rng):
     _arena.release()
     fresh = stereo.match(left, right, ndisp=16, preset="fast")
     assert fresh.disparity.tobytes() == first.disparity.tobytes()
+
+
+_HEAP_PATTERN = """
+import resource, sys
+import numpy as np
+from stereo import _arena
+
+def faults():
+    f0 = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
+    for _ in range(20):  # what a match does: buffers of a few megabytes, allocated and freed again
+        a = np.ones(2 << 20, np.uint8)
+        b = np.ones(3 << 20, np.uint8)
+        c = np.ones(3 << 20, np.uint8)
+        del a, b, c
+    return resource.getrusage(resource.RUSAGE_SELF).ru_minflt - f0
+
+faults()
+before = faults()
+applied = _arena.keep_heap()
+faults()
+print(before, faults(), applied, _arena.keep_heap())
+"""
+
+
+@pytest.mark.skipif(not __import__("sys").platform.startswith("linux"), reason="glibc mallopt")
+def test_keep_heap_stops_page_faults_of_repeated_buffers():
+    import os
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    env = dict(os.environ, PYTHONPATH=str(Path(__file__).resolve().parents[1]))
+    env.pop("STEREO_KEEP_HEAP", None)
+    out = subprocess.run([sys.executable, "-c", _HEAP_PATTERN], env=env, capture_output=True, text=True, check=True)
+    before, after, applied, again = out.stdout.split()
+    if applied != "True":
+        pytest.skip("the C library has no mallopt (not glibc)")
+    assert again == "False"  # once per process
+    assert int(before) > 1000  # 20 rounds of fresh pages (the test's premise)
+    assert int(after) < int(before) // 10
+    env["STEREO_KEEP_HEAP"] = "0"
+    out = subprocess.run([sys.executable, "-c", _HEAP_PATTERN], env=env, capture_output=True, text=True, check=True)
+    assert out.stdout.split()[2] == "False"
