@@ -29,6 +29,24 @@ def popcount64(typingctx, x):
 
     return sig, codegen
 
+
+@intrinsic
+def hamming(typingctx, a, b):
+    """Hamming distance ``popcount(a ^ b)`` of two codes of the same unsigned type, uint32 or uint64 (one
+    XOR and one POPCNT in that width; vectorised, the uint32 form packs twice the lanes), as uint64."""
+    if a != b or a not in (types.uint32, types.uint64):
+        return None
+    sig = types.uint64(a, b)
+
+    def codegen(context, builder, signature, args):
+        n = builder.ctpop(builder.xor(args[0], args[1]))
+        if signature.args[0] == types.uint32:
+            n = builder.zext(n, context.get_value_type(types.uint64))
+        return n
+
+    return sig, codegen
+
+
 @nb.njit(cache=True, nogil=True)
 def luma(img, out):
     """``out = 0.299 R + 0.587 G + 0.114 B`` of a float32 (H, W, 3) image, evaluated in the order and

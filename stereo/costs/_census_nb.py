@@ -4,6 +4,7 @@ import numba as nb
 import numpy as np
 
 from stereo._config import JIT, PJIT
+from stereo._nbmath import hamming as _hamming
 from stereo._nbmath import popcount64 as _popcount64
 
 _U64 = np.uint64
@@ -48,7 +49,8 @@ def _census_kernel(P, hr, hc, out, y0, y1):
 
 @nb.njit(**JIT)
 def _hamming_kernel(CL, CRrev, md, nbits, out, y0, y1):
-    """out[r, c, k] = popcount(CL[r, c] ^ CR[r, c - md - k]) (uint8); nbits where c - md - k < 0.
+    """out[r, c, k] = popcount(CL[r, c] ^ CR[r, c - md - k]) (uint8); nbits where c - md - k < 0. Codes
+    uint64, or uint32 (both the same type) for at most 32 bits.
 
     ``CRrev`` is the right code image with its columns reversed (``CR[:, ::-1]``), so the inner loop over k
     reads increasing addresses and vectorises. The column index is unsigned: a signed computed index gets
@@ -62,7 +64,7 @@ def _hamming_kernel(CL, CRrev, md, nbits, out, y0, y1):
             a = CL[r, c]
             base = _U64(W - 1 - c + md)
             for k in range(kmax):
-                out[r, c, k] = np.uint8(_popcount64(a ^ CRrev[r, base + _U64(k)]))
+                out[r, c, k] = np.uint8(_hamming(a, CRrev[r, base + _U64(k)]))
             for k in range(kmax, D):
                 out[r, c, k] = fill
 
@@ -100,7 +102,8 @@ def _ad_census_kernel(Lp, Rrev, CL, CRrev, md, lut, fill, out, y0, y1):
     reversed and ``CRrev`` the right census codes reversed, so that the loop over k reads increasing
     addresses. ``sad_rgb`` is the sum of the three absolute channel differences (0..765).
 
-    Three loops per pixel, each vectorising on its own: the Hamming distances (64-bit lanes), the table
+    Codes are uint64, or uint32 for windows of at most 32 neighbours (twice the lanes in the Hamming loop).
+    Three loops per pixel, each vectorising on its own: the Hamming distances, the table
     index in 8/16-bit arithmetic (every intermediate cast back, else numba computes it in 64 bits), and the
     table gather. Column indices are unsigned (no negative-index fix-up)."""
     C, H, W = Lp.shape
@@ -113,7 +116,7 @@ def _ad_census_kernel(Lp, Rrev, CL, CRrev, md, lut, fill, out, y0, y1):
             a = CL[r, c]
             base = _U64(W - 1 - c + md)
             for k in range(kmax):
-                ham[k] = np.uint8(_popcount64(a ^ CRrev[r, base + _U64(k)]))
+                ham[k] = np.uint8(_hamming(a, CRrev[r, base + _U64(k)]))
             l0 = Lp[0, r, c]
             l1 = Lp[1, r, c]
             l2 = Lp[2, r, c]

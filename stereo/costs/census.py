@@ -159,8 +159,18 @@ def census_volume(left: Any, right: Any, *, window: Any = (7, 9), min_disp: int 
     check_window_fits(rows, cols, H, W, "census window")
     CL, CR = _code_pair(L, R, rows, cols)
     out = alloc_volume(H, W, nd, np.uint8, "the census cost volume")
-    row_threads(_hamming_kernel, H, CL, np.ascontiguousarray(CR[:, ::-1]), md, rows * cols - 1, out)
+    CL, CRrev = _kernel_codes(CL, CR, rows * cols - 1)
+    row_threads(_hamming_kernel, H, CL, CRrev, md, rows * cols - 1, out)
     return out
+
+
+def _kernel_codes(CL: np.ndarray, CR: np.ndarray, nbits: int) -> tuple[np.ndarray, np.ndarray]:
+    """The codes as the volume kernels read them: the left ones and the right ones with their columns
+    reversed, as uint32 when they have at most 32 bits (the Hamming loop then vectorises over twice the
+    lanes: the fast preset's 5x5 window), else uint64."""
+    if nbits <= 32:
+        return CL.astype(np.uint32), CR[:, ::-1].astype(np.uint32)
+    return CL, np.ascontiguousarray(CR[:, ::-1])
 
 
 _DTYPES = {"uint8": np.uint8, "float32": np.float32}
@@ -269,7 +279,8 @@ def ad_census_volume(left: Any, right: Any, *, min_disp: int = 0, ndisp: int, wi
     if out_dtype == np.uint8:
         CL, CR, Lp, Rrev = _code_pair(L, R, rows, cols, planar=True)
         lut = _hybrid_lut(lam_c, lam_ad, top)
-        row_threads(_ad_census_kernel, H, Lp, Rrev, CL, np.ascontiguousarray(CR[:, ::-1]), md, lut, np.uint8(top), out)
+        CL, CRrev = _kernel_codes(CL, CR, rows * cols - 1)
+        row_threads(_ad_census_kernel, H, Lp, Rrev, CL, CRrev, md, lut, np.uint8(top), out)
     else:
         CL, CR = _code_pair(L, R, rows, cols)
         lut_c = (1.0 - np.exp(-np.arange(MAX_BITS + 1, dtype=np.float64) / lam_c)).astype(np.float32)

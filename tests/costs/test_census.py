@@ -28,11 +28,13 @@ def test_census_volume_matches_reference(rng, md, colour):
     s = (12, 17, 3) if colour else (12, 17)
     L = rng.integers(0, 256, s).astype(np.float32)
     R = rng.integers(0, 256, s).astype(np.float32)
-    got = census_volume(L, R, min_disp=md, ndisp=5, window=(3, 5))
+    got = census_volume(L, R, min_disp=md, ndisp=5, window=(3, 5))  # 14 bits: uint32 codes in the kernel
     assert got.dtype == np.uint8 and got.shape == (12, 17, 5)
     ref = hamming_ref(census_ref(L, 3, 5), census_ref(R, 3, 5), md, 5, 14)
     np.testing.assert_array_equal(got, ref)
     assert got[:, 0, 1:].min() == 14  # out of image: the number of bits
+    got = census_volume(L, R, min_disp=md, ndisp=5, window=(5, 7))  # 34 bits: uint64
+    np.testing.assert_array_equal(got, hamming_ref(census_ref(L, 5, 7), census_ref(R, 5, 7), md, 5, 34))
 
 
 def test_census_volume_default_window(rng):
@@ -45,15 +47,17 @@ def test_census_volume_default_window(rng):
 
 @pytest.mark.parametrize("md", [0, 2])
 @pytest.mark.parametrize("colour", [False, True])
-def test_ad_census_matches_formula(rng, md, colour):
+@pytest.mark.parametrize("window", [(7, 9), (5, 5), (5, 7)])  # 62, 24 (uint32 codes in the kernel), 34 bits
+def test_ad_census_matches_formula(rng, md, colour, window):
     s = (12, 17, 3) if colour else (12, 17)
     L = rng.integers(0, 256, s).astype(np.float32)
     R = rng.integers(0, 256, s).astype(np.float32)
-    ham = hamming_ref(census_ref(L, 7, 9), census_ref(R, 7, 9), md, 5, 62)
+    rows, cols = window
+    ham = hamming_ref(census_ref(L, rows, cols), census_ref(R, rows, cols), md, 5, rows * cols - 1)
     ad = pixel_ref(L, R, md, 5, "ad")
     ref = (1 - np.exp(-ham / 30.0)) + (1 - np.exp(-ad / 10.0))
-    f = ad_census_volume(L, R, min_disp=md, ndisp=5, dtype="float32")
-    u = ad_census_volume(L, R, min_disp=md, ndisp=5)
+    f = ad_census_volume(L, R, min_disp=md, ndisp=5, dtype="float32", window=window)
+    u = ad_census_volume(L, R, min_disp=md, ndisp=5, window=window)
     oob = (np.arange(17)[None, :, None] - md - np.arange(5)[None, None, :]) < 0
     oob = np.broadcast_to(oob, f.shape)
     assert f.dtype == np.float32 and u.dtype == np.uint8
@@ -61,7 +65,7 @@ def test_ad_census_matches_formula(rng, md, colour):
     assert np.all(f[oob] == 2.0) and np.all(u[oob] == 255)
     np.testing.assert_array_equal(u[~oob], np.round(127.5 * ref[~oob]).astype(np.uint8))
     # a smaller uint8 scale: round(max_cost / 2 * C), out-of-image hypotheses at max_cost
-    u31 = ad_census_volume(L, R, min_disp=md, ndisp=5, max_cost=31)
+    u31 = ad_census_volume(L, R, min_disp=md, ndisp=5, max_cost=31, window=window)
     assert u31.max() <= 31 and np.all(u31[oob] == 31)
     np.testing.assert_array_equal(u31[~oob], np.minimum(np.round(15.5 * ref[~oob]), 31).astype(np.uint8))
 
