@@ -102,18 +102,50 @@ def _median9_nan(a0, a1, a2, a3, a4, a5, a6, a7, a8, n):
 
 
 @nb.njit(**JIT)
+def _median3_row(disp, r, out, bad):
+    """The compare-exchange network on every interior pixel of row ``r`` (``out[r, 1:w-1]``), branch-free so
+    that it vectorises over the columns, and ``bad[c]`` = whether pixel c's window holds a NaN (its ``out``
+    value is then meaningless and is replaced by the caller)."""
+    w = disp.shape[1]
+    up = disp[r - 1]
+    mid = disp[r]
+    dn = disp[r + 1]
+    o = out[r]
+    for c in range(1, w - 1):
+        a0 = up[c - 1]
+        a1 = up[c]
+        a2 = up[c + 1]
+        a3 = mid[c - 1]
+        a4 = mid[c]
+        a5 = mid[c + 1]
+        a6 = dn[c - 1]
+        a7 = dn[c]
+        a8 = dn[c + 1]
+        s = a0 + a1 + a2 + a3 + a4 + a5 + a6 + a7 + a8
+        bad[c] = s != s
+        o[c] = _median9(a0, a1, a2, a3, a4, a5, a6, a7, a8)
+
+
+@nb.njit(**JIT)
 def _nan_median3(disp, fill_invalid, out, y0, y1):
-    """``_nan_median`` with radius 1: interior pixels go through the compare-exchange network (windows
-    with invalid values twice at most, see below), border pixels through the general routine."""
+    """``_nan_median`` with radius 1: interior pixels go through the compare-exchange network (a whole row at
+    a time, vectorised; windows with invalid values are redone, twice at most, see below), border pixels
+    through the general routine."""
     h, w = disp.shape
     buf = np.empty(9, np.float32)
+    bad = np.zeros(w, np.bool_)
     for r in range(y0, y1):
+        interior = 0 < r < h - 1
+        if interior:
+            _median3_row(disp, r, out, bad)
         for c in range(w):
-            if r == 0 or r == h - 1 or c == 0 or c == w - 1:
+            if not interior or c == 0 or c == w - 1:
                 if math.isnan(disp[r, c]) and not fill_invalid:
                     out[r, c] = np.nan
                 else:
                     out[r, c] = _window_median(disp, r, c, 1, buf)
+                continue
+            if not bad[c]:
                 continue
             a0 = disp[r - 1, c - 1]
             a1 = disp[r - 1, c]
@@ -124,9 +156,6 @@ def _nan_median3(disp, fill_invalid, out, y0, y1):
             a6 = disp[r + 1, c - 1]
             a7 = disp[r + 1, c]
             a8 = disp[r + 1, c + 1]
-            if not math.isnan(a0 + a1 + a2 + a3 + a4 + a5 + a6 + a7 + a8):
-                out[r, c] = _median9(a0, a1, a2, a3, a4, a5, a6, a7, a8)
-                continue
             if math.isnan(a4) and not fill_invalid:
                 out[r, c] = np.nan
                 continue
