@@ -470,20 +470,57 @@ def _right_row(R, y, min_disp, method, best, lab, out):
         out[y, x] = np.float32(min_disp + kb + off)
 
 
+#: columns of S whose right-view minima are gathered together by :func:`_diagonal_minima`
+_DIAG_BLOCK = 16
+
+
+@nb.njit(**JIT)
+def _diagonal_minima(R, min_disp, best):
+    """``best[W - 1 - x] = min_k R[x + min_disp + k, k]`` over the hypotheses inside the row (the right view's
+    minimum key of every right pixel x); ``best`` has ``W + D + _DIAG_BLOCK`` entries, the last
+    ``D + _DIAG_BLOCK`` are scratch.
+
+    Column by column, each column's minima land one entry left of the previous column's, and a vector load
+    of what the previous column stored one entry off cannot take it from the store buffer (it waits for the
+    stores to complete). So the minima of ``_DIAG_BLOCK`` columns are first gathered in a small buffer
+    ``acc``, column ``i`` of the block at offset ``g - 1 - i`` (the buffer's loads and stores of one column
+    meet those of the next at the same addresses, and the loads of R never wait), then merged into ``best``
+    once per block. Keys are distinct (the low bits hold k), so the minima do not depend on the order."""
+    W = R.shape[0]
+    D = R.shape[1]
+    acc = best[W:]
+    cb = min_disp
+    while cb < W:
+        g = min(_DIAG_BLOCK, W - cb)
+        n = D + g - 1
+        for p in range(n):
+            acc[p] = _U16(0xFFFF)
+        for i in range(g):
+            c = cb + i
+            kk = min(D, c - min_disp + 1)
+            a = acc[g - 1 - i:g - 1 - i + kk]
+            r = R[c, 0:kk]
+            for k in range(kk):
+                a[k] = min(a[k], r[k])
+        # right pixels whose first hypothesis (k = 0) lies in this block start here, the others continue
+        jb = W - 1 - cb + min_disp - (g - 1)
+        first = best[jb:jb + g]
+        for p in range(g):
+            first[p] = acc[p]
+        rest = best[jb + g:min(jb + n, W)]
+        for p in range(rest.shape[0]):
+            rest[p] = min(rest[p], acc[g + p])
+        cb += g
+
+
 @nb.njit(**JIT)
 def _right_row_packed(R, y, min_disp, method, best, out):
     """:func:`_right_row` on the packed keys ``sum << 7 | k`` of :func:`_left_row`: the minimum key along
-    each diagonal is the best sum and its lowest k at once (one min per hypothesis, no label select)."""
+    each diagonal is the best sum and its lowest k at once (one min per hypothesis, no label select;
+    :func:`_diagonal_minima`). ``best``: ``W + D + _DIAG_BLOCK`` uint16 scratch."""
     W = R.shape[0]
     D = R.shape[1]
-    for c in range(min_disp, W):
-        r = R[c]
-        j0 = W - 1 - c + min_disp
-        kk = min(D, c - min_disp + 1)
-        bj = best[j0:j0 + kk]
-        bj[0] = r[0]
-        for k in range(1, kk):
-            bj[k] = min(bj[k], r[k])
+    _diagonal_minima(R, min_disp, best)
     for x in range(W):
         if x >= W - min_disp:
             out[y, x] = np.nan
@@ -502,7 +539,7 @@ def _fused(S0, S1, two, rot, packed, factor, min_disp, method, right, lr_max, ou
     H, W, D = S0.shape
     m = _U16(1) if two else _U16(0)
     R = np.empty((W, D), np.uint16)
-    best = np.empty(W, np.uint16)
+    best = np.empty(W + D + _DIAG_BLOCK, np.uint16)  # the tail: scratch of _diagonal_minima
     lab = np.empty(W, np.uint16)
     lane = np.empty(D, np.uint16)
     for d in range(D):
@@ -587,7 +624,7 @@ def _sweep_buffers(V, MV, pad):
     for d in range(D):
         lane[d] = d
     o += step
-    best = buf[o:o + 2 * W].view(np.uint16)
+    best = buf[o:o + 2 * (W + D + _DIAG_BLOCK)].view(np.uint16)  # fits: step >= (W + 4) * (D + 2) and >= 4096
     for i in range(W + 4):
         MQ[i] = 0
         Q[i, 0] = pad
