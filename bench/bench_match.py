@@ -4,7 +4,9 @@ Prints, for Middlebury v2 Teddy (450x375, 64 disparities):
 - the CPU model, then the warm time of each preset (cost + optimiser + refinement, median of repeats) and
   OpenCV StereoSGBM MODE_HH / MODE_SGBM_3WAY / StereoBM on the same pair, with the ratios ours / OpenCV HH and
   ours / OpenCV 3WAY (OpenCV's fastest SGM mode; targets: `default` <= 1.0, `fast` <= 0.6 of 3WAY), each
-  preset's ratios from rounds interleaved with both SGBM modes;
+  preset's ratios from rounds interleaved with both SGBM modes, beside them the process CPU time (all threads)
+  and its ratio to 3WAY's (OpenCV's 3WAY gains nothing from a second thread at this size; on a machine shared
+  with other jobs the CPU figure is the less noisy one), and the load average before and after;
 - cold first runs (empty numba cache, new process) of `stereo demo` (target <= 8 s) and of the library match,
   and the warm CLI `stereo match` (new process, cache filled) in rounds interleaved with
   `python -c "import numpy, cv2, numba"`, best and median of both and their ratio (target <= 1.5);
@@ -75,11 +77,12 @@ def speed(scene: Path, args):
     print(f"Teddy {left.shape[1]}x{left.shape[0]}, {ndisp} disparities, cv2 threads {cv2.getNumThreads()}, "
           f"numba threads {__import__('numba').get_num_threads()}")
 
+    print(f"load average (1, 5, 15 min): {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
     t_hh = median_time(lambda: opencv_sgbm(left, right, ndisp=ndisp), args.repeat)
     t_3w = median_time(lambda: opencv_sgbm3way(left, right, ndisp=ndisp), args.repeat)
     t_bm = median_time(lambda: opencv_bm(left, right, ndisp=ndisp), args.repeat)
     row = lambda name, t: print(f"{name:<30}{t * 1e3:9.1f}{t / t_hh:13.2f}{t / t_3w:15.2f}")  # noqa: E731
-    print(f"{'method':<30}{'ms':>9}{'ratio to HH':>13}{'ratio to 3WAY':>15}")
+    print(f"{'method':<30}{'ms':>9}{'ratio to HH':>13}{'ratio to 3WAY':>15}{'CPU ms':>9}{'CPU ratio 3WAY':>16}")
     row("opencv StereoSGBM MODE_HH", t_hh)
     row("opencv StereoSGBM SGBM_3WAY", t_3w)
     row("opencv StereoBM", t_bm)
@@ -92,10 +95,13 @@ def speed(scene: Path, args):
         for fill in (False, True):
             fn = lambda: stereo.match(left, right, ndisp=ndisp, preset=preset, fill=fill)  # noqa: E731
             fn()  # compile / warm
-            t, th, tw = interleaved_times([fn, hh, w3], args.repeat)
-            print(f"{'stereo ' + preset + (' --fill' if fill else ''):<30}{t * 1e3:9.1f}{t / th:13.2f}{t / tw:15.2f}")
+            (t, th, tw), (c, _, cw) = interleaved_times([fn, hh, w3], args.repeat, cpu=True)
+            print(f"{'stereo ' + preset + (' --fill' if fill else ''):<30}{t * 1e3:9.1f}{t / th:13.2f}{t / tw:15.2f}"
+                  f"{c * 1e3:9.1f}{c / cw:16.2f}")
     res = stereo.match(left, right, ndisp=ndisp, preset="default", fill=True)
     print("default stage times (ms): " + ", ".join(f"{k} {v * 1e3:.1f}" for k, v in res.timings.items()))
+    print(f"load average (1, 5, 15 min): {' '.join(f'{x:.2f}' for x in os.getloadavg())} (CPU ms: process CPU time, "
+          "all threads; on a loaded machine the less noisy figure)")
     if args.growth:
         growth(left, right)
 
@@ -163,15 +169,20 @@ def startup(scene: Path, repeat: int = 5):
         print(f"`stereo --help`: {min(times):.3f} s")
 
 
-def interleaved_times(fns, repeat):
-    """Median wall time in seconds of each of ``fns``, called in turn for ``repeat`` rounds."""
+def interleaved_times(fns, repeat, cpu=False):
+    """Median wall time in seconds of each of ``fns``, called in turn for ``repeat`` rounds (with ``cpu``:
+    ``(wall medians, process CPU time medians)``)."""
     times = [[] for _ in fns]
+    cpus = [[] for _ in fns]
     for _ in range(max(1, repeat)):
-        for f, ts in zip(fns, times):
+        for f, ts, cs in zip(fns, times, cpus):
+            c0 = time.process_time()
             t0 = time.perf_counter()
             f()
             ts.append(time.perf_counter() - t0)
-    return [float(np.median(ts)) for ts in times]
+            cs.append(time.process_time() - c0)
+    walls = [float(np.median(ts)) for ts in times]
+    return (walls, [float(np.median(cs)) for cs in cpus]) if cpu else walls
 
 
 def cpu_model() -> str:
