@@ -70,13 +70,14 @@ def _cache_setting() -> bool:
     return False
 
 
-_NUMBA_OPTIONS = ("CACHE", "JIT", "PJIT")
+_NUMBA_OPTIONS = ("CACHE", "JIT", "PJIT", "JIT_NOALIAS")
 
 
 def __getattr__(name: str):
-    """``CACHE``, ``JIT`` and ``PJIT`` are computed on first use, by the first kernel module: that is when
-    numba is imported anyway, so :mod:`stereo._numba` (fast loading of cached kernels, first-compile notice)
-    is set up then, and a process that never runs a kernel never probes the cache folders."""
+    """``CACHE``, ``JIT``, ``PJIT`` and ``JIT_NOALIAS`` are computed on first use, by the first kernel module:
+    that is when numba is imported anyway, so :mod:`stereo._numba` (fast loading of cached kernels,
+    first-compile notice) is set up then, and a process that never runs a kernel never probes the cache
+    folders."""
     if name not in _NUMBA_OPTIONS:
         raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
     g = globals()
@@ -84,10 +85,15 @@ def __getattr__(name: str):
         if name in g:  # another thread got here first
             return g[name]
         _set_numba_options(g)
-    from . import _numba  # after NUMBA_CACHE_DIR is settled
+        from . import _numba  # after NUMBA_CACHE_DIR is settled
 
-    _numba.on_miss = notify_first_compile
-
+        _numba.on_miss = notify_first_compile
+        #: options for serial kernels none of whose array arguments overlap in memory: numba's ``noalias``
+        #: flag (as numba gives the outlined body of a parallel loop), so that LLVM need not guard its
+        #: vectorised loops against a store into one array changing another. A serial kernel with it runs
+        #: at the speed of the same loop under ``prange`` and compiles in less than half the time (no
+        #: parallel region); passing overlapping arrays to such a kernel is undefined
+        g["JIT_NOALIAS"] = dict(g["JIT"], pipeline_class=_numba.NoAliasCompiler)
     return g[name]
 
 

@@ -34,6 +34,11 @@ process, behaves as before. Functions of other packages keep numba's own path. S
 the cache folder's writability is tested once per folder, not once per kernel at import
 (:func:`_ensure_cache_path`).
 
+Kernels without aliasing
+------------------------
+:class:`NoAliasCompiler` is numba's nopython pipeline with its ``noalias`` flag set (the array arguments'
+pointers are marked ``noalias`` for LLVM): ``stereo._config.JIT_NOALIAS``.
+
 First-compile notice
 --------------------
 The first time a kernel of this package is not found in the cache (a first run after installing, or after an
@@ -57,6 +62,7 @@ import llvmlite.binding as _ll
 import numba
 import numpy as np
 from numba.core import caching as _caching
+from numba.core import compiler as _compiler
 from numba.core import environment as _environment
 from numba.core.runtime import nrt as _nrt
 from numba.core.runtime import nrtdynmod as _nrtdynmod
@@ -312,6 +318,17 @@ def _typeof_ndarray(val, c):
     if "numpy.ma" in sys.modules:
         return _numba_typeof_ndarray(val, c)
     return _typeof_ndarray_before_ma(val, c)
+
+
+class NoAliasCompiler(_compiler.CompilerBase):
+    """numba's nopython pipeline for a function none of whose array arguments overlap in memory: with the
+    ``noalias`` flag, which numba otherwise sets only on the outlined body of a ``prange`` loop (when its
+    alias analysis finds no overlap), LLVM may assume a store into one array leaves the others unchanged
+    and vectorises without run-time overlap checks. Used through ``stereo._config.JIT_NOALIAS``."""
+
+    def define_pipelines(self):
+        self.state.flags.noalias = True
+        return [_compiler.DefaultPassBuilder.define_nopython_pipeline(self.state)]
 
 
 #: numba minor versions whose internals :func:`_fast_load` was written and tested against; any other keeps

@@ -123,10 +123,11 @@ def row_threads(kernel: Callable, rows: int, *args) -> None:
     is limited to one, e.g. ``NUMBA_NUM_THREADS=1``, or for a single row).
 
     The kernel may be serial or loop with ``numba.prange(y0, y1)``: each thread runs it with numba limited
-    to that thread. A prange kernel is sometimes the faster code (numba outlines the loop body into its own
-    function, which LLVM optimises better: 14 ms against 17 ms for the AD-census volume on one core), and
-    run this way it leaves no OpenMP worker spinning after it: those spin for milliseconds after a parallel
-    loop and took a core from the next two-thread stage (SGM's passes ran 1.5x slower)."""
+    to that thread. A prange kernel can be the faster code (numba compiles the outlined loop body with its
+    ``noalias`` flag, which a serial kernel gets from ``stereo._config.JIT_NOALIAS`` without the parallel
+    region's compile time), and run this way it leaves no OpenMP worker spinning after it: those spin for
+    milliseconds after a parallel loop and took a core from the next two-thread stage (SGM's passes ran
+    1.5x slower)."""
     if rows < 2:
         kernel(*args, 0, rows)
         return
