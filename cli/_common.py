@@ -102,31 +102,45 @@ def _announce_first_compile(on: bool) -> None:
     on_first_compile(_say_compiling)
 
 
-# compiles the refinement kernels of `match` on a small synthetic map (NaN holes, a speckle) with the settings
-# given as JSON in argv[1]; run by background_refine_compile in a second process
-_REFINE_WARMUP = """
+# compiles kernels of `match` with the settings given as JSON in argv[1], run by background_compile in a second
+# process: first (when asked) the cost kernels (stereo.pipelines.match.warm_up), then the refinement kernels on
+# a small synthetic map (NaN holes, a speckle); prints the name of each stage when its kernels are cached
+_WARMUP = """
 import json, sys
 import numpy as np
-from stereo.pipelines.match import refine_disparity
+from stereo.pipelines.match import refine_disparity, warm_up
+cfg = json.loads(sys.argv[1])
+if cfg["cost"] is not None:
+    warm_up(stage="cost", **cfg["cost"])
+    print("cost", flush=True)
 d = np.tile(np.linspace(0, 20, 48, dtype=np.float32), (32, 1))
 d[5:9, 10:14] = np.nan
 d[20, 30] = 40.0
-refine_disparity(d, **json.loads(sys.argv[1]))
+refine_disparity(d, **cfg["refine"])
+print("refine", flush=True)
 """
 
 
-class background_refine_compile:
-    """Context manager around a ``match``: when this run finds the numba cache cold (its first cache miss,
-    i.e. a first run), a second process compiles the refinement kernels while this one compiles the cost and
-    optimiser kernels, and the refine stage waits for it, then loads them from the cache instead of
-    compiling them again (two cores: the first run is shorter by about the refinement's compile time).
+class background_compile:
+    """Context manager around a ``match`` that spreads a first run's compiling over two processes (two cores).
+
+    When this run finds the numba cache cold (its first cache miss, i.e. a first run), a second process
+    compiles the refinement kernels, and the refine stage waits for it, then loads them from the cache.
+    With ``ndisp`` and ``channels`` known before matching (``stereo demo``), ``__enter__`` first compiles
+    the optimiser's kernels here (:func:`stereo.pipelines.match.warm_up` on random data: the longest
+    compile, started at once), and a cache miss there starts the second process with the cost kernels
+    first: the cost stage then waits for those, and the refine stage for the rest. Without them, this
+    process compiles the cost and optimiser kernels as the match reaches them.
 
     ``options`` are the ``stereo.match`` keywords the command passes (``preset`` and overrides); the
     refine settings are taken from them. ``progress`` is the command's progress callback (or None);
     ``__enter__`` returns the one to give ``stereo.match``. The second process is stopped on exit if it is
     still running."""
 
-    def __init__(self, options: dict, progress):
+    #: seconds a stage waits for the second process before compiling by itself
+    WAIT = 120.0
+
+    def __init__(self, options: dict, progress, *, ndisp: int | None = None, channels: int | None = None):
         from stereo.pipelines.match import PRESETS
 
         o = dict(PRESETS.get(str(options.get("preset", "default")).lower(), PRESETS["default"]))
@@ -135,8 +149,16 @@ class background_refine_compile:
         self.settings = dict(speckle_size=int(o.get("speckle_size") or 0),
                              speckle_range=float(o.get("speckle_range", 2.0)),
                              median=int(o.get("median") or 0), fill=bool(o.get("fill")))
+        self.warm = None if ndisp is None or channels is None else dict(
+            options={k: v for k, v in options.items() if v is not None}, ndisp=int(ndisp), channels=int(channels))
         self.inner = progress
         self.proc = None
+        self.cost_ahead = False  # whether the second process compiles the cost kernels
+        self.done: set = set()  # the stages the second process has compiled (None: it has ended)
+        self._warming = False
+        import threading
+
+        self._cv = threading.Condition()
 
     def _start(self):
         import json
@@ -148,21 +170,43 @@ class background_refine_compile:
         root = os.path.dirname(os.path.dirname(os.path.abspath(stereo.__file__)))
         env = dict(os.environ)  # NUMBA_CACHE_DIR as settled by stereo._config
         env["PYTHONPATH"] = os.pathsep.join([root] + [p for p in env.get("PYTHONPATH", "").split(os.pathsep) if p])
+        self.cost_ahead = self._warming  # missed in the warm-up: the cost stage has not started
+        cfg = dict(refine=self.settings, cost=self.warm if self.cost_ahead else None)
         try:
-            self.proc = subprocess.Popen([sys.executable, "-c", _REFINE_WARMUP, json.dumps(self.settings)], env=env,
-                                         stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
-                                         stderr=subprocess.DEVNULL)
+            self.proc = subprocess.Popen([sys.executable, "-c", _WARMUP, json.dumps(cfg)], env=env,
+                                         stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
+                                         stderr=subprocess.DEVNULL, text=True)
         except OSError:  # no second process: this one compiles everything, as without it
             self.proc = None
+            return
+        import threading
+
+        threading.Thread(target=self._read, daemon=True).start()
+
+    def _read(self):
+        """The second process's stage names as it prints them (None once it has ended)."""
+        with self.proc.stdout:
+            for line in self.proc.stdout:
+                with self._cv:
+                    self.done.add(line.strip())
+                    self._cv.notify_all()
+        self.proc.wait()
+        with self._cv:
+            self.done.add(None)
+            self._cv.notify_all()
+
+    def _wait_for(self, stage) -> None:
+        """Until the second process reports ``stage`` (None: until it ends) or ends, at most :attr:`WAIT`
+        seconds (then this stage compiles here, and the cache keeps whichever finishes)."""
+        if self.proc is not None:
+            with self._cv:
+                self._cv.wait_for(lambda: stage in self.done or None in self.done, timeout=self.WAIT)
 
     def progress(self, done, total, label):
-        if label == "refine" and self.proc is not None:
-            import subprocess
-
-            try:
-                self.proc.wait(timeout=120)
-            except subprocess.TimeoutExpired:  # compile here (the cache takes whichever finishes)
-                pass
+        if label == "refine":  # the last stage of the second process
+            self._wait_for(None)
+        elif label == "cost" and self.cost_ahead:
+            self._wait_for("cost")
         if self.inner is not None:
             self.inner(done, total, label)
 
@@ -172,6 +216,14 @@ class background_refine_compile:
         from stereo._config import on_first_compile
 
         on_first_compile(self._start)
+        if self.warm is not None:
+            from stereo.pipelines.match import warm_up
+
+            self._warming = True
+            try:
+                warm_up(self.warm["options"], ndisp=self.warm["ndisp"], channels=self.warm["channels"])
+            finally:
+                self._warming = False
         return self.progress
 
     def __exit__(self, *exc):
@@ -179,8 +231,9 @@ class background_refine_compile:
             from stereo._config import forget_first_compile
 
             forget_first_compile(self._start)
-        if self.proc is not None and self.proc.poll() is None:
-            self.proc.terminate()
+        if self.proc is not None:
+            if self.proc.poll() is None:
+                self.proc.terminate()
             self.proc.wait()
         return False
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import click
 from stereo.pipelines.match import PRESETS
 
-from ._common import (background_refine_compile, handle_errors, info, output_plan, overwrite_option, progress_bar,
+from ._common import (background_compile, handle_errors, info, output_plan, overwrite_option, progress_bar,
                       quiet_option)
 
 # Calibration of scikit-image's quarter-size Motorcycle pair, as given in skimage.data.stereo_motorcycle's
@@ -48,7 +48,8 @@ def demo(out, preset, overwrite, quiet):
     finite = gt[np.isfinite(gt)]
     ndisp = int(16 * np.ceil((np.ceil(finite.max()) + 1) / 16))
     info(f"Motorcycle {left.shape[1]}x{left.shape[0]}, {ndisp} disparities, preset {preset}", quiet)
-    with progress_bar(quiet, "matching") as bar, background_refine_compile(dict(preset=preset, fill=True), bar) as bar:
+    with progress_bar(quiet, "matching") as bar, background_compile(
+            dict(preset=preset, fill=True), bar, ndisp=ndisp, channels=3 if left.ndim == 3 else 1) as bar:
         res = stereo.match(left, right, ndisp=ndisp, preset=preset, fill=True, progress=bar)
 
     from stereo.io.disparity import write_disparity, write_pfm

@@ -9,7 +9,7 @@ import click
 from stereo.costs import COSTS
 from stereo.pipelines.match import METHODS, PRESETS
 
-from ._common import (background_refine_compile, handle_errors, info, max_pixels_option, output_plan,
+from ._common import (background_compile, handle_errors, info, max_pixels_option, output_plan,
                       overwrite_option, progress_bar, quiet_option, scheduler_option, warn)
 
 
@@ -236,7 +236,7 @@ def match(left, right, output, ndisp, min_disp, calib, focal, baseline, preset, 
 
     # with Dask the workers may read the files themselves (by path, when they share this filesystem)
     pair = (left, right) if scheduler != "threads" else (left_img, right_img)
-    with progress_bar(quiet, "matching") as bar, background_refine_compile(kw, bar) as bar:
+    with progress_bar(quiet, "matching") as bar, background_compile(kw, bar) as bar:
         if rig_obj is not None or mask is not None or roi is not None or refine_rect or confidence_path:
             res = stereo.match(left_img, right_img, ndisp=ndisp, min_disp=min_disp, calib=cal, progress=bar,
                                rig=rig_obj, alpha=alpha, refine_rectification=refine_rect, mask=mask, roi=roi,

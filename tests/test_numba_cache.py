@@ -184,12 +184,12 @@ def test_first_compile_notice_once_and_not_quiet(capsys):
         cfg._first_compile[:] = saved
 
 
-def test_background_refine_compile_fills_the_cache(tmp_path, monkeypatch):
+def test_background_compile_fills_the_cache(tmp_path, monkeypatch):
     """On a cold cache the CLI compiles the refinement kernels in a second process: it leaves them in the
     cache the run uses; the progress callback the command gets passes every call on, waiting for that
     process when the refine stage starts; nothing is started for a method refined otherwise, or when no
     kernel had to be compiled."""
-    from cli._common import background_refine_compile
+    from cli._common import background_compile as background_refine_compile
 
     import stereo._config as cfg
 
@@ -217,6 +217,78 @@ def test_background_refine_compile_fills_the_cache(tmp_path, monkeypatch):
         cfg._first_compile[:] = saved
     names = {p.name.split("-")[0] for p in tmp_path.rglob("*.nbi")}
     assert {"_filters_nb._nan_median3", "_fill_nb._fill_rows", "_filters_nb._valid_range"} <= names, names
+    assert not any(n.startswith("_census_nb.") for n in names), names  # the cost kernels stay here
+
+
+def test_background_compile_with_the_range_known_compiles_the_cost_kernels_ahead(tmp_path, monkeypatch):
+    """With the disparity count and channels known (stereo demo), the optimiser's kernels compile in this
+    process first (warm_up); a cache miss there starts the second process with the cost kernels, the cost
+    stage waits for them (their cache files exist then) and the refine stage for the rest."""
+    import stereo.pipelines.match as pm
+    from cli._common import background_compile
+
+    import stereo._config as cfg
+
+    monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path))
+    warmed = []
+
+    def warm_up(options, **kw):  # the first cache miss happens in the warm-up
+        warmed.append((options, kw))
+        cfg.notify_first_compile()
+
+    monkeypatch.setattr(pm, "warm_up", warm_up)
+    saved = list(cfg._first_compile)
+    try:
+        cfg._first_compile.clear()
+        bg = background_compile(dict(preset="default", fill=True), None, ndisp=32, channels=3)
+        with bg as p:
+            assert warmed == [(dict(preset="default", fill=True), dict(ndisp=32, channels=3))]
+            assert bg.proc is not None and bg.cost_ahead
+            p(0, 3, "cost")
+            assert "cost" in bg.done
+            names = {q.name.split("-")[0] for q in tmp_path.rglob("*.nbi")}
+            assert {"_census_nb._ad_census_kernel", "_census_nb._census_kernel"} <= names, names
+            p(2, 3, "refine")
+            assert bg.proc.returncode == 0
+    finally:
+        cfg._first_compile[:] = saved
+    names = {q.name.split("-")[0] for q in tmp_path.rglob("*.nbi")}
+    assert {"_filters_nb._nan_median3", "_fill_nb._fill_rows"} <= names, names
+
+
+@pytest.mark.parametrize("channels", [3, 1])
+def test_warm_up_compiles_what_match_runs(channels):
+    """After warm_up of the cost and optimise steps and the refinement, a match with the same options and
+    disparity count on images of another size compiles nothing more (the same kernels and types)."""
+    import numpy as np
+    from numba.core import event
+
+    import stereo
+    from stereo.pipelines.match import refine_disparity, warm_up
+
+    opts = dict(preset="default", fill=True)
+    for stage in ("cost", "optimize"):
+        warm_up(opts, ndisp=48, stage=stage, channels=channels)
+    d = np.tile(np.linspace(0, 20, 48, dtype=np.float32), (32, 1))
+    d[5:9, 10:14] = np.nan
+    d[20, 30] = 40.0
+    refine_disparity(d, speckle_size=100, speckle_range=2.0, median=3, fill=True)
+    rng = np.random.default_rng(1)
+    shape = (40, 120, 3) if channels == 3 else (40, 120)
+    left = rng.uniform(0, 255, shape).astype(np.float32)
+    right = np.roll(left, -4, axis=1)
+    compiled = []
+
+    class Listener(event.Listener):
+        def on_start(self, e):
+            compiled.append(getattr(e.data["dispatcher"], "py_func", None))
+
+        def on_end(self, e):
+            pass
+
+    with event.install_listener("numba:compile", Listener()):
+        stereo.match(left, right, ndisp=48, **opts)
+    assert compiled == [], [getattr(f, "__qualname__", f) for f in compiled]
 
 
 @pytest.mark.compile_notice

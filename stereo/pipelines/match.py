@@ -702,6 +702,80 @@ def refine_disparity(disparity: np.ndarray, *, disparity_right: np.ndarray | Non
     return np.ascontiguousarray(disp, dtype=np.float32)
 
 
+def _volume_like(plan: MatchPlan, rng: np.random.Generator) -> np.ndarray:
+    """A random volume of the dtype and value range that :func:`cost_volume` gives for the plan's options,
+    every value of the range present (the SGM kernels are chosen by the dtype, the largest cost and the
+    penalties derived from the cost range)."""
+    o = plan.options
+    shape = plan.shape + (plan.ndisp,)
+    if o["cost_filter"] is None and o["cost"] in ("census", "ad-census"):
+        if o["cost"] == "ad-census":
+            top = o["max_cost"] if o["max_cost"] is not None else 255
+        else:
+            w = o["window"]
+            rows, cols = (w, w) if isinstance(w, (int, np.integer)) else tuple(w)
+            top = min(255, rows * cols - 1)
+        vol = rng.integers(0, top + 1, shape, dtype=np.uint8)
+        vol.reshape(-1)[: top + 1] = np.arange(top + 1, dtype=np.uint8)
+        return vol
+    return rng.random(shape, dtype=np.float32)
+
+
+#: the steps of :func:`match` that :func:`warm_up` runs on random data
+WARM_STAGES = ("cost", "optimize")
+
+
+def warm_up(options: dict, *, ndisp: int, stage: str = "optimize", channels: int = 3,
+            shape: tuple[int, int] = (24, 160)) -> None:
+    """Run one step of :func:`match` with ``options`` on small random data, so that its kernels are compiled
+    (and cached) before a real match needs them.
+
+    On a first run (empty numba cache) ``stereo demo`` compiles the optimiser's kernels this way while a
+    second process compiles the cost kernels this way and then the refinement kernels
+    (``cli._common.background_compile``); the real match then loads them all from the cache.
+
+    Parameters
+    ----------
+    options : dict
+        Keywords of :func:`match` (``preset`` and overrides; no images, ``ndisp`` or ``progress``).
+    ndisp : int
+        Number of disparities (the optimiser's kernels are chosen by it).
+    stage : {"cost", "optimize"}, default "optimize"
+        ``"cost"``: the cost volume of two random images; ``"optimize"``: the optimiser on a random volume of
+        the dtype and range the options' cost gives (:data:`WARM_STAGES`).
+    channels : {1, 3}, default 3
+        Gray or colour images (the cost kernels are chosen by it).
+    shape : (int, int), default (24, 160)
+        Size of the random images; widened to ``ndisp + 16`` columns when narrower.
+
+    Returns
+    -------
+    None
+
+    Raises
+    ------
+    InputError
+        As :func:`plan_match` for bad options, an unknown stage or channel count, or an optimiser without a
+        cost volume (patchmatch).
+    """
+    stage = check_choice(stage, "warm-up stage", {s: s for s in WARM_STAGES})
+    if channels not in (1, 3):
+        raise InputError(f"channels must be 1 or 3, got {channels!r}")
+    rng = np.random.default_rng(0)
+    h, w = int(shape[0]), max(int(shape[1]), int(ndisp) + 16)
+    img = rng.uniform(0, 255, (h, w, 3) if channels == 3 else (h, w)).astype(np.float32)
+    opts = {k: v for k, v in options.items() if v is not None}
+    plan = plan_match(img, img[:, ::-1].copy(), ndisp=ndisp, **opts)
+    method = METHODS[plan.options["optimizer"]]
+    if not method.needs_volume:
+        raise InputError(f"warm_up needs a cost-volume optimiser, got {plan.options['optimizer']}")
+    with trusted():
+        if stage == "cost":
+            cost_volume(plan)
+        else:
+            method.run(plan, _volume_like(plan, rng))
+
+
 class _Stages:
     """Times the steps into ``timings`` and reports them as ``progress(done, total, label)``."""
 
