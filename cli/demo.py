@@ -16,6 +16,35 @@ MOTORCYCLE_DOFFS = 31.086
 MOTORCYCLE_BASELINE = 193.001  # mm
 
 
+def motorcycle():
+    """scikit-image's Motorcycle pair and its ground truth, as ``skimage.data.stereo_motorcycle`` gives
+    them, read from its data folder by :mod:`stereo.io` (without importing ``skimage.io``, which scans its
+    plugins: 0.5-1 s of the command); through scikit-image when the files are not there.
+
+    Returns
+    -------
+    left, right : (500, 741, 3) uint8
+        The RGB pair.
+    disparity : (500, 741) float32
+        Left ground-truth disparity, NaN where there is none.
+    """
+    import os
+
+    import numpy as np
+    from skimage import data
+
+    folder = getattr(data, "data_dir", None)
+    paths = [os.path.join(str(folder), n) for n in ("motorcycle_left.png", "motorcycle_right.png",
+                                                     "motorcycle_disp.npz")]
+    if folder is None or not all(os.path.isfile(p) for p in paths):
+        return data.stereo_motorcycle()
+    from stereo.io.images import read_image
+
+    with np.load(paths[2]) as z:
+        gt = z["arr_0"]
+    return read_image(paths[0], keep_8bit=True), read_image(paths[1], keep_8bit=True), gt
+
+
 @click.command(context_settings={"help_option_names": ["-h", "--help"]})
 @click.option("--out", "out", default="stereo-demo", show_default=True, type=click.Path(file_okay=False),
               help="Folder for the outputs (created if missing).")
@@ -31,7 +60,6 @@ def demo(out, preset, overwrite, quiet):
     from pathlib import Path
 
     import numpy as np
-    from skimage import data
 
     import stereo
 
@@ -43,7 +71,7 @@ def demo(out, preset, overwrite, quiet):
     for k, p in names.items():
         plan.add(p, what=k)
     plan.check()
-    left, right, gt = data.stereo_motorcycle()
+    left, right, gt = motorcycle()
     gt = np.where(np.isfinite(gt), gt, np.nan).astype(np.float32)
     finite = gt[np.isfinite(gt)]
     ndisp = int(16 * np.ceil((np.ceil(finite.max()) + 1) / 16))

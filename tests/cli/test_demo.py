@@ -30,3 +30,16 @@ def test_demo_writes_outputs_and_beats_opencv(tmp_path):
 
     again = CliRunner().invoke(main, ["demo", "--out", str(out), "-q"])
     assert again.exit_code == 1 and "exists" in again.output
+
+
+def test_motorcycle_is_scikit_images_pair():
+    """The demo reads the pair and its ground truth from scikit-image's data folder: the same arrays as
+    skimage.data.stereo_motorcycle."""
+    import numpy as np
+    from skimage import data
+
+    from cli.demo import motorcycle
+
+    for ours, theirs in zip(motorcycle(), data.stereo_motorcycle()):
+        assert ours.dtype == theirs.dtype and ours.shape == theirs.shape
+        assert np.array_equal(ours, theirs, equal_nan=True)
