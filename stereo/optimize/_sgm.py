@@ -423,6 +423,14 @@ def _split(plan: _Plan) -> bool:
             and plan.fits(plan.q.size + plan.extra))
 
 
+def _zero_state(W: int, D: int, pad) -> np.ndarray:
+    """What ``_sgm_nb._row_buffer`` gives (a zeroed path-cost row of ``pad``'s dtype, d = -1 and d = D set to
+    ``pad``), in NumPy: this process then does not compile that kernel for one call of the first run."""
+    b = np.full((W + 4, D + 2), pad)
+    b[:, 1:D + 1] = 0
+    return b
+
+
 def _split_sweeps(q, g, lut, p1, X, pad, factor, md, method, right, lr_max, out_l, out_r, conf) -> None:
     """4-path SGM and the fused disparity decisions in two stages of two threads, without a rotated copy and
     without writing the two pass halves (the volume is read twice, ``X`` written once and read once).
@@ -439,7 +447,7 @@ def _split_sweeps(q, g, lut, p1, X, pad, factor, md, method, right, lr_max, out_
 
     H, W, D = q.shape
     h = H // 2
-    state = [(k._row_buffer(W, D, pad), np.zeros(W + 4, np.uint8)) for _ in range(2)]
+    state = [(_zero_state(W, D, pad), np.zeros(W + 4, np.uint8)) for _ in range(2)]
     (Va, MVa), (Vb, MVb) = state
     run_pair(lambda: k.sgm4_u8_sweep_first(q, g, lut, p1, 0, h, 1, Va, MVa, X, pad),
              lambda: k.sgm4_u8_sweep_first(q, g, lut, p1, H - 1, H - h, -1, Vb, MVb, X, pad))

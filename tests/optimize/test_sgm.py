@@ -91,3 +91,12 @@ def test_sgm_thread_count_does_not_matter(rng, monkeypatch):
     np.testing.assert_array_equal(sgm(C, paths=8, guide=g), a)
     monkeypatch.setattr(_sgm._Plan, "two_threads", lambda self: False)
     np.testing.assert_array_equal(sgm(C, paths=8, guide=g), a)
+
+
+def test_zero_state_is_the_kernels_row_buffer():
+    """The split sweeps' initial state made in NumPy equals the kernel module's zeroed path-cost row."""
+    from stereo.optimize import _sgm, _sgm_nb
+
+    for W, D, pad in ((10, 5, np.uint8(248)), (3, 64, np.uint8(200))):
+        a, b = _sgm._zero_state(W, D, pad), _sgm_nb._row_buffer(W, D, pad)
+        assert a.dtype == b.dtype and a.flags.c_contiguous and np.array_equal(a, b)
