@@ -5,7 +5,7 @@ from __future__ import annotations
 import click
 from stereo.pipelines.match import PRESETS
 
-from ._common import (background_refine_compile, handle_errors, info, output_plan, overwrite_option, progress_bar,
+from ._common import (background_compile, handle_errors, info, output_plan, overwrite_option, progress_bar,
                       quiet_option)
 
 # Calibration of scikit-image's quarter-size Motorcycle pair, as given in skimage.data.stereo_motorcycle's
@@ -14,6 +14,35 @@ MOTORCYCLE_FOCAL = 994.978
 MOTORCYCLE_CX, MOTORCYCLE_CY = 311.193, 254.877
 MOTORCYCLE_DOFFS = 31.086
 MOTORCYCLE_BASELINE = 193.001  # mm
+
+
+def motorcycle():
+    """scikit-image's Motorcycle pair and its ground truth, as ``skimage.data.stereo_motorcycle`` gives
+    them, read from its data folder by :mod:`stereo.io` (without importing ``skimage.io``, which scans its
+    plugins: 0.5-1 s of the command); through scikit-image when the files are not there.
+
+    Returns
+    -------
+    left, right : (500, 741, 3) uint8
+        The RGB pair.
+    disparity : (500, 741) float32
+        Left ground-truth disparity, NaN where there is none.
+    """
+    import os
+
+    import numpy as np
+    from skimage import data
+
+    folder = getattr(data, "data_dir", None)
+    paths = [os.path.join(str(folder), n) for n in ("motorcycle_left.png", "motorcycle_right.png",
+                                                     "motorcycle_disp.npz")]
+    if folder is None or not all(os.path.isfile(p) for p in paths):
+        return data.stereo_motorcycle()
+    from stereo.io.images import read_image
+
+    with np.load(paths[2]) as z:
+        gt = z["arr_0"]
+    return read_image(paths[0], keep_8bit=True), read_image(paths[1], keep_8bit=True), gt
 
 
 @click.command(context_settings={"help_option_names": ["-h", "--help"]})
@@ -31,7 +60,6 @@ def demo(out, preset, overwrite, quiet):
     from pathlib import Path
 
     import numpy as np
-    from skimage import data
 
     import stereo
 
@@ -43,12 +71,13 @@ def demo(out, preset, overwrite, quiet):
     for k, p in names.items():
         plan.add(p, what=k)
     plan.check()
-    left, right, gt = data.stereo_motorcycle()
+    left, right, gt = motorcycle()
     gt = np.where(np.isfinite(gt), gt, np.nan).astype(np.float32)
     finite = gt[np.isfinite(gt)]
     ndisp = int(16 * np.ceil((np.ceil(finite.max()) + 1) / 16))
     info(f"Motorcycle {left.shape[1]}x{left.shape[0]}, {ndisp} disparities, preset {preset}", quiet)
-    with progress_bar(quiet, "matching") as bar, background_refine_compile(dict(preset=preset, fill=True), bar) as bar:
+    with progress_bar(quiet, "matching") as bar, background_compile(
+            dict(preset=preset, fill=True), bar, ndisp=ndisp, channels=3 if left.ndim == 3 else 1) as bar:
         res = stereo.match(left, right, ndisp=ndisp, preset=preset, fill=True, progress=bar)
 
     from stereo.io.disparity import write_disparity, write_pfm
