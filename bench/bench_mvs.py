@@ -19,10 +19,16 @@ Prints, in one run on this machine, side by side:
    PatchMatch MVS (3 iterations), and the 47-view total they imply.
 5. ``determinism``: the default sweep, the TV optimiser and PatchMatch MVS on Tsukuba with 1 and 2 numba
    threads: identical depth maps.
+6. ``gate``: the texture gate (``min_texture``) on and off: on templeRing view 20 (half size) the share of
+   the valid pixels that lie on the black background (off the chroma silhouette dilated 1 px, darker than
+   10 grey levels) and the share of the object's pixels (silhouette eroded 2 px) that keep a depth; on
+   textured scenes (Tsukuba's five views; Teddy, Venus and eight Middlebury 2005/2006 scenes as posed
+   pairs) bad-1 (%) of the non-occluded pixels (2005/2006: pixels whose ground truth passes a left-right
+   check), invalid pixels counted as bad.
 
 The machine is shared (up to 8 helpers on 2 cores): absolute times are slow and noisy.
 
-Usage: python bench/bench_mvs.py [--data DIR] [--part all|tsukuba|7scenes|temple|speed|determinism]
+Usage: python bench/bench_mvs.py [--data DIR] [--part all|tsukuba|7scenes|temple|speed|determinism|gate]
        [--temple-scale S] [--temple-sets sparse,ring] [--save DIR]
 """
 
@@ -225,10 +231,72 @@ def part_determinism(root):
         print(f"   {label:32s} {'identical' if same else 'DIFFERENT'}", flush=True)
 
 
+def _pair_scene(left, right):
+    """Two rectified images as posed cameras on a line (f = 400 px, baseline 0.1): disparity = f B / depth."""
+    from stereo.geometry.camera import Camera
+
+    h, w = left.shape[:2]
+    f, B = 400.0, 0.1
+    K = np.array([[f, 0, (w - 1) / 2], [0, f, (h - 1) / 2], [0, 0, 1]])
+    cams = {"L": Camera(K, np.eye(3), np.zeros(3), w, h, "L"), "R": Camera(K, np.eye(3), -np.array([B, 0, 0]), w, h, "R")}
+    return {"L": left, "R": right}, cams, f, B
+
+
+def part_gate(root):
+    import cv2
+
+    from stereo._validate import as_gray
+    from stereo.io.images import read_image
+    from stereo.pipelines.sweep import PRESETS, sweep
+
+    t_def = PRESETS["default"]["min_texture"]
+    print(f"\n6. Texture gate: default (min_texture {t_def:g}) against off (0)")
+    d = root / "middlebury_mview" / "templeRing"
+    print(f"   {'templeRing view 20, half size':32s} {'gate':8s} {'valid':>7s} {'on black':>8s} {'object kept':>11s}")
+    for label, kw in (("default", {}), ("off", dict(min_texture=0.0))):
+        r = sweep(d, d / "templeR_par.txt", "templeR0020.png", bbox=TEMPLE_BBOX, scale=0.5, **kw)
+        img = r.image
+        obj = (img.max(axis=2) - img.min(axis=2)) > 25
+        black = ~cv2.dilate(obj.astype(np.uint8), np.ones((3, 3), np.uint8)).astype(bool) & (as_gray(img) < 10)
+        core = cv2.erode(obj.astype(np.uint8), np.ones((5, 5), np.uint8)).astype(bool)
+        v = np.isfinite(r.depth)
+        print(f"   {'':32s} {label:8s} {v.sum():7d} {100 * (v & black).sum() / v.sum():7.1f}% {100 * v[core].mean():10.1f}%",
+              flush=True)
+
+    def bad1(d, gt, m):
+        return 100.0 * (~np.isfinite(d) | (np.abs(d - gt) > 1))[m].mean()
+
+    scenes = []
+    imgs, cams, f, B, gt, nonocc = tsukuba(root)
+    scenes.append(("Tsukuba (5 views)", imgs, cams, "col3", f, B, gt, nonocc, 16.0))
+    for sc, div, nd in (("teddy", 4, 60), ("venus", 8, 20)):
+        ev = root / "middlebury_v2eval" / sc
+        im, cm, f, B = _pair_scene(read_image(ev / "imL.png"), read_image(ev / "imR.png"))
+        scenes.append((sc, im, cm, "L", f, B, read_image(ev / "groundtruth.png", gray=True) / div,
+                       read_image(ev / "nonocc.png", gray=True) > 128, nd))
+    for sc in ("Baby1", "Books", "Bowling1", "Flowerpots", "Lampshade1", "Midd1", "Moebius", "Wood2"):
+        dd = root / "middlebury2005_2006" / sc
+        g1 = read_image(dd / "disp1.png", gray=True) / 3.0
+        g5 = read_image(dd / "disp5.png", gray=True) / 3.0
+        h, w = g1.shape
+        cc = np.arange(w)[None, :] - np.rint(g1).astype(int)
+        ok = (g1 > 0) & (cc >= 0)
+        nonocc = ok & (np.abs(np.where(ok, g5[np.arange(h)[:, None], np.clip(cc, 0, w - 1)], 0) - g1) <= 1.0)
+        im, cm, f, B = _pair_scene(read_image(dd / "view1.png"), read_image(dd / "view5.png"))
+        scenes.append((sc, im, cm, "L", f, B, g1, nonocc, float(g1.max()) + 4))
+    print(f"   {'textured scene':32s} {'gate':>8s} {'off':>7s}  (bad-1 nonocc %)")
+    for name, im, cm, ref, f, B, gt, m, nd in scenes:
+        row = []
+        for kw in ({}, dict(min_texture=0.0)):
+            r = sweep(im, cm, ref, depth_range=(f * B / nd, f * B / 0.5), **kw)
+            row.append(bad1(r.disparity(f, B), gt, m))
+        print(f"   {name:32s} {row[0]:8.2f} {row[1]:7.2f}", flush=True)
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--data", default=None)
-    ap.add_argument("--part", default="all", choices=["all", "tsukuba", "7scenes", "temple", "speed", "determinism"])
+    ap.add_argument("--part", default="all", choices=["all", "tsukuba", "7scenes", "temple", "speed", "determinism", "gate"])
     ap.add_argument("--temple-scale", type=float, default=1.0)
     ap.add_argument("--temple-sets", default="sparse,ring")
     ap.add_argument("--save", default=None, help="folder receiving the fused temple clouds (<set>.ply)")
@@ -247,6 +315,8 @@ def main():
         part_speed(root)
     if args.part in ("all", "determinism"):
         part_determinism(root)
+    if args.part in ("all", "gate"):
+        part_gate(root)
 
 
 if __name__ == "__main__":

@@ -100,9 +100,10 @@ def _inverse(depth):
 @click.option("--min-confidence", type=click.FloatRange(0, 1), default=0.0, show_default=True,
               help="Invalidate pixels whose peak-ratio confidence (c2 - c1) / c2 is lower.")
 @click.option("--min-texture", type=click.FloatRange(0), default=None,
-              help="Invalidate large flat regions of the reference: windows whose intensity standard deviation "
-                   "is below this (grey levels) in connected regions of >= 1 % of the image, e.g. a black "
-                   "background (default: the preset's, 1; 0 = off).")
+              help="Invalidate large black regions of the reference (an unlit background): pixels in a window "
+                   "whose intensity standard deviation is below this (grey levels) and whose mean is within 4x "
+                   "this of the image's black level, in connected regions of >= 1 % of the image; lit flat "
+                   "surfaces are kept (default: the preset's, 2; 0 = off).")
 @click.option("--scale", type=click.FloatRange(0.05, 4.0), default=1.0, show_default=True,
               help="Resize images and cameras by this factor first (0.5 = half size, 4x faster).")
 @click.option("--ply", type=click.Path(dir_okay=False), default=None,

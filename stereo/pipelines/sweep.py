@@ -46,21 +46,23 @@ SWEEP_OPTIMIZERS = {"wta": "wta", "sgm": "sgm", "tv": "tv", "patchmatch": "patch
 #:              and 61.3 %; about 1.5 x the time. 8 paths: 2.65 on Tsukuba, 4.9 % on the arc; a 5x5 window
 #:              2.67, 9x9 2.58; planes 0.25 px apart 3.33; census alone (5x5, 8 paths) 3.50.
 #: ``quality``  the ``default`` settings: no slower setting measured better (above).
-#: All three gate large flat regions of the reference (``min_texture``, :data:`TEXTURE_GATE_AREA`).
+#: All three gate large black regions of the reference (``min_texture``, :func:`texture_gate`).
 PRESETS = {
     "fast": dict(cost="zncc", window=5, aggregate="best-k", optimizer="sgm", paths=4, plane_step=1.0,
-                 min_texture=1.0, median=0, weighted_median=False, tv_lambda=0.2, subpixel_costs=False),
+                 min_texture=2.0, median=0, weighted_median=False, tv_lambda=0.2, subpixel_costs=False),
     "default": dict(cost="ad-census", window=7, aggregate="best-k", optimizer="sgm", paths=4, plane_step=0.5,
-                    min_texture=1.0, median=3, weighted_median=True, tv_lambda=0.2, subpixel_costs=True),
+                    min_texture=2.0, median=3, weighted_median=True, tv_lambda=0.2, subpixel_costs=True),
     "quality": dict(cost="ad-census", window=7, aggregate="best-k", optimizer="sgm", paths=4, plane_step=0.5,
-                    min_texture=1.0, median=3, weighted_median=True, tv_lambda=0.2, subpixel_costs=True),
+                    min_texture=2.0, median=3, weighted_median=True, tv_lambda=0.2, subpixel_costs=True),
 }
 #: planes chosen automatically: at least / at most
 MIN_PLANES, MAX_PLANES = 16, 256
-#: the texture gate: windows with an intensity standard deviation below ``min_texture`` grey levels (1 in
-#: the presets: flat up to 8-bit quantisation and sensor noise) in connected regions of at least this
-#: fraction of the image
+#: the texture gate (:func:`texture_gate`): patches with an intensity standard deviation below ``min_texture``
+#: grey levels (2 in the presets: flat up to 8-bit quantisation and sensor noise) whose mean lies within
+#: ``TEXTURE_GATE_DARK * min_texture`` of the image's black level, in connected regions of at least
+#: ``TEXTURE_GATE_AREA`` of the image
 TEXTURE_GATE_AREA = 0.01
+TEXTURE_GATE_DARK = 4.0
 
 #: SGM penalties for sweep volumes (float costs that sgm quantises to the full 8-bit range, R = 255):
 #: P1 = 0.2 R, P2 = 1.5 R. Smoother than the pair default (0.4 R, 1.2 R): on Tsukuba's five views (bad-1
@@ -557,32 +559,58 @@ def _plane_count(cams: Mapping[str, Camera], ref: str, sources: Sequence[str], n
     return int(min(MAX_PLANES, max(MIN_PLANES, n)))
 
 
-def texture_gate(gray: np.ndarray, window: int, threshold: float, *, min_area: float = TEXTURE_GATE_AREA) -> np.ndarray:
-    """Pixels of large flat regions of an image (e.g. a black or textureless background).
+def texture_gate(gray: np.ndarray, window: int, threshold: float, *, min_area: float = TEXTURE_GATE_AREA,
+                 dark: float = TEXTURE_GATE_DARK) -> np.ndarray:
+    """Pixels of large black regions of an image (an unlit background), to be left without depth.
+
+    A ``window`` x ``window`` patch is *black* when its intensity standard deviation is below ``threshold``
+    grey levels (flat up to noise) and its mean lies within ``dark * threshold`` of the image's black level
+    (its lowest grey level): it is indistinguishable from no light, so it carries no match. A pixel is gated
+    when it lies in some black patch (the patch need not be centred on it, as with shiftable windows:
+    Kang, Szeliski & Chai 2001), so the black pixels next to an object's edge, whose centred window holds
+    the edge and whose match copies the object's depth (foreground fattening), are gated too, and when its
+    connected region of such pixels covers at least ``min_area`` of the image. Flat but lit surfaces (a
+    white wall, a poster) are not gated: the optimiser fills them from their edges, and on Middlebury's
+    textured scenes that depth is right (gating every flat region cost Teddy 2.3 and Lampshade1 28 points
+    of bad-1 with two views).
 
     Parameters
     ----------
-    gray
-        ``(H, W)`` float image in [0, 255].
-    window, threshold
-        A pixel is flat when the intensity standard deviation of its ``window`` x ``window`` neighbourhood
-        is below ``threshold`` grey levels.
-    min_area
-        Only connected flat regions of at least this fraction of the image are gated (flat specks inside
-        textured surfaces are matched from their surroundings and kept).
+    gray : (H, W) float array
+        Image in [0, 255].
+    window : int
+        Patch size (at least 3).
+    threshold : float
+        Flatness: patch standard deviation below this (grey levels); 0 gates nothing.
+    min_area : float
+        Only connected gated regions of at least this fraction of the image are kept as gated (dark specks
+        inside textured surfaces are matched from their surroundings).
+    dark : float
+        Black: patch mean below the image's minimum plus ``dark * threshold`` grey levels.
 
     Returns
     -------
-    bool ``(H, W)``, True = gated.
+    (H, W) bool
+        True = gated.
     """
     import cv2
 
-    flat = _local_std(gray, max(3, int(window))) < threshold
-    if min_area <= 0 or not flat.any():
-        return flat
-    n, lab, stats, _ = cv2.connectedComponentsWithStats(flat.astype(np.uint8), connectivity=4)
+    w = max(3, int(window))
+    g = np.asarray(gray, np.float64)
+    if threshold <= 0:
+        return np.zeros(g.shape, bool)
+    mean = cv2.blur(g, (w, w), borderType=cv2.BORDER_REPLICATE)
+    std = _local_std(g, w)
+    black = (std < threshold) & (mean < float(g.min()) + dark * threshold)
+    if not black.any():
+        return black
+    gated = cv2.dilate(black.astype(np.uint8), np.ones((w, w), np.uint8), borderType=cv2.BORDER_CONSTANT,
+                       borderValue=0).astype(bool)
+    if min_area <= 0:
+        return gated
+    n, lab, stats, _ = cv2.connectedComponentsWithStats(gated.astype(np.uint8), connectivity=4)
     big = np.zeros(n, bool)
-    big[1:] = stats[1:, cv2.CC_STAT_AREA] >= min_area * gray.size
+    big[1:] = stats[1:, cv2.CC_STAT_AREA] >= min_area * g.size
     return big[lab]
 
 
@@ -648,8 +676,8 @@ def sweep(images, cameras, ref: str, *, preset: str = "default", sources: Sequen
     min_confidence
         Invalidate pixels whose peak-ratio confidence is below this (0 = keep all).
     min_texture
-        Invalidate the pixels of large flat regions of the reference (:func:`texture_gate` with this
-        threshold in grey levels; e.g. a black background); 0 = keep all; None = the preset's.
+        Invalidate the pixels of large black regions of the reference (:func:`texture_gate` with this
+        flatness threshold in grey levels; an unlit background); 0 = keep all; None = the preset's (2).
     drop_ends
         Invalidate pixels won by the first or last plane (the surface is probably outside the range).
     median, weighted_median

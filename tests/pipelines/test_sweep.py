@@ -244,15 +244,82 @@ def test_tsukuba_five_views_beat_two(shared_data):
     assert bad["five"] < 2.5 and bad["old default"] > 10.0, bad
 
 
-def test_temple_points_inside_bounding_box(shared_data):
+def test_temple_black_background_gated(shared_data):
+    """The default command on one templeRing view: the black background gets (almost) no depth, the object
+    keeps all of it. Black background = pixels off the object's chroma silhouette (dilated 1 px) that are
+    darker than 10 grey levels; measured 2.4 % of the valid pixels (21 % with the previous flat-region gate,
+    64.5 % without a gate; the old test's ZNCC + --min-confidence 0.3 gave 5.0 % but lost 8.5 % of the
+    object). The grey cloth the temple stands on keeps its depth (a real surface, outside the box)."""
+    import cv2
+
     d = shared_data / "middlebury_mview" / "templeRing"
     bbox = ((-0.023121, -0.038009, -0.091940), (0.078626, 0.121636, -0.017395))
-    # ZNCC: with AD-census (the default) one view alone puts more depth on the black background (88 % inside
-    # the box); point fusion removes it (bench/bench_mvs.py --part temple)
-    r = sweep(d, d / "templeR_par.txt", "templeR0020.png", bbox=bbox, planes=64, scale=0.5, aggregate="best-k",
-              optimizer="sgm", min_texture=2.0, min_confidence=0.3, cost="zncc", window=5, paths=8)
-    X, _ = r.points()
-    assert len(X) > 5000
+    r = sweep(d, d / "templeR_par.txt", "templeR0020.png", bbox=bbox, scale=0.5)
+    img = r.image
+    gray = img @ np.array([0.299, 0.587, 0.114], np.float32)
+    obj = (img.max(axis=2) - img.min(axis=2)) > 25
+    black = ~cv2.dilate(obj.astype(np.uint8), np.ones((3, 3), np.uint8)).astype(bool) & (gray < 10)
+    core = cv2.erode(obj.astype(np.uint8), np.ones((5, 5), np.uint8)).astype(bool)
+    valid = np.isfinite(r.depth)
+    X = r.camera.backproject(np.where(valid, r.depth, 1.0))
     lo, hi = np.array(bbox[0]) - 0.005, np.array(bbox[1]) + 0.005  # 5 mm tolerance (the box is ~10 cm)
-    inside = np.all((X >= lo) & (X <= hi), axis=1).mean()
-    assert inside > 0.9, inside
+    inside = np.all((X >= lo) & (X <= hi), axis=-1)
+    assert valid.sum() > 5000
+    assert (valid & black).sum() / valid.sum() < 0.05
+    assert valid[core].mean() > 0.97 and inside[core & valid].mean() > 0.98
+
+
+def _ring_sphere_scene(noise=0.7):
+    """A textured sphere on a black background (sensor noise, clipped at 0) seen by five cameras on an arc."""
+    from stereo.geometry.synthetic import look_at, render
+
+    w, h = 160, 120
+    K = np.array([[float(w), 0, (w - 1) / 2], [0, float(w), (h - 1) / 2], [0, 0, 1]])
+    target = np.array([0.0, 0.0, 8.0])
+    cams = {}
+    for i in range(5):
+        ang = (i - 2) * 0.5 / 8.0
+        C = target + 8.0 * np.array([np.sin(ang), 0.0, -np.cos(ang)])
+        R, t = (np.eye(3), np.zeros(3)) if i == 2 else look_at(C, target)
+        cams[f"view{i}.png"] = Camera(K, R, t, w, h, f"view{i}.png")
+    imgs, depths = render(cams, surfaces={"planes": [], "spheres": [(target, 1.6)]})
+    rng = np.random.default_rng(1)
+    imgs = {k: np.clip(v + rng.normal(0, noise, v.shape), 0, 255).astype(np.float32) for k, v in imgs.items()}
+    return imgs, cams, depths["view2.png"]
+
+
+def test_black_background_gated_object_kept():
+    """Known geometry: the default sweep leaves the black background without depth and keeps the sphere;
+    without the gate the background is filled (measured 82 % of the valid pixels)."""
+    import cv2
+
+    imgs, cams, gt = _ring_sphere_scene()
+    obj = np.isfinite(gt)
+    core = cv2.erode(obj.astype(np.uint8), np.ones((5, 5), np.uint8)).astype(bool)
+    res = {}
+    for label, kw in (("gate", {}), ("off", dict(min_texture=0))):
+        r = sweep(imgs, cams, "view2.png", depth_range=(5.0, 12.0), **kw)
+        valid = np.isfinite(r.depth)
+        good = valid & (np.abs(r.depth - gt) < 0.02 * gt)
+        res[label] = ((valid & ~obj).sum() / valid.sum(), valid[core].mean(), good[core].mean())
+    assert res["gate"][0] < 0.03 and res["off"][0] > 0.3, res
+    assert res["gate"][1] > 0.99 and res["gate"][2] > 0.9, res
+    assert res["gate"][2] >= res["off"][2] - 0.01, res
+
+
+def test_texture_gate_black_not_lit_flat():
+    """texture_gate against a constructed image: a noisy black region is gated up to the edge of the texture
+    beside it (the pixels whose centred window holds the edge too); a lit flat block, the texture and a small
+    black speck inside the texture are kept."""
+    from stereo.pipelines.sweep import texture_gate
+
+    rng = np.random.default_rng(0)
+    H, W = 120, 160
+    img = np.clip(rng.normal(0.8, 0.6, (H, W)), 0, 255)  # black, with sensor noise
+    img[:, 80:] = rng.uniform(40, 220, (H, 80))  # texture
+    img[20:60, 100:140] = 180 + rng.normal(0, 0.6, (40, 40))  # a lit flat block (8 % of the image)
+    img[90:96, 100:106] = np.clip(rng.normal(0.8, 0.6, (6, 6)), 0, None)  # a black speck (< 1 %)
+    g = texture_gate(img.astype(np.float32), 7, 2.0)
+    assert g[:, :80].all()  # the whole black region, up to the edge at column 80
+    assert not g[:, 80:].any()  # texture, lit flat block and speck kept
+    assert not texture_gate(img.astype(np.float32), 7, 0.0).any()  # 0 = off
