@@ -68,6 +68,12 @@ TEXTURE_GATE_DARK = 4.0
 #: P1 = 0.2 R, P2 = 1.5 R. Smoother than the pair default (0.4 R, 1.2 R): on Tsukuba's five views (bad-1
 #: nonocc, zncc best-k) 3.99 % against 4.81 % with the pair default.
 SWEEP_PENALTIES = (51, 382)
+#: per cost, where another P2 measured better: AD-census (the default cost) P2 = 650 (2.5 R). Bad-1 (%) of
+#: ten Middlebury pairs (Teddy, Venus, eight 2005/2006 scenes) swept as posed pairs, summed: P2 382 110.6,
+#: 500 107.4, 600 105.4, 650 104.8, 700 104.9, 750 105.1, 900 105.9 (better on 9 of the 10 at 650, Moebius
+#: 0.5 worse); Tsukuba's five views 2.33 -> 1.91 (its integer ground truth makes it jump: 2.94 at 500, 1.98
+#: at 600, 2.10 at 750); 7-Scenes frame 50 AbsRel 0.127 -> 0.124; rendered line / arc scenes unchanged.
+SWEEP_COST_PENALTIES = {"ad-census": (51, 650)}
 
 
 @dataclass
@@ -663,7 +669,7 @@ def sweep(images, cameras, ref: str, *, preset: str = "default", sources: Sequen
         See :func:`stereo.costs.sweep.sweep_volume`.
     optimizer, paths, p1, p2, tv_lambda
         ``"wta"``, ``"sgm"`` (:func:`stereo.optimize.sgm` with ``paths`` and penalties, P2 adapted to the
-        reference image's gradient; both None: :data:`SWEEP_PENALTIES`) or ``"tv"`` (DTAM's Huber-TV
+        reference image's gradient; both None: :data:`SWEEP_COST_PENALTIES` of the cost, else :data:`SWEEP_PENALTIES`) or ``"tv"`` (DTAM's Huber-TV
         energy, :func:`stereo.optimize.tv`, with data weight ``tv_lambda``).
     subpixel, subpixel_costs
         Fit the costs around the winner (parabola for SSD/ZNCC, equiangular for AD/SAD/census/AD-census) and
@@ -780,7 +786,7 @@ def _sweep_view(cams, views, ref, *, t0, preset, sources, num_sources, depth_ran
             from ..optimize import sgm
 
             if p1 is None and p2 is None:
-                p1, p2 = SWEEP_PENALTIES
+                p1, p2 = SWEEP_COST_PENALTIES.get(cost.lower(), SWEEP_PENALTIES)
             agg = sgm(vol, paths=int(opts["paths"]), p1=p1, p2=p2, guide=gray)
             p1, p2 = (None if p is None else int(p) for p in (p1, p2))
         elif opt == "tv":
