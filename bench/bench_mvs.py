@@ -14,7 +14,8 @@ Prints, in one run on this machine, side by side:
    (:func:`stereo.pipelines.fuse.fuse_points`, COLMAP defaults); the visual hull of the chroma-thresholded
    silhouettes (closing 2 px, holes filled); the share of fused points inside the hull (1 mm tolerance)
    and the share of the hull's surface voxels that some camera sees (outward normal facing it, inside its
-   image) that have a fused point within 1 mm.
+   image) that have a fused point within 1 mm; ``cov box``: the same share over the seen surface voxels
+   inside the box the points are cut to (the hull reaches below the object, under the ground).
 4. ``speed``: seconds per view on templeRing at full size (640 x 480, 5 sources): the default sweep and
    PatchMatch MVS (3 iterations), and the 47-view total they imply.
 5. ``determinism``: the default sweep, the TV optimiser and PatchMatch MVS on Tsukuba with 1 and 2 numba
@@ -129,8 +130,13 @@ def _hull(cams, imgs):
     return visual_hull(cams, sil, resolution=192)
 
 
-def _hull_scores(hres, cams, pts, tol=1e-3):
-    """(share of points inside the hull dilated by tol, share of seen hull surface voxels with a point within tol)."""
+def _hull_scores(hres, cams, pts, tol=1e-3, bbox=None):
+    """(share of points inside the hull dilated by tol, share of seen hull surface voxels with a point within tol,
+    number of seen surface voxels, share of the seen surface voxels inside ``bbox`` that are covered).
+
+    The hull of cameras on a ring above the ground reaches below the object (the silhouettes' cones go on
+    under the ground, which the check of facing cameras does not see); the fused points are cut to the box,
+    so the last figure counts only the surface voxels inside it."""
     from scipy import ndimage
 
     occ = hres.values >= 0
@@ -159,7 +165,11 @@ def _hull_scores(hres, cams, pts, tol=1e-3):
     grid[ii[:, 0], ii[:, 1], ii[:, 2]] = False
     dpt = ndimage.distance_transform_edt(grid) * h
     covered = dpt[surf[:, 0], surf[:, 1], surf[:, 2]] <= tol + 0.5 * h
-    return float(inside.mean()) if len(pts) else 0.0, float(covered[seen].mean()) if seen.any() else 0.0, int(seen.sum())
+    inbox = seen.copy()
+    if bbox is not None:
+        inbox &= np.all((X >= np.asarray(bbox[0])) & (X <= np.asarray(bbox[1])), axis=1)
+    return (float(inside.mean()) if len(pts) else 0.0, float(covered[seen].mean()) if seen.any() else 0.0,
+            int(seen.sum()), float(covered[inbox].mean()) if inbox.any() else 0.0)
 
 
 def part_temple(root, scale, sets, save=None):
@@ -171,7 +181,7 @@ def part_temple(root, scale, sets, save=None):
     print(f"\n3. Middlebury temple: sweep --all (defaults, --bbox, scale {scale:g}) then point fusion; visual hull "
           f"(chroma > 25, closing 2 px, holes filled, 192 voxels)")
     print(f"   {'set':17s} {'views':>5s} {'points':>8s} {'in hull':>8s} {'covered':>8s} {'seen vox':>8s} "
-          f"{'s/view':>7s} {'fuse s':>6s}")
+          f"{'cov box':>8s} {'s/view':>7s} {'fuse s':>6s}")
     for key, (folder, par, bbox) in {"sparse": ("templeSparseRing", "templeSR_par.txt", SPARSE_BBOX),
                                      "ring": ("templeRing", "templeR_par.txt", TEMPLE_BBOX)}.items():
         if key not in sets:
@@ -190,9 +200,10 @@ def part_temple(root, scale, sets, save=None):
         if save:
             cloud.write(Path(save) / f"{folder}.ply", overwrite=True)
         hres = _hull([cams[n] for n in names], imgs_full)
-        inside, covered, nseen = _hull_scores(hres, [cams[n] for n in names], cloud.points.astype(np.float64))
+        inside, covered, nseen, cov_box = _hull_scores(hres, [cams[n] for n in names], cloud.points.astype(np.float64),
+                                                       bbox=bbox)
         print(f"   {folder:17s} {len(names):5d} {len(cloud.points):8d} {100 * inside:7.1f}% {100 * covered:7.1f}% "
-              f"{nseen:8d} {t_sweep:7.1f} {t_fuse:6.1f}", flush=True)
+              f"{nseen:8d} {100 * cov_box:7.1f}% {t_sweep:7.1f} {t_fuse:6.1f}", flush=True)
 
 
 def part_speed(root):
