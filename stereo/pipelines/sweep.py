@@ -45,6 +45,7 @@ SWEEP_OPTIMIZERS = {"wta": "wta", "sgm": "sgm", "tv": "tv", "patchmatch": "patch
 #:              within 5 cm); templeSparseRing fused 93.8 % inside the hull, 63.5 % covered, against 93.6 %
 #:              and 61.3 %; about 1.5 x the time. 8 paths: 2.65 on Tsukuba, 4.9 % on the arc; a 5x5 window
 #:              2.67, 9x9 2.58; planes 0.25 px apart 3.33; census alone (5x5, 8 paths) 3.50.
+#:              With AD-census's own SGM penalty (P2 650, :data:`SWEEP_COST_PENALTIES`) Tsukuba scores 1.91.
 #: ``quality``  the ``default`` settings: no slower setting measured better (above).
 #: All three gate large black regions of the reference (``min_texture``, :func:`texture_gate`).
 PRESETS = {
