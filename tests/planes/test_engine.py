@@ -243,11 +243,11 @@ def test_cost_of_true_plane_is_lowest_among_perturbed():
         assert window_cost(fl, fr, Geometry.rectified(-1), y, x, other, settings=st) > c0
 
 
-def test_results_identical_for_one_and_two_threads_and_across_runs():
+@pytest.mark.parametrize("st", [Settings(window=9, step=1), Settings(window=13, step=4, core=1)])
+def test_results_identical_for_one_and_two_threads_and_across_runs(st):
     import numba
 
     left, right, gt, _ = _slanted(h=40, w=64)
-    st = Settings(window=9, step=1)
     n0 = numba.get_num_threads()
     out = []
     try:
@@ -323,6 +323,7 @@ def test_upsample_planes_keeps_the_surface():
     (dict(iterations=0), "iterations"), (dict(iterations=-2), "iterations"),
     (dict(settings=Settings(window=8)), "window"), (dict(settings=Settings(window=301)), "window"),
     (dict(settings=Settings(window=99)), "window"),
+    (dict(settings=Settings(window=9, core=5)), "core"), (dict(settings=Settings(window=9, core=-1)), "core"),
     (dict(seed=1.5), "seed"), (dict(seed="x"), "seed"), (dict(seed=-1), "seed"), (dict(seed=True), "seed"),
 ])
 def test_bad_input_one_line_errors(kw, words):
