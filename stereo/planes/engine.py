@@ -99,13 +99,14 @@ class Settings:
         -------
         numpy.ndarray, int64, shape (m, 2)
             Offsets ``(dy, dx)`` from the centre pixel in row-major order: those of the grid ``-h, -h + step,
-            ... <= h`` (``h = window // 2``) in both directions, plus every offset with ``max(|dy|, |dx|) <=
-            core``.
+            ... <= h`` (``h = window // 2``) in both directions, plus (``core > 0``) every offset with
+            ``max(|dy|, |dx|) <= core``.
         """
         h, step, core = self.window // 2, int(self.step), int(self.core)
         grid = np.zeros((2 * h + 1, 2 * h + 1), bool)
         grid[::step, ::step] = True
-        grid[h - core:h + core + 1, h - core:h + core + 1] = True
+        if core > 0:
+            grid[h - core:h + core + 1, h - core:h + core + 1] = True
         dy, dx = np.nonzero(grid)
         return np.ascontiguousarray(np.stack([dy - h, dx - h], axis=1), dtype=np.int64)
 

@@ -34,7 +34,7 @@ def _window_offsets(st):
     for dy in range(-h, h + 1):
         for dx in range(-h, h + 1):
             on_grid = (dy + h) % st.step == 0 and (dx + h) % st.step == 0
-            if on_grid or max(abs(dy), abs(dx)) <= st.core:
+            if on_grid or (st.core > 0 and max(abs(dy), abs(dx)) <= st.core):
                 out.append((dy, dx))
     return out
 
@@ -377,3 +377,4 @@ def test_window_offsets_dense_core_and_grid():
     assert len(got) == len(st.offsets())  # no sample twice
     assert len(got) == 4 * 4 + 5 * 5 - 4  # grid rows/columns -6, -2, 2, 6; the 5 x 5 core shares (+-2, +-2)
     assert Settings(window=31, step=3).offsets().shape == (121, 2)
+    assert [0, 0] not in Settings(window=11, step=3).offsets().tolist()  # core 0: the grid alone
