@@ -16,9 +16,7 @@ measured in one run on the same inputs (every method dense: invalid pixels fille
 
 Usage: python bench/bench_patchmatch.py [--data DIR] [--methods opencv-sgbm,default,quality,patchmatch]
                                         [--datasets v2,2014,2005,kitti] [--scenes GLOB,...] [--skip-speed] [--skip-growth]
-                                        [--skip-memory] [--pm-settings JSON]
-(``--pm-settings '{"core": 2}'`` replaces fields of ``stereo.planes.PAIR_SETTINGS`` for the run, to measure a
-setting of the engine against the preset's.)
+                                        [--skip-memory]
 """
 
 from __future__ import annotations
@@ -212,17 +210,7 @@ def main():
     ap.add_argument("--skip-speed", action="store_true")
     ap.add_argument("--skip-growth", action="store_true")
     ap.add_argument("--skip-memory", action="store_true")
-    ap.add_argument("--pm-settings", default="", help="JSON object of stereo.planes.Settings fields for patchmatch")
     args = ap.parse_args()
-    if args.pm_settings:
-        import dataclasses
-
-        import stereo.planes as pm
-        import stereo.planes.pair as pair
-
-        st = dataclasses.replace(pair.PAIR_SETTINGS, **json.loads(args.pm_settings)).checked()
-        pair.PAIR_SETTINGS = pm.PAIR_SETTINGS = st
-        print(f"patchmatch settings: {st}")
     root = data_dir(args.data)
     from stereo.pipelines.baselines import get_method
 

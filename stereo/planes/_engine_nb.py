@@ -176,18 +176,18 @@ NCLASS = 16
 
 
 @nb.njit(**JIT)
-def window_buffers(m):
-    """Per-thread window buffers for a window of at most ``m`` samples: ``wbuf`` float32 ``(2 m, 8)`` and
-    ``cbuf`` uint64 ``(2 m + NCLASS + 1,)`` (the second halves and the tail are working space of
-    :func:`window_setup`)."""
+def window_buffers(h, step):
+    """Per-thread window buffers for half-size ``h`` and sampling ``step``: ``wbuf`` float32 ``(2 m, 8)`` and
+    ``cbuf`` uint64 ``(2 m + NCLASS + 1,)`` with ``m`` the most samples a window can have (the second halves
+    and the tail are working space of :func:`window_setup`)."""
+    m = ((2 * h) // step + 1) ** 2
     return np.empty((2 * m, 8), np.float32), np.empty(2 * m + NCLASS + 1, np.uint64)
 
 
 @nb.njit(**JIT)
-def window_setup(ref, rcodes, y, x, offs, inv_gamma, min_w, wbuf, cbuf):
-    """Fill ``wbuf`` with the window samples of reference pixel (y, x): the pixels ``(y + offs[k, 0], x +
-    offs[k, 1])`` of the sampling pattern ``offs`` (m, 2) int64 (:meth:`stereo.planes.Settings.offsets`),
-    clipped at the image; per sample qx, qy, the Yoon-Kweon weight
+def window_setup(ref, rcodes, y, x, h, step, inv_gamma, min_w, wbuf, cbuf):
+    """Fill ``wbuf`` with the window samples of reference pixel (y, x): offsets ``-h, -h + step, ... <= h``
+    in both directions, clipped at the image; per sample qx, qy, the Yoon-Kweon weight
     ``exp(-|I_p - I_q|_1 / gamma)`` and the four reference features; samples with a weight below ``min_w``
     are left out (their share of the cost is negligible). ``rcodes``: (H, W) uint64 census codes of the
     reference view (an empty (0, 0) array when the census term is off); each sample's code goes to ``cbuf``.
@@ -207,32 +207,35 @@ def window_setup(ref, rcodes, y, x, offs, inv_gamma, min_w, wbuf, cbuf):
         cnt[k] = 0
     n = 0
     wsum = np.float32(0.0)
-    for k in range(offs.shape[0]):
-        qy = y + offs[k, 0]
-        qx = x + offs[k, 1]
-        if qy < 0 or qy >= H or qx < 0 or qx >= W:
+    for dy in range(-h, h + 1, step):
+        qy = y + dy
+        if qy < 0 or qy >= H:
             continue
-        f0 = ref[qy, qx, 0]
-        f1 = ref[qy, qx, 1]
-        f2 = ref[qy, qx, 2]
-        e = (abs(f0 - c0) + abs(f1 - c1) + abs(f2 - c2)) * inv_gamma
-        wgt = np.float32(math.exp(-e))
-        keep = wgt >= min_w  # written anyway and overwritten by the next sample if dropped: no branch
-        j = m + n
-        wbuf[j, 0] = qx
-        wbuf[j, 1] = qy
-        wbuf[j, 2] = wgt
-        wbuf[j, 3] = f0
-        wbuf[j, 4] = f1
-        wbuf[j, 5] = f2
-        wbuf[j, 6] = ref[qy, qx, 3]
-        cls = min(np.uint64(e * np.float32(2.0)), np.uint64(NCLASS - 1))
-        wbuf[j, 7] = np.float32(cls)
-        cnt[cls + np.uint64(1)] += np.uint64(keep)
-        if use_codes:
-            cbuf[j] = rcodes[qy, qx]
-        wsum += wgt * np.float32(keep)
-        n += np.int64(keep)
+        for dx in range(-h, h + 1, step):
+            qx = x + dx
+            if qx < 0 or qx >= W:
+                continue
+            f0 = ref[qy, qx, 0]
+            f1 = ref[qy, qx, 1]
+            f2 = ref[qy, qx, 2]
+            e = (abs(f0 - c0) + abs(f1 - c1) + abs(f2 - c2)) * inv_gamma
+            wgt = np.float32(math.exp(-e))
+            keep = wgt >= min_w  # written anyway and overwritten by the next sample if dropped: no branch
+            j = m + n
+            wbuf[j, 0] = qx
+            wbuf[j, 1] = qy
+            wbuf[j, 2] = wgt
+            wbuf[j, 3] = f0
+            wbuf[j, 4] = f1
+            wbuf[j, 5] = f2
+            wbuf[j, 6] = ref[qy, qx, 3]
+            cls = min(np.uint64(e * np.float32(2.0)), np.uint64(NCLASS - 1))
+            wbuf[j, 7] = np.float32(cls)
+            cnt[cls + np.uint64(1)] += np.uint64(keep)
+            if use_codes:
+                cbuf[j] = rcodes[qy, qx]
+            wsum += wgt * np.float32(keep)
+            n += np.int64(keep)
     for k in range(NCLASS):  # counting sort by class: cnt[k] = first slot of class k
         cnt[k + 1] += cnt[k]
     for j in range(m, m + n):
@@ -415,13 +418,13 @@ def plane_cost(model, srcs, scodes, geom, kinv, topk, wbuf, cbuf, n, wsum, nx, n
 
 
 @nb.njit(**PJIT)
-def init_kernel(model, ref, srcs, rcodes, scodes, geom, kinv, topk, seed, view, lo, hi, offs, inv_gamma, min_w,
+def init_kernel(model, ref, srcs, rcodes, scodes, geom, kinv, topk, seed, view, lo, hi, h, step, inv_gamma, min_w,
                 alpha, tau_c, tau_g, beta, tau_h, min_cos, planes, costs):
     """Random planes (value uniform in [lo, hi], normal uniform on the hemisphere facing the camera) and
     their costs, for every pixel; rows in parallel (each writes its own row)."""
     H, W, _ = ref.shape
     for y in nb.prange(H):
-        wbuf, cbuf = window_buffers(offs.shape[0])
+        wbuf, cbuf = window_buffers(h, step)
         scratch = np.empty(srcs.shape[0] + 8, np.float32)
         for x in range(W):
             key = pixel_key(seed, view, 0, y * W + x)
@@ -431,22 +434,22 @@ def init_kernel(model, ref, srcs, rcodes, scodes, geom, kinv, topk, seed, view, 
             planes[y, x, 1] = ny
             planes[y, x, 2] = nz
             planes[y, x, 3] = v
-            n, wsum = window_setup(ref, rcodes, y, x, offs, inv_gamma, min_w, wbuf, cbuf)
+            n, wsum = window_setup(ref, rcodes, y, x, h, step, inv_gamma, min_w, wbuf, cbuf)
             costs[y, x] = plane_cost(model, srcs, scodes, geom, kinv, topk, wbuf, cbuf, n, wsum, nx, ny, nz, v, np.float32(x),
                                      np.float32(y), alpha, tau_c, tau_g, beta, tau_h, scratch,
                                      np.float32(np.inf))
 
 
 @nb.njit(**PJIT)
-def cost_kernel(model, ref, srcs, rcodes, scodes, geom, kinv, topk, offs, inv_gamma, min_w, alpha, tau_c, tau_g,
+def cost_kernel(model, ref, srcs, rcodes, scodes, geom, kinv, topk, h, step, inv_gamma, min_w, alpha, tau_c, tau_g,
                 beta, tau_h, planes, costs):
     """``costs[y, x]`` = cost of ``planes[y, x]`` at every pixel (rows in parallel)."""
     H, W, _ = ref.shape
     for y in nb.prange(H):
-        wbuf, cbuf = window_buffers(offs.shape[0])
+        wbuf, cbuf = window_buffers(h, step)
         scratch = np.empty(srcs.shape[0] + 8, np.float32)
         for x in range(W):
-            n, wsum = window_setup(ref, rcodes, y, x, offs, inv_gamma, min_w, wbuf, cbuf)
+            n, wsum = window_setup(ref, rcodes, y, x, h, step, inv_gamma, min_w, wbuf, cbuf)
             costs[y, x] = plane_cost(model, srcs, scodes, geom, kinv, topk, wbuf, cbuf, n, wsum, planes[y, x, 0],
                                      planes[y, x, 1], planes[y, x, 2], planes[y, x, 3], np.float32(x),
                                      np.float32(y), alpha, tau_c, tau_g, beta, tau_h, scratch,
@@ -482,7 +485,7 @@ def _view_candidate(other, sign, y, x, v):
 
 
 @nb.njit(**PJIT)
-def checkerboard_pass(model, colour, ref, srcs, rcodes, scodes, geom, kinv, topk, seed, view, it, lo, hi, offs,
+def checkerboard_pass(model, colour, ref, srcs, rcodes, scodes, geom, kinv, topk, seed, view, it, lo, hi, h, step,
                       inv_gamma, min_w, alpha, tau_c, tau_g, beta, tau_h, min_cos, nbrs, other, n_refine, dv0, dn0, levels, planes, costs):
     """Update the pixels with ``(x + y) % 2 == colour`` (rows in parallel): each compares its plane with
     the planes of the neighbours at offsets ``nbrs (k, 2)`` (dy, dx; odd Manhattan length, so they have
@@ -496,7 +499,7 @@ def checkerboard_pass(model, colour, ref, srcs, rcodes, scodes, geom, kinv, topk
     use_view = other.shape[0] == H and model == RECTIFIED
     sign = np.int64(geom[0, 0]) if model == RECTIFIED else 0
     for y in nb.prange(H):
-        wbuf, cbuf = window_buffers(offs.shape[0])
+        wbuf, cbuf = window_buffers(h, step)
         scratch = np.empty(srcs.shape[0] + 8, np.float32)
         fy = np.float32(y)
         for x in range((y + colour) % 2, W, 2):
@@ -506,7 +509,7 @@ def checkerboard_pass(model, colour, ref, srcs, rcodes, scodes, geom, kinv, topk
             bnz = planes[y, x, 2]
             bv = planes[y, x, 3]
             bc = costs[y, x]
-            n, wsum = window_setup(ref, rcodes, y, x, offs, inv_gamma, min_w, wbuf, cbuf)
+            n, wsum = window_setup(ref, rcodes, y, x, h, step, inv_gamma, min_w, wbuf, cbuf)
             # spatial propagation
             for j in range(nnb):
                 yy = y + nbrs[j, 0]

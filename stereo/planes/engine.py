@@ -38,15 +38,11 @@ class Settings:
     samples whose weight is below it are skipped (their share of the cost is negligible);
     ``census_weight``, ``census_tau``: when census codes are given (``codes=``) each window sample adds
     ``census_weight * min(hamming, census_tau)`` between its code and the code of the nearest source pixel
-    (0 = off); ``core``: half-size of a dense core: every pixel within ``core`` of the centre (a
-    ``2 core + 1`` square) is sampled as well as the ``step`` grid outside it (0 = the grid only), so that a
-    sparse window keeps the pixels nearest the centre, whose colour weights are the highest
-    (:meth:`offsets`).
+    (0 = off).
     """
 
     window: int = 35
     step: int = 2
-    core: int = 0
     gamma: float = 10.0
     alpha: float = 0.9
     tau_c: float = 10.0
@@ -73,7 +69,7 @@ class Settings:
             Naming the first value out of its range: ``window`` odd in [1, 101], ``step`` in [1, window],
             ``gamma``, ``tau_c``, ``tau_g`` > 0, ``alpha`` in [0, 1], ``n_refine`` in [0, 64], ``levels`` in
             [0, 40], ``min_cos`` in [0, 0.99], ``min_weight`` in [0, 0.5], ``neighbours`` (k, 2) offsets of
-            odd Manhattan length, ``core`` in [0, window // 2].
+            odd Manhattan length.
         """
         check_window(self.window, "window", maximum=101)
         check_int(self.step, "step", minimum=1, maximum=max(1, self.window))
@@ -86,29 +82,10 @@ class Settings:
         check_float(self.min_weight, "min_weight", minimum=0.0, maximum=0.5)
         check_float(self.census_weight, "census_weight", minimum=0.0)
         check_float(self.census_tau, "census_tau", minimum=0.0)
-        check_int(self.core, "core", minimum=0, maximum=self.window // 2)
         nb_ = np.asarray(self.neighbours)
         if nb_.ndim != 2 or nb_.shape[1] != 2 or nb_.shape[0] < 1 or (np.abs(nb_).sum(axis=1) % 2 != 1).any():
             raise InputError(f"neighbours must be (k, 2) offsets (dy, dx) of odd Manhattan length, got {nb_.tolist()}")
         return self
-
-    def offsets(self) -> np.ndarray:
-        """The window's sampling pattern.
-
-        Returns
-        -------
-        numpy.ndarray, int64, shape (m, 2)
-            Offsets ``(dy, dx)`` from the centre pixel in row-major order: those of the grid ``-h, -h + step,
-            ... <= h`` (``h = window // 2``) in both directions, plus (``core > 0``) every offset with
-            ``max(|dy|, |dx|) <= core``.
-        """
-        h, step, core = self.window // 2, int(self.step), int(self.core)
-        grid = np.zeros((2 * h + 1, 2 * h + 1), bool)
-        grid[::step, ::step] = True
-        if core > 0:
-            grid[h - core:h + core + 1, h - core:h + core + 1] = True
-        dy, dx = np.nonzero(grid)
-        return np.ascontiguousarray(np.stack([dy - h, dx - h], axis=1), dtype=np.int64)
 
 
 @dataclass
@@ -271,7 +248,7 @@ def _sources(srcs) -> np.ndarray:
 
 def _common(settings: Settings):
     st = settings.checked()
-    return (st.offsets(), np.float32(1.0 / st.gamma), np.float32(st.min_weight),
+    return (st.window // 2, int(st.step), np.float32(1.0 / st.gamma), np.float32(st.min_weight),
             np.float32(st.alpha), np.float32(st.tau_c), np.float32(st.tau_g), np.float32(st.census_weight),
             np.float32(st.census_tau))
 
@@ -315,13 +292,13 @@ def init_planes(ref: np.ndarray, srcs, geometry: Geometry, *, lo: float, hi: flo
 
     s = _sources(srcs)
     code, geom, kinv, topk = geometry.arrays(s.shape[0])
-    offs, ig, mw, al, tc, tg, cw, ct = _common(settings)
+    h, step, ig, mw, al, tc, tg, cw, ct = _common(settings)
     H, W = ref.shape[:2]
     planes = np.empty((H, W, 4), np.float32)
     costs = np.empty((H, W), np.float32)
     rc, sc = _codes(codes, ref, s.shape[0])
     init_kernel(code, np.ascontiguousarray(ref, np.float32), s, rc, sc, geom, kinv, topk, np.uint64(seed),
-                np.uint64(view), np.float32(lo), np.float32(hi), offs, ig, mw, al, tc, tg, cw, ct,
+                np.uint64(view), np.float32(lo), np.float32(hi), h, step, ig, mw, al, tc, tg, cw, ct,
                 np.float32(settings.min_cos), planes, costs)
     return planes, costs
 
@@ -354,10 +331,10 @@ def plane_costs(ref: np.ndarray, srcs, geometry: Geometry, planes: np.ndarray, *
 
     s = _sources(srcs)
     code, geom, kinv, topk = geometry.arrays(s.shape[0])
-    offs, ig, mw, al, tc, tg, cw, ct = _common(settings)
+    h, step, ig, mw, al, tc, tg, cw, ct = _common(settings)
     costs = np.empty(ref.shape[:2], np.float32)
     rc, sc = _codes(codes, ref, s.shape[0])
-    cost_kernel(code, np.ascontiguousarray(ref, np.float32), s, rc, sc, geom, kinv, topk, offs, ig, mw, al, tc, tg,
+    cost_kernel(code, np.ascontiguousarray(ref, np.float32), s, rc, sc, geom, kinv, topk, h, step, ig, mw, al, tc, tg,
                 cw, ct, np.ascontiguousarray(planes, np.float32), costs)
     return costs
 
@@ -386,7 +363,7 @@ def iterate(ref: np.ndarray, srcs, geometry: Geometry, planes: np.ndarray, costs
 
     s = _sources(srcs)
     code, geom, kinv, topk = geometry.arrays(s.shape[0])
-    offs, ig, mw, al, tc, tg, cw, ct = _common(settings)
+    h, step, ig, mw, al, tc, tg, cw, ct = _common(settings)
     ot = _NO_OTHER if other is None else np.ascontiguousarray(other, np.float32)
     if other is not None and (code != 0 or ot.shape != planes.shape):
         raise InputError("other (view propagation) needs a rectified geometry and a plane map of the same shape")
@@ -396,7 +373,7 @@ def iterate(ref: np.ndarray, srcs, geometry: Geometry, planes: np.ndarray, costs
     dv0 = np.float32(0.5 * (hi - lo))
     for colour in (0, 1):
         checkerboard_pass(code, colour, ref, s, rc, sc, geom, kinv, topk, np.uint64(seed), np.uint64(view),
-                          np.uint64(it), np.float32(lo), np.float32(hi), offs, ig, mw, al, tc, tg, cw, ct,
+                          np.uint64(it), np.float32(lo), np.float32(hi), h, step, ig, mw, al, tc, tg, cw, ct,
                           np.float32(settings.min_cos), nbrs,
                           ot, int(settings.n_refine), dv0, np.float32(1.0), np.float32(settings.levels), planes, costs)
 
@@ -428,11 +405,11 @@ def window_cost(ref: np.ndarray, srcs, geometry: Geometry, y: int, x: int, plane
 
     s = _sources(srcs)
     code, geom, kinv, topk = geometry.arrays(s.shape[0])
-    offs, ig, mw, al, tc, tg, cw, ct = _common(settings)
+    h, step, ig, mw, al, tc, tg, cw, ct = _common(settings)
     ref = np.ascontiguousarray(ref, np.float32)
     rc, sc = _codes(codes, ref, s.shape[0])
-    wbuf, cbuf = window_buffers(offs.shape[0])
-    n, wsum = window_setup(ref, rc, int(y), int(x), offs, ig, mw, wbuf, cbuf)
+    wbuf, cbuf = window_buffers(h, step)
+    n, wsum = window_setup(ref, rc, int(y), int(x), h, step, ig, mw, wbuf, cbuf)
     p = np.asarray(plane, np.float32)
     return float(plane_cost(code, s, sc, geom, kinv, topk, wbuf, cbuf, n, wsum, p[0], p[1], p[2], p[3],
                             np.float32(x), np.float32(y), al, tc, tg, cw, ct, np.empty(s.shape[0] + 8, np.float32),

@@ -253,7 +253,7 @@ def patchmatch_pair(left, right, *, min_disp: int, ndisp: int, iterations: int =
         timings[f"level{level}"] = time.perf_counter() - t0
         t0 = time.perf_counter()
     timings["total"] = time.perf_counter() - t_all
-    opts = dict(min_disp=int(min_disp), ndisp=int(ndisp), iterations=its, seed=sd, window=st.window, step=st.step, core=st.core,
+    opts = dict(min_disp=int(min_disp), ndisp=int(ndisp), iterations=its, seed=sd, window=st.window, step=st.step,
                 gamma=st.gamma, alpha=st.alpha, tau_c=st.tau_c, tau_g=st.tau_g, census_weight=st.census_weight if census_fn is not None else 0.0, n_refine=st.n_refine, scales=len(pyr),
                 coarse_iterations=cits)
     return PairPlanes(planes=pl, planes_right=pr, costs=cl, costs_right=cr, options=opts, timings=timings)

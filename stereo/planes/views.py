@@ -147,8 +147,8 @@ def patchmatch_views(ref_image, src_images: Sequence, ref_cam: Camera, src_cams:
             progress(it + 2, total, "patchmatch propagation")
     t2 = time.perf_counter()
     worst = (1.0 - st.alpha) * st.tau_c + st.alpha * st.tau_g
-    opts = dict(iterations=its, topk=k, seed=sd, window=st.window, step=st.step, core=st.core, gamma=st.gamma,
-                alpha=st.alpha, tau_c=st.tau_c, tau_g=st.tau_g, n_refine=st.n_refine, depth_range=(near, far),
+    opts = dict(iterations=its, topk=k, seed=sd, window=st.window, step=st.step, gamma=st.gamma, alpha=st.alpha,
+                tau_c=st.tau_c, tau_g=st.tau_g, n_refine=st.n_refine, depth_range=(near, far),
                 init="given" if init is not None else "random")
     return ViewPlanes(planes=planes, costs=costs, worst=float(worst), options=opts,
                       timings={"init": t1 - t0, "propagate": t2 - t1, "total": t2 - t0})

@@ -26,19 +26,6 @@ def _unit(a, b):
     return n / np.linalg.norm(n)
 
 
-def _window_offsets(st):
-    """The sampled offsets (dy, dx) of a window, from their definition: the step grid from the corner, plus
-    every pixel of the dense core."""
-    h = st.window // 2
-    out = []
-    for dy in range(-h, h + 1):
-        for dx in range(-h, h + 1):
-            on_grid = (dy + h) % st.step == 0 and (dx + h) % st.step == 0
-            if on_grid or (st.core > 0 and max(abs(dy), abs(dx)) <= st.core):
-                out.append((dy, dx))
-    return out
-
-
 def _ref_cost_shift(ref, src, y, x, plane, st, sign, codes=None):
     """Bleyer et al.'s slanted-window cost of one pixel and plane, written directly in NumPy (with census
     codes: plus census_weight * min(hamming to the nearest source pixel, census_tau))."""
@@ -46,27 +33,30 @@ def _ref_cost_shift(ref, src, y, x, plane, st, sign, codes=None):
     nx, ny, nz, v = (float(t) for t in plane)
     a, b = -nx / nz, -ny / nz
     c = v - a * x - b * y
+    h = st.window // 2
+    offs = np.arange(-h, h + 1, st.step)
     num = den = 0.0
-    for dy, dx in _window_offsets(st):
-        qy, qx = y + dy, x + dx
-        if not (0 <= qy < H and 0 <= qx < W):
-            continue
-        w = np.exp(-np.abs(ref[qy, qx, :3].astype(np.float64) - ref[y, x, :3]).sum() / st.gamma)
-        if w < st.min_weight:
-            continue
-        xs = np.clip(qx + sign * (a * qx + b * qy + c), 0, W - 1)
-        xi = min(int(np.floor(xs)), W - 2)
-        f = xs - xi
-        s = (1 - f) * src[qy, xi].astype(np.float64) + f * src[qy, xi + 1]
-        col = min(np.abs(s[:3] - ref[qy, qx, :3]).sum(), st.tau_c)
-        gr = min(abs(s[3] - ref[qy, qx, 3]), st.tau_g)
-        rho = (1 - st.alpha) * col + st.alpha * gr
-        if codes is not None:
-            xn = xi + 1 if f >= 0.5 else xi
-            ham = bin(int(codes[0][qy, qx]) ^ int(codes[1][qy, xn])).count("1")
-            rho += st.census_weight * min(ham, st.census_tau)
-        num += w * rho
-        den += w
+    for dy in offs:
+        for dx in offs:
+            qy, qx = y + dy, x + dx
+            if not (0 <= qy < H and 0 <= qx < W):
+                continue
+            w = np.exp(-np.abs(ref[qy, qx, :3].astype(np.float64) - ref[y, x, :3]).sum() / st.gamma)
+            if w < st.min_weight:
+                continue
+            xs = np.clip(qx + sign * (a * qx + b * qy + c), 0, W - 1)
+            xi = min(int(np.floor(xs)), W - 2)
+            f = xs - xi
+            s = (1 - f) * src[qy, xi].astype(np.float64) + f * src[qy, xi + 1]
+            col = min(np.abs(s[:3] - ref[qy, qx, :3]).sum(), st.tau_c)
+            gr = min(abs(s[3] - ref[qy, qx, 3]), st.tau_g)
+            rho = (1 - st.alpha) * col + st.alpha * gr
+            if codes is not None:
+                xn = xi + 1 if f >= 0.5 else xi
+                ham = bin(int(codes[0][qy, qx]) ^ int(codes[1][qy, xn])).count("1")
+                rho += st.census_weight * min(ham, st.census_tau)
+            num += w * rho
+            den += w
     return num / den
 
 
@@ -76,7 +66,7 @@ def test_window_cost_with_census_term_matches_reference():
     left, right, gt, _ = _slanted()
     fl, fr = features(left), features(right)
     cl, cr = census_transform(left, window=(5, 5)), census_transform(right, window=(5, 5))
-    st = Settings(window=9, step=3, core=1, census_weight=0.1, census_tau=12)
+    st = Settings(window=9, step=2, census_weight=0.1, census_tau=12)
     rng = np.random.default_rng(1)
     for y, x in [(30, 40), (1, 94)]:
         n = _unit(rng.uniform(-0.2, 0.2), rng.uniform(-0.2, 0.2))
@@ -127,11 +117,11 @@ def _ref_cost_homography(ref, src, y, x, plane, st, K, R, t):
     return num / den
 
 
-@pytest.mark.parametrize("step, core", [(1, 0), (2, 0), (3, 2), (4, 1)])
-def test_window_cost_matches_numpy_reference(step, core):
+@pytest.mark.parametrize("step", [1, 2])
+def test_window_cost_matches_numpy_reference(step):
     left, right, gt, (a, b, c) = _slanted()
     fl, fr = features(left), features(right)
-    st = Settings(window=11, step=step, core=core)
+    st = Settings(window=11, step=step)
     rng = np.random.default_rng(0)
     for y, x in [(30, 40), (2, 3), (57, 93)]:
         for _ in range(3):
@@ -151,10 +141,10 @@ def _bounded_costs(ref, srcs, geo, y, x, plane, st, bound, codes=None):
 
     s = _sources(srcs)
     code, geom, kinv, topk = geo.arrays(s.shape[0])
-    offs, ig, mw, al, tc, tg, cw, ct = _common(st)
+    h, step, ig, mw, al, tc, tg, cw, ct = _common(st)
     rc, sc = _codes(codes, ref, s.shape[0])
-    wbuf, cbuf = K.window_buffers(offs.shape[0])
-    n, wsum = K.window_setup(ref, rc, y, x, offs, ig, mw, wbuf, cbuf)
+    wbuf, cbuf = K.window_buffers(h, step)
+    n, wsum = K.window_setup(ref, rc, y, x, h, step, ig, mw, wbuf, cbuf)
     p = np.asarray(plane, np.float32)
     out = []
     for b in (np.inf, bound):
@@ -243,11 +233,11 @@ def test_cost_of_true_plane_is_lowest_among_perturbed():
         assert window_cost(fl, fr, Geometry.rectified(-1), y, x, other, settings=st) > c0
 
 
-@pytest.mark.parametrize("st", [Settings(window=9, step=1), Settings(window=13, step=4, core=1)])
-def test_results_identical_for_one_and_two_threads_and_across_runs(st):
+def test_results_identical_for_one_and_two_threads_and_across_runs():
     import numba
 
     left, right, gt, _ = _slanted(h=40, w=64)
+    st = Settings(window=9, step=1)
     n0 = numba.get_num_threads()
     out = []
     try:
@@ -323,7 +313,6 @@ def test_upsample_planes_keeps_the_surface():
     (dict(iterations=0), "iterations"), (dict(iterations=-2), "iterations"),
     (dict(settings=Settings(window=8)), "window"), (dict(settings=Settings(window=301)), "window"),
     (dict(settings=Settings(window=99)), "window"),
-    (dict(settings=Settings(window=9, core=5)), "core"), (dict(settings=Settings(window=9, core=-1)), "core"),
     (dict(seed=1.5), "seed"), (dict(seed="x"), "seed"), (dict(seed=-1), "seed"), (dict(seed=True), "seed"),
 ])
 def test_bad_input_one_line_errors(kw, words):
@@ -368,13 +357,3 @@ def test_posed_geometry_checks_its_inputs():
         Geometry.posed(K, K[None], np.eye(3)[None], np.zeros((2, 3)))
     with pytest.raises(InputError, match="one source view"):
         Geometry.rectified(-1).arrays(2)
-
-
-def test_window_offsets_dense_core_and_grid():
-    st = Settings(window=13, step=4, core=2)
-    got = {tuple(o) for o in st.offsets().tolist()}
-    assert got == set(_window_offsets(st))
-    assert len(got) == len(st.offsets())  # no sample twice
-    assert len(got) == 4 * 4 + 5 * 5 - 4  # grid rows/columns -6, -2, 2, 6; the 5 x 5 core shares (+-2, +-2)
-    assert Settings(window=31, step=3).offsets().shape == (121, 2)
-    assert [0, 0] not in Settings(window=11, step=3).offsets().tolist()  # core 0: the grid alone
