@@ -712,9 +712,9 @@ def _volume_like(plan: MatchPlan, rng: np.random.Generator) -> np.ndarray:
         if o["cost"] == "ad-census":
             top = o["max_cost"] if o["max_cost"] is not None else 255
         else:
-            w = o["window"]
-            rows, cols = (w, w) if isinstance(w, (int, np.integer)) else tuple(w)
-            top = min(255, rows * cols - 1)
+            from ..costs.census import census_bits
+
+            top = min(255, census_bits(o["window"]))
         vol = rng.integers(0, top + 1, shape, dtype=np.uint8)
         vol.reshape(-1)[: top + 1] = np.arange(top + 1, dtype=np.uint8)
         return vol
