@@ -305,33 +305,17 @@ def _cost_shift(src, scodes, wbuf, cbuf, n, wsum, sign, nx, ny, nz, v, x0, y0, a
 
 
 @nb.njit(**JIT)
-def bilinear(img, u, v, out):
-    """Bilinear sample of the channels of ``img (H, W, C)`` at column u, row v into ``out``; False (out
-    untouched) when the point lies outside ``[0, W - 1] x [0, H - 1]``."""
-    H, W, C = img.shape
-    if not (u >= 0.0 and v >= 0.0 and u <= W - 1 and v <= H - 1):
-        return False
-    xi = min(int(u), W - 2) if W > 1 else 0
-    yi = min(int(v), H - 2) if H > 1 else 0
-    fx = np.float32(u - xi)
-    fy = np.float32(v - yi)
-    x1 = min(xi + 1, W - 1)
-    y1 = min(yi + 1, H - 1)
-    for k in range(C):
-        top = img[yi, xi, k] + fx * (img[yi, x1, k] - img[yi, xi, k])
-        bot = img[y1, xi, k] + fx * (img[y1, x1, k] - img[y1, xi, k])
-        out[k] = top + fy * (bot - top)
-    return True
-
-
-@nb.njit(**JIT)
 def _cost_homography(src, scodes, g, kinv, wbuf, cbuf, n, wsum, nx, ny, nz, v, x0, y0, alpha, tau_c, tau_g, beta,
-                     tau_h, samp, bound):
+                     tau_h, bound):
     """Window cost against one posed source view: ``H = A + b (n^T K^-1) / d0`` with ``A = K_s R K^-1``,
     ``b = K_s t`` (``g[0:9]``, ``g[9:12]``) and ``d0 = n . X0`` (plane ``n . X = d0``); samples that
     leave the source image get the truncation cost ``(1 - alpha) tau_c + alpha tau_g (+ beta tau_h)``; the
     census term (if on) compares with the code of the nearest source pixel. Returns inf as soon as the
-    partial sum shows the cost exceeds ``bound`` (terms are non-negative)."""
+    partial sum shows the cost exceeds ``bound`` (terms are non-negative).
+
+    Samples are bilinear in the four feature channels (row interpolation first, then between the rows),
+    inside ``[0, W - 1] x [0, H - 1]`` only, with unsigned indices (no negative-index wrap-around code per
+    load)."""
     d0 = v * _dot_ray(HOMOGRAPHY, kinv, nx, ny, nz, x0, y0)
     # m = n^T K^-1 / d0
     m0 = (nx * kinv[0] + ny * kinv[3] + nz * kinv[6]) / d0
@@ -346,10 +330,16 @@ def _cost_homography(src, scodes, g, kinv, wbuf, cbuf, n, wsum, nx, ny, nz, v, x
     h20 = g[6] + g[11] * m0
     h21 = g[7] + g[11] * m1
     h22 = g[8] + g[11] * m2
-    use_codes = beta > 0.0 and scodes.shape[0] == src.shape[0]
+    SH, SW, _ = src.shape
+    use_codes = beta > 0.0 and scodes.shape[0] == SH
     worst = (np.float32(1.0) - alpha) * tau_c + alpha * tau_g
     if use_codes:
         worst += beta * tau_h
+    umax = SW - 1
+    vmax = SH - 1
+    xlast = max(SW - 2, 0)
+    ylast = max(SH - 2, 0)
+    one = np.uint64(1)
     acc = 0.0
     lim = bound * wsum
     for i in range(n):
@@ -360,9 +350,24 @@ def _cost_homography(src, scodes, g, kinv, wbuf, cbuf, n, wsum, nx, ny, nz, v, x
         if w > 1e-12:
             u = (h00 * qx + h01 * qy + h02) / w
             vv = (h10 * qx + h11 * qy + h12) / w
-            if bilinear(src, u, vv, samp):
-                r = _rho(samp[0], samp[1], samp[2], samp[3], wbuf[i, 3], wbuf[i, 4], wbuf[i, 5], wbuf[i, 6],
-                         alpha, tau_c, tau_g)
+            if u >= 0.0 and vv >= 0.0 and u <= umax and vv <= vmax:
+                xi = min(int(u), xlast)
+                yi = min(int(vv), ylast)
+                fx = np.float32(u - xi)
+                fy = np.float32(vv - yi)
+                a0 = np.uint64(yi)
+                c0 = np.uint64(xi)
+                a1 = min(a0 + one, np.uint64(vmax))
+                c1 = min(c0 + one, np.uint64(umax))
+                t = src[a0, c0, 0] + fx * (src[a0, c1, 0] - src[a0, c0, 0])
+                s0 = t + fy * (src[a1, c0, 0] + fx * (src[a1, c1, 0] - src[a1, c0, 0]) - t)
+                t = src[a0, c0, 1] + fx * (src[a0, c1, 1] - src[a0, c0, 1])
+                s1 = t + fy * (src[a1, c0, 1] + fx * (src[a1, c1, 1] - src[a1, c0, 1]) - t)
+                t = src[a0, c0, 2] + fx * (src[a0, c1, 2] - src[a0, c0, 2])
+                s2 = t + fy * (src[a1, c0, 2] + fx * (src[a1, c1, 2] - src[a1, c0, 2]) - t)
+                t = src[a0, c0, 3] + fx * (src[a0, c1, 3] - src[a0, c0, 3])
+                s3 = t + fy * (src[a1, c0, 3] + fx * (src[a1, c1, 3] - src[a1, c0, 3]) - t)
+                r = _rho(s0, s1, s2, s3, wbuf[i, 3], wbuf[i, 4], wbuf[i, 5], wbuf[i, 6], alpha, tau_c, tau_g)
                 if use_codes:
                     ham = np.float32(popcount64(cbuf[i] ^ scodes[int(vv + 0.5), int(u + 0.5)]))
                     r += beta * min(ham, tau_h)
@@ -380,7 +385,7 @@ def plane_cost(model, srcs, scodes, geom, kinv, topk, wbuf, cbuf, n, wsum, nx, n
     RECTIFIED: one source view ``srcs[0]``, ``geom[0, 0]`` the sign of the shift (-1 when the reference is
     the left view). HOMOGRAPHY: the mean of the ``topk`` lowest costs over the source views ``srcs[s]``
     with ``geom[s]`` their 12 numbers. ``scodes``: (S, H, W) uint64 census codes of the sources ((S, 0, 0)
-    when the census term is off; ``cbuf`` holds the window's codes). ``scratch``: float32 of size >= nsrc + 4. Infinite if the plane is
+    when the census term is off; ``cbuf`` holds the window's codes). ``scratch``: float32 of size >= 2 nsrc. Infinite if the plane is
     seen edge-on. ``bound``: the caller only needs to know whether the cost is below it (inf may be
     returned for costs above it)."""
     if model == RECTIFIED:
@@ -391,14 +396,25 @@ def plane_cost(model, srcs, scodes, geom, kinv, topk, wbuf, cbuf, n, wsum, nx, n
     if v <= 0.0 or _dot_ray(model, kinv, nx, ny, nz, x0, y0) >= 0.0:
         return np.float32(np.inf)
     ns = srcs.shape[0]
-    samp = scratch[ns:]
+    best = scratch[ns:]
     k = min(max(topk, 1), ns)
     # a view whose cost exceeds k * bound either is not among the k lowest (its value does not matter) or
-    # makes their mean exceed the bound: it may stop early at that bound and count as inf
+    # makes their mean exceed the bound; once k views are known, one whose cost exceeds the k-th lowest of
+    # them is not among the final k lowest either. Such a view may stop early and count as inf. (The k-th
+    # lowest is loosened by 1e-5 so that a partial sum's rounding can never cut off a view that belongs.)
     vbound = bound * np.float32(k)
+    for j in range(k):
+        best[j] = np.float32(np.inf)  # the k lowest so far, ascending
     for s in range(ns):
-        scratch[s] = _cost_homography(srcs[s], scodes[s], geom[s], kinv, wbuf, cbuf, n, wsum, nx, ny, nz, v, x0, y0, alpha,
-                                      tau_c, tau_g, beta, tau_h, samp, vbound)
+        c = _cost_homography(srcs[s], scodes[s], geom[s], kinv, wbuf, cbuf, n, wsum, nx, ny, nz, v, x0, y0, alpha,
+                             tau_c, tau_g, beta, tau_h, min(vbound, best[k - 1] * np.float32(1.00001)))
+        scratch[s] = c
+        if c < best[k - 1]:
+            j = k - 1
+            while j > 0 and best[j - 1] > c:
+                best[j] = best[j - 1]
+                j -= 1
+            best[j] = c
     tot = np.float32(0.0)
     for j in range(k):  # partial selection sort of the k best
         best = j
@@ -425,7 +441,7 @@ def init_kernel(model, ref, srcs, rcodes, scodes, geom, kinv, topk, seed, view, 
     H, W, _ = ref.shape
     for y in nb.prange(H):
         wbuf, cbuf = window_buffers(h, step)
-        scratch = np.empty(srcs.shape[0] + 8, np.float32)
+        scratch = np.empty(2 * srcs.shape[0] + 8, np.float32)
         for x in range(W):
             key = pixel_key(seed, view, 0, y * W + x)
             nx, ny, nz = random_normal(key, 0, model, kinv, np.float32(x), np.float32(y), min_cos)
@@ -447,7 +463,7 @@ def cost_kernel(model, ref, srcs, rcodes, scodes, geom, kinv, topk, h, step, inv
     H, W, _ = ref.shape
     for y in nb.prange(H):
         wbuf, cbuf = window_buffers(h, step)
-        scratch = np.empty(srcs.shape[0] + 8, np.float32)
+        scratch = np.empty(2 * srcs.shape[0] + 8, np.float32)
         for x in range(W):
             n, wsum = window_setup(ref, rcodes, y, x, h, step, inv_gamma, min_w, wbuf, cbuf)
             costs[y, x] = plane_cost(model, srcs, scodes, geom, kinv, topk, wbuf, cbuf, n, wsum, planes[y, x, 0],
@@ -500,7 +516,7 @@ def checkerboard_pass(model, colour, ref, srcs, rcodes, scodes, geom, kinv, topk
     sign = np.int64(geom[0, 0]) if model == RECTIFIED else 0
     for y in nb.prange(H):
         wbuf, cbuf = window_buffers(h, step)
-        scratch = np.empty(srcs.shape[0] + 8, np.float32)
+        scratch = np.empty(2 * srcs.shape[0] + 8, np.float32)
         fy = np.float32(y)
         for x in range((y + colour) % 2, W, 2):
             fx = np.float32(x)
