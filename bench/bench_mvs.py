@@ -172,13 +172,14 @@ def _hull_scores(hres, cams, pts, tol=1e-3, bbox=None):
             int(seen.sum()), float(covered[inbox].mean()) if inbox.any() else 0.0)
 
 
-def part_temple(root, scale, sets, save=None):
+def part_temple(root, scale, sets, save=None, optimizer=None):
     from stereo.io.cameras import read_cameras
     from stereo.io.images import read_image
     from stereo.pipelines.fuse import fuse_points
     from stereo.pipelines.sweep import sweep_all
 
-    print(f"\n3. Middlebury temple: sweep --all (defaults, --bbox, scale {scale:g}) then point fusion; visual hull "
+    how = "defaults" if optimizer is None else f"--optimizer {optimizer}"
+    print(f"\n3. Middlebury temple: sweep --all ({how}, --bbox, scale {scale:g}) then point fusion; visual hull "
           f"(chroma > 25, closing 2 px, holes filled, 192 voxels)")
     print(f"   {'set':17s} {'views':>5s} {'points':>8s} {'in hull':>8s} {'covered':>8s} {'seen vox':>8s} "
           f"{'cov box':>8s} {'s/view':>7s} {'fuse s':>6s}")
@@ -191,7 +192,7 @@ def part_temple(root, scale, sets, save=None):
         names = list(cams)
         imgs_full = [read_image(d / n) for n in names]
         t0 = time.perf_counter()
-        res = sweep_all(d, cams, bbox=bbox, scale=scale)
+        res = sweep_all(d, cams, bbox=bbox, scale=scale, **({} if optimizer is None else dict(optimizer=optimizer)))
         t_sweep = (time.perf_counter() - t0) / len(names)
         t0 = time.perf_counter()
         cloud = fuse_points([res[n].depth for n in names], [res[n].camera for n in names],
@@ -311,6 +312,8 @@ def main():
     ap.add_argument("--temple-scale", type=float, default=1.0)
     ap.add_argument("--temple-sets", default="sparse,ring")
     ap.add_argument("--save", default=None, help="folder receiving the fused temple clouds (<set>.ply)")
+    ap.add_argument("--temple-optimizer", default=None, help="sweep optimizer of the temple part (default: the "
+                    "default command's)")
     args = ap.parse_args()
     root = data_dir(args.data)
     import numba
@@ -321,7 +324,7 @@ def main():
     if args.part in ("all", "7scenes"):
         part_7scenes(root)
     if args.part in ("all", "temple"):
-        part_temple(root, args.temple_scale, args.temple_sets.split(","), args.save)
+        part_temple(root, args.temple_scale, args.temple_sets.split(","), args.save, args.temple_optimizer)
     if args.part in ("all", "speed"):
         part_speed(root)
     if args.part in ("all", "determinism"):

@@ -348,8 +348,9 @@ def _cost_homography(src, scodes, g, kinv, wbuf, cbuf, n, wsum, nx, ny, nz, v, x
         w = h20 * qx + h21 * qy + h22
         r = worst
         if w > 1e-12:
-            u = (h00 * qx + h01 * qy + h02) / w
-            vv = (h10 * qx + h11 * qy + h12) / w
+            iw = 1.0 / w
+            u = (h00 * qx + h01 * qy + h02) * iw
+            vv = (h10 * qx + h11 * qy + h12) * iw
             if u >= 0.0 and vv >= 0.0 and u <= umax and vv <= vmax:
                 xi = min(int(u), xlast)
                 yi = min(int(vv), ylast)

@@ -12,7 +12,7 @@ from stereo.geometry.camera import relative_pose
 from stereo.geometry.homography import plane_homography
 from stereo.geometry.synthetic import make_scene
 from stereo.planes.engine import Geometry, Settings
-from stereo.planes.views import patchmatch_views
+from stereo.planes.views import patchmatch_views, upsample_planes
 
 FAST = Settings(window=7, step=2, gamma=30.0, alpha=0.3, tau_c=30.0, tau_g=10.0)
 
@@ -62,6 +62,59 @@ def test_synthetic_scene_recovered(scene):
     nz = res.normals[..., 2]
     assert np.all(np.abs(np.linalg.norm(res.normals, axis=2) - 1) < 1e-3) and np.median(nz) < -0.8  # facing the camera
     assert res.options["topk"] == 2 and res.timings["total"] > 0
+
+
+def test_upsample_planes_keeps_a_slanted_plane():
+    """A plane map of the half-size camera, carried to the full size, gives every full-size pixel the
+    depth of the same world plane along its own ray (independent truth: ray-plane intersection)."""
+    from stereo.geometry.camera import Camera
+
+    full = Camera(np.array([[100.0, 0, 59.5], [0, 100.0, 44.5], [0, 0, 1]]), np.eye(3), np.zeros(3), 120, 90)
+    half = full.scaled(0.5)
+    n = np.array([0.2, -0.3, -0.9])
+    n /= np.linalg.norm(n)
+    c = -6.0  # plane n . X = c (camera frame)
+
+    def depth_map(cam):
+        v, u = np.mgrid[0:cam.height, 0:cam.width].astype(np.float64)
+        rays = np.stack([u, v, np.ones_like(u)], -1) @ np.linalg.inv(cam.K).T
+        return c / (rays @ n) * rays[..., 2]  # camera z of the intersection
+
+    coarse = np.empty((half.height, half.width, 4), np.float32)
+    coarse[..., :3] = n
+    coarse[..., 3] = depth_map(half)
+    up = upsample_planes(coarse, half, full)
+    assert up.shape == (90, 120, 4)
+    np.testing.assert_allclose(up[..., 3], depth_map(full), rtol=1e-5)
+    np.testing.assert_allclose(up[..., :3], np.broadcast_to(n, (90, 120, 3)), atol=1e-6)
+
+
+def test_pyramid_recovers_the_scene_and_is_thread_independent():
+    """Coarse to fine (one half-size level for a 256 x 192 image: a second would have fewer than
+    PYRAMID_MIN_SIDE rows): the scene is recovered as well as at full size only, and the planes are the same
+    for 1 and 2 threads."""
+    import numba
+
+    big = make_scene(layout="line", views=3, width=256, height=192, baseline=0.4)
+    names = [n for n in big.cameras if n != big.ref]
+    args = (big.images[big.ref], [big.images[n] for n in names], big.cameras[big.ref], [big.cameras[n] for n in names])
+    rng = _rng(big)
+    gt = big.depths[big.ref]
+    before = numba.get_num_threads()
+    try:
+        numba.set_num_threads(1)
+        a = patchmatch_views(*args, depth_range=rng, settings=FAST)
+        numba.set_num_threads(min(2, numba.config.NUMBA_NUM_THREADS))
+        b = patchmatch_views(*args, depth_range=rng, settings=FAST)
+    finally:
+        numba.set_num_threads(before)
+    assert a.options["levels"] == 2 and a.options["init"] == "coarse"
+    assert np.array_equal(a.planes, b.planes) and np.array_equal(a.costs, b.costs, equal_nan=True)
+    full = patchmatch_views(*args, depth_range=rng, settings=FAST, pyramid=0)
+    assert full.options["levels"] == 1 and full.options["init"] == "random"
+    ok_pyr = np.nanmean(np.abs(a.depth - gt) / gt < 0.02)
+    ok_full = np.nanmean(np.abs(full.depth - gt) / gt < 0.02)
+    assert ok_pyr > 0.85 and ok_pyr >= ok_full - 0.03, (ok_pyr, ok_full)
 
 
 def test_same_planes_for_one_and_two_threads(scene):
@@ -115,3 +168,7 @@ def test_bad_inputs(scene):
         patchmatch_views(ref, srcs, rc, scs[:-1], depth_range=(4.0, 9.0))
     with pytest.raises(InputError, match="camera says"):
         patchmatch_views(ref[::2, ::2], srcs, rc, scs, depth_range=(4.0, 9.0))
+    with pytest.raises(InputError, match="pyramid must be at least 0"):
+        patchmatch_views(ref, srcs, rc, scs, depth_range=(4.0, 9.0), pyramid=-1)
+    with pytest.raises(InputError, match="fine_iterations must be an integer"):
+        patchmatch_views(ref, srcs, rc, scs, depth_range=(4.0, 9.0), fine_iterations=1.5)
