@@ -17,7 +17,8 @@ Prints, in one run on this machine, side by side:
    image) that have a fused point within 1 mm; ``cov box``: the same share over the seen surface voxels
    inside the box the points are cut to (the hull reaches below the object, under the ground).
 4. ``speed``: seconds per view on templeRing at full size (640 x 480, 5 sources): the default sweep and
-   PatchMatch MVS (3 iterations), and the 47-view total they imply.
+   PatchMatch MVS (default, and full size only with 3 iterations as before the pyramid), and the 47-view
+   total they imply.
 5. ``determinism``: the default sweep, the TV optimiser and PatchMatch MVS on Tsukuba with 1 and 2 numba
    threads: identical depth maps.
 6. ``gate``: the texture gate (``min_texture``) on and off: on templeRing view 20 (half size) the share of
@@ -215,12 +216,24 @@ def part_speed(root):
     cams = read_cameras(d / "templeR_par.txt")
     ref = "templeR0020.png"
     print("\n4. Speed, templeRing full size (640 x 480), view 20, 5 sources (s per view; 47 views = 47 x)")
-    for label, kw in (("sweep (default command)", {}), ("PatchMatch MVS (3 iterations)", dict(optimizer="patchmatch"))):
+    for label, kw in (("sweep (default command)", {}), ("PatchMatch MVS (default: 3 scales)", dict(optimizer="patchmatch"))):
         t0 = time.perf_counter()
         r = sweep(d, cams, ref, bbox=TEMPLE_BBOX, num_sources=5, **kw)
         t = time.perf_counter() - t0
-        print(f"   {label:32s} {t:7.1f} s per view -> {47 * t / 60:6.1f} min for 47 views "
+        print(f"   {label:36s} {t:7.1f} s per view -> {47 * t / 60:6.1f} min for 47 views "
               f"({r.timings.get('optimize', 0):.1f} s optimise, {r.timings.get('volume', 0):.1f} s volume)", flush=True)
+    # the same front end on the same view, sources and depth range, at full size only with 3 iterations (its
+    # setting before the pyramid): the optimiser alone
+    from stereo.io.images import read_image
+    from stereo.planes.views import patchmatch_views
+
+    srcs = r.sources
+    t0 = time.perf_counter()
+    patchmatch_views(read_image(d / ref), [read_image(d / s) for s in srcs], cams[ref], [cams[s] for s in srcs],
+                     depth_range=r.options["depth_range"], scales=1, iterations=3)
+    t = time.perf_counter() - t0
+    print(f"   {'PatchMatch MVS, full size only, 3 it':36s} {t:7.1f} s per view (optimiser alone) -> "
+          f"{47 * t / 60:6.1f} min for 47 views", flush=True)
 
 
 def part_determinism(root):

@@ -28,14 +28,17 @@ Entry points (:mod:`stereo.planes.engine`; every front end drives the same kerne
   (``Settings.census_weight``).
 - Kernels (``_engine_nb``) for front ends that need their own loop: ``window_buffers`` / ``window_setup`` /
   ``plane_cost`` (score planes at one pixel), ``pixel_key`` / ``uniform`` (the counter-based random stream), ``random_normal``,
-  ``perturb``, ``bilinear``; the model codes ``RECTIFIED`` / ``HOMOGRAPHY``.
+  ``perturb``; the model codes ``RECTIFIED`` / ``HOMOGRAPHY``.
 - :func:`plane_values`, :func:`disparity_planes` (``a, b, c`` with ``d = a x + b y + c``),
   :func:`fill_from_planes` (Bleyer et al.'s fill by the lower of the two nearest valid planes on the row).
+- Coarse to fine: :func:`halve` (an image at half size) and :func:`upsample_planes` (a plane map of a
+  half-size view brought up a size, for either model).
 
-Front ends: :func:`patchmatch_pair` (:mod:`stereo.planes.pair`, rectified pairs, coarse to fine with
-:func:`upsample_planes`; used by ``stereo.match(..., optimizer="patchmatch")`` with :data:`PAIR_DEFAULTS` and
-:data:`PAIR_SETTINGS`) and :func:`patchmatch_views` (:mod:`stereo.planes.views`, posed views, per-pixel
-best-k view selection; used by ``stereo.sweep(..., optimizer="patchmatch")``). Kernels live in
+Front ends, both coarse to fine (``scales`` pyramid levels, ``coarse_iterations`` on each coarser level,
+``iterations`` at full size): :func:`patchmatch_pair` (:mod:`stereo.planes.pair`, rectified pairs; used by
+``stereo.match(..., optimizer="patchmatch")`` with :data:`PAIR_DEFAULTS` and :data:`PAIR_SETTINGS`) and
+:func:`patchmatch_views` (:mod:`stereo.planes.views`, posed views, per-pixel best-k view selection; used by
+``stereo.sweep(..., optimizer="patchmatch")`` with :data:`VIEWS_DEFAULTS` and :data:`MVS_SETTINGS`). Kernels live in
 ``_engine_nb.py``; importing this package
 imports no numba.
 """
@@ -57,11 +60,12 @@ _API = {
     "plane_values": "engine",
     "disparity_planes": "engine",
     "fill_from_planes": "engine",
+    "halve": "engine",
+    "upsample_planes": "engine",
     "patchmatch_pair": "pair",
     "PairPlanes": "pair",
     "check_iterations": "pair",
     "check_seed": "pair",
-    "upsample_planes": "pair",
     "PAIR_DEFAULTS": "pair",
     "PAIR_SETTINGS": "pair",
     "PAIR_CENSUS_WINDOW": "pair",
@@ -70,6 +74,7 @@ _API = {
     "patchmatch_views": "views",
     "ViewPlanes": "views",
     "MVS_SETTINGS": "views",
+    "VIEWS_DEFAULTS": "views",
 }
 
 __all__ = sorted(_API)

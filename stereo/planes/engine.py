@@ -416,6 +416,89 @@ def window_cost(ref: np.ndarray, srcs, geometry: Geometry, y: int, x: int, plane
                             np.float32(np.inf)))
 
 
+def halve(img: np.ndarray, size: tuple[int, int] | None = None) -> np.ndarray:
+    """An image at about half size by pixel-area averaging (``cv2.INTER_AREA``), float32.
+
+    Parameters
+    ----------
+    img : numpy.ndarray, shape (H, W) or (H, W, C)
+        The image.
+    size : tuple of int, optional
+        ``(width, height)`` of the result (e.g. that of a halved camera, :meth:`Camera.scaled`); default
+        ``((W + 1) // 2, (H + 1) // 2)``.
+
+    Returns
+    -------
+    numpy.ndarray, float32
+    """
+    import cv2
+
+    h, w = img.shape[:2]
+    wh = ((w + 1) // 2, (h + 1) // 2) if size is None else (int(size[0]), int(size[1]))
+    return np.ascontiguousarray(cv2.resize(np.ascontiguousarray(img, np.float32), wh, interpolation=cv2.INTER_AREA),
+                                dtype=np.float32)
+
+
+def upsample_planes(planes: np.ndarray, shape: tuple[int, int], *, K_from=None, K_to=None) -> np.ndarray:
+    """A plane map of a half-size view brought to the next size up.
+
+    Rectified model (no ``K``): values are disparities; each pixel takes the plane of the coarse pixel that
+    contains it, with its normal (slopes in (x, y, d) space do not change with the scale) and twice the
+    coarse disparity at its position ``((x + 0.5) / 2 - 0.5, (y + 0.5) / 2 - 0.5)``.
+
+    Homography model (``K_from``, ``K_to``: the intrinsics of the two sizes of one camera): values are
+    depths; each pixel takes the plane of the nearest coarse pixel (the camera-frame normal is the same at
+    every size) with that plane's depth along its own viewing ray, or the coarse depth where the plane is
+    seen edge-on there.
+
+    Parameters
+    ----------
+    planes : numpy.ndarray, float32, shape (h, w, 4)
+        ``(nx, ny, nz, value)`` per pixel of the half-size view.
+    shape : tuple of int
+        ``(H, W)`` of the larger view, about ``(2 h, 2 w)`` (pixels beyond the coarse map take the last
+        coarse row or column).
+    K_from, K_to : array_like, shape (3, 3), optional
+        Intrinsics of the coarse and of the larger view (homography model).
+
+    Returns
+    -------
+    numpy.ndarray, float32, shape (H, W, 4)
+        The larger plane map (disparities in its pixels, or depths).
+    """
+    H, W = shape
+    h, w = planes.shape[:2]
+    if K_from is None:
+        ys = np.minimum(np.arange(H) // 2, h - 1)
+        xs = np.minimum(np.arange(W) // 2, w - 1)
+        p = planes[ys[:, None], xs[None, :]]
+        yc = ((np.arange(H, dtype=np.float32) + 0.5) / 2 - 0.5)[:, None] - ys[:, None]
+        xc = ((np.arange(W, dtype=np.float32) + 0.5) / 2 - 0.5)[None, :] - xs[None, :]
+        out = np.empty((H, W, 4), np.float32)
+        out[:, :, :3] = p[:, :, :3]
+        out[:, :, 3] = 2.0 * (p[:, :, 3] - (p[:, :, 0] * xc + p[:, :, 1] * yc) / p[:, :, 2])
+        return out
+    xs = np.clip(np.rint((np.arange(W) + 0.5) * (w / W) - 0.5), 0, w - 1).astype(np.int64)
+    ys = np.clip(np.rint((np.arange(H) + 0.5) * (h / H) - 0.5), 0, h - 1).astype(np.int64)
+    P = planes[ys[:, None], xs[None, :]].astype(np.float64)
+    n = P[..., :3]
+    ones = np.ones((H, W))
+    ray_from = np.stack([np.broadcast_to(xs[None, :], (H, W)), np.broadcast_to(ys[:, None], (H, W)), ones], -1)
+    v, u = np.mgrid[0:H, 0:W].astype(np.float64)
+    ray_to = np.stack([u, v, ones], -1)
+    kf = np.linalg.inv(np.asarray(K_from, np.float64).reshape(3, 3))
+    kt = np.linalg.inv(np.asarray(K_to, np.float64).reshape(3, 3))
+    d0 = P[..., 3] * np.einsum("hwc,hwc->hw", n, ray_from @ kf.T)  # n . X0 of the coarse pixel's point
+    den = np.einsum("hwc,hwc->hw", n, ray_to @ kt.T)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        depth = d0 / den
+    bad = ~((den < 0) & (d0 < 0) & np.isfinite(depth))
+    depth[bad] = P[..., 3][bad]
+    out = P.astype(np.float32)
+    out[..., 3] = depth
+    return out
+
+
 def plane_values(planes: np.ndarray) -> np.ndarray:
     """The value channel (disparity or depth at each pixel) of a plane map.
 

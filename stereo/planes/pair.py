@@ -17,7 +17,7 @@ import numpy as np
 
 from .._validate import check_int, check_pair
 from ..errors import InputError
-from .engine import Geometry, Settings, features, init_planes, iterate, plane_costs, plane_values
+from .engine import Geometry, Settings, features, halve, init_planes, iterate, plane_costs, plane_values, upsample_planes
 
 
 #: defaults of :func:`patchmatch_pair` as ``stereo.match(..., optimizer="patchmatch")`` uses them
@@ -58,13 +58,15 @@ class PairPlanes:
         return plane_values(self.planes_right)
 
 
-def check_iterations(iterations) -> int:
+def check_iterations(iterations, name: str = "iterations") -> int:
     """A positive iteration count.
 
     Parameters
     ----------
     iterations : int
         Iterations asked for (an integral float is accepted).
+    name : str, default "iterations"
+        The parameter's name in the error message.
 
     Returns
     -------
@@ -76,7 +78,7 @@ def check_iterations(iterations) -> int:
     InputError
         For a non-integer or a value outside [1, 1000].
     """
-    return check_int(iterations, "iterations", minimum=1, maximum=1000)
+    return check_int(iterations, name, minimum=1, maximum=1000)
 
 
 def check_seed(seed) -> int:
@@ -102,47 +104,6 @@ def check_seed(seed) -> int:
     if not 0 <= int(seed) < 2 ** 63:
         raise InputError(f"seed must be a non-negative integer below 2**63, got {seed}")
     return int(seed)
-
-
-def upsample_planes(planes: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
-    """A disparity plane map of a half-size image brought to full size.
-
-    Each pixel takes the plane of the coarse pixel that contains it, with its normal (slopes in (x, y, d)
-    space do not change with the scale) and twice the coarse disparity at its position
-    ``((x + 0.5) / 2 - 0.5, (y + 0.5) / 2 - 0.5)``.
-
-    Parameters
-    ----------
-    planes : numpy.ndarray, float32, shape (h, w, 4)
-        ``(nx, ny, nz, d)`` per pixel of the half-size view (``nz > 0``).
-    shape : tuple of int
-        ``(H, W)`` of the full-size view, about ``(2 h, 2 w)`` (pixels beyond the coarse map take the last
-        coarse row or column).
-
-    Returns
-    -------
-    numpy.ndarray, float32, shape (H, W, 4)
-        The full-size plane map, disparities in full-size pixels.
-    """
-    H, W = shape
-    h, w = planes.shape[:2]
-    ys = np.minimum(np.arange(H) // 2, h - 1)
-    xs = np.minimum(np.arange(W) // 2, w - 1)
-    p = planes[ys[:, None], xs[None, :]]
-    yc = ((np.arange(H, dtype=np.float32) + 0.5) / 2 - 0.5)[:, None] - ys[:, None]
-    xc = ((np.arange(W, dtype=np.float32) + 0.5) / 2 - 0.5)[None, :] - xs[None, :]
-    out = np.empty((H, W, 4), np.float32)
-    out[:, :, :3] = p[:, :, :3]
-    out[:, :, 3] = 2.0 * (p[:, :, 3] - (p[:, :, 0] * xc + p[:, :, 1] * yc) / p[:, :, 2])
-    return out
-
-
-def _half(img: np.ndarray) -> np.ndarray:
-    import cv2
-
-    h, w = img.shape[:2]
-    return np.ascontiguousarray(cv2.resize(img, ((w + 1) // 2, (h + 1) // 2), interpolation=cv2.INTER_AREA),
-                                dtype=np.float32)
 
 
 def patchmatch_pair(left, right, *, min_disp: int, ndisp: int, iterations: int = 3, seed: int = 0,
@@ -207,14 +168,14 @@ def patchmatch_pair(left, right, *, min_disp: int, ndisp: int, iterations: int =
     lo = float(min_disp)
     hi = float(min_disp + max(ndisp, 1) - 1)
     nsc = check_int(scales, "scales", minimum=1, maximum=8)
-    cits = check_iterations(coarse_iterations)
+    cits = check_iterations(coarse_iterations, "coarse_iterations")
     timings = {}
     pyr = [(lf, rt)]
     for _ in range(nsc - 1):
         a, b = pyr[-1]
         if min(a.shape[:2]) < 16:
             break
-        pyr.append((_half(a), _half(b)))
+        pyr.append((halve(a), halve(b)))
     total = its + cits * (len(pyr) - 1) + 1
     done = 0
     if progress is not None:

@@ -23,17 +23,18 @@ import numpy as np
 from .._validate import check_int
 from ..errors import InputError
 from ..geometry.camera import Camera, relative_pose
-from .engine import Geometry, Settings, features, init_planes, iterate, plane_costs, plane_values
+from .engine import Geometry, Settings, features, halve, init_planes, iterate, plane_costs, plane_values, upsample_planes
 from .pair import check_iterations, check_seed
 
-__all__ = ["patchmatch_views", "ViewPlanes", "MVS_SETTINGS", "upsample_planes"]
+__all__ = ["patchmatch_views", "ViewPlanes", "MVS_SETTINGS", "VIEWS_DEFAULTS", "MIN_LEVEL_SIDE"]
 
-#: half-size levels solved before the full-size image (coarse to fine, as ACMM: Xu & Tao, "Multi-Scale
-#: Geometric Consistency Guided Multi-View Stereo", CVPR 2019), and the fewest pixels a level's shorter
-#: side may have. Measured (bench/bench_mvs.py): Tsukuba five views bad-1 4.99 -> 4.50, 7-Scenes frame 50
-#: AbsRel 0.184 -> 0.179, templeRing view 20 in about half the time
-PYRAMID = 2
-PYRAMID_MIN_SIDE = 64
+#: defaults of :func:`patchmatch_views`: coarse to fine over three sizes (as ACMM: Xu & Tao, "Multi-Scale
+#: Geometric Consistency Guided Multi-View Stereo", CVPR 2019), 2 iterations on each half-size level and 1 at
+#: full size (docs/sweep.md has the measurements)
+VIEWS_DEFAULTS = dict(iterations=1, scales=3, coarse_iterations=2)
+#: a pyramid level is added only while the shorter side of the image it halves has at least this many
+#: pixels (so that the 11 x 11 window still sees structure)
+MIN_LEVEL_SIDE = 128
 
 #: engine settings of the multi-view front end: an 11 x 11 window sampled every other pixel (COLMAP and
 #: Gipuma use 11 x 11 windows), weaker colour weights and a larger colour share than the pair's: on a
@@ -70,58 +71,12 @@ class ViewPlanes:
         return np.ascontiguousarray(self.planes[:, :, :3])
 
 
-def _halved(img, cam: Camera) -> np.ndarray:
-    """An image resized to the size of ``cam`` (a halved camera) by pixel-area averaging."""
-    import cv2
-
-    a = np.ascontiguousarray(img, np.float32)
-    return cv2.resize(a, (cam.width, cam.height), interpolation=cv2.INTER_AREA)
-
-
-def upsample_planes(planes: np.ndarray, cam_from: Camera, cam_to: Camera) -> np.ndarray:
-    """A plane map of one camera carried to another size of it (:meth:`Camera.scaled`).
-
-    Each pixel takes the plane of the nearest pixel of ``planes`` (the camera-frame normal is the same at
-    every size) with that plane's depth along its own viewing ray; the source pixel's depth where the plane
-    is seen edge-on there.
-
-    Parameters
-    ----------
-    planes : numpy.ndarray, float32, shape (h, w, 4)
-        Normal and depth per pixel of ``cam_from``.
-    cam_from, cam_to : Camera
-        The camera of ``planes`` and the camera of the result (same pose, another size).
-
-    Returns
-    -------
-    numpy.ndarray, float32, shape (cam_to.height, cam_to.width, 4)
-    """
-    h, w = planes.shape[:2]
-    H, W = cam_to.height, cam_to.width
-    xs = np.clip(np.rint((np.arange(W) + 0.5) * (w / W) - 0.5), 0, w - 1).astype(np.int64)
-    ys = np.clip(np.rint((np.arange(H) + 0.5) * (h / H) - 0.5), 0, h - 1).astype(np.int64)
-    P = planes[ys[:, None], xs[None, :]].astype(np.float64)
-    n = P[..., :3]
-    ones = np.ones((H, W))
-    ray_from = np.stack([np.broadcast_to(xs[None, :], (H, W)), np.broadcast_to(ys[:, None], (H, W)), ones], -1)
-    v, u = np.mgrid[0:H, 0:W].astype(np.float64)
-    ray_to = np.stack([u, v, ones], -1)
-    d0 = P[..., 3] * np.einsum("hwc,hwc->hw", n, ray_from @ np.linalg.inv(cam_from.K).T)  # n . X0
-    den = np.einsum("hwc,hwc->hw", n, ray_to @ np.linalg.inv(cam_to.K).T)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        depth = d0 / den
-    bad = ~((den < 0) & (d0 < 0) & np.isfinite(depth))
-    depth[bad] = P[..., 3][bad]
-    out = P.astype(np.float32)
-    out[..., 3] = depth
-    return out
-
-
 def patchmatch_views(ref_image, src_images: Sequence, ref_cam: Camera, src_cams: Sequence[Camera], *,
-                     depth_range: tuple[float, float], iterations: int = 3, topk: int | None = None,
-                     seed: int = 0, settings: Settings = MVS_SETTINGS, init: np.ndarray | None = None,
-                     progress: Callable[[int, int, str], None] | None = None, pyramid: int = PYRAMID,
-                     fine_iterations: int = 1) -> ViewPlanes:
+                     depth_range: tuple[float, float], iterations: int = VIEWS_DEFAULTS["iterations"],
+                     topk: int | None = None, seed: int = 0, settings: Settings = MVS_SETTINGS,
+                     init: np.ndarray | None = None, progress: Callable[[int, int, str], None] | None = None,
+                     scales: int = VIEWS_DEFAULTS["scales"],
+                     coarse_iterations: int = VIEWS_DEFAULTS["coarse_iterations"]) -> ViewPlanes:
     """Slanted-plane PatchMatch depth and normals of a reference view against posed source views.
 
     Parameters
@@ -133,8 +88,8 @@ def patchmatch_views(ref_image, src_images: Sequence, ref_cam: Camera, src_cams:
     depth_range
         ``(near, far)``: depths are drawn and kept in this range.
     iterations
-        Red + black passes of propagation and refinement (3 to 5 suffice; Galliani et al. use 8 with
-        fewer candidates).
+        Red + black passes of propagation and refinement at full size, in [1, 1000] (without a pyramid 3 to
+        5 suffice; Galliani et al. use 8 with fewer candidates).
     topk
         Source views averaged per pixel and plane (the best ones for that plane); default half of them,
         rounded up.
@@ -143,24 +98,23 @@ def patchmatch_views(ref_image, src_images: Sequence, ref_cam: Camera, src_cams:
     settings
         :class:`stereo.planes.engine.Settings` (window, sampling step, cost parameters).
     init
-        Optional ``(H, W, 4)`` starting planes (e.g. from a previous pass); default random.
+        Optional ``(H, W, 4)`` starting planes of the full-size view (e.g. from a previous pass); default
+        random (no pyramid is built then).
     progress
-        ``progress(done, total, label)`` after the initialisation and every iteration (of the full-size
-        level).
-    pyramid
-        Coarse to fine: the images (and cameras, :meth:`Camera.scaled`) are halved up to ``pyramid`` times,
-        as long as the shorter side keeps :data:`PYRAMID_MIN_SIDE` pixels; the coarsest level runs the random
-        initialisation and ``iterations``, each finer level starts from the planes of the level below
-        (:func:`upsample_planes`) and runs ``fine_iterations``. 0 = full size only. Ignored with ``init``.
-    fine_iterations
-        Iterations of every level above the coarsest (>= 1).
+        ``progress(done, total, label)`` at the start (0), after the initialisation and every iteration.
+    scales
+        Pyramid levels in [1, 8] (1 = full size only): each coarser level halves the images and cameras
+        (:meth:`Camera.scaled`), as long as the image it halves has a shorter side of at least
+        :data:`MIN_LEVEL_SIDE` pixels; the coarsest level starts from random planes, every level runs its
+        iterations and hands its planes up (:func:`stereo.planes.engine.upsample_planes`).
+    coarse_iterations
+        Iterations on each coarser level, in [1, 1000].
 
     Returns
     -------
     :class:`ViewPlanes`
     """
     t0 = time.perf_counter()
-    given = init is not None
     if not isinstance(ref_cam, Camera) or any(not isinstance(c, Camera) for c in src_cams):
         raise InputError("ref_cam and src_cams must be stereo.geometry.camera.Camera objects")
     srcs = list(src_images)
@@ -192,41 +146,52 @@ def patchmatch_views(ref_image, src_images: Sequence, ref_cam: Camera, src_cams:
     poses = [relative_pose(ref_cam, c) for c in cams]
     geom = Geometry.posed(ref_cam.K, [c.K for c in cams], [p[0] for p in poses], [p[1] for p in poses], topk=k)
     stack = np.ascontiguousarray(np.stack(fs), dtype=np.float32)
-    levels = check_int(pyramid, "pyramid", minimum=0, maximum=8)
-    fits = check_int(fine_iterations, "fine_iterations", minimum=1, maximum=100)
-    level = 0
-    if init is None and levels > 0 and min(H, W) // 2 >= PYRAMID_MIN_SIDE:
-        rc2 = ref_cam.scaled(0.5)
-        sc2 = [c.scaled(0.5) for c in cams]
-        low = patchmatch_views(_halved(ref_image, rc2), [_halved(im, c) for im, c in zip(srcs, sc2)], rc2, sc2,
-                               depth_range=(near, far), iterations=its, topk=k, seed=sd, settings=st,
-                               pyramid=levels - 1, fine_iterations=fits)
-        init = upsample_planes(low.planes, rc2, ref_cam)
-        level = low.options["levels"]
-        its = fits
-    total = its + 1
+    nsc = check_int(scales, "scales", minimum=1, maximum=8)
+    cits = check_iterations(coarse_iterations, "coarse_iterations")
+    pyr = [(fr, stack, ref_cam, cams, geom)]  # features, source features, cameras, geometry per level
+    small_ref, small_srcs = ref_image, srcs
+    while init is None and len(pyr) < nsc and min(pyr[-1][2].height, pyr[-1][2].width) >= MIN_LEVEL_SIDE:
+        rc2, sc2 = pyr[-1][2].scaled(0.5), [c.scaled(0.5) for c in pyr[-1][3]]
+        small_ref = halve(small_ref, (rc2.width, rc2.height))
+        small_srcs = [halve(im, (c.width, c.height)) for im, c in zip(small_srcs, sc2)]
+        rel = [relative_pose(rc2, c) for c in sc2]
+        g2 = Geometry.posed(rc2.K, [c.K for c in sc2], [p[0] for p in rel], [p[1] for p in rel], topk=k)
+        pyr.append((features(small_ref), np.ascontiguousarray(np.stack([features(im) for im in small_srcs]),
+                                                             dtype=np.float32), rc2, sc2, g2))
+    total = its + cits * (len(pyr) - 1) + 1
+    done = 0
     if progress is not None:
         progress(0, total, "patchmatch init")
-    if init is None:
-        planes, costs = init_planes(fr, stack, geom, lo=near, hi=far, seed=sd, view=level, settings=st)
-    else:
-        planes = np.ascontiguousarray(init, dtype=np.float32).copy()
-        if planes.shape != (H, W, 4):
-            raise InputError(f"init must be a ({H}, {W}, 4) plane map, got {planes.shape}")
-        np.clip(planes[:, :, 3], near, far, out=planes[:, :, 3])
-        costs = plane_costs(fr, stack, geom, planes, settings=st)
+    planes = None
     t1 = time.perf_counter()
-    if progress is not None:
-        progress(1, total, "patchmatch propagation")
-    for it in range(its):
-        iterate(fr, stack, geom, planes, costs, lo=near, hi=far, it=it, seed=sd, view=level, settings=st)
-        if progress is not None:
-            progress(it + 2, total, "patchmatch propagation")
+    for level in range(len(pyr) - 1, -1, -1):
+        lf, ls, lc, _, lg = pyr[level]
+        if planes is None and init is None:
+            planes, costs = init_planes(lf, ls, lg, lo=near, hi=far, seed=sd, view=0, settings=st)
+            done += 1
+        else:
+            if planes is None:
+                planes = np.ascontiguousarray(init, dtype=np.float32).copy()
+                if planes.shape != (H, W, 4):
+                    raise InputError(f"init must be a ({H}, {W}, 4) plane map, got {planes.shape}")
+                done += 1
+            else:
+                planes = upsample_planes(planes, lf.shape[:2], K_from=pyr[level + 1][2].K, K_to=lc.K)
+            np.clip(planes[:, :, 3], near, far, out=planes[:, :, 3])
+            costs = plane_costs(lf, ls, lg, planes, settings=st)
+        if level == len(pyr) - 1:
+            t1 = time.perf_counter()
+            if progress is not None:
+                progress(done, total, "patchmatch propagation")
+        for it in range(its if level == 0 else cits):
+            iterate(lf, ls, lg, planes, costs, lo=near, hi=far, it=1000 * level + it, seed=sd, view=0, settings=st)
+            done += 1
+            if progress is not None:
+                progress(done, total, "patchmatch propagation")
     t2 = time.perf_counter()
     worst = (1.0 - st.alpha) * st.tau_c + st.alpha * st.tau_g
     opts = dict(iterations=its, topk=k, seed=sd, window=st.window, step=st.step, gamma=st.gamma, alpha=st.alpha,
                 tau_c=st.tau_c, tau_g=st.tau_g, n_refine=st.n_refine, depth_range=(near, far),
-                init="random" if level == 0 and not given else ("coarse" if level else "given"),
-                levels=level + 1, fine_iterations=fits)
+                init="given" if init is not None else "random", scales=len(pyr), coarse_iterations=cits)
     return ViewPlanes(planes=planes, costs=costs, worst=float(worst), options=opts,
                       timings={"init": t1 - t0, "propagate": t2 - t1, "total": t2 - t0})

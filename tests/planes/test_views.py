@@ -12,7 +12,8 @@ from stereo.geometry.camera import relative_pose
 from stereo.geometry.homography import plane_homography
 from stereo.geometry.synthetic import make_scene
 from stereo.planes.engine import Geometry, Settings
-from stereo.planes.views import patchmatch_views, upsample_planes
+from stereo.planes.engine import upsample_planes
+from stereo.planes.views import patchmatch_views
 
 FAST = Settings(window=7, step=2, gamma=30.0, alpha=0.3, tau_c=30.0, tau_g=10.0)
 
@@ -83,16 +84,17 @@ def test_upsample_planes_keeps_a_slanted_plane():
     coarse = np.empty((half.height, half.width, 4), np.float32)
     coarse[..., :3] = n
     coarse[..., 3] = depth_map(half)
-    up = upsample_planes(coarse, half, full)
+    up = upsample_planes(coarse, (full.height, full.width), K_from=half.K, K_to=full.K)
     assert up.shape == (90, 120, 4)
     np.testing.assert_allclose(up[..., 3], depth_map(full), rtol=1e-5)
     np.testing.assert_allclose(up[..., :3], np.broadcast_to(n, (90, 120, 3)), atol=1e-6)
 
 
 def test_pyramid_recovers_the_scene_and_is_thread_independent():
-    """Coarse to fine (one half-size level for a 256 x 192 image: a second would have fewer than
-    PYRAMID_MIN_SIDE rows): the scene is recovered as well as at full size only, and the planes are the same
-    for 1 and 2 threads."""
+    """Coarse to fine (one half-size level for a 256 x 192 image: the 96 rows of that level are fewer than
+    MIN_LEVEL_SIDE, so it is not halved again): the scene is recovered nearly as well as by 3 iterations at
+    full size only (measured: 91.3 % against 94.5 % of the pixels within 2 % of the true depth, in about half
+    the time), and the planes are the same for 1 and 2 threads."""
     import numba
 
     big = make_scene(layout="line", views=3, width=256, height=192, baseline=0.4)
@@ -108,13 +110,13 @@ def test_pyramid_recovers_the_scene_and_is_thread_independent():
         b = patchmatch_views(*args, depth_range=rng, settings=FAST)
     finally:
         numba.set_num_threads(before)
-    assert a.options["levels"] == 2 and a.options["init"] == "coarse"
+    assert a.options["scales"] == 2 and a.options["init"] == "random"
     assert np.array_equal(a.planes, b.planes) and np.array_equal(a.costs, b.costs, equal_nan=True)
-    full = patchmatch_views(*args, depth_range=rng, settings=FAST, pyramid=0)
-    assert full.options["levels"] == 1 and full.options["init"] == "random"
+    full = patchmatch_views(*args, depth_range=rng, settings=FAST, scales=1, iterations=3)
+    assert full.options["scales"] == 1
     ok_pyr = np.nanmean(np.abs(a.depth - gt) / gt < 0.02)
     ok_full = np.nanmean(np.abs(full.depth - gt) / gt < 0.02)
-    assert ok_pyr > 0.85 and ok_pyr >= ok_full - 0.03, (ok_pyr, ok_full)
+    assert ok_pyr > 0.88 and ok_pyr >= ok_full - 0.05, (ok_pyr, ok_full)
 
 
 def test_same_planes_for_one_and_two_threads(scene):
@@ -168,7 +170,7 @@ def test_bad_inputs(scene):
         patchmatch_views(ref, srcs, rc, scs[:-1], depth_range=(4.0, 9.0))
     with pytest.raises(InputError, match="camera says"):
         patchmatch_views(ref[::2, ::2], srcs, rc, scs, depth_range=(4.0, 9.0))
-    with pytest.raises(InputError, match="pyramid must be at least 0"):
-        patchmatch_views(ref, srcs, rc, scs, depth_range=(4.0, 9.0), pyramid=-1)
-    with pytest.raises(InputError, match="fine_iterations must be an integer"):
-        patchmatch_views(ref, srcs, rc, scs, depth_range=(4.0, 9.0), fine_iterations=1.5)
+    with pytest.raises(InputError, match="scales must be at least 1"):
+        patchmatch_views(ref, srcs, rc, scs, depth_range=(4.0, 9.0), scales=0)
+    with pytest.raises(InputError, match="coarse_iterations must be an integer"):
+        patchmatch_views(ref, srcs, rc, scs, depth_range=(4.0, 9.0), coarse_iterations=1.5)
