@@ -126,17 +126,26 @@ def startup(scene: Path, repeat: int = 5):
     empty numba cache, then the warm `stereo match` (cache filled) in rounds interleaved with
     `python -c "import numpy, cv2, numba"`, best and median of each and their ratios; `stereo --help`.
 
-    The source tree is run as an installed package runs: with Python's bytecode cache (pip compiles it at
-    install; PYTHONDONTWRITEBYTECODE would make every run compile the package's sources again), kept in a
-    temporary folder (PYTHONPYCACHEPREFIX) so the tree stays clean."""
+    The package is run as an installed package runs: a copy of ``stereo/`` and ``cli/`` in a temporary
+    folder, compiled to bytecode there as pip compiles it at install (PYTHONDONTWRITEBYTECODE would make
+    every run compile the package's sources again), so the tree stays clean. The installed dependencies keep
+    their own bytecode (a PYTHONPYCACHEPREFIX would hide it and make the first run compile numpy's, numba's,
+    cv2's, ... sources too: 1-2 s that no installed first run pays)."""
     stereo_cmd = [sys.executable, "-m", "cli.main"]  # the console script `stereo`, also from a source tree
+    # every process runs in the temporary folder: `python -c` and `-m` put the working directory first on
+    # sys.path, which must not be the source tree
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
-        base = {k: v for k, v in os.environ.items() if k not in ("PYTHONDONTWRITEBYTECODE", "NUMBA_CACHE_DIR")}
-        base.update(PYTHONPYCACHEPREFIX=str(tmp / "pyc"), PYTHONPATH=os.pathsep.join(
-            [str(HERE.parent)] + [p for p in os.environ.get("PYTHONPATH", "").split(os.pathsep) if p]))
-        pkgs = [str(HERE.parent / "stereo"), str(HERE.parent / "cli")]
-        subprocess.run([sys.executable, "-m", "compileall", "-q"] + pkgs, env=base, check=True)  # as pip installs
+        import shutil
+
+        src = tmp / "site"
+        for pkg in ("stereo", "cli"):
+            shutil.copytree(HERE.parent / pkg, src / pkg, ignore=shutil.ignore_patterns("__pycache__", "*.nb[ic]"))
+        base = {k: v for k, v in os.environ.items()
+                if k not in ("PYTHONDONTWRITEBYTECODE", "NUMBA_CACHE_DIR", "PYTHONPYCACHEPREFIX")}
+        base.update(PYTHONPATH=os.pathsep.join(
+            [str(src)] + [p for p in os.environ.get("PYTHONPATH", "").split(os.pathsep) if p]))
+        subprocess.run([sys.executable, "-m", "compileall", "-q", str(src)], env=base, check=True)  # as pip installs
         env = dict(base, NUMBA_CACHE_DIR=str(tmp / "numba-demo"))
         t, c = _timed(stereo_cmd + ["demo", "--out", str(tmp / "demo"), "-q"], env, cwd=tmp, cpu=True)
         print(f"cold first run `stereo demo` end to end (empty numba cache, new process): {t:.2f} s (target <= 8; "
@@ -145,17 +154,17 @@ def startup(scene: Path, repeat: int = 5):
         code = ("import stereo; from stereo.io.images import read_image;"
                 f"l=read_image({str(scene / 'imL.png')!r}); r=read_image({str(scene / 'imR.png')!r});"
                 "stereo.match(l, r, ndisp=64, preset='default', fill=True)")
-        t, c = _timed([sys.executable, "-c", code], env, cpu=True)
+        t, c = _timed([sys.executable, "-c", code], env, cwd=tmp, cpu=True)
         print(f"cold first run library match, default --fill (empty numba cache, new process): {t:.2f} s "
               f"(CPU {c:.1f} s)")
         cmd = stereo_cmd + ["match", str(scene / "imL.png"), str(scene / "imR.png"), "-o", str(tmp / "d.pfm"),
                             "--ndisp", "64", "--fill", "--overwrite", "-q"]
-        _timed(cmd, env)  # the CLI's own kernels, if any beyond the library's
+        _timed(cmd, env, cwd=tmp)  # the CLI's own kernels, if any beyond the library's
         imp = [sys.executable, "-c", "import numpy, cv2, numba"]
         t_cli, t_imp = [], []
         for _ in range(max(1, repeat)):
-            t_imp.append(_timed(imp, env))
-            t_cli.append(_timed(cmd, env))
+            t_imp.append(_timed(imp, env, cwd=tmp))
+            t_cli.append(_timed(cmd, env, cwd=tmp))
         best = lambda ts: min(ts)  # noqa: E731
         med = lambda ts: float(np.median(ts))  # noqa: E731
         print(f"{'new process, cache filled':<44}{'best s':>8}{'median s':>10}   ({len(t_cli)} interleaved rounds)")
@@ -165,7 +174,7 @@ def startup(scene: Path, repeat: int = 5):
         ratios = [a / b for a, b in zip(t_cli, t_imp)]
         print(f"{'ratio (target <= 1.5)':<44}{best(t_cli) / best(t_imp):8.2f}{med(t_cli) / med(t_imp):10.2f}"
               f"   (per round: median {med(ratios):.2f})")
-        times = [_timed(stereo_cmd + ["--help"], env) for _ in range(3)]
+        times = [_timed(stereo_cmd + ["--help"], env, cwd=tmp) for _ in range(3)]
         print(f"`stereo --help`: {min(times):.3f} s")
 
 
