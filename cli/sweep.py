@@ -229,9 +229,9 @@ def _sweep_all(cams, img_dir, refs, out_dir: Path, kw, num_sources, ply, preview
             raise InputError(f"reference view {r!r} is not in the camera set")
     stems = view_stems(names)  # one naming rule, injective (refused up front if two views collide)
     # every output is planned and checked before the long computation
-    for d, what in ((out_dir, "depth maps"), (preview, "--preview"), (confidence, "--confidence")):
+    for d, what in ((out_dir, "--output"), (preview, "--preview"), (confidence, "--confidence")):
         if d is not None:
-            plan.add_folder(d, what=f"{what} folder")
+            plan.add_folder(d, what=what)
     plan.add(out_dir / "cameras.json", what="cameras file", formats=(".json",))
     for s in stems.values():
         plan.add(out_dir / f"{s}.pfm", what="depth map")

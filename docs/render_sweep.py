@@ -1,10 +1,10 @@
-"""Render docs/img/temple_fused.png: `stereo sweep --all` then `stereo fuse --points` on a Middlebury temple set.
+"""Render docs/img/temple_fused*.png: `stereo sweep --all` then `stereo fuse --points` on a Middlebury temple set.
 
 Runs the documented road with the library calls of the two commands (default settings, the dataset
 README's bounding box), then splats the fused coloured points into two virtual views (a camera of the set
 and one 90 degrees around the object) with a z-buffer, side by side. Run from the repository root:
 
-    python docs/render_sweep.py [--set templeSparseRing|templeRing] [--scale 0.5]
+    python docs/render_sweep.py [--set templeSparseRing|templeRing] [--scale 0.5] [--cloud FILE] [--out PNG]
 """
 
 from __future__ import annotations
@@ -45,6 +45,8 @@ def main():
     ap.add_argument("--set", default="templeSparseRing", choices=["templeSparseRing", "templeRing"])
     ap.add_argument("--scale", type=float, default=0.5)
     ap.add_argument("--cloud", default=None, help="a fused cloud already computed (bench_mvs.py --save): render only")
+    ap.add_argument("--out", default=None, help="the picture (default docs/img/temple_fused.png for templeSparseRing, "
+                    "docs/img/temple_fused_ring.png for templeRing)")
     args = ap.parse_args()
     import imageio.v3 as iio
 
@@ -80,7 +82,8 @@ def main():
     views = [c0, Camera(K, R1, t1, c0.width, c0.height, "side")]
     del dist
     img = np.concatenate([splat(points, colors, v) for v in views], axis=1)
-    out = ROOT / "docs" / "img" / "temple_fused.png"
+    out = Path(args.out) if args.out else ROOT / "docs" / "img" / (
+        "temple_fused.png" if args.set == "templeSparseRing" else "temple_fused_ring.png")
     iio.imwrite(out, img[::2, ::2] if img.shape[1] > 1000 else img)
     print(f"wrote {out}")
 

@@ -70,6 +70,12 @@ def test_all_views(scene_dir, tmp_path):
     # again: refused before any work
     r = _run("--cameras", d / "cameras.json", "--all", "-o", out, "--depth-range", 5, 14)
     assert r.exit_code == 1 and "already exists" in r.output
+    # a folder inside a missing folder: one line naming the option and the missing folder, nothing written
+    deep = tmp_path / "nodir" / "depths"
+    r = _run("--cameras", d / "cameras.json", "--all", "-o", deep, "--depth-range", 5, 14)
+    assert r.exit_code == 1 and "Traceback" not in r.output
+    assert f"--output folder does not exist: {str(tmp_path / 'nodir')!r}" in r.output, r.output
+    assert not (tmp_path / "nodir").exists()
 
 
 @pytest.mark.parametrize("extra,code,msg", [
