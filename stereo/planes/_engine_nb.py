@@ -386,8 +386,8 @@ def plane_cost(model, srcs, scodes, geom, kinv, topk, wbuf, cbuf, n, wsum, nx, n
     RECTIFIED: one source view ``srcs[0]``, ``geom[0, 0]`` the sign of the shift (-1 when the reference is
     the left view). HOMOGRAPHY: the mean of the ``topk`` lowest costs over the source views ``srcs[s]``
     with ``geom[s]`` their 12 numbers. ``scodes``: (S, H, W) uint64 census codes of the sources ((S, 0, 0)
-    when the census term is off; ``cbuf`` holds the window's codes). ``scratch``: float32 of size >= 2 nsrc. Infinite if the plane is
-    seen edge-on. ``bound``: the caller only needs to know whether the cost is below it (inf may be
+    when the census term is off; ``cbuf`` holds the window's codes). ``scratch``: float32 of size >= 2 nsrc.
+    Infinite if the plane is seen edge-on. ``bound``: the caller only needs to know whether the cost is below it (inf may be
     returned for costs above it)."""
     if model == RECTIFIED:
         if nz <= 0.0:
@@ -418,13 +418,13 @@ def plane_cost(model, srcs, scodes, geom, kinv, topk, wbuf, cbuf, n, wsum, nx, n
             best[j] = c
     tot = np.float32(0.0)
     for j in range(k):  # partial selection sort of the k best
-        best = j
+        b_ = j
         for s in range(j + 1, ns):
-            if scratch[s] < scratch[best]:
-                best = s
+            if scratch[s] < scratch[b_]:
+                b_ = s
         t = scratch[j]
-        scratch[j] = scratch[best]
-        scratch[best] = t
+        scratch[j] = scratch[b_]
+        scratch[b_] = t
         tot += scratch[j]
     return tot / np.float32(k)
 
