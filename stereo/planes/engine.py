@@ -465,7 +465,14 @@ def upsample_planes(planes: np.ndarray, shape: tuple[int, int], *, K_from=None, 
     -------
     numpy.ndarray, float32, shape (H, W, 4)
         The larger plane map (disparities in its pixels, or depths).
+
+    Raises
+    ------
+    InputError
+        If only one of ``K_from`` and ``K_to`` is given.
     """
+    if (K_from is None) != (K_to is None):
+        raise InputError("upsample_planes takes both K_from and K_to (depth planes) or neither (disparity planes)")
     H, W = shape
     h, w = planes.shape[:2]
     if K_from is None:

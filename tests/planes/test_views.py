@@ -88,6 +88,8 @@ def test_upsample_planes_keeps_a_slanted_plane():
     assert up.shape == (90, 120, 4)
     np.testing.assert_allclose(up[..., 3], depth_map(full), rtol=1e-5)
     np.testing.assert_allclose(up[..., :3], np.broadcast_to(n, (90, 120, 3)), atol=1e-6)
+    with pytest.raises(InputError, match="both K_from and K_to"):
+        upsample_planes(coarse, (full.height, full.width), K_from=half.K)
 
 
 def test_pyramid_recovers_the_scene_and_is_thread_independent():
