@@ -203,8 +203,8 @@ class background_compile:
                 self._cv.wait_for(lambda: stage in self.done or None in self.done, timeout=self.WAIT)
 
     def progress(self, done, total, label):
-        if label == "refine":  # the last stage of the second process
-            self._wait_for(None)
+        if label == "refine":  # the last stage of the second process (its kernels are cached when it says so)
+            self._wait_for("refine")
         elif label == "cost" and self.cost_ahead:
             self._wait_for("cost")
         if self.inner is not None:

@@ -211,19 +211,20 @@ def test_background_compile_fills_the_cache(tmp_path, monkeypatch):
             p(0, 3, "cost")
             assert bg.proc.poll() is None or bg.proc.returncode == 0
             p(2, 3, "refine")
-            assert bg.proc.returncode == 0
+            # the stage goes on once the second process reports its kernels cached (not at its exit)
+            assert "refine" in bg.done
+            names = {p.name.split("-")[0] for p in tmp_path.rglob("*.nbi")}
+            assert {"_filters_nb._nan_median3", "_fill_nb._fill_rows", "_filters_nb._valid_range"} <= names, names
         assert calls == [(0, 3, "cost"), (2, 3, "refine")]
     finally:
         cfg._first_compile[:] = saved
-    names = {p.name.split("-")[0] for p in tmp_path.rglob("*.nbi")}
-    assert {"_filters_nb._nan_median3", "_fill_nb._fill_rows", "_filters_nb._valid_range"} <= names, names
     assert not any(n.startswith("_census_nb.") for n in names), names  # the cost kernels stay here
 
 
 def test_background_compile_with_the_range_known_compiles_the_cost_kernels_ahead(tmp_path, monkeypatch):
     """With the disparity count and channels known (stereo demo), the optimiser's kernels compile in this
     process first (warm_up); a cache miss there starts the second process with the cost kernels, the cost
-    stage waits for them (their cache files exist then) and the refine stage for the rest."""
+    stage waits for them (their cache files exist then) and the refine stage for the rest (likewise)."""
     import stereo.pipelines.match as pm
     from cli._common import background_compile
 
@@ -249,11 +250,11 @@ def test_background_compile_with_the_range_known_compiles_the_cost_kernels_ahead
             names = {q.name.split("-")[0] for q in tmp_path.rglob("*.nbi")}
             assert {"_census_nb._ad_census_kernel", "_census_nb._census_kernel"} <= names, names
             p(2, 3, "refine")
-            assert bg.proc.returncode == 0
+            assert "refine" in bg.done
+            names = {q.name.split("-")[0] for q in tmp_path.rglob("*.nbi")}
+            assert {"_filters_nb._nan_median3", "_fill_nb._fill_rows"} <= names, names
     finally:
         cfg._first_compile[:] = saved
-    names = {q.name.split("-")[0] for q in tmp_path.rglob("*.nbi")}
-    assert {"_filters_nb._nan_median3", "_fill_nb._fill_rows"} <= names, names
 
 
 @pytest.mark.parametrize("channels", [3, 1])

@@ -423,12 +423,46 @@ def _split(plan: _Plan) -> bool:
             and plan.fits(plan.q.size + plan.extra))
 
 
-def _zero_state(W: int, D: int, pad) -> np.ndarray:
-    """What ``_sgm_nb._row_buffer`` gives (a zeroed path-cost row of ``pad``'s dtype, d = -1 and d = D set to
-    ``pad``), in NumPy: this process then does not compile that kernel for one call of the first run."""
-    b = np.full((W + 4, D + 2), pad)
-    b[:, 1:D + 1] = 0
-    return b
+def _sweep_scratch(W: int, D: int, pad) -> tuple:
+    """Scratch of one vertical sweep of :func:`_split_sweeps`, carved from one NumPy allocation at staggered
+    offsets (each part starts 576 bytes past a page boundary of its own, apart from the others): the
+    previous- and current-row path buffers ``P``, ``Q`` ((W + 4, D + 2) uint8, zero with d = -1 and d = D set
+    to ``pad``: the zero state of a sweep) and their minima ``MP``, ``MQ`` (zero), the horizontal path vectors
+    ``A``, ``B`` (D + 2, ends ``pad``), a uint8 row ``T`` (W, D), a uint16 row ``R`` (W, D), ``lane`` = 0 .. D - 1
+    as uint16 (loaded by the kernels: a vector of 64-bit ``d`` truncated in a d-loop is slow) and a uint16
+    ``best`` of ``W + D + _DIAG_BLOCK`` entries for the right view.
+
+    With separately allocated buffers their placement was left to the allocator, and at unlucky distances
+    (equal low 12 address bits of a load and an earlier store) the d-loops ran 6-20x slower. Carved here
+    rather than in the kernels (as before): there, the arrays' ``view`` and ``reshape`` made the optimiser's
+    first-run compile take about 12 CPU seconds instead of 7."""
+    from ._sgm_nb import _DIAG_BLOCK
+
+    n = (W + 4) * (D + 2)
+    page = ((n + 4095) // 4096) * 4096
+    rpage = ((2 * W * D + 4095) // 4096) * 4096
+    step = page + 576
+    buf = np.zeros(9 * step + rpage + 576 + 64, np.uint8)
+    P = buf[0:n].reshape(W + 4, D + 2)
+    Q = buf[step:step + n].reshape(W + 4, D + 2)
+    T = buf[2 * step:2 * step + W * D].reshape(W, D)
+    A = buf[3 * step:3 * step + D + 2]
+    B = buf[3 * step + 1152:3 * step + 1152 + D + 2]
+    MP = buf[4 * step:4 * step + W + 4]
+    MQ = buf[5 * step:5 * step + W + 4]
+    R = buf[6 * step:6 * step + 2 * W * D].view(np.uint16).reshape(W, D)
+    o = 6 * step + rpage + 576
+    lane = buf[o:o + 2 * D].view(np.uint16)
+    lane[:] = np.arange(D, dtype=np.uint16)
+    o += step
+    best = buf[o:o + 2 * (W + D + _DIAG_BLOCK)].view(np.uint16)  # fits: step >= (W + 4) * (D + 2) and >= 4096
+    for b in (P, Q):
+        b[:, 0] = pad
+        b[:, D + 1] = pad
+    for b in (A, B):
+        b[0] = pad
+        b[D + 1] = pad
+    return P, MP, Q, MQ, A, B, T, R, lane, best
 
 
 def _split_sweeps(q, g, lut, p1, X, pad, factor, md, method, right, lr_max, out_l, out_r, conf) -> None:
@@ -447,13 +481,24 @@ def _split_sweeps(q, g, lut, p1, X, pad, factor, md, method, right, lr_max, out_
 
     H, W, D = q.shape
     h = H // 2
-    state = [(_zero_state(W, D, pad), np.zeros(W + 4, np.uint8)) for _ in range(2)]
-    (Va, MVa), (Vb, MVb) = state
-    run_pair(lambda: k.sgm4_u8_sweep_first(q, g, lut, p1, 0, h, 1, Va, MVa, X, pad),
-             lambda: k.sgm4_u8_sweep_first(q, g, lut, p1, H - 1, H - h, -1, Vb, MVb, X, pad))
+    sa = _sweep_scratch(W, D, pad)
+    sb = _sweep_scratch(W, D, pad)
+    run_pair(lambda: k.sgm4_u8_sweep_first(q, g, lut, p1, 0, h, 1, X, *sa[:7]),
+             lambda: k.sgm4_u8_sweep_first(q, g, lut, p1, H - 1, H - h, -1, X, *sb[:7]))
+    # each sweep's path costs of its last row are in P after an even number of rows, else in Q
+    sa = _continue(sa, h)
+    sb = _continue(sb, H - h)
     tail = (factor, md, method, right, lr_max, out_l, out_r, conf)
-    run_pair(lambda: k.sgm4_u8_sweep_second(q, g, lut, p1, h, H - h, 1, Va, MVa, X, pad, *tail),
-             lambda: k.sgm4_u8_sweep_second(q, g, lut, p1, h - 1, h, -1, Vb, MVb, X, pad, *tail))
+    run_pair(lambda: k.sgm4_u8_sweep_second(q, g, lut, p1, h, H - h, 1, X, *sa[:4], *sa[7:], *tail),
+             lambda: k.sgm4_u8_sweep_second(q, g, lut, p1, h - 1, h, -1, X, *sb[:4], *sb[7:], *tail))
+
+
+def _continue(scratch: tuple, rows: int) -> tuple:
+    """The scratch of :func:`_sweep_scratch` after a kernel swept ``rows`` rows with it: the kernels swap the
+    roles of ``P, MP`` (the previous row) and ``Q, MQ`` after each row, so after an odd count the state to
+    continue from is in ``Q, MQ``."""
+    P, MP, Q, MQ = scratch[:4]
+    return (Q, MQ, P, MP) + scratch[4:] if rows % 2 else scratch
 
 
 def sgm_disparities(volume: Any, *, paths: int = 8, p1: int | None = None, p2: int | None = None,

@@ -268,23 +268,24 @@ def rotate_rows(q, out, lo, hi, y0, y1):
 @nb.njit(**JIT)
 def guide_u8(g, out):
     """``out = clip(rint(g), 0, 255)`` as uint8 (round half to even, as NumPy)."""
-    gv = g.ravel()
-    ov = out.ravel()
-    for i in range(gv.shape[0]):
-        ov[i] = np.uint8(min(max(np.rint(gv[i]), np.float32(0.0)), np.float32(255.0)))
+    for y in range(g.shape[0]):  # 2-D loops: ``ravel`` costs a first run about 0.1 s of compiling per use
+        for x in range(g.shape[1]):
+            out[y, x] = np.uint8(min(max(np.rint(g[y, x]), np.float32(0.0)), np.float32(255.0)))
 
 
 @nb.njit(**JIT)
 def row_min_max(q, lo, hi, y0, y1):
     """``lo[y]``, ``hi[y]``: minimum and maximum of row ``y`` of ``q`` (rows ``y0 .. y1 - 1``), each in one
-    vectorised pass. Releases the GIL: run on two threads by row ranges."""
+    vectorised pass per pixel. Releases the GIL: run on two threads by row ranges."""
     for y in range(y0, y1):
-        v = q[y].ravel()
-        a = v[0]
-        b = v[0]
-        for x in v:
-            a = min(a, x)
-            b = max(b, x)
+        r = q[y]
+        a = r[0, 0]
+        b = a
+        for x in range(r.shape[0]):
+            v = r[x]
+            for d in range(v.shape[0]):
+                a = min(a, v[d])
+                b = max(b, v[d])
         lo[y] = a
         hi[y] = b
 
@@ -587,73 +588,21 @@ def _vertical_q(guide, lut, y, yp, x):
 
 
 @nb.njit(**JIT)
-def _copy_state(src, msrc, dst, mdst):
-    for i in range(src.shape[0]):
-        mdst[i] = msrc[i]
-        for d in range(src.shape[1]):
-            dst[i, d] = src[i, d]
-
-
-@nb.njit(**JIT)
-def _sweep_buffers(V, MV, pad):
-    """Scratch of one sweep kernel, carved from one allocation at staggered offsets (each part starts 576
-    bytes past a page boundary of its own, apart from the others): the previous- and current-row path
-    buffers ``P``, ``Q`` (``P`` a copy of the caller's state ``V``) and their minima ``MP``, ``MQ``, the
-    horizontal path vectors ``A``, ``B``, a uint8 row ``T`` (W, D), a uint16 row ``R`` (W, D) and ``lane``
-    = 0 .. D - 1 as uint16 (loaded: a vector of 64-bit ``d`` truncated in a d-loop is slow), and a uint16
-    (W,) ``best`` for the right view. With
-    separately allocated buffers their placement was left to the allocator, and at unlucky distances
-    (equal low 12 address bits of a load and an earlier store) the d-loops ran 6-20x slower."""
-    W = V.shape[0] - 4
-    D = V.shape[1] - 2
-    n = (W + 4) * (D + 2)
-    page = ((n + 4095) // 4096) * 4096
-    rpage = ((2 * W * D + 4095) // 4096) * 4096
-    step = page + 576
-    buf = np.empty(9 * step + rpage + 576 + 64, np.uint8)
-    P = buf[0:n].reshape((W + 4, D + 2))
-    Q = buf[step:step + n].reshape((W + 4, D + 2))
-    T = buf[2 * step:2 * step + W * D].reshape((W, D))
-    A = buf[3 * step:3 * step + D + 2]
-    B = buf[3 * step + 1152:3 * step + 1152 + D + 2]
-    MP = buf[4 * step:4 * step + W + 4]
-    MQ = buf[5 * step:5 * step + W + 4]
-    R = buf[6 * step:6 * step + 2 * W * D].view(np.uint16).reshape((W, D))
-    o = 6 * step + rpage + 576
-    lane = buf[o:o + 2 * D].view(np.uint16)
-    for d in range(D):
-        lane[d] = d
-    o += step
-    best = buf[o:o + 2 * (W + D + _DIAG_BLOCK)].view(np.uint16)  # fits: step >= (W + 4) * (D + 2) and >= 4096
-    for i in range(W + 4):
-        MQ[i] = 0
-        Q[i, 0] = pad
-        Q[i, D + 1] = pad
-        for d in range(1, D + 1):
-            Q[i, d] = 0
-    A[0] = pad
-    A[D + 1] = pad
-    B[0] = pad
-    B[D + 1] = pad
-    _copy_state(V, MV, P, MP)
-    return P, MP, Q, MQ, A, B, T, R, lane, best
-
-
-@nb.njit(**JIT)
-def sgm4_u8_sweep_first(vol, guide, lut, p1, first, count, step, V, MV, X, pad):
+def sgm4_u8_sweep_first(vol, guide, lut, p1, first, count, step, X, P, MP, Q, MQ, A, B, T):
     """First half of a vertical sweep of the two-stage 4-path SGM (uint8 arithmetic, see
     :func:`stereo.optimize._sgm._split_sweeps`): rows ``first, first + step, ...`` (``count`` rows, ``step``
     +1 = top to bottom, -1 = bottom to top). For each row the three path costs left-to-right, right-to-left
     and along the sweep are computed and their sum is written into ``X`` (uint8; the caller checks
     ``3 * (max cost + P2) <= 255``, so nothing overflows and the recursion is the one of
-    :func:`sgm_pass4_u8`). ``V`` (W + 4, D + 2) and ``MV`` (W + 4) hold the sweep's path costs of the
-    previous row and their minima: zero state in, the last row's state out (copied: see
-    :func:`_sweep_buffers`)."""
+    :func:`sgm_pass4_u8`). ``P`` (W + 4, D + 2) and ``MP`` (W + 4) hold the sweep's path costs of the previous
+    row and their minima (zero state), ``Q``, ``MQ`` the current row's (their roles swap after each row, so
+    the last row's state ends in ``P``, ``MP`` after an even ``count``, else in ``Q``, ``MQ``); ``A``, ``B``
+    (D + 2) the horizontal path vectors and ``T`` (W, D) a uint8 row; all from
+    :func:`stereo.optimize._sgm._sweep_scratch`."""
     H = vol.shape[0]
     W = vol.shape[1]
     D = vol.shape[2]
     p1 = _U8(p1)
-    P, MP, Q, MQ, A, B, T, _, _, _ = _sweep_buffers(V, MV, pad)
     for i in range(count):
         y = first + i * step
         yp = y - step
@@ -679,24 +628,23 @@ def sgm4_u8_sweep_first(vol, guide, lut, p1, first, count, step, V, MV, X, pad):
             A, B = B, A
         P, Q = Q, P
         MP, MQ = MQ, MP
-    _copy_state(P, MP, V, MV)
 
 
 @nb.njit(**JIT)
-def sgm4_u8_sweep_second(vol, guide, lut, p1, first, count, step, V, MV, X, pad, factor, min_disp, method, right,
-                         lr_max, out_left, out_right, conf):
+def sgm4_u8_sweep_second(vol, guide, lut, p1, first, count, step, X, P, MP, Q, MQ, R, lane, best, factor, min_disp,
+                         method, right, lr_max, out_left, out_right, conf):
     """Second half of a vertical sweep (see :func:`sgm4_u8_sweep_first`): on rows ``first, first + step,
-    ...`` (``count`` rows) the sweep's path cost continues from the state ``V``, ``MV`` and is added to ``X``,
+    ...`` (``count`` rows) the sweep's path cost continues from the state ``P``, ``MP`` and is added to ``X``,
     which the other sweep's first half filled with the other three paths: that is S, as packed keys
     ``S << 7 | d`` (S < 512, D <= 128) of one row in cache, from which the row's left disparities (WTA with
     uniqueness, subpixel, measures), right disparities and left-right check are computed exactly as in
-    :func:`fused_disparities_packed`."""
+    :func:`fused_disparities_packed`. ``R`` (W, D) uint16, ``lane`` and ``best`` are scratch from
+    :func:`stereo.optimize._sgm._sweep_scratch`."""
     H = vol.shape[0]
     W = vol.shape[1]
     D = vol.shape[2]
     want = conf.shape[0] > 0
     p1 = _U8(p1)
-    P, MP, Q, MQ, _, _, _, R, lane, best = _sweep_buffers(V, MV, pad)
     for i in range(count):
         y = first + i * step
         yp = y - step
@@ -727,4 +675,3 @@ def sgm4_u8_sweep_second(vol, guide, lut, p1, first, count, step, V, MV, X, pad,
                         out_left[y, x] = np.nan
         P, Q = Q, P
         MP, MQ = MQ, MP
-    _copy_state(P, MP, V, MV)

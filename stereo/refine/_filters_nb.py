@@ -186,31 +186,31 @@ def _nan_median_at(disp, radius, rows, cols, out):
 
 @nb.njit(**JIT)
 def _valid_range(d):
-    """(min, max) of the non-NaN values of ``d`` ((inf, -inf) when there is none)."""
+    """(min, max) of the non-NaN values of the 2-D ``d`` ((inf, -inf) when there is none)."""
     lo = np.inf
     hi = -np.inf
-    for v in d.ravel():
-        if not math.isnan(v):
-            lo = min(lo, v)
-            hi = max(hi, v)
+    for r in range(d.shape[0]):  # 2-D loops: ``ravel`` costs a first run about 0.1 s of compiling per use
+        for c in range(d.shape[1]):
+            v = d[r, c]
+            if not math.isnan(v):
+                lo = min(lo, v)
+                hi = max(hi, v)
     return lo, hi
 
 
 @nb.njit(**JIT)
 def _to_fixed(d, lo, scale, invalid, out):
     """``out = rint((d - lo) * scale)`` as int16, ``invalid`` where d is NaN."""
-    dv = d.ravel()
-    ov = out.ravel()
-    for i in range(dv.shape[0]):
-        v = dv[i]
-        ov[i] = invalid if math.isnan(v) else np.int16(np.rint((v - lo) * scale))
+    for r in range(d.shape[0]):
+        for c in range(d.shape[1]):
+            v = d[r, c]
+            out[r, c] = invalid if math.isnan(v) else np.int16(np.rint((v - lo) * scale))
 
 
 @nb.njit(**JIT)
 def _clear_marked(d, fixed, invalid):
     """``d[fixed == invalid] = NaN`` in place."""
-    dv = d.ravel()
-    fv = fixed.ravel()
-    for i in range(dv.shape[0]):
-        if fv[i] == invalid:
-            dv[i] = np.nan
+    for r in range(d.shape[0]):
+        for c in range(d.shape[1]):
+            if fixed[r, c] == invalid:
+                d[r, c] = np.nan

@@ -93,10 +93,22 @@ def test_sgm_thread_count_does_not_matter(rng, monkeypatch):
     np.testing.assert_array_equal(sgm(C, paths=8, guide=g), a)
 
 
-def test_zero_state_is_the_kernels_row_buffer():
-    """The split sweeps' initial state made in NumPy equals the kernel module's zeroed path-cost row."""
+def test_sweep_scratch_starts_from_the_kernels_zero_state():
+    """The split sweeps' scratch carved in NumPy: both row buffers equal the kernel module's zeroed path-cost
+    row, the minima are zero, the horizontal vectors' ends hold ``pad``, ``lane`` counts 0 .. D - 1, the
+    parts are C-contiguous and do not overlap."""
     from stereo.optimize import _sgm, _sgm_nb
 
     for W, D, pad in ((10, 5, np.uint8(248)), (3, 64, np.uint8(200))):
-        a, b = _sgm._zero_state(W, D, pad), _sgm_nb._row_buffer(W, D, pad)
-        assert a.dtype == b.dtype and a.flags.c_contiguous and np.array_equal(a, b)
+        P, MP, Q, MQ, A, B, T, R, lane, best = parts = _sgm._sweep_scratch(W, D, pad)
+        for b in (P, Q):
+            assert b.dtype == np.uint8 and np.array_equal(b, _sgm_nb._row_buffer(W, D, pad))
+        assert not MP.any() and not MQ.any() and MP.shape == MQ.shape == (W + 4,)
+        for v in (A, B):
+            assert v.shape == (D + 2,) and v[0] == pad and v[-1] == pad
+        assert T.shape == (W, D) and T.dtype == np.uint8 and R.shape == (W, D) and R.dtype == np.uint16
+        assert np.array_equal(lane, np.arange(D)) and lane.dtype == np.uint16
+        assert best.dtype == np.uint16 and best.shape == (W + D + _sgm_nb._DIAG_BLOCK,)
+        spans = sorted((p.__array_interface__["data"][0], p.nbytes) for p in parts)
+        assert all(p.flags.c_contiguous for p in parts)
+        assert all(a + n <= b for (a, n), (b, _) in zip(spans, spans[1:]))
