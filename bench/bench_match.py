@@ -16,7 +16,7 @@ Prints, for Middlebury v2 Teddy (450x375, 64 disparities):
 - with ``--big``: a 3000x2000 pair with 256 disparities, time and peak resident memory (separate processes).
 
 Usage: python bench/bench_match.py [--data DIR] [--repeat N] [--presets a,b] [--part all|speed|startup]
-       [--startup-repeat N] [--growth] [--big]
+       [--startup-repeat N] [--cold-repeat N] [--growth] [--big]
 """
 
 from __future__ import annotations
@@ -49,6 +49,8 @@ def main():
                     help="speed: the in-process preset timings only; startup: the new-process timings only "
                          "(cold first runs, warm CLI against the imports)")
     ap.add_argument("--startup-repeat", type=int, default=5, help="rounds of the warm CLI / import timings")
+    ap.add_argument("--cold-repeat", type=int, default=3,
+                    help="cold first runs of `stereo demo`, each with a new empty numba cache (median printed)")
     ap.add_argument("--growth", action="store_true",
                     help="also print the time of `default` against image size (0.25..4 MP) and disparity range "
                          "(64..512), next to OpenCV MODE_HH")
@@ -59,7 +61,7 @@ def main():
     if args.part != "startup":
         speed(scene, args)
     if args.part != "speed":
-        startup(scene, args.startup_repeat)
+        startup(scene, args.startup_repeat, args.cold_repeat)
 
 
 def speed(scene: Path, args):
@@ -121,9 +123,9 @@ def _timed(cmd, env, cwd=None, cpu=False):
     return (dt, r1.ru_utime + r1.ru_stime - r0.ru_utime - r0.ru_stime) if cpu else dt
 
 
-def startup(scene: Path, repeat: int = 5):
-    """First-run and start-up times, each in a new process: the cold `stereo demo` and library match with an
-    empty numba cache, then the warm `stereo match` (cache filled) in rounds interleaved with
+def startup(scene: Path, repeat: int = 5, cold_repeat: int = 3):
+    """First-run and start-up times, each in a new process: the cold `stereo demo` (``cold_repeat`` runs, each
+    with a new empty numba cache: median, best and worst) and library match with an empty numba cache, then the warm `stereo match` (cache filled) in rounds interleaved with
     `python -c "import numpy, cv2, numba"`, best and median of each and their ratios; `stereo --help`.
 
     The package is run as an installed package runs: a copy of ``stereo/`` and ``cli/`` in a temporary
@@ -146,10 +148,14 @@ def startup(scene: Path, repeat: int = 5):
         base.update(PYTHONPATH=os.pathsep.join(
             [str(src)] + [p for p in os.environ.get("PYTHONPATH", "").split(os.pathsep) if p]))
         subprocess.run([sys.executable, "-m", "compileall", "-q", str(src)], env=base, check=True)  # as pip installs
-        env = dict(base, NUMBA_CACHE_DIR=str(tmp / "numba-demo"))
-        t, c = _timed(stereo_cmd + ["demo", "--out", str(tmp / "demo"), "-q"], env, cwd=tmp, cpu=True)
-        print(f"cold first run `stereo demo` end to end (empty numba cache, new process): {t:.2f} s (target <= 8; "
-              f"CPU {c:.1f} s)")
+        runs = []
+        for k in range(max(1, cold_repeat)):
+            env = dict(base, NUMBA_CACHE_DIR=str(tmp / f"numba-demo{k}"))
+            runs.append(_timed(stereo_cmd + ["demo", "--out", str(tmp / f"demo{k}"), "-q"], env, cwd=tmp, cpu=True))
+        t = [r[0] for r in runs]
+        c = [r[1] for r in runs]
+        print(f"cold first run `stereo demo` end to end (empty numba cache, new process): median {np.median(t):.2f} s "
+              f"(target <= 8; best {min(t):.2f}, worst {max(t):.2f} of {len(t)}; CPU median {np.median(c):.1f} s)")
         env = dict(base, NUMBA_CACHE_DIR=str(tmp / "numba"))
         code = ("import stereo; from stereo.io.images import read_image;"
                 f"l=read_image({str(scene / 'imL.png')!r}); r=read_image({str(scene / 'imR.png')!r});"

@@ -25,16 +25,18 @@ def _rotate_back(cam, x0, x1, x2):
 
 
 @nb.njit(**PJIT)
-def fuse_view(i, depth, sizes, cams, normals, has_normals, colors, has_colors, used, min_views, max_reproj,
-              max_rel, min_cos, out_xyz, out_nrm, out_rgb, out_n):
+def fuse_view(i, depth, sizes, cams, normals, has_normals, colors, has_colors, used, min_views, free_space,
+              max_reproj, max_rel, min_cos, out_xyz, out_nrm, out_rgb, out_n):
     """Fuse the valid, unused pixels of view ``i``.
 
     For each pixel with depth ``z``: the world point ``X``; in every other view ``j`` the pixel ``q`` nearest
     its projection, where the depth of ``j`` must agree with ``X``'s depth in ``j`` within ``max_rel``
     (relative), ``q`` back-projected with that depth must project back into view ``i`` within ``max_reproj``
-    pixels of the pixel, and, with normals, the normals must agree within ``acos(min_cos)``. With at least
-    ``min_views`` confirming views the pixel emits the mean of its point and the confirming points (colour
-    and normal likewise) and marks the confirming pixels used, so they emit no duplicate later.
+    pixels of the pixel, and, with normals, the normals must agree within ``acos(min_cos)``. View ``j``
+    contradicts the pixel when its depth there is beyond ``X``'s depth in ``j`` by more than ``max_rel``: ``j``
+    sees through ``X`` (a free-space violation). With at least ``min_views`` confirming views, and at least
+    ``free_space`` times as many as contradict it, the pixel emits the mean of its point and the confirming
+    points (colour and normal likewise) and marks the confirming pixels used, so they emit no duplicate later.
     ``out_n`` = number of points averaged (0 = nothing emitted).
     """
     V = depth.shape[0]
@@ -75,6 +77,7 @@ def fuse_view(i, depth, sizes, cams, normals, has_normals, colors, has_colors, u
                 sg = np.float64(colors[i, r, c, 1])
                 sb = np.float64(colors[i, r, c, 2])
             nh = 0
+            nf = 0
             for j in range(V):
                 if j == i:
                     continue
@@ -91,7 +94,12 @@ def fuse_view(i, depth, sizes, cams, normals, has_normals, colors, has_colors, u
                 qu = int(math.floor(u + 0.5))
                 qv = int(math.floor(v + 0.5))
                 zj = depth[j, qv, qu]
-                if not (zj > 0.0) or abs(zj - p2) > max_rel * p2:
+                if not (zj > 0.0):
+                    continue
+                if zj - p2 > max_rel * p2:  # j sees a surface behind X: X lies in space j saw as empty
+                    nf += 1
+                    continue
+                if p2 - zj > max_rel * p2:  # occluded in j: neither for nor against
                     continue
                 # the pixel q of j back-projected with its own depth, into the world, then into i
                 yq = (qv - cj[3]) / cj[1]
@@ -129,7 +137,7 @@ def fuse_view(i, depth, sizes, cams, normals, has_normals, colors, has_colors, u
                 hits[nh, 0] = j
                 hits[nh, 1] = qv * sizes[j, 1] + qu
                 nh += 1
-            if nh < min_views:
+            if nh < min_views or nh < free_space * nf:
                 continue
             k = nh + 1.0
             out_xyz[r, c, 0] = sx / k

@@ -14,6 +14,15 @@ projection of ``X``,
 * and, when normals are given, the two normals differ by at most ``max_normal_error`` degrees (COLMAP
   default 10).
 
+View ``j`` contradicts ``p`` when its depth at ``q`` lies beyond the depth of ``X`` in ``j`` by more than
+``max_depth_error``: ``j`` saw through ``X``, so ``X`` lies in space that ``j`` observed as empty (a
+free-space violation, in Merrell et al.'s terms). A point is kept only when its confirming views are at least
+``free_space`` times its contradicting ones (default 1: no more views against than for; 0 = no test).
+Chance agreement of wrong depths, e.g. on dark background seen between an object's parts, grows with the
+number of views; contradiction by the views that see the true surface behind does too. On templeRing (47
+views) the test takes the fused cloud inside the visual hull from 93.1 % to 95.9 % of the points, at 1.2
+points of coverage (``bench/bench_mvs.py --part temple``).
+
 The emitted point, colour and normal are the means over ``p`` and its confirming pixels, and those pixels
 are then used up (they emit no duplicate when their own view is processed). Views are processed in order.
 Masks (per view, True = keep) and a world bounding box restrict the result.
@@ -33,8 +42,10 @@ from ..geometry.camera import Camera
 
 __all__ = ["fuse_depth_points", "PointCloud", "FUSION_DEFAULTS"]
 
-#: COLMAP stereo_fusion's defaults (max_reproj_error, max_depth_error, max_normal_error) and min_views
-FUSION_DEFAULTS = dict(min_views=2, max_reproj_error=2.0, max_depth_error=0.01, max_normal_error=10.0)
+#: COLMAP stereo_fusion's defaults (max_reproj_error, max_depth_error, max_normal_error), min_views and the
+#: free-space test's ratio (module docstring)
+FUSION_DEFAULTS = dict(min_views=2, max_reproj_error=2.0, max_depth_error=0.01, max_normal_error=10.0,
+                       free_space=1.0)
 
 
 @dataclass
@@ -80,6 +91,7 @@ def fuse_depth_points(depths: Sequence[np.ndarray], cameras: Sequence[Camera], *
                       max_reproj_error: float = FUSION_DEFAULTS["max_reproj_error"],
                       max_depth_error: float = FUSION_DEFAULTS["max_depth_error"],
                       max_normal_error: float = FUSION_DEFAULTS["max_normal_error"],
+                      free_space: float = FUSION_DEFAULTS["free_space"],
                       progress: Callable[[int, int, str], None] | None = None) -> PointCloud:
     """Fuse depth maps into one point cloud, keeping only points confirmed by other views (module docstring).
 
@@ -101,6 +113,9 @@ def fuse_depth_points(depths: Sequence[np.ndarray], cameras: Sequence[Camera], *
         Other depth maps that must confirm a point (at most the number of maps minus one).
     max_reproj_error, max_depth_error, max_normal_error
         Pixels, relative depth, degrees (COLMAP's defaults 2, 0.01, 10).
+    free_space
+        Keep a point only when the views confirming it are at least this many times the views that see
+        through it (module docstring); 0 turns the test off.
     progress
         ``progress(done, total, label)`` called before each view (done = views finished) and at the end.
 
@@ -125,6 +140,7 @@ def fuse_depth_points(depths: Sequence[np.ndarray], cameras: Sequence[Camera], *
     rep = check_float(max_reproj_error, "max_reproj_error", minimum=0.0, strict_min=True)
     rel = check_float(max_depth_error, "max_depth_error", minimum=0.0, strict_min=True)
     ang = check_float(max_normal_error, "max_normal_error", minimum=0.0, maximum=180.0)
+    fsr = check_float(free_space, "free_space", minimum=0.0)
     box = check_bbox(bbox) if bbox is not None else None
     shapes = []
     for i, (d, c) in enumerate(zip(dl, cl)):
@@ -189,8 +205,8 @@ def fuse_depth_points(depths: Sequence[np.ndarray], cameras: Sequence[Camera], *
     for i in range(V):
         if progress is not None:
             progress(i, V, f"fusing {cl[i].name or i}")
-        K.fuse_view(i, stack, sizes, camr, nrm, has_normals, cols, has_colors, used, min_views, rep, rel,
-                    min_cos, out_xyz, out_nrm, out_rgb, out_n)
+        K.fuse_view(i, stack, sizes, camr, nrm, has_normals, cols, has_colors, used, min_views, fsr, rep,
+                    rel, min_cos, out_xyz, out_nrm, out_rgb, out_n)
         h, w = shapes[i]
         keep = out_n[:h, :w] > 0
         X = out_xyz[:h, :w][keep]
@@ -209,6 +225,7 @@ def fuse_depth_points(depths: Sequence[np.ndarray], cameras: Sequence[Camera], *
         progress(V, V, "fused")
     t2 = time.perf_counter()
     opts = dict(min_views=min_views, max_reproj_error=rep, max_depth_error=rel, max_normal_error=ang,
+                free_space=fsr,
                 bbox=None if box is None else (tuple(box[0]), tuple(box[1])), views=V)
     return PointCloud(points=np.concatenate(pts) if pts else np.zeros((0, 3), np.float32),
                       colors=np.concatenate(rgbs) if has_colors else None,

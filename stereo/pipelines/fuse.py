@@ -411,7 +411,7 @@ def _read_masks(masks, frames: list[Frame]) -> list[np.ndarray | None] | None:
 def fuse_points(depths=None, cameras=None, *, images=None, colors=None, masks=None, normals=None, bbox=None,
                 min_views: int | None = None, max_reproj_error: float | None = None,
                 max_depth_error: float | None = None, max_normal_error: float | None = None,
-                depth_scale: float | None = None, progress: Callable[[int, int, str], None] | None = None):
+                free_space: float | None = None, depth_scale: float | None = None, progress: Callable[[int, int, str], None] | None = None):
     """Depth maps + cameras -> consistency-checked point cloud (:func:`stereo.fusion.points.fuse_depth_points`).
 
     Parameters
@@ -428,7 +428,7 @@ def fuse_points(depths=None, cameras=None, *, images=None, colors=None, masks=No
         Optional camera-frame normals ``(H, W, 3)`` per view (enables the normal test).
     bbox
         World box ``((xmin, ymin, zmin), (xmax, ymax, zmax))``; points outside are dropped.
-    min_views, max_reproj_error, max_depth_error, max_normal_error
+    min_views, max_reproj_error, max_depth_error, max_normal_error, free_space
         See :func:`~stereo.fusion.points.fuse_depth_points`; None = :data:`~stereo.fusion.points.FUSION_DEFAULTS`.
     depth_scale
         Scale of 16-bit PNG depth maps.
@@ -461,7 +461,7 @@ def fuse_points(depths=None, cameras=None, *, images=None, colors=None, masks=No
     mk = _read_masks(masks, frames)
     kw = {k: (FUSION_DEFAULTS[k] if v is None else v) for k, v in
           dict(min_views=min_views, max_reproj_error=max_reproj_error, max_depth_error=max_depth_error,
-               max_normal_error=max_normal_error).items()}
+               max_normal_error=max_normal_error, free_space=free_space).items()}
     t1 = time.perf_counter()
     res = fuse_depth_points(dl, cl, images=imgs or None, masks=mk, normals=normals, bbox=bbox, progress=progress,
                             **kw)

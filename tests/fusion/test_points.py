@@ -73,6 +73,54 @@ def test_masks_bbox_colours_and_normals(scene):
     assert len(r2.points) == 0
 
 
+def _floating_patch(scene, depths, cams):
+    """Views 0 and 1 agree on a patch 20 % in front of the true surface (view 0's pixels brought forward,
+    splatted into view 1); views 2 and 3 see the true surface behind it."""
+    out = [d.copy() for d in depths]
+    h, w = out[0].shape
+    patch = (slice(h // 3, 2 * h // 3), slice(w // 3, 2 * w // 3))
+    out[0][patch] *= np.float32(0.8)
+    X = cams[0].backproject(out[0])[patch].reshape(-1, 3)
+    uv, z1 = cams[1].project(X)
+    u, v = np.rint(uv[:, 0]).astype(int), np.rint(uv[:, 1]).astype(int)
+    ok = (u >= 0) & (u < w) & (v >= 0) & (v < h) & np.isfinite(z1)
+    for du in (0, 1):  # a little wider than one pixel per point, so the splat has no holes
+        out[1][v[ok], np.minimum(u[ok] + du, w - 1)] = z1[ok]
+    return out, X.shape[0]
+
+
+def _emitter_error(depths, cams, res):
+    """Relative depth error of each fused point in the view that emitted it, against that view's true depth
+    (a point the reference camera cannot see is still measured)."""
+    err = np.full(len(res.points), np.inf)
+    for i, (d, c) in enumerate(zip(depths, cams)):
+        sel = np.flatnonzero(res.views == i)
+        uv, z = c.project(res.points[sel].astype(np.float64))
+        u = np.clip(np.rint(uv[:, 0]).astype(int), 0, c.width - 1)
+        v = np.clip(np.rint(uv[:, 1]).astype(int), 0, c.height - 1)
+        err[sel] = np.abs(d[v, u] - z) / z
+    return err
+
+
+def test_free_space_violations_drop_a_patch_that_two_views_agree_on(scene):
+    """A wrong patch that two views agree on survives the confirmation test alone (min_views=1), but the two
+    views that see the true surface behind it contradict it: the default free-space test drops it and keeps
+    the true surface."""
+    names, depths, cams = _maps(scene)
+    fake, n = _floating_patch(scene, depths, cams)
+    off = fuse_depth_points(fake, cams, min_views=1, free_space=0.0)
+    on = fuse_depth_points(fake, cams, min_views=1)
+    assert on.options["free_space"] == 1.0
+    err_off, err_on = _emitter_error(depths, cams, off), _emitter_error(depths, cams, on)
+    wrong_off, wrong_on = (err_off > 0.1).sum(), (err_on > 0.1).sum()
+    assert wrong_off > 0.5 * n  # the patch is confirmed without the test
+    assert wrong_on < 0.05 * wrong_off
+    good_off, good_on = (err_off < 0.01).sum(), (err_on < 0.01).sum()
+    assert good_on > 0.97 * good_off
+    # a ratio above 1 asks for more: at most as many points as with 1
+    assert len(fuse_depth_points(fake, cams, min_views=1, free_space=3.0).points) <= len(on.points)
+
+
 def test_same_points_for_one_and_two_threads(scene):
     import numba
 
