@@ -275,7 +275,7 @@ def test_warm_up_compiles_what_match_runs(channels):
     d[20, 30] = 40.0
     refine_disparity(d, speckle_size=100, speckle_range=2.0, median=3, fill=True)
     rng = np.random.default_rng(1)
-    shape = (40, 120, 3) if channels == 3 else (40, 120)
+    shape = (256, 260, 3) if channels == 3 else (256, 260)  # >= 65536 pixels: the luma kernel too
     left = rng.uniform(0, 255, shape).astype(np.float32)
     right = np.roll(left, -4, axis=1)
     compiled = []

@@ -772,6 +772,10 @@ def warm_up(options: dict, *, ndisp: int, stage: str = "optimize", channels: int
     with trusted():
         if stage == "cost":
             cost_volume(plan)
+            if channels == 3:  # the luma kernel of images of 65536 pixels and more (stereo._validate.as_gray)
+                from .._nbmath import luma
+
+                luma(img, np.empty(img.shape[:2], np.float32))
         else:
             method.run(plan, _volume_like(plan, rng))
 
