@@ -18,10 +18,10 @@ View ``j`` contradicts ``p`` when its depth at ``q`` lies beyond the depth of ``
 ``max_depth_error``: ``j`` saw through ``X``, so ``X`` lies in space that ``j`` observed as empty (a
 free-space violation, in Merrell et al.'s terms). A point is kept only when its confirming views are at least
 ``free_space`` times its contradicting ones (default 1: no more views against than for; 0 = no test).
-Chance agreement of wrong depths, e.g. on dark background seen between an object's parts, grows with the
-number of views; contradiction by the views that see the true surface behind does too. On templeRing (47
-views) the test takes the fused cloud inside the visual hull from 93.1 % to 95.9 % of the points, at 1.2
-points of coverage (``bench/bench_mvs.py --part temple``).
+Wrong depths that some views confirm by chance (more often, the more views there are) are contradicted by
+the views that see the true surface behind them. On templeRing (47 views) the test takes the fused cloud
+inside the visual hull from 93.1 % to 95.9 % of the points, at 1.2 points of coverage
+(``bench/bench_mvs.py --part temple``).
 
 The emitted point, colour and normal are the means over ``p`` and its confirming pixels, and those pixels
 are then used up (they emit no duplicate when their own view is processed). Views are processed in order.
