@@ -107,16 +107,12 @@ def _announce_first_compile(on: bool) -> None:
 # a small synthetic map (NaN holes, a speckle); prints the name of each stage when its kernels are cached
 _WARMUP = """
 import json, sys
-import numpy as np
-from stereo.pipelines.match import refine_disparity, warm_up
+from stereo.pipelines.match import refine_disparity, warm_map, warm_up
 cfg = json.loads(sys.argv[1])
 if cfg["cost"] is not None:
     warm_up(stage="cost", **cfg["cost"])
     print("cost", flush=True)
-d = np.tile(np.linspace(0, 20, 48, dtype=np.float32), (32, 1))
-d[5:9, 10:14] = np.nan
-d[20, 30] = 40.0
-refine_disparity(d, **cfg["refine"])
+refine_disparity(warm_map(), **cfg["refine"])
 print("refine", flush=True)
 """
 
@@ -128,9 +124,11 @@ class background_compile:
     compiles the refinement kernels, and the refine stage waits for it, then loads them from the cache.
     With ``ndisp`` and ``channels`` known before matching (``stereo demo``), ``__enter__`` first compiles
     the optimiser's kernels here (:func:`stereo.pipelines.match.warm_up` on random data: the longest
-    compile, started at once), and a cache miss there starts the second process with the cost kernels
-    first: the cost stage then waits for those, and the refine stage for the rest. Without them, this
-    process compiles the cost and optimiser kernels as the match reaches them.
+    compile, started at once) and then the hole filling's, and a cache miss there starts the second process
+    with the cost kernels first: the cost stage then waits for those, and the refine stage for the rest.
+    (The second process had the longer share; with the hole filling here the cold ``stereo demo`` took a
+    median 6.35-6.65 s against 7.21-7.27 s, interleaved runs of ``bench/bench_match.py --part startup``.)
+    Without them, this process compiles the cost and optimiser kernels as the match reaches them.
 
     ``options`` are the ``stereo.match`` keywords the command passes (``preset`` and overrides); the
     refine settings are taken from them. ``progress`` is the command's progress callback (or None);
@@ -171,7 +169,9 @@ class background_compile:
         env = dict(os.environ)  # NUMBA_CACHE_DIR as settled by stereo._config
         env["PYTHONPATH"] = os.pathsep.join([root] + [p for p in env.get("PYTHONPATH", "").split(os.pathsep) if p])
         self.cost_ahead = self._warming  # missed in the warm-up: the cost stage has not started
-        cfg = dict(refine=self.settings, cost=self.warm if self.cost_ahead else None)
+        # with the cost kernels ahead, the hole filling is compiled here after the warm-up (__enter__)
+        refine = dict(self.settings, fill=False) if self.cost_ahead else self.settings
+        cfg = dict(refine=refine, cost=self.warm if self.cost_ahead else None)
         try:
             self.proc = subprocess.Popen([sys.executable, "-c", _WARMUP, json.dumps(cfg)], env=env,
                                          stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
@@ -224,6 +224,11 @@ class background_compile:
                 warm_up(self.warm["options"], ndisp=self.warm["ndisp"], channels=self.warm["channels"])
             finally:
                 self._warming = False
+            if self.cost_ahead and self.settings["fill"]:
+                from stereo.pipelines.match import warm_map
+                from stereo.refine import fill_holes
+
+                fill_holes(warm_map(), mode="background")
         return self.progress
 
     def __exit__(self, *exc):

@@ -224,7 +224,8 @@ def test_background_compile_fills_the_cache(tmp_path, monkeypatch):
 def test_background_compile_with_the_range_known_compiles_the_cost_kernels_ahead(tmp_path, monkeypatch):
     """With the disparity count and channels known (stereo demo), the optimiser's kernels compile in this
     process first (warm_up); a cache miss there starts the second process with the cost kernels, the cost
-    stage waits for them (their cache files exist then) and the refine stage for the rest (likewise)."""
+    stage waits for them (their cache files exist then) and the refine stage for the rest (likewise), except
+    the hole filling, which this process compiles after its warm-up."""
     import stereo.pipelines.match as pm
     from cli._common import background_compile
 
@@ -238,6 +239,10 @@ def test_background_compile_with_the_range_known_compiles_the_cost_kernels_ahead
         cfg.notify_first_compile()
 
     monkeypatch.setattr(pm, "warm_up", warm_up)
+    import stereo.refine as refine
+
+    filled, fill_holes = [], refine.fill_holes
+    monkeypatch.setattr(refine, "fill_holes", lambda d, **kw: filled.append(kw) or fill_holes(d, **kw))
     saved = list(cfg._first_compile)
     try:
         cfg._first_compile.clear()
@@ -245,6 +250,7 @@ def test_background_compile_with_the_range_known_compiles_the_cost_kernels_ahead
         with bg as p:
             assert warmed == [(dict(preset="default", fill=True), dict(ndisp=32, channels=3))]
             assert bg.proc is not None and bg.cost_ahead
+            assert filled == [dict(mode="background")]  # the hole filling compiles here
             p(0, 3, "cost")
             assert "cost" in bg.done
             names = {q.name.split("-")[0] for q in tmp_path.rglob("*.nbi")}
@@ -252,7 +258,8 @@ def test_background_compile_with_the_range_known_compiles_the_cost_kernels_ahead
             p(2, 3, "refine")
             assert "refine" in bg.done
             names = {q.name.split("-")[0] for q in tmp_path.rglob("*.nbi")}
-            assert {"_filters_nb._nan_median3", "_fill_nb._fill_rows"} <= names, names
+            assert {"_filters_nb._nan_median3", "_filters_nb._valid_range"} <= names, names
+            assert "_fill_nb._fill_rows" not in names, names  # not in the second process
     finally:
         cfg._first_compile[:] = saved
 
@@ -265,15 +272,12 @@ def test_warm_up_compiles_what_match_runs(channels):
     from numba.core import event
 
     import stereo
-    from stereo.pipelines.match import refine_disparity, warm_up
+    from stereo.pipelines.match import refine_disparity, warm_map, warm_up
 
     opts = dict(preset="default", fill=True)
     for stage in ("cost", "optimize"):
         warm_up(opts, ndisp=48, stage=stage, channels=channels)
-    d = np.tile(np.linspace(0, 20, 48, dtype=np.float32), (32, 1))
-    d[5:9, 10:14] = np.nan
-    d[20, 30] = 40.0
-    refine_disparity(d, speckle_size=100, speckle_range=2.0, median=3, fill=True)
+    refine_disparity(warm_map(), speckle_size=100, speckle_range=2.0, median=3, fill=True)
     rng = np.random.default_rng(1)
     shape = (256, 260, 3) if channels == 3 else (256, 260)  # >= 65536 pixels: the luma kernel too
     left = rng.uniform(0, 255, shape).astype(np.float32)

@@ -780,6 +780,21 @@ def warm_up(options: dict, *, ndisp: int, stage: str = "optimize", channels: int
             method.run(plan, _volume_like(plan, rng))
 
 
+def warm_map() -> np.ndarray:
+    """A small synthetic disparity map that takes the refinement steps' kernels (:func:`refine_disparity`)
+    through their paths when refined: a ramp with a NaN hole and a one-pixel speckle.
+
+    Returns
+    -------
+    (32, 48) float32
+        The map (NaN = invalid).
+    """
+    d = np.tile(np.linspace(0, 20, 48, dtype=np.float32), (32, 1))
+    d[5:9, 10:14] = np.nan
+    d[20, 30] = 40.0
+    return d
+
+
 class _Stages:
     """Times the steps into ``timings`` and reports them as ``progress(done, total, label)``."""
 
