@@ -125,8 +125,9 @@ def _timed(cmd, env, cwd=None, cpu=False):
 
 def startup(scene: Path, repeat: int = 5, cold_repeat: int = 3):
     """First-run and start-up times, each in a new process: the cold `stereo demo` (``cold_repeat`` runs, each
-    with a new empty numba cache: median, best and worst) and library match with an empty numba cache, then the warm `stereo match` (cache filled) in rounds interleaved with
-    `python -c "import numpy, cv2, numba"`, best and median of each and their ratios; `stereo --help`.
+    with a new empty numba cache: median, best and worst) and library match with an empty numba cache, then
+    the warm `stereo match` (cache filled) in rounds interleaved with `python -c "import numpy, cv2, numba"`,
+    best and median of each and their ratios; `stereo --help`.
 
     The package is run as an installed package runs: a copy of ``stereo/`` and ``cli/`` in a temporary
     folder, compiled to bytecode there as pip compiles it at install (PYTHONDONTWRITEBYTECODE would make

@@ -127,7 +127,7 @@ class background_compile:
     compile, started at once) and then the hole filling's, and a cache miss there starts the second process
     with the cost kernels first: the cost stage then waits for those, and the refine stage for the rest.
     (The second process had the longer share; with the hole filling here the cold ``stereo demo`` took a
-    median 6.35-6.65 s against 7.21-7.27 s, interleaved runs of ``bench/bench_match.py --part startup``.)
+    median 6.35-6.80 s against 7.21-7.27 s, interleaved runs of ``bench/bench_match.py --part startup``.)
     Without them, this process compiles the cost and optimiser kernels as the match reaches them.
 
     ``options`` are the ``stereo.match`` keywords the command passes (``preset`` and overrides); the
