@@ -15,7 +15,10 @@ Prints, in one run on this machine, side by side:
    silhouettes (closing 2 px, holes filled); the share of fused points inside the hull (1 mm tolerance)
    and the share of the hull's surface voxels that some camera sees (outward normal facing it, inside its
    image) that have a fused point within 1 mm; ``cov box``: the same share over the seen surface voxels
-   inside the box the points are cut to (the hull reaches below the object, under the ground).
+   inside the box the points are cut to (the hull reaches below the object, under the ground); ``cov vis``:
+   the same share over the surface voxels that some camera sees unoccluded by the hull itself (the voxel
+   within two voxels of the hull's depth in that view, rendered from its mesh: the hull's underside and the
+   columns' far sides drop out).
 4. ``speed``: seconds per view on templeRing at full size (640 x 480, 5 sources): the default sweep and
    PatchMatch MVS (default, and full size only with 3 iterations as before the pyramid), and the 47-view
    total they imply.
@@ -133,12 +136,17 @@ def _hull(cams, imgs):
 
 def _hull_scores(hres, cams, pts, tol=1e-3, bbox=None):
     """(share of points inside the hull dilated by tol, share of seen hull surface voxels with a point within tol,
-    number of seen surface voxels, share of the seen surface voxels inside ``bbox`` that are covered).
+    number of seen surface voxels, share of the seen surface voxels inside ``bbox`` that are covered, share of
+    the surface voxels seen unoccluded that are covered).
 
     The hull of cameras on a ring above the ground reaches below the object (the silhouettes' cones go on
     under the ground, which the check of facing cameras does not see); the fused points are cut to the box,
-    so the last figure counts only the surface voxels inside it."""
+    so the fourth figure counts only the surface voxels inside it. The last one counts a voxel as seen by a
+    camera only where the hull itself does not hide it: its depth in the view is at most two voxels beyond
+    the depth of the hull's mesh rendered there."""
     from scipy import ndimage
+
+    from stereo.render.raster import render_mesh
 
     occ = hres.values >= 0
     h = hres.voxel_size
@@ -156,11 +164,16 @@ def _hull_scores(hres, cams, pts, tol=1e-3, bbox=None):
     nrm /= np.maximum(np.linalg.norm(nrm, axis=1, keepdims=True), 1e-9)
     X = hres.origin + surf * h
     seen = np.zeros(len(X), bool)
+    visible = np.zeros(len(X), bool)
     for c in cams:
         uv, z = c.project(X)
         inimg = (z > 0) & (uv[:, 0] >= 0) & (uv[:, 0] < c.width) & (uv[:, 1] >= 0) & (uv[:, 1] < c.height)
         facing = np.sum(nrm * (c.center - X), axis=1) > 0
-        seen |= inimg & facing
+        ok = inimg & facing
+        seen |= ok
+        hull_z = render_mesh(hres.mesh.vertices, hres.mesh.faces, c, shading=False).depth
+        zv = hull_z[uv[ok, 1].astype(np.int64), uv[ok, 0].astype(np.int64)]
+        visible[np.flatnonzero(ok)[~(z[ok] > zv + 2.0 * h)]] = True  # a pixel off the rendered hull hides nothing
     # a point within tol of each seen surface voxel: distance transform of the point occupancy
     grid = np.ones(occ.shape, bool)
     grid[ii[:, 0], ii[:, 1], ii[:, 2]] = False
@@ -170,7 +183,8 @@ def _hull_scores(hres, cams, pts, tol=1e-3, bbox=None):
     if bbox is not None:
         inbox &= np.all((X >= np.asarray(bbox[0])) & (X <= np.asarray(bbox[1])), axis=1)
     return (float(inside.mean()) if len(pts) else 0.0, float(covered[seen].mean()) if seen.any() else 0.0,
-            int(seen.sum()), float(covered[inbox].mean()) if inbox.any() else 0.0)
+            int(seen.sum()), float(covered[inbox].mean()) if inbox.any() else 0.0,
+            float(covered[visible].mean()) if visible.any() else 0.0)
 
 
 def part_temple(root, scale, sets, save=None, optimizer=None):
@@ -183,7 +197,7 @@ def part_temple(root, scale, sets, save=None, optimizer=None):
     print(f"\n3. Middlebury temple: sweep --all ({how}, --bbox, scale {scale:g}) then point fusion; visual hull "
           f"(chroma > 25, closing 2 px, holes filled, 192 voxels)")
     print(f"   {'set':17s} {'views':>5s} {'points':>8s} {'in hull':>8s} {'covered':>8s} {'seen vox':>8s} "
-          f"{'cov box':>8s} {'s/view':>7s} {'fuse s':>6s}")
+          f"{'cov box':>8s} {'cov vis':>8s} {'s/view':>7s} {'fuse s':>6s}")
     for key, (folder, par, bbox) in {"sparse": ("templeSparseRing", "templeSR_par.txt", SPARSE_BBOX),
                                      "ring": ("templeRing", "templeR_par.txt", TEMPLE_BBOX)}.items():
         if key not in sets:
@@ -202,10 +216,10 @@ def part_temple(root, scale, sets, save=None, optimizer=None):
         if save:
             cloud.write(Path(save) / f"{folder}.ply", overwrite=True)
         hres = _hull([cams[n] for n in names], imgs_full)
-        inside, covered, nseen, cov_box = _hull_scores(hres, [cams[n] for n in names], cloud.points.astype(np.float64),
+        inside, covered, nseen, cov_box, cov_vis = _hull_scores(hres, [cams[n] for n in names], cloud.points.astype(np.float64),
                                                        bbox=bbox)
         print(f"   {folder:17s} {len(names):5d} {len(cloud.points):8d} {100 * inside:7.1f}% {100 * covered:7.1f}% "
-              f"{nseen:8d} {100 * cov_box:7.1f}% {t_sweep:7.1f} {t_fuse:6.1f}", flush=True)
+              f"{nseen:8d} {100 * cov_box:7.1f}% {100 * cov_vis:7.1f}% {t_sweep:7.1f} {t_fuse:6.1f}", flush=True)
 
 
 def part_speed(root):

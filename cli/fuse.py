@@ -62,6 +62,10 @@ POINT_FUSION = ":point-fusion:"
 @click.option("--free-space", type=click.FloatRange(min=0), default=None,
               help="Point fusion: keep a point only when the depth maps confirming it are at least RATIO times "
                    "those that see through it (default 1; 0 = off).", metavar="RATIO")
+@click.option("--black-is-empty/--no-black-is-empty", default=None,
+              help="Point fusion with --images: pixels without depth in large black regions of the images (an "
+                   "unlit background) saw no surface and contradict the points that project into them "
+                   "(default on).")
 @click.option("--render", "render_pose", type=click.Path(exists=True, dir_okay=False), default=None,
               help="Ray-cast the volume for this camera: a 4x4 camera-to-world text file (7-Scenes .pose.txt; "
                    "intrinsics of the first frame) or a camera file (its first camera); write it to the "
@@ -74,8 +78,8 @@ POINT_FUSION = ":point-fusion:"
 @max_pixels_option
 @handle_errors
 def fuse(depths, cameras, images, rgbd, outputs, voxel_size, trunc, bbox, weight_cap, weighting, max_depth,
-         step, max_frames, points, min_views, masks, max_reproj_error, max_depth_error, free_space, render_pose,
-         track_poses, overwrite, quiet):
+         step, max_frames, points, min_views, masks, max_reproj_error, max_depth_error, free_space, black_is_empty,
+         render_pose, track_poses, overwrite, quiet):
     """Fuse depth maps into one surface (TSDF, Curless & Levoy 1996) and write its mesh.
 
     \b
@@ -87,10 +91,11 @@ def fuse(depths, cameras, images, rgbd, outputs, voxel_size, trunc, bbox, weight
     """
     if points == POINT_FUSION:
         _point_fusion(depths, cameras, images, rgbd, outputs, bbox, min_views, masks, max_reproj_error,
-                      max_depth_error, free_space, render_pose, overwrite, quiet)
+                      max_depth_error, free_space, black_is_empty, render_pose, overwrite, quiet)
         return
     for name, v in (("--min-views", min_views), ("--masks", masks), ("--max-reproj-error", max_reproj_error),
-                    ("--max-depth-error", max_depth_error), ("--free-space", free_space)):
+                    ("--max-depth-error", max_depth_error), ("--free-space", free_space),
+                    ("--[no-]black-is-empty", black_is_empty)):
         if v is not None:
             raise click.UsageError(f"{name} goes with point fusion (--points without a value)")
     if (rgbd is None) == (depths is None):
@@ -202,7 +207,7 @@ def _fuse_tracked(rgbd, voxel_size, trunc, max_frames, step, max_depth, mesh_out
 
 
 def _point_fusion(depths, cameras, images, rgbd, outputs, bbox, min_views, masks, max_reproj_error,
-                  max_depth_error, free_space, render_pose, overwrite, quiet):
+                  max_depth_error, free_space, black_is_empty, render_pose, overwrite, quiet):
     """``--points``: consistency-checked point fusion of a depth folder into one PLY cloud."""
     if rgbd is not None or depths is None or cameras is None:
         raise click.UsageError("point fusion (--points) needs --depths DIR --cameras FILE")
@@ -219,10 +224,11 @@ def _point_fusion(depths, cameras, images, rgbd, outputs, bbox, min_views, masks
     with progress_bar(quiet, "fusing points") as bar:
         res = fuse_points(depths, cameras, images=images, masks=masks, bbox=bbox, min_views=min_views,
                           max_reproj_error=max_reproj_error, max_depth_error=max_depth_error,
-                          free_space=free_space, progress=bar)
+                          free_space=free_space, black_is_empty=black_is_empty is not False, progress=bar)
     o = res.options
+    black = "; black image regions as free space" if o["empty"] else ""
     info(f"fused {o['views']} depth maps into {len(res.points)} points (each confirmed by >= {o['min_views']} "
-         f"other maps and >= {o['free_space']:g} x those that see through it; reprojection <= "
+         f"other maps and >= {o['free_space']:g} x those that see through it{black}; reprojection <= "
          f"{o['max_reproj_error']:g} px, depth within {100 * o['max_depth_error']:g} %) in {res.timings['total']:.1f} s",
          quiet)
     if len(res.points) == 0:

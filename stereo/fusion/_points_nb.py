@@ -34,7 +34,8 @@ def fuse_view(i, depth, sizes, cams, normals, has_normals, colors, has_colors, u
     (relative), ``q`` back-projected with that depth must project back into view ``i`` within ``max_reproj``
     pixels of the pixel, and, with normals, the normals must agree within ``acos(min_cos)``. View ``j``
     contradicts the pixel when its depth there is beyond ``X``'s depth in ``j`` by more than ``max_rel``: ``j``
-    sees through ``X`` (a free-space violation). With at least ``min_views`` confirming views, and at least
+    sees through ``X`` (a free-space violation; a depth of +inf, a pixel that saw no surface, contradicts every
+    point in front of it and emits nothing). With at least ``min_views`` confirming views, and at least
     ``free_space`` times as many as contradict it, the pixel emits the mean of its point and the confirming
     points (colour and normal likewise) and marks the confirming pixels used, so they emit no duplicate later.
     ``out_n`` = number of points averaged (0 = nothing emitted).
@@ -49,7 +50,7 @@ def fuse_view(i, depth, sizes, cams, normals, has_normals, colors, has_colors, u
         for c in range(W):
             out_n[r, c] = 0
             z = depth[i, r, c]
-            if not (z > 0.0) or used[i, r, c] != 0:
+            if not (z > 0.0 and z < np.inf) or used[i, r, c] != 0:  # +inf: saw no surface, emits nothing
                 continue
             # camera frame of i, then world
             yc = (r - cy) / fy

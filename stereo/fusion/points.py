@@ -21,7 +21,10 @@ free-space violation, in Merrell et al.'s terms). A point is kept only when its 
 Wrong depths that some views confirm by chance (more often, the more views there are) are contradicted by
 the views that see the true surface behind them. On templeRing (47 views) the test takes the fused cloud
 inside the visual hull from 93.1 % to 95.9 % of the points, at 1.2 points of coverage
-(``bench/bench_mvs.py --part temple``).
+(``bench/bench_mvs.py --part temple``). Pixels without depth that saw *no* surface (``empty``, e.g. an
+unlit black background) are free space along their whole ray: they contradict every point that projects
+into them. Before, such points lay in front of nothing that any view measured, and so nothing contradicted
+them (templeRing: the columns' gaps, the points fattened into them).
 
 The emitted point, colour and normal are the means over ``p`` and its confirming pixels, and those pixels
 are then used up (they emit no duplicate when their own view is processed). Views are processed in order.
@@ -86,8 +89,22 @@ def _cam_row(c: Camera) -> np.ndarray:
     return np.concatenate([[K[0, 0], K[1, 1], K[0, 2], K[1, 2], K[0, 1]], c.R.reshape(-1), c.t])
 
 
+def _view_mask(seq, what: str, i: int, shape: tuple, name) -> np.ndarray | None:
+    """Entry ``i`` of a per-view mask sequence as bool ``shape`` (a 3-channel mask: any channel), None when
+    absent; a mask of another size is refused."""
+    if seq is None or list(seq)[i] is None:
+        return None
+    m = np.asarray(list(seq)[i])
+    if m.ndim == 3:
+        m = m.any(axis=2)
+    if m.shape != shape:
+        raise InputError(f"{what}[{i}] is {m.shape[1] if m.ndim > 1 else '?'}x{m.shape[0]} but depth map "
+                         f"{i} ({name!r}) is {shape[1]}x{shape[0]}")
+    return m.astype(bool)
+
+
 def fuse_depth_points(depths: Sequence[np.ndarray], cameras: Sequence[Camera], *, images=None, masks=None,
-                      normals=None, bbox=None, min_views: int = FUSION_DEFAULTS["min_views"],
+                      empty=None, normals=None, bbox=None, min_views: int = FUSION_DEFAULTS["min_views"],
                       max_reproj_error: float = FUSION_DEFAULTS["max_reproj_error"],
                       max_depth_error: float = FUSION_DEFAULTS["max_depth_error"],
                       max_normal_error: float = FUSION_DEFAULTS["max_normal_error"],
@@ -105,6 +122,11 @@ def fuse_depth_points(depths: Sequence[np.ndarray], cameras: Sequence[Camera], *
         Optional colour (or grey) images ``(H_v, W_v[, 3])`` in [0, 255], one per view.
     masks
         Optional boolean masks ``(H_v, W_v)`` (True = keep), one per view (None entries keep all).
+    empty
+        Optional boolean masks ``(H_v, W_v)``, one per view (None entries: none): True where a pixel without
+        depth saw no surface at all (free space along its whole ray, as an unlit background), so that it
+        contradicts every point projecting into it (with ``free_space`` > 0). Pixels with a valid depth, or
+        outside the view's ``masks``, are not affected.
     normals
         Optional camera-frame unit normals ``(H_v, W_v, 3)`` per view (NaN = unknown), enabling the normal test.
     bbox
@@ -153,7 +175,7 @@ def fuse_depth_points(depths: Sequence[np.ndarray], cameras: Sequence[Camera], *
             raise InputError(f"depths[{i}] is {a.shape[1]}x{a.shape[0]} but its camera {c.name!r} is "
                              f"{c.width}x{c.height}")
         shapes.append(a.shape)
-    for what, seq in (("images", images), ("masks", masks), ("normals", normals)):
+    for what, seq in (("images", images), ("masks", masks), ("empty", empty), ("normals", normals)):
         if seq is not None and len(list(seq)) != V:
             raise InputError(f"{what} must have one entry per depth map ({V}), got {len(list(seq))}")
     Hm = max(s[0] for s in shapes)
@@ -171,14 +193,12 @@ def fuse_depth_points(depths: Sequence[np.ndarray], cameras: Sequence[Camera], *
         h, w = shapes[i]
         a = np.asarray(d, np.float32)
         a = np.where(np.isfinite(a) & (a > 0), a, np.nan)
-        if masks is not None and list(masks)[i] is not None:
-            m = np.asarray(list(masks)[i])
-            if m.ndim == 3:
-                m = m.any(axis=2)
-            if m.shape != (h, w):
-                raise InputError(f"masks[{i}] is {m.shape[1] if m.ndim > 1 else '?'}x{m.shape[0]} but depth map "
-                                 f"{i} ({cl[i].name!r}) is {w}x{h}")
-            a = np.where(m.astype(bool), a, np.nan)
+        e = _view_mask(empty, "empty", i, a.shape, cl[i].name)
+        if e is not None:
+            a = np.where(e & np.isnan(a), np.float32(np.inf), a)  # +inf: the kernel's "saw nothing"
+        m = _view_mask(masks, "masks", i, a.shape, cl[i].name)
+        if m is not None:
+            a = np.where(m, a, np.nan)
         stack[i, :h, :w] = a
         sizes[i] = (h, w)
         if has_colors:
@@ -225,7 +245,7 @@ def fuse_depth_points(depths: Sequence[np.ndarray], cameras: Sequence[Camera], *
         progress(V, V, "fused")
     t2 = time.perf_counter()
     opts = dict(min_views=min_views, max_reproj_error=rep, max_depth_error=rel, max_normal_error=ang,
-                free_space=fsr,
+                free_space=fsr, empty=empty is not None,
                 bbox=None if box is None else (tuple(box[0]), tuple(box[1])), views=V)
     return PointCloud(points=np.concatenate(pts) if pts else np.zeros((0, 3), np.float32),
                       colors=np.concatenate(rgbs) if has_colors else None,

@@ -411,7 +411,8 @@ def _read_masks(masks, frames: list[Frame]) -> list[np.ndarray | None] | None:
 def fuse_points(depths=None, cameras=None, *, images=None, colors=None, masks=None, normals=None, bbox=None,
                 min_views: int | None = None, max_reproj_error: float | None = None,
                 max_depth_error: float | None = None, max_normal_error: float | None = None,
-                free_space: float | None = None, depth_scale: float | None = None, progress: Callable[[int, int, str], None] | None = None):
+                free_space: float | None = None, black_is_empty: bool = True, depth_scale: float | None = None,
+                progress: Callable[[int, int, str], None] | None = None):
     """Depth maps + cameras -> consistency-checked point cloud (:func:`stereo.fusion.points.fuse_depth_points`).
 
     Parameters
@@ -430,6 +431,13 @@ def fuse_points(depths=None, cameras=None, *, images=None, colors=None, masks=No
         World box ``((xmin, ymin, zmin), (xmax, ymax, zmax))``; points outside are dropped.
     min_views, max_reproj_error, max_depth_error, max_normal_error, free_space
         See :func:`~stereo.fusion.points.fuse_depth_points`; None = :data:`~stereo.fusion.points.FUSION_DEFAULTS`.
+    black_is_empty
+        With images or colours: the pixels without depth in large black regions of a view's image (the sweep's
+        texture gate, :func:`stereo.pipelines.sweep.texture_gate` with the ``default`` preset's window and
+        threshold: an unlit background) saw no surface, so they contradict the points that project into
+        them (``empty`` of :func:`~stereo.fusion.points.fuse_depth_points`). Images without such regions
+        are not affected. On templeRing the cloud inside the visual hull goes from 95.9 % to 97.1 % of the
+        points at the same coverage (``bench/bench_mvs.py --part temple``).
     depth_scale
         Scale of 16-bit PNG depth maps.
     progress
@@ -459,12 +467,19 @@ def fuse_points(depths=None, cameras=None, *, images=None, colors=None, masks=No
                 col = cv2.resize(col, (d.shape[1], d.shape[0]), interpolation=cv2.INTER_AREA)
             imgs.append(col)
     mk = _read_masks(masks, frames)
+    empty = None
+    if black_is_empty and imgs:
+        from .._validate import as_gray
+        from .sweep import PRESETS as SWEEP_PRESETS, texture_gate
+
+        gate = SWEEP_PRESETS["default"]
+        empty = [texture_gate(as_gray(c), int(gate["window"]), float(gate["min_texture"])) for c in imgs]
     kw = {k: (FUSION_DEFAULTS[k] if v is None else v) for k, v in
           dict(min_views=min_views, max_reproj_error=max_reproj_error, max_depth_error=max_depth_error,
                max_normal_error=max_normal_error, free_space=free_space).items()}
     t1 = time.perf_counter()
-    res = fuse_depth_points(dl, cl, images=imgs or None, masks=mk, normals=normals, bbox=bbox, progress=progress,
-                            **kw)
+    res = fuse_depth_points(dl, cl, images=imgs or None, masks=mk, empty=empty, normals=normals, bbox=bbox,
+                            progress=progress, **kw)
     res.timings = dict(res.timings, load=t1 - t0, total=time.perf_counter() - t0)
     res.options["frames"] = [f.name for f in frames]
     return res

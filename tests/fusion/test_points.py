@@ -121,6 +121,58 @@ def test_free_space_violations_drop_a_patch_that_two_views_agree_on(scene):
     assert len(fuse_depth_points(fake, cams, min_views=1, free_space=3.0).points) <= len(on.points)
 
 
+def _blob_views():
+    """Five views around a sphere on an empty background; views 0 and 1 also hold a small wrong sphere above
+    it (which they agree on), where views 2-4 see only the background (no depth)."""
+    from stereo.fusion.synthetic import orbit_cameras, sphere_depth
+
+    cams = orbit_cameras(5, radius=2.0, width=96, height=72)
+    blob_at = np.array([0.0, 0.0, 0.75])
+    true = [sphere_depth(c, (0, 0, 0), 0.5) for c in cams]
+    fake = [np.fmin(t, sphere_depth(c, blob_at, 0.12)) if i < 2 else t for i, (t, c) in enumerate(zip(true, cams))]
+    return cams, fake, blob_at
+
+
+def _blob_and_sphere(res, blob_at):
+    return (int((np.linalg.norm(res.points - blob_at, axis=1) < 0.2).sum()),
+            int((np.abs(np.linalg.norm(res.points, axis=1) - 0.5) < 0.005).sum()))
+
+
+def test_pixels_that_saw_nothing_contradict_points_in_front_of_them():
+    """Without depth behind it, nothing contradicts the wrong sphere; with the background pixels of every view
+    marked as having seen no surface (``empty``), the three views that see background there drop it, and the
+    true sphere keeps its points."""
+    cams, fake, blob_at = _blob_views()
+    off = fuse_depth_points(fake, cams, min_views=1)
+    on = fuse_depth_points(fake, cams, min_views=1, empty=[np.isnan(d) for d in fake])
+    assert on.options["empty"] and not off.options["empty"]
+    (blob_off, sphere_off), (blob_on, sphere_on) = _blob_and_sphere(off, blob_at), _blob_and_sphere(on, blob_at)
+    assert blob_off > 20 and blob_on < 0.1 * blob_off
+    assert sphere_on > 0.99 * sphere_off
+    assert np.all(np.isfinite(on.points))  # the empty pixels emit nothing
+    # without the free-space test the empty pixels change nothing
+    assert len(fuse_depth_points(fake, cams, min_views=1, free_space=0.0, empty=[np.isnan(d) for d in fake]).points) \
+        == len(fuse_depth_points(fake, cams, min_views=1, free_space=0.0).points)
+    with pytest.raises(InputError, match=r"empty\[2\] is 10x10"):
+        fuse_depth_points(fake, cams, empty=[None, None, np.ones((10, 10), bool), None, None])
+
+
+def test_black_image_regions_count_as_empty_in_the_pipeline():
+    """``stereo.pipelines.fuse_points`` with images: the black background (the sweep's texture gate) is the
+    ``empty`` evidence by default; ``black_is_empty=False`` keeps the wrong sphere."""
+    from stereo.pipelines.fuse import fuse_points
+
+    cams, fake, blob_at = _blob_views()
+    rng = np.random.default_rng(1)
+    imgs = [np.where(np.isfinite(d)[..., None], rng.uniform(60, 200, d.shape + (3,)), 0.0).astype(np.float32)
+            for d in fake]
+    on = fuse_points(fake, cams, colors=imgs, min_views=1)
+    off = fuse_points(fake, cams, colors=imgs, min_views=1, black_is_empty=False)
+    (blob_off, sphere_off), (blob_on, sphere_on) = _blob_and_sphere(off, blob_at), _blob_and_sphere(on, blob_at)
+    assert on.options["empty"] and not off.options["empty"]
+    assert blob_off > 20 and blob_on < 0.1 * blob_off and sphere_on > 0.99 * sphere_off
+
+
 def test_same_points_for_one_and_two_threads(scene):
     import numba
 
