@@ -21,7 +21,7 @@ from ..errors import InputError
 from .._parallel import row_threads, run_pair
 from ._common import alloc_volume, check_window2, check_window_fits, prepare_pair
 
-__all__ = ["census_transform", "census_volume", "ad_census_volume", "census_bits"]
+__all__ = ["census_transform", "census_edge_mask", "census_volume", "ad_census_volume", "census_bits"]
 
 #: largest number of census neighbours (bits of a uint64 code)
 MAX_BITS = 64
@@ -120,6 +120,55 @@ def census_transform(img: Any, *, window: Any = (7, 9)) -> np.ndarray:
     rows, cols = _census_window(window)
     g = as_gray(as_image(img, "image"))
     return _codes(g, rows, cols)
+
+
+def census_edge_mask(img: Any, *, window: Any = (7, 9), bound: float) -> np.ndarray:
+    """Which bits of each pixel's census code come from neighbours of about its own colour.
+
+    Bit ``b`` of pixel ``p``'s mask is set when census neighbour ``b`` (the bit order of
+    :func:`census_transform`) has a colour within ``bound`` of ``p``'s, as the sum of the absolute channel
+    differences (RGB L1, or the gray difference for a gray image). The bits that are not set come from
+    across a colour edge, typically from the other surface at a depth edge. PatchMatch's census term
+    (:mod:`stereo.planes`) lets those bits count only half.
+
+    Parameters
+    ----------
+    img : (H, W) or (H, W, 3) array
+        Intensities in [0, 255].
+    window : int or (rows, cols), default (7, 9)
+        The census window of the codes the mask goes with.
+    bound : float
+        Colour bound (> 0, [0, 255] units).
+
+    Returns
+    -------
+    (H, W) uint64
+        The masks; unused high bits are 0. Neighbours outside the image take the nearest border pixel, as
+        in :func:`census_transform`.
+
+    Raises
+    ------
+    InputError
+        For a bad image, window or bound.
+    """
+    rows, cols = _census_window(window)
+    a = as_image(img, "image")
+    b = check_float(bound, "bound", minimum=0.0, strict_min=True)
+    a = a[..., None] if a.ndim == 2 else a[..., :3]
+    H, W = a.shape[:2]
+    hr, hc = rows // 2, cols // 2
+    pad = np.pad(a, ((hr, hr), (hc, hc), (0, 0)), mode="edge")
+    n = rows * cols - 1
+    mask = np.zeros((H, W), np.uint64)
+    k = 0
+    for dy in range(-hr, hr + 1):
+        for dx in range(-hc, hc + 1):
+            if dy == 0 and dx == 0:
+                continue
+            near = np.abs(pad[hr + dy:hr + dy + H, hc + dx:hc + dx + W] - a).sum(axis=2) < b
+            mask |= near.astype(np.uint64) << np.uint64(n - 1 - k)
+            k += 1
+    return mask
 
 
 def census_volume(left: Any, right: Any, *, window: Any = (7, 9), min_disp: int = 0, ndisp: int) -> np.ndarray:

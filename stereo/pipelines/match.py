@@ -15,6 +15,7 @@ A new method is one :data:`METHODS` entry; :func:`refine_disparity` runs on any 
 
 from __future__ import annotations
 
+import functools
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -385,7 +386,7 @@ def _run_patchmatch(plan: MatchPlan, volume: None):
     settings = dataclasses.replace(pm.PAIR_SETTINGS, window=o["window"])
     census_fn = None
     if settings.census_weight > 0:
-        census_fn = _census_codes
+        census_fn = functools.partial(_census_codes, edge=settings.census_edge)
     kw = dict(pm.PAIR_DEFAULTS, iterations=o["iterations"])
     res = pm.patchmatch_pair(plan.left, plan.right, min_disp=plan.min_disp, ndisp=plan.ndisp, seed=o["seed"],
                              settings=settings, census_fn=census_fn, **kw)
@@ -396,11 +397,15 @@ def _run_patchmatch(plan: MatchPlan, volume: None):
     return res.disparity, res.disparity_right if o["lr_check"] else None, False
 
 
-def _census_codes(img: np.ndarray) -> np.ndarray:
-    from ..costs.census import census_transform
+def _census_codes(img: np.ndarray, edge: float = 0.0):
+    """The pair's census codes, and with ``edge > 0`` their edge masks (colour bound ``edge``)."""
+    from ..costs.census import census_edge_mask, census_transform
     from ..planes import PAIR_CENSUS_WINDOW
 
-    return census_transform(img, window=PAIR_CENSUS_WINDOW)
+    codes = census_transform(img, window=PAIR_CENSUS_WINDOW)
+    if edge > 0:
+        return codes, census_edge_mask(img, window=PAIR_CENSUS_WINDOW, bound=edge)
+    return codes
 
 
 def _refine_planes(plan: MatchPlan, disp: np.ndarray, disp_r: np.ndarray | None, checked: bool) -> np.ndarray:

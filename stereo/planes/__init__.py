@@ -25,7 +25,9 @@ Entry points (:mod:`stereo.planes.engine`; every front end drives the same kerne
   map given from outside, e.g. an initialisation); :func:`window_cost` (one pixel and plane). Each takes
   ``codes=(reference, sources)`` uint64 census codes (e.g. ``stereo.costs.census_transform`` of every view,
   computed by the caller since sibling packages do not import each other) for the census term of the cost
-  (``Settings.census_weight``).
+  (``Settings.census_weight``), optionally ``codes=(reference, sources, reference edge masks)``
+  (``stereo.costs.census_edge_mask`` with the bound ``Settings.census_edge``): the differing bits from
+  neighbours across a colour edge then count half.
 - Kernels (``_engine_nb``) for front ends that need their own loop: ``window_buffers`` / ``window_setup`` /
   ``plane_cost`` (score planes at one pixel), ``pixel_key`` / ``uniform`` (the counter-based random stream), ``random_normal``,
   ``perturb``; the model codes ``RECTIFIED`` / ``HOMOGRAPHY``.

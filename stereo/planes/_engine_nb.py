@@ -12,7 +12,9 @@ adaptive-support-weight window) is shared.
 Features: ``(H, W, 4)`` float32 per view, channels R, G, B and the horizontal gray gradient
 (:func:`stereo.planes.engine.features`). Window buffers (:func:`window_buffers`, one pair per thread):
 ``wbuf`` float32 rows qx, qy, weight, the reference features (4) and the weight class; ``cbuf`` uint64
-the census codes of the samples.
+rows: the census code of each sample and its edge mask (:func:`stereo.costs.census.census_edge_mask`; all
+ones without masks). The census term's Hamming distance counts the differing bits inside the mask once and
+those outside it (from neighbours across a colour edge) ``CENSUS_EDGE_SHARE`` times.
 """
 
 import math
@@ -178,10 +180,10 @@ NCLASS = 16
 @nb.njit(**JIT)
 def window_buffers(h, step):
     """Per-thread window buffers for half-size ``h`` and sampling ``step``: ``wbuf`` float32 ``(2 m, 8)`` and
-    ``cbuf`` uint64 ``(2 m + NCLASS + 1,)`` with ``m`` the most samples a window can have (the second halves
+    ``cbuf`` uint64 ``(2 m + NCLASS + 1, 2)`` with ``m`` the most samples a window can have (the second halves
     and the tail are working space of :func:`window_setup`)."""
     m = ((2 * h) // step + 1) ** 2
-    return np.empty((2 * m, 8), np.float32), np.empty(2 * m + NCLASS + 1, np.uint64)
+    return np.empty((2 * m, 8), np.float32), np.empty((2 * m + NCLASS + 1, 2), np.uint64)
 
 
 @nb.njit(**JIT)
@@ -189,8 +191,9 @@ def window_setup(ref, rcodes, y, x, h, step, inv_gamma, min_w, wbuf, cbuf):
     """Fill ``wbuf`` with the window samples of reference pixel (y, x): offsets ``-h, -h + step, ... <= h``
     in both directions, clipped at the image; per sample qx, qy, the Yoon-Kweon weight
     ``exp(-|I_p - I_q|_1 / gamma)`` and the four reference features; samples with a weight below ``min_w``
-    are left out (their share of the cost is negligible). ``rcodes``: (H, W) uint64 census codes of the
-    reference view (an empty (0, 0) array when the census term is off); each sample's code goes to ``cbuf``.
+    are left out (their share of the cost is negligible). ``rcodes``: (H, W, 2) uint64 census codes and
+    edge masks of the reference view (an empty (0, 0, 2) array when the census term is off); each sample's
+    pair goes to ``cbuf``.
     Buffers from :func:`window_buffers`.
 
     The samples are ordered heaviest first (by weight class, window order within a class), so that a
@@ -202,7 +205,7 @@ def window_setup(ref, rcodes, y, x, h, step, inv_gamma, min_w, wbuf, cbuf):
     c0 = ref[y, x, 0]
     c1 = ref[y, x, 1]
     c2 = ref[y, x, 2]
-    cnt = cbuf[2 * m:]
+    cnt = cbuf[2 * m:, 0]
     for k in range(NCLASS + 1):
         cnt[k] = 0
     n = 0
@@ -233,7 +236,8 @@ def window_setup(ref, rcodes, y, x, h, step, inv_gamma, min_w, wbuf, cbuf):
             wbuf[j, 7] = np.float32(cls)
             cnt[cls + np.uint64(1)] += np.uint64(keep)
             if use_codes:
-                cbuf[j] = rcodes[qy, qx]
+                cbuf[j, 0] = rcodes[qy, qx, 0]
+                cbuf[j, 1] = rcodes[qy, qx, 1]
             wsum += wgt * np.float32(keep)
             n += np.int64(keep)
     for k in range(NCLASS):  # counting sort by class: cnt[k] = first slot of class k
@@ -244,8 +248,23 @@ def window_setup(ref, rcodes, y, x, h, step, inv_gamma, min_w, wbuf, cbuf):
         cnt[cls] = d + np.uint64(1)
         for k in range(8):
             wbuf[d, k] = wbuf[j, k]
-        cbuf[d] = cbuf[j]
+        cbuf[d, 0] = cbuf[j, 0]
+        cbuf[d, 1] = cbuf[j, 1]
     return n, wsum
+
+
+#: share of a differing census bit from across a colour edge (outside the edge mask). Middlebury v2 avg9 of
+#: the pair preset: 5.47 with every bit counted fully (1), 4.82 with those bits dropped (0), 4.92 at half;
+#: dropping them loses MiddEval3 (10.80 against 10.14) and KITTI (4.98 against 4.34), half does not
+#: (10.11, 4.48): see docs/methods.md
+CENSUS_EDGE_SHARE = 0.5
+
+
+@nb.njit(inline="always", **JIT)
+def _hamming(x, mask):
+    """Weighted Hamming distance of the differing bits ``x``: once inside ``mask``, ``CENSUS_EDGE_SHARE``
+    times outside it (exact: with a full mask it is ``popcount(x)``)."""
+    return (np.float32(popcount64(x & mask)) + np.float32(CENSUS_EDGE_SHARE) * np.float32(popcount64(x & ~mask)))
 
 
 @nb.njit(**JIT)
@@ -296,7 +315,7 @@ def _cost_shift(src, scodes, wbuf, cbuf, n, wsum, sign, nx, ny, nz, v, x0, y0, a
         rho = _rho(s0, s1, s2, s3, wbuf[i, 3], wbuf[i, 4], wbuf[i, 5], wbuf[i, 6], alpha, tau_c, tau_g)
         if use_codes:
             xn = u0 + np.uint64(f >= 0.5)
-            ham = np.float32(popcount64(cbuf[i] ^ scodes[r, xn]))
+            ham = _hamming(cbuf[i, 0] ^ scodes[r, xn], cbuf[i, 1])
             rho += beta * min(ham, tau_h)
         acc += wbuf[i, 2] * rho
         if acc > lim:
@@ -370,7 +389,7 @@ def _cost_homography(src, scodes, g, kinv, wbuf, cbuf, n, wsum, nx, ny, nz, v, x
                 s3 = t + fy * (src[a1, c0, 3] + fx * (src[a1, c1, 3] - src[a1, c0, 3]) - t)
                 r = _rho(s0, s1, s2, s3, wbuf[i, 3], wbuf[i, 4], wbuf[i, 5], wbuf[i, 6], alpha, tau_c, tau_g)
                 if use_codes:
-                    ham = np.float32(popcount64(cbuf[i] ^ scodes[int(vv + 0.5), int(u + 0.5)]))
+                    ham = _hamming(cbuf[i, 0] ^ scodes[int(vv + 0.5), int(u + 0.5)], cbuf[i, 1])
                     r += beta * min(ham, tau_h)
         acc += wbuf[i, 2] * r
         if acc > lim:

@@ -38,7 +38,9 @@ class Settings:
     samples whose weight is below it are skipped (their share of the cost is negligible);
     ``census_weight``, ``census_tau``: when census codes are given (``codes=``) each window sample adds
     ``census_weight * min(hamming, census_tau)`` between its code and the code of the nearest source pixel
-    (0 = off).
+    (0 = off); ``census_edge``: with it above 0 a front end also gives each reference pixel's edge mask
+    (:func:`stereo.costs.census.census_edge_mask` with this colour bound), and the differing bits from
+    neighbours across a colour edge count half in ``hamming`` (0 = every bit counts fully).
     """
 
     window: int = 35
@@ -53,6 +55,7 @@ class Settings:
     min_weight: float = 1e-3
     census_weight: float = 0.0
     census_tau: float = 64.0
+    census_edge: float = 0.0
     neighbours: np.ndarray = field(default_factory=lambda: NEIGHBOURS.copy(), compare=False, repr=False)
 
     def checked(self) -> "Settings":
@@ -82,6 +85,7 @@ class Settings:
         check_float(self.min_weight, "min_weight", minimum=0.0, maximum=0.5)
         check_float(self.census_weight, "census_weight", minimum=0.0)
         check_float(self.census_tau, "census_tau", minimum=0.0)
+        check_float(self.census_edge, "census_edge", minimum=0.0)
         nb_ = np.asarray(self.neighbours)
         if nb_.ndim != 2 or nb_.shape[1] != 2 or nb_.shape[0] < 1 or (np.abs(nb_).sum(axis=1) % 2 != 1).any():
             raise InputError(f"neighbours must be (k, 2) offsets (dy, dx) of odd Manhattan length, got {nb_.tolist()}")
@@ -254,18 +258,32 @@ def _common(settings: Settings):
 
 
 def _codes(codes, ref, nsrc):
-    """(reference codes (H, W), source codes (S, H', W')) uint64 for the kernels; empty when None."""
+    """(reference codes and edge masks (H, W, 2), source codes (S, H', W')) uint64 for the kernels from
+    ``(reference codes, source codes[, reference edge masks])``; empty when None, full masks when none
+    are given."""
     if codes is None:
-        return np.zeros((0, 0), np.uint64), np.zeros((nsrc, 0, 0), np.uint64)
-    rc, sc = codes
-    rc = np.ascontiguousarray(rc, np.uint64)
+        return np.zeros((0, 0, 2), np.uint64), np.zeros((nsrc, 0, 0), np.uint64)
+    if len(codes) not in (2, 3):
+        raise InputError(f"codes must be (reference codes, source codes[, reference edge masks]), got {len(codes)} "
+                         f"arrays")
+    rc, sc = codes[0], codes[1]
+    rc = np.asarray(rc, np.uint64)
     sc = np.ascontiguousarray(sc, np.uint64)
     if sc.ndim == 2:
         sc = sc[None]
     if rc.shape != ref.shape[:2] or sc.shape[0] != nsrc:
         raise InputError(f"codes must be (reference (H, W), sources (S, H, W)) census codes matching the features, "
                          f"got {rc.shape} and {sc.shape}")
-    return rc, sc
+    both = np.empty(rc.shape + (2,), np.uint64)
+    both[..., 0] = rc
+    if len(codes) == 3:
+        rm = np.asarray(codes[2], np.uint64)
+        if rm.shape != rc.shape:
+            raise InputError(f"census edge masks must match the reference codes {rc.shape}, got {rm.shape}")
+        both[..., 1] = rm
+    else:
+        both[..., 1] = np.uint64(0xFFFFFFFFFFFFFFFF)
+    return both, sc
 
 
 def init_planes(ref: np.ndarray, srcs, geometry: Geometry, *, lo: float, hi: float, seed: int = 0, view: int = 0,
@@ -281,7 +299,8 @@ def init_planes(ref: np.ndarray, srcs, geometry: Geometry, *, lo: float, hi: flo
     seed, view : the random stream (results are a function of seed, view, iteration and pixel only).
     settings : :class:`Settings`.
     codes : optional ``(reference (H, W), sources (S, H', W'))`` uint64 census codes (e.g.
-        :func:`stereo.costs.census.census_transform` of each view) for the census term of the cost.
+        :func:`stereo.costs.census.census_transform` of each view) for the census term of the cost, and
+        optionally third the reference's edge masks (:func:`stereo.costs.census.census_edge_mask`).
 
     Returns
     -------

@@ -22,8 +22,9 @@ from .engine import Geometry, Settings, features, halve, init_planes, iterate, p
 
 #: defaults of :func:`patchmatch_pair` as ``stereo.match(..., optimizer="patchmatch")`` uses them
 PAIR_DEFAULTS = dict(iterations=3, scales=3, coarse_iterations=3)
-#: matching settings of ``stereo.match(..., optimizer="patchmatch")`` (census codes: 7 x 9 window)
-PAIR_SETTINGS = Settings(window=31, step=3, census_weight=0.1)
+#: matching settings of ``stereo.match(..., optimizer="patchmatch")`` (census codes: 7 x 9 window; the bits from
+#: neighbours more than 3 gamma = 30 away in colour count half: docs/methods.md)
+PAIR_SETTINGS = Settings(window=31, step=3, census_weight=0.1, census_edge=30.0)
 PAIR_CENSUS_WINDOW = (7, 9)
 #: weighted median of the filled pixels (Bleyer et al. 2011): window radius and colour sigma
 PAIR_WMF_RADIUS = 17
@@ -56,6 +57,14 @@ class PairPlanes:
     def disparity_right(self) -> np.ndarray:
         """float32 (H, W): disparity in pixels of the right view's planes (every pixel, no check)."""
         return plane_values(self.planes_right)
+
+
+def _census_pair(census_fn: Callable, img) -> tuple:
+    """(codes, () or (edge masks,)) from a ``census_fn`` that returns codes or (codes, edge masks)."""
+    r = census_fn(img)
+    if isinstance(r, tuple):
+        return r[0], (r[1],)
+    return r, ()
 
 
 def check_iterations(iterations, name: str = "iterations") -> int:
@@ -135,8 +144,10 @@ def patchmatch_pair(left, right, *, min_disp: int, ndisp: int, iterations: int =
     coarse_iterations : int, default 3
         Iterations on each coarser level, in [1, 1000].
     census_fn : callable, optional
-        ``f(image) -> (H, W) uint64`` census codes (e.g. :func:`stereo.costs.census.census_transform`);
-        with ``settings.census_weight > 0`` the window cost also compares the codes of each level's images.
+        ``f(image) -> (H, W) uint64`` census codes (e.g. :func:`stereo.costs.census.census_transform`), or
+        ``-> (codes, edge masks)`` (:func:`stereo.costs.census.census_edge_mask`, bits across a colour edge
+        count half); with ``settings.census_weight > 0`` the window cost also compares the codes of each
+        level's images.
     progress : callable, optional
         ``progress(done, total, label)`` at the start (0), after the initialisation and every iteration.
 
@@ -190,8 +201,8 @@ def patchmatch_pair(left, right, *, min_disp: int, ndisp: int, iterations: int =
         fl, fr = features(a), features(b)
         ckl = ckr = None
         if census_fn is not None and st.census_weight > 0:
-            cl_, cr_ = census_fn(a), census_fn(b)
-            ckl, ckr = (cl_, cr_), (cr_, cl_)
+            (cl_, ml), (cr_, mr) = _census_pair(census_fn, a), _census_pair(census_fn, b)
+            ckl, ckr = (cl_, cr_) + ml, (cr_, cl_) + mr
         if pl is None:
             pl, cl = init_planes(fl, fr, gl, lo=llo, hi=lhi, seed=sd, view=0, settings=st, codes=ckl)
             pr, cr = init_planes(fr, fl, gr, lo=llo, hi=lhi, seed=sd, view=1, settings=st, codes=ckr)
@@ -215,6 +226,8 @@ def patchmatch_pair(left, right, *, min_disp: int, ndisp: int, iterations: int =
         t0 = time.perf_counter()
     timings["total"] = time.perf_counter() - t_all
     opts = dict(min_disp=int(min_disp), ndisp=int(ndisp), iterations=its, seed=sd, window=st.window, step=st.step,
-                gamma=st.gamma, alpha=st.alpha, tau_c=st.tau_c, tau_g=st.tau_g, census_weight=st.census_weight if census_fn is not None else 0.0, n_refine=st.n_refine, scales=len(pyr),
+                gamma=st.gamma, alpha=st.alpha, tau_c=st.tau_c, tau_g=st.tau_g,
+                census_weight=st.census_weight if census_fn is not None else 0.0,
+                census_edge=st.census_edge if census_fn is not None else 0.0, n_refine=st.n_refine, scales=len(pyr),
                 coarse_iterations=cits)
     return PairPlanes(planes=pl, planes_right=pr, costs=cl, costs_right=cr, options=opts, timings=timings)

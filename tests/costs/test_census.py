@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 from _costs_refs import census_ref, gray, hamming_ref, pixel_ref
 
-from stereo.costs.census import ad_census_volume, census_bits, census_transform, census_volume
+from stereo.costs.census import ad_census_volume, census_bits, census_edge_mask, census_transform, census_volume
 from stereo.errors import InputError
 
 
@@ -99,3 +99,33 @@ def test_bad_census_windows(rng):
         ad_census_volume(L, L, ndisp=3, dtype="int8")
     with pytest.raises(InputError, match="lambda_ad"):
         ad_census_volume(L, L, ndisp=3, lambda_ad=0)
+
+
+@pytest.mark.parametrize("window", [(7, 9), (3, 5)])
+def test_census_edge_mask_matches_a_pixel_loop(rng, window):
+    """Bit k of a pixel's mask (the bit of census neighbour k, row-major, first = most significant) is set
+    when that neighbour's colour lies within the bound (RGB L1) of the pixel's; borders replicate."""
+    img = rng.integers(0, 256, (9, 11, 3)).astype(np.float32)
+    img[1:8, 1:10] = (100.0, 120.0, 90.0)
+    rows, cols = window
+    got = census_edge_mask(img, window=window, bound=40.0)
+    n = rows * cols - 1
+    H, W = img.shape[:2]
+    for y in range(H):
+        for x in range(W):
+            want, k = 0, 0
+            for dy in range(-(rows // 2), rows // 2 + 1):
+                for dx in range(-(cols // 2), cols // 2 + 1):
+                    if dy == 0 and dx == 0:
+                        continue
+                    q = img[min(max(y + dy, 0), H - 1), min(max(x + dx, 0), W - 1)]
+                    if np.abs(q - img[y, x]).sum() < 40.0:
+                        want |= 1 << (n - 1 - k)
+                    k += 1
+            assert int(got[y, x]) == want, (y, x)
+    # a flat region keeps every bit; a gray image compares gray levels
+    assert int(got[4, 5]) == 2 ** n - 1
+    g = census_edge_mask(img[..., 0], window=window, bound=1.0)
+    assert g.shape == (H, W) and int(g[4, 5]) == 2 ** n - 1
+    with pytest.raises(InputError, match="bound"):
+        census_edge_mask(img, window=window, bound=0.0)

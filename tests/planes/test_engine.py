@@ -28,7 +28,8 @@ def _unit(a, b):
 
 def _ref_cost_shift(ref, src, y, x, plane, st, sign, codes=None):
     """Bleyer et al.'s slanted-window cost of one pixel and plane, written directly in NumPy (with census
-    codes: plus census_weight * min(hamming to the nearest source pixel, census_tau))."""
+    codes: plus census_weight * min(hamming to the nearest source pixel, census_tau); with edge masks, the
+    differing bits outside the sample's mask count half)."""
     H, W = ref.shape[:2]
     nx, ny, nz, v = (float(t) for t in plane)
     a, b = -nx / nz, -ny / nz
@@ -53,7 +54,12 @@ def _ref_cost_shift(ref, src, y, x, plane, st, sign, codes=None):
             rho = (1 - st.alpha) * col + st.alpha * gr
             if codes is not None:
                 xn = xi + 1 if f >= 0.5 else xi
-                ham = bin(int(codes[0][qy, qx]) ^ int(codes[1][qy, xn])).count("1")
+                diff = int(codes[0][qy, qx]) ^ int(codes[1][qy, xn])
+                if len(codes) > 2:  # bits outside the edge mask count half
+                    m = int(codes[2][qy, qx])
+                    ham = bin(diff & m).count("1") + 0.5 * bin(diff & ~m).count("1")
+                else:
+                    ham = bin(diff).count("1")
                 rho += st.census_weight * min(ham, st.census_tau)
             num += w * rho
             den += w
@@ -74,6 +80,33 @@ def test_window_cost_with_census_term_matches_reference():
         got = window_cost(fl, fr, Geometry.rectified(-1), y, x, plane, settings=st, codes=(cl, cr))
         assert got == pytest.approx(_ref_cost_shift(fl, fr, y, x, plane, st, -1, codes=(cl, cr)), rel=2e-4)
         assert got > window_cost(fl, fr, Geometry.rectified(-1), y, x, plane, settings=st)
+
+
+def test_window_cost_with_census_edge_masks_matches_reference():
+    """Edge masks (census_edge_mask) let the bits from across a colour edge count half; full masks give the
+    plain census cost exactly."""
+    from stereo.costs.census import census_edge_mask, census_transform
+
+    left, right, gt, _ = _slanted()
+    fl, fr = features(left), features(right)
+    cl, cr = census_transform(left, window=(5, 5)), census_transform(right, window=(5, 5))
+    ml = census_edge_mask(left, window=(5, 5), bound=30.0)
+    share = np.mean([bin(int(v)).count("1") for v in ml.ravel()]) / 24  # bits within the colour bound
+    assert 0.05 < share < 0.95
+    st = Settings(window=9, step=2, census_weight=0.1, census_tau=12)
+    rng = np.random.default_rng(2)
+    g = Geometry.rectified(-1)
+    for y, x in [(30, 40), (1, 94), (20, 10)]:
+        n = _unit(rng.uniform(-0.2, 0.2), rng.uniform(-0.2, 0.2))
+        plane = np.array([*n, rng.uniform(3, 15)], np.float32)
+        got = window_cost(fl, fr, g, y, x, plane, settings=st, codes=(cl, cr, ml))
+        assert got == pytest.approx(_ref_cost_shift(fl, fr, y, x, plane, st, -1, codes=(cl, cr, ml)), rel=2e-4)
+        full = np.full(cl.shape, 2 ** 24 - 1, np.uint64)
+        plain = window_cost(fl, fr, g, y, x, plane, settings=st, codes=(cl, cr))
+        assert window_cost(fl, fr, g, y, x, plane, settings=st, codes=(cl, cr, full)) == plain
+        assert got < plain  # the half-counted bits lower the census term
+    with pytest.raises(InputError, match="census edge masks must match"):
+        window_cost(fl, fr, g, 3, 3, plane, settings=st, codes=(cl, cr, ml[:-1]))
 
 
 def _bilinear(img, u, v):
