@@ -215,6 +215,8 @@ def _point_fusion(depths, cameras, images, rgbd, outputs, bbox, min_views, masks
         raise click.UsageError("--render goes with TSDF fusion, not with point fusion (--points)")
     if len(outputs) != 1 or Path(outputs[0]).suffix.lower() not in MESH_EXTS:
         raise click.BadParameter("point fusion writes one point cloud: give -o CLOUD.ply once", param_hint="-o")
+    if black_is_empty and images is None:
+        raise click.UsageError("--black-is-empty needs --images DIR (the images the depth maps were computed from)")
     from stereo.io import PLY_FORMATS
     from stereo.pipelines.fuse import fuse_points
 

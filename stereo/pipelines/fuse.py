@@ -467,6 +467,8 @@ def fuse_points(depths=None, cameras=None, *, images=None, colors=None, masks=No
                 col = cv2.resize(col, (d.shape[1], d.shape[0]), interpolation=cv2.INTER_AREA)
             imgs.append(col)
     mk = _read_masks(masks, frames)
+    if not isinstance(black_is_empty, (bool, np.bool_)):
+        raise InputError(f"black_is_empty must be True or False, got {black_is_empty!r}")
     empty = None
     if black_is_empty and imgs:
         from .._validate import as_gray

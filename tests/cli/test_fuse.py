@@ -135,4 +135,6 @@ def test_fuse_points_bad_inputs(sweep_dir, tmp_path):
     assert r.exit_code == 2 and "--min-views goes with point fusion" in r.output
     r = _run("--depths", d, "--cameras", d / "cameras.json", "-o", tmp_path / "m.ply", "--no-black-is-empty")
     assert r.exit_code == 2 and "--[no-]black-is-empty goes with point fusion" in r.output
+    r = _run("--depths", d, "--cameras", d / "cameras.json", "-o", tmp_path / "c.ply", "--points", "--black-is-empty")
+    assert r.exit_code == 2 and "--black-is-empty needs --images DIR" in r.output
     assert not (tmp_path / "c.ply").exists()

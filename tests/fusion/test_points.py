@@ -171,6 +171,8 @@ def test_black_image_regions_count_as_empty_in_the_pipeline():
     (blob_off, sphere_off), (blob_on, sphere_on) = _blob_and_sphere(off, blob_at), _blob_and_sphere(on, blob_at)
     assert on.options["empty"] and not off.options["empty"]
     assert blob_off > 20 and blob_on < 0.1 * blob_off and sphere_on > 0.99 * sphere_off
+    with pytest.raises(InputError, match="black_is_empty must be True or False"):
+        fuse_points(fake, cams, colors=imgs, black_is_empty="no")
 
 
 def test_same_points_for_one_and_two_threads(scene):
