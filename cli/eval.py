@@ -76,7 +76,8 @@ def _parse_mask(value: str):
 @handle_errors
 def eval_cmd(pred, gt, gt_scale, pred_scale, masks, thresholds, confidence_path, dataset, preset, cost, window, optimizer,
              iterations, seed, paths,
-             p1, p2, lambda_ad, uniqueness, no_lr_check, no_subpixel, fill, compare, only_compare, scene_patterns, out, fmt,
+             p1, p2, lambda_ad, uniqueness, no_lr_check, no_subpixel, fill, segments, compare, only_compare, scene_patterns,
+             out, fmt,
              scheduler, overwrite, quiet):
     """Evaluate disparity maps against ground truth.
 
@@ -104,7 +105,7 @@ def eval_cmd(pred, gt, gt_scale, pred_scale, masks, thresholds, confidence_path,
     if only_compare and not compare:
         raise click.UsageError("--only-compare needs --compare LIST")
     kw = match_kwargs(preset, cost, window, optimizer, paths, p1, p2, lambda_ad, uniqueness, no_lr_check, no_subpixel,
-                      fill, iterations, seed)
+                      fill, iterations, seed, segments)
     _dataset(dataset, kw, compare, only_compare, scene_patterns, thresholds, out, fmt, overwrite, quiet, scheduler)
 
 

@@ -61,6 +61,9 @@ def match_options(f):
         click.option("--no-subpixel", is_flag=True, default=False, help="Integer disparities only."),
         click.option("--fill", is_flag=True, default=False,
                      help="Fill invalid pixels (background-favouring) so the map is dense."),
+        click.option("--segments/--no-segments", default=None,
+                     help="With --fill: invalid pixels of a colour segment whose valid disparities fit one plane "
+                          "take that plane first (default: on for quality and patchmatch)."),
     ]
     for o in reversed(opts):
         f = o(f)
@@ -68,7 +71,7 @@ def match_options(f):
 
 
 def match_kwargs(preset, cost, window, optimizer, paths, p1, p2, lambda_ad, uniqueness, no_lr_check, no_subpixel,
-                 fill, iterations=None, seed=None):
+                 fill, iterations=None, seed=None, segments=None):
     """Keyword arguments of :func:`stereo.match` from the shared options (checked before any work)."""
     for name, v in (("--p1", p1), ("--p2", p2)):
         if v is not None and not (v >= 0 and float(v).is_integer()):
@@ -79,6 +82,10 @@ def match_kwargs(preset, cost, window, optimizer, paths, p1, p2, lambda_ad, uniq
     kw = dict(preset=preset.lower(), cost=cost, window=window, optimizer=optimizer,
               paths=None if paths is None else int(paths), p1=p1, p2=p2, lambda_ad=lambda_ad, uniqueness=uniqueness,
               lr_check=False if no_lr_check else None, subpixel=False if no_subpixel else None, fill=fill)
+    if segments is not None:
+        if not fill:
+            raise click.UsageError("--segments/--no-segments act on filled pixels: give --fill too")
+        kw["segments"] = segments
     if iterations is not None:
         kw["iterations"] = iterations
     if seed is not None:
@@ -151,7 +158,7 @@ def match_kwargs(preset, cost, window, optimizer, paths, p1, p2, lambda_ad, uniq
 @max_pixels_option
 @handle_errors
 def match(left, right, output, ndisp, min_disp, calib, focal, baseline, preset, cost, window, optimizer, iterations,
-          seed, paths, p1, p2, lambda_ad, uniqueness, no_lr_check, no_subpixel, fill, rig, alpha, frame, refine_rect,
+          seed, paths, p1, p2, lambda_ad, uniqueness, no_lr_check, no_subpixel, fill, segments, rig, alpha, frame, refine_rect,
           mask_path, roi, confidence_path, depth, ply, normals, preview, scale, gt, gt_scale, tile, max_memory,
           scheduler, overwrite, quiet):
     """Disparity map of the rectified pair LEFT, RIGHT (left pixel (r, c) matches right (r, c - d))."""
@@ -159,7 +166,7 @@ def match(left, right, output, ndisp, min_disp, calib, focal, baseline, preset, 
     from stereo.io import DISPARITY_FORMATS, PLY_FORMATS, PREVIEW_FORMATS
 
     kw = match_kwargs(preset, cost, window, optimizer, paths, p1, p2, lambda_ad, uniqueness, no_lr_check, no_subpixel,
-                      fill, iterations, seed)
+                      fill, iterations, seed, segments)
     if normals is not None:
         chosen = (optimizer or PRESETS[preset.lower()]["optimizer"]).lower()
         if chosen != "patchmatch":

@@ -64,19 +64,19 @@ from ._range import estimate_disparity_range
 PRESETS: dict[str, dict[str, Any]] = {
     "fast": dict(cost="ad-census", window=(5, 5), optimizer="sgm", paths=4, uniqueness=5.0, lr_check=True,
                  subpixel=True, speckle_size=0, median=3, weighted_median=False, cost_filter=None, lambda_ad=30.0,
-                 max_cost=31),
+                 max_cost=31, segments=False),
     "default": dict(cost="ad-census", window=None, optimizer="sgm", paths=4, uniqueness=5.0, lr_check=True,
                     subpixel=True, speckle_size=100, median=3, weighted_median=False, cost_filter=None,
-                    lambda_ad=30.0, max_cost=31),
+                    lambda_ad=30.0, max_cost=31, segments=False),
     "quality": dict(cost="ad-census", window=None, optimizer="sgm", paths=4, uniqueness=5.0, lr_check=True,
                     subpixel=True, speckle_size=100, median=3, weighted_median=True, cost_filter=None,
-                    lambda_ad=30.0, max_cost=31),
+                    lambda_ad=30.0, max_cost=31, segments=True),
     "local": dict(cost="census", window=(7, 9), optimizer="wta", paths=8, uniqueness=0.0, lr_check=True,
                   subpixel=True, speckle_size=100, median=0, weighted_median=True, cost_filter="guided",
-                  lambda_ad=None, max_cost=None),
+                  lambda_ad=None, max_cost=None, segments=False),
     "patchmatch": dict(cost="asw", window=None, optimizer="patchmatch", paths=4, uniqueness=0.0, lr_check=True,
                        subpixel=True, speckle_size=0, median=3, weighted_median=True, cost_filter=None,
-                       lambda_ad=None, max_cost=None),
+                       lambda_ad=None, max_cost=None, segments=True),
 }
 
 @dataclass
@@ -422,8 +422,17 @@ def _refine_planes(plan: MatchPlan, disp: np.ndarray, disp_r: np.ndarray | None,
         if valid.any():
             h = disp.shape[0]
             lo, hi = float(plan.min_disp), float(plan.min_disp + plan.ndisp - 1)
+            checked_disp = disp
             disp, src = pm.fill_from_planes(plan.planes, valid, lo=lo, hi=hi, return_source=True)
             plan.planes = plan.planes[np.arange(h)[:, None], src]
+            if o["segments"]:
+                seg, abc = _segment_fill(checked_disp, plan.left, lo, hi)
+                if abc is not None:
+                    use = ~np.isfinite(checked_disp) & np.isfinite(abc[..., 0])
+                    disp = np.where(use, seg, disp).astype(np.float32)
+                    a, b = abc[use, 0], abc[use, 1]
+                    n = np.sqrt(a * a + b * b + 1.0)  # the plane's unit normal in (x, y, d) space
+                    plan.planes[use] = np.stack([-a / n, -b / n, 1.0 / n, disp[use]], axis=1)
             if o["weighted_median"] and not valid.all():
                 wm = refine.weighted_median(disp, plan.left, radius=pm.PAIR_WMF_RADIUS, sigma=pm.PAIR_WMF_SIGMA)
                 disp = np.where(valid, disp, wm).astype(np.float32)
@@ -514,6 +523,9 @@ def plan_match(left, right, *, ndisp: int | None = None, min_disp: int | None = 
     o["median"] = check_int(o["median"], "median", minimum=0)
     o["weighted_median"] = bool(o["weighted_median"])
     o["fill"] = bool(o["fill"])
+    o["segments"] = bool(o["segments"])
+    if given.get("segments") and not o["fill"]:
+        raise InputError("segments acts on the filled pixels: pass fill=True too")
     cf = o["cost_filter"]
     cf = None if (cf is False or cf is None or str(cf).lower() == "none") else str(cf).lower()
     if cf not in (None, "guided"):
@@ -668,7 +680,8 @@ def cost_volume(plan: MatchPlan) -> np.ndarray:
 
 def refine_disparity(disparity: np.ndarray, *, disparity_right: np.ndarray | None = None, left=None,
                      lr_max_diff: float = 1.0, speckle_size: int = 0, speckle_range: float = 2.0,
-                     median: int = 0, fill: bool = False, weighted_median: bool = False) -> np.ndarray:
+                     median: int = 0, fill: bool = False, weighted_median: bool = False,
+                     segments: bool = False) -> np.ndarray:
     """Step 4: the refinements that need only disparity maps, in :func:`match`'s order.
 
     Callable on its own, e.g. on a map stitched from tiles.
@@ -680,9 +693,9 @@ def refine_disparity(disparity: np.ndarray, *, disparity_right: np.ndarray | Non
     disparity_right : (H, W) float32, optional
         Right disparity: the left-right check (``lr_max_diff``) runs when given.
     left : (H, W) or (H, W, 3) array, optional
-        The left image (needed by ``weighted_median``).
-    lr_max_diff, speckle_size, speckle_range, median, fill, weighted_median
-        As for :func:`match` (0 / False = off).
+        The left image (needed by ``weighted_median`` and ``segments``).
+    lr_max_diff, speckle_size, speckle_range, median, fill, weighted_median, segments
+        As for :func:`match` (0 / False = off); ``segments`` acts with ``fill`` only.
 
     Returns
     -------
@@ -699,12 +712,32 @@ def refine_disparity(disparity: np.ndarray, *, disparity_right: np.ndarray | Non
     if median:
         disp = refine.median_filter(disp, size=int(median))
     if fill:
+        if segments:
+            if left is None:
+                raise InputError("segments needs the left image (left=)")
+            disp = _segment_fill(disp, left)
         disp = refine.fill_holes(disp, mode="background")
     if weighted_median:
         if left is None:
             raise InputError("weighted_median needs the left image (left=)")
         disp = refine.weighted_median(disp, left)
     return np.ascontiguousarray(disp, dtype=np.float32)
+
+
+def _segment_fill(disp: np.ndarray, left, lo: float | None = None, hi: float | None = None):
+    """The invalid pixels of ``disp`` that lie in a colour segment with an accepted plane take the plane's
+    disparity (:func:`stereo.refine.segment_planes`, clipped to ``[lo, hi]``, by default the range of the
+    valid disparities); returns ``(disparity, abc)`` when ``lo`` is given (the planes used), else the map."""
+    from .. import refine
+
+    valid = np.isfinite(disp)
+    if valid.all() or not valid.any():
+        return disp if lo is None else (disp, None)
+    a = float(np.min(disp[valid])) if lo is None else lo
+    b = float(np.max(disp[valid])) if hi is None else hi
+    vals, abc = refine.segment_planes(disp, left, lo=a, hi=b)
+    out = np.where(np.isfinite(vals), vals, disp).astype(np.float32)
+    return out if lo is None else (out, abc)
 
 
 def _volume_like(plan: MatchPlan, rng: np.random.Generator) -> np.ndarray:
@@ -831,8 +864,8 @@ def match(left, right, *, ndisp: int | None = None, min_disp: int | None = None,
           lr_check: bool | None = None, lr_max_diff: float = 1.0, subpixel: bool | None = None,
           speckle_size: int | None = None, speckle_range: float = 2.0, median: int | None = None,
           weighted_median: bool | None = None, cost_filter: str | None = None, lambda_ad: float | None = None,
-          max_cost: int | None = None, fill: bool = False, iterations: int | None = None, seed: int | None = None,
-          tile: Any = None, max_memory: Any = None, scheduler: str = "threads", calib: Any = None,
+          max_cost: int | None = None, fill: bool = False, segments: bool | None = None,
+          iterations: int | None = None, seed: int | None = None, tile: Any = None, max_memory: Any = None, scheduler: str = "threads", calib: Any = None,
           progress: Callable[[int, int, str], None] | None = None, confidence: bool = False,
           rig: Any = None, alpha: float = 1.0, refine_rectification: bool | None = None, mask: Any = None,
           roi: Any = None) -> MatchResult:
@@ -864,6 +897,10 @@ def match(left, right, *, ndisp: int | None = None, min_disp: int | None = None,
     speckle_size, speckle_range, median, weighted_median, fill
         Refinement (:func:`refine_disparity`); ``fill`` makes the map dense (background-favouring; with
         ``patchmatch`` the plane fill, and ``weighted_median`` then smooths the filled pixels only).
+    segments : bool, optional
+        With ``fill``: the invalid pixels of a colour segment whose valid disparities one plane explains take
+        that plane's disparity before the fill (:func:`stereo.refine.segment_planes`); default: the preset's
+        (on for ``quality`` and ``patchmatch``).
     cost_filter : str
         ``"guided"`` (Hosni et al. 2011) or ``"none"``/False.
     lambda_ad, max_cost : float, int
@@ -922,8 +959,8 @@ def match(left, right, *, ndisp: int | None = None, min_disp: int | None = None,
                          optimizer=optimizer, paths=paths, p1=p1, p2=p2, uniqueness=uniqueness, lr_check=lr_check,
                          lr_max_diff=lr_max_diff, subpixel=subpixel, speckle_size=speckle_size,
                          speckle_range=speckle_range, median=median, weighted_median=weighted_median,
-                         cost_filter=cost_filter, lambda_ad=lambda_ad, max_cost=max_cost, fill=fill, calib=calib,
-                         iterations=iterations, seed=seed, progress=progress, confidence=confidence, tile=tile, max_memory=max_memory,
+                         cost_filter=cost_filter, lambda_ad=lambda_ad, max_cost=max_cost, fill=fill,
+                         segments=segments, calib=calib, iterations=iterations, seed=seed, progress=progress, confidence=confidence, tile=tile, max_memory=max_memory,
                          scheduler=scheduler)
     if confidence:
         if tile not in (None, False):
@@ -935,7 +972,7 @@ def match(left, right, *, ndisp: int | None = None, min_disp: int | None = None,
                       lr_check=lr_check, lr_max_diff=lr_max_diff, subpixel=subpixel, speckle_size=speckle_size,
                       speckle_range=speckle_range, median=median, weighted_median=weighted_median,
                       cost_filter=cost_filter, lambda_ad=lambda_ad, max_cost=max_cost, fill=fill,
-                      iterations=iterations, seed=seed)
+                      segments=segments, iterations=iterations, seed=seed)
     o = plan.options
     plan.confidence = bool(confidence)
     method = METHODS[o["optimizer"]]
@@ -969,7 +1006,7 @@ def match(left, right, *, ndisp: int | None = None, min_disp: int | None = None,
             disp = steps.run("refine", lambda: refine_disparity(
                 disp, disparity_right=None if checked else disp_r, left=plan.left, lr_max_diff=o["lr_max_diff"],
                 speckle_size=o["speckle_size"], speckle_range=o["speckle_range"], median=o["median"],
-                fill=o["fill"], weighted_median=o["weighted_median"]))
+                fill=o["fill"], weighted_median=o["weighted_median"], segments=o["segments"]))
     conf = None
     if confidence:
         from ..refine import confidence_maps

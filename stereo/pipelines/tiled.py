@@ -552,7 +552,8 @@ def match_tiles(plan, *, tile: Any = None, max_memory: Any = None, scheduler: st
     timings["tiles"] = time.perf_counter() - t0
     t0 = time.perf_counter()
     disp = refine_disparity(disp, left=plan.left, speckle_size=o["speckle_size"], speckle_range=o["speckle_range"],
-                            median=o["median"], fill=o["fill"], weighted_median=o["weighted_median"])
+                            median=o["median"], fill=o["fill"], weighted_median=o["weighted_median"],
+                            segments=o["segments"])
     timings["refine"] = time.perf_counter() - t0
     timings["total"] = time.perf_counter() - t_all
     o.update(min_disp=plan.min_disp, ndisp=plan.ndisp, scheduler=sched, max_memory=tp.budget, **info)

@@ -4,6 +4,8 @@
 - :func:`lr_check`: left-right consistency (with occlusion / mismatch classification).
 - :func:`remove_speckles`: small connected regions to NaN (cv2.filterSpeckles).
 - :func:`fill_holes`: dense map, occlusions filled from the background.
+- :func:`segment_planes`, :func:`segment_labels`: disparities for invalid pixels from RANSAC planes of colour
+  segments.
 - :func:`median_filter` (NaN-aware), :func:`weighted_median` (cv2.ximgproc, guided by the left image).
 - :func:`confidence_maps`, :func:`cost_measures`, :func:`sparsification`: confidence in [0, 1] and its AUC.
 
@@ -23,6 +25,8 @@ _API = {
     "MISMATCH": "lrcheck",
     "remove_speckles": "speckle",
     "fill_holes": "fill",
+    "segment_planes": "segments",
+    "segment_labels": "segments",
     "median_filter": "filters",
     "weighted_median": "filters",
     "cost_measures": "confidence",

@@ -215,7 +215,7 @@ def test_match_patchmatch_writes_normals(tmp_path, pair_files):
     img = iio.imread(npng)
     assert img.shape == gt.shape + (3,) and img.dtype == np.uint8
     r = run("match", lp, rp, "-o", tmp_path / "d2.pfm", "--ndisp", 32, "--preset", "patchmatch", "--window", 11,
-            "--iterations", 2, "--seed", 3, "--fill", "--normals", nnpy, "--quiet")
+            "--iterations", 2, "--seed", 3, "--fill", "--no-segments", "--normals", nnpy, "--quiet")
     assert r.exit_code == 0, r.output
     n = np.load(nnpy)
     assert n.shape == gt.shape + (3,) and n.dtype == np.float32
