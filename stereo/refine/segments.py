@@ -37,6 +37,13 @@ MAX_SEGMENT_PIXELS = 1 << 19
 SEGMENT_SCALE = 100.0
 SEGMENT_SIGMA = 0.8
 SEGMENT_MIN_SIZE = 50
+#: RANSAC inlier distance (pixels of disparity), share of a segment's valid pixels its plane must explain, and
+#: the valid pixels a fit needs. The distance is the one of 0.5, 0.75 and 1 px with which no dataset of
+#: ``bench/bench_patchmatch.py`` (Middlebury v2, 2005/2006, MiddEval3, KITTI) nor v2 scene got worse for
+#: ``quality`` and ``patchmatch`` (docs/methods.md)
+SEGMENT_THRESHOLD = 0.75
+SEGMENT_MIN_INLIERS = 0.5
+SEGMENT_MIN_VALID = 20
 
 
 def segment_labels(image: Any, *, scale: float = SEGMENT_SCALE, sigma: float = SEGMENT_SIGMA,
@@ -76,8 +83,8 @@ def segment_labels(image: Any, *, scale: float = SEGMENT_SCALE, sigma: float = S
     return inv.reshape(H, W).astype(np.int64)
 
 
-def segment_planes(disp: Any, image: Any, *, threshold: float = 1.0, min_inliers: float = 0.5,
-                   min_valid: int = 20, iterations: int = 200, seed: int = 0, labels: np.ndarray | None = None,
+def segment_planes(disp: Any, image: Any, *, threshold: float = SEGMENT_THRESHOLD,
+                   min_inliers: float = SEGMENT_MIN_INLIERS, min_valid: int = SEGMENT_MIN_VALID, iterations: int = 200, seed: int = 0, labels: np.ndarray | None = None,
                    lo: float | None = None, hi: float | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Per-pixel disparities of the accepted segment planes at the invalid pixels of ``disp``.
 
@@ -87,11 +94,11 @@ def segment_planes(disp: Any, image: Any, *, threshold: float = 1.0, min_inliers
         Disparity in pixels, NaN = invalid (e.g. after the left-right check).
     image : (H, W) or (H, W, 3) array_like
         The image ``disp`` belongs to (intensities in [0, 255]), segmented with :func:`segment_labels`.
-    threshold : float, default 1
+    threshold : float, default :data:`SEGMENT_THRESHOLD`
         RANSAC inlier distance in pixels of disparity.
-    min_inliers : float, default 0.5
+    min_inliers : float, default :data:`SEGMENT_MIN_INLIERS`
         Share of a segment's valid pixels its plane must explain to be accepted, in (0, 1].
-    min_valid : int, default 20
+    min_valid : int, default :data:`SEGMENT_MIN_VALID`
         Valid pixels a segment needs for a fit (at least 3).
     iterations : int, default 200
         RANSAC triples per segment.

@@ -75,7 +75,7 @@ def test_planes_recovered_in_holes():
 def test_against_reference():
     img, disp, truth, hole = _scene(seed=3, h=40, w=50)
     labels = (np.arange(40 * 50).reshape(40, 50) // 200).astype(np.int64)  # ten stripes of 4 rows
-    vals, abc = segment_planes(disp, img, labels=labels, iterations=50, seed=7)
+    vals, abc = segment_planes(disp, img, labels=labels, iterations=50, seed=7, threshold=1.0)
     accepted = 0
     for s in range(labels.max() + 1):
         m = labels == s
