@@ -59,7 +59,7 @@ def segment_labels(image: Any, *, scale: float = SEGMENT_SCALE, sigma: float = S
 
     Returns
     -------
-    (H, W) int64
+    (H, W) int32
         Segment ids ``0 .. S - 1``.
     """
     from skimage.segmentation import felzenszwalb
@@ -80,7 +80,7 @@ def segment_labels(image: Any, *, scale: float = SEGMENT_SCALE, sigma: float = S
         lab = lab[yi[:, None], xi[None, :]]
     # ids 0 .. S - 1 in order of first appearance (felzenszwalb's are already dense; resampling may drop some)
     _, inv = np.unique(lab.ravel(), return_inverse=True)
-    return inv.reshape(H, W).astype(np.int64)
+    return inv.reshape(H, W).astype(np.int32)
 
 
 def segment_planes(disp: Any, image: Any, *, threshold: float = SEGMENT_THRESHOLD,
@@ -127,7 +127,9 @@ def segment_planes(disp: Any, image: Any, *, threshold: float = SEGMENT_THRESHOL
     img = np.asarray(image)
     if img.shape[:2] != d.shape:
         raise InputError(f"image is {img.shape[1]}x{img.shape[0]} but the disparity map is {d.shape[1]}x{d.shape[0]}")
-    lab = segment_labels(img) if labels is None else np.asarray(labels, np.int64)
+    lab = segment_labels(img) if labels is None else np.asarray(labels)
+    if not np.issubdtype(lab.dtype, np.integer) or (lab.size and lab.min() < 0):
+        raise InputError("labels must be non-negative integer segment ids")
     if lab.shape != d.shape:
         raise InputError(f"labels must be the disparity map's size {d.shape[1]}x{d.shape[0]}")
     flat = lab.ravel()
@@ -137,12 +139,15 @@ def segment_planes(disp: Any, image: Any, *, threshold: float = SEGMENT_THRESHOL
     fits = np.zeros((S, 4), np.float64)
     fit_segments(order, bounds, np.ascontiguousarray(d, np.float32), thr, mv, mi, its, sd, fits)
     H, W = d.shape
-    per = fits[lab]
-    use = np.isnan(d) & (per[..., 3] > 0)
-    rows, cols = np.mgrid[0:H, 0:W]
-    vals = per[..., 0] * cols + per[..., 1] * rows + per[..., 2]
+    values = np.full((H, W), np.nan, np.float32)
+    abc = np.full((H, W, 3), np.nan, np.float32)
+    idx = np.flatnonzero(np.isnan(d))  # only the invalid pixels are computed (memory: large images)
+    f = fits[flat[idx]]
+    keep = f[:, 3] > 0
+    idx, f = idx[keep], f[keep]
+    v = f[:, 0] * (idx % W) + f[:, 1] * (idx // W) + f[:, 2]
     if lo is not None or hi is not None:
-        vals = np.clip(vals, lo, hi)
-    values = np.where(use, vals, np.nan).astype(np.float32)
-    abc = np.where(use[..., None], per[..., :3], np.nan).astype(np.float32)
+        v = np.clip(v, lo, hi)
+    values.ravel()[idx] = v
+    abc.reshape(-1, 3)[idx] = f[:, :3]
     return values, abc
