@@ -426,7 +426,7 @@ def _refine_planes(plan: MatchPlan, disp: np.ndarray, disp_r: np.ndarray | None,
             disp, src = pm.fill_from_planes(plan.planes, valid, lo=lo, hi=hi, return_source=True)
             plan.planes = plan.planes[np.arange(h)[:, None], src]
             if o["segments"]:
-                seg, abc = _segment_fill(checked_disp, plan.left, lo, hi)
+                seg, abc = _segment_fill(checked_disp, plan.left, lo, hi, min_inliers=pm.PAIR_SEGMENT_MIN_INLIERS)
                 if abc is not None:
                     use = ~np.isfinite(checked_disp) & np.isfinite(abc[..., 0])
                     disp = np.where(use, seg, disp).astype(np.float32)
@@ -724,10 +724,11 @@ def refine_disparity(disparity: np.ndarray, *, disparity_right: np.ndarray | Non
     return np.ascontiguousarray(disp, dtype=np.float32)
 
 
-def _segment_fill(disp: np.ndarray, left, lo: float | None = None, hi: float | None = None):
+def _segment_fill(disp: np.ndarray, left, lo: float | None = None, hi: float | None = None, **kw):
     """The invalid pixels of ``disp`` that lie in a colour segment with an accepted plane take the plane's
-    disparity (:func:`stereo.refine.segment_planes`, clipped to ``[lo, hi]``, by default the range of the
-    valid disparities); returns ``(disparity, abc)`` when ``lo`` is given (the planes used), else the map."""
+    disparity (:func:`stereo.refine.segment_planes` with ``kw``, clipped to ``[lo, hi]``, by default the
+    range of the valid disparities); returns ``(disparity, abc)`` when ``lo`` is given (the planes used),
+    else the map."""
     from .. import refine
 
     valid = np.isfinite(disp)
@@ -735,7 +736,7 @@ def _segment_fill(disp: np.ndarray, left, lo: float | None = None, hi: float | N
         return disp if lo is None else (disp, None)
     a = float(np.min(disp[valid])) if lo is None else lo
     b = float(np.max(disp[valid])) if hi is None else hi
-    vals, abc = refine.segment_planes(disp, left, lo=a, hi=b)
+    vals, abc = refine.segment_planes(disp, left, lo=a, hi=b, **kw)
     out = np.where(np.isfinite(vals), vals, disp).astype(np.float32)
     return out if lo is None else (out, abc)
 
@@ -865,7 +866,8 @@ def match(left, right, *, ndisp: int | None = None, min_disp: int | None = None,
           speckle_size: int | None = None, speckle_range: float = 2.0, median: int | None = None,
           weighted_median: bool | None = None, cost_filter: str | None = None, lambda_ad: float | None = None,
           max_cost: int | None = None, fill: bool = False, segments: bool | None = None,
-          iterations: int | None = None, seed: int | None = None, tile: Any = None, max_memory: Any = None, scheduler: str = "threads", calib: Any = None,
+          iterations: int | None = None, seed: int | None = None, tile: Any = None, max_memory: Any = None,
+          scheduler: str = "threads", calib: Any = None,
           progress: Callable[[int, int, str], None] | None = None, confidence: bool = False,
           rig: Any = None, alpha: float = 1.0, refine_rectification: bool | None = None, mask: Any = None,
           roi: Any = None) -> MatchResult:
@@ -960,8 +962,8 @@ def match(left, right, *, ndisp: int | None = None, min_disp: int | None = None,
                          lr_max_diff=lr_max_diff, subpixel=subpixel, speckle_size=speckle_size,
                          speckle_range=speckle_range, median=median, weighted_median=weighted_median,
                          cost_filter=cost_filter, lambda_ad=lambda_ad, max_cost=max_cost, fill=fill,
-                         segments=segments, calib=calib, iterations=iterations, seed=seed, progress=progress, confidence=confidence, tile=tile, max_memory=max_memory,
-                         scheduler=scheduler)
+                         segments=segments, calib=calib, iterations=iterations, seed=seed, progress=progress,
+                         confidence=confidence, tile=tile, max_memory=max_memory, scheduler=scheduler)
     if confidence:
         if tile not in (None, False):
             raise InputError("confidence is computed on the whole image, not per tile: drop tile= (or confidence)")

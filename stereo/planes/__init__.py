@@ -73,6 +73,7 @@ _API = {
     "PAIR_CENSUS_WINDOW": "pair",
     "PAIR_WMF_RADIUS": "pair",
     "PAIR_WMF_SIGMA": "pair",
+    "PAIR_SEGMENT_MIN_INLIERS": "pair",
     "patchmatch_views": "views",
     "ViewPlanes": "views",
     "MVS_SETTINGS": "views",

@@ -84,7 +84,8 @@ def segment_labels(image: Any, *, scale: float = SEGMENT_SCALE, sigma: float = S
 
 
 def segment_planes(disp: Any, image: Any, *, threshold: float = SEGMENT_THRESHOLD,
-                   min_inliers: float = SEGMENT_MIN_INLIERS, min_valid: int = SEGMENT_MIN_VALID, iterations: int = 200, seed: int = 0, labels: np.ndarray | None = None,
+                   min_inliers: float = SEGMENT_MIN_INLIERS, min_valid: int = SEGMENT_MIN_VALID,
+                   iterations: int = 200, seed: int = 0, labels: np.ndarray | None = None,
                    lo: float | None = None, hi: float | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Per-pixel disparities of the accepted segment planes at the invalid pixels of ``disp``.
 
