@@ -715,7 +715,7 @@ def refine_disparity(disparity: np.ndarray, *, disparity_right: np.ndarray | Non
         if segments:
             if left is None:
                 raise InputError("segments needs the left image (left=)")
-            disp = _segment_fill(disp, left)
+            disp, _ = _segment_fill(disp, left)
         disp = refine.fill_holes(disp, mode="background")
     if weighted_median:
         if left is None:
@@ -725,20 +725,19 @@ def refine_disparity(disparity: np.ndarray, *, disparity_right: np.ndarray | Non
 
 
 def _segment_fill(disp: np.ndarray, left, lo: float | None = None, hi: float | None = None, **kw):
-    """The invalid pixels of ``disp`` that lie in a colour segment with an accepted plane take the plane's
-    disparity (:func:`stereo.refine.segment_planes` with ``kw``, clipped to ``[lo, hi]``, by default the
-    range of the valid disparities); returns ``(disparity, abc)`` when ``lo`` is given (the planes used),
-    else the map."""
+    """``(disparity, abc)``: the invalid pixels of ``disp`` that lie in a colour segment with an accepted
+    plane take the plane's disparity (:func:`stereo.refine.segment_planes` with ``kw``, clipped to
+    ``[lo, hi]``, by default the range of the valid disparities); ``abc`` holds those planes (None when the
+    map has no invalid or no valid pixel)."""
     from .. import refine
 
     valid = np.isfinite(disp)
     if valid.all() or not valid.any():
-        return disp if lo is None else (disp, None)
+        return disp, None
     a = float(np.min(disp[valid])) if lo is None else lo
     b = float(np.max(disp[valid])) if hi is None else hi
     vals, abc = refine.segment_planes(disp, left, lo=a, hi=b, **kw)
-    out = np.where(np.isfinite(vals), vals, disp).astype(np.float32)
-    return out if lo is None else (out, abc)
+    return np.where(np.isfinite(vals), vals, disp).astype(np.float32), abc
 
 
 def _volume_like(plan: MatchPlan, rng: np.random.Generator) -> np.ndarray:
