@@ -715,7 +715,7 @@ def refine_disparity(disparity: np.ndarray, *, disparity_right: np.ndarray | Non
         if segments:
             if left is None:
                 raise InputError("segments needs the left image (left=)")
-            disp, _ = _segment_fill(disp, left)
+            disp, _ = _segment_fill(disp, left, planes=False)
         disp = refine.fill_holes(disp, mode="background")
     if weighted_median:
         if left is None:
@@ -728,7 +728,7 @@ def _segment_fill(disp: np.ndarray, left, lo: float | None = None, hi: float | N
     """``(disparity, abc)``: the invalid pixels of ``disp`` that lie in a colour segment with an accepted
     plane take the plane's disparity (:func:`stereo.refine.segment_planes` with ``kw``, clipped to
     ``[lo, hi]``, by default the range of the valid disparities); ``abc`` holds those planes (None when the
-    map has no invalid or no valid pixel)."""
+    map has no invalid or no valid pixel, or with ``planes=False`` in ``kw``)."""
     from .. import refine
 
     valid = np.isfinite(disp)

@@ -32,12 +32,13 @@ def _solve3(m00, m01, m02, m10, m11, m12, m20, m21, m22, r0, r1, r2):
 
 
 @nb.njit(**PJIT)
-def fit_segments(order, bounds, disp, threshold, min_valid, min_inliers, iterations, seed, out):
+def fit_segments(order, bounds, need, disp, threshold, min_valid, min_inliers, iterations, seed, out):
     """For every segment ``s`` (pixels ``order[bounds[s]:bounds[s + 1]]``, flat indices into the (H, W)
     ``disp``, NaN = invalid): the RANSAC plane ``d = a x + b y + c`` of its valid pixels (``iterations``
     random triples, inliers within ``threshold``), refitted by least squares on its inliers.
-    ``out[s] = (a, b, c, accepted)``; accepted (1.0) when the segment has at least ``min_valid`` valid pixels
-    and one invalid pixel, and the final plane explains at least ``min_inliers`` of its valid pixels.
+    ``out[s] = (a, b, c, accepted)``; segments with ``need[s]`` false are skipped; accepted (1.0) when the
+    segment has at least ``min_valid`` valid pixels and the final plane explains at least ``min_inliers`` of
+    them.
     Random triples come from a hash of (seed, segment, draw): the same for any thread count."""
     W = disp.shape[1]
     flat = disp.ravel()
@@ -53,7 +54,7 @@ def fit_segments(order, bounds, disp, threshold, min_valid, min_inliers, iterati
         for i in range(i0, i1):
             if not np.isnan(flat[order[i]]):
                 nv += 1
-        if nv < min_valid or nv == i1 - i0:
+        if nv < min_valid or not need[s]:
             continue
         xs = np.empty(nv, np.float64)
         ys = np.empty(nv, np.float64)

@@ -46,9 +46,35 @@ SEGMENT_MIN_INLIERS = 0.5
 SEGMENT_MIN_VALID = 20
 
 
+def _small_labels(image: Any, scale: float, sigma: float, min_size: int) -> np.ndarray:
+    """Segment ids ``0 .. S - 1`` of ``image``, on a copy reduced by an integer factor when it has more than
+    :data:`MAX_SEGMENT_PIXELS` pixels (full pixel ``(y, x)`` belongs to reduced ``(y * h // H, x * w // W)``)."""
+    from skimage.segmentation import felzenszwalb
+    from skimage.transform import resize
+
+    img = np.asarray(image, np.float32)
+    if img.ndim not in (2, 3) or (img.ndim == 3 and img.shape[2] not in (1, 3)):
+        raise InputError(f"image must be (H, W) or (H, W, 3), got shape {img.shape}")
+    H, W = img.shape[:2]
+    f = int(np.ceil(np.sqrt(H * W / MAX_SEGMENT_PIXELS)))
+    small = img if f <= 1 else resize(img, (max(1, H // f), max(1, W // f)), order=1, anti_aliasing=True,
+                                      preserve_range=True).astype(np.float32)
+    lab = felzenszwalb(np.clip(small / 255.0, 0.0, 1.0), scale=scale, sigma=sigma,
+                       min_size=max(1, int(min_size) // (f * f)), channel_axis=-1 if small.ndim == 3 else None)
+    _, inv = np.unique(lab.ravel(), return_inverse=True)  # dense ids
+    return inv.reshape(lab.shape).astype(np.int32)
+
+
+def _label_at(small: np.ndarray, shape, idx: np.ndarray) -> np.ndarray:
+    """The reduced label of the full-size flat pixel indices ``idx`` (``shape`` = full (H, W))."""
+    H, W = shape
+    h, w = small.shape
+    return small[(idx // W) * h // H, (idx % W) * w // W]
+
+
 def segment_labels(image: Any, *, scale: float = SEGMENT_SCALE, sigma: float = SEGMENT_SIGMA,
                    min_size: int = SEGMENT_MIN_SIZE) -> np.ndarray:
-    """Colour segments of ``image`` (Felzenszwalb & Huttenlocher 2004, module docstring).
+    """Colour segments of ``image`` (Felzenszwalb & Huttenlocher 2004, module docstring), at full size.
 
     Parameters
     ----------
@@ -62,31 +88,16 @@ def segment_labels(image: Any, *, scale: float = SEGMENT_SCALE, sigma: float = S
     (H, W) int32
         Segment ids ``0 .. S - 1``.
     """
-    from skimage.segmentation import felzenszwalb
-    from skimage.transform import resize
-
-    img = np.asarray(image, np.float32)
-    if img.ndim not in (2, 3) or (img.ndim == 3 and img.shape[2] not in (1, 3)):
-        raise InputError(f"image must be (H, W) or (H, W, 3), got shape {img.shape}")
-    H, W = img.shape[:2]
-    f = int(np.ceil(np.sqrt(H * W / MAX_SEGMENT_PIXELS)))
-    small = img if f <= 1 else resize(img, (max(1, H // f), max(1, W // f)), order=1, anti_aliasing=True,
-                                      preserve_range=True).astype(np.float32)
-    lab = felzenszwalb(np.clip(small / 255.0, 0.0, 1.0), scale=scale, sigma=sigma,
-                       min_size=max(1, int(min_size) // (f * f)), channel_axis=-1 if small.ndim == 3 else None)
-    if f > 1:
-        yi = np.minimum(np.arange(H) * lab.shape[0] // H, lab.shape[0] - 1)
-        xi = np.minimum(np.arange(W) * lab.shape[1] // W, lab.shape[1] - 1)
-        lab = lab[yi[:, None], xi[None, :]]
-    # ids 0 .. S - 1 in order of first appearance (felzenszwalb's are already dense; resampling may drop some)
-    _, inv = np.unique(lab.ravel(), return_inverse=True)
-    return inv.reshape(H, W).astype(np.int32)
+    small = _small_labels(image, scale, sigma, min_size)
+    H, W = np.asarray(image).shape[:2]
+    return _label_at(small, (H, W), np.arange(H * W)).reshape(H, W)
 
 
 def segment_planes(disp: Any, image: Any, *, threshold: float = SEGMENT_THRESHOLD,
                    min_inliers: float = SEGMENT_MIN_INLIERS, min_valid: int = SEGMENT_MIN_VALID,
                    iterations: int = 200, seed: int = 0, labels: np.ndarray | None = None,
-                   lo: float | None = None, hi: float | None = None) -> tuple[np.ndarray, np.ndarray]:
+                   lo: float | None = None, hi: float | None = None,
+                   planes: bool = True) -> tuple[np.ndarray, np.ndarray | None]:
     """Per-pixel disparities of the accepted segment planes at the invalid pixels of ``disp``.
 
     Parameters
@@ -94,7 +105,10 @@ def segment_planes(disp: Any, image: Any, *, threshold: float = SEGMENT_THRESHOL
     disp : (H, W) array_like
         Disparity in pixels, NaN = invalid (e.g. after the left-right check).
     image : (H, W) or (H, W, 3) array_like
-        The image ``disp`` belongs to (intensities in [0, 255]), segmented with :func:`segment_labels`.
+        The image ``disp`` belongs to (intensities in [0, 255]), segmented as by :func:`segment_labels`.
+        Above :data:`MAX_SEGMENT_PIXELS` pixels the planes are fitted to the valid pixels of a regular
+        subsample (every f-th row and column, f the segmentation's reduction) and evaluated at every invalid
+        pixel, so memory stays a few bytes per invalid pixel beyond the outputs.
     threshold : float, default :data:`SEGMENT_THRESHOLD`
         RANSAC inlier distance in pixels of disparity.
     min_inliers : float, default :data:`SEGMENT_MIN_INLIERS`
@@ -106,15 +120,17 @@ def segment_planes(disp: Any, image: Any, *, threshold: float = SEGMENT_THRESHOL
     seed : int, default 0
         Seed of the random triples.
     labels : (H, W) int array, optional
-        Segment ids ``0 .. S - 1`` to use instead of segmenting ``image``.
+        Segment ids ``0 .. S - 1`` to use instead of segmenting ``image`` (no subsampling then).
     lo, hi : float, optional
         Clip the planes' disparities to ``[lo, hi]`` (``abc`` is left as fitted).
+    planes : bool, default True
+        Also return the planes; False returns None in their place (saves 12 bytes per pixel).
 
     Returns
     -------
     values : (H, W) float32
         The plane's disparity at each invalid pixel of an accepted segment, NaN elsewhere.
-    abc : (H, W, 3) float32
+    abc : (H, W, 3) float32 or None
         That plane ``(a, b, c)`` (``d = a * column + b * row + c``) at those pixels, NaN elsewhere.
     """
     from ._segments_nb import fit_segments
@@ -128,27 +144,37 @@ def segment_planes(disp: Any, image: Any, *, threshold: float = SEGMENT_THRESHOL
     img = np.asarray(image)
     if img.shape[:2] != d.shape:
         raise InputError(f"image is {img.shape[1]}x{img.shape[0]} but the disparity map is {d.shape[1]}x{d.shape[0]}")
-    lab = segment_labels(img) if labels is None else np.asarray(labels)
-    if not np.issubdtype(lab.dtype, np.integer) or (lab.size and lab.min() < 0):
-        raise InputError("labels must be non-negative integer segment ids")
-    if lab.shape != d.shape:
-        raise InputError(f"labels must be the disparity map's size {d.shape[1]}x{d.shape[0]}")
-    flat = lab.ravel()
-    order = np.argsort(flat, kind="stable").astype(np.int64)
-    S = int(flat.max()) + 1 if flat.size else 0
-    bounds = np.searchsorted(flat[order], np.arange(S + 1)).astype(np.int64)
-    fits = np.zeros((S, 4), np.float64)
-    fit_segments(order, bounds, np.ascontiguousarray(d, np.float32), thr, mv, mi, its, sd, fits)
     H, W = d.shape
+    if labels is None:
+        small = _small_labels(img, SEGMENT_SCALE, SEGMENT_SIGMA, SEGMENT_MIN_SIZE)
+        f = max(1, H // small.shape[0])
+    else:
+        small = np.asarray(labels)
+        if small.shape != d.shape:
+            raise InputError(f"labels must be the disparity map's size {d.shape[1]}x{d.shape[0]}")
+        if not np.issubdtype(small.dtype, np.integer) or (small.size and small.min() < 0):
+            raise InputError("labels must be non-negative integer segment ids")
+        f = 1
+    # the pixels the planes are fitted to: all (f = 1) or every f-th row and column, as flat indices
+    sample = np.arange(H * W) if f == 1 else (np.arange(0, H, f)[:, None] * W + np.arange(0, W, f)[None, :]).ravel()
+    lab = _label_at(small, (H, W), sample)
+    order = sample[np.argsort(lab, kind="stable")].astype(np.int64)
+    S = int(small.max()) + 1 if small.size else 0
+    bounds = np.searchsorted(np.sort(lab, kind="stable"), np.arange(S + 1)).astype(np.int64)
+    idx = np.flatnonzero(np.isnan(d))  # only the invalid pixels are evaluated
+    li = _label_at(small, (H, W), idx)
+    need = np.bincount(li, minlength=S) > 0  # segments with an invalid pixel
+    fits = np.zeros((S, 4), np.float64)
+    fit_segments(order, bounds, need, np.ascontiguousarray(d, np.float32), thr, mv, mi, its, sd, fits)
     values = np.full((H, W), np.nan, np.float32)
-    abc = np.full((H, W, 3), np.nan, np.float32)
-    idx = np.flatnonzero(np.isnan(d))  # only the invalid pixels are computed (memory: large images)
-    f = fits[flat[idx]]
-    keep = f[:, 3] > 0
-    idx, f = idx[keep], f[keep]
-    v = f[:, 0] * (idx % W) + f[:, 1] * (idx // W) + f[:, 2]
+    abc = np.full((H, W, 3), np.nan, np.float32) if planes else None
+    fv = fits[li]
+    keep = fv[:, 3] > 0
+    idx, fv = idx[keep], fv[keep]
+    v = fv[:, 0] * (idx % W) + fv[:, 1] * (idx // W) + fv[:, 2]
     if lo is not None or hi is not None:
         v = np.clip(v, lo, hi)
     values.ravel()[idx] = v
-    abc.reshape(-1, 3)[idx] = f[:, :3]
+    if planes:
+        abc.reshape(-1, 3)[idx] = fv[:, :3]
     return values, abc

@@ -118,6 +118,15 @@ def test_threads_and_runs_agree():
     np.testing.assert_array_equal(res[0], segment_planes(disp, img)[0])
 
 
+def test_large_maps_fit_on_a_subsample():
+    # 1.2 MP: segmented at half size, planes fitted on every second row and column, evaluated everywhere
+    img, disp, truth, hole = _scene(seed=4, h=1200, w=1000)
+    vals, abc = segment_planes(disp, img, planes=False)
+    assert abc is None
+    assert np.isfinite(vals[hole]).all() and np.isnan(vals[~hole]).all()
+    assert np.abs(vals[hole] - truth[hole]).max() < 0.1
+
+
 def test_large_images_are_segmented_reduced():
     img = np.zeros((1200, 1000, 3), np.float32)
     img[:, 500:] = 200.0
