@@ -31,6 +31,16 @@ def _solve3(m00, m01, m02, m10, m11, m12, m20, m21, m22, r0, r1, r2):
     return True, a, b, c
 
 
+@nb.njit(inline="always", **JIT)
+def _count(xs, ys, ds, a, b, c, threshold):
+    """Number of samples within ``threshold`` of the plane ``d = a x + b y + c``."""
+    n = 0
+    for q in range(ds.shape[0]):
+        if abs(a * xs[q] + b * ys[q] + c - ds[q]) <= threshold:
+            n += 1
+    return n
+
+
 @nb.njit(**PJIT)
 def fit_segments(order, bounds, need, disp, threshold, min_valid, min_inliers, iterations, seed, out):
     """For every segment ``s`` (pixels ``order[bounds[s]:bounds[s + 1]]``, flat indices into the (H, W)
@@ -81,10 +91,7 @@ def fit_segments(order, bounds, need, disp, threshold, min_valid, min_inliers, i
             ok, a, b, c = _solve3(xs[j0], ys[j0], 1.0, xs[j1], ys[j1], 1.0, xs[j2], ys[j2], 1.0, ds[j0], ds[j1], ds[j2])
             if not ok:
                 continue
-            n = 0
-            for q in range(nv):
-                if abs(a * xs[q] + b * ys[q] + c - ds[q]) <= threshold:
-                    n += 1
+            n = _count(xs, ys, ds, a, b, c, threshold)
             if n > best:
                 best = n
                 ba = a
@@ -93,12 +100,15 @@ def fit_segments(order, bounds, need, disp, threshold, min_valid, min_inliers, i
         if best < 0:
             continue
         # least squares on the inliers (normal equations, centred for conditioning)
+        inl = np.empty(nv, np.bool_)
+        for q in range(nv):
+            inl[q] = abs(ba * xs[q] + bb * ys[q] + bc - ds[q]) <= threshold
         mx = 0.0
         my = 0.0
         md = 0.0
         n = 0
         for q in range(nv):
-            if abs(ba * xs[q] + bb * ys[q] + bc - ds[q]) <= threshold:
+            if inl[q]:
                 mx += xs[q]
                 my += ys[q]
                 md += ds[q]
@@ -112,7 +122,7 @@ def fit_segments(order, bounds, need, disp, threshold, min_valid, min_inliers, i
         sxd = 0.0
         syd = 0.0
         for q in range(nv):
-            if abs(ba * xs[q] + bb * ys[q] + bc - ds[q]) <= threshold:
+            if inl[q]:
                 u = xs[q] - mx
                 w = ys[q] - my
                 e = ds[q] - md
@@ -129,10 +139,7 @@ def fit_segments(order, bounds, need, disp, threshold, min_valid, min_inliers, i
             a = ba
             b = bb
         c = md - a * mx - b * my
-        n = 0
-        for q in range(nv):
-            if abs(a * xs[q] + b * ys[q] + c - ds[q]) <= threshold:
-                n += 1
+        n = _count(xs, ys, ds, a, b, c, threshold)
         out[s, 0] = a
         out[s, 1] = b
         out[s, 2] = c
