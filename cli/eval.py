@@ -77,8 +77,7 @@ def _parse_mask(value: str):
 def eval_cmd(pred, gt, gt_scale, pred_scale, masks, thresholds, confidence_path, dataset, preset, cost, window, optimizer,
              iterations, seed, paths,
              p1, p2, lambda_ad, uniqueness, no_lr_check, no_subpixel, fill, segments, compare, only_compare, scene_patterns,
-             out, fmt,
-             scheduler, overwrite, quiet):
+             out, fmt, scheduler, overwrite, quiet):
     """Evaluate disparity maps against ground truth.
 
     \b

@@ -158,8 +158,8 @@ def match_kwargs(preset, cost, window, optimizer, paths, p1, p2, lambda_ad, uniq
 @max_pixels_option
 @handle_errors
 def match(left, right, output, ndisp, min_disp, calib, focal, baseline, preset, cost, window, optimizer, iterations,
-          seed, paths, p1, p2, lambda_ad, uniqueness, no_lr_check, no_subpixel, fill, segments, rig, alpha, frame, refine_rect,
-          mask_path, roi, confidence_path, depth, ply, normals, preview, scale, gt, gt_scale, tile, max_memory,
+          seed, paths, p1, p2, lambda_ad, uniqueness, no_lr_check, no_subpixel, fill, segments, rig, alpha, frame,
+          refine_rect, mask_path, roi, confidence_path, depth, ply, normals, preview, scale, gt, gt_scale, tile, max_memory,
           scheduler, overwrite, quiet):
     """Disparity map of the rectified pair LEFT, RIGHT (left pixel (r, c) matches right (r, c - d))."""
     from stereo.errors import InputError
