@@ -169,12 +169,12 @@ def default_penalties(cost_range: int) -> tuple[int, int]:
 
 
 def _min_max(q: np.ndarray) -> tuple[int, int]:
-    """Minimum and maximum of a uint8 volume (two threads)."""
+    """Minimum and maximum of a C-contiguous uint8 volume (two threads)."""
     from ._sgm_nb import row_min_max
 
     lo = np.empty(q.shape[0], np.uint8)
     hi = np.empty(q.shape[0], np.uint8)
-    row_threads(row_min_max, q.shape[0], q, lo, hi)
+    row_threads(row_min_max, q.shape[0], q.reshape(q.shape[0], -1), lo, hi)
     return int(lo.min()), int(hi.max())
 
 

@@ -275,17 +275,17 @@ def guide_u8(g, out):
 
 @nb.njit(**JIT)
 def row_min_max(q, lo, hi, y0, y1):
-    """``lo[y]``, ``hi[y]``: minimum and maximum of row ``y`` of ``q`` (rows ``y0 .. y1 - 1``), each in one
-    vectorised pass per pixel. Releases the GIL: run on two threads by row ranges."""
+    """``lo[y]``, ``hi[y]``: minimum and maximum of row ``y`` of ``q`` (rows ``y0 .. y1 - 1``), ``q`` being the
+    volume as ``(H, W * D)`` (a free reshape of a C-contiguous volume): one vectorised loop over the whole
+    row. A loop per pixel over its D entries ran about 4x slower at D = 64 (the set-up of each short loop
+    costs more than its work). Releases the GIL: run on two threads by row ranges."""
     for y in range(y0, y1):
-        r = q[y]
-        a = r[0, 0]
+        a = q[y, 0]
         b = a
-        for x in range(r.shape[0]):
-            v = r[x]
-            for d in range(v.shape[0]):
-                a = min(a, v[d])
-                b = max(b, v[d])
+        for i in range(q.shape[1]):
+            v = q[y, i]
+            a = min(a, v)
+            b = max(b, v)
         lo[y] = a
         hi[y] = b
 
