@@ -570,8 +570,12 @@ def check_fusion_memory(depth: np.ndarray, camera: Camera, voxel_size: float, tr
     """
     nb = estimate_blocks(depth, camera, voxel_size, trunc)
     nbytes = nb * (BLOCK ** 3 * _BYTES_PER_VOXEL + 16) * 1.25
+    d = np.asarray(depth)
+    ok = np.isfinite(d) & (d > 0)
+    med = f", median depth {float(np.median(d[ok])):.3g}" if ok.any() else ""
     check_memory(nbytes, f"TSDF fusion at voxel size {voxel_size:g} (about {nb:.3g} blocks of {BLOCK}^3 voxels "
-                 f"for the first frame)", hint="use a larger voxel size (--voxel-size)")
+                 f"for the first frame{med})", hint="use a larger voxel size (--voxel-size) or check the depth "
+                 "scale (--depth-scale)")
     return nbytes
 
 

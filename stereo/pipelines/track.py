@@ -329,6 +329,12 @@ class _TSDFMap:
 
         self.model = TSDFVolume(voxel_size=voxel_size, trunc=trunc, max_depth=max_depth)
 
+    def check(self, depth, camera):
+        """Refuse a voxel size whose blocks for the first frame would not fit in memory."""
+        from ..fusion.tsdf import check_fusion_memory
+
+        check_fusion_memory(depth, camera, self.model.voxel_size, self.model.trunc)
+
     def integrate(self, depth, camera, color, level):
         # KinectFusion integrates the raw depth; the filtered one (``level``) is for tracking
         self.model.integrate(depth, camera, color=color, weighting="angle")
@@ -343,6 +349,9 @@ class _SurfelMap:
 
         # the tracker's pyramid has filtered the depth already (the same bilateral filter the map would apply)
         self.model = SurfelMap(max_depth=max_depth, smooth=False)
+
+    def check(self, depth, camera):
+        """Nothing to check: a surfel map grows with the pixels, not with a grid."""
 
     def integrate(self, depth, camera, color, level):
         self.model.integrate(level.vmap[:, :, 2], camera, color=color, normals=level.nmap)
@@ -546,10 +555,11 @@ def track(frames, *, K=None, colors=None, map: str = "tsdf", voxel_size: float |
         pyr = icp.depth_pyramid(d, Km, levels=levels, gray=gray)
         label = ""
         if gmap is None:
+            cam0 = camera_from_pose(T0, Km, w, h, fr.name)
             if voxel_size is None:
-                cam0 = camera_from_pose(T0, Km, w, h, fr.name)
                 voxel_size = default_voxel_size(d, cam0)
             gmap = _MAP_CLASSES[map](voxel_size, trunc, max_depth)
+            gmap.check(d, cam0)
             T = T_ref
             status[i] = "first"
             label = f"{fr.name}: first frame"

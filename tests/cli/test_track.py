@@ -109,6 +109,10 @@ def test_bad_inputs(room_dir, tmp_path):
     empty.mkdir()
     _one_line_error(_run("--rgbd", empty, "-o", tmp_path / "p.txt"), "neither")
     _one_line_error(_run("--rgbd", d, "-o", tmp_path / "p.txt", "--depth-scale", 0), "depth-scale")
+    # a voxel size (or a depth scale) that would need more memory than the machine has is refused at once
+    _one_line_error(_run("--rgbd", d, "-o", tmp_path / "p.txt", "--voxel-size", 1e-9), "voxel size", "memory")
+    _one_line_error(_run("--rgbd", d, "-o", tmp_path / "p.txt", "--voxel-size", 0.02, "--depth-scale", 1e-9),
+                    "median depth", "--depth-scale")
     bad = tmp_path / "bad"
     bad.mkdir()
     _write_folder(bad, 2, color_size=(80, 60))
