@@ -88,7 +88,7 @@ def demo(out, preset, overwrite, quiet):
     depth = res.depth(**cam)
     pts, cols = res.points(cx=MOTORCYCLE_CX, cy=MOTORCYCLE_CY, **cam)
     with plan.commit() as tmp:
-        write_disparity(tmp[names["disparity"]], res.disparity)
+        write_disparity(tmp[names["disparity"]], res.disparity, label=names["disparity"], scale_option=None)
         write_pfm(tmp[names["depth"]], np.where(np.isfinite(depth), depth, np.inf).astype(np.float32))
         write_ply(tmp[names["ply"]], pts, cols)
         write_preview(tmp[names["preview"]], res.disparity)

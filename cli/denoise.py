@@ -52,12 +52,12 @@ def denoise(input_path, output, model, lam, epsilon, iterations, scale, out_scal
     plan = output_plan(overwrite, inputs=[input_path])
     plan.add(output, what="output", formats=DISPARITY_FORMATS)
     plan.check()
-    g = read_disparity(input_path, scale=scale)
+    g = read_disparity(input_path, scale=scale, scale_option="--scale")
     sigma = noise_level(g)
     out = run(g / sigma, model=model, lam=lam, epsilon=None if epsilon is None else epsilon / sigma,
               iterations=iterations, keep_invalid=keep_invalid) * np.float32(sigma)
     with plan.commit() as tmp:
-        write_disparity(tmp[Path(output)], out, scale=out_scale)
+        write_disparity(tmp[Path(output)], out, scale=out_scale, label=output, scale_option="--out-scale")
     info(f"{model} denoising of {g.shape[1]}x{g.shape[0]} ({np.isfinite(g).mean():.0%} valid), noise level "
          f"{sigma:.4g}: mean change {np.nanmean(np.abs(out - g)):.4g}", quiet)
 

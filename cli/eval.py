@@ -116,7 +116,7 @@ def _single(pred, gt, gt_scale, pred_scale, masks, thresholds, fmt, confidence_p
     from stereo.io.disparity import read_disparity
 
     g = read_disparity(gt, scale=gt_scale)
-    p = read_disparity(pred, scale=pred_scale)
+    p = read_disparity(pred, scale=pred_scale, scale_option="--pred-scale")
     if p.shape != g.shape:
         raise InputError(f"PRED {pred!r} is {p.shape[1]}x{p.shape[0]} but GT {gt!r} is {g.shape[1]}x{g.shape[0]}; "
                          f"they must have the same size")

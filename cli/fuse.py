@@ -167,7 +167,8 @@ def fuse(depths, cameras, images, rgbd, outputs, voxel_size, trunc, bbox, weight
             res.mesh.write_points(tmp[Path(points)])
         if depth is not None:
             out = Path(depth_out[0])
-            write_disparity(tmp[out], depth, **({"scale": 256.0} if out.suffix.lower() == ".png" else {}))
+            write_disparity(tmp[out], depth, label=out, scale_option=None,
+                            **({"scale": 256.0} if out.suffix.lower() == ".png" else {}))
 
 
 def _input_files(*files, folders=()):

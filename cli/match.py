@@ -281,11 +281,11 @@ def match(left, right, output, ndisp, min_disp, calib, focal, baseline, preset, 
     from stereo.io.disparity import write_disparity
 
     with plan.commit() as tmp:
-        write_disparity(tmp[Path(output)], res.disparity, scale=scale)
+        write_disparity(tmp[Path(output)], res.disparity, scale=scale, label=output)
         if confidence_path:
-            write_disparity(tmp[Path(confidence_path)], res.confidence)
+            write_disparity(tmp[Path(confidence_path)], res.confidence, label=confidence_path, scale_option=None)
         if depth:
-            write_disparity(tmp[Path(depth)], z)
+            write_disparity(tmp[Path(depth)], z, label=depth, scale_option=None)
         if ply:
             from stereo.io.ply import write_ply
 

@@ -103,7 +103,7 @@ def render(model, output, cameras, view_name, azimuth, elevation, distance, up, 
     with plan.commit() as tmp:
         write_image(tmp[Path(output)], res.image)
         if depth is not None:
-            write_disparity(tmp[Path(depth)], res.depth)
+            write_disparity(tmp[Path(depth)], res.depth, label=depth, scale_option=None)
     o = res.options
     what = (f"{o['faces']} faces" if o["mode"] == "mesh"
             else f"{o['points']} points (radius {o['point_radius']:.3g})")

@@ -37,7 +37,7 @@ def _write_confidence(path, conf):
     from stereo.io.disparity import write_disparity
 
     p = Path(path)
-    write_disparity(p, conf, scale=65535.0 if p.suffix.lower() == ".png" else 1.0)
+    write_disparity(p, conf, scale=65535.0 if p.suffix.lower() == ".png" else 1.0, scale_option=None)
 
 
 def _inverse(depth):
@@ -198,7 +198,7 @@ def _source_list(res) -> str:
 def _write_one(res, output, ply, preview, confidence):
     from stereo.io.disparity import write_disparity
 
-    write_disparity(output, res.depth)
+    write_disparity(output, res.depth, scale_option=None)
     if confidence:
         _write_confidence(confidence, res.confidence)
     if preview:

@@ -27,7 +27,7 @@ from ._atomic import atomic_path, check_output_path
 READ_FORMATS = (".pfm", ".png", ".pgm", ".npy")
 WRITE_FORMATS = (".pfm", ".png", ".npy")
 
-_SCALE_HINT = ("give its scale (--gt-scale S on the command line, scale= in Python): Middlebury 2001 Tsukuba 16, "
+_SCALE_HINT = ("give its scale ({option} S on the command line, scale= in Python): Middlebury 2001 Tsukuba 16, "
                "Venus 8, 2003 Teddy/Cones 4, 2005/2006 third size 3")
 
 
@@ -215,7 +215,8 @@ def _single_channel(a: np.ndarray, p: Path) -> np.ndarray:
     return a
 
 
-def read_disparity(path: str | os.PathLike, *, scale: float | None = None) -> np.ndarray:
+def read_disparity(path: str | os.PathLike, *, scale: float | None = None,
+                   scale_option: str = "--gt-scale") -> np.ndarray:
     """Read a disparity (or depth) map; the format follows the extension (``.pfm .png .pgm .npy``).
 
     In every case ``disparity = value / scale``:
@@ -231,6 +232,8 @@ def read_disparity(path: str | os.PathLike, *, scale: float | None = None) -> np
         The map file (a 3-channel PNG with equal channels is read as one channel).
     scale : float, optional
         Positive divisor of the stored values (defaults above).
+    scale_option : str, default "--gt-scale"
+        The command-line option that gives ``scale``, named in the error for an 8-bit file without one.
 
     Returns
     -------
@@ -292,7 +295,7 @@ def read_disparity(path: str | os.PathLike, *, scale: float | None = None) -> np
         elif raw.dtype == np.uint8:
             if scale is None:
                 raise InputError(f"disparity file {str(p)!r} is an 8-bit image whose scale is not stored in the "
-                                 f"file; {_SCALE_HINT}")
+                                 f"file; {_SCALE_HINT.format(option=scale_option)}")
             s = scale
         else:
             raise FormatError(f"disparity file {str(p)!r} has pixel type {raw.dtype}; expected 8- or 16-bit")
@@ -311,12 +314,14 @@ def _suggest_scale(max_value: float) -> float:
     return float(max(s, 2.0 ** -10))
 
 
-def write_disparity(path: str | os.PathLike, disp, *, scale: float = 256.0, overwrite: bool = False) -> Path:
+def write_disparity(path: str | os.PathLike, disp, *, scale: float = 256.0, overwrite: bool = False,
+                    label: str | os.PathLike | None = None, scale_option: str | None = "--scale") -> Path:
     """Write a disparity (or depth) map atomically; the format follows the extension.
 
     * ``.pfm``: float32, invalid (NaN/inf) written as ``inf``; ``scale`` is ignored (values in pixels).
     * ``.png``: 16-bit, ``value = round(d * scale)``, 0 for invalid; values must be >= 0 and fit in
-      ``65535 / scale`` (KITTI uses scale 256, i.e. at most 255.99 px).
+      ``65535 / scale`` (KITTI uses scale 256, i.e. at most 255.99 px), and a scale at which every valid
+      value would round to 0 (= invalid) is refused.
     * ``.npy``: float32 with NaN for invalid.
 
     Parameters
@@ -329,6 +334,12 @@ def write_disparity(path: str | os.PathLike, disp, *, scale: float = 256.0, over
         PNG scale (positive).
     overwrite : bool, default False
         Replace an existing file (otherwise refused).
+    label : str or os.PathLike, optional
+        The name the error messages give the output (default ``path``; e.g. the final name when ``path`` is
+        a temporary file that replaces it).
+    scale_option : str or None, default "--scale"
+        The command-line option that sets ``scale``, named in the messages (None: the scale is fixed; the
+        messages then suggest .pfm only).
 
     Returns
     -------
@@ -382,17 +393,21 @@ def write_disparity(path: str | os.PathLike, disp, *, scale: float = 256.0, over
 
     s = _check_scale(scale)
     if valid.any():
+        name = str(p if label is None else label)
+        how = "" if scale_option is None else f" ({scale_option} on the command line, scale= in Python)"
         vals = d[valid].astype(np.float64)
         lo, hi = float(vals.min()), float(vals.max())
         if lo < 0:
-            raise InputError(f"disparity to write to {str(p)!r} has negative values (min {lo:g}); "
+            raise InputError(f"disparity to write to {name!r} has negative values (min {lo:g}); "
                              "16-bit PNG stores only values >= 0 (use .pfm or .npy)")
         if np.rint(hi * s) > 65535:
-            raise InputError(
-                f"disparity to write to {str(p)!r} has max {hi:g}, more than a 16-bit PNG holds at scale {s:g} "
-                f"(at most {65535 / s:g}); use a smaller scale, e.g. {_suggest_scale(hi):g} (--scale on the command "
-                "line, scale= in Python), or .pfm"
-            )
+            fix = "use .pfm" if scale_option is None else f"use a smaller scale, e.g. {_suggest_scale(hi):g}{how}, or .pfm"
+            raise InputError(f"disparity to write to {name!r} has max {hi:g}, more than a 16-bit PNG holds at scale "
+                             f"{s:g} (at most {65535 / s:g}); {fix}")
+        if hi > 0 and np.rint(hi * s) == 0:
+            fix = "use .pfm" if scale_option is None else f"use a larger scale, e.g. {_suggest_scale(hi):g}{how}, or .pfm"
+            raise InputError(f"disparity to write to {name!r} would be all zeros (= invalid) in a 16-bit PNG at scale "
+                             f"{s:g}: its largest value {hi:g} rounds to 0; {fix}")
     q = np.zeros(d.shape, dtype=np.uint16)
     q[valid] = np.rint(d[valid].astype(np.float64) * s).astype(np.uint16)
     ok, buf = cv2.imencode(".png", q)

@@ -39,3 +39,20 @@ def test_denoise_bad_inputs(tmp_path):
     (tmp_path / "o.pfm").write_bytes(b"x")
     r = _run(tmp_path / "in.pfm", "-o", tmp_path / "o.pfm", "--lambda", 1)
     assert r.exit_code == 1 and "already exists" in r.output
+
+
+def test_denoise_png_scale_errors_name_the_output_and_its_option(tmp_path):
+    write_pfm(tmp_path / "in.pfm", np.full((6, 8), 300.0, np.float32))
+    out = tmp_path / "o.png"
+    out.write_bytes(b"keep")
+    for scale, needle in ((1e6, "smaller scale"), (1e-9, "larger scale")):
+        r = _run(tmp_path / "in.pfm", "-o", out, "--lambda", 1, "--out-scale", scale, "--overwrite")
+        msg = r.output.strip()
+        assert r.exit_code == 1 and "\n" not in msg, msg
+        assert f"{str(out)!r}" in msg and needle in msg and "--out-scale on the command line" in msg, msg
+        assert out.read_bytes() == b"keep"  # the failed write left the existing file alone
+    import cv2
+
+    cv2.imwrite(str(tmp_path / "d8.png"), np.full((6, 8), 40, np.uint8))
+    r = _run(tmp_path / "d8.png", "-o", tmp_path / "o.pfm", "--lambda", 1)
+    assert r.exit_code == 1 and "--scale S on the command line" in r.output and "--gt-scale" not in r.output

@@ -74,6 +74,15 @@ def test_bad_parameters_exit_1_with_one_line(tmp_path, pair_files, args, needle)
     assert not (tmp_path / "d.pfm").exists()
 
 
+def test_png_scale_that_zeroes_the_map_is_refused(tmp_path, pair_files):
+    lp, rp, _, _ = pair_files
+    out = tmp_path / "d.png"
+    r = run("match", lp, rp, "-o", out, "--ndisp", 16, "--preset", "fast", "--scale", 0.001, "-q")
+    assert r.exit_code == 1 and r.output.strip().count("\n") == 0, r.output
+    assert "all zeros" in r.output and "--scale" in r.output and f"{str(out)!r}" in r.output
+    assert not out.exists()
+
+
 def test_unknown_cost_is_a_usage_error(tmp_path, pair_files):
     lp, rp, _, _ = pair_files
     r = run("match", lp, rp, "-o", tmp_path / "d.pfm", "--cost", "sadd")

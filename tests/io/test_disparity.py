@@ -185,6 +185,25 @@ def test_png_too_large_for_scale(tmp_path):
     np.testing.assert_allclose(read_disparity(tmp_path / "d.png", scale=128), d)
 
 
+def test_png_scale_that_zeroes_every_value_refused(tmp_path):
+    d = np.array([[3.0, np.nan, 40.0]], dtype=np.float32)
+    # 40 * 0.001 rounds to 0, and 0 means invalid: the file would hold no disparity at all
+    with pytest.raises(InputError, match=r"all zeros.*largest value 40 rounds to 0.*larger scale.*--scale"):
+        write_disparity(tmp_path / "d.png", d, scale=0.001)
+    assert not (tmp_path / "d.png").exists()
+    write_disparity(tmp_path / "d.png", d, scale=0.05)  # 40 -> 2: kept (3 -> 0 becomes invalid, as KITTI's format)
+    np.testing.assert_allclose(read_disparity(tmp_path / "d.png", scale=0.05), [[np.nan, np.nan, 40.0]])
+
+
+def test_png_messages_name_the_label_and_option(tmp_path):
+    d = np.array([[300.0, 2.0]], dtype=np.float32)
+    with pytest.raises(InputError, match=r"to 'out\.png' has max 300.*\(--out-scale on the command line"):
+        write_disparity(tmp_path / ".tmp-out.png", d, label="out.png", scale_option="--out-scale")
+    with pytest.raises(InputError) as e:
+        write_disparity(tmp_path / "d.png", d, scale_option=None)
+    assert "use .pfm" in str(e.value) and "--scale" not in str(e.value) and "smaller scale" not in str(e.value)
+
+
 def test_png_negative_refused(tmp_path):
     with pytest.raises(InputError, match="negative"):
         write_disparity(tmp_path / "d.png", np.array([[-1.0, 2.0]]))
@@ -198,6 +217,8 @@ def test_8bit_middlebury_needs_scale(tmp_path, rng):
         cv2.imwrite(str(tmp_path / f"gt{ext}"), raw)
         with pytest.raises(InputError, match=r"scale.*--gt-scale.*Tsukuba 16.*Venus 8.*Teddy/Cones 4.*third size 3"):
             read_disparity(tmp_path / f"gt{ext}")
+        with pytest.raises(InputError, match=r"\(--scale S on the command line"):
+            read_disparity(tmp_path / f"gt{ext}", scale_option="--scale")
         r = read_disparity(tmp_path / f"gt{ext}", scale=4)
         np.testing.assert_array_equal(np.isnan(r), raw == 0)
         np.testing.assert_allclose(r[raw > 0], raw[raw > 0] / 4.0)
