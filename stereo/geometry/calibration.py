@@ -240,6 +240,12 @@ def calibrate_rig_points(object_points, left_points, right_points, image_size, *
     Returns
     -------
     CalibrationResult
+
+    Raises
+    ------
+    InputError
+        For fewer than 3 views, or when the two cameras come out at one position (a baseline below 1/1000
+        of the target's extent: e.g. the same images given for both).
     """
     import time
 
@@ -276,6 +282,13 @@ def calibrate_rig_points(object_points, left_points, right_points, image_size, *
     rms, K1, D1, K2, D2, R, T, _, _, _, _, errs = cv2.stereoCalibrateExtended(
         obj, lp, rp, K1, D1, K2, D2, (w, h), R0, T0, flags=flags | cv2.CALIB_USE_INTRINSIC_GUESS, criteria=crit)
     timings["stereo"] = time.perf_counter() - t0
+    pts = np.concatenate([o.reshape(-1, 3) for o in obj]).astype(np.float64)
+    extent = float(np.linalg.norm(pts.max(axis=0) - pts.min(axis=0)))
+    baseline = float(np.linalg.norm(T))
+    if not baseline > 1e-3 * extent:
+        raise InputError(f"the left and right views give one camera position (baseline {baseline:.3g} against a "
+                         f"target {extent:.3g} across, in its units): the left and right images must come from "
+                         "two cameras (the same files given twice?)")
     if progress:
         progress(3, 3, "done")
     names = list(names) if names is not None else [f"view {i}" for i in range(n)]

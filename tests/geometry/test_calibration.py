@@ -54,6 +54,14 @@ def test_points_with_noise():
     assert 0.15 < res.rms < 0.3  # the noise we added, less the fitted degrees of freedom
 
 
+def test_same_images_for_both_cameras_refused():
+    rig = example_rig()
+    board = Board(9, 6, 0.025)
+    obj, lp, _ = project_board(rig, board, board_poses(rig, board, 8, seed=3))
+    with pytest.raises(InputError, match=r"one camera position \(baseline .*the same files given twice"):
+        calibrate_rig_points(obj, lp, lp, rig.image_size)
+
+
 def test_board_not_found_named(views):
     rig, board, poses, left, right = views
     with pytest.raises(InputError, match="no 7x5 chessboard .* found in any of the 8 images"):
