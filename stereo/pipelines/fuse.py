@@ -69,6 +69,22 @@ def _fit_camera(cam: Camera, shape: tuple[int, int], name: str) -> Camera:
     return cam.scaled(f)
 
 
+def _fit_color(col, shape: tuple[int, int], name: str) -> np.ndarray:
+    """A view's colour image at its depth map's size (area-resampled); refused when it is not a scaled copy
+    of that size (a different aspect ratio: the image of another view, or a crop)."""
+    col = np.asarray(col, np.float32)
+    h, w = shape
+    ch, cw = col.shape[:2]
+    if (ch, cw) == (h, w):
+        return col
+    if abs(ch * w / cw - h) > 1.0:
+        raise InputError(f"colour image of view {name!r} is {cw}x{ch}, which is not a scaled copy of its {w}x{h} "
+                         "depth map")
+    import cv2
+
+    return cv2.resize(col, (w, h), interpolation=cv2.INTER_AREA)
+
+
 def _folder_frames(depths, cameras, images, depth_scale) -> list[Frame]:
     from ..io.cameras import read_cameras
     from ..io.disparity import read_disparity
@@ -100,8 +116,15 @@ def _folder_frames(depths, cameras, images, depth_scale) -> list[Frame]:
         raise InputError(f"depths and cameras do not match: {len(files)} depth maps, {len(cams)} cameras; "
                          f"no camera for {', '.join(missing[:5])}{' ...' if len(missing) > 5 else ''}")
     img_dir = Path(images) if images is not None else None
-    if img_dir is not None and not img_dir.is_dir():
-        raise FormatError(f"image folder {str(img_dir)!r} does not exist")
+    if img_dir is not None:
+        from ..io import resolve_in_folder
+
+        if not img_dir.is_dir():
+            raise FormatError(f"image folder {str(img_dir)!r} does not exist")
+        lost = [by_stem[p.stem] for p in files if resolve_in_folder(img_dir, by_stem[p.stem], "image name") is None]
+        if lost:
+            raise InputError(f"image folder {str(img_dir)!r} has no image for {len(lost)} of the {len(files)} views "
+                             f"({', '.join(lost[:5])}{' ...' if len(lost) > 5 else ''})")
     out = []
     for p in files:
         view = by_stem[p.stem]
@@ -287,10 +310,8 @@ def fuse(depths=None, cameras=None, *, rgbd=None, images=None, colors=None, voxe
         d = first if i == 0 else fr.load_depth()
         cam = _fit_camera(fr.camera, d.shape, fr.name)
         col = fr.load_color()
-        if col is not None and col.shape[:2] != d.shape:
-            import cv2
-
-            col = cv2.resize(np.asarray(col, np.float32), (d.shape[1], d.shape[0]), interpolation=cv2.INTER_AREA)
+        if col is not None:
+            col = _fit_color(col, d.shape, fr.name)
         t1 = time.perf_counter()
         t_load += t1 - t0
         vol.integrate(d, cam, color=col, weighting=weighting)
@@ -460,12 +481,7 @@ def fuse_points(depths=None, cameras=None, *, images=None, colors=None, masks=No
             col = fr.load_color()
             if col is None:
                 raise InputError(f"no colour image for depth map {fr.name!r}")
-            col = np.asarray(col, np.float32)
-            if col.shape[:2] != d.shape:
-                import cv2
-
-                col = cv2.resize(col, (d.shape[1], d.shape[0]), interpolation=cv2.INTER_AREA)
-            imgs.append(col)
+            imgs.append(_fit_color(col, d.shape, fr.name))
     mk = _read_masks(masks, frames)
     if not isinstance(black_is_empty, (bool, np.bool_)):
         raise InputError(f"black_is_empty must be True or False, got {black_is_empty!r}")
