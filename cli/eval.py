@@ -220,6 +220,9 @@ def _dataset(root, kw, compare, only_compare, patterns, thresholds, out, fmt, ov
         from stereo.errors import FormatError
 
         raise FormatError(f"no scene could be evaluated; first error: {errs[0][0]} / {errs[0][1]}: {errs[0][2]}")
-    if errs:
-        info(f"{len({s for s, _, _ in errs})} scene(s) could not be evaluated with every method (see 'error' lines)",
-             quiet)
+    if errs:  # the table and files of the other scenes are written; the run still fails
+        from stereo.errors import FormatError
+
+        n_bad = len({s for s, _, _ in errs})
+        raise FormatError(f"{n_bad} of {len(scenes)} scene(s) could not be evaluated with every method (see the "
+                          f"'error' rows); first: {errs[0][0]} / {errs[0][1]}: {errs[0][2]}")

@@ -175,7 +175,11 @@ def test_dataset_compare_sgbm3way_and_unknown_peer(tmp_path):
 def test_dataset_one_bad_scene_reported(tmp_path):
     root = _write_dataset(tmp_path / "data", bad=True)
     r = _run("--dataset", root, "--compare", "opencv-bm", "--only-compare", "--format", "json")
-    assert r.exit_code == 0, r.output
+    # the other scenes are still scored and printed, but the run fails with one line naming the broken scene
+    assert r.exit_code == 1, r.output
+    err = [ln for ln in r.stderr.splitlines() if ln.startswith("Error:")]
+    assert len(err) == 1 and r.stderr.strip().splitlines()[-1] == err[0], r.stderr
+    assert "1 of 3 scene(s) could not be evaluated" in err[0] and "mid/broken" in err[0]
     rows = json.loads(r.stdout)
     bad = [x for x in rows if x["scene"] == "mid/broken"]
     assert len(bad) == 1 and "cannot read scene" in bad[0]["error"]
