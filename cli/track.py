@@ -133,3 +133,10 @@ def track(rgbd, output, mesh, map_name, voxel_size, trunc, photometric, max_fram
         info(f"wrote {int(res.tracked.sum())} pose files to {poses_dir}", quiet)
     if mesh and m is None:
         info(f"surfels: {res.model.n_stable()} stable of {len(res.model)}", quiet)
+    unreadable = [(nm, s) for nm, s in lost if s.startswith("lost: unreadable")]
+    if unreadable:  # the other frames are tracked and written; a broken input file still fails the run
+        from stereo.errors import FormatError
+
+        nm, s = unreadable[0]
+        raise FormatError(f"{len(unreadable)} of {len(res.status)} frames could not be read (their poses are the "
+                          f"last tracked one); first: {nm}: {s[len('lost: unreadable ('):-1]}")

@@ -484,7 +484,7 @@ def track(frames, *, K=None, colors=None, map: str = "tsdf", voxel_size: float |
         has enough valid depth (at least 1% of the pixels, 500 at least).
     FormatError
         For an unreadable folder (:func:`load_track_frames`); an unreadable single frame is reported as lost
-        instead.
+        instead (status ``"lost: unreadable (...)"``; ``stereo track`` then writes its outputs and exits 1).
     """
     from ..io.rgbd import camera_from_pose
     from .fuse import default_voxel_size

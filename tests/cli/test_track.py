@@ -128,3 +128,17 @@ def test_bad_inputs(room_dir, tmp_path):
         finally:
             ro.chmod(0o700)
     assert not (tmp_path / "p.txt").exists()
+
+
+def test_unreadable_frame_fails_the_run_after_the_others_are_written(tmp_path):
+    d = tmp_path / "room"
+    d.mkdir()
+    _write_folder(d, 4)
+    (d / "frame-000002.depth.png").write_bytes(b"not a png")
+    out = tmp_path / "poses.txt"
+    r = _run("--rgbd", d, "-o", out, "--voxel-size", 0.02, "--init-from-first-pose")
+    assert r.exit_code == 1, r.output
+    last = r.output.strip().splitlines()[-1]
+    assert last.startswith("Error: 1 of 4 frames could not be read") and "frame-000002" in last, r.output
+    t, _ = read_tum_trajectory(out)
+    assert list(t) == [0, 1, 3]  # the trajectory of the frames that were read is still written
