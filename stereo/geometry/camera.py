@@ -138,6 +138,31 @@ class Camera:
         return Camera(K, self.R, self.t, round(self.width * factor), round(self.height * factor), self.name, self.extra)
 
 
+def principal_point_outside(K, width: int, height: int) -> str | None:
+    """Why intrinsics ``K`` cannot belong to a ``width`` x ``height`` image, or None: a principal point
+    outside the image (for files that store no image size, where the size comes from the image itself; a
+    cropped or resized image no longer matches its ``K``).
+
+    Parameters
+    ----------
+    K : (3, 3) array_like
+        Intrinsics.
+    width, height : int
+        The image size.
+
+    Returns
+    -------
+    str or None
+        The problem in words, or None when the principal point lies in ``[0, width] x [0, height]``.
+    """
+    K = np.asarray(K, np.float64)
+    cx, cy = float(K[0, 2]), float(K[1, 2])
+    if 0.0 <= cx <= width and 0.0 <= cy <= height:
+        return None
+    return (f"its principal point ({cx:.1f}, {cy:.1f}) lies outside the {width}x{height} image: the image does not "
+            "match these intrinsics (cropped or resized?)")
+
+
 def relative_pose(ref: Camera, src: Camera) -> tuple[np.ndarray, np.ndarray]:
     """Pose of ``src`` relative to ``ref``: ``x_src = R_rel @ x_ref + t_rel`` (camera frames).
 

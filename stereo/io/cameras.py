@@ -62,7 +62,7 @@ from typing import Iterable, Mapping
 import numpy as np
 
 from ..errors import FormatError, InputError
-from ..geometry.camera import Camera
+from ..geometry.camera import Camera, principal_point_outside
 from ._atomic import atomic_path, check_output_path
 from ._files import image_header_size, read_bytes, read_text, resolve_in_folder
 from .images import find_image
@@ -256,6 +256,10 @@ def read_par(path: str | os.PathLike, *, images_dir: str | os.PathLike | None = 
                 extra["size_estimated"] = True
             else:
                 w, h = wh
+        if not extra.get("size_estimated"):
+            why = principal_point_outside(K, w, h)
+            if why is not None:
+                raise FormatError(f"{where}: camera {name!r}: {why}")
         cams[name] = _make_camera(K, R, t, w, h, name, extra, where)
     return cams
 
@@ -520,6 +524,10 @@ def read_vgg(folder: str | os.PathLike) -> dict[str, Camera]:
         if wh is None:
             wh = (round(2 * (K[0, 2] + 0.5)), round(2 * (K[1, 2] + 0.5)))
             extra["size_estimated"] = True
+        else:
+            why = principal_point_outside(K, wh[0], wh[1])
+            if why is not None:
+                raise FormatError(f"{pf.name}: camera {name!r}: {why}")
         cams[name] = _make_camera(K, R, t, wh[0], wh[1], name, extra, pf.name)
     p3d = d / "3D" / "p3d"
     if p3d.is_file():

@@ -272,6 +272,12 @@ def _read_kitti(p: Path, text: str, *, cameras, kitti: str, image_size) -> Rig:
     if image_size is None:
         _fail(p, "a KITTI P0..P3 file has no image size: pass image_size=(width, height) (the CLI takes it "
                  "from the images)")
+    from ..geometry.camera import principal_point_outside
+
+    for P, cam in ((Pa, a), (Pb, b)):
+        why = principal_point_outside(P.reshape(3, 4)[:, :3], int(image_size[0]), int(image_size[1]))
+        if why is not None:
+            _fail(p, f"camera P{cam}: {why}")
     return _rectified_from_p(p, Pa, Pb, tuple(image_size), {})
 
 

@@ -60,12 +60,16 @@ def test_par_size_from_image_or_estimated(tmp_path):
 
     p = tmp_path / "s_par.txt"
     _write_par(p, [_par_line("a.png", K1, R1, T1), _par_line("b.png", K1, R1, T1)])
-    iio.imwrite(tmp_path / "a.png", np.zeros((30, 40), np.uint8))
+    iio.imwrite(tmp_path / "a.png", np.zeros((500, 700), np.uint8))
     cams = read_cameras(p)
-    assert (cams["a.png"].width, cams["a.png"].height) == (40, 30)
+    assert (cams["a.png"].width, cams["a.png"].height) == (700, 500)
     assert not cams["a.png"].extra.get("size_estimated")
     assert (cams["b.png"].width, cams["b.png"].height) == (640, 480)
     assert cams["b.png"].extra["size_estimated"]
+    # an image whose size cannot hold the principal point (a crop, or another picture) does not match
+    iio.imwrite(tmp_path / "a.png", np.zeros((30, 40), np.uint8))
+    with pytest.raises(FormatError, match=r"camera 'a\.png': its principal point \(.*\) lies outside the 40x30 image"):
+        read_cameras(p)
 
 
 @pytest.mark.parametrize("lines,count,line_no,msg", [

@@ -151,6 +151,9 @@ def test_kitti_p_file(tmp_path):
     assert rig.is_rectified()
     rig23 = read_rig(p, image_size=(1226, 370))
     assert rig23.baseline == pytest.approx((45.38225 + 337.2877) / 718.856)
+    # images too small to hold the principal point (607, 185) do not belong to this calibration
+    with pytest.raises(FormatError, match=r"camera P2: its principal point \(607\.2, 185\.2\) lies outside the 40x30"):
+        read_rig(p, image_size=(40, 30))
 
 
 CAM_TO_CAM = """calib_time: 09-Jan-2012 13:57:47
