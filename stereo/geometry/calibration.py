@@ -35,6 +35,11 @@ ARUCO_DICTS = {n.lower(): n for n in ("DICT_4X4_50", "DICT_4X4_100", "DICT_4X4_2
                                       "DICT_ARUCO_ORIGINAL")}
 
 
+#: the smallest square side (pixels) in which a board's corners can be found; a board with more squares than
+#: the image holds at this size is refused before the detector allocates for it
+MIN_SQUARE_PIXELS = 4
+
+
 @dataclass(frozen=True)
 class Board:
     """A planar calibration target.
@@ -339,6 +344,12 @@ def calibrate_rig(left_images, right_images, board: Board, *, names=None, fix_k3
     names = list(names) if names is not None else [f"pair {i}" for i in range(nl)]
     size = None
     obj, lp, rp, used, skipped = [], [], [], [], []
+    first = as_image(left_images[0], "left image")
+    w0, h0 = first.shape[1], first.shape[0]
+    n_big, n_small = max(board.cols, board.rows) + 1, min(board.cols, board.rows) + 1
+    if n_big * MIN_SQUARE_PIXELS > max(w0, h0) or n_small * MIN_SQUARE_PIXELS > min(w0, h0):
+        raise InputError(f"a {board.cols}x{board.rows} board cannot be seen in a {w0}x{h0} image (squares of at "
+                         f"least {MIN_SQUARE_PIXELS} px): check --board")
     ref = board_points(board)
     found_any = 0
     for i, (a, b) in enumerate(zip(left_images, right_images)):

@@ -62,6 +62,12 @@ def test_same_images_for_both_cameras_refused():
         calibrate_rig_points(obj, lp, lp, rig.image_size)
 
 
+def test_board_too_large_for_the_images_refused(views):
+    _, _, _, left, right = views  # 640x480
+    with pytest.raises(InputError, match=r"a 99999x99999 board cannot be seen in a 640x480 image"):
+        calibrate_rig(left[:3], right[:3], Board(99999, 99999, 0.02))
+
+
 def test_board_not_found_named(views):
     rig, board, poses, left, right = views
     with pytest.raises(InputError, match="no 7x5 chessboard .* found in any of the 8 images"):
