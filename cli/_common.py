@@ -73,8 +73,11 @@ def handle_errors(f):
             raise click.ClickException(f"{e.strerror or e}{where}") from None
         except RecursionError:
             raise click.ClickException("input nested too deeply") from None
-        except MemoryError:
-            raise click.ClickException("out of memory; reduce the image size or the disparity range") from None
+        except MemoryError as e:  # numpy says how much it asked for
+            detail = str(e).splitlines()[0] if str(e) else ""
+            detail = f" ({detail.split(' for an array')[0]})" if detail else ""
+            raise click.ClickException(f"out of memory{detail}; use smaller images or settings that need less "
+                                       "(e.g. the disparity range, the voxel size)") from None
         except KeyboardInterrupt:
             click.echo("interrupted", err=True)
             sys.exit(130)

@@ -355,3 +355,18 @@ def test_sweep_all_refuses_colliding_names_up_front(nested_scene, tmp_path, no_c
             "--depth-range", 5, 14)
     one_line_error(r, "both be written")
     assert not (tmp_path / "out").exists()
+
+
+def test_out_of_memory_is_one_line_with_the_size_asked_for():
+    import click
+
+    from cli._common import handle_errors
+
+    @click.command()
+    @handle_errors
+    def greedy():
+        raise MemoryError("Unable to allocate 112. GiB for an array with shape (9999800001, 3) and data type float32")
+
+    r = CliRunner().invoke(greedy, [])
+    one_line_error(r, "out of memory (Unable to allocate 112. GiB)", "smaller images")
+    assert "shape" not in r.output
