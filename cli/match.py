@@ -126,7 +126,7 @@ def match_kwargs(preset, cost, window, optimizer, paths, p1, p2, lambda_ad, uniq
 @click.option("--mask", "mask_path", type=click.Path(dir_okay=False), default=None,
               help="Image of the left view's size: pixels where it is 0 are not matched and invalid in the output.")
 @click.option("--roi", type=int, nargs=4, default=None, metavar="X Y W H",
-              help="Match only this rectangle of the left image (pixels); the rest is invalid.")
+              help="Match only this rectangle of the left image (pixels, inside the image); the rest is invalid.")
 @click.option("--confidence", "confidence_path", type=click.Path(dir_okay=False), default=None,
               help="Write the confidence in [0, 1] of every pixel of the disparity (.pfm with inf = invalid, or .npy "
                    "with NaN): left-right difference, peak ratio and curvature of the aggregated cost, combined "

@@ -42,7 +42,8 @@ def roi_mask(roi, size: tuple[int, int]) -> np.ndarray:
     Returns
     -------
     numpy.ndarray
-        ``(H, W)`` bool; an :class:`~stereo.errors.InputError` for an empty rectangle or one outside the image.
+        ``(H, W)`` bool; an :class:`~stereo.errors.InputError` for an empty rectangle or one that is not wholly
+        inside the image.
     """
     try:
         x, y, w, h = (check_int(v, "roi") for v in roi)
@@ -51,11 +52,11 @@ def roi_mask(roi, size: tuple[int, int]) -> np.ndarray:
     W, H = size
     if w < 1 or h < 1:
         raise InputError(f"roi width and height must be positive, got {w}x{h}")
-    x0, y0, x1, y1 = max(0, x), max(0, y), min(W, x + w), min(H, y + h)
-    if x0 >= x1 or y0 >= y1:
-        raise InputError(f"roi ({x}, {y}, {w}, {h}) lies outside the {W}x{H} image")
+    if x < 0 or y < 0 or x + w > W or y + h > H:
+        raise InputError(f"roi ({x}, {y}, {w}, {h}) reaches outside the {W}x{H} image (it needs x, y >= 0, "
+                         f"x + width <= {W} and y + height <= {H})")
     m = np.zeros((H, W), bool)
-    m[y0:y1, x0:x1] = True
+    m[y:y + h, x:x + w] = True
     return m
 
 

@@ -370,3 +370,16 @@ def test_out_of_memory_is_one_line_with_the_size_asked_for():
     r = CliRunner().invoke(greedy, [])
     one_line_error(r, "out of memory (Unable to allocate 112. GiB)", "smaller images")
     assert "shape" not in r.output
+
+
+def test_roi_must_lie_inside_the_image():
+    from stereo.errors import InputError
+    from stereo.pipelines.rigmatch import roi_mask
+
+    m = roi_mask((2, 1, 5, 3), (40, 30))
+    assert m.sum() == 15 and m[1:4, 2:7].all()
+    for roi in ((-5, 0, 10, 10), (35, 0, 10, 10), (0, 25, 10, 10)):
+        with pytest.raises(InputError, match=r"reaches outside the 40x30 image"):
+            roi_mask(roi, (40, 30))
+    with pytest.raises(InputError, match="positive"):
+        roi_mask((0, 0, 0, 5), (40, 30))
