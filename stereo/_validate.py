@@ -109,7 +109,7 @@ def check_float(value: Any, name: str, *, minimum: float | None = None, maximum:
     except (TypeError, ValueError):
         raise InputError(f"{name} must be a number, got {value!r}") from None
     if not np.isfinite(v):
-        raise InputError(f"{name} must be finite, got {value!r}")
+        raise InputError(f"{name} must be finite, got {v}")
     if minimum is not None and (v <= minimum if strict_min else v < minimum):
         raise InputError(f"{name} must be {'greater than' if strict_min else 'at least'} {minimum}, got {v:g}")
     if maximum is not None and v > maximum:

@@ -131,8 +131,11 @@ def _read_matrix(path: Path, shape: tuple[int, int], what: str) -> np.ndarray:
         vals = np.array(text.split(), dtype=np.float64)
     except ValueError as e:
         raise FormatError(f"{what} {str(path)!r}: cannot read a {shape[0]}x{shape[1]} matrix ({e})") from None
-    if vals.size != shape[0] * shape[1] or not np.isfinite(vals).all():
-        raise FormatError(f"{what} {str(path)!r} must hold {shape[0] * shape[1]} finite numbers, got {vals.size}")
+    if vals.size != shape[0] * shape[1]:
+        raise FormatError(f"{what} {str(path)!r} must hold {shape[0] * shape[1]} numbers, got {vals.size}")
+    if not np.isfinite(vals).all():
+        raise FormatError(f"{what} {str(path)!r} holds {int((~np.isfinite(vals)).sum())} non-finite value(s) (NaN "
+                          "or inf)")
     return vals.reshape(shape)
 
 

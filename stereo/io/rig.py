@@ -88,8 +88,11 @@ def _read_fs(p: Path) -> Rig:
     try:
         fs = cv2.FileStorage(str(p), cv2.FILE_STORAGE_READ | cv2.FILE_STORAGE_FORMAT_AUTO)
     except (cv2.error, SystemError) as e:  # a parse error surfaces as SystemError from the constructor
-        msg = str(getattr(e, "__cause__", None) or e).strip().splitlines()
-        _fail(p, f"not a valid OpenCV FileStorage file ({(msg[-1] if msg else type(e).__name__)[:120]})")
+        msg = " ".join(str(getattr(e, "__cause__", None) or e).split())
+        # OpenCV's text: "OpenCV(x) <source>:<line>: error: (-212:Parsing error) <where>: <what> in function ..."
+        what = msg.split("error: ", 1)[-1] if "error: " in msg else (msg or type(e).__name__)
+        empty = p.stat().st_size == 0 if p.is_file() else False
+        _fail(p, "the file is empty" if empty else f"not a valid OpenCV FileStorage YAML/XML file ({what[:200]})")
     if not fs.isOpened():
         _fail(p, "cannot be opened by cv2.FileStorage")
     values, extra = {}, {}

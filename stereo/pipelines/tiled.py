@@ -376,7 +376,7 @@ def plan_tiles(height: int, width: int, min_disp: int, ndisp: int, opts: dict, *
                                                                     min(w, MIN_TILE[1] + 2 * mx), ndisp, opts))
     raise ResourceError(f"matching {w}x{h} pixels over {ndisp} disparities would need about {_size(est)} in one "
                         f"piece and at least {_size(need)} in the smallest tiles, more than the memory budget of "
-                        f"{_size(budget)}; pass --max-memory {_size(need, option=True)} (max_memory=) if that much "
+                        f"{_size(budget)}; pass --max-memory {_size(need, option=True)} (max_memory= in Python) if that much "
                         f"is free, or reduce --ndisp or the image size")
 
 
