@@ -274,6 +274,22 @@ def _check_scheduler(ctx, param, value):
         raise click.BadParameter(str(e).replace("scheduler must be", "expected"), ctx=ctx, param=param) from None
 
 
+def checked_by(parse, *args):
+    """A click callback that checks an option's text with ``parse(value, *args)`` (a library parser) and passes
+    the text on unchanged: a value the parser refuses is a usage error (exit 2), like the values click checks
+    itself."""
+    def callback(ctx, param, value):
+        from stereo.errors import StereoError
+
+        if value is not None:
+            try:
+                parse(value, *args)
+            except StereoError as e:
+                raise click.BadParameter(str(e).splitlines()[0], ctx=ctx, param=param) from None
+        return value
+    return callback
+
+
 def scheduler_option(what: str):
     """``--scheduler threads|processes|tcp://host:8786``: where the independent tasks (``what``) run."""
     def deco(f):

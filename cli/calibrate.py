@@ -4,14 +4,20 @@ from __future__ import annotations
 
 import click
 
-from ._common import handle_errors, info, max_pixels_option, output_plan, overwrite_option, progress_bar, quiet_option
+from ._common import checked_by, handle_errors, info, max_pixels_option, output_plan, overwrite_option, progress_bar, quiet_option
+
+
+def _check_board(value):
+    from stereo.geometry.calibration import parse_board
+
+    parse_board(value)
 
 
 @click.command("calibrate", context_settings={"help_option_names": ["-h", "--help"]})
 @click.option("--left", required=True, metavar="PATTERN",
               help="Left images: a quoted glob pattern like 'L*.png' (paired with --right in sorted order).")
 @click.option("--right", required=True, metavar="PATTERN", help="Right images: a quoted glob pattern like 'R*.png'.")
-@click.option("--board", default="9x6", show_default=True, metavar="COLSxROWS",
+@click.option("--board", default="9x6", show_default=True, metavar="COLSxROWS", callback=checked_by(_check_board),
               help="Chessboard: inner corners per row x per column (a 10x7-square board is 9x6). ChArUco: squares.")
 @click.option("--square", required=True, type=float,
               help="Side of one square, in the units of the rig's T (e.g. 0.025 for 25 mm in metres).")

@@ -9,8 +9,20 @@ import click
 from stereo.costs import COSTS
 from stereo.pipelines.match import METHODS, PRESETS
 
-from ._common import (background_compile, handle_errors, info, max_pixels_option, output_plan,
+from ._common import (background_compile, checked_by, handle_errors, info, max_pixels_option, output_plan,
                       overwrite_option, progress_bar, quiet_option, scheduler_option, warn)
+
+
+def _check_tile(value):
+    from stereo.pipelines.tiled import parse_tile
+
+    parse_tile(value)
+
+
+def _check_memory(value):
+    from stereo.pipelines.tiled import parse_size
+
+    parse_size(value, "--max-memory")
 
 
 def parse_window(value):
@@ -146,10 +158,11 @@ def match_kwargs(preset, cost, window, optimizer, paths, p1, p2, lambda_ad, uniq
 @click.option("--gt-scale", type=click.FloatRange(min=0, min_open=True), default=None,
               help="Ground-truth scale: disparity = value / scale (256 for 16-bit PNG; Tsukuba 16, Venus 8, "
                    "Teddy/Cones 4 for the 8-bit Middlebury files).")
-@click.option("--tile", default=None, metavar="HxW",
+@click.option("--tile", default=None, metavar="HxW", callback=checked_by(_check_tile),
               help="Match in tiles of H rows x W columns (plus overlap margins) and stitch them (default: only when "
                    "the memory estimate exceeds --max-memory; see docs/scale.md).")
 @click.option("--max-memory", "max_memory", default=None, metavar="SIZE",
+              callback=checked_by(_check_memory),
               help="Memory budget, e.g. 3G or 512M: larger pairs are matched in tiles that fit (default: half the "
                    "available memory, at most 4G).")
 @scheduler_option("tiles")

@@ -5,9 +5,9 @@ from __future__ import annotations
 import click
 
 from stereo.render.raster import COLOR_MODES
-from stereo.render.view import UP_AXES
+from stereo.render.view import UP_AXES, check_size
 
-from ._common import handle_errors, info, max_pixels_option, output_plan, overwrite_option, quiet_option
+from ._common import checked_by, handle_errors, info, max_pixels_option, output_plan, overwrite_option, quiet_option
 
 BACKGROUNDS = {"white": (255, 255, 255), "black": (0, 0, 0), "gray": (128, 128, 128)}
 
@@ -29,7 +29,7 @@ BACKGROUNDS = {"white": (255, 255, 255), "black": (0, 0, 0), "gray": (128, 128, 
               help="Orbit: world axis shown upwards (-y suits models in a camera's frame, y down).")
 @click.option("--fov", type=click.FloatRange(0, 179, min_open=True), default=40.0, show_default=True,
               help="Orbit: field of view across the shorter side, degrees.")
-@click.option("--size", default=None, metavar="WxH",
+@click.option("--size", default=None, metavar="WxH", callback=checked_by(check_size),
               help="Picture size in pixels (default: the camera's, or 800x600 for an orbit).")
 @click.option("--points", "as_points", is_flag=True, default=False,
               help="Draw the vertices as points even when the model has faces.")

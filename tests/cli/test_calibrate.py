@@ -41,7 +41,6 @@ def test_calibrate_cli(tmp_path):
 @pytest.mark.parametrize("args,msg", [
     (["--square", "0"], "--square must be positive"),
     (["--square", "-0.1"], "--square must be positive"),
-    (["--square", "0.02", "--board", "9"], "COLSxROWS"),
     (["--square", "0.02", "--left", "nothing*.png"], "no file matches"),
 ])
 def test_calibrate_bad_input(tmp_path, args, msg):
@@ -56,6 +55,12 @@ def test_calibrate_bad_input(tmp_path, args, msg):
     r = CliRunner().invoke(main, cmd)
     assert r.exit_code == 1, r.output
     assert msg in r.output and len(r.output.strip().splitlines()) == 1
+
+
+def test_calibrate_malformed_board_is_a_usage_error(tmp_path):
+    r = CliRunner().invoke(main, ["calibrate", "--left", "L*.png", "--right", "R*.png", "--square", "0.02",
+                                  "--board", "9", "-o", str(tmp_path / "rig.yaml")])
+    assert r.exit_code == 2 and "Invalid value for '--board'" in r.output and "COLSxROWS" in r.output, r.output
 
 
 def test_calibrate_board_not_found(tmp_path):

@@ -33,20 +33,30 @@ def _run(*args):
     return CliRunner().invoke(main, [*map(str, args)])
 
 
-@pytest.mark.parametrize("tile,msg", [("0x32", "positive"), ("-8x8", "positive"), ("81x32", "larger than the image"),
-                                      ("32x121", "larger than the image"), ("big", "HxW")])
-def test_bad_tile_is_one_line(pair_files, tmp_path, tile, msg):
+def _usage_error(r, option, msg):
+    """A value the option's parser refuses: click's usage error (exit 2) naming the option and the reason."""
+    assert r.exit_code == 2 and f"Invalid value for '{option}'" in r.output and msg in r.output, r.output
+    assert r.output.strip().splitlines()[-1].startswith("Error:"), r.output
+
+
+@pytest.mark.parametrize("tile,code,msg", [("0x32", 2, "positive"), ("-8x8", 2, "positive"),
+                                           ("81x32", 1, "larger than the image"),
+                                           ("32x121", 1, "larger than the image"), ("big", 2, "HxW")])
+def test_bad_tile(pair_files, tmp_path, tile, code, msg):
     lp, rp = pair_files
     r = _run("match", lp, rp, "-o", tmp_path / "d.pfm", "--ndisp", 16, "--tile", tile)
-    assert r.exit_code == 1 and msg in r.output and len(r.output.strip().splitlines()) == 1, r.output
+    if code == 2:  # malformed: refused while the command line is read
+        _usage_error(r, "--tile", msg)
+    else:  # well-formed, but not for this image: a one-line error
+        assert r.exit_code == 1 and msg in r.output and len(r.output.strip().splitlines()) == 1, r.output
     assert not (tmp_path / "d.pfm").exists()
 
 
 @pytest.mark.parametrize("size", ["0", "-3G", "much"])
-def test_bad_max_memory_is_one_line(pair_files, tmp_path, size):
+def test_bad_max_memory_is_a_usage_error(pair_files, tmp_path, size):
     lp, rp = pair_files
     r = _run("match", lp, rp, "-o", tmp_path / "d.pfm", "--ndisp", 16, "--max-memory", size)
-    assert r.exit_code == 1 and "--max-memory" in r.output and len(r.output.strip().splitlines()) == 1, r.output
+    _usage_error(r, "--max-memory", "--max-memory")
 
 
 def test_tiled_match_writes_the_library_result(pair_files, tmp_path):
