@@ -8,6 +8,24 @@ import sys
 import click
 
 
+class FiniteRange(click.FloatRange):
+    """``click.FloatRange`` that also refuses NaN and infinity (a range check alone lets NaN through)."""
+
+    name = "float"
+
+    def convert(self, value, param, ctx):
+        import math
+
+        v = super().convert(value, param, ctx)
+        if v is not None and not math.isfinite(v):
+            self.fail(f"{value!r} is not a finite number.", param, ctx)
+        return v
+
+
+#: any finite float (``type=FINITE`` instead of ``type=float``)
+FINITE = FiniteRange()
+
+
 def overwrite_option(f):
     return click.option("--overwrite", is_flag=True, default=False,
                         help="Replace output files that already exist (default: refuse).")(f)
@@ -50,7 +68,7 @@ def warn(msg: str) -> None:
 
 def bbox_option(help: str):
     """``--bbox X0 Y0 Z0 X1 Y1 Z1``: a scene box, given to the library as ``((x0, y0, z0), (x1, y1, z1))``."""
-    return click.option("--bbox", nargs=6, type=float, default=None, metavar="X0 Y0 Z0 X1 Y1 Z1", help=help,
+    return click.option("--bbox", nargs=6, type=FINITE, default=None, metavar="X0 Y0 Z0 X1 Y1 Z1", help=help,
                         callback=lambda ctx, p, v: (tuple(v[:3]), tuple(v[3:])) if v else None)
 
 

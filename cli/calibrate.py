@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import click
 
-from ._common import checked_by, handle_errors, info, max_pixels_option, output_plan, overwrite_option, progress_bar, quiet_option
+from ._common import (checked_by, FINITE, handle_errors, info, max_pixels_option, output_plan, overwrite_option,
+                      progress_bar, quiet_option)
 
 
 def _check_board(value):
@@ -19,11 +20,11 @@ def _check_board(value):
 @click.option("--right", required=True, metavar="PATTERN", help="Right images: a quoted glob pattern like 'R*.png'.")
 @click.option("--board", default="9x6", show_default=True, metavar="COLSxROWS", callback=checked_by(_check_board),
               help="Chessboard: inner corners per row x per column (a 10x7-square board is 9x6). ChArUco: squares.")
-@click.option("--square", required=True, type=float,
+@click.option("--square", required=True, type=FINITE,
               help="Side of one square, in the units of the rig's T (e.g. 0.025 for 25 mm in metres).")
 @click.option("--pattern", "kind", type=click.Choice(["chessboard", "charuco"]), default="chessboard",
               show_default=True, help="Calibration target.")
-@click.option("--marker", type=float, default=None, help="ChArUco: marker side (default 0.7 x --square).")
+@click.option("--marker", type=FINITE, default=None, help="ChArUco: marker side (default 0.7 x --square).")
 @click.option("--dictionary", default="DICT_5X5_100", show_default=True, help="ChArUco: ArUco dictionary.")
 @click.option("--rational", is_flag=True, default=False,
               help="OpenCV's rational distortion model (k1..k6; wide-angle lenses). Default: k1 k2 p1 p2.")

@@ -5,7 +5,7 @@ from __future__ import annotations
 import click
 from stereo.refine.denoise import MODELS
 
-from ._common import handle_errors, info, max_pixels_option, output_plan, overwrite_option, quiet_option
+from ._common import FiniteRange, handle_errors, info, max_pixels_option, output_plan, overwrite_option, quiet_option
 
 #: largest --iterations (a bound on the run time)
 MAX_ITERATIONS = 100_000
@@ -17,17 +17,17 @@ MAX_ITERATIONS = 100_000
               help="Output map (.pfm float, .png 16-bit with --out-scale, .npy).")
 @click.option("--model", type=click.Choice(list(MODELS)), default="tv", show_default=True,
               help="Prior |grad D|^p: quadratic (p = 2, conjugate gradients), tv (p = 1, Chambolle-Pock), huber.")
-@click.option("--lambda", "lam", type=click.FloatRange(min=0, min_open=True), required=True,
+@click.option("--lambda", "lam", type=FiniteRange(min=0, min_open=True), required=True,
               help="lambda in E(D) = sum 1/2 (g - D)^2 + 1/(2 lambda) |grad D|^p over the map divided by its "
                    "measured noise level (printed), so the same lambda works for millimetres and metres, depth "
                    "and disparity: larger = closer to the data (0.1-1 smooths noise of that level).")
-@click.option("--epsilon", type=click.FloatRange(min=0, min_open=True), default=None,
+@click.option("--epsilon", type=FiniteRange(min=0, min_open=True), default=None,
               help="Huber parameter in the map's units (default 1 % of its range).")
 @click.option("--iterations", type=click.IntRange(min=1, max=MAX_ITERATIONS), default=None,
               help=f"Solver iterations (default 500 primal-dual, up to 2000 CG; at most {MAX_ITERATIONS}).")
-@click.option("--scale", type=click.FloatRange(min=0, min_open=True), default=None,
+@click.option("--scale", type=FiniteRange(min=0, min_open=True), default=None,
               help="Input PNG scale: value = stored / scale (default 256 for 16-bit).")
-@click.option("--out-scale", type=click.FloatRange(min=0, min_open=True), default=256.0, show_default=True,
+@click.option("--out-scale", type=FiniteRange(min=0, min_open=True), default=256.0, show_default=True,
               help="Output PNG scale.")
 @click.option("--keep-invalid", is_flag=True, default=False,
               help="Keep invalid input pixels invalid (default: filled in by the prior).")

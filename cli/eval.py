@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import click
 
-from ._common import (handle_errors, info, max_pixels_option, output_plan, overwrite_option, progress_bar,
+from ._common import (FiniteRange, handle_errors, info, max_pixels_option, output_plan, overwrite_option, progress_bar,
                       quiet_option, scheduler_option)
 from .match import match_kwargs, match_options
 
@@ -37,16 +37,16 @@ def _parse_mask(value: str):
 @click.command(context_settings={"help_option_names": ["-h", "--help"]})
 @click.argument("pred", required=False, type=click.Path(dir_okay=False))
 @click.argument("gt", required=False, type=click.Path(dir_okay=False))
-@click.option("--gt-scale", type=click.FloatRange(min=0, min_open=True), default=None,
+@click.option("--gt-scale", type=FiniteRange(min=0, min_open=True), default=None,
               help="Ground-truth scale: disparity = value / scale (default: 1 for PFM/NPY, 256 for 16-bit PNG; "
                    "required for 8-bit PNG/PGM: Tsukuba 16, Venus 8, Teddy/Cones 4, 2005/2006 third size 3).")
-@click.option("--pred-scale", type=click.FloatRange(min=0, min_open=True), default=None,
+@click.option("--pred-scale", type=FiniteRange(min=0, min_open=True), default=None,
               help="Scale of PRED, as --gt-scale (default: 1 for PFM/NPY, 256 for 16-bit PNG).")
 @click.option("--mask", "masks", multiple=True, metavar="[NAME=]FILE",
               help="Region mask image (repeatable): pixels whose channel 0 is 255 (or nonzero in a 0/1 mask) are "
                    "evaluated, e.g. Middlebury nonocc.png / all.png / disc.png. The region is named NAME or the "
                    "file's stem. Default: one region 'all' = every pixel with known ground truth.")
-@click.option("--threshold", "thresholds", multiple=True, type=click.FloatRange(min=0),
+@click.option("--threshold", "thresholds", multiple=True, type=FiniteRange(min=0),
               help="Error threshold in pixels for a bad-T percentage (repeatable; default 0.5, 1, 2 and 4).")
 @click.option("--confidence", "confidence_path", type=click.Path(dir_okay=False), default=None,
               help="Confidence map of PRED (.pfm/.npy, from stereo match --confidence): print its sparsification "

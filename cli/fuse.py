@@ -7,7 +7,7 @@ from pathlib import Path
 import click
 from stereo.fusion.tsdf import WEIGHTINGS
 
-from ._common import (bbox_option, handle_errors, info, max_pixels_option, output_plan, overwrite_option,
+from ._common import (bbox_option, FiniteRange, handle_errors, info, max_pixels_option, output_plan, overwrite_option,
                       progress_bar, quiet_option)
 
 MESH_EXTS = (".ply",)
@@ -31,18 +31,18 @@ POINT_FUSION = ":point-fusion:"
 @click.option("-o", "--output", "outputs", multiple=True, required=True, type=click.Path(dir_okay=False),
               help="Output: MESH.ply (binary PLY with colours and normals); with --render, also DEPTH.pfm "
                    "(or .png in 1/256 units, .npy). Give -o once per output.")
-@click.option("--voxel-size", type=click.FloatRange(min=0, min_open=True), default=None,
+@click.option("--voxel-size", type=FiniteRange(min=0, min_open=True), default=None,
               help="Voxel edge in world units (metres for RGB-D). Default: 3 median pixel footprints of the "
                    "first frame.")
-@click.option("--trunc", type=click.FloatRange(min=0, min_open=True), default=None,
+@click.option("--trunc", type=FiniteRange(min=0, min_open=True), default=None,
               help="Truncation distance mu in world units (default 4 voxels).")
 @bbox_option("Clip the volume to this box (min and max corner, world units; default: whatever the depth maps "
              "see).")
-@click.option("--weight-cap", type=click.FloatRange(min=0, min_open=True), default=64.0, show_default=True,
+@click.option("--weight-cap", type=FiniteRange(min=0, min_open=True), default=64.0, show_default=True,
               help="Cap of the running weight per voxel (frames).")
 @click.option("--weighting", type=click.Choice(list(WEIGHTINGS)), default="angle",
               show_default=True, help="Per-measurement weight: viewing angle and/or inverse squared depth.")
-@click.option("--max-depth", type=click.FloatRange(min=0, min_open=True), default=None,
+@click.option("--max-depth", type=FiniteRange(min=0, min_open=True), default=None,
               help="Ignore depth beyond this (world units; default: none).")
 @click.option("--step", type=click.IntRange(min=1), default=1, show_default=True, help="Use every STEP-th frame.")
 @click.option("--max-frames", type=click.IntRange(min=1), default=None, help="Use at most this many frames.")
@@ -55,11 +55,11 @@ POINT_FUSION = ":point-fusion:"
               help="Point fusion: other depth maps that must confirm a point (default 2).")
 @click.option("--masks", type=click.Path(exists=True, file_okay=False), default=None,
               help="Point fusion: folder of masks named like the depth maps (non-zero = keep).")
-@click.option("--max-reproj-error", type=click.FloatRange(min=0, min_open=True), default=None,
+@click.option("--max-reproj-error", type=FiniteRange(min=0, min_open=True), default=None,
               help="Point fusion: largest reprojection error in pixels (default 2).")
-@click.option("--max-depth-error", type=click.FloatRange(min=0, min_open=True), default=None,
+@click.option("--max-depth-error", type=FiniteRange(min=0, min_open=True), default=None,
               help="Point fusion: largest relative depth difference (default 0.01).")
-@click.option("--free-space", type=click.FloatRange(min=0), default=None,
+@click.option("--free-space", type=FiniteRange(min=0), default=None,
               help="Point fusion: keep a point only when the depth maps confirming it are at least RATIO times "
                    "those that see through it (default 1; 0 = off).", metavar="RATIO")
 @click.option("--black-is-empty/--no-black-is-empty", default=None,

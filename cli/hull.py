@@ -6,7 +6,8 @@ from pathlib import Path
 
 import click
 
-from ._common import bbox_option, handle_errors, max_pixels_option, output_plan, info, overwrite_option, quiet_option
+from ._common import (bbox_option, FiniteRange, handle_errors, info, max_pixels_option, output_plan, overwrite_option,
+                      quiet_option)
 
 
 
@@ -19,12 +20,12 @@ from ._common import bbox_option, handle_errors, max_pixels_option, output_plan,
 @click.option("--masks", type=click.Path(exists=True, file_okay=False), default=None,
               help="Folder of silhouette masks (non-zero = object) named like the images (any image "
                    "extension). Default: threshold the images (--threshold).")
-@click.option("--threshold", type=click.FloatRange(0, 255), default=40.0, show_default=True,
+@click.option("--threshold", type=FiniteRange(0, 255), default=40.0, show_default=True,
               help="Silhouette = --channel above T (grey levels 0-255) on a dark background.")
 @click.option("--channel", type=click.Choice(["luma", "max", "chroma"]), default="luma", show_default=True,
               help="What --threshold applies to: grey level, brightest channel, or chroma (max - min of RGB; "
                    "use --channel chroma --threshold 25 for the Middlebury temple on its grey cloth).")
-@click.option("--min-luma", type=click.FloatRange(0, 255), default=0.0, show_default=True,
+@click.option("--min-luma", type=FiniteRange(0, 255), default=0.0, show_default=True,
               help="Also require this grey level.")
 @click.option("--close", "close_px", type=click.IntRange(0, 256), default=2, show_default=True, metavar="PX",
               help="Morphological closing of the silhouettes with a disc of radius PX (joins cracks and shadow "
@@ -32,7 +33,7 @@ from ._common import bbox_option, handle_errors, max_pixels_option, output_plan,
 @click.option("--fill-holes/--no-fill-holes", default=True, show_default=True,
               help="Fill holes enclosed by each silhouette up to 5 % of its area (shadows cut out of a dark "
                    "object); larger see-through gaps are kept.")
-@click.option("--max-holes", type=click.FloatRange(0, 1), default=0.005, show_default=True,
+@click.option("--max-holes", type=FiniteRange(0, 1), default=0.005, show_default=True,
               help="Silhouette check: fail (exit 1, nothing written) when a silhouette still has more than this "
                    "fraction of its area in small enclosed holes (1 = no check).")
 @click.option("--resolution", type=click.IntRange(4, 2048), default=128, show_default=True,
@@ -40,7 +41,7 @@ from ._common import bbox_option, handle_errors, max_pixels_option, output_plan,
 @bbox_option("Box to carve (min and max corner, world units; default: found from the cameras and silhouettes).")
 @click.option("--carve", is_flag=True, default=False,
               help="Then remove photo-inconsistent voxels (space carving, Kutulakos & Seitz 2000; needs textured surfaces).")
-@click.option("--carve-threshold", type=click.FloatRange(min=0), default=20.0, show_default=True,
+@click.option("--carve-threshold", type=FiniteRange(min=0), default=20.0, show_default=True,
               help="Largest colour standard deviation (grey levels) of a kept voxel across views.")
 @overwrite_option
 @quiet_option

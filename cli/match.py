@@ -9,8 +9,8 @@ import click
 from stereo.costs import COSTS
 from stereo.pipelines.match import METHODS, PRESETS
 
-from ._common import (background_compile, checked_by, handle_errors, info, max_pixels_option, output_plan,
-                      overwrite_option, progress_bar, quiet_option, scheduler_option, warn)
+from ._common import (background_compile, checked_by, FINITE, FiniteRange, handle_errors, info, max_pixels_option,
+                      output_plan, overwrite_option, progress_bar, quiet_option, scheduler_option, warn)
 
 
 def _check_tile(value):
@@ -64,10 +64,10 @@ def match_options(f):
         click.option("--p1", type=click.IntRange(min=0), default=None, help="SGM penalty for a disparity change of 1, in cost units (the presets' AD+census "
                           "costs run 0..31; default: 0.4 of the cost range)."),
         click.option("--p2", type=click.IntRange(min=0), default=None, help="SGM penalty for larger jumps, in cost units, >= P1 (default: 1.2 of the cost range)."),
-        click.option("--lambda-ad", "lambda_ad", type=click.FloatRange(min=0, min_open=True), default=None,
+        click.option("--lambda-ad", "lambda_ad", type=FiniteRange(min=0, min_open=True), default=None,
                      help="AD+census: scale of the AD term, rho(c) = 1 - exp(-c / lambda) (presets: 30; Mei et al. "
                           "10; larger = less weight on colour differences)."),
-        click.option("--uniqueness", type=click.FloatRange(0, 100), default=None,
+        click.option("--uniqueness", type=FiniteRange(0, 100), default=None,
                      help="WTA uniqueness margin in percent (0 = off)."),
         click.option("--no-lr-check", is_flag=True, default=False, help="Skip the left-right consistency check."),
         click.option("--no-subpixel", is_flag=True, default=False, help="Integer disparities only."),
@@ -119,15 +119,15 @@ def match_kwargs(preset, cost, window, optimizer, paths, p1, p2, lambda_ad, uniq
                    "from the same estimate).")
 @click.option("--calib", type=click.Path(dir_okay=False), default=None,
               help="Middlebury calib.txt: sets the disparity range and enables --depth/--ply in millimetres.")
-@click.option("--focal", type=float, default=None, help="Focal length in pixels (for --depth/--ply without --calib).")
-@click.option("--baseline", type=float, default=None,
+@click.option("--focal", type=FINITE, default=None, help="Focal length in pixels (for --depth/--ply without --calib).")
+@click.option("--baseline", type=FINITE, default=None,
               help="Baseline (for --depth/--ply without --calib); depth comes out in its units.")
 @match_options
 @click.option("--rig", type=click.Path(dir_okay=False), default=None,
               help="Rig file (OpenCV YAML/XML with K1 D1 K2 D2 R T image_size, JSON, Middlebury calib.txt, KITTI "
                    "calibration): the pair is rectified first; the disparity is in the rectified left frame and "
                    "--depth/--ply use the rectified Q (units of T).")
-@click.option("--alpha", type=click.FloatRange(0, 1), default=1.0, show_default=True,
+@click.option("--alpha", type=FiniteRange(0, 1), default=1.0, show_default=True,
               help="With --rig: 0 keeps only pixels valid in both rectified views, 1 every original pixel.")
 @click.option("--frame", type=click.Choice(["rectified", "original"]), default="rectified", show_default=True,
               help="With --rig: 'original' writes --depth on the original left image's pixel grid (Z in that "
@@ -151,11 +151,11 @@ def match_kwargs(preset, cost, window, optimizer, paths, p1, p2, lambda_ad, uniq
                    "(column, row, disparity) space) or .npy (float32 H x W x 3).")
 @click.option("--preview", type=click.Path(dir_okay=False), default=None,
               help="Write a colourised disparity PNG (invalid in black); its range is printed.")
-@click.option("--scale", type=click.FloatRange(min=0, min_open=True), default=256.0, show_default=True,
+@click.option("--scale", type=FiniteRange(min=0, min_open=True), default=256.0, show_default=True,
               help="Scale of 16-bit PNG disparity output (KITTI uses 256).")
 @click.option("--gt", type=click.Path(dir_okay=False), default=None,
               help="Ground-truth disparity (PFM, PNG, PGM, NPY): print the error metrics.")
-@click.option("--gt-scale", type=click.FloatRange(min=0, min_open=True), default=None,
+@click.option("--gt-scale", type=FiniteRange(min=0, min_open=True), default=None,
               help="Ground-truth scale: disparity = value / scale (256 for 16-bit PNG; Tsukuba 16, Venus 8, "
                    "Teddy/Cones 4 for the 8-bit Middlebury files).")
 @click.option("--tile", default=None, metavar="HxW", callback=checked_by(_check_tile),

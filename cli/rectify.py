@@ -6,7 +6,8 @@ from pathlib import Path
 
 import click
 
-from ._common import handle_errors, info, max_pixels_option, output_plan, overwrite_option, progress_bar, quiet_option
+from ._common import (FiniteRange, handle_errors, info, max_pixels_option, output_plan, overwrite_option, progress_bar,
+                      quiet_option)
 
 
 def is_16bit(path) -> bool:
@@ -46,7 +47,7 @@ def format_row_correction(corr: dict) -> str:
 @click.option("-o", "--output", "outdir", required=True, type=click.Path(file_okay=False),
               help="Output folder (created if missing): left.png, right.png and rig.yaml (with Q and the ROIs) or, "
                    "uncalibrated, rectification.yaml (H1, H2, F).")
-@click.option("--alpha", type=click.FloatRange(0, 1), default=1.0, show_default=True,
+@click.option("--alpha", type=FiniteRange(0, 1), default=1.0, show_default=True,
               help="0: keep only pixels valid in both rectified views (no black borders); 1: keep every pixel.")
 @click.option("--refine-rectification/--no-refine-rectification", "refine", default=None,
               help="Correct the residual vertical disparity measured from feature matches (default: on with --rig "

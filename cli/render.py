@@ -7,7 +7,8 @@ import click
 from stereo.render.raster import COLOR_MODES
 from stereo.render.view import UP_AXES, check_size
 
-from ._common import checked_by, handle_errors, info, max_pixels_option, output_plan, overwrite_option, quiet_option
+from ._common import (checked_by, FINITE, FiniteRange, handle_errors, info, max_pixels_option, output_plan,
+                      overwrite_option, quiet_option)
 
 BACKGROUNDS = {"white": (255, 255, 255), "black": (0, 0, 0), "gray": (128, 128, 128)}
 
@@ -20,20 +21,20 @@ BACKGROUNDS = {"white": (255, 255, 255), "black": (0, 0, 0), "gray": (128, 128, 
               help="View from a camera of this file (Middlebury *_par.txt, COLMAP text model, cameras.json).")
 @click.option("--view", "view_name", default=None, metavar="NAME",
               help="Camera of --cameras to view from (image name or its stem; default: the first).")
-@click.option("--azimuth", type=float, default=None, help="Orbit: degrees about the up axis  [default: 30].")
-@click.option("--elevation", type=click.FloatRange(-90, 90, min_open=True, max_open=True), default=None,
+@click.option("--azimuth", type=FINITE, default=None, help="Orbit: degrees about the up axis  [default: 30].")
+@click.option("--elevation", type=FiniteRange(-90, 90, min_open=True, max_open=True), default=None,
               help="Orbit: degrees above the model's centre  [default: 20].")
-@click.option("--distance", type=click.FloatRange(min=0, min_open=True), default=None,
+@click.option("--distance", type=FiniteRange(min=0, min_open=True), default=None,
               help="Orbit: distance from the model's centre, world units (default: the model fills the view).")
 @click.option("--up", type=click.Choice(list(UP_AXES)), default="-y", show_default=True,
               help="Orbit: world axis shown upwards (-y suits models in a camera's frame, y down).")
-@click.option("--fov", type=click.FloatRange(0, 179, min_open=True), default=40.0, show_default=True,
+@click.option("--fov", type=FiniteRange(0, 179, min_open=True), default=40.0, show_default=True,
               help="Orbit: field of view across the shorter side, degrees.")
 @click.option("--size", default=None, metavar="WxH", callback=checked_by(check_size),
               help="Picture size in pixels (default: the camera's, or 800x600 for an orbit).")
 @click.option("--points", "as_points", is_flag=True, default=False,
               help="Draw the vertices as points even when the model has faces.")
-@click.option("--point-radius", type=click.FloatRange(min=0, min_open=True), default=None,
+@click.option("--point-radius", type=FiniteRange(min=0, min_open=True), default=None,
               help="Disc radius of a point, world units (default: the cloud's point spacing).")
 @click.option("--color", type=click.Choice(list(COLOR_MODES)), default="auto", show_default=True,
               help="auto: the model's colours, else grey; rgb; gray; normal: normals as colours.")

@@ -10,8 +10,8 @@ from stereo.costs.sweep import SWEEP_AGGREGATES, SWEEP_COSTS
 from stereo.geometry.homography import SPACINGS
 from stereo.pipelines.sweep import PRESETS, SWEEP_OPTIMIZERS
 
-from ._common import (bbox_option, handle_errors, info, max_pixels_option, output_plan, overwrite_option,
-                      progress_bar, quiet_option, scheduler_option)
+from ._common import (bbox_option, FINITE, FiniteRange, handle_errors, info, max_pixels_option, output_plan,
+                      overwrite_option, progress_bar, quiet_option, scheduler_option)
 
 
 
@@ -68,7 +68,7 @@ def _inverse(depth):
               help="Depth map (camera z in the units of the cameras' translation): .pfm (float, inf = invalid), "
                    ".npy (float32, NaN = invalid) or .png (16-bit, depth x 256, 0 = invalid). With --all: a "
                    "folder (created if missing) receiving <view>.pfm per view and cameras.json.")
-@click.option("--depth-range", nargs=2, type=float, default=None, metavar="NEAR FAR",
+@click.option("--depth-range", nargs=2, type=FINITE, default=None, metavar="NEAR FAR",
               help="Depth range swept, in the units of the cameras' translation (default: from the camera "
                    "set's 3D points, else --bbox).")
 @bbox_option("World bounding box of the scene (min and max corner); gives each view's depth range.")
@@ -88,7 +88,7 @@ def _inverse(depth):
               help="Views kept by best-k (default: half of the sources, rounded up).")
 @click.option("--min-views", type=click.IntRange(1, 255), default=1, show_default=True,
               help="Hypotheses seen by fewer source views get the maximum cost.")
-@click.option("--normal", "normals", multiple=True, nargs=3, type=float, metavar="NX NY NZ",
+@click.option("--normal", "normals", multiple=True, nargs=3, type=FINITE, metavar="NX NY NZ",
               help="Also sweep planes with this normal (reference camera frame); repeatable.")
 @click.option("--optimizer", type=click.Choice(list(SWEEP_OPTIMIZERS), case_sensitive=False), default=None,
               help="wta (winner-take-all), sgm (semi-global matching over the plane labels; the presets'), tv "
@@ -97,14 +97,14 @@ def _inverse(depth):
               help="Median filter of the inverse depth (0 = off; default: the preset's, 3).")
 @click.option("--weighted-median/--no-weighted-median", default=None,
               help="Weighted median of the inverse depth guided by the reference image (default: the preset's, on).")
-@click.option("--min-confidence", type=click.FloatRange(0, 1), default=0.0, show_default=True,
+@click.option("--min-confidence", type=FiniteRange(0, 1), default=0.0, show_default=True,
               help="Invalidate pixels whose peak-ratio confidence (c2 - c1) / c2 is lower.")
-@click.option("--min-texture", type=click.FloatRange(0), default=None,
+@click.option("--min-texture", type=FiniteRange(0), default=None,
               help="Invalidate large black regions of the reference (an unlit background): pixels in a window "
                    "whose intensity standard deviation is below this (grey levels) and whose mean is within 4x "
                    "this of the image's black level, in connected regions of >= 1 % of the image; lit flat "
                    "surfaces are kept (default: the preset's, 2; 0 = off).")
-@click.option("--scale", type=click.FloatRange(0.05, 4.0), default=1.0, show_default=True,
+@click.option("--scale", type=FiniteRange(0.05, 4.0), default=1.0, show_default=True,
               help="Resize images and cameras by this factor first (0.5 = half size, 4x faster).")
 @click.option("--ply", type=click.Path(dir_okay=False), default=None,
               help="Also write the coloured point cloud (world coordinates) as PLY; with --all one file holding "

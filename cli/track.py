@@ -7,7 +7,8 @@ from pathlib import Path
 
 import click
 
-from ._common import handle_errors, info, max_pixels_option, output_plan, overwrite_option, quiet_option
+from ._common import (FINITE, FiniteRange, handle_errors, info, max_pixels_option, output_plan, overwrite_option,
+                      quiet_option)
 
 MAP_NAMES = ("tsdf", "surfels")  # checked against stereo.pipelines.track.MAPS by the tests
 
@@ -48,11 +49,11 @@ def _plan_outputs(output, mesh, poses_dir, rgbd, names, overwrite):
                    "with radius, confidence and timestamp (--map surfels).")
 @click.option("--map", "map_name", type=click.Choice(MAP_NAMES), default="tsdf", show_default=True,
               help="Model the frames are tracked against and fused into.")
-@click.option("--voxel-size", type=click.FloatRange(min=0, min_open=True), default=None,
+@click.option("--voxel-size", type=FiniteRange(min=0, min_open=True), default=None,
               help="TSDF voxel edge in metres (default: 3 median pixel footprints of the first frame).")
-@click.option("--trunc", type=click.FloatRange(min=0, min_open=True), default=None,
+@click.option("--trunc", type=FiniteRange(min=0, min_open=True), default=None,
               help="TSDF truncation in metres (default 4 voxels).")
-@click.option("--photometric", type=click.FloatRange(min=0), default=None,
+@click.option("--photometric", type=FiniteRange(min=0), default=None,
               help="Weight of the photometric term in the alignment (0 = depth only; default from "
                    "bench/bench_tracking.py). Needs colour registered to the depth.")
 @click.option("--max-frames", type=click.IntRange(min=1), default=None, help="Use at most this many frames.")
@@ -62,7 +63,7 @@ def _plan_outputs(output, mesh, poses_dir, rgbd, names, overwrite):
                    "dataset's world frame).")
 @click.option("--poses-dir", type=click.Path(file_okay=False), default=None,
               help="Also write one 7-Scenes-style <frame>.pose.txt (4x4 camera to world) per tracked frame here.")
-@click.option("--depth-scale", type=float, default=None,
+@click.option("--depth-scale", type=FINITE, default=None,
               help="Raw depth units per metre (default 1000 for 7-Scenes, 5000 for TUM).")
 @overwrite_option
 @quiet_option

@@ -383,3 +383,25 @@ def test_roi_must_lie_inside_the_image():
             roi_mask(roi, (40, 30))
     with pytest.raises(InputError, match="positive"):
         roi_mask((0, 0, 0, 5), (40, 30))
+
+
+def test_every_float_option_refuses_nan_and_inf():
+    import click
+
+    from cli._common import FiniteRange
+
+    checked = 0
+    ctx = click.Context(main)
+    for name in main.list_commands(ctx):
+        cmd = main.get_command(ctx, name)
+        for p in cmd.params:
+            if not isinstance(p, click.Option) or not isinstance(p.type, (click.types.FloatParamType,
+                                                                           click.FloatRange)):
+                continue
+            assert isinstance(p.type, FiniteRange), f"stereo {name} {p.opts[0]} takes a float without the finite check"
+            for bad in ("nan", "inf"):
+                r = CliRunner().invoke(main, [name, p.opts[0], *([bad] * p.nargs)])
+                ok = "is not a finite number" in r.output or (bad == "inf" and "is not in the range" in r.output)
+                assert r.exit_code == 2 and ok, (name, p.opts[0], r.output)
+            checked += 1
+    assert checked > 30  # the commands have that many float options
