@@ -49,6 +49,12 @@ def calibrate(left, right, board, square, kind, marker, dictionary, rational, ou
 
     if not square > 0:
         raise InputError(f"--square must be positive (the side of one square), got {square:g}")
+    ctx = click.get_current_context()
+    if kind != "charuco":
+        given = [o for o, n in (("--marker", "marker"), ("--dictionary", "dictionary"))
+                 if ctx.get_parameter_source(n) == click.core.ParameterSource.COMMANDLINE]
+        if given:
+            raise click.UsageError(f"{' and '.join(given)} appl{'y' if len(given) > 1 else 'ies'} to --pattern charuco")
     cols, rows = parse_board(board)
     plan = output_plan(overwrite, inputs=sorted(glob.glob(left)) + sorted(glob.glob(right)))
     plan.add(output, what="output", formats=(".yaml", ".yml", ".xml", ".json"))

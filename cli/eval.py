@@ -93,6 +93,13 @@ def eval_cmd(pred, gt, gt_scale, pred_scale, masks, thresholds, confidence_path,
     if dataset is None:
         if pred is None or gt is None:
             raise click.UsageError("give PRED and GT (one map), or --dataset DIR")
+        ctx = click.get_current_context()
+        single = {"pred", "gt", "gt_scale", "pred_scale", "masks", "thresholds", "confidence_path", "fmt", "quiet"}
+        given = [p for p in ctx.command.params if p.name not in single
+                 and ctx.get_parameter_source(p.name) == click.core.ParameterSource.COMMANDLINE]
+        if given:
+            raise click.UsageError(f"{', '.join(p.opts[0] for p in given)} appl{'y' if len(given) > 1 else 'ies'} "
+                                   "to --dataset, not to PRED GT")
         _single(pred, gt, gt_scale, pred_scale, masks, thresholds, fmt, confidence_path)
         return
     if confidence_path is not None:

@@ -70,3 +70,6 @@ def test_calibrate_board_not_found(tmp_path):
     r = CliRunner().invoke(main, ["calibrate", "--left", str(tmp_path / "L*.png"), "--right", str(tmp_path / "R*.png"),
                                   "--square", "0.02", "-o", str(tmp_path / "rig.yaml")])
     assert r.exit_code == 1 and "no 9x6 chessboard" in r.output
+    r = CliRunner().invoke(main, ["calibrate", "--left", "L*.png", "--right", "R*.png", "--square", "0.02",
+                                  "--marker", "0.01", "-o", str(tmp_path / "rig.yaml")])
+    assert r.exit_code == 2 and "--marker applies to --pattern charuco" in r.output, r.output

@@ -102,6 +102,12 @@ def test_usage_errors(maps, tmp_path):
     assert _run(pred, gt, "--dataset", tmp_path).exit_code == 2
     assert _run("--dataset", tmp_path, "--only-compare").exit_code == 2
     assert _run("--dataset", tmp_path, "--compare", "opencv-xyz").exit_code == 2
+    # the options of a dataset run are refused with one map, not ignored
+    for extra, named in ((["--out", tmp_path / "o"], "--out"), (["--compare", "opencv-bm"], "--compare"),
+                         (["--scene", "x*"], "--scene"), (["--preset", "fast", "--window", "5"], "--preset, --window")):
+        r = _run(pred, gt, *extra)
+        assert r.exit_code == 2 and f"{named} appl" in r.output and "to --dataset, not to PRED GT" in r.output, r.output
+    assert not (tmp_path / "o").exists()
 
 
 # ------------------------------------------------------------------------------------------ datasets
