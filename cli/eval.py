@@ -30,6 +30,11 @@ def _parse_mask(value: str):
 
     if "=" in value and not Path(value).exists():
         name, path = value.split("=", 1)
+        if not name.strip() or not path:
+            from stereo.errors import InputError
+
+            raise InputError(f"--mask: expected NAME=FILE or FILE, got {value!r} (the {'name' if path else 'file'} "
+                             "is empty)")
         return name.strip(), path
     return Path(value).stem, value
 
