@@ -243,8 +243,8 @@ def cases() -> list[Case]:
              setup=lambda d: (d / ".d.pfm.999999-deadbeef.stereo-tmp.pfm").write_bytes(b"half"),
              check=_gone(".d.pfm.999999-deadbeef.stereo-tmp.pfm"), changes=[".d.pfm.999999-deadbeef.stereo-tmp.pfm"]),
         Case("SIGTERM during the run (--overwrite)", ["match", "big_l.png", "big_r.png", "-o", "precious.pfm",
-                                                     "--ndisp", 128, "--overwrite", "--preset", "quality"],
-             "refused", interrupt=2.5, setup=_big_pair),  # a pair that takes well over 2.5 s
+                                                     "--ndisp", 128, "--overwrite", "--preset", "patchmatch"],
+             "refused", interrupt=2.5, setup=_big_pair),  # PatchMatch on this pair takes far more than 2.5 s
         # ----- options
         Case("--focal 0", [*M, "-o", "d.pfm", "--ndisp", 16, "--depth", "z.pfm", "--focal", 0, "--baseline", 1],
              "refused", ["d.pfm", "z.pfm"]),
@@ -371,6 +371,19 @@ def cases() -> list[Case]:
              setup=lambda d: (_cube(d), _readonly_folder(d))),
         Case("render --size 0x0", ["render", "cube.ply", "-o", "v.png", "--size", "0x0"], "refused", ["v.png"],
              setup=_cube),
+        # ----- values that pass a range check but mean nothing, and options of another mode
+        Case("16-bit PNG --scale 0.001 (every value rounds to 0)", [*M, "-o", "d.png", "--ndisp", 16, "--scale",
+                                                                    0.001], "refused", ["d.png"]),
+        Case("--scale nan", [*M, "-o", "d.pfm", "--ndisp", 16, "--scale", "nan"], "refused", ["d.pfm"]),
+        Case("--roi reaching outside the image", [*M, "-o", "d.pfm", "--ndisp", 16, "--roi", -5, 0, 10, 10],
+             "refused", ["d.pfm"]),
+        Case("--tile abc", [*M, "-o", "d.pfm", "--ndisp", 16, "--tile", "abc"], "refused", ["d.pfm"]),
+        Case("eval PRED GT --compare opencv-bm", ["eval", "gt.pfm", "gt.pfm", "--compare", "opencv-bm"], "refused"),
+        Case("track --voxel-size 1e-9 (memory)", ["track", "--rgbd", "rgbd", "-o", "p.txt", "--voxel-size", 1e-9],
+             "refused", ["p.txt"], setup=_rgbd),
+        Case("fuse --images folder without the images", ["fuse", "--depths", "depths", "--cameras",
+                                                         "depths/cameras.json", "-o", "m.ply", "--images", "noimg"],
+             "refused", ["m.ply"], setup=lambda d: (_depths(d), (d / "noimg").mkdir())),
     ]
 
 
