@@ -13,6 +13,10 @@ class FiniteRange(click.FloatRange):
 
     name = "float"
 
+    def _describe_range(self) -> str:
+        # unbounded: nothing to show in --help (click would print "x<=None")
+        return "" if self.min is None and self.max is None else super()._describe_range()
+
     def convert(self, value, param, ctx):
         import math
 
@@ -290,6 +294,16 @@ def _check_scheduler(ctx, param, value):
         return check_scheduler(value)
     except InputError as e:
         raise click.BadParameter(str(e).replace("scheduler must be", "expected"), ctx=ctx, param=param) from None
+
+
+def refuse_options(names, where: str) -> None:
+    """Refuse, as a usage error, the options among ``names`` (parameter names) that were given on the command
+    line although they do not apply here (``where`` says why, e.g. "to --dataset, not to PRED GT")."""
+    ctx = click.get_current_context()
+    given = [p.opts[0] for p in ctx.command.params if p.name in names
+             and ctx.get_parameter_source(p.name) == click.core.ParameterSource.COMMANDLINE]
+    if given:
+        raise click.UsageError(f"{', '.join(given)} appl{'y' if len(given) > 1 else 'ies'} {where}")
 
 
 def checked_by(parse, *args):

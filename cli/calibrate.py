@@ -5,7 +5,7 @@ from __future__ import annotations
 import click
 
 from ._common import (checked_by, FINITE, handle_errors, info, max_pixels_option, output_plan, overwrite_option,
-                      progress_bar, quiet_option)
+                      progress_bar, quiet_option, refuse_options)
 
 
 def _check_board(value):
@@ -49,12 +49,8 @@ def calibrate(left, right, board, square, kind, marker, dictionary, rational, ou
 
     if not square > 0:
         raise InputError(f"--square must be positive (the side of one square), got {square:g}")
-    ctx = click.get_current_context()
     if kind != "charuco":
-        given = [o for o, n in (("--marker", "marker"), ("--dictionary", "dictionary"))
-                 if ctx.get_parameter_source(n) == click.core.ParameterSource.COMMANDLINE]
-        if given:
-            raise click.UsageError(f"{' and '.join(given)} appl{'y' if len(given) > 1 else 'ies'} to --pattern charuco")
+        refuse_options({"marker", "dictionary"}, "to --pattern charuco")
     cols, rows = parse_board(board)
     plan = output_plan(overwrite, inputs=sorted(glob.glob(left)) + sorted(glob.glob(right)))
     plan.add(output, what="output", formats=(".yaml", ".yml", ".xml", ".json"))

@@ -5,7 +5,7 @@ from __future__ import annotations
 import click
 
 from ._common import (FiniteRange, handle_errors, info, max_pixels_option, output_plan, overwrite_option, progress_bar,
-                      quiet_option, scheduler_option)
+                      quiet_option, refuse_options, scheduler_option)
 from .match import match_kwargs, match_options
 
 
@@ -31,10 +31,8 @@ def _parse_mask(value: str):
     if "=" in value and not Path(value).exists():
         name, path = value.split("=", 1)
         if not name.strip() or not path:
-            from stereo.errors import InputError
-
-            raise InputError(f"--mask: expected NAME=FILE or FILE, got {value!r} (the {'name' if path else 'file'} "
-                             "is empty)")
+            raise click.BadParameter(f"expected NAME=FILE or FILE, got {value!r} (the {'name' if path else 'file'} "
+                                     "is empty)", param_hint="--mask")
         return name.strip(), path
     return Path(value).stem, value
 
@@ -98,13 +96,9 @@ def eval_cmd(pred, gt, gt_scale, pred_scale, masks, thresholds, confidence_path,
     if dataset is None:
         if pred is None or gt is None:
             raise click.UsageError("give PRED and GT (one map), or --dataset DIR")
-        ctx = click.get_current_context()
         single = {"pred", "gt", "gt_scale", "pred_scale", "masks", "thresholds", "confidence_path", "fmt", "quiet"}
-        given = [p for p in ctx.command.params if p.name not in single
-                 and ctx.get_parameter_source(p.name) == click.core.ParameterSource.COMMANDLINE]
-        if given:
-            raise click.UsageError(f"{', '.join(p.opts[0] for p in given)} appl{'y' if len(given) > 1 else 'ies'} "
-                                   "to --dataset, not to PRED GT")
+        refuse_options({p.name for p in click.get_current_context().command.params} - single,
+                       "to --dataset, not to PRED GT")
         _single(pred, gt, gt_scale, pred_scale, masks, thresholds, fmt, confidence_path)
         return
     if confidence_path is not None:

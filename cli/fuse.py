@@ -8,7 +8,7 @@ import click
 from stereo.fusion.tsdf import WEIGHTINGS
 
 from ._common import (bbox_option, FiniteRange, handle_errors, info, max_pixels_option, output_plan, overwrite_option,
-                      progress_bar, quiet_option)
+                      progress_bar, quiet_option, refuse_options)
 
 MESH_EXTS = (".ply",)
 DEPTH_EXTS = (".pfm", ".png", ".npy")
@@ -212,6 +212,8 @@ def _point_fusion(depths, cameras, images, rgbd, outputs, bbox, min_views, masks
     """``--points``: consistency-checked point fusion of a depth folder into one PLY cloud."""
     if rgbd is not None or depths is None or cameras is None:
         raise click.UsageError("point fusion (--points) needs --depths DIR --cameras FILE")
+    refuse_options({"voxel_size", "trunc", "weight_cap", "weighting", "max_depth", "step", "max_frames",
+                    "track_poses"}, "to TSDF fusion, not to point fusion (--points)")
     if render_pose is not None:
         raise click.UsageError("--render goes with TSDF fusion, not with point fusion (--points)")
     if len(outputs) != 1 or Path(outputs[0]).suffix.lower() not in MESH_EXTS:

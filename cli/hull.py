@@ -7,7 +7,7 @@ from pathlib import Path
 import click
 
 from ._common import (bbox_option, FiniteRange, handle_errors, info, max_pixels_option, output_plan, overwrite_option,
-                      quiet_option)
+                      quiet_option, refuse_options)
 
 
 
@@ -55,6 +55,10 @@ def hull(cameras, images, output, masks, threshold, channel, min_luma, close_px,
     stereo hull --cameras templeSR_par.txt --images templeSparseRing/ -o hull.ply --channel chroma --threshold 25
     """
     from stereo.errors import FormatError
+    if not carve:
+        refuse_options({"carve_threshold"}, "to --carve")
+    if masks is not None:
+        refuse_options({"threshold", "channel", "min_luma"}, "to silhouettes from the images, not to --masks")
     from stereo.fusion.hull import check_hull_memory, silhouette_iou, silhouettes_from_threshold, visual_hull
     from stereo.io import PLY_FORMATS
     from stereo.io.cameras import read_cameras

@@ -7,7 +7,7 @@ from pathlib import Path
 import click
 
 from ._common import (FiniteRange, handle_errors, info, max_pixels_option, output_plan, overwrite_option, progress_bar,
-                      quiet_option)
+                      quiet_option, refuse_options)
 
 
 def is_16bit(path) -> bool:
@@ -64,6 +64,8 @@ def rectify(left, right, rig, outdir, alpha, refine, overwrite, quiet):
     stereo rectify L.png R.png -o rect/            (uncalibrated: no metric depth)
     """
     out = Path(outdir)
+    if rig is None:
+        refuse_options({"alpha"}, "to calibrated rectification (--rig FILE)")
     names = ["left.png", "right.png", "rig.yaml" if rig else "rectification.yaml"]
     plan = output_plan(overwrite, inputs=[left, right, rig])
     plan.add_folder(out, what="--output")

@@ -8,7 +8,7 @@ from stereo.render.raster import COLOR_MODES
 from stereo.render.view import UP_AXES, check_size
 
 from ._common import (checked_by, FINITE, FiniteRange, handle_errors, info, max_pixels_option, output_plan,
-                      overwrite_option, quiet_option)
+                      overwrite_option, quiet_option, refuse_options)
 
 BACKGROUNDS = {"white": (255, 255, 255), "black": (0, 0, 0), "gray": (128, 128, 128)}
 
@@ -61,10 +61,8 @@ def render(model, output, cameras, view_name, azimuth, elevation, distance, up, 
 
     from stereo.errors import InputError
 
-    orbit_given = [n for n, v in (("--azimuth", azimuth), ("--elevation", elevation), ("--distance", distance))
-                   if v is not None]
-    if cameras is not None and orbit_given:
-        raise InputError(f"{', '.join(orbit_given)} set an orbit and cannot be combined with --cameras")
+    if cameras is not None:
+        refuse_options({"azimuth", "elevation", "distance", "up", "fov"}, "to an orbit, not to --cameras")
     if view_name is not None and cameras is None:
         raise InputError("--view names a camera of --cameras FILE; give the camera file too")
     from stereo.io import IMAGE_FORMATS

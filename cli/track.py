@@ -139,5 +139,5 @@ def track(rgbd, output, mesh, map_name, voxel_size, trunc, photometric, max_fram
         from stereo.errors import FormatError
 
         nm, s = unreadable[0]
-        raise FormatError(f"{len(unreadable)} of {len(res.status)} frames could not be read (their poses are the "
-                          f"last tracked one); first: {nm}: {s[len('lost: unreadable ('):-1]}")
+        raise FormatError(f"{len(unreadable)} of {len(res.status)} frames could not be read (left out of the "
+                          f"trajectory); first: {nm}: {s[len('lost: unreadable ('):-1]}")

@@ -104,7 +104,7 @@ def test_usage_errors(maps, tmp_path):
     assert _run("--dataset", tmp_path, "--compare", "opencv-xyz").exit_code == 2
     for bad in ("=m.png", "name="):
         r = _run(pred, gt, "--mask", bad)
-        assert r.exit_code == 1 and "--mask: expected NAME=FILE or FILE" in r.output, r.output
+        assert r.exit_code == 2 and "Invalid value for --mask: expected NAME=FILE or FILE" in r.output, r.output
     # the options of a dataset run are refused with one map, not ignored
     for extra, named in ((["--out", tmp_path / "o"], "--out"), (["--compare", "opencv-bm"], "--compare"),
                          (["--scene", "x*"], "--scene"), (["--preset", "fast", "--window", "5"], "--preset, --window")):

@@ -137,6 +137,9 @@ def test_fuse_points_bad_inputs(sweep_dir, tmp_path):
     assert r.exit_code == 2 and "--[no-]black-is-empty goes with point fusion" in r.output
     r = _run("--depths", d, "--cameras", d / "cameras.json", "-o", tmp_path / "c.ply", "--points", "--black-is-empty")
     assert r.exit_code == 2 and "--black-is-empty needs --images DIR" in r.output
+    r = _run("--depths", d, "--cameras", d / "cameras.json", "-o", tmp_path / "c.ply", "--points", "--voxel-size",
+             0.01, "--step", 2)
+    assert r.exit_code == 2 and "--voxel-size, --step apply to TSDF fusion, not to point fusion" in r.output, r.output
     assert not (tmp_path / "c.ply").exists()
 
 
@@ -146,9 +149,8 @@ def test_fuse_images_missing_or_of_another_shape(sweep_dir, tmp_path):
     imgs.mkdir()
     for cam in cams[1:]:  # no image for the first view
         cv2.imwrite(str(imgs / f"{cam.name}.png"), np.full((cam.height, cam.width, 3), 128, np.uint8))
-    for extra in ([], ["--points"]):
-        r = _run("--depths", d, "--cameras", d / "cameras.json", "-o", tmp_path / "m.ply", "--voxel-size", 0.03,
-                 "--images", imgs, *extra)
+    for extra in (["--voxel-size", 0.03], ["--points"]):
+        r = _run("--depths", d, "--cameras", d / "cameras.json", "-o", tmp_path / "m.ply", "--images", imgs, *extra)
         assert r.exit_code == 1 and len(r.output.strip().splitlines()) == 1, r.output
         assert "no image for 1 of the 5 views" in r.output and cams[0].name in r.output
     # half-size images are resampled (a scaled copy); a crop of another aspect ratio is refused
@@ -158,8 +160,7 @@ def test_fuse_images_missing_or_of_another_shape(sweep_dir, tmp_path):
              "--images", imgs)
     assert r.exit_code == 0, r.output
     cv2.imwrite(str(imgs / f"{cams[0].name}.png"), np.full((cams[0].height, cams[0].width // 2, 3), 128, np.uint8))
-    for extra in ([], ["--points"]):
-        r = _run("--depths", d, "--cameras", d / "cameras.json", "-o", tmp_path / "m.ply", "--voxel-size", 0.03,
-                 "--images", imgs, *extra)
+    for extra in (["--voxel-size", 0.03], ["--points"]):
+        r = _run("--depths", d, "--cameras", d / "cameras.json", "-o", tmp_path / "m.ply", "--images", imgs, *extra)
         assert r.exit_code == 1 and "not a scaled copy" in r.output, r.output
     assert not (tmp_path / "m.ply").exists()

@@ -57,6 +57,14 @@ def test_hull_carve_and_bad_inputs(views, tmp_path):
     assert r.exit_code == 1 and "empty" in r.output
     r = _run("--cameras", views / "cameras.json", "--images", tmp_path, "-o", tmp_path / "x.ply")
     assert r.exit_code == 1 and "no image" in r.output
+    # options of another mode are refused, not ignored
+    r = _run("--cameras", views / "cameras.json", "--images", views / "img", "-o", tmp_path / "x.ply",
+             "--carve-threshold", 5)
+    assert r.exit_code == 2 and "--carve-threshold applies to --carve" in r.output, r.output
+    r = _run("--cameras", views / "cameras.json", "--images", views / "img", "-o", tmp_path / "x.ply",
+             "--masks", views / "mask", "--threshold", 200, "--channel", "max")
+    assert r.exit_code == 2 and "--threshold, --channel apply to silhouettes from the images" in r.output, r.output
+    assert not (tmp_path / "x.ply").exists()
 
 
 @pytest.fixture(scope="module")

@@ -55,6 +55,9 @@ def test_rectify_uncalibrated(pair):
     vd = vertical_disparity(read_image(out / "left.png"), read_image(out / "right.png"))
     assert vd["median_abs"] < 0.5
     assert (out / "rectification.yaml").exists()
+    r = CliRunner().invoke(main, ["rectify", str(pair / "L.png"), str(pair / "R.png"), "-o", str(pair / "u2"),
+                                  "--alpha", "0"])
+    assert r.exit_code == 2 and "--alpha applies to calibrated rectification" in r.output, r.output
 
 
 def test_rectify_size_mismatch(pair):

@@ -404,4 +404,5 @@ def test_every_float_option_refuses_nan_and_inf():
                 ok = "is not a finite number" in r.output or (bad == "inf" and "is not in the range" in r.output)
                 assert r.exit_code == 2 and ok, (name, p.opts[0], r.output)
             checked += 1
+        assert "None]" not in CliRunner().invoke(main, [name, "--help"]).output  # no "[x<=None]" in the help
     assert checked > 30  # the commands have that many float options
