@@ -91,6 +91,14 @@ def test_rig_checks():
     vertical = Rig(rig.K1, rig.D1, rig.K2, rig.D2, np.eye(3), [0.0, -0.1, 0.0], rig.image_size)
     with pytest.raises(InputError, match="above each other"):
         rectify_rig(vertical)
+    forward = Rig(rig.K1, rig.D1, rig.K2, rig.D2, np.eye(3), [0.0, 0.0, -0.1], rig.image_size)
+    with pytest.raises(InputError, match="in front of or behind the first"):
+        rectify_rig(forward)
+    # the second camera rolled by 180 degrees, its centre 0.1 to the left of the first: a swapped pair
+    roll = np.diag([-1.0, -1.0, 1.0])
+    rolled = Rig(rig.K1, rig.D1, rig.K2, rig.D2, roll, [-0.1, 0.0, 0.0], rig.image_size)
+    with pytest.raises(InputError, match=r"on the left of the first \(its centre at x = -0\.1"):
+        rectify_rig(rolled)
     with pytest.raises(InputError, match="alpha"):
         rectify_rig(rig, alpha=2)
 
