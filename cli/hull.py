@@ -54,7 +54,8 @@ def hull(cameras, images, output, masks, threshold, channel, min_luma, close_px,
     \b
     stereo hull --cameras templeSR_par.txt --images templeSparseRing/ -o hull.ply --channel chroma --threshold 25
     """
-    from stereo.errors import FormatError
+    from stereo.errors import FormatError, InputError
+
     if not carve:
         refuse_options({"carve_threshold"}, "to --carve")
     if masks is not None:
@@ -83,6 +84,10 @@ def hull(cameras, images, output, masks, threshold, channel, min_luma, close_px,
     imgs = [read_image(p) for p in img_files]
     if masks is not None:
         sil = [read_image(p, gray=True) > 0 for p in mask_files]
+        for p, s_, n in zip(mask_files, sil, names):
+            if s_.shape != (cams[n].height, cams[n].width):
+                raise InputError(f"mask {str(p)!r} is {s_.shape[1]}x{s_.shape[0]} but camera {n!r} is "
+                                 f"{cams[n].width}x{cams[n].height}")
     else:
         sil = silhouettes_from_threshold(imgs, threshold, channel=channel, min_luma=min_luma)
     sil = _checked_silhouettes(names, sil, close_px, fill_holes, max_holes, quiet)

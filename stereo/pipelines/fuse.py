@@ -402,9 +402,10 @@ __all__ = ["fuse", "FuseResult", "Frame", "load_frames", "render", "read_render_
            "fuse_points"]
 
 
-def _read_masks(masks, frames: list[Frame]) -> list[np.ndarray | None] | None:
+def _read_masks(masks, frames: list[Frame], shapes=None) -> list[np.ndarray | None] | None:
     """Masks for the frames: a folder of images named like the frames (non-zero = keep; any image extension),
-    or a sequence of arrays (None entries keep all)."""
+    or a sequence of arrays (None entries keep all). ``shapes``: the depth maps' (H, W), against which a mask
+    read from the folder is checked (the message names its file)."""
     if masks is None:
         return None
     if isinstance(masks, (str, os.PathLike)):
@@ -421,7 +422,12 @@ def _read_masks(masks, frames: list[Frame]) -> list[np.ndarray | None] | None:
                            (".png", ".jpg", ".jpeg", ".pgm", ".ppm", ".bmp", ".tif", ".tiff"))
             if not cands:
                 raise FormatError(f"no mask for depth map {fr.name!r} in {str(root)!r}")
-            out.append(read_image(cands[0], gray=True) > 0)
+            m = read_image(cands[0], gray=True) > 0
+            if shapes is not None and m.shape != tuple(shapes[len(out)]):
+                h, w = shapes[len(out)]
+                raise InputError(f"mask {str(cands[0])!r} is {m.shape[1]}x{m.shape[0]} but depth map {fr.name!r} is "
+                                 f"{w}x{h}")
+            out.append(m)
         return out
     out = list(masks)
     if len(out) != len(frames):
@@ -482,7 +488,7 @@ def fuse_points(depths=None, cameras=None, *, images=None, colors=None, masks=No
             if col is None:
                 raise InputError(f"no colour image for depth map {fr.name!r}")
             imgs.append(_fit_color(col, d.shape, fr.name))
-    mk = _read_masks(masks, frames)
+    mk = _read_masks(masks, frames, shapes=[d.shape for d in dl])
     if not isinstance(black_is_empty, (bool, np.bool_)):
         raise InputError(f"black_is_empty must be True or False, got {black_is_empty!r}")
     empty = None

@@ -130,7 +130,8 @@ def test_fuse_points_bad_inputs(sweep_dir, tmp_path):
     for cam in cams:
         cv2.imwrite(str(mdir / f"{cam.name}.png"), np.full((10, 12), 255, np.uint8))
     r = _run("--depths", d, "--cameras", d / "cameras.json", "-o", tmp_path / "c.ply", "--points", "--masks", mdir)
-    assert r.exit_code == 1 and "masks[0] is 12x10" in r.output and len(r.output.strip().splitlines()) == 1
+    assert r.exit_code == 1 and len(r.output.strip().splitlines()) == 1, r.output
+    assert f"mask {str(mdir / (cams[0].name + '.png'))!r} is 12x10 but depth map" in r.output, r.output
     r = _run("--depths", d, "--cameras", d / "cameras.json", "-o", tmp_path / "m.ply", "--min-views", 2)
     assert r.exit_code == 2 and "--min-views goes with point fusion" in r.output
     r = _run("--depths", d, "--cameras", d / "cameras.json", "-o", tmp_path / "m.ply", "--no-black-is-empty")

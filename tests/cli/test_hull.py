@@ -65,6 +65,12 @@ def test_hull_carve_and_bad_inputs(views, tmp_path):
              "--masks", views / "mask", "--threshold", 200, "--channel", "max")
     assert r.exit_code == 2 and "--threshold, --channel apply to silhouettes from the images" in r.output, r.output
     assert not (tmp_path / "x.ply").exists()
+    small = tmp_path / "small_masks"
+    small.mkdir()
+    for f in (views / "mask").iterdir():
+        iio.imwrite(small / f.name, np.full((10, 12), 255, np.uint8))
+    r = _run("--cameras", views / "cameras.json", "--images", views / "img", "-o", tmp_path / "x.ply", "--masks", small)
+    assert r.exit_code == 1 and "is 12x10 but camera" in r.output and str(small) in r.output, r.output
 
 
 @pytest.fixture(scope="module")
