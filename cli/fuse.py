@@ -54,7 +54,8 @@ POINT_FUSION = ":point-fusion:"
 @click.option("--min-views", type=click.IntRange(min=1), default=None,
               help="Point fusion: other depth maps that must confirm a point (default 2).")
 @click.option("--masks", type=click.Path(exists=True, file_okay=False), default=None,
-              help="Point fusion: folder of masks named like the depth maps (non-zero = keep).")
+              help="Point fusion: folder of masks named like the depth maps (non-zero = keep; the depth map's size "
+                   "or a scaled copy).")
 @click.option("--max-reproj-error", type=FiniteRange(min=0, min_open=True), default=None,
               help="Point fusion: largest reprojection error in pixels (default 2).")
 @click.option("--max-depth-error", type=FiniteRange(min=0, min_open=True), default=None,

@@ -10,8 +10,8 @@ from stereo.costs.sweep import SWEEP_AGGREGATES, SWEEP_COSTS
 from stereo.geometry.homography import SPACINGS
 from stereo.pipelines.sweep import PRESETS, SWEEP_OPTIMIZERS
 
-from ._common import (bbox_option, FINITE, FiniteRange, handle_errors, info, max_pixels_option, output_plan,
-                      overwrite_option, progress_bar, quiet_option, scheduler_option)
+from ._common import (bbox_option, checked_by, FINITE, FiniteRange, handle_errors, info, max_pixels_option,
+                      output_plan, overwrite_option, progress_bar, quiet_option, scheduler_option)
 
 
 
@@ -47,6 +47,13 @@ def _inverse(depth):
         return (1.0 / depth).astype(np.float32)
 
 
+def _check_range(value):
+    from stereo.pipelines.sweep import _check_range as check
+
+    if value:  # click passes () when the option is absent
+        check(value)
+
+
 @click.command(context_settings={"help_option_names": ["-h", "--help"]})
 @click.option("--cameras", "cameras", required=True, type=click.Path(exists=True),
               help="Camera set: Middlebury *_par.txt, COLMAP text model (folder or cameras.txt), a VGG folder "
@@ -69,6 +76,7 @@ def _inverse(depth):
                    ".npy (float32, NaN = invalid) or .png (16-bit, depth x 256, 0 = invalid). With --all: a "
                    "folder (created if missing) receiving <view>.pfm per view and cameras.json.")
 @click.option("--depth-range", nargs=2, type=FINITE, default=None, metavar="NEAR FAR",
+              callback=checked_by(_check_range),
               help="Depth range swept, in the units of the cameras' translation (default: from the camera "
                    "set's 3D points, else --bbox).")
 @bbox_option("World bounding box of the scene (min and max corner); gives each view's depth range.")

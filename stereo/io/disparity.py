@@ -398,15 +398,15 @@ def write_disparity(path: str | os.PathLike, disp, *, scale: float = 256.0, over
         vals = d[valid].astype(np.float64)
         lo, hi = float(vals.min()), float(vals.max())
         if lo < 0:
-            raise InputError(f"disparity to write to {name!r} has negative values (min {lo:g}); "
+            raise InputError(f"map to write to {name!r} has negative values (min {lo:g}); "
                              "16-bit PNG stores only values >= 0 (use .pfm or .npy)")
         if np.rint(hi * s) > 65535:
             fix = "use .pfm" if scale_option is None else f"use a smaller scale, e.g. {_suggest_scale(hi):g}{how}, or .pfm"
-            raise InputError(f"disparity to write to {name!r} has max {hi:g}, more than a 16-bit PNG holds at scale "
+            raise InputError(f"map to write to {name!r} has max {hi:g}, more than a 16-bit PNG holds at scale "
                              f"{s:g} (at most {65535 / s:g}); {fix}")
         if hi > 0 and np.rint(hi * s) == 0:
             fix = "use .pfm" if scale_option is None else f"use a larger scale, e.g. {_suggest_scale(hi):g}{how}, or .pfm"
-            raise InputError(f"disparity to write to {name!r} would be all zeros (= invalid) in a 16-bit PNG at scale "
+            raise InputError(f"map to write to {name!r} would be all zeros (= invalid) in a 16-bit PNG at scale "
                              f"{s:g}: its largest value {hi:g} rounds to 0; {fix}")
     q = np.zeros(d.shape, dtype=np.uint16)
     q[valid] = np.rint(d[valid].astype(np.float64) * s).astype(np.uint16)

@@ -404,8 +404,9 @@ __all__ = ["fuse", "FuseResult", "Frame", "load_frames", "render", "read_render_
 
 def _read_masks(masks, frames: list[Frame], shapes=None) -> list[np.ndarray | None] | None:
     """Masks for the frames: a folder of images named like the frames (non-zero = keep; any image extension),
-    or a sequence of arrays (None entries keep all). ``shapes``: the depth maps' (H, W), against which a mask
-    read from the folder is checked (the message names its file)."""
+    or a sequence of arrays (None entries keep all). ``shapes``: the depth maps' (H, W); a mask read from the
+    folder that is a scaled copy of its depth map is resampled (nearest), another size is refused (the
+    message names its file)."""
     if masks is None:
         return None
     if isinstance(masks, (str, os.PathLike)):
@@ -425,8 +426,12 @@ def _read_masks(masks, frames: list[Frame], shapes=None) -> list[np.ndarray | No
             m = read_image(cands[0], gray=True) > 0
             if shapes is not None and m.shape != tuple(shapes[len(out)]):
                 h, w = shapes[len(out)]
-                raise InputError(f"mask {str(cands[0])!r} is {m.shape[1]}x{m.shape[0]} but depth map {fr.name!r} is "
-                                 f"{w}x{h}")
+                if abs(m.shape[0] * w / m.shape[1] - h) > 1.0:
+                    raise InputError(f"mask {str(cands[0])!r} is {m.shape[1]}x{m.shape[0]}, which is not a scaled "
+                                     f"copy of depth map {fr.name!r} ({w}x{h})")
+                import cv2  # a mask of the full-size image for depth maps of a reduced sweep: resampled
+
+                m = cv2.resize(m.astype(np.uint8), (w, h), interpolation=cv2.INTER_NEAREST) > 0
             out.append(m)
         return out
     out = list(masks)

@@ -80,8 +80,8 @@ def test_all_views(scene_dir, tmp_path):
 
 @pytest.mark.parametrize("extra,code,msg", [
     (["--ref", "nope.png", "--depth-range", 5, 14], 1, "reference view 'nope.png' is not in the camera set"),
-    (["--ref", "view1.png", "--depth-range", 14, 5], 1, "near < far"),
-    (["--ref", "view1.png", "--depth-range", 0, 5], 1, "near must be positive"),
+    (["--ref", "view1.png", "--depth-range", 14, 5], 2, "near < far"),
+    (["--ref", "view1.png", "--depth-range", 0, 5], 2, "near must be positive"),
     (["--ref", "view1.png"], 1, "no depth range"),
     (["--ref", "view1.png", "--ref", "view0.png", "--depth-range", 5, 14], 2, "exactly one --ref"),
     (["--depth-range", 5, 14], 2, "exactly one --ref"),
