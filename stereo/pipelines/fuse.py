@@ -69,20 +69,20 @@ def _fit_camera(cam: Camera, shape: tuple[int, int], name: str) -> Camera:
     return cam.scaled(f)
 
 
-def _fit_color(col, shape: tuple[int, int], name: str) -> np.ndarray:
-    """A view's colour image at its depth map's size (area-resampled); refused when it is not a scaled copy
-    of that size (a different aspect ratio: the image of another view, or a crop)."""
-    col = np.asarray(col, np.float32)
+def _fit_image(img, shape: tuple[int, int], what: str, *, mask: bool = False) -> np.ndarray:
+    """An image at a depth map's size ``shape``: a colour image area-resampled (float32), a mask (``mask``,
+    bool) nearest-resampled; refused when it is not a scaled copy of that size (a different aspect ratio:
+    the image of another view, or a crop). ``what`` names the image and its depth map in the message."""
+    a = np.asarray(img, np.uint8 if mask else np.float32)
     h, w = shape
-    ch, cw = col.shape[:2]
-    if (ch, cw) == (h, w):
-        return col
-    if abs(ch * w / cw - h) > 1.0:
-        raise InputError(f"colour image of view {name!r} is {cw}x{ch}, which is not a scaled copy of its {w}x{h} "
-                         "depth map")
-    import cv2
+    ih, iw = a.shape[:2]
+    if (ih, iw) != (h, w):
+        if abs(ih * w / iw - h) > 1.0:
+            raise InputError(f"{what}: {iw}x{ih} is not a scaled copy of {w}x{h}")
+        import cv2
 
-    return cv2.resize(col, (w, h), interpolation=cv2.INTER_AREA)
+        a = cv2.resize(a, (w, h), interpolation=cv2.INTER_NEAREST if mask else cv2.INTER_AREA)
+    return a > 0 if mask else a
 
 
 def _folder_frames(depths, cameras, images, depth_scale) -> list[Frame]:
@@ -311,7 +311,7 @@ def fuse(depths=None, cameras=None, *, rgbd=None, images=None, colors=None, voxe
         cam = _fit_camera(fr.camera, d.shape, fr.name)
         col = fr.load_color()
         if col is not None:
-            col = _fit_color(col, d.shape, fr.name)
+            col = _fit_image(col, d.shape, f"colour image of view {fr.name!r}")
         t1 = time.perf_counter()
         t_load += t1 - t0
         vol.integrate(d, cam, color=col, weighting=weighting)
@@ -424,14 +424,8 @@ def _read_masks(masks, frames: list[Frame], shapes=None) -> list[np.ndarray | No
             if not cands:
                 raise FormatError(f"no mask for depth map {fr.name!r} in {str(root)!r}")
             m = read_image(cands[0], gray=True) > 0
-            if shapes is not None and m.shape != tuple(shapes[len(out)]):
-                h, w = shapes[len(out)]
-                if abs(m.shape[0] * w / m.shape[1] - h) > 1.0:
-                    raise InputError(f"mask {str(cands[0])!r} is {m.shape[1]}x{m.shape[0]}, which is not a scaled "
-                                     f"copy of depth map {fr.name!r} ({w}x{h})")
-                import cv2  # a mask of the full-size image for depth maps of a reduced sweep: resampled
-
-                m = cv2.resize(m.astype(np.uint8), (w, h), interpolation=cv2.INTER_NEAREST) > 0
+            if shapes is not None:  # e.g. a mask of the full-size image for the depth map of a reduced sweep
+                m = _fit_image(m, shapes[len(out)], f"mask {str(cands[0])!r} of depth map {fr.name!r}", mask=True)
             out.append(m)
         return out
     out = list(masks)
@@ -492,7 +486,7 @@ def fuse_points(depths=None, cameras=None, *, images=None, colors=None, masks=No
             col = fr.load_color()
             if col is None:
                 raise InputError(f"no colour image for depth map {fr.name!r}")
-            imgs.append(_fit_color(col, d.shape, fr.name))
+            imgs.append(_fit_image(col, d.shape, f"colour image of view {fr.name!r}"))
     mk = _read_masks(masks, frames, shapes=[d.shape for d in dl])
     if not isinstance(black_is_empty, (bool, np.bool_)):
         raise InputError(f"black_is_empty must be True or False, got {black_is_empty!r}")

@@ -131,7 +131,8 @@ def test_fuse_points_bad_inputs(sweep_dir, tmp_path):
         cv2.imwrite(str(mdir / f"{cam.name}.png"), np.full((10, 12), 255, np.uint8))
     r = _run("--depths", d, "--cameras", d / "cameras.json", "-o", tmp_path / "c.ply", "--points", "--masks", mdir)
     assert r.exit_code == 1 and len(r.output.strip().splitlines()) == 1, r.output
-    assert f"mask {str(mdir / (cams[0].name + '.png'))!r} is 12x10, which is not a scaled copy" in r.output, r.output
+    assert f"mask {str(mdir / (cams[0].name + '.png'))!r} of depth map" in r.output, r.output
+    assert "12x10 is not a scaled copy of 96x72" in r.output, r.output
     # masks at twice the depth maps' size (of the full-size images) are resampled
     for cam in cams:
         m = np.zeros((2 * cam.height, 2 * cam.width), np.uint8)
