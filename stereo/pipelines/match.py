@@ -58,8 +58,10 @@ from ._range import estimate_disparity_range
 #:              a plane per pixel scored by an adaptive-support-weight window of colour and gradient
 #:              differences (plus a census term), coarse-to-fine, + left-right check; with ``fill`` the invalid
 #:              pixels take the lower of the two nearest valid planes along the row and a weighted median
-#:              smooths those pixels only; then a 3x3 median (as the SGM presets). No cost volume: memory and
-#:              time per iteration do not grow with the disparity range. ``window`` is the odd support window,
+#:              smooths those pixels only; then a 3x3 median (as the SGM presets). ``default``'s checked map
+#:              is a prior (``min(|d - d_SGM|, 1)`` added to the left view's plane costs: it decides where the
+#:              images carry no horizontal texture). No cost volume in the search: memory and time per
+#:              iteration do not grow with the disparity range. ``window`` is the odd support window,
 #:              ``iterations`` and ``seed`` drive the search.
 PRESETS: dict[str, dict[str, Any]] = {
     "fast": dict(cost="ad-census", window=(5, 5), optimizer="sgm", paths=4, uniqueness=5.0, lr_check=True,
@@ -388,13 +390,30 @@ def _run_patchmatch(plan: MatchPlan, volume: None):
     if settings.census_weight > 0:
         census_fn = functools.partial(_census_codes, edge=settings.census_edge)
     kw = dict(pm.PAIR_DEFAULTS, iterations=o["iterations"])
+    prior = _sgm_prior(plan) if settings.prior_weight > 0 else None
     res = pm.patchmatch_pair(plan.left, plan.right, min_disp=plan.min_disp, ndisp=plan.ndisp, seed=o["seed"],
-                             settings=settings, census_fn=census_fn, **kw)
+                             settings=settings, census_fn=census_fn, prior=prior, **kw)
+    res.options["prior"] = pm.PAIR_PRIOR_PRESET if prior is not None else None
     o.update({k: v for k, v in res.options.items() if k not in ("min_disp", "ndisp")})
     plan.planes = res.planes
     if plan.confidence:  # no cost volume: the left-right measure and the plane's window cost
         plan.plane_costs = res.costs
     return res.disparity, res.disparity_right if o["lr_check"] else None, False
+
+
+def _sgm_prior(plan: MatchPlan) -> np.ndarray:
+    """The disparity prior of PatchMatch: the left-right checked map of the :data:`stereo.planes.PAIR_PRIOR_PRESET`
+    preset (no fill), NaN in the band ``x < min_disp + ndisp`` at the left edge, where part of the search range
+    falls outside the right image and that map's values there are not checked against the whole range. The
+    match runs within PatchMatch's own memory budget (in tiles when its cost volume would not fit)."""
+    from ..planes import PAIR_PRIOR_PRESET
+
+    h, w = plan.shape
+    budget = max(256 << 20, int((64 + METHODS["patchmatch"].memory_per_pixel) * h * w))
+    d = match(plan.left, plan.right, preset=PAIR_PRIOR_PRESET, min_disp=plan.min_disp, ndisp=plan.ndisp,
+              fill=False, max_memory=budget).disparity
+    d[:, :max(0, min(w, plan.min_disp + plan.ndisp))] = np.nan
+    return d
 
 
 def _census_codes(img: np.ndarray, edge: float = 0.0):

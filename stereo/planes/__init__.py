@@ -71,6 +71,7 @@ _API = {
     "PAIR_DEFAULTS": "pair",
     "PAIR_SETTINGS": "pair",
     "PAIR_CENSUS_WINDOW": "pair",
+    "PAIR_PRIOR_PRESET": "pair",
     "PAIR_WMF_RADIUS": "pair",
     "PAIR_WMF_SIGMA": "pair",
     "PAIR_SEGMENT_MIN_INLIERS": "pair",

@@ -448,6 +448,17 @@ def plane_cost(model, srcs, scodes, geom, kinv, topk, wbuf, cbuf, n, wsum, nx, n
     return tot / np.float32(k)
 
 
+@nb.njit(inline="always", **JIT)
+def _prior_cost(prior, y, x, v, weight, tau):
+    """``weight * min(|v - prior[y, x]|, tau)``; 0 without a prior (an empty array) or where it is NaN."""
+    if prior.shape[0] == 0:
+        return np.float32(0.0)
+    p = prior[y, x]
+    if not (p == p):
+        return np.float32(0.0)
+    return np.float32(weight * min(abs(v - p), tau))
+
+
 # ---------------------------------------------------------------------------------------------------------
 # kernels
 # ---------------------------------------------------------------------------------------------------------
@@ -455,7 +466,7 @@ def plane_cost(model, srcs, scodes, geom, kinv, topk, wbuf, cbuf, n, wsum, nx, n
 
 @nb.njit(**PJIT)
 def init_kernel(model, ref, srcs, rcodes, scodes, geom, kinv, topk, seed, view, lo, hi, h, step, inv_gamma, min_w,
-                alpha, tau_c, tau_g, beta, tau_h, min_cos, planes, costs):
+                alpha, tau_c, tau_g, beta, tau_h, min_cos, prior, pw, ptau, planes, costs):
     """Random planes (value uniform in [lo, hi], normal uniform on the hemisphere facing the camera) and
     their costs, for every pixel; rows in parallel (each writes its own row)."""
     H, W, _ = ref.shape
@@ -473,12 +484,12 @@ def init_kernel(model, ref, srcs, rcodes, scodes, geom, kinv, topk, seed, view, 
             n, wsum = window_setup(ref, rcodes, y, x, h, step, inv_gamma, min_w, wbuf, cbuf)
             costs[y, x] = plane_cost(model, srcs, scodes, geom, kinv, topk, wbuf, cbuf, n, wsum, nx, ny, nz, v, np.float32(x),
                                      np.float32(y), alpha, tau_c, tau_g, beta, tau_h, scratch,
-                                     np.float32(np.inf))
+                                     np.float32(np.inf)) + _prior_cost(prior, y, x, v, pw, ptau)
 
 
 @nb.njit(**PJIT)
 def cost_kernel(model, ref, srcs, rcodes, scodes, geom, kinv, topk, h, step, inv_gamma, min_w, alpha, tau_c, tau_g,
-                beta, tau_h, planes, costs):
+                beta, tau_h, prior, pw, ptau, planes, costs):
     """``costs[y, x]`` = cost of ``planes[y, x]`` at every pixel (rows in parallel)."""
     H, W, _ = ref.shape
     for y in nb.prange(H):
@@ -489,7 +500,7 @@ def cost_kernel(model, ref, srcs, rcodes, scodes, geom, kinv, topk, h, step, inv
             costs[y, x] = plane_cost(model, srcs, scodes, geom, kinv, topk, wbuf, cbuf, n, wsum, planes[y, x, 0],
                                      planes[y, x, 1], planes[y, x, 2], planes[y, x, 3], np.float32(x),
                                      np.float32(y), alpha, tau_c, tau_g, beta, tau_h, scratch,
-                                     np.float32(np.inf))
+                                     np.float32(np.inf)) + _prior_cost(prior, y, x, planes[y, x, 3], pw, ptau)
 
 
 @nb.njit(**JIT)
@@ -522,7 +533,7 @@ def _view_candidate(other, sign, y, x, v):
 
 @nb.njit(**PJIT)
 def checkerboard_pass(model, colour, ref, srcs, rcodes, scodes, geom, kinv, topk, seed, view, it, lo, hi, h, step,
-                      inv_gamma, min_w, alpha, tau_c, tau_g, beta, tau_h, min_cos, nbrs, other, n_refine, dv0, dn0, levels, planes, costs):
+                      inv_gamma, min_w, alpha, tau_c, tau_g, beta, tau_h, min_cos, nbrs, other, n_refine, dv0, dn0, levels, prior, pw, ptau, planes, costs):
     """Update the pixels with ``(x + y) % 2 == colour`` (rows in parallel): each compares its plane with
     the planes of the neighbours at offsets ``nbrs (k, 2)`` (dy, dx; odd Manhattan length, so they have
     the other colour and are not written in this pass; Galliani et al. ICCV 2015), with the view candidate
@@ -561,16 +572,18 @@ def checkerboard_pass(model, colour, ref, srcs, rcodes, scodes, geom, kinv, topk
                     continue
                 if cnx == bnx and cny == bny and cnz == bnz and abs(cv - bv) <= 1e-4 * (abs(bv) + 1.0):
                     continue  # the same plane: no need to evaluate it again
+                pc = _prior_cost(prior, y, x, cv, pw, ptau)
                 c = plane_cost(model, srcs, scodes, geom, kinv, topk, wbuf, cbuf, n, wsum, cnx, cny, cnz, cv, fx, fy, alpha,
-                               tau_c, tau_g, beta, tau_h, scratch, bc)
+                               tau_c, tau_g, beta, tau_h, scratch, bc - pc) + pc
                 if c < bc:
                     bc, bnx, bny, bnz, bv = c, cnx, cny, cnz, cv
             # view propagation
             if use_view:
                 ok, cnx, cny, cnz, cv = _view_candidate(other, sign, y, x, bv)
                 if ok and cv >= lo and cv <= hi:
+                    pc = _prior_cost(prior, y, x, cv, pw, ptau)
                     c = plane_cost(model, srcs, scodes, geom, kinv, topk, wbuf, cbuf, n, wsum, cnx, cny, cnz, cv, fx, fy, alpha,
-                                   tau_c, tau_g, beta, tau_h, scratch, bc)
+                                   tau_c, tau_g, beta, tau_h, scratch, bc - pc) + pc
                     if c < bc:
                         bc, bnx, bny, bnz, bv = c, cnx, cny, cnz, cv
             # plane refinement
@@ -581,8 +594,9 @@ def checkerboard_pass(model, colour, ref, srcs, rcodes, scodes, geom, kinv, topk
                 scale = np.float32(0.5 ** lev)
                 cnx, cny, cnz, cv = perturb(key, 1 + 4 * k, model, kinv, fx, fy, bnx, bny, bnz, bv, dv0 * scale,
                                             dn0 * scale, lo, hi, min_cos)
+                pc = _prior_cost(prior, y, x, cv, pw, ptau)
                 c = plane_cost(model, srcs, scodes, geom, kinv, topk, wbuf, cbuf, n, wsum, cnx, cny, cnz, cv, fx, fy, alpha,
-                               tau_c, tau_g, beta, tau_h, scratch, bc)
+                               tau_c, tau_g, beta, tau_h, scratch, bc - pc) + pc
                 if c < bc:
                     bc, bnx, bny, bnz, bv = c, cnx, cny, cnz, cv
             planes[y, x, 0] = bnx

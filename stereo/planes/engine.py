@@ -40,7 +40,10 @@ class Settings:
     ``census_weight * min(hamming, census_tau)`` between its code and the code of the nearest source pixel
     (0 = off); ``census_edge``: with it above 0 a front end also gives each reference pixel's edge mask
     (:func:`stereo.costs.census.census_edge_mask` with this colour bound), and the differing bits from
-    neighbours across a colour edge count half in ``hamming`` (0 = every bit counts fully).
+    neighbours across a colour edge count half in ``hamming`` (0 = every bit counts fully);
+    ``prior_weight``, ``prior_tau``: when a front end gives a prior (``prior=``, an (H, W) map of plane values
+    from another method, NaN = none) a plane whose value at the pixel is v costs ``prior_weight * min(|v -
+    prior|, prior_tau)`` more (0 = off).
     """
 
     window: int = 35
@@ -56,6 +59,8 @@ class Settings:
     census_weight: float = 0.0
     census_tau: float = 64.0
     census_edge: float = 0.0
+    prior_weight: float = 0.0
+    prior_tau: float = 1.0
     neighbours: np.ndarray = field(default_factory=lambda: NEIGHBOURS.copy(), compare=False, repr=False)
 
     def checked(self) -> "Settings":
@@ -86,6 +91,8 @@ class Settings:
         check_float(self.census_weight, "census_weight", minimum=0.0)
         check_float(self.census_tau, "census_tau", minimum=0.0)
         check_float(self.census_edge, "census_edge", minimum=0.0)
+        check_float(self.prior_weight, "prior_weight", minimum=0.0)
+        check_float(self.prior_tau, "prior_tau", minimum=0.0)
         nb_ = np.asarray(self.neighbours)
         if nb_.ndim != 2 or nb_.shape[1] != 2 or nb_.shape[0] < 1 or (np.abs(nb_).sum(axis=1) % 2 != 1).any():
             raise InputError(f"neighbours must be (k, 2) offsets (dy, dx) of odd Manhattan length, got {nb_.tolist()}")
@@ -287,7 +294,7 @@ def _codes(codes, ref, nsrc):
 
 
 def init_planes(ref: np.ndarray, srcs, geometry: Geometry, *, lo: float, hi: float, seed: int = 0, view: int = 0,
-                settings: Settings = Settings(), codes=None):
+                settings: Settings = Settings(), codes=None, prior=None):
     """Random plane map of a reference view and its costs.
 
     Parameters
@@ -301,6 +308,8 @@ def init_planes(ref: np.ndarray, srcs, geometry: Geometry, *, lo: float, hi: flo
     codes : optional ``(reference (H, W), sources (S, H', W'))`` uint64 census codes (e.g.
         :func:`stereo.costs.census.census_transform` of each view) for the census term of the cost, and
         optionally third the reference's edge masks (:func:`stereo.costs.census.census_edge_mask`).
+    prior : optional (H, W) float32 map of plane values of the reference view (NaN where there is none);
+        with ``settings.prior_weight > 0`` every cost gains ``prior_weight * min(|v - prior|, prior_tau)``.
 
     Returns
     -------
@@ -318,18 +327,18 @@ def init_planes(ref: np.ndarray, srcs, geometry: Geometry, *, lo: float, hi: flo
     rc, sc = _codes(codes, ref, s.shape[0])
     init_kernel(code, np.ascontiguousarray(ref, np.float32), s, rc, sc, geom, kinv, topk, np.uint64(seed),
                 np.uint64(view), np.float32(lo), np.float32(hi), h, step, ig, mw, al, tc, tg, cw, ct,
-                np.float32(settings.min_cos), planes, costs)
+                np.float32(settings.min_cos), *_prior(prior, ref, settings), planes, costs)
     return planes, costs
 
 
 def plane_costs(ref: np.ndarray, srcs, geometry: Geometry, planes: np.ndarray, *,
-                settings: Settings = Settings(), codes=None) -> np.ndarray:
+                settings: Settings = Settings(), codes=None, prior=None) -> np.ndarray:
     """Window cost of every pixel's plane (e.g. after a front end changed planes from outside, such as an
     initialisation from another method).
 
     Parameters
     ----------
-    ref, srcs, geometry, settings, codes : as :func:`init_planes`.
+    ref, srcs, geometry, settings, codes, prior : as :func:`init_planes`.
     planes : numpy.ndarray, float32, shape (H, W, 4)
         ``(nx, ny, nz, value)`` per reference pixel (see :func:`init_planes`).
 
@@ -338,13 +347,13 @@ def plane_costs(ref: np.ndarray, srcs, geometry: Geometry, planes: np.ndarray, *
     numpy.ndarray, float32, shape (H, W)
         Adaptive-weight mean of the truncated dissimilarity, in ``[0, (1 - alpha) tau_c + alpha tau_g]``
         plus ``census_weight`` times the truncated census term when ``codes`` are given (a mean of ``topk``
-        views for posed views), inf for a plane seen edge-on or behind the camera.
+        views for posed views) plus the prior term, inf for a plane seen edge-on or behind the camera.
 
     Raises
     ------
     InputError
-        For source features that are not (S, H', W', 4), a geometry that does not match them, codes that
-        do not match the images, or bad ``settings``.
+        For source features that are not (S, H', W', 4), a geometry that does not match them, codes or a
+        prior that do not match the images, or bad ``settings``.
     """
     from ._engine_nb import cost_kernel
 
@@ -354,16 +363,28 @@ def plane_costs(ref: np.ndarray, srcs, geometry: Geometry, planes: np.ndarray, *
     costs = np.empty(ref.shape[:2], np.float32)
     rc, sc = _codes(codes, ref, s.shape[0])
     cost_kernel(code, np.ascontiguousarray(ref, np.float32), s, rc, sc, geom, kinv, topk, h, step, ig, mw, al, tc, tg,
-                cw, ct, np.ascontiguousarray(planes, np.float32), costs)
+                cw, ct, *_prior(prior, ref, settings), np.ascontiguousarray(planes, np.float32), costs)
     return costs
 
 
 _NO_OTHER = np.zeros((0, 0, 4), np.float32)
+_NO_PRIOR = np.zeros((0, 0), np.float32)
+
+
+def _prior(prior, ref, settings: Settings):
+    """(prior (H, W) float32 or empty, weight, tau) for the kernels: the cost of a plane whose value at a pixel
+    is v gains ``prior_weight * min(|v - prior|, prior_tau)`` where the prior is finite."""
+    if prior is None or settings.prior_weight <= 0:
+        return _NO_PRIOR, np.float32(0.0), np.float32(0.0)
+    p = np.ascontiguousarray(prior, np.float32)
+    if p.shape != ref.shape[:2]:
+        raise InputError(f"prior must be an (H, W) map of the reference view {ref.shape[:2]}, got {p.shape}")
+    return p, np.float32(settings.prior_weight), np.float32(settings.prior_tau)
 
 
 def iterate(ref: np.ndarray, srcs, geometry: Geometry, planes: np.ndarray, costs: np.ndarray, *, lo: float,
             hi: float, it: int, seed: int = 0, view: int = 0, settings: Settings = Settings(),
-            other: np.ndarray | None = None, codes=None) -> None:
+            other: np.ndarray | None = None, codes=None, prior=None) -> None:
     """One iteration (red pass, then black pass) of propagation and refinement, in place.
 
     Each pass updates the pixels of one colour of the checkerboard from the planes of their neighbours of
@@ -373,7 +394,8 @@ def iterate(ref: np.ndarray, srcs, geometry: Geometry, planes: np.ndarray, costs
 
     Parameters
     ----------
-    ref, srcs, geometry, lo, hi, seed, view, settings, codes : as :func:`init_planes`.
+    ref, srcs, geometry, lo, hi, seed, view, settings, codes, prior : as :func:`init_planes` (``costs`` must
+        hold costs with the same prior).
     planes : (H, W, 4) float32, updated in place. costs : (H, W) float32, updated in place.
     it : iteration number (0, 1, ...): part of the random stream.
     other : (H, W, 4) float32 plane map of the other view of a rectified pair (view propagation), or None.
@@ -390,11 +412,12 @@ def iterate(ref: np.ndarray, srcs, geometry: Geometry, planes: np.ndarray, costs
     ref = np.ascontiguousarray(ref, np.float32)
     rc, sc = _codes(codes, ref, s.shape[0])
     dv0 = np.float32(0.5 * (hi - lo))
+    pr = _prior(prior, ref, settings)
     for colour in (0, 1):
         checkerboard_pass(code, colour, ref, s, rc, sc, geom, kinv, topk, np.uint64(seed), np.uint64(view),
                           np.uint64(it), np.float32(lo), np.float32(hi), h, step, ig, mw, al, tc, tg, cw, ct,
                           np.float32(settings.min_cos), nbrs,
-                          ot, int(settings.n_refine), dv0, np.float32(1.0), np.float32(settings.levels), planes, costs)
+                          ot, int(settings.n_refine), dv0, np.float32(1.0), np.float32(settings.levels), *pr, planes, costs)
 
 
 def window_cost(ref: np.ndarray, srcs, geometry: Geometry, y: int, x: int, plane, *,

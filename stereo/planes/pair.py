@@ -24,7 +24,10 @@ from .engine import Geometry, Settings, features, halve, init_planes, iterate, p
 PAIR_DEFAULTS = dict(iterations=3, scales=3, coarse_iterations=3)
 #: matching settings of ``stereo.match(..., optimizer="patchmatch")`` (census codes: 7 x 9 window; the bits from
 #: neighbours more than 3 gamma = 30 away in colour count half: docs/methods.md)
-PAIR_SETTINGS = Settings(window=31, step=3, census_weight=0.1, census_edge=30.0)
+PAIR_SETTINGS = Settings(window=31, step=3, census_weight=0.1, census_edge=30.0, prior_weight=1.0, prior_tau=1.0)
+#: the preset of ``stereo.match`` whose disparity map is PatchMatch's prior (``Settings.prior_weight``; see
+#: docs/methods.md for the measurements behind the weight and bound)
+PAIR_PRIOR_PRESET = "default"
 PAIR_CENSUS_WINDOW = (7, 9)
 #: weighted median of the filled pixels (Bleyer et al. 2011): window radius and colour sigma
 PAIR_WMF_RADIUS = 17
@@ -71,6 +74,16 @@ def _census_pair(census_fn: Callable, img) -> tuple:
     if isinstance(r, tuple):
         return r[0], (r[1],)
     return r, ()
+
+
+def _level_prior(prior, shape: tuple, f: float):
+    """The full-size prior brought to a pyramid level of ``shape`` at scale ``f``: the nearest sample, its
+    disparity times ``f`` (NaN stays NaN)."""
+    if prior is None or f == 1.0:
+        return prior
+    ys = np.minimum((np.arange(shape[0]) / f).astype(np.int64), prior.shape[0] - 1)
+    xs = np.minimum((np.arange(shape[1]) / f).astype(np.int64), prior.shape[1] - 1)
+    return prior[np.ix_(ys, xs)] * np.float32(f)
 
 
 def check_iterations(iterations, name: str = "iterations") -> int:
@@ -124,7 +137,7 @@ def check_seed(seed) -> int:
 def patchmatch_pair(left, right, *, min_disp: int, ndisp: int, iterations: int = 3, seed: int = 0,
                     settings: Settings | None = None, window: int | None = None, step: int | None = None,
                     scales: int = 1, coarse_iterations: int = 3, census_fn: Callable | None = None,
-                    progress: Callable[[int, int, str], None] | None = None) -> PairPlanes:
+                    progress: Callable[[int, int, str], None] | None = None, prior=None) -> PairPlanes:
     """Slanted-plane PatchMatch on a rectified pair.
 
     Parameters
@@ -156,6 +169,12 @@ def patchmatch_pair(left, right, *, min_disp: int, ndisp: int, iterations: int =
         level's images.
     progress : callable, optional
         ``progress(done, total, label)`` at the start (0), after the initialisation and every iteration.
+    prior : array_like, shape (H, W), optional
+        A disparity map of the left view from another method (NaN where it has none, e.g.
+        ``stereo.match(..., preset="default").disparity``). With ``settings.prior_weight > 0`` the left view's
+        plane costs gain ``prior_weight * min(|d - prior|, prior_tau)`` (d: the plane's disparity at the
+        pixel) on every level (the prior sampled to the level's size, disparities scaled). The right view
+        has none. The returned costs include the term.
 
     Returns
     -------
@@ -182,6 +201,11 @@ def patchmatch_pair(left, right, *, min_disp: int, ndisp: int, iterations: int =
     if st.window > 2 * min(H, W) + 1:
         raise InputError(f"window must be at most 2 * min(H, W) + 1 = {2 * min(H, W) + 1} for a {W}x{H} image, "
                          f"got {st.window}")
+    if prior is not None:
+        prior = np.asarray(prior, np.float32)
+        if prior.shape != (H, W):
+            raise InputError(f"prior must be an (H, W) = ({H}, {W}) disparity map of the left view, got shape "
+                             f"{prior.shape}")
     lo = float(min_disp)
     hi = float(min_disp + max(ndisp, 1) - 1)
     nsc = check_int(scales, "scales", minimum=1, maximum=8)
@@ -209,8 +233,9 @@ def patchmatch_pair(left, right, *, min_disp: int, ndisp: int, iterations: int =
         if census_fn is not None and st.census_weight > 0:
             (cl_, ml), (cr_, mr) = _census_pair(census_fn, a), _census_pair(census_fn, b)
             ckl, ckr = (cl_, cr_) + ml, (cr_, cl_) + mr
+        pvl = _level_prior(prior, a.shape[:2], f)
         if pl is None:
-            pl, cl = init_planes(fl, fr, gl, lo=llo, hi=lhi, seed=sd, view=0, settings=st, codes=ckl)
+            pl, cl = init_planes(fl, fr, gl, lo=llo, hi=lhi, seed=sd, view=0, settings=st, codes=ckl, prior=pvl)
             pr, cr = init_planes(fr, fl, gr, lo=llo, hi=lhi, seed=sd, view=1, settings=st, codes=ckr)
             done += 1
         else:
@@ -218,12 +243,13 @@ def patchmatch_pair(left, right, *, min_disp: int, ndisp: int, iterations: int =
             pr = upsample_planes(pr, b.shape[:2])
             np.clip(pl[:, :, 3], llo, lhi, out=pl[:, :, 3])
             np.clip(pr[:, :, 3], llo, lhi, out=pr[:, :, 3])
-            cl = plane_costs(fl, fr, gl, pl, settings=st, codes=ckl)
+            cl = plane_costs(fl, fr, gl, pl, settings=st, codes=ckl, prior=pvl)
             cr = plane_costs(fr, fl, gr, pr, settings=st, codes=ckr)
         n_it = its if level == 0 else cits
         for it in range(n_it):
             k = 1000 * level + it
-            iterate(fl, fr, gl, pl, cl, lo=llo, hi=lhi, it=k, seed=sd, view=0, settings=st, other=pr, codes=ckl)
+            iterate(fl, fr, gl, pl, cl, lo=llo, hi=lhi, it=k, seed=sd, view=0, settings=st, other=pr, codes=ckl,
+                    prior=pvl)
             iterate(fr, fl, gr, pr, cr, lo=llo, hi=lhi, it=k, seed=sd, view=1, settings=st, other=pl, codes=ckr)
             done += 1
             if progress is not None:
@@ -235,5 +261,6 @@ def patchmatch_pair(left, right, *, min_disp: int, ndisp: int, iterations: int =
                 gamma=st.gamma, alpha=st.alpha, tau_c=st.tau_c, tau_g=st.tau_g,
                 census_weight=st.census_weight if census_fn is not None else 0.0,
                 census_edge=st.census_edge if census_fn is not None else 0.0, n_refine=st.n_refine, scales=len(pyr),
-                coarse_iterations=cits)
+                coarse_iterations=cits, prior_weight=st.prior_weight if prior is not None else 0.0,
+                prior_tau=st.prior_tau)
     return PairPlanes(planes=pl, planes_right=pr, costs=cl, costs_right=cr, options=opts, timings=timings)

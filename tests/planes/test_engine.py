@@ -342,6 +342,53 @@ def test_upsample_planes_keeps_the_surface():
     assert np.allclose(up[..., :3], n, atol=1e-6)
 
 
+def test_prior_term_adds_the_truncated_distance_to_the_prior():
+    """plane_costs with a prior = the window cost + weight * min(|d - prior|, tau) where the prior is finite."""
+    left, right, _, _ = _slanted(h=30, w=40)
+    fl, fr = features(left), features(right)
+    st = Settings(window=7, step=1, prior_weight=0.7, prior_tau=1.5)
+    p, _ = init_planes(fl, fr, Geometry.rectified(-1), lo=2.0, hi=12.0, seed=5, settings=st)
+    prior = np.random.default_rng(0).uniform(2, 12, p.shape[:2]).astype(np.float32)
+    prior[::3, ::2] = np.nan
+    base = plane_costs(fl, fr, Geometry.rectified(-1), p, settings=st)
+    got = plane_costs(fl, fr, Geometry.rectified(-1), p, settings=st, prior=prior)
+    want = base + np.where(np.isfinite(prior), 0.7 * np.minimum(np.abs(p[..., 3] - prior), 1.5), 0.0)
+    assert np.allclose(got, want, rtol=1e-6, atol=1e-6)
+    # a zero weight switches the prior off exactly; init and iterations score with the same term
+    assert np.array_equal(plane_costs(fl, fr, Geometry.rectified(-1), p, prior=prior,
+                                      settings=Settings(window=7, step=1)), base)
+    p2, c2 = init_planes(fl, fr, Geometry.rectified(-1), lo=2.0, hi=12.0, seed=5, settings=st, prior=prior)
+    assert np.array_equal(p2, p) and np.allclose(c2, got, rtol=1e-6, atol=1e-6)
+    iterate(fl, fr, Geometry.rectified(-1), p2, c3 := c2.copy(), lo=2.0, hi=12.0, it=0, settings=st, prior=prior)
+    assert (c3 <= c2).all()
+    assert np.allclose(c3, plane_costs(fl, fr, Geometry.rectified(-1), p2, settings=st, prior=prior), rtol=1e-5,
+                       atol=1e-5)
+    with pytest.raises(InputError, match="prior"):
+        plane_costs(fl, fr, Geometry.rectified(-1), p, settings=st, prior=prior[:-1])
+
+
+def test_prior_decides_where_the_images_cannot():
+    """A textureless band gives every disparity the same cost: with a prior at the true disparity there,
+    PatchMatch takes it; on the textured part the images decide even against a wrong prior."""
+    left, right, gt, _ = _slanted(h=48, w=96, a=0.0, b=0.0, c=8.0)
+    left[16:32, :] = 120.0  # the band is uniform in both views
+    right[16:32, :] = 120.0
+    st = Settings(window=9, step=1, prior_weight=1.0, prior_tau=1.0)
+    prior = np.full(gt.shape, 13.0, np.float32)  # wrong by 5 px on the textured rows
+    prior[16:32] = 8.0
+    kw = dict(min_disp=0, ndisp=24, iterations=3, seed=2, scales=2, settings=st)
+    res = patchmatch_pair(left, right, prior=prior, **kw)
+    band = res.disparity[20:28, 24:-8]  # away from the band's textured edges
+    assert np.median(np.abs(band - 8.0)) < 0.5
+    tex = np.r_[4:12, 36:44]
+    assert np.mean(np.abs(res.disparity[tex, 24:-8] - gt[tex, 24:-8]) < 0.5) > 0.99
+    free = patchmatch_pair(left, right, **kw)  # no prior: the band takes what propagation brings
+    assert np.median(np.abs(free.disparity[20:28, 24:-8] - 8.0)) > np.median(np.abs(band - 8.0))
+    assert res.options["prior_weight"] == 1.0 and free.options["prior_weight"] == 0.0
+    with pytest.raises(InputError, match="prior"):
+        patchmatch_pair(left, right, prior=prior[:, :-1], **kw)
+
+
 @pytest.mark.parametrize("kw, words", [
     (dict(iterations=0), "iterations"), (dict(iterations=-2), "iterations"),
     (dict(settings=Settings(window=8)), "window"), (dict(settings=Settings(window=301)), "window"),
