@@ -29,6 +29,27 @@ def test_patchmatch_preset_recovers_planes_and_carries_the_plane_map(planes_scen
     assert {"optimize", "refine", "total"} <= set(res.timings)
 
 
+def test_patchmatch_prior_is_the_default_presets_checked_map_outside_the_left_band(planes_scene, monkeypatch):
+    import stereo.planes as pm
+
+    left, right, gt = planes_scene
+    seen = {}
+    run = pm.patchmatch_pair
+
+    def spy(*args, prior=None, **kw):
+        seen["prior"] = prior
+        return run(*args, prior=prior, **kw)
+
+    monkeypatch.setattr(pm, "patchmatch_pair", spy)
+    res = stereo.match(left, right, ndisp=32, preset="patchmatch", **FAST)
+    ref = stereo.match(left, right, ndisp=32, min_disp=res.min_disp, preset=pm.PAIR_PRIOR_PRESET).disparity
+    band = res.min_disp + res.ndisp
+    p = seen["prior"]
+    assert p.shape == gt.shape and np.isnan(p[:, :band]).all()
+    assert np.array_equal(p[:, band:], ref[:, band:], equal_nan=True) and np.isfinite(p[:, band:]).mean() > 0.8
+    assert res.options["prior"] == pm.PAIR_PRIOR_PRESET and res.options["prior_weight"] == 1.0
+
+
 def test_optimizer_patchmatch_without_fill_marks_inconsistent_pixels(planes_scene):
     left, right, gt = planes_scene
     res = stereo.match(left, right, ndisp=32, optimizer="patchmatch", cost="asw", median=0, **FAST)
