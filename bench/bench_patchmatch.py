@@ -177,15 +177,27 @@ import json, resource, sys, time
 import numpy as np
 sys.path.insert(0, sys.argv[1])
 import stereo
+
+
+def peak_mb():
+    # this process's own high-water mark: VmHWM belongs to the address space exec created; ru_maxrss is
+    # carried over from the parent on Linux (the bench process, large after the accuracy runs)
+    try:
+        for line in open("/proc/self/status"):
+            if line.startswith("VmHWM:"):
+                return int(line.split()[1]) / 1024
+    except OSError:
+        pass
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
 rng = np.random.default_rng(0)
 h, w = 2000, 3000
 import cv2
 base = cv2.GaussianBlur(rng.uniform(0, 255, (h, w + 64, 3)).astype(np.float32), (0, 0), 1.5)
 left, right = np.ascontiguousarray(base[:, 64:]), np.ascontiguousarray(base[:, :w])
-before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+before = peak_mb()
 t0 = time.perf_counter()
 res = stereo.match(left, right, ndisp=256, preset="patchmatch", fill=True, iterations=1, window=5)
-print(json.dumps(dict(peak_mb=resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, inputs_mb=before / 1024,
+print(json.dumps(dict(peak_mb=peak_mb(), inputs_mb=before,
                       seconds=time.perf_counter() - t0, valid=float(np.isfinite(res.disparity).mean()))))
 """
 
