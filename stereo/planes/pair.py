@@ -35,8 +35,8 @@ PAIR_WMF_SIGMA = 10.0
 #: segment planes of the fill (:func:`stereo.refine.segment_planes`): the share of a segment's valid pixels
 #: its plane must explain. Lower than the SGM presets' 0.5: PatchMatch's valid pixels on weakly textured
 #: walls are noisier (Middlebury 2005/2006 Midd1 29.1 % bad-1 at 0.5, 8.7 % at 0.35 and 0.25); at 0.5 /
-#: 0.35 / 0.25 ``bench/bench_patchmatch.py``'s datasets gave v2 avg9 4.78 / 4.78 / 4.78, 2005/2006 5.41 /
-#: 4.40 / 4.42, MiddEval3 9.08 / 8.91 / 8.80, KITTI 4.30 / 4.23 / 4.22
+#: 0.35 / 0.25 ``bench/bench_patchmatch.py``'s datasets gave (before the SGM prior) v2 avg9 4.78 / 4.78 /
+#: 4.78, 2005/2006 5.41 / 4.40 / 4.42, MiddEval3 9.08 / 8.91 / 8.80, KITTI 4.30 / 4.23 / 4.22
 PAIR_SEGMENT_MIN_INLIERS = 0.25
 
 
