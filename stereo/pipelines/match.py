@@ -405,10 +405,16 @@ def _sgm_prior(plan: MatchPlan) -> np.ndarray:
     """The disparity prior of PatchMatch: the left-right checked map of the :data:`stereo.planes.PAIR_PRIOR_PRESET`
     preset (no fill), NaN in the band ``x < min_disp + ndisp`` at the left edge, where part of the search range
     falls outside the right image and that map's values there are not checked against the whole range. The
-    match runs within PatchMatch's own memory budget (in tiles when its cost volume would not fit)."""
+    match runs within PatchMatch's own memory budget (in tiles when its cost volume would not fit). None for a
+    pair smaller than that preset's window (PatchMatch then runs without a prior)."""
+    from ..costs import COSTS
     from ..planes import PAIR_PRIOR_PRESET
 
     h, w = plan.shape
+    p = PRESETS[PAIR_PRIOR_PRESET]
+    win = np.broadcast_to(p["window"] or COSTS[p["cost"]].default_window, (2,))
+    if h < win[0] or w < win[1]:
+        return None
     budget = max(256 << 20, int((64 + METHODS["patchmatch"].memory_per_pixel) * h * w))
     d = match(plan.left, plan.right, preset=PAIR_PRIOR_PRESET, min_disp=plan.min_disp, ndisp=plan.ndisp,
               fill=False, max_memory=budget).disparity

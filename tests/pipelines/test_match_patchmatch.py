@@ -106,3 +106,11 @@ def test_patchmatch_refuses_forced_tiles(planes_scene):
     left, right, _ = planes_scene
     with pytest.raises(InputError, match="tile"):
         stereo.match(left, right, ndisp=32, preset="patchmatch", tile=(32, 32), **FAST)
+
+
+def test_patchmatch_on_a_pair_smaller_than_the_priors_window_runs_without_it():
+    rng = np.random.default_rng(0)
+    left = rng.uniform(0, 255, (6, 8)).astype(np.float32)
+    right = np.roll(left, -2, axis=1)
+    res = stereo.match(left, right, ndisp=4, preset="patchmatch", fill=True, window=3)
+    assert np.isfinite(res.disparity).all() and res.options["prior"] is None
