@@ -46,7 +46,8 @@ def match_options(f):
                      show_default=True,
                      help="Method preset: fast (AD+census 5x5 + 4-path SGM), default (AD+census 7x9 + 4-path SGM), "
                           "quality (default + weighted median), local (guided-filtered census + WTA), "
-                          "patchmatch (slanted-plane PatchMatch Stereo, no cost volume). "
+                          "patchmatch (slanted-plane PatchMatch Stereo, no cost volume in the search; default's map as a "
+                          "bounded prior). "
                           "Options below override single settings of the preset."),
         click.option("--cost", type=click.Choice(list(COSTS), case_sensitive=False), default=None,
                      help="Matching cost (default: the preset's)."),
