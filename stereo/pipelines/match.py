@@ -56,9 +56,10 @@ from ._range import estimate_disparity_range
 #:              winner-take-all + left-right check + subpixel + weighted median.
 #: ``patchmatch`` slanted-plane PatchMatch Stereo (Bleyer, Rhemann & Rother, BMVC 2011; :mod:`stereo.planes`):
 #:              a plane per pixel scored by an adaptive-support-weight window of colour and gradient
-#:              differences (plus a census term), coarse-to-fine, + left-right check; with ``fill`` the invalid
-#:              pixels take the lower of the two nearest valid planes along the row and a weighted median
-#:              smooths those pixels only; then a 3x3 median (as the SGM presets). ``default``'s checked map
+#:              differences (plus a census term), coarse-to-fine, + left-right check; with ``fill`` the pixels
+#:              that fail half the check's bound take the lower of the two nearest valid planes along the row
+#:              (a pixel that passes the full bound keeps its own value where the fill lies farther than that),
+#:              a weighted median smooths those pixels only; then a 5x5 median. ``default``'s checked map
 #:              is a prior (``min(|d - d_SGM|, 1)`` added to the left view's plane costs: it decides where the
 #:              images carry no horizontal texture). No cost volume in the search: memory and time per
 #:              iteration do not grow with the disparity range. ``window`` is the odd support window,
@@ -77,7 +78,7 @@ PRESETS: dict[str, dict[str, Any]] = {
                   subpixel=True, speckle_size=100, median=0, weighted_median=True, cost_filter="guided",
                   lambda_ad=None, max_cost=None, segments=False),
     "patchmatch": dict(cost="asw", window=None, optimizer="patchmatch", paths=4, uniqueness=0.0, lr_check=True,
-                       subpixel=True, speckle_size=0, median=3, weighted_median=True, cost_filter=None,
+                       subpixel=True, speckle_size=0, median=5, weighted_median=True, cost_filter=None,
                        lambda_ad=None, max_cost=None, segments=True),
 }
 
@@ -436,18 +437,30 @@ def _census_codes(img: np.ndarray, edge: float = 0.0):
 def _refine_planes(plan: MatchPlan, disp: np.ndarray, disp_r: np.ndarray | None, checked: bool) -> np.ndarray:
     """PatchMatch's refinement (Bleyer et al. 2011): left-right check, then with ``fill`` the plane fill
     (:func:`stereo.planes.fill_from_planes`) and a weighted median kept on the filled pixels only, then the
-    common median (:func:`refine_disparity` runs the shared steps)."""
+    common median (:func:`refine_disparity` runs the shared steps).
+
+    With ``fill`` the check that decides which pixels are filled is tighter than ``lr_max_diff``
+    (:data:`stereo.planes.PAIR_FILL_CHECK` of it): a pixel that passes ``lr_max_diff`` but not the tighter
+    bound takes the fill's value where that lies within ``lr_max_diff`` of its own plane, and keeps its own
+    value otherwise (the neighbours' planes then belong to another surface). Without ``fill`` the check is
+    ``lr_max_diff``."""
     from .. import planes as pm
     from .. import refine
 
     o = plan.options
-    disp = refine_disparity(disp, disparity_right=None if checked else disp_r, lr_max_diff=o["lr_max_diff"])
+    lr = o["lr_max_diff"]
+    own = disp
+    disp = refine_disparity(own, disparity_right=None if checked else disp_r, lr_max_diff=lr)
     if o["fill"]:
+        passed = np.isfinite(disp)
+        if not checked and disp_r is not None:
+            disp = refine_disparity(own, disparity_right=disp_r, lr_max_diff=lr * pm.PAIR_FILL_CHECK)
         valid = np.isfinite(disp)
         if valid.any():
             h = disp.shape[0]
             lo, hi = float(plan.min_disp), float(plan.min_disp + plan.ndisp - 1)
             checked_disp = disp
+            own_planes = plan.planes
             disp, src = pm.fill_from_planes(plan.planes, valid, lo=lo, hi=hi, return_source=True)
             plan.planes = plan.planes[np.arange(h)[:, None], src]
             if o["segments"]:
@@ -461,6 +474,9 @@ def _refine_planes(plan: MatchPlan, disp: np.ndarray, disp_r: np.ndarray | None,
             if o["weighted_median"] and not valid.all():
                 wm = refine.weighted_median(disp, plan.left, radius=pm.PAIR_WMF_RADIUS, sigma=pm.PAIR_WMF_SIGMA)
                 disp = np.where(valid, disp, wm).astype(np.float32)
+            keep = passed & ~valid & ~(np.abs(disp - own) <= lr)
+            disp = np.where(keep, own, disp).astype(np.float32)
+            plan.planes[keep] = own_planes[keep]
         if np.isnan(disp).any():
             disp = refine_disparity(disp, fill=True)
     return refine_disparity(disp, speckle_size=o["speckle_size"], speckle_range=o["speckle_range"],

@@ -75,6 +75,7 @@ _API = {
     "PAIR_WMF_RADIUS": "pair",
     "PAIR_WMF_SIGMA": "pair",
     "PAIR_SEGMENT_MIN_INLIERS": "pair",
+    "PAIR_FILL_CHECK": "pair",
     "patchmatch_views": "views",
     "ViewPlanes": "views",
     "MVS_SETTINGS": "views",

@@ -38,6 +38,10 @@ PAIR_WMF_SIGMA = 10.0
 #: 0.35 / 0.25 ``bench/bench_patchmatch.py``'s datasets gave (before the SGM prior) v2 avg9 4.78 / 4.78 /
 #: 4.78, 2005/2006 5.41 / 4.40 / 4.42, MiddEval3 9.08 / 8.91 / 8.80, KITTI 4.30 / 4.23 / 4.22
 PAIR_SEGMENT_MIN_INLIERS = 0.25
+#: share of ``lr_max_diff`` that a pixel's left-right difference must stay within for the pixel to be kept
+#: as it is when ``stereo.match`` fills (the others are filled, and keep their own value only where the fill
+#: lies more than ``lr_max_diff`` from it): docs/methods.md has the measurements
+PAIR_FILL_CHECK = 0.5
 
 
 @dataclass

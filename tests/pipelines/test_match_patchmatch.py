@@ -50,6 +50,35 @@ def test_patchmatch_prior_is_the_default_presets_checked_map_outside_the_left_ba
     assert res.options["prior"] == pm.PAIR_PRIOR_PRESET and res.options["prior_weight"] == 1.0
 
 
+def test_patchmatch_fill_refills_loosely_consistent_pixels_only_where_the_fill_agrees(planes_scene, monkeypatch):
+    """With fill: pixels within PAIR_FILL_CHECK * lr_max_diff of the right view keep their plane's value; those
+    that pass lr_max_diff but not the tighter bound end within lr_max_diff of their own value (the fill's, or
+    their own where the fill lies farther); the rest are filled."""
+    import stereo.planes as pm
+    from stereo.refine import lr_check
+
+    left, right, gt = planes_scene
+    seen = {}
+    run = pm.patchmatch_pair
+
+    def spy(*args, **kw):
+        seen["res"] = r = run(*args, **kw)
+        return r
+
+    monkeypatch.setattr(pm, "patchmatch_pair", spy)
+    res = stereo.match(left, right, ndisp=32, preset="patchmatch", fill=True, median=0, **FAST)
+    own, own_r = seen["res"].disparity, seen["res"].disparity_right
+    lr = res.options["lr_max_diff"]
+    tight = np.isfinite(lr_check(own, own_r, max_diff=lr * pm.PAIR_FILL_CHECK))
+    loose = np.isfinite(lr_check(own, own_r, max_diff=lr)) & ~tight
+    d = res.disparity
+    assert np.isfinite(d).all() and tight.mean() > 0.8 and loose.sum() >= 10
+    assert np.array_equal(d[tight], own[tight])
+    assert (np.abs(d[loose] - own[loose]) <= lr + 1e-6).all()
+    assert (d[loose] != own[loose]).any()  # some of them took the fill
+    assert _interior_bad1(d, gt, jump_margin=6) < 2.0
+
+
 def test_optimizer_patchmatch_without_fill_marks_inconsistent_pixels(planes_scene):
     left, right, gt = planes_scene
     res = stereo.match(left, right, ndisp=32, optimizer="patchmatch", cost="asw", median=0, **FAST)
