@@ -29,8 +29,12 @@ PAIR_SETTINGS = Settings(window=31, step=3, census_weight=0.1, census_edge=30.0,
 #: docs/methods.md for the measurements behind the weight and bound)
 PAIR_PRIOR_PRESET = "default"
 PAIR_CENSUS_WINDOW = (7, 9)
-#: weighted median of the filled pixels (Bleyer et al. 2011): window radius and colour sigma
-PAIR_WMF_RADIUS = 17
+#: weighted median of the filled pixels (Bleyer et al. 2011): window radius and colour sigma. The radius is
+#: smaller than the support window's half size (17) that the paper's weighted median takes: with the tighter
+#: check of the fill (``PAIR_FILL_CHECK``) radius 17 / 9 / 5 / 3 gave Middlebury v2 avg9 4.36 / 4.37 / 4.33 /
+#: 4.37, MiddEval3 7.98 / 7.94 / 7.92 / 7.94, 2005/2006 3.90 / 3.81 / 3.73 / 3.70, KITTI 3.96 / 3.79 / 3.80 /
+#: 3.85, FlyingThings3D 5.62 / 5.50 / 5.44 / 5.45 (docs/methods.md)
+PAIR_WMF_RADIUS = 5
 PAIR_WMF_SIGMA = 10.0
 #: segment planes of the fill (:func:`stereo.refine.segment_planes`): the share of a segment's valid pixels
 #: its plane must explain. Lower than the SGM presets' 0.5: PatchMatch's valid pixels on weakly textured
