@@ -223,12 +223,18 @@ def test_match_patchmatch_writes_normals(tmp_path, pair_files):
 
     img = iio.imread(npng)
     assert img.shape == gt.shape + (3,) and img.dtype == np.uint8
-    r = run("match", lp, rp, "-o", tmp_path / "d2.pfm", "--ndisp", 32, "--preset", "patchmatch", "--window", 11,
-            "--iterations", 2, "--seed", 3, "--fill", "--no-segments", "--normals", nnpy, "--quiet")
+    r = run("match", lp, rp, "-o", tmp_path / "d2.pfm", "--ndisp", 32, "--optimizer", "patchmatch", "--cost", "asw",
+            "--window", 11, "--iterations", 2, "--seed", 3, "--fill", "--normals", nnpy, "--quiet")
     assert r.exit_code == 0, r.output
     n = np.load(nnpy)
     assert n.shape == gt.shape + (3,) and n.dtype == np.float32
     assert np.allclose((n + 1) * 127.5, img, atol=0.51)
+    npre = tmp_path / "n_preset.npy"
+    r = run("match", lp, rp, "-o", tmp_path / "d3.pfm", "--ndisp", 32, "--preset", "patchmatch", "--window", 11,
+            "--iterations", 2, "--seed", 3, "--fill", "--no-segments", "--normals", npre, "--quiet")
+    assert r.exit_code == 0, r.output
+    n = np.load(npre)
+    assert n.shape == gt.shape + (3,) and np.allclose(np.linalg.norm(n, axis=2), 1, atol=1e-4)
 
 
 @pytest.mark.parametrize("args, words", [
