@@ -454,7 +454,9 @@ def _refine_planes(plan: MatchPlan, disp: np.ndarray, disp_r: np.ndarray | None,
     if o["fill"]:
         passed = np.isfinite(disp)
         if not checked and disp_r is not None:
-            disp = refine_disparity(own, disparity_right=disp_r, lr_max_diff=lr * pm.PAIR_FILL_CHECK)
+            tight = refine_disparity(own, disparity_right=disp_r, lr_max_diff=lr * pm.PAIR_FILL_CHECK)
+            if np.isfinite(tight).any():  # else the full bound's pixels are all there is to fill from
+                disp = tight
         valid = np.isfinite(disp)
         if valid.any():
             h = disp.shape[0]
