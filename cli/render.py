@@ -97,6 +97,9 @@ def render(model, output, cameras, view_name, azimuth, elevation, distance, up, 
         raise InputError("--point-radius applies to points and MODEL is a mesh; add --points to draw its vertices")
     res = draw(mdl, cam, mode=mode, color=color, shading=not no_shading, background=BACKGROUNDS[background],
                supersample=antialias, **({"radius": point_radius} if point_radius is not None else {}))
+    if res.coverage == 0:
+        raise InputError(f"nothing of the model is in view of camera {cam.name!r} (it lies behind the camera or "
+                         "outside the picture): nothing written")
     from stereo.io import write_disparity, write_image
 
     with plan.commit() as tmp:
@@ -108,5 +111,3 @@ def render(model, output, cameras, view_name, azimuth, elevation, distance, up, 
             else f"{o['points']} points (radius {o['point_radius']:.3g})")
     info(f"rendered {what} from camera {cam.name!r} at {cam.width}x{cam.height}: {res.coverage:.0%} of the "
          f"picture covered, {res.timings['total']:.2f} s", quiet)
-    if res.coverage == 0:
-        info("nothing of the model is in view (behind the camera or outside the picture)", quiet)

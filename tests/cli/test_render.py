@@ -31,7 +31,8 @@ def files(tmp_path_factory):
     write_ply(d / "plane.ply", pts, np.tile([[200, 40, 40]], (len(pts), 1)))
     write_ply(d / "empty.ply", np.zeros((0, 3)))
     K = np.array([[200.0, 0, 39.5], [0, 200.0, 29.5], [0, 0, 1]])
-    write_cameras_json(d / "cams.json", {"front.png": Camera(K, np.eye(3), [0, 0, 4.0], 80, 60, "front.png")})
+    write_cameras_json(d / "cams.json", {"front.png": Camera(K, np.eye(3), [0, 0, 4.0], 80, 60, "front.png"),
+                                         "back.png": Camera(K, np.eye(3), [0, 0, -4.0], 80, 60, "back.png")})
     return d
 
 
@@ -83,6 +84,8 @@ def test_bad_inputs(files, tmp_path):
         ((files / "cube.ply", "-o", out, "--depth", tmp_path / "d.png"), 1, "valid extensions: .pfm, .npy"),
         ((files / "cube.ply", "-o", tmp_path / "nodir" / "x.png"), 1, "folder does not exist"),
         ((files / "cube.ply", "-o", out, "--elevation", 90), 2, "elevation"),
+        ((files / "plane.ply", "-o", out, "--cameras", files / "cams.json", "--view", "back"), 1,
+         "nothing of the model is in view of camera 'back.png'"),
     ]
     for args, code, msg in cases:
         r = _run(*args)
