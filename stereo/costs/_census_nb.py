@@ -48,6 +48,32 @@ def _census_kernel(P, hr, hc, out, y0, y1):
 
 
 @nb.njit(**JIT)
+def _edge_mask_kernel(P, A, hr, hc, bound, out, y0, y1):
+    """Edge masks of :func:`stereo.costs.census.census_edge_mask`: bit ``nbits - 1 - n`` of ``out[r, c]`` is set
+    when census neighbour ``n`` (row-major, the centre skipped) of the image ``A`` (H, W, C) float32, read
+    from ``P`` (``A`` padded by (hr, hc) pixels of border replication), lies within ``bound`` of the pixel
+    as the sum of the absolute channel differences (summed in channel order, in float32)."""
+    H, W = out.shape
+    C = A.shape[2]
+    nbits = (2 * hr + 1) * (2 * hc + 1) - 1
+    for r in range(y0, y1):
+        for c in range(W):
+            m = _U64(0)
+            n = 0
+            for dy in range(-hr, hr + 1):
+                for dx in range(-hc, hc + 1):
+                    if dy == 0 and dx == 0:
+                        continue
+                    s = np.float32(0.0)
+                    for k in range(C):
+                        s += abs(P[r + hr + dy, c + hc + dx, k] - A[r, c, k])
+                    if s < bound:
+                        m |= _U64(1) << _U64(nbits - 1 - n)
+                    n += 1
+            out[r, c] = m
+
+
+@nb.njit(**JIT)
 def _hamming_kernel(CL, CRrev, md, nbits, out, y0, y1):
     """out[r, c, k] = popcount(CL[r, c] ^ CR[r, c - md - k]) (uint8); nbits where c - md - k < 0. Codes
     uint64, or uint32 (both the same type) for at most 32 bits.

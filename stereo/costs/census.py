@@ -154,20 +154,16 @@ def census_edge_mask(img: Any, *, window: Any = (7, 9), bound: float) -> np.ndar
     rows, cols = _census_window(window)
     a = as_image(img, "image")
     b = check_float(bound, "bound", minimum=0.0, strict_min=True)
-    a = a[..., None] if a.ndim == 2 else a[..., :3]
+    from ._census_nb import _edge_mask_kernel
+
+    import cv2
+
+    a = np.ascontiguousarray(a[..., None] if a.ndim == 2 else a[..., :3], dtype=np.float32)
     H, W = a.shape[:2]
     hr, hc = rows // 2, cols // 2
-    pad = np.pad(a, ((hr, hr), (hc, hc), (0, 0)), mode="edge")
-    n = rows * cols - 1
-    mask = np.zeros((H, W), np.uint64)
-    k = 0
-    for dy in range(-hr, hr + 1):
-        for dx in range(-hc, hc + 1):
-            if dy == 0 and dx == 0:
-                continue
-            near = np.abs(pad[hr + dy:hr + dy + H, hc + dx:hc + dx + W] - a).sum(axis=2) < b
-            mask |= near.astype(np.uint64) << np.uint64(n - 1 - k)
-            k += 1
+    pad = cv2.copyMakeBorder(a, hr, hr, hc, hc, cv2.BORDER_REPLICATE).reshape(H + 2 * hr, W + 2 * hc, a.shape[2])
+    mask = np.empty((H, W), np.uint64)
+    row_threads(_edge_mask_kernel, H, pad, a, hr, hc, np.float32(b), mask)
     return mask
 
 
