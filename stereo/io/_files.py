@@ -7,12 +7,17 @@
   decoded: :func:`set_max_pixels` (the command line's ``--max-pixels``), default :data:`DEFAULT_MAX_PIXELS`.
 * Image names read from camera files are resolved inside their image folder (:func:`resolve_in_folder`):
   a name that leaves it (``../x.png``, an absolute path) is refused without saying what is there.
+* Decoders run quietly (:func:`quiet_decoding`): what libpng, libtiff, OpenCV's log and Pillow print about
+  a damaged file is not shown; the reader's own one-line error says what is wrong.
 """
 
 from __future__ import annotations
 
+import contextlib
 import os
 import stat
+import sys
+import warnings
 from pathlib import Path, PurePath
 
 import numpy as np
@@ -151,6 +156,30 @@ def image_header_size(data: bytes) -> tuple[int, int] | None:
     return int(w), int(h)
 
 
+@contextlib.contextmanager
+def quiet_decoding():
+    """Run an image decoder without its own messages: the native libraries under OpenCV (libpng, libtiff)
+    and OpenCV's log write to the process's standard error (file descriptor 2) directly, and Pillow warns
+    about damaged metadata; a reader's error already names the file and the problem, in one line. Standard
+    error is restored afterwards, also when the decoder raises."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        try:
+            sys.stderr.flush()
+            saved = os.dup(2)
+        except (OSError, ValueError):  # no usable descriptor 2 (e.g. a detached process): nothing to hide
+            yield
+            return
+        null = os.open(os.devnull, os.O_WRONLY)
+        try:
+            os.dup2(null, 2)
+            yield
+        finally:
+            os.dup2(saved, 2)
+            os.close(saved)
+            os.close(null)
+
+
 def decode_image_bytes(p, data: bytes, what: str):
     """OpenCV's decoding (``IMREAD_UNCHANGED``, BGR order) of an image file's bytes after checking its
     declared size against the pixel limit; None if OpenCV cannot decode it."""
@@ -162,7 +191,8 @@ def decode_image_bytes(p, data: bytes, what: str):
     if not data:
         return None
     try:
-        img = cv2.imdecode(np.frombuffer(data, dtype=np.uint8), cv2.IMREAD_UNCHANGED)
+        with quiet_decoding():
+            img = cv2.imdecode(np.frombuffer(data, dtype=np.uint8), cv2.IMREAD_UNCHANGED)
     except cv2.error:
         return None
     if img is not None and wh is None:

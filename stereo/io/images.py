@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from .._validate import as_gray
-from ._files import IMAGE_EXTS, decode_image_bytes, read_bytes, resolve_in_folder
+from ._files import IMAGE_EXTS, decode_image_bytes, quiet_decoding, read_bytes, resolve_in_folder
 from ..errors import FormatError, InputError
 from ._atomic import atomic_path, check_output_path
 
@@ -90,7 +90,8 @@ def _decode(p: Path, data: bytes) -> np.ndarray:
     try:  # formats OpenCV does not decode
         import imageio.v3 as iio
 
-        img = np.asarray(iio.imread(data, index=0, plugin="pillow"))
+        with quiet_decoding():
+            img = np.asarray(iio.imread(data, index=0, plugin="pillow"))
     except Exception:  # imageio raises many unrelated types for undecodable data
         raise FormatError(f"cannot decode image file {str(p)!r}: not an image, corrupt or unsupported format") from None
     if img.ndim == 3 and img.shape[2] == 4:

@@ -406,3 +406,41 @@ def test_every_float_option_refuses_nan_and_inf():
             checked += 1
         assert "None]" not in CliRunner().invoke(main, [name, "--help"]).output  # no "[x<=None]" in the help
     assert checked > 30  # the commands have that many float options
+
+
+# ---------------------------------------------------------------- damaged images: the decoders' own messages
+
+def test_damaged_images_give_one_line_on_stderr(pair, tmp_path, package_env):
+    """libpng, libtiff and OpenCV's log print about a damaged file on the process's standard error; the
+    command's one-line error is all the user sees."""
+    import cv2
+
+    lp, rp = pair
+    data = Path(lp).read_bytes()
+    (tmp_path / "trunc.png").write_bytes(data[: len(data) // 2])
+    (tmp_path / "header.png").write_bytes(data[:8])
+    ok, tif = cv2.imencode(".tif", (np.random.default_rng(1).random((40, 64)) * 255).astype(np.uint8))
+    (tmp_path / "trunc.tif").write_bytes(tif.tobytes()[: int(len(tif) * 0.7)])
+    env, cwd = package_env
+    for bad in ("trunc.png", "header.png", "trunc.tif"):
+        r = subprocess.run([sys.executable, "-m", "cli.main", "match", str(lp), str(tmp_path / bad), "-o",
+                            str(tmp_path / "d.pfm"), "--ndisp", "16"], cwd=cwd, env=env, capture_output=True,
+                           text=True, timeout=300)
+        lines = [ln for ln in r.stderr.splitlines() + r.stdout.splitlines() if ln.strip()]
+        assert r.returncode == 1, (bad, r.stderr)
+        assert len(lines) == 1 and lines[0].startswith("Error:") and bad in lines[0], (bad, lines)
+    assert not (tmp_path / "d.pfm").exists()
+
+
+def test_quiet_decoding_restores_stderr(capfd):
+    from stereo.io._files import quiet_decoding
+
+    with quiet_decoding():
+        os.write(2, b"hidden\n")
+    os.write(2, b"shown\n")
+    with pytest.raises(RuntimeError):
+        with quiet_decoding():
+            raise RuntimeError("boom")
+    os.write(2, b"again\n")
+    err = capfd.readouterr().err
+    assert "hidden" not in err and "shown" in err and "again" in err
