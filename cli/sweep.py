@@ -11,7 +11,7 @@ from stereo.geometry.homography import SPACINGS
 from stereo.pipelines.sweep import PRESETS, SWEEP_OPTIMIZERS
 
 from ._common import (bbox_option, checked_by, FINITE, FiniteRange, handle_errors, info, max_pixels_option,
-                      output_plan, overwrite_option, progress_bar, quiet_option, scheduler_option)
+                      output_plan, overwrite_option, progress_bar, quiet_option, scheduler_option, warn)
 
 
 
@@ -241,20 +241,23 @@ def _sweep_all(cams, img_dir, refs, out_dir: Path, kw, num_sources, ply, preview
         if d is not None:
             plan.add_folder(d, what=what)
     plan.add(out_dir / "cameras.json", what="cameras file", formats=(".json",))
-    for s in stems.values():
-        plan.add(out_dir / f"{s}.pfm", what="depth map")
+    for s in stems.values():  # a view without any valid depth is left out (below)
+        plan.add(out_dir / f"{s}.pfm", what="depth map", required=False)
         if preview:
-            plan.add(Path(preview) / f"{s}.png", what="preview")
+            plan.add(Path(preview) / f"{s}.png", what="preview", required=False)
         if confidence:
-            plan.add(Path(confidence) / f"{s}.pfm", what="confidence map")
+            plan.add(Path(confidence) / f"{s}.pfm", what="confidence map", required=False)
     if ply:
         plan.add(ply, what="--ply", formats=PLY_FORMATS)
     plan.check()
-    written = {}
+    written, empty = {}, []
     clouds, colours = [], []
 
     def write(res):
         s = stems[res.name]
+        if not np.isfinite(res.depth).any():  # nothing to write or fuse: said once at the end
+            empty.append(res.name)
+            return
         write_disparity(tmp[out_dir / f"{s}.pfm"], res.depth)
         if confidence:
             write_disparity(tmp[Path(confidence) / f"{s}.pfm"], res.confidence)
@@ -283,10 +286,15 @@ def _sweep_all(cams, img_dir, refs, out_dir: Path, kw, num_sources, ply, preview
             for res in sweep_views(img_dir, cams, names, scheduler=scheduler, progress=bar, num_sources=num_sources,
                                    **kw):
                 write(res)
+        if not written:
+            raise InputError("no view has valid depth (nothing written): check the depth range and the source views")
         write_cameras_json(tmp[out_dir / "cameras.json"], written)
         if ply:
             from stereo.io.ply import write_ply
 
             write_ply(tmp[Path(ply)], np.concatenate(clouds) if clouds else np.zeros((0, 3), np.float32),
                       np.concatenate(colours) if colours and colours[0] is not None else None)
+    if empty:
+        warn(f"{len(empty)} view(s) without any valid depth left out: {', '.join(empty)} (check the depth range and "
+             "their source views)")
     info(f"{len(written)} depth maps and cameras.json written to {str(out_dir)!r}", quiet)

@@ -78,6 +78,45 @@ def test_all_views(scene_dir, tmp_path):
     assert not (tmp_path / "nodir").exists()
 
 
+def _emptied(monkeypatch, names):
+    """Make stereo.pipelines.sweep.sweep_all hand out the views ``names`` without any valid depth."""
+    import dataclasses
+
+    import stereo.pipelines.sweep as ps
+
+    real = ps.sweep_all
+
+    def fake(*a, on_result=None, **k):
+        def hook(res):
+            if res.name in names:
+                res = dataclasses.replace(res, depth=np.full_like(res.depth, np.nan))
+            on_result(res)
+        return real(*a, on_result=hook, **k)
+
+    monkeypatch.setattr(ps, "sweep_all", fake)
+
+
+def test_all_views_leaves_out_views_without_depth(scene_dir, tmp_path, monkeypatch):
+    d, s = scene_dir
+    out = tmp_path / "depths"
+    _emptied(monkeypatch, {"view0.png"})
+    r = _run("--cameras", d / "cameras.json", "--all", "-o", out, "--depth-range", 5, 14, "--planes", 16, "-q")
+    assert r.exit_code == 0, r.output
+    assert "warning: 1 view(s) without any valid depth left out: view0.png" in r.output, r.output
+    assert not (out / "view0.pfm").exists() and (out / "view1.pfm").is_file()
+    assert sorted(read_cameras(out / "cameras.json")) == sorted(k for k in s.images if k != "view0.png")
+
+
+def test_all_views_without_depth_write_nothing(scene_dir, tmp_path, monkeypatch):
+    d, s = scene_dir
+    out = tmp_path / "depths"
+    _emptied(monkeypatch, set(s.images))
+    r = _run("--cameras", d / "cameras.json", "--all", "-o", out, "--depth-range", 5, 14, "--planes", 16, "-q")
+    lines = [ln for ln in r.output.splitlines() if ln.strip()]
+    assert r.exit_code == 1 and len(lines) == 1 and "no view has valid depth (nothing written)" in lines[0], r.output
+    assert not out.exists()
+
+
 @pytest.mark.parametrize("extra,code,msg", [
     (["--ref", "nope.png", "--depth-range", 5, 14], 1, "reference view 'nope.png' is not in the camera set"),
     (["--ref", "view1.png", "--depth-range", 14, 5], 2, "near < far"),
