@@ -76,6 +76,20 @@ def bbox_option(help: str):
                         callback=lambda ctx, p, v: (tuple(v[:3]), tuple(v[3:])) if v else None)
 
 
+def _option_names(msg: str) -> str:
+    """A library message that starts with a keyword's check (``min_disp must be at least 0``) named by the
+    running command's option instead (``--min-disp must be at least 0``)."""
+    ctx = click.get_current_context(silent=True)
+    head = msg.split(" ", 1)[0]
+    if ctx is None or not msg.startswith(f"{head} must "):
+        return msg
+    for p in ctx.command.params:
+        longs = [o for o in getattr(p, "opts", ()) if o.startswith("--")]
+        if isinstance(p, click.Option) and p.name == head and longs:
+            return longs[0] + msg[len(head):]
+    return msg
+
+
 def handle_errors(f):
     """Turn library errors into a one-line message and exit code 1 (no traceback for user mistakes);
     an ``OSError`` (a file system refusing a read or a write) is one line too."""
@@ -89,7 +103,7 @@ def handle_errors(f):
         try:
             return f(*args, **kwargs)
         except StereoError as e:
-            raise click.ClickException(str(e).splitlines()[0] if str(e) else type(e).__name__) from None
+            raise click.ClickException(_option_names(str(e).splitlines()[0]) if str(e) else type(e).__name__) from None
         except OSError as e:
             where = f": {e.filename!r}" if getattr(e, "filename", None) else ""
             raise click.ClickException(f"{e.strerror or e}{where}") from None

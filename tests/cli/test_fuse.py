@@ -124,7 +124,7 @@ def test_fuse_points_consistency_checked_cloud(sweep_dir, tmp_path):
 def test_fuse_points_bad_inputs(sweep_dir, tmp_path):
     d, cams = sweep_dir
     r = _run("--depths", d, "--cameras", d / "cameras.json", "-o", tmp_path / "c.ply", "--points", "--min-views", 9)
-    assert r.exit_code == 1 and "min_views must be at most the number of other depth maps (4 for 5 maps)" in r.output
+    assert r.exit_code == 1 and "--min-views must be at most the number of other depth maps (4 for 5 maps)" in r.output
     mdir = tmp_path / "badmasks"
     mdir.mkdir()
     for cam in cams:

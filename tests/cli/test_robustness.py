@@ -280,6 +280,11 @@ def test_messages_name_the_option_not_the_keyword(pair, tmp_path):
     lp, rp = pair
     (tmp_path / "d.pfm").write_bytes(b"x")
     one_line_error(run("match", lp, rp, "-o", tmp_path / "d.pfm", "--ndisp", 16), "--overwrite")
+    # a library check of a keyword is reported under the command's option name
+    out = tmp_path / "e.pfm"
+    assert one_line_error(run("match", lp, rp, "-o", out, "--min-disp", -20)).startswith("Error: --min-disp must be")
+    assert one_line_error(run("match", lp, rp, "-o", out, "--ndisp", 16, "--preset", "patchmatch", "--iterations",
+                              0)).startswith("Error: --iterations must be")
 
 
 def test_denoise_lambda_does_not_depend_on_units(tmp_path):
