@@ -26,7 +26,7 @@ MAX_ITERATIONS = 100_000
 @click.option("--iterations", type=click.IntRange(min=1, max=MAX_ITERATIONS), default=None,
               help=f"Solver iterations (default 500 primal-dual, up to 2000 CG; at most {MAX_ITERATIONS}).")
 @click.option("--scale", type=FiniteRange(min=0, min_open=True), default=None,
-              help="Input PNG scale: value = stored / scale (default 256 for 16-bit).")
+              help="Input scale: value = stored / scale (default 256 for a 16-bit PNG, 1 for .pfm and .npy).")
 @click.option("--out-scale", type=FiniteRange(min=0, min_open=True), default=256.0, show_default=True,
               help="Output PNG scale.")
 @click.option("--keep-invalid", is_flag=True, default=False,
