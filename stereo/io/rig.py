@@ -82,6 +82,19 @@ def _check_size(p, size):
 
 # ---------------------------------------------------------------- OpenCV FileStorage
 
+def _matrix_problem(node) -> str:
+    """What an opencv-matrix map ``node`` that ``cv2.FileNode.mat`` refuses lacks, in words."""
+    missing = [k for k in ("rows", "cols", "dt", "data") if node.getNode(k).empty()]
+    if missing:
+        return f"no {', '.join(missing)}"
+    rows, cols, data = node.getNode("rows"), node.getNode("cols"), node.getNode("data")
+    if not (rows.isInt() and cols.isInt()):
+        return "rows and cols must be integers"
+    if data.size() != int(rows.real()) * int(cols.real()):
+        return f"data has {data.size()} numbers for {int(rows.real())}x{int(cols.real())}"
+    return f"dt {node.getNode('dt').string()!r} is not an OpenCV element type such as d or f"
+
+
 def _read_fs(p: Path) -> Rig:
     import cv2
 
@@ -105,7 +118,11 @@ def _read_fs(p: Path) -> Rig:
                     _fail(p, f"{key} must be a list of numbers")
                 val = np.array([v.real() for v in vals], dtype=np.float64)
             elif node.isMap():
-                val = node.mat()
+                try:
+                    val = node.mat()
+                except cv2.error:  # OpenCV asserts on an incomplete opencv-matrix (e.g. a ROS camera_info entry)
+                    _fail(p, f"{key} is not a complete opencv-matrix ({_matrix_problem(node)}; it needs rows, "
+                             f"cols, dt and rows x cols numbers in data)")
                 if val is None:
                     _fail(p, f"{key} is a map but not an opencv-matrix")
                 val = np.asarray(val, dtype=np.float64)

@@ -449,3 +449,17 @@ def test_quiet_decoding_restores_stderr(capfd):
     os.write(2, b"again\n")
     err = capfd.readouterr().err
     assert "hidden" not in err and "shown" in err and "again" in err
+
+
+def test_rig_with_an_incomplete_opencv_matrix_is_one_line(pair, tmp_path, no_compute):
+    """A ROS camera_info YAML given as --rig: rectify and match name the file and the entry (no traceback)."""
+    left, right = pair
+    rig = tmp_path / "ros.yaml"
+    rig.write_text("image_width: 64\nimage_height: 40\ncamera_matrix:\n  rows: 3\n  cols: 3\n"
+                   "  data: [70, 0, 32, 0, 70, 20, 0, 0, 1]\n")
+    before = listing(tmp_path)
+    one_line_error(run("rectify", left, right, "--rig", rig, "-o", tmp_path / "out"),
+                   "ros.yaml", "camera_matrix is not a complete opencv-matrix")
+    one_line_error(run("match", left, right, "--rig", rig, "-o", tmp_path / "d.pfm"),
+                   "ros.yaml", "camera_matrix is not a complete opencv-matrix")
+    assert listing(tmp_path) == before

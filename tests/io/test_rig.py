@@ -229,6 +229,26 @@ def test_bad_values(tmp_path):
         write_rig(tmp_path / "x.txt", read_rig(tmp_path / "nope.yaml") if False else _simple())
 
 
+def test_incomplete_opencv_matrix_is_a_format_error(tmp_path):
+    """A map that is not a complete opencv-matrix (a ROS camera_info entry, a matrix without cols, an XML matrix
+    with too few numbers) is a FormatError naming the file and the entry, not OpenCV's assertion."""
+    cases = {
+        "ros.yaml": ("image_width: 640\nimage_height: 480\ncamera_matrix:\n  rows: 3\n  cols: 3\n"
+                     "  data: [700, 0, 320, 0, 700, 240, 0, 0, 1]\n", "camera_matrix", "no dt"),
+        "k1.yaml": ("%YAML:1.0\nK1: !!opencv-matrix\n   rows: 3\n", "K1", "no cols, dt, data"),
+        "k1.xml": ('<?xml version="1.0"?>\n<opencv_storage>\n<K1 type_id="opencv-matrix"><rows>3</rows><cols>3</cols>'
+                   "<dt>d</dt><data>1 2 3</data></K1>\n</opencv_storage>\n", "K1", "data has 3 numbers for 3x3"),
+    }
+    for name, (text, key, why) in cases.items():
+        p = tmp_path / name
+        p.write_text(text)
+        with pytest.raises(FormatError) as e:
+            read_rig(p)
+        msg = str(e.value)
+        assert msg.startswith(f"rig file {str(p)!r}: {key} is not a complete opencv-matrix ({why};"), msg
+        assert "\n" not in msg and "OpenCV(" not in msg
+
+
 def _simple():
     return Rig(np.eye(3) * [100, 100, 1], None, np.eye(3) * [100, 100, 1], None, np.eye(3), [-1, 0, 0], (10, 10))
 
