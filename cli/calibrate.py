@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import click
 
+from stereo.geometry.calibration import SQUARE_RANGE
+
 from ._common import (checked_by, FINITE, handle_errors, info, max_pixels_option, output_plan, overwrite_option,
                       progress_bar, quiet_option, refuse_options)
 
@@ -21,7 +23,8 @@ def _check_board(value):
 @click.option("--board", default="9x6", show_default=True, metavar="COLSxROWS", callback=checked_by(_check_board),
               help="Chessboard: inner corners per row x per column (a 10x7-square board is 9x6). ChArUco: squares.")
 @click.option("--square", required=True, type=FINITE,
-              help="Side of one square, in the units of the rig's T (e.g. 0.025 for 25 mm in metres).")
+              help=f"Side of one square, in the units of the rig's T (e.g. 0.025 for 25 mm in metres); "
+                   f"between {SQUARE_RANGE[0]:g} and {SQUARE_RANGE[1]:g} (every real board is).")
 @click.option("--pattern", "kind", type=click.Choice(["chessboard", "charuco"]), default="chessboard",
               show_default=True, help="Calibration target.")
 @click.option("--marker", type=FINITE, default=None, help="ChArUco: marker side (default 0.7 x --square).")
@@ -49,6 +52,9 @@ def calibrate(left, right, board, square, kind, marker, dictionary, rational, ou
 
     if not square > 0:
         raise InputError(f"--square must be positive (the side of one square), got {square:g}")
+    if not SQUARE_RANGE[0] <= square <= SQUARE_RANGE[1]:
+        raise InputError(f"--square must be between {SQUARE_RANGE[0]:g} and {SQUARE_RANGE[1]:g} (the side of one "
+                         f"square in your length unit, e.g. 0.025 for 25 mm in metres), got {square:g}")
     if kind != "charuco":
         refuse_options({"marker", "dictionary"}, "to --pattern charuco")
     cols, rows = parse_board(board)

@@ -35,6 +35,11 @@ ARUCO_DICTS = {n.lower(): n for n in ("DICT_4X4_50", "DICT_4X4_100", "DICT_4X4_2
                                       "DICT_ARUCO_ORIGINAL")}
 
 
+#: the square sizes a board may have, in the user's length unit (``Board.square``, ``--square``): no real board
+#: is outside (1e-6 is a micrometre in metres, 1e3 a metre in millimetres); OpenCV's calibration fails or
+#: overflows float32 far outside
+SQUARE_RANGE = (1e-6, 1e3)
+
 #: the smallest square side (pixels) in which a board's corners can be found; a board with more squares than
 #: the image holds at this size is refused before the detector allocates for it
 MIN_SQUARE_PIXELS = 4
@@ -45,8 +50,8 @@ class Board:
     """A planar calibration target.
 
     ``cols`` x ``rows``: inner corners of a chessboard, squares of a ChArUco board; ``square`` is the side of
-    a square in the units wanted for the rig's ``T`` (e.g. metres); ``marker`` the ArUco marker side
-    (ChArUco only, default 0.7 ``square``).
+    a square in the units wanted for the rig's ``T`` (e.g. metres), within :data:`SQUARE_RANGE`; ``marker``
+    the ArUco marker side (ChArUco only, default 0.7 ``square``).
     """
 
     cols: int
@@ -65,6 +70,10 @@ class Board:
         object.__setattr__(self, "cols", int(self.cols))
         object.__setattr__(self, "rows", int(self.rows))
         sq = check_float(self.square, "square size", minimum=0.0, strict_min=True)
+        lo, hi = SQUARE_RANGE
+        if not lo <= sq <= hi:
+            raise InputError(f"square size must be between {lo:g} and {hi:g} (the side of one square in your length "
+                             f"unit, e.g. 0.025 for 25 mm in metres), got {sq:g}")
         object.__setattr__(self, "square", sq)
         if kind == "charuco":
             m = 0.7 * sq if self.marker is None else check_float(self.marker, "marker size", minimum=0.0,
@@ -221,6 +230,26 @@ def _orient(c_left, c_right, board):
     return c_right
 
 
+def _calibrate(call, what: str, extent: float, *args, **kwargs):
+    """``call(*args, **kwargs)`` (an OpenCV calibration function of ``what``); its ``cv2.error`` becomes an
+    InputError naming ``what`` and the likely cause (a target of an absurd size in its units, else views
+    that do not constrain the cameras)."""
+    import cv2
+
+    try:
+        return call(*args, **kwargs)
+    except cv2.error as e:
+        why = " ".join(str(e).split()).split("error: ", 1)[-1].split(" in function")[0]
+        lo, hi = SQUARE_RANGE
+        if not lo <= extent <= 1e3 * hi:
+            cause = (f"the target is {extent:.3g} units across: give the square size in a length unit "
+                     f"({lo:g} to {hi:g} per square)")
+        else:
+            cause = ("the views do not constrain the cameras: show the whole board at several tilts and distances, "
+                     "not all at one pose")
+        raise InputError(f"calibration of the {what} failed in OpenCV ({why}); likely cause: {cause}") from None
+
+
 def calibrate_rig_points(object_points, left_points, right_points, image_size, *, fix_k3: bool = True,
                          rational: bool = False, names=None, progress=None) -> CalibrationResult:
     """Stereo calibration from corresponding target points (Zhang 2000; OpenCV's stereoCalibrate).
@@ -249,8 +278,9 @@ def calibrate_rig_points(object_points, left_points, right_points, image_size, *
     Raises
     ------
     InputError
-        For fewer than 3 views, or when the two cameras come out at one position (a baseline below 1/1000
-        of the target's extent: e.g. the same images given for both).
+        For fewer than 3 views, when OpenCV's calibration fails (the message names the likely cause), or
+        when the two cameras come out at one position (a baseline below 1/1000 of the target's extent: e.g.
+        the same images given for both).
     """
     import time
 
@@ -270,25 +300,28 @@ def calibrate_rig_points(object_points, left_points, right_points, image_size, *
     if rational:
         flags |= cv2.CALIB_RATIONAL_MODEL
     crit = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_MAX_ITER, 200, 1e-12)
+    pts = np.concatenate([o.reshape(-1, 3) for o in obj]).astype(np.float64)
+    extent = float(np.linalg.norm(pts.max(axis=0) - pts.min(axis=0)))
     if progress:
         progress(0, 3, "left camera")
     timings = {}
     t0 = time.perf_counter()
-    rms1, K1, D1, _, _ = cv2.calibrateCamera(obj, lp, (w, h), None, None, flags=flags, criteria=crit)
+    rms1, K1, D1, _, _ = _calibrate(cv2.calibrateCamera, "left camera", extent, obj, lp, (w, h), None, None,
+                                    flags=flags, criteria=crit)
     if progress:
         progress(1, 3, "right camera")
-    rms2, K2, D2, _, _ = cv2.calibrateCamera(obj, rp, (w, h), None, None, flags=flags, criteria=crit)
+    rms2, K2, D2, _, _ = _calibrate(cv2.calibrateCamera, "right camera", extent, obj, rp, (w, h), None, None,
+                                    flags=flags, criteria=crit)
     timings["cameras"] = time.perf_counter() - t0
     if progress:
         progress(2, 3, "stereo")
     t0 = time.perf_counter()
     R0 = np.eye(3)
     T0 = np.zeros((3, 1))
-    rms, K1, D1, K2, D2, R, T, _, _, _, _, errs = cv2.stereoCalibrateExtended(
-        obj, lp, rp, K1, D1, K2, D2, (w, h), R0, T0, flags=flags | cv2.CALIB_USE_INTRINSIC_GUESS, criteria=crit)
+    rms, K1, D1, K2, D2, R, T, _, _, _, _, errs = _calibrate(
+        cv2.stereoCalibrateExtended, "stereo rig", extent, obj, lp, rp, K1, D1, K2, D2, (w, h), R0, T0,
+        flags=flags | cv2.CALIB_USE_INTRINSIC_GUESS, criteria=crit)
     timings["stereo"] = time.perf_counter() - t0
-    pts = np.concatenate([o.reshape(-1, 3) for o in obj]).astype(np.float64)
-    extent = float(np.linalg.norm(pts.max(axis=0) - pts.min(axis=0)))
     baseline = float(np.linalg.norm(T))
     if not baseline > 1e-3 * extent:
         raise InputError(f"the left and right views give one camera position (baseline {baseline:.3g} against a "

@@ -41,6 +41,8 @@ def test_calibrate_cli(tmp_path):
 @pytest.mark.parametrize("args,msg", [
     (["--square", "0"], "--square must be positive"),
     (["--square", "-0.1"], "--square must be positive"),
+    (["--square", "1e-20"], "--square must be between 1e-06 and 1000"),
+    (["--square", "1e40"], "--square must be between 1e-06 and 1000"),
     (["--square", "0.02", "--left", "nothing*.png"], "no file matches"),
 ])
 def test_calibrate_bad_input(tmp_path, args, msg):
@@ -55,6 +57,7 @@ def test_calibrate_bad_input(tmp_path, args, msg):
     r = CliRunner().invoke(main, cmd)
     assert r.exit_code == 1, r.output
     assert msg in r.output and len(r.output.strip().splitlines()) == 1
+    assert not (tmp_path / "rig.yaml").exists()
 
 
 def test_calibrate_malformed_board_is_a_usage_error(tmp_path):

@@ -62,6 +62,25 @@ def test_same_images_for_both_cameras_refused():
         calibrate_rig_points(obj, lp, lp, rig.image_size)
 
 
+def test_opencv_failures_are_input_errors_naming_the_cause():
+    """cv2.error from the calibration calls becomes an InputError naming the likely cause (a target of an absurd
+    size in its units; views that do not constrain the cameras), and Board refuses absurd square sizes."""
+    rig = example_rig()
+    board = Board(9, 6, 0.025)
+    obj, lp, rp = project_board(rig, board, board_poses(rig, board, 8, seed=3))
+    with pytest.raises(InputError, match=r"calibration of the left camera failed in OpenCV \(.*\); likely cause: "
+                                         r"the target is 2.36e-19 units across: give the square size in a length unit"):
+        calibrate_rig_points([o * 1e-18 for o in obj], lp, rp, rig.image_size)
+    line = np.c_[np.linspace(0, 0.2, 10), np.zeros(10), np.zeros(10)].astype(np.float32)
+    uv = np.c_[np.linspace(100, 500, 10), np.full(10, 240.0)].astype(np.float32)
+    with pytest.raises(InputError, match=r"left camera failed in OpenCV .*likely cause: the views do not constrain"):
+        calibrate_rig_points([line] * 3, [uv] * 3, [uv - 20] * 3, rig.image_size)
+    for square in (1e-20, 1e40, 2e3):
+        with pytest.raises(InputError, match=r"square size must be between 1e-06 and 1000 .*got"):
+            Board(9, 6, square)
+    assert Board(9, 6, 1e-6).square == 1e-6 and Board(9, 6, 1e3).square == 1e3
+
+
 def test_board_too_large_for_the_images_refused(views):
     _, _, _, left, right = views  # 640x480
     with pytest.raises(InputError, match=r"a 99999x99999 board cannot be seen in a 640x480 image"):
