@@ -337,7 +337,7 @@ def calibrate_rig_points(object_points, left_points, right_points, image_size, *
                              options=dict(fix_k3=fix_k3, rational=rational, views=n), timings=timings)
 
 
-def calibrate_rig(left_images, right_images, board: Board, *, names=None, fix_k3: bool = True,
+def calibrate_rig(left_images, right_images, board: Board, *, names=None, right_names=None, fix_k3: bool = True,
                   rational: bool = False, progress=None) -> CalibrationResult:
     """Detect ``board`` in every pair of views and calibrate the rig (:func:`calibrate_rig_points`).
 
@@ -350,6 +350,8 @@ def calibrate_rig(left_images, right_images, board: Board, *, names=None, fix_k3
         The target (size, square size, kind).
     names : sequence of str, optional
         A name per pair (e.g. the left file name) for the report.
+    right_names : sequence of str, optional
+        A name per right image (e.g. its file name), for errors about a right image (default ``names``).
     fix_k3, rational : bool
         Distortion model (see :func:`calibrate_rig_points`).
     progress : callable, optional
@@ -375,6 +377,7 @@ def calibrate_rig(left_images, right_images, board: Board, *, names=None, fix_k3
     if nl == 0:
         raise InputError("calibration needs at least 3 pairs of views, got none")
     names = list(names) if names is not None else [f"pair {i}" for i in range(nl)]
+    right_names = list(right_names) if right_names is not None else names
     size = None
     obj, lp, rp, used, skipped = [], [], [], [], []
     first = as_image(left_images[0], "left image")
@@ -389,12 +392,12 @@ def calibrate_rig(left_images, right_images, board: Board, *, names=None, fix_k3
         if progress:
             progress(i, nl, f"corners {names[i]}")
         a, b = as_image(a, "left image"), as_image(b, "right image")
-        for img, side in ((a, "left"), (b, "right")):
+        for img, side, name in ((a, "left", names[i]), (b, "right", right_names[i])):
             s = (img.shape[1], img.shape[0])
             if size is None:
                 size = s
             elif s != size:
-                raise InputError(f"all calibration images must have one size: {names[i]} ({side}) is "
+                raise InputError(f"all calibration images must have one size: {name} ({side}) is "
                                  f"{s[0]}x{s[1]}, the first is {size[0]}x{size[1]}")
         cl, cr = find_corners(a, board), find_corners(b, board)
         found_any += (cl is not None) + (cr is not None)

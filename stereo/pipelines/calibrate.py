@@ -83,8 +83,8 @@ def calibrate(left, right, *, board: str | tuple[int, int] = (9, 6), square: flo
         if progress:
             progress(n + done, n + total, label)
 
-    res = calibrate_rig(imgs_l, imgs_r, b, names=[p.name for p in lf], fix_k3=fix_k3, rational=rational,
-                        progress=prog)
+    res = calibrate_rig(imgs_l, imgs_r, b, names=[p.name for p in lf], right_names=[p.name for p in rt],
+                        fix_k3=fix_k3, rational=rational, progress=prog)
     res.options.update(left=[str(p) for p in lf], right=[str(p) for p in rt])
     return res
 

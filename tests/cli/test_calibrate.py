@@ -76,3 +76,14 @@ def test_calibrate_board_not_found(tmp_path):
     r = CliRunner().invoke(main, ["calibrate", "--left", "L*.png", "--right", "R*.png", "--square", "0.02",
                                   "--marker", "0.01", "-o", str(tmp_path / "rig.yaml")])
     assert r.exit_code == 2 and "--marker applies to --pattern charuco" in r.output, r.output
+
+
+def test_calibrate_size_error_names_the_right_file(tmp_path):
+    for i in range(3):
+        write_image(tmp_path / f"L{i}.png", np.full((40, 60), 128, np.float32))
+        write_image(tmp_path / f"R{i}.png", np.full((30, 50) if i == 1 else (40, 60), 128, np.float32))
+    r = CliRunner().invoke(main, ["calibrate", "--left", str(tmp_path / "L*.png"), "--right", str(tmp_path / "R*.png"),
+                                  "--square", "0.02", "-o", str(tmp_path / "rig.yaml")])
+    assert r.exit_code == 1 and len(r.output.strip().splitlines()) == 1, r.output
+    assert "R1.png (right) is 50x30, the first is 60x40" in r.output, r.output
+    assert not (tmp_path / "rig.yaml").exists()

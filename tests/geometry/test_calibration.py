@@ -81,6 +81,16 @@ def test_opencv_failures_are_input_errors_naming_the_cause():
     assert Board(9, 6, 1e-6).square == 1e-6 and Board(9, 6, 1e3).square == 1e3
 
 
+def test_size_error_names_the_image_of_its_side():
+    img, small = np.full((40, 60), 128.0), np.full((30, 50), 128.0)
+    with pytest.raises(InputError, match=r"R1.png \(right\) is 50x30, the first is 60x40"):
+        calibrate_rig([img] * 3, [img, small, img], Board(9, 6, 0.02), names=["L0.png", "L1.png", "L2.png"],
+                      right_names=["R0.png", "R1.png", "R2.png"])
+    with pytest.raises(InputError, match=r"L1.png \(left\) is 50x30"):
+        calibrate_rig([img, small, img], [img] * 3, Board(9, 6, 0.02), names=["L0.png", "L1.png", "L2.png"],
+                      right_names=["R0.png", "R1.png", "R2.png"])
+
+
 def test_board_too_large_for_the_images_refused(views):
     _, _, _, left, right = views  # 640x480
     with pytest.raises(InputError, match=r"a 99999x99999 board cannot be seen in a 640x480 image"):
