@@ -278,9 +278,10 @@ def calibrate_rig_points(object_points, left_points, right_points, image_size, *
     Raises
     ------
     InputError
-        For fewer than 3 views, when OpenCV's calibration fails (the message names the likely cause), or
-        when the two cameras come out at one position (a baseline below 1/1000 of the target's extent: e.g.
-        the same images given for both).
+        For fewer than 3 views, when OpenCV's calibration fails (the message names the likely cause), when
+        the two cameras come out at one position (a baseline below 1/1000 of the target's extent: e.g. the
+        same images given for both), or when the rig is not one that rectification accepts
+        (:meth:`Rig.check_horizontal`: e.g. the right camera's views given as the left ones).
     """
     import time
 
@@ -331,6 +332,7 @@ def calibrate_rig_points(object_points, left_points, right_points, image_size, *
         progress(3, 3, "done")
     names = list(names) if names is not None else [f"view {i}" for i in range(n)]
     rig = Rig(K1, D1.ravel(), K2, D2.ravel(), R, T.ravel(), (w, h), extra={"rms": float(rms)})
+    rig.check_horizontal(swap="the left and right images (--left and --right)")
     timings["total"] = time.perf_counter() - t_all
     return CalibrationResult(rig=rig, rms=float(rms), rms_left=float(rms1), rms_right=float(rms2),
                              view_errors=np.asarray(errs, dtype=np.float64).reshape(n, 2), views=names,

@@ -245,19 +245,7 @@ def rectify_rig(rig: Rig, *, alpha: float = 1.0, size: tuple[int, int] | None = 
     import cv2
 
     alpha = check_float(alpha, "alpha", minimum=0.0, maximum=1.0)
-    # where the second camera's centre lies in the first camera's frame (X2 = R X1 + T: C2 = -R^T T)
-    cx, cy, cz = (-np.asarray(rig.R, np.float64).T @ np.asarray(rig.T, np.float64)).ravel()
-    if abs(cz) > max(abs(cx), abs(cy)):
-        raise InputError(f"the rig's second camera is in front of or behind the first (its centre at "
-                         f"({cx:.3g}, {cy:.3g}, {cz:.3g}) in the first camera's frame: the baseline runs along the "
-                         "viewing direction); such a pair cannot be rectified into horizontal stereo")
-    if abs(cy) > abs(cx):
-        raise InputError("the rig's cameras are above each other (the baseline is mostly vertical); horizontal "
-                         "stereo needs the images rotated by 90 degrees and a rig calibrated that way")
-    if cx <= 0:
-        raise InputError(f"the rig's second camera is on the left of the first (its centre at x = {cx:.3g} in the "
-                         "first camera's frame): swap LEFT and RIGHT (or use the rig with --left and --right "
-                         "exchanged)")
+    rig.check_horizontal(swap="LEFT and RIGHT (or use the rig with --left and --right exchanged)")
     w, h = rig.image_size
     flags = cv2.CALIB_ZERO_DISPARITY
 

@@ -198,6 +198,33 @@ class Rig:
         return rectified_q(self.focal, float(self.K1[0, 2]), float(self.K1[1, 2]), float(self.K2[0, 2]),
                            self.baseline)
 
+    def check_horizontal(self, swap: str = "the left and right images") -> None:
+        """Refuse a rig that is not a horizontal pair with the second camera on the right of the first.
+
+        Parameters
+        ----------
+        swap : str
+            What to swap, in the message for a second camera on the left (e.g. the command's options).
+
+        Raises
+        ------
+        InputError
+            When the baseline runs along the viewing direction or is mostly vertical, or when the second
+            camera's centre lies on the left of the first (``x <= 0`` in the first camera's frame).
+        """
+        # where the second camera's centre lies in the first camera's frame (X2 = R X1 + T: C2 = -R^T T)
+        cx, cy, cz = (-np.asarray(self.R, np.float64).T @ np.asarray(self.T, np.float64)).ravel()
+        if abs(cz) > max(abs(cx), abs(cy)):
+            raise InputError(f"the rig's second camera is in front of or behind the first (its centre at "
+                             f"({cx:.3g}, {cy:.3g}, {cz:.3g}) in the first camera's frame: the baseline runs along "
+                             "the viewing direction); such a pair cannot be rectified into horizontal stereo")
+        if abs(cy) > abs(cx):
+            raise InputError("the rig's cameras are above each other (the baseline is mostly vertical); horizontal "
+                             "stereo needs the images rotated by 90 degrees and a rig calibrated that way")
+        if cx <= 0:
+            raise InputError(f"the rig's second camera is on the left of the first (its centre at x = {cx:.3g} in "
+                             f"the first camera's frame): swap {swap}")
+
     def check_size(self, width: int, height: int, what: str = "images") -> None:
         """Refuse images of another size than the rig's.
 

@@ -87,3 +87,22 @@ def test_calibrate_size_error_names_the_right_file(tmp_path):
     assert r.exit_code == 1 and len(r.output.strip().splitlines()) == 1, r.output
     assert "R1.png (right) is 50x30, the first is 60x40" in r.output, r.output
     assert not (tmp_path / "rig.yaml").exists()
+
+
+def test_calibrate_refuses_swapped_left_and_right(tmp_path):
+    """The globs exchanged give a rig with the second camera on the left, which rectify refuses: calibrate
+    refuses it the same way (one line telling to swap --left and --right) and writes nothing."""
+    rig = example_rig(400, 300)
+    board = Board(7, 5, 0.02)
+    left, right = render_board_views(rig, board, board_poses(rig, board, 6, seed=5, distance=(0.25, 0.5)),
+                                     supersample=2, noise=1.0)
+    for i, (a, b) in enumerate(zip(left, right)):
+        write_image(tmp_path / f"L{i:02d}.png", a)
+        write_image(tmp_path / f"R{i:02d}.png", b)
+    out = tmp_path / "rig.yaml"
+    r = CliRunner().invoke(main, ["calibrate", "--left", str(tmp_path / "R*.png"), "--right", str(tmp_path / "L*.png"),
+                                  "--board", "7x5", "--square", "0.02", "-o", str(out), "-q"])
+    assert r.exit_code == 1 and len(r.output.strip().splitlines()) == 1, r.output
+    assert "second camera is on the left of the first" in r.output and "swap" in r.output
+    assert "--left and --right" in r.output
+    assert not out.exists()

@@ -91,6 +91,17 @@ def test_size_error_names_the_image_of_its_side():
                       right_names=["R0.png", "R1.png", "R2.png"])
 
 
+def test_swapped_cameras_refused():
+    """Left and right exchanged give a rig that rectification refuses: calibration refuses it by the same check."""
+    rig = example_rig()
+    board = Board(9, 6, 0.025)
+    obj, lp, rp = project_board(rig, board, board_poses(rig, board, 8, seed=3))
+    calibrate_rig_points(obj, lp, rp, rig.image_size).rig.check_horizontal()
+    with pytest.raises(InputError, match=r"second camera is on the left of the first .*swap the left and right "
+                                         r"images \(--left and --right\)"):
+        calibrate_rig_points(obj, rp, lp, rig.image_size)
+
+
 def test_board_too_large_for_the_images_refused(views):
     _, _, _, left, right = views  # 640x480
     with pytest.raises(InputError, match=r"a 99999x99999 board cannot be seen in a 640x480 image"):
