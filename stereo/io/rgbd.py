@@ -33,7 +33,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import FormatError, InputError
-from ..geometry.camera import Camera
+from ..geometry.camera import Camera, principal_point_outside
 from ._files import decode_image_bytes, image_header_size, read_bytes, read_text, resolve_in_folder
 
 #: published TUM RGB-D colour-camera intrinsics (fx, fy, cx, cy) by sensor
@@ -264,6 +264,71 @@ def _image_size(path: Path) -> tuple[int, int]:
     return wh
 
 
+_NO_K_FILE = "give the frames' 3x3 K in camera-intrinsics.txt"
+
+
+def _intrinsics(root: Path, default: np.ndarray, default_name: str) -> tuple[np.ndarray, str, str]:
+    """``K`` of an RGB-D folder (its ``camera-intrinsics.txt``, else ``default``), where it came from in words,
+    and the remedy when it does not fit (for :func:`check_intrinsics`)."""
+    kfile = root / "camera-intrinsics.txt"
+    if kfile.is_file():
+        return _read_matrix(kfile, (3, 3), "intrinsics file"), f"intrinsics file {str(kfile)!r}", ""
+    return default, (f"RGB-D folder {str(root)!r} has no camera-intrinsics.txt, and the {default_name} intrinsics "
+                     f"do not fit its frames"), _NO_K_FILE
+
+
+def check_intrinsics(K: np.ndarray, width: int, height: int, source: str, *, hint: str = "") -> None:
+    """Refuse intrinsics that cannot belong to the ``width`` x ``height`` frames (a principal point outside them,
+    :func:`stereo.geometry.camera.principal_point_outside`): RGB-D folders store no size with their ``K``.
+
+    Parameters
+    ----------
+    K : (3, 3) array_like
+        Intrinsics.
+    width, height : int
+        Size of the depth maps.
+    source : str
+        Where ``K`` came from, for the message.
+    hint : str, default ""
+        The remedy, appended to the message.
+
+    Raises
+    ------
+    FormatError
+        When the principal point lies outside the frames (e.g. frames resized without their intrinsics).
+    """
+    why = principal_point_outside(K, int(width), int(height))
+    if why is not None:
+        raise FormatError(f"{source}: {why}" + (f"; {hint}" if hint else ""))
+
+
+def seven_scenes_intrinsics(folder, width: int, height: int) -> np.ndarray:
+    """Intrinsics of a 7-Scenes folder of ``width`` x ``height`` depth maps: its ``camera-intrinsics.txt`` if
+    present, else :data:`SEVEN_SCENES_K` (the dataset's 640x480 Kinect), checked by :func:`check_intrinsics`.
+
+    Parameters
+    ----------
+    folder : str or os.PathLike
+        The sequence folder.
+    width, height : int
+        Size of its depth maps.
+
+    Returns
+    -------
+    (3, 3) float64
+        ``K``.
+
+    Raises
+    ------
+    FormatError
+        For a malformed intrinsics file, or intrinsics whose principal point lies outside the frames (e.g.
+        frames downscaled from 640x480 without a ``camera-intrinsics.txt``).
+    """
+    K, source, hint = _intrinsics(Path(folder), SEVEN_SCENES_K, "default 7-Scenes (640x480)")
+    check_intrinsics(K, width, height, source, hint=hint)
+    return K
+
+
 def read_7scenes(folder, *, step: int = 1, start: int = 0, max_frames: int | None = None,
                  depth_scale: float = 1000.0) -> list[RGBDFrame]:
     """The frames of a 7-Scenes sequence folder (sorted by frame number), every ``step``-th from ``start``.
@@ -290,7 +355,8 @@ def read_7scenes(folder, *, step: int = 1, start: int = 0, max_frames: int | Non
     Raises
     ------
     FormatError
-        For a missing folder, no depth frames, a frame without pose, or malformed files.
+        For a missing folder, no depth frames, a frame without pose, malformed files, or intrinsics that do
+        not fit the frames (:func:`seven_scenes_intrinsics`).
     InputError
         For a bad ``step``, ``start`` or ``max_frames``.
     """
@@ -300,10 +366,9 @@ def read_7scenes(folder, *, step: int = 1, start: int = 0, max_frames: int | Non
     depths = sorted(root.glob("frame-*.depth.png"))
     if not depths:
         raise FormatError(f"RGB-D folder {str(root)!r} holds no frame-*.depth.png (7-Scenes layout)")
-    kfile = root / "camera-intrinsics.txt"
-    K = _read_matrix(kfile, (3, 3), "intrinsics file") if kfile.is_file() else SEVEN_SCENES_K
     depths = _frames_slice(depths, step, start, max_frames)
     w, h = _image_size(depths[0])
+    K = seven_scenes_intrinsics(root, w, h)
     frames = []
     for dp in depths:
         stem = dp.name[: -len(".depth.png")]
@@ -371,13 +436,15 @@ def tum_intrinsics(folder) -> np.ndarray:
     (3, 3) float64
         ``K``.
     """
-    root = Path(folder)
-    kfile = root / "camera-intrinsics.txt"
-    if kfile.is_file():
-        return _read_matrix(kfile, (3, 3), "intrinsics file")
+    return _tum_intrinsics(Path(folder))[0]
+
+
+def _tum_intrinsics(root: Path) -> tuple[np.ndarray, str, str]:
     m = re.search(r"freiburg([123])", root.resolve().name)
-    fx, fy, cx, cy = TUM_INTRINSICS[f"freiburg{m.group(1)}" if m else "default"]
-    return np.array([[fx, 0, cx], [0, fy, cy], [0, 0, 1.0]])
+    sensor = f"freiburg{m.group(1)}" if m else "default"
+    fx, fy, cx, cy = TUM_INTRINSICS[sensor]
+    return _intrinsics(root, np.array([[fx, 0, cx], [0, fy, cy], [0, 0, 1.0]]),
+                       f"TUM {sensor} (640x480)" if m else "ROS default (640x480)")
 
 
 def read_tum(folder, *, step: int = 1, start: int = 0, max_frames: int | None = None,
@@ -413,7 +480,8 @@ def read_tum(folder, *, step: int = 1, start: int = 0, max_frames: int | None = 
     Raises
     ------
     FormatError
-        For missing or malformed lists, no poses, or no frame with a pose within ``max_time_diff``.
+        For missing or malformed lists, no poses, no frame with a pose within ``max_time_diff``, or
+        intrinsics whose principal point lies outside the frames (:func:`check_intrinsics`).
     InputError
         For a bad ``step``, ``start`` or ``max_frames``.
     """
@@ -441,7 +509,8 @@ def read_tum(folder, *, step: int = 1, start: int = 0, max_frames: int | None = 
         raise FormatError(f"{str(root / 'groundtruth.txt')!r}: the quaternion of pose {int(bad[0]) + 1} is zero")
     g = g[np.argsort(g[:, 0], kind="stable")]
     gts = g[:, 0]
-    K = tum_intrinsics(root) if K is None else np.asarray(K, np.float64).reshape(3, 3)
+    K, k_source, k_hint = (_tum_intrinsics(root) if K is None
+                           else (np.asarray(K, np.float64).reshape(3, 3), "the intrinsics K", ""))
     order = np.argsort(dts, kind="stable")
     frames = []
     size = None
@@ -472,6 +541,7 @@ def read_tum(folder, *, step: int = 1, start: int = 0, max_frames: int | None = 
             size = _image_size(dpath) if dpath.is_file() else None
             if size is None:
                 raise FormatError(f"TUM depth file {str(dpath)!r} does not exist")
+            check_intrinsics(K, size[0], size[1], k_source, hint=k_hint)
         cpath = None
         if rts.size:
             k = int(np.argmin(np.abs(rts - ts)))
@@ -553,4 +623,5 @@ def read_rgbd(folder, *, layout: str = "auto", step: int = 1, start: int = 0,
 
 
 __all__ = ["RGBDFrame", "read_rgbd", "read_7scenes", "read_tum", "detect_rgbd_layout", "read_depth_png",
-           "camera_from_pose", "read_pose_file", "write_pose_file", "tum_intrinsics", "TUM_INTRINSICS"]
+           "camera_from_pose", "read_pose_file", "write_pose_file", "tum_intrinsics", "TUM_INTRINSICS",
+           "check_intrinsics", "seven_scenes_intrinsics"]

@@ -178,13 +178,11 @@ class TrackResult:
 
 # ---------------------------------------------------------------------------------------------- inputs
 def _seven_scenes_frames(root: Path, step: int, max_frames: int | None, depth_scale: float) -> tuple:
-    from ..io.rgbd import SEVEN_SCENES_K, _read_matrix, read_depth_png
+    from ..io.rgbd import _read_matrix, read_depth_png, seven_scenes_intrinsics
 
     depths = sorted(root.glob("frame-*.depth.png"))
     if not depths:
         raise FormatError(f"RGB-D folder {str(root)!r} holds no frame-*.depth.png (7-Scenes layout)")
-    kfile = root / "camera-intrinsics.txt"
-    K = _read_matrix(kfile, (3, 3), "intrinsics file") if kfile.is_file() else SEVEN_SCENES_K
     depths = depths[:: int(step)]
     if max_frames is not None:
         depths = depths[: int(max_frames)]
@@ -194,6 +192,7 @@ def _seven_scenes_frames(root: Path, step: int, max_frames: int | None, depth_sc
     if raw is None or raw.ndim != 2 or raw.dtype != np.uint16:
         raise FormatError(f"depth file {str(depths[0])!r} must be a single-channel 16-bit PNG")
     h, w = raw.shape
+    K = seven_scenes_intrinsics(root, w, h)
     frames = []
     for i, dp in enumerate(depths):
         stem = dp.name[: -len(".depth.png")]

@@ -70,6 +70,21 @@ def test_fuse_rgbd_7scenes_layout(tmp_path):
     assert (m.colors == [255, 0, 0]).all()  # red, RGB
 
 
+def test_fuse_rgbd_resized_frames_without_intrinsics_refused(tmp_path):
+    """Frames not 640x480 and no camera-intrinsics.txt: the default 7-Scenes intrinsics do not fit (principal
+    point outside the image), refused in one line before anything is written."""
+    for i in range(3):
+        np.savetxt(tmp_path / f"frame-{i:06d}.pose.txt", np.eye(4))
+        cv2.imwrite(str(tmp_path / f"frame-{i:06d}.depth.png"), np.full((120, 160), 1500, np.uint16))
+    for extra in ([], ["--track"]):
+        r = _run("--rgbd", tmp_path, "-o", tmp_path / "f.ply", *extra)
+        assert r.exit_code == 1, r.output
+        msg = r.output.strip()
+        assert msg.startswith("Error:") and "\n" not in msg, msg
+        assert "no camera-intrinsics.txt" in msg and "principal point (320.0, 240.0) lies outside the 160x120" in msg
+        assert not (tmp_path / "f.ply").exists()
+
+
 def test_fuse_bad_inputs(sweep_dir, tmp_path):
     d, _ = sweep_dir
     assert _run("-o", tmp_path / "m.ply").exit_code == 2                         # no input

@@ -130,6 +130,18 @@ def test_bad_inputs(room_dir, tmp_path):
     assert not (tmp_path / "p.txt").exists()
 
 
+def test_resized_frames_without_intrinsics_refused(tmp_path):
+    """No camera-intrinsics.txt and frames that are not 640x480: the default 7-Scenes intrinsics' principal
+    point lies outside them; refused in one line, no trajectory written."""
+    d = tmp_path / "room"
+    d.mkdir()
+    _write_folder(d, 2)
+    (d / "camera-intrinsics.txt").unlink()
+    _one_line_error(_run("--rgbd", d, "-o", tmp_path / "t.txt"), "no camera-intrinsics.txt", "principal point",
+                    "lies outside the")
+    assert not (tmp_path / "t.txt").exists()
+
+
 def test_unreadable_frame_fails_the_run_after_the_others_are_written(tmp_path):
     d = tmp_path / "room"
     d.mkdir()

@@ -197,6 +197,7 @@ def test_tum_lists(folder, part):
     (t / "depth").mkdir(parents=True, exist_ok=True)
     for n in ("a", "b"):
         cv2.imwrite(str(t / "depth" / f"{n}.png"), np.full((6, 8), 5000, np.uint16))
+    np.savetxt(t / "camera-intrinsics.txt", [[10.0, 0, 3.5], [0, 10, 2.5], [0, 0, 1]])  # fits the 8x6 frames
 
     @FUZZ
     @given(mutated(part))

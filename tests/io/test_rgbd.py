@@ -79,7 +79,7 @@ def _quat(angle):  # rotation about y, as qx qy qz qw
 def test_tum_layout_association_and_interpolation(tmp_path):
     (tmp_path / "depth").mkdir()
     (tmp_path / "rgb").mkdir()
-    w, h = 8, 6
+    w, h = 640, 480  # the size of the ROS default intrinsics used below
     dl, rl = ["# depth maps", "# file"], ["# colour"]
     for i, ts in enumerate([1.000, 1.033, 1.066, 5.0]):
         cv2.imwrite(str(tmp_path / f"depth/{ts:.6f}.png"), np.full((h, w), 5000 + 500 * i, np.uint16))
@@ -109,6 +109,36 @@ def test_tum_layout_association_and_interpolation(tmp_path):
     assert f.load_depth()[0, 0] == pytest.approx(1.1)  # 5500 / 5000
     assert f.color_path is not None and f.color_path.name == "1.038000.png"
     np.testing.assert_allclose(f.camera.K[0, 0], 525.0)  # ROS default when the folder names no sensor
+
+
+def test_default_intrinsics_must_fit_the_frames(tmp_path):
+    """Frames resized from 640x480 without a camera-intrinsics.txt: the default intrinsics' principal point
+    lies outside them, and the readers refuse them (7-Scenes and TUM), naming the folder and the fix."""
+    seven = tmp_path / "seven"
+    seven.mkdir()
+    _write_7scenes(seven, n=2, w=160, h=120)
+    (seven / "camera-intrinsics.txt").unlink()
+    with pytest.raises(FormatError, match=r"'.*seven' has no camera-intrinsics.txt, and the default 7-Scenes "
+                                          r"\(640x480\) intrinsics do not fit its frames: its principal point "
+                                          r"\(320.0, 240.0\) lies outside the 160x120 image.*camera-intrinsics.txt"):
+        read_rgbd(seven)
+    np.savetxt(seven / "camera-intrinsics.txt", [[150.0, 0, 80], [0, 150, 60], [0, 0, 1]])
+    assert read_rgbd(seven)[0].camera.K[0, 2] == 80
+    np.savetxt(seven / "camera-intrinsics.txt", [[150.0, 0, 320], [0, 150, 240], [0, 0, 1]])
+    with pytest.raises(FormatError, match=r"intrinsics file .*: its principal point \(320.0, 240.0\) lies outside"):
+        read_7scenes(seven)
+    tum = tmp_path / "tum"
+    (tum / "depth").mkdir(parents=True)
+    cv2.imwrite(str(tum / "depth/1.0.png"), np.full((120, 160), 5000, np.uint16))
+    (tum / "depth.txt").write_text("1.0 depth/1.0.png\n")
+    (tum / "groundtruth.txt").write_text(" ".join(map(str, [1.0, 0.0, 0.0, 0.0] + _quat(0.0))) + "\n")
+    with pytest.raises(FormatError, match=r"no camera-intrinsics.txt, and the ROS default \(640x480\) intrinsics "
+                                          r"do not fit its frames: its principal point \(319.5, 239.5\)"):
+        read_tum(tum)
+    with pytest.raises(FormatError, match=r"the intrinsics K: its principal point \(500.0, 60.0\) lies outside.*"
+                                          r"resized\?\)$"):
+        read_tum(tum, K=[[150.0, 0, 500], [0, 150, 60], [0, 0, 1]])
+    assert len(read_tum(tum, K=[[150.0, 0, 80], [0, 150, 60], [0, 0, 1]])) == 1
 
 
 def test_7scenes_real_reprojection(shared_data):
