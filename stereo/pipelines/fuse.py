@@ -31,12 +31,24 @@ DEPTH_EXTS = (".pfm", ".npy", ".png", ".exr", ".tif", ".tiff")
 
 @dataclass
 class Frame:
-    """One depth map to fuse: a name, its camera and loaders for depth (and colour)."""
+    """One depth map to fuse: a name, its camera and loaders for depth (and colour); ``source`` names the
+    depth map's file in messages (empty for an array)."""
 
     name: str
     camera: Camera
     load_depth: Callable[[], np.ndarray]
     load_color: Callable[[], np.ndarray | None] = lambda: None
+    source: str = ""
+
+
+def _check_depth(depth: np.ndarray, frame: Frame) -> np.ndarray:
+    """``depth`` when it holds a valid depth (finite and positive) anywhere; an InputError naming the map
+    otherwise (an all-NaN or all-negative map is a broken input, not a view that saw nothing)."""
+    if not (np.isfinite(depth) & (depth > 0)).any():
+        what = frame.source or frame.name
+        raise InputError(f"depth map {what!r} has no valid depth (every value is NaN, infinite, zero or negative): "
+                         "check it, or leave it out")
+    return depth
 
 
 @dataclass
@@ -92,8 +104,13 @@ def _folder_frames(depths, cameras, images, depth_scale) -> list[Frame]:
     root = Path(depths)
     if not root.is_dir():
         raise FormatError(f"depth folder {str(root)!r} does not exist")
-    files = sorted(p for p in root.iterdir() if p.suffix.lower() in DEPTH_EXTS and p.is_file()
-                   and not p.name.startswith("."))
+    named = sorted(p for p in root.iterdir() if p.suffix.lower() in DEPTH_EXTS and not p.name.startswith("."))
+    odd = [p for p in named if not p.is_file()]
+    if odd:
+        kind = "a folder" if odd[0].is_dir() else "not a regular file"
+        raise FormatError(f"depth folder {str(root)!r}: {odd[0].name!r} is {kind}, not a depth map; move it out of "
+                          "the folder")
+    files = named
     if not files:
         raise FormatError(f"depth folder {str(root)!r} holds no depth maps ({', '.join(DEPTH_EXTS)})")
     if isinstance(cameras, Mapping):
@@ -142,7 +159,7 @@ def _folder_frames(depths, cameras, images, depth_scale) -> list[Frame]:
             q = resolve_in_folder(img_dir, view, "image name")
             return None if q is None else read_image(q)
 
-        out.append(Frame(p.stem, cam, load, load_color))
+        out.append(Frame(p.stem, cam, load, load_color, str(p)))
     return out
 
 
@@ -191,7 +208,7 @@ def load_frames(depths=None, cameras=None, *, rgbd=None, images=None, colors=Non
             raise InputError("give either rgbd or depths with cameras, not both")
         from ..io.rgbd import read_rgbd
 
-        return [Frame(f.name, f.camera, f.load_depth, f.load_color)
+        return [Frame(f.name, f.camera, f.load_depth, f.load_color, str(f.depth_path))
                 for f in read_rgbd(rgbd, step=step, start=start, max_frames=max_frames)]
     if depths is None or cameras is None:
         raise InputError("fuse needs depths and cameras, or an rgbd folder")
@@ -274,8 +291,8 @@ def fuse(depths=None, cameras=None, *, rgbd=None, images=None, colors=None, voxe
     FuseResult
         The volume, its mesh, the frames, ``options`` and ``timings``.
 
-    Raises InputError for mismatched depths/cameras, an empty volume (nothing observed inside the bbox),
-    and ResourceError when the voxel size would need more memory than available (with the estimate).
+    Raises InputError for mismatched depths/cameras, a depth map without any valid depth (named), an empty
+    volume (nothing observed inside the bbox), and ResourceError when the voxel size would need more memory than available (with the estimate).
 
     Examples
     --------
@@ -293,7 +310,7 @@ def fuse(depths=None, cameras=None, *, rgbd=None, images=None, colors=None, voxe
                          step=step, start=start, max_frames=max_frames)
     t_load = 0.0
     t0 = time.perf_counter()
-    first = frames[0].load_depth()
+    first = _check_depth(frames[0].load_depth(), frames[0])
     t_load += time.perf_counter() - t0
     cam0 = _fit_camera(frames[0].camera, first.shape, frames[0].name)
     if voxel_size is None:
@@ -307,7 +324,7 @@ def fuse(depths=None, cameras=None, *, rgbd=None, images=None, colors=None, voxe
         if progress is not None:
             progress(i, n, fr.name)
         t0 = time.perf_counter()
-        d = first if i == 0 else fr.load_depth()
+        d = first if i == 0 else _check_depth(fr.load_depth(), fr)
         cam = _fit_camera(fr.camera, d.shape, fr.name)
         col = fr.load_color()
         if col is not None:
@@ -479,7 +496,7 @@ def fuse_points(depths=None, cameras=None, *, images=None, colors=None, masks=No
     frames = load_frames(depths, cameras, images=images, colors=colors, depth_scale=depth_scale)
     dl, cl, imgs = [], [], []
     for fr in frames:
-        d = np.asarray(fr.load_depth(), np.float32)
+        d = _check_depth(np.asarray(fr.load_depth(), np.float32), fr)
         cl.append(_fit_camera(fr.camera, d.shape, fr.name))
         dl.append(d)
         if images is not None or colors is not None:

@@ -109,6 +109,36 @@ def test_fuse_bad_inputs(sweep_dir, tmp_path):
     assert r.exit_code == 1 and "no camera for extra" in r.output
 
 
+def test_fuse_refuses_an_invalid_depth_map_and_a_folder_named_like_one(sweep_dir, tmp_path):
+    """A depth map other than the first that is all NaN or all negative is refused by name, as the first one
+    is (TSDF and point fusion); so is a folder named like a depth map. Nothing is written."""
+    d, cams = sweep_dir
+    for kind in ("nan", "negative"):
+        sub = tmp_path / kind
+        sub.mkdir()
+        for f in d.iterdir():
+            (sub / f.name).write_bytes(f.read_bytes())
+        z = sphere_depth(cams[2], (0, 0, 0), 0.5)
+        write_pfm(sub / f"{cams[2].name}.pfm", np.full_like(z, np.nan) if kind == "nan"
+                  else -np.abs(np.nan_to_num(z, nan=1.0)), overwrite=True)
+        for extra in ([], ["--voxel-size", 0.03], ["--points"]):
+            r = _run("--depths", sub, "--cameras", sub / "cameras.json", "-o", tmp_path / "m.ply", *extra)
+            assert r.exit_code == 1, r.output
+            msg = r.output.strip()
+            assert msg.startswith("Error:") and "\n" not in msg, msg
+            assert f"depth map {str(sub / (cams[2].name + '.pfm'))!r} has no valid depth" in msg
+            assert not (tmp_path / "m.ply").exists()
+    sub = tmp_path / "dir"
+    sub.mkdir()
+    for f in d.iterdir():
+        (sub / f.name).write_bytes(f.read_bytes())
+    (sub / "templeSR0002.pfm").mkdir()
+    r = _run("--depths", sub, "--cameras", sub / "cameras.json", "-o", tmp_path / "m.ply")
+    assert r.exit_code == 1 and len(r.output.strip().splitlines()) == 1, r.output
+    assert "'templeSR0002.pfm' is a folder, not a depth map" in r.output
+    assert not (tmp_path / "m.ply").exists()
+
+
 def test_fuse_points_consistency_checked_cloud(sweep_dir, tmp_path):
     d, cams = sweep_dir
     # five views 72 degrees apart: most of the sphere is seen by two of them, so one confirming map

@@ -58,8 +58,12 @@ def test_fuse_bad_inputs(tmp_path):
         fuse(depths, cams, rgbd=tmp_path)
     with pytest.raises(InputError, match="empty volume"):
         fuse(depths, cams, voxel_size=0.03, bbox=((5, 5, 5), (6, 6, 6)))
-    with pytest.raises(InputError, match="empty volume"):
+    with pytest.raises(InputError, match="depth map 'view000' has no valid depth"):
         fuse([np.full((72, 96), np.nan, np.float32)] * 3, cams, voxel_size=0.03)
+    # every map is checked, not only the first (which the default voxel size needs)
+    for bad in (np.full((72, 96), np.nan, np.float32), -np.abs(np.nan_to_num(depths[1], nan=1.0))):
+        with pytest.raises(InputError, match=r"depth map 'view001' has no valid depth \(every value is NaN"):
+            fuse([depths[0], bad, depths[2]], cams, voxel_size=0.03)
     with pytest.raises(InputError, match="weighting"):
         fuse(depths, cams, weighting="cos")
     # a voxel size that would need more memory than the machine has: refused with the estimate
