@@ -7,8 +7,10 @@ from pathlib import Path
 
 import click
 
+from stereo.tracking.trajectory import WRITE_FORMATS as TRAJECTORY_FORMATS
+
 from ._common import (FINITE, FiniteRange, handle_errors, info, max_pixels_option, output_plan, overwrite_option,
-                      quiet_option)
+                      quiet_option, warn)
 
 MAP_NAMES = ("tsdf", "surfels")  # checked against stereo.pipelines.track.MAPS by the tests
 
@@ -26,7 +28,7 @@ def _plan_outputs(output, mesh, poses_dir, rgbd, names, overwrite):
         if p and Path(p).resolve().parent == root and Path(p).name.startswith("frame-"):
             raise InputError(f"output {str(p)!r} would land among the input frames of {rgbd!r}")
     plan = output_plan(overwrite, inputs=[p for p in Path(rgbd).iterdir() if p.is_file()])
-    plan.add(output, what="trajectory output")
+    plan.add(output, what="trajectory output", formats=TRAJECTORY_FORMATS)
     if mesh:
         plan.add(mesh, what="--mesh", formats=PLY_FORMATS)
     poses = {}
@@ -42,8 +44,9 @@ def _plan_outputs(output, mesh, poses_dir, rgbd, names, overwrite):
 @click.option("--rgbd", required=True, type=click.Path(exists=True, file_okay=False),
               help="RGB-D sequence: 7-Scenes layout (frame-*.depth.png in mm; pose files optional) or TUM RGB-D.")
 @click.option("-o", "--output", required=True, type=click.Path(dir_okay=False),
-              help="Trajectory output, TUM format: 'timestamp tx ty tz qx qy qz qw' (camera to world; "
-                   "7-Scenes frames use the frame number as timestamp; lost frames are left out).")
+              help=f"Trajectory output ({', '.join(TRAJECTORY_FORMATS)}), TUM format: 'timestamp tx ty tz qx qy qz "
+                   f"qw' (camera to world; 7-Scenes frames use the frame number as timestamp; lost frames are left "
+                   f"out).")
 @click.option("--mesh", type=click.Path(dir_okay=False), default=None,
               help="Also write the model: a mesh PLY (--map tsdf) or the stable surfels as a PLY point cloud "
                    "with radius, confidence and timestamp (--map surfels).")
@@ -112,6 +115,11 @@ def track(rgbd, output, mesh, map_name, voxel_size, trunc, photometric, max_fram
         info(f"  {nm}: {s}", quiet)
     if len(lost) > 10:
         info(f"  ... and {len(lost) - 10} more", quiet)
+    untracked = [(nm, s) for nm, s in lost if not s.startswith("lost: unreadable")]  # unreadable: an error below
+    if untracked:
+        nm, s = untracked[0]
+        warn(f"{len(untracked)} of {len(res.status)} frames lost, left out of the trajectory (first: {nm}: "
+             f"{s[len('lost: '):]}); check the frames, --depth-scale and --voxel-size")
     m = res.mesh() if mesh and map_name == "tsdf" else None
     if m is not None:
         info(f"mesh: {m.n_vertices} vertices, {m.n_faces} faces", quiet)

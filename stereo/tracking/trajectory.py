@@ -19,6 +19,9 @@ import numpy as np
 
 from ..errors import FormatError, InputError
 
+#: extensions of the trajectory files :func:`write_tum` writes (TUM text, as ``groundtruth.txt``)
+WRITE_FORMATS = (".txt",)
+
 
 def _check_poses(poses, name: str) -> np.ndarray:
     P = np.asarray(poses, np.float64)
@@ -285,4 +288,4 @@ def rpe(estimate, reference) -> tuple[float, float]:
 
 
 __all__ = ["write_tum", "read_tum_trajectory", "tum_lines", "umeyama", "ate_rmse", "rpe",
-           "rotation_to_quaternion", "quaternion_to_rotation"]
+           "rotation_to_quaternion", "quaternion_to_rotation", "WRITE_FORMATS"]

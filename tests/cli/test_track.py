@@ -142,6 +142,30 @@ def test_resized_frames_without_intrinsics_refused(tmp_path):
     assert not (tmp_path / "t.txt").exists()
 
 
+def test_lost_frames_are_a_warning_even_with_quiet(room_dir, tmp_path):
+    """A depth scale that makes the frames untrackable loses all but the first: the run still writes the
+    trajectory of the frames it tracked, and says so on stderr even with -q."""
+    d, _ = room_dir
+    out = tmp_path / "t.txt"
+    r = _run("--rgbd", d, "-o", out, "--depth-scale", 1e-9, "-q")
+    assert r.exit_code == 0, r.output
+    lines = r.output.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("warning: 4 of 5 frames lost, left out of the trajectory "
+                                                   "(first: frame-000001: "), r.output
+    assert "--depth-scale" in lines[0]
+    assert len(read_tum_trajectory(out)[0]) == 1
+    r = _run("--rgbd", d, "-o", tmp_path / "ok.txt", "-q", "--max-frames", 2)
+    assert r.exit_code == 0 and r.output == "", r.output  # nothing lost: nothing said
+
+
+def test_trajectory_output_must_be_text(room_dir, tmp_path):
+    d, _ = room_dir
+    for name in ("t.ply", "t", "t.json"):
+        _one_line_error(_run("--rgbd", d, "-o", tmp_path / name), "trajectory output", "valid extensions: .txt")
+        assert not (tmp_path / name).exists()
+    assert "Trajectory output (.txt)" in _run("--help").output
+
+
 def test_unreadable_frame_fails_the_run_after_the_others_are_written(tmp_path):
     d = tmp_path / "room"
     d.mkdir()
