@@ -173,6 +173,7 @@ def _method_name(kw):
 
 
 def _dataset(root, kw, compare, only_compare, patterns, thresholds, out, fmt, overwrite, quiet, scheduler="threads"):
+    import os
     from pathlib import Path
 
     from stereo.errors import FormatError
@@ -195,7 +196,7 @@ def _dataset(root, kw, compare, only_compare, patterns, thresholds, out, fmt, ov
         o = Path(out)
         planned = [o / f for f in TABLE_FILES] + [p for s in scenes for m in methods
                                                   for p in output_paths(s, m, o).values()]
-        existing = [p for p in planned if p.exists()]
+        existing = [p for p in planned if os.path.lexists(p)]  # a symbolic link counts, even a dangling one
         if existing and not overwrite:
             raise FormatError(f"{len(existing)} of the {len(planned)} outputs planned in {out!r} exist already (from "
                               f"an earlier or interrupted run, e.g. {str(existing[0])!r}); pass --overwrite to compute "

@@ -131,7 +131,7 @@ def check_outputs(scenes: Iterable[Scene], methods: Iterable[str], out: str | os
     for s in scenes:
         for m in methods:
             planned.extend(output_paths(s, m, o).values())
-    existing = [p for p in planned if p.exists()]
+    existing = [p for p in planned if os.path.lexists(p)]  # a symbolic link counts, even a dangling one
     if existing:
         raise FormatError(f"output {str(existing[0])!r} already exists ({len(existing)} planned outputs exist); "
                           f"pass overwrite=True (--overwrite) to replace them")

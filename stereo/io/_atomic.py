@@ -43,7 +43,7 @@ def check_output_path(path: str | os.PathLike, *, overwrite: bool = False, what:
         raise FormatError(f"{what} folder does not exist: {str(parent)!r} (for {str(p)!r})")
     if p.is_dir():
         raise FormatError(f"{what} {str(p)!r} is a folder, expected a file name")
-    if p.exists() and not overwrite:
+    if os.path.lexists(p) and not overwrite:  # a symbolic link counts, even one to a missing file
         raise FormatError(f"{what} {str(p)!r} already exists; pass overwrite=True to replace it")
     return p
 

@@ -7,8 +7,8 @@ cloud, a preview. :class:`OutputPlan` collects all of them up front and refuses,
   removing a probe file there, so read-only mounts and permissions are both caught);
 * an output that is an input, or another output, under another spelling (``./d.pfm`` and ``d.pfm``, a
   symbolic or hard link: resolved paths and device/inode numbers are compared);
-* an output that exists, unless ``overwrite`` is given, and one that exists but is not a regular file
-  (a folder, a device such as ``/dev/null``);
+* an output that exists (a symbolic link counts, even one to a missing file), unless ``overwrite`` is
+  given, and one that exists but is not a regular file (a folder, a device such as ``/dev/null``);
 * an output whose extension is not one of the formats its writer produces.
 
 At the end, :meth:`OutputPlan.commit` hands out temporary files next to the targets; when the body has
@@ -309,6 +309,9 @@ class OutputPlan:
                 st = os.stat(p)
             except FileNotFoundError:
                 st = None
+                if os.path.lexists(p) and not self.overwrite:  # a symbolic link to a missing file
+                    raise FormatError(f"{o.what} {str(p)!r} already exists (a symbolic link to a missing file); "
+                                      f"{self.hint} to replace it") from None
             except OSError as e:
                 raise FormatError(f"{o.what} {str(p)!r} cannot be checked: {e.strerror or e}") from None
             if st is not None:

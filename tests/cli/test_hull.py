@@ -47,6 +47,22 @@ def test_hull_sphere(views, tmp_path, how):
     assert rad.min() > 0.5 - 0.04 and np.median(rad) < 0.56
 
 
+def test_hull_dangling_symlink_output_is_refused_up_front(views, tmp_path, monkeypatch):
+    import os
+
+    import stereo.fusion.hull as fh
+
+    def boom(*a, **k):
+        raise AssertionError("the computation started")
+
+    monkeypatch.setattr(fh, "visual_hull", boom)
+    os.symlink("/nonexistent/x.ply", tmp_path / "dangling.ply")
+    r = _run("--cameras", views / "cameras.json", "--images", views / "img", "-o", tmp_path / "dangling.ply")
+    assert r.exit_code == 1 and isinstance(r.exception, SystemExit), (r.output, r.exception)
+    assert r.output.count("\n") == 1 and "dangling.ply' already exists" in r.output and "--overwrite" in r.output
+    assert (tmp_path / "dangling.ply").is_symlink()
+
+
 def test_hull_carve_and_bad_inputs(views, tmp_path):
     r = _run("--cameras", views / "cameras.json", "--images", views / "img", "-o", tmp_path / "c.ply",
              "--resolution", 24, "--carve")

@@ -121,6 +121,19 @@ def test_output_naming_an_input_is_refused(pair, tmp_path, no_compute, monkeypat
     assert lp.read_bytes() == before and not (tmp_path / "d.pfm").exists()
 
 
+def test_dangling_symlink_output_is_refused_before_matching(pair, tmp_path, no_compute):
+    lp, rp = pair
+    out = tmp_path / "out"
+    out.mkdir()
+    os.symlink("/nonexistent/x.pfm", out / "dangling.pfm")
+    os.symlink("/nonexistent/x.png", out / "dangling.png")
+    one_line_error(run("match", lp, rp, "-o", out / "dangling.pfm", "--ndisp", 16), "dangling.pfm",
+                   "already exists", "--overwrite")
+    one_line_error(run("match", lp, rp, "-o", out / "d.pfm", "--preview", out / "dangling.png", "--ndisp", 16),
+                   "--preview", "already exists")
+    assert listing(out) == ["dangling.pfm", "dangling.png"] and (out / "dangling.pfm").is_symlink()
+
+
 def test_fuse_points_and_mesh_the_same_file(tmp_path, no_compute):
     d = tmp_path / "depths"
     d.mkdir()

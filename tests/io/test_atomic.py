@@ -50,3 +50,12 @@ def test_outputs_get_the_usual_permissions(tmp_path):
     umask = os.umask(0)
     os.umask(umask)
     assert (out.stat().st_mode & 0o777) == (0o666 & ~umask)
+
+
+def test_a_dangling_symbolic_link_exists(tmp_path):
+    import os
+
+    os.symlink(tmp_path / "missing.bin", tmp_path / "link.bin")
+    with pytest.raises(FormatError, match="already exists"):
+        check_output_path(tmp_path / "link.bin")
+    assert check_output_path(tmp_path / "link.bin", overwrite=True) == tmp_path / "link.bin"

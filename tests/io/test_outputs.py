@@ -109,3 +109,18 @@ def test_exclusive_creation_and_stale_temporaries(tmp_path):
             (tmp_path / "a.pfm").write_bytes(b"theirs")  # a concurrent run got there first
     assert (tmp_path / "a.pfm").read_bytes() == b"theirs"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["a.pfm"]
+
+
+def test_a_symbolic_link_counts_as_an_existing_output_even_when_dangling(tmp_path):
+    link = tmp_path / "d.pfm"
+    os.symlink(tmp_path / "missing" / "x.pfm", link)
+    plan = OutputPlan(hint="pass --overwrite")
+    plan.add(link, what="output")
+    with pytest.raises(FormatError, match=r"output .*d\.pfm' already exists \(a symbolic link to a missing file\); "
+                                          r"pass --overwrite"):
+        plan.check()  # refused before any work, not after it as "appeared while this run was computing"
+    plan = OutputPlan(overwrite=True)
+    d = plan.add(link)
+    with plan.commit() as tmp:
+        write_disparity(tmp[d], np.zeros((2, 2), np.float32))
+    assert not link.is_symlink() and link.is_file() and not (tmp_path / "missing").exists()
