@@ -214,7 +214,7 @@ def _dataset(root, kw, compare, only_compare, patterns, thresholds, out, fmt, ov
 
             rows = evaluate_scenes(scenes, specs, thresholds=ts, out=out, overwrite=overwrite, scheduler=scheduler,
                                    progress=bar)
-    if out is not None:
+    if out is not None and not all(r.get("error") for r in rows):  # else nothing was written
         info(f"wrote disparities, error maps and results.csv, results.json, results.md to {out}", quiet)
     if fmt == "csv":
         click.echo(to_csv(rows), nl=False)

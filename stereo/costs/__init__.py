@@ -34,7 +34,7 @@ from typing import Any, NamedTuple
 from .._validate import check_choice
 from ..errors import InputError
 
-__all__ = ["COSTS", "CostInfo", "build_volume"]
+__all__ = ["COSTS", "CostInfo", "build_volume", "check_cost_window"]
 
 
 class CostInfo(NamedTuple):
@@ -66,6 +66,39 @@ COSTS: dict[str, CostInfo] = {
     "ad-census": CostInfo("stereo.costs.census", "ad_census_volume", (7, 9), "census window", "equiangular"),
     "asw": CostInfo("stereo.costs.asw", "asw_volume", 35, "square support window (odd k)", "parabola"),
 }
+
+
+def check_cost_window(cost: str, window: Any = None) -> Any:
+    """Check ``window`` for the cost ``cost`` as its builder does, before any image is read (whether the window
+    fits in the image is checked by the builder).
+
+    Parameters
+    ----------
+    cost : str
+        A name of :data:`COSTS` (case-insensitive).
+    window : int or (rows, cols), optional
+        The cost's window; None means the cost's default.
+
+    Returns
+    -------
+    int, (rows, cols) or None
+        ``window``, or the cost's default when it is None (None for a pixel cost).
+
+    Raises
+    ------
+    InputError
+        For an unknown cost, a window given to a pixel cost, or a window the cost's builder refuses (e.g. an
+        even size).
+    """
+    info = check_choice(cost, "cost", COSTS)
+    if info.default_window is None:
+        if window not in (None, 1):
+            raise InputError(f"window: cost {cost.lower()!r} is a pixel cost and takes no window (use sad/ssd or "
+                             f"box_aggregate for windows), got {window!r}")
+        return window
+    win = info.default_window if window is None else window
+    importlib.import_module(info.module)._check_window(win)
+    return win
 
 
 def build_volume(left: Any, right: Any, *, cost: str = "census", min_disp: int = 0, ndisp: int,
@@ -112,13 +145,8 @@ def build_volume(left: Any, right: Any, *, cost: str = "census", min_disp: int =
     """
     info = check_choice(cost, "cost", COSTS)
     name = cost.lower()
-    if info.default_window is None:
-        if window not in (None, 1):
-            raise InputError(f"window: cost {name!r} is a pixel cost and takes no window (use sad/ssd or "
-                             f"box_aggregate for windows), got {window!r}")
-        args = {}
-    else:
-        args = {"window": info.default_window if window is None else window}
+    window = check_cost_window(name, window)
+    args = {} if info.default_window is None else {"window": window}
     fn = getattr(importlib.import_module(info.module), info.function)
     try:
         return fn(left, right, min_disp=min_disp, ndisp=ndisp, **args, **kw)

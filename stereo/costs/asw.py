@@ -64,6 +64,11 @@ def lab_image(img: np.ndarray) -> np.ndarray:
     return np.ascontiguousarray(lab, dtype=np.float32)
 
 
+def _check_window(window: Any) -> int:
+    """The support window (odd k, at most 101), also for :func:`stereo.costs.check_cost_window`."""
+    return check_window(window, "window", maximum=101)
+
+
 def _threads() -> int:
     from ._asw_nb import num_threads
 
@@ -147,7 +152,7 @@ def asw_aggregate(volume: Any, left: Any, right: Any, *, window: int = 35, gamma
         raise InputError(f"cost volume must have the image size {lf.shape[1]}x{lf.shape[0]} (W x H), "
                          f"got {W}x{H}")
     md, _ = check_disparity_range(min_disp, D, W)
-    win = check_window(window, "window", maximum=101)
+    win = _check_window(window)
     gc = check_float(gamma_c, "gamma_c", minimum=0.0, strict_min=True)
     gp = check_float(gamma_p, "gamma_p", minimum=0.0, strict_min=True)
     check_memory(estimate_asw_memory(H, W, D, window=win, input_volume=False),

@@ -35,6 +35,10 @@ def _census_window(window: Any) -> tuple[int, int]:
     return rows, cols
 
 
+#: the window rule of this module's costs, for :func:`stereo.costs.check_cost_window`
+_check_window = _census_window
+
+
 def census_bits(window: Any = (7, 9)) -> int:
     """Number of bits of a census code (``rows * cols - 1``), the largest Hamming distance.
 

@@ -30,6 +30,12 @@ CONSTANT_EPS = 1e-4
 _DUMMY3 = None
 
 
+def _check_window(window: Any) -> tuple[int, int]:
+    """The window of this module's costs (odd k, or (rows, cols) of odd sizes, at most 51), also for
+    :func:`stereo.costs.check_cost_window`."""
+    return check_window2(window)
+
+
 def _dummy3() -> np.ndarray:
     global _DUMMY3
     if _DUMMY3 is None:
@@ -77,7 +83,7 @@ def box_aggregate(volume: Any, window: Any = 5, *, normalize: bool = True) -> np
         For a volume that is not 3-D numeric and finite, or a bad window.
     """
     v = check_float_volume(volume)
-    rows, cols = check_window2(window)
+    rows, cols = _check_window(window)
     H, W, D = v.shape
     check_window_fits(rows, cols, H, W)
     out = alloc_volume(H, W, D, np.float32, "the aggregated cost volume")
@@ -89,7 +95,7 @@ def box_aggregate(volume: Any, window: Any = 5, *, normalize: bool = True) -> np
 
 def _pixel_window(left, right, min_disp, ndisp, window, truncate, squared):
     L, R, md, nd = prepare_pair(left, right, min_disp, ndisp)
-    rows, cols = check_window2(window)
+    rows, cols = _check_window(window)
     H, W = L.shape[:2]
     check_window_fits(rows, cols, H, W)
     maxc = 255.0 ** 2 if squared else 255.0
@@ -187,7 +193,7 @@ def _window_sums(img: np.ndarray, rows: int, cols: int) -> np.ndarray:
 
 def _correlation(left, right, min_disp, ndisp, window, zero_mean: bool):
     lg, rg, md, nd = gray_pair(left, right, min_disp, ndisp)
-    rows, cols = check_window2(window)
+    rows, cols = _check_window(window)
     H, W = lg.shape
     check_window_fits(rows, cols, H, W)
     out = alloc_volume(H, W, nd, np.float32, "the correlation cost volume")

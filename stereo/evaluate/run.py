@@ -21,6 +21,7 @@ other scenes and methods are still evaluated.
 
 from __future__ import annotations
 
+import contextlib
 import fnmatch
 import os
 import re
@@ -135,6 +136,38 @@ def check_outputs(scenes: Iterable[Scene], methods: Iterable[str], out: str | os
     if existing:
         raise FormatError(f"output {str(existing[0])!r} already exists ({len(existing)} planned outputs exist); "
                           f"pass overwrite=True (--overwrite) to replace them")
+
+
+def write_results(rows: Sequence[dict], out: str | os.PathLike, *, overwrite: bool = False,
+                  created: bool = False) -> list[Path]:
+    """The tables of a dataset run (:func:`stereo.evaluate.tables.write_tables`), written only when at least
+    one scene x method was evaluated: when every row is an error, nothing is written, and ``out`` is removed
+    again if this run created it (nothing else was written there).
+
+    Parameters
+    ----------
+    rows : sequence of dict
+        The rows of the run.
+    out : str or os.PathLike
+        The output folder (it exists).
+    overwrite : bool, default False
+        Replace existing tables.
+    created : bool, default False
+        Whether this run created ``out``.
+
+    Returns
+    -------
+    list of pathlib.Path
+        The tables written (none when no scene could be evaluated).
+    """
+    if all(r.get("error") for r in rows):
+        if created:
+            with contextlib.suppress(OSError):
+                Path(out).rmdir()  # only if it stayed empty
+        return []
+    from .tables import write_tables
+
+    return write_tables(rows, out, overwrite=overwrite)
 
 
 def _metric_keys(thresholds) -> list[str]:
@@ -277,7 +310,8 @@ def evaluate_dataset(root: str | os.PathLike | Sequence[Scene], methods: Mapping
         Shell patterns selecting scenes by name or kind (e.g. ``"middlebury_v2eval/*"``, ``"kitti-*"``).
     out : path, optional
         Folder for the disparities, error maps and ``results.csv/json/md`` (refused up front if any exists,
-        unless ``overwrite``).
+        unless ``overwrite``); nothing is written there when no scene could be evaluated
+        (:func:`write_results`).
     overwrite : bool, default False
         Replace existing outputs under ``out``.
     callback : callable, optional
@@ -293,8 +327,10 @@ def evaluate_dataset(root: str | os.PathLike | Sequence[Scene], methods: Mapping
     table = method_table(methods)
     found = list(root) if isinstance(root, (list, tuple)) else find_scenes(root)
     chosen = select_scenes(found, scenes)
+    created = False
     if out is not None:
         check_outputs(chosen, table, out, overwrite=overwrite)
+        created = not Path(out).is_dir()
         Path(out).mkdir(exist_ok=True)
     rows: list[dict] = []
     for i, sc in enumerate(chosen):
@@ -307,7 +343,5 @@ def evaluate_dataset(root: str | os.PathLike | Sequence[Scene], methods: Mapping
     if progress is not None:
         progress(len(chosen), len(chosen), "done")
     if out is not None:
-        from .tables import write_tables
-
-        write_tables(rows, out, overwrite=overwrite)
+        write_results(rows, out, overwrite=overwrite, created=created)
     return rows

@@ -53,7 +53,8 @@ def evaluate_scenes(scenes: Sequence, methods: Mapping[str, tuple[str, bool, dic
         Error thresholds of the bad-T columns.
     out : path, optional
         Folder receiving each disparity and error map (written by the worker that runs the scene, so the
-        workers must share this filesystem) and the tables (written here).
+        workers must share this filesystem) and the tables (written here; nothing when no scene could be
+        evaluated).
     overwrite : bool
     scheduler : str
         ``processes``, a Dask scheduler address, or ``threads`` (one after the other, here).
@@ -66,15 +67,16 @@ def evaluate_scenes(scenes: Sequence, methods: Mapping[str, tuple[str, bool, dic
         The rows of every scene in scene order (see :mod:`stereo.evaluate.run`), the same as
         :func:`stereo.evaluate.evaluate_dataset` gives but for the measured times.
     """
-    from ..evaluate.run import check_outputs
-    from ..evaluate.tables import write_tables
+    from ..evaluate.run import check_outputs, write_results
     from .schedule import DaskSession, check_scheduler, run_tasks
 
     ts = tuple(float(t) for t in thresholds)
     specs = {str(k): (str(m), bool(f), dict(o)) for k, (m, f, o) in methods.items()}
     o = None if out is None else os.fspath(out)
+    created = False
     if o is not None:
         check_outputs(scenes, specs, o, overwrite=overwrite)
+        created = not os.path.isdir(o)
         os.makedirs(o, exist_ok=True)
     sched = check_scheduler(scheduler)
     if sched == "threads":
@@ -94,7 +96,7 @@ def evaluate_scenes(scenes: Sequence, methods: Mapping[str, tuple[str, bool, dic
             results = run_tasks(_run_scene, tasks, session=session, progress=progress, label="scene")
     rows = [r for rs in results for r in rs]
     if o is not None:
-        write_tables(rows, o, overwrite=overwrite)
+        write_results(rows, o, overwrite=overwrite, created=created)
     return rows
 
 

@@ -546,11 +546,10 @@ def plan_match(left, right, *, ndisp: int | None = None, min_disp: int | None = 
         for name in ("iterations", "seed"):
             if overrides.get(name) is not None:
                 raise InputError(f"{name} applies to optimizer patchmatch only, not to optimizer {o['optimizer']!r}")
-    from ..costs import COSTS
+    from ..costs import check_cost_window
 
     o["cost"] = str(o["cost"]).lower()
-    if o["window"] is None:
-        o["window"] = check_choice(o["cost"], "cost", COSTS).default_window
+    o["window"] = check_cost_window(o["cost"], o["window"])  # the cost's default when None
     o["paths"] = check_int(o["paths"], "paths")
     if o["paths"] not in (4, 8, 16):
         raise InputError(f"paths must be 4, 8 or 16, got {o['paths']}")

@@ -54,3 +54,18 @@ def test_registry_errors(rng):
 def test_import_is_light():
     code = "import sys, stereo.costs; assert 'numba' not in sys.modules, 'numba imported'"
     subprocess.run([sys.executable, "-c", code], check=True)
+
+
+def test_check_cost_window_is_the_builders_rule_without_images(rng):
+    from stereo.costs import check_cost_window
+
+    assert check_cost_window("ad-census") == (7, 9) and check_cost_window("SAD", 5) == 5
+    assert check_cost_window("ad") is None and check_cost_window("bt", 1) == 1
+    L = rng.integers(0, 256, (12, 70)).astype(np.float32)
+    for cost, window, msg in (("census", 4, "odd"), ("ad-census", (5, 4), "odd"), ("census", (9, 9), "64 neighbours"),
+                              ("sad", 53, "at most 51"), ("asw", 103, "at most 101"), ("asw", 4, "odd"),
+                              ("ad", 5, "pixel cost")):
+        with pytest.raises(InputError, match=msg):
+            check_cost_window(cost, window)
+        with pytest.raises(InputError, match=msg):  # the builder says the same
+            build_volume(L, L, cost=cost, ndisp=3, window=window)

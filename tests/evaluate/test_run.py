@@ -85,6 +85,21 @@ def test_dataset_with_one_bad_scene(tmp_path, writer):
     evaluate_dataset(root, [_shift], out=out, overwrite=True)
 
 
+def test_dataset_where_no_scene_can_be_evaluated_writes_nothing(tmp_path, writer):
+    writer.v2(tmp_path / "data" / "good")
+
+    def boom(left, right, *, ndisp, min_disp):
+        raise InputError("no")
+
+    out = tmp_path / "out"
+    rows = evaluate_dataset(tmp_path / "data", [boom], out=out)
+    assert rows and all(r["error"] for r in rows)
+    assert not out.exists()  # created for the run, removed again: nothing was written
+    out.mkdir()
+    evaluate_dataset(tmp_path / "data", [boom], out=out)
+    assert list(out.iterdir()) == []
+
+
 def test_select_scenes_and_method_table(tmp_path, writer):
     writer.v2(tmp_path / "a")
     writer.mb2005(tmp_path / "b")

@@ -74,3 +74,14 @@ def test_bad_input_and_registry():
         get_method("nope")
     with pytest.raises(InputError, match="no options"):
         get_method("opencv-bm", cost="census")
+
+
+def test_preset_options_match_refuses_are_refused_when_the_method_is_built():
+    for kw, msg in ((dict(window=4), "census window sizes must be odd"), (dict(iterations=3), "patchmatch only"),
+                    (dict(cost="sad", window=53), "at most 51"), (dict(paths=5), "paths must be 4, 8 or 16")):
+        with pytest.raises(InputError, match=msg):
+            get_method("fast", **kw)
+    assert get_method("fast", window=(5, 7)).__name__ == "fast"
+    assert get_method("fast", tile=False).__name__ == "fast"  # a run option of match, not a setting to plan
+    with pytest.raises(InputError, match="unknown keyword"):
+        get_method("fast", windw=5)

@@ -109,6 +109,18 @@ def test_bad_ad_census_options_are_refused(kw):
         stereo.match(left, left, ndisp=8, **kw)
 
 
+@pytest.mark.parametrize("kw, msg", [(dict(window=4), "census window sizes must be odd"),
+                                     (dict(cost="zncc", window=(3, 6)), "window sizes must be odd"),
+                                     (dict(cost="bt", window=3), "pixel cost")])
+def test_windows_are_checked_by_the_plan_before_any_image_work(kw, msg):
+    from stereo.pipelines.match import plan_match
+
+    tiny = np.zeros((2, 2), np.float32)  # the window's fit in the image is the builder's check, not this one
+    with pytest.raises(InputError, match=msg):
+        plan_match(tiny, tiny, **kw)
+    assert plan_match(tiny, tiny, cost="zncc", window=(3, 5)).options["window"] == (3, 5)
+
+
 def test_ad_census_options_with_another_cost_are_refused():
     left = np.random.default_rng(0).uniform(0, 255, (20, 30)).astype(np.float32)
     for kw in (dict(max_cost=31), dict(lambda_ad=10.0)):
