@@ -38,13 +38,17 @@ Disparity range (``Scene.ndisp``, ``Scene.min_disp = 0``): the dataset's own val
 ``calib.txt`` ``ndisp``, v2 ``info.txt`` line 2), raised if needed to ``ceil(max GT) + 1``; without one,
 ``ceil(max GT) + 1`` rounded up to a multiple of 16; never wider than the image.
 
+A folder with a Middlebury layout's ground truth (or one of its images and one of its masks or right-view
+ground truths) but not both images and the ground truth is a broken scene: it is returned, and reading it
+fails naming the missing file (a dataset run reports it as an error row). A folder with only images (e.g. a
+test split) is not a scene.
+
 Images are read lazily (on first access) with :func:`stereo.io.images.read_image` (float32 [0, 255]) and
 ground truths with :func:`stereo.io.disparity.read_disparity` (float32 disparity in pixels, NaN = unknown).
 """
 
 from __future__ import annotations
 
-import functools
 import math
 import os
 import re
@@ -72,7 +76,8 @@ class Scene:
 
     Attributes: ``name`` (path relative to the searched root), ``kind`` (see :data:`KINDS`), ``folder``,
     ``files`` (role -> path: ``left``, ``right``, ``gt``, optionally ``gt_right``, ``gt_noc``, ``nonocc``,
-    ``all``, ``disc``, ``mask0nocc``, ``calib``, ``info``), ``gt_scale`` (file value / disparity).
+    ``all``, ``disc``, ``mask0nocc``, ``calib``, ``info``; for a broken scene the expected path of a missing
+    file), ``gt_scale`` (file value / disparity).
     Lazy properties: ``left``, ``right`` (float32 [0, 255]), ``gt`` (float32 px, NaN = unknown), ``masks``,
     ``derived``, ``ndisp``, ``min_disp``, ``calib``, ``metric`` (the benchmark's headline metric key).
     """
@@ -260,25 +265,20 @@ def _read_disp(p: Path, scale: float) -> np.ndarray:
     return read_disparity(p, scale=scale)
 
 
-def _read_mask(p: Path, shape, scene: str) -> np.ndarray:
-    """Channel 0 of a mask image, raw values (uint8 / uint16)."""
-    import cv2
+def _read_mask(p: Path, shape, scene: str | None = None) -> np.ndarray:
+    """Channel 0 of a mask image, raw values (uint8 / uint16); checked against the pixel limit from its header
+    before decoding. Messages name the ``scene`` when given."""
+    from ..io._files import decode_image_bytes, read_bytes
 
-    p = Path(p)
-    if not p.is_file():
-        raise FormatError(f"mask file not found: {str(p)!r}")
-    try:
-        data = p.read_bytes()
-        raw = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_UNCHANGED) if data else None
-    except (OSError, cv2.error):
-        raw = None
+    p, data = read_bytes(p, "mask file")
+    raw = decode_image_bytes(p, data, "mask file")
     if raw is None:
         raise FormatError(f"cannot decode mask file {str(p)!r}: not an image or corrupt")
     if raw.ndim == 3:
         raw = raw[:, :, 0]  # equal channels in Middlebury's 3-channel masks (BGR order does not matter)
     if shape is not None and raw.shape != tuple(shape):
-        raise FormatError(f"scene {scene}: mask {str(p)!r} is {raw.shape[1]}x{raw.shape[0]} but the ground "
-                          f"truth is {shape[1]}x{shape[0]}")
+        raise FormatError(f"{f'scene {scene}: ' if scene else ''}mask {str(p)!r} is {raw.shape[1]}x{raw.shape[0]} "
+                          f"but the ground truth is {shape[1]}x{shape[0]}")
     return raw
 
 
@@ -304,11 +304,12 @@ def read_mask(path: str | os.PathLike, *, shape: tuple | None = None) -> np.ndar
     Raises
     ------
     FormatError
-        For a missing or undecodable file or the wrong size.
+        For a missing or undecodable file, one larger than :func:`stereo.io.max_pixels` (refused from its header,
+        before decoding) or the wrong size.
     """
     from .metrics import mask_from_values
 
-    return mask_from_values(_read_mask(Path(path), shape, str(path)))
+    return mask_from_values(_read_mask(Path(path), shape))
 
 
 def _read_kitti_calib(p: Path) -> dict[str, np.ndarray]:
@@ -379,72 +380,95 @@ def _find(folder: Path, names: set[str], stem: str, exts=_IMG_EXT) -> Path | Non
     return None
 
 
+_PFM, _PNG = (".pfm",), (".png",)
+
+#: the files of a scene in each Middlebury layout (module docstring): the (stem, extensions) of its left image,
+#: right image and ground truth, then role -> (stem, extensions) of its other ground-truth files
+_LAYOUTS = {
+    "middlebury-v2": ((("imL", _IMG_EXT), ("imR", _IMG_EXT), ("groundtruth", _IMG_EXT)),
+                      {m: (m, _IMG_EXT) for m in ("nonocc", "all", "disc")}),
+    "middeval3": ((("im0", _IMG_EXT), ("im1", _IMG_EXT), ("disp0GT", _PFM)),
+                  {"gt_right": ("disp1GT", _PFM), "mask0nocc": ("mask0nocc", _PNG)}),
+    "middlebury-2005-2006": ((("view1", _IMG_EXT), ("view5", _IMG_EXT), ("disp1", _IMG_EXT)),
+                             {"gt_right": ("disp5", _IMG_EXT)}),
+    "middlebury-2001": ((("im2", _IMG_EXT), ("im6", _IMG_EXT), ("disp2", _IMG_EXT)),  # or 2003, by the GT scale
+                        {"gt_right": ("disp6", _IMG_EXT)}),
+    "tsukuba": ((("scene1.row3.col3", _IMG_EXT), ("scene1.row3.col4", _IMG_EXT), ("truedisp.row3.col3", _IMG_EXT)),
+                {}),
+}
+
+_PAIR = ("left", "right", "gt")
+
+
+def _layout_files(folder: Path, names: set[str], layout: str) -> dict[str, Path]:
+    """Role -> path of the files of ``layout`` in ``folder`` (``left``, ``right``, ``gt``, then the others)."""
+    required, others = _LAYOUTS[layout]
+    files = {}
+    for role, (stem, exts) in (*zip(_PAIR, required), *others.items()):
+        p = _find(folder, names, stem, exts)
+        if p is not None:
+            files[role] = p
+    return files
+
+
 def _detect_folder(folder: Path, names: set[str], name: str) -> list[Scene]:
-    f = functools.partial(_find, folder, names)
-    # Middlebury v2 evaluation package
-    l, r, g = f("imL"), f("imR"), f("groundtruth")
-    if l and r and g:
-        files = {"left": l, "right": r, "gt": g}
-        for m in ("nonocc", "all", "disc"):
-            p = f(m)
-            if p:
-                files[m] = p
+    found = {layout: _layout_files(folder, names, layout) for layout in _LAYOUTS}
+    for layout, files in found.items():
+        if all(role in files for role in _PAIR):
+            return [_middlebury_scene(layout, folder, names, name, files)]
+    scenes = _detect_kitti(folder, names, name) or _detect_flyingthings(folder, names, name)
+    if scenes:
+        return scenes
+    # a layout's ground truth (or an image and a mask) without all of its files is a broken scene, not nothing:
+    # the missing files keep their expected paths, so that reading the scene says which one is missing
+    for layout, files in found.items():
+        if "gt" in files or (files.keys() & {"left", "right"} and files.keys() - set(_PAIR)):
+            for role, (stem, exts) in zip(_PAIR, _LAYOUTS[layout][0]):
+                files.setdefault(role, folder / (stem + exts[0]))
+            kind = "middlebury-2001" if layout == "tsukuba" else layout
+            if layout == "middlebury-2001" and KNOWN_SCALES.get(folder.name.lower()) == 4.0:
+                kind = "middlebury-2003"
+            return [Scene(name, kind, folder, files)]
+    return []
+
+
+def _middlebury_scene(layout: str, folder: Path, names: set[str], name: str, files: dict[str, Path]) -> Scene:
+    """The scene of a folder holding every file of ``layout`` (``files``: role -> path)."""
+    l, r, g = (files[role] for role in _PAIR)
+    if layout == "middlebury-v2":  # the v2 evaluation package
         scale, nd = (None, None)
         if "info.txt" in names:
             files["info"] = folder / "info.txt"
             scale, nd = _read_info(files["info"])
         if scale is None:
             scale = KNOWN_SCALES.get(folder.name.lower()) or _photometric_scale(l, r, g, (4.0, 8.0, 16.0))
-        return [Scene(name, "middlebury-v2", folder, files, gt_scale=scale, declared_ndisp=nd)]
-    # MiddEval3
-    l, r, g = f("im0"), f("im1"), f("disp0GT", (".pfm",))
-    if l and r and g:
-        files = {"left": l, "right": r, "gt": g}
-        for role, stem, ext in (("gt_right", "disp1GT", (".pfm",)), ("mask0nocc", "mask0nocc", (".png",)),
-                                ("calib", "calib", (".txt",))):
-            p = f(stem, ext)
-            if p:
-                files[role] = p
-        return [Scene(name, "middeval3", folder, files, gt_scale=1.0)]
-    # Middlebury 2005 / 2006
-    l, r, g = f("view1"), f("view5"), f("disp1")
-    if l and r and g:
-        files = {"left": l, "right": r, "gt": g}
-        p = f("disp5")
+        return Scene(name, "middlebury-v2", folder, files, gt_scale=scale, declared_ndisp=nd)
+    if layout == "middeval3":
+        p = _find(folder, names, "calib", (".txt",))
         if p:
-            files["gt_right"] = p
-        return [Scene(name, "middlebury-2005-2006", folder, files, gt_scale=_size_scale_2005(l))]
-    # Middlebury 2001 / 2003 (im2 / im6)
-    l, r, g = f("im2"), f("im6"), f("disp2")
-    if l and r and g:
-        files = {"left": l, "right": r, "gt": g}
-        p = f("disp6")
-        if p:
-            files["gt_right"] = p
+            files["calib"] = p
+        return Scene(name, "middeval3", folder, files, gt_scale=1.0)
+    if layout == "middlebury-2005-2006":
+        return Scene(name, "middlebury-2005-2006", folder, files, gt_scale=_size_scale_2005(l))
+    if layout == "middlebury-2001":  # im2 / im6 of 2001 and 2003
         scale = KNOWN_SCALES.get(folder.name.lower()) or _photometric_scale(l, r, g)
         kind = "middlebury-2003" if scale == 4.0 else "middlebury-2001"
-        return [Scene(name, kind, folder, files, gt_scale=scale)]
-    # Tsukuba (5-view row)
-    l, r, g = f("scene1.row3.col3"), f("scene1.row3.col4"), f("truedisp.row3.col3")
-    if l and r and g:
-        return [Scene(name, "middlebury-2001", folder, {"left": l, "right": r, "gt": g}, gt_scale=16.0)]
-    found = _detect_kitti(folder, names, name)
-    return found or _detect_flyingthings(folder, names, name)
+        return Scene(name, kind, folder, files, gt_scale=scale)
+    return Scene(name, "middlebury-2001", folder, files, gt_scale=16.0)  # Tsukuba (5-view row)
 
 
 def _size_scale_2005(left: Path) -> float:
-    """2005/2006 GT scale from the image width: full size (~1300 px) 1, half 2, third (~430) 3."""
-    import cv2
+    """2005/2006 GT scale from the image width (read from the file's header, not decoded): full size (~1300 px)
+    1, half 2, third (~430) 3."""
+    from ..io._files import image_header_size, read_bytes
 
-    w = None
     try:
-        img = cv2.imread(str(left), cv2.IMREAD_UNCHANGED)
-        if img is not None:
-            w = img.shape[1]
-    except cv2.error:
-        pass
-    if w is None:
+        wh = image_header_size(read_bytes(left, "image file")[1])
+    except FormatError:  # reported when the scene is read
+        wh = None
+    if wh is None:
         return 3.0
+    w = wh[0]
     return 1.0 if w >= 1000 else 2.0 if w >= 550 else 3.0
 
 
@@ -533,7 +557,7 @@ def find_scenes(root: str | os.PathLike) -> list[Scene]:
     -------
     list of Scene
         Named by their path relative to ``root`` (KITTI frames: ``<folder>/<frame>``; a scene at ``root``
-        itself is named after the folder).
+        itself is named after the folder); broken scenes (a missing file) included, see the module docstring.
 
     Raises
     ------

@@ -84,7 +84,8 @@ def evaluate_scenes(scenes: Sequence, methods: Mapping[str, tuple[str, bool, dic
                             label="scene")
     else:
         with DaskSession(sched, workers=len(scenes)) as session:
-            files = [p for s in scenes for p in s.files.values()]
+            # a broken scene's missing file is reported by its task, it says nothing about the filesystem
+            files = [p for s in scenes for p in s.files.values() if os.path.lexists(p)]
             shared = session.shares_files(files + ([o] if o else []))
             if o is not None and not shared:
                 raise InputError(f"--out {o!r}: the Dask workers do not share this filesystem, so they cannot "

@@ -1,4 +1,6 @@
 
+import re
+
 import cv2
 import numpy as np
 import pytest
@@ -123,6 +125,49 @@ def test_no_recognisable_scene(tmp_path):
         find_scenes(tmp_path / "x" / "im2.png")
     with pytest.raises(FormatError, match="not a single stereo scene"):
         load_scene(tmp_path / "x")
+
+
+@pytest.mark.parametrize("layout, remove, kind", [("v2", "imR.png", "middlebury-v2"),
+                                                   ("v2", "groundtruth.png", "middlebury-v2"),
+                                                   ("middeval3", "im0.png", "middeval3"),
+                                                   ("mb2005", "view5.png", "middlebury-2005-2006"),
+                                                   ("mb2001", "im2.ppm", "middlebury-2001"),
+                                                   ("tsukuba", "scene1.row3.col4.ppm", "middlebury-2001")])
+def test_incomplete_scene_folder_is_a_broken_scene(tmp_path, writer, layout, remove, kind):
+    writer.v2(tmp_path / "good")
+    d = getattr(writer, layout)(tmp_path / "part")
+    (d / remove).unlink()
+    scs = find_scenes(tmp_path)
+    assert [(s.name, s.kind) for s in scs] == [("good", "middlebury-v2"), ("part", kind)]
+    stem = remove.split(".")[0] if layout != "tsukuba" else "scene1.row3.col4"
+    with pytest.raises(FormatError, match=rf"not found: .*part/{re.escape(stem)}\."):
+        scs[1].load()
+    assert load_scene(d).name == "part"
+
+
+def test_folders_without_ground_truth_are_not_scenes(tmp_path, writer):
+    d = writer.middeval3(tmp_path / "test_split")  # a benchmark's test scene: images, no ground truth
+    for f in ("disp0GT.pfm", "mask0nocc.png"):
+        (d / f).unlink()
+    writer.v2(tmp_path / "good")
+    (tmp_path / "masks").mkdir()
+    cv2.imwrite(str(tmp_path / "masks" / "all.png"), np.zeros((4, 4), np.uint8))  # a mask alone is no scene
+    assert [s.name for s in find_scenes(tmp_path)] == ["good"]
+
+
+def test_masks_are_checked_against_the_pixel_limit_and_named(tmp_path, writer):
+    from stereo.io import set_max_pixels
+
+    d = writer.v2(tmp_path / "s")
+    old = set_max_pixels(1000)
+    try:
+        with pytest.raises(FormatError, match=r"^mask file .*nonocc\.png' declares 64x40 = 2560 pixels"):
+            read_mask(d / "nonocc.png")
+    finally:
+        set_max_pixels(old)
+    cv2.imwrite(str(d / "small.png"), np.zeros((5, 5), np.uint8))
+    with pytest.raises(FormatError, match=r"^mask .*small\.png' is 5x5 but the ground truth is 10x10$"):
+        read_mask(d / "small.png", shape=(10, 10))  # a mask given by itself belongs to no scene
 
 
 def test_gt_of_another_size(tmp_path, writer):
