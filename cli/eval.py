@@ -12,7 +12,11 @@ from .match import match_kwargs, match_options
 def _parse_compare(ctx, param, value):
     names = []
     for v in value or ():
-        names += [s.strip().lower() for s in v.split(",") if s.strip()]
+        parts = [s.strip().lower() for s in v.split(",")]
+        if not all(parts):
+            raise click.BadParameter(f"empty method name in {v!r}; expected comma-separated names, e.g. "
+                                     f"opencv-sgbm,opencv-bm", param_hint="--compare")
+        names += parts
     if not names:
         return []
     from stereo.pipelines.baselines import BASELINES  # the one table of peers
@@ -52,8 +56,9 @@ def _parse_mask(value: str):
 @click.option("--threshold", "thresholds", multiple=True, type=FiniteRange(min=0),
               help="Error threshold in pixels for a bad-T percentage (repeatable; default 0.5, 1, 2 and 4).")
 @click.option("--confidence", "confidence_path", type=click.Path(dir_okay=False), default=None,
-              help="Confidence map of PRED (.pfm/.npy, from stereo match --confidence): print its sparsification "
-                   "AUC (Hu & Mordohai 2012) per region and threshold, next to the optimal and the random AUC.")
+              help="Confidence map in [0, 1] of PRED (.pfm/.npy, from stereo match --confidence): print its "
+                   "sparsification AUC (Hu & Mordohai 2012) per region and threshold, next to the optimal and the "
+                   "random AUC.")
 @click.option("--dataset", type=click.Path(file_okay=False), default=None,
               help="Evaluate every scene found under this folder (Middlebury v2 / 2001 / 2003 / 2005-2006 / "
                    "MiddEval3, KITTI 2012 / 2015 layouts, searched recursively) instead of PRED GT.")
@@ -96,7 +101,8 @@ def eval_cmd(pred, gt, gt_scale, pred_scale, masks, thresholds, confidence_path,
     if dataset is None:
         if pred is None or gt is None:
             raise click.UsageError("give PRED and GT (one map), or --dataset DIR")
-        single = {"pred", "gt", "gt_scale", "pred_scale", "masks", "thresholds", "confidence_path", "fmt", "quiet"}
+        single = {"pred", "gt", "gt_scale", "pred_scale", "masks", "thresholds", "confidence_path", "fmt", "quiet",
+                  "max_pixels"}
         refuse_options({p.name for p in click.get_current_context().command.params} - single,
                        "to --dataset, not to PRED GT")
         _single(pred, gt, gt_scale, pred_scale, masks, thresholds, fmt, confidence_path)
@@ -117,7 +123,7 @@ def eval_cmd(pred, gt, gt_scale, pred_scale, masks, thresholds, confidence_path,
 def _single(pred, gt, gt_scale, pred_scale, masks, thresholds, fmt, confidence_path=None):
     from stereo.errors import InputError
     from stereo.evaluate.datasets import read_mask
-    from stereo.evaluate.metrics import DEFAULT_THRESHOLDS, evaluate_regions
+    from stereo.evaluate.metrics import DEFAULT_THRESHOLDS, check_ground_truth, evaluate_regions
     from stereo.evaluate.tables import metrics_table
     from stereo.io.disparity import read_disparity
 
@@ -126,44 +132,63 @@ def _single(pred, gt, gt_scale, pred_scale, masks, thresholds, fmt, confidence_p
     if p.shape != g.shape:
         raise InputError(f"PRED {pred!r} is {p.shape[1]}x{p.shape[0]} but GT {gt!r} is {g.shape[1]}x{g.shape[0]}; "
                          f"they must have the same size")
+    c = None if confidence_path is None else _read_confidence(confidence_path, g.shape)
     regions = {}
     for spec in masks:
         name, path = _parse_mask(spec)
         if name in regions:
             raise InputError(f"--mask: two masks are named {name!r}; name them with NAME=FILE")
         regions[name] = read_mask(path, shape=g.shape)
+    check_ground_truth(g, masks=regions, name=f"GT {gt!r}")
     res = evaluate_regions(p, g, regions, thresholds=tuple(thresholds) or DEFAULT_THRESHOLDS)
-    empty = [name for name, m in res.items() if not m.get("n")]
-    if len(empty) == len(res):
-        raise InputError(f"no pixel to evaluate: GT {gt!r} has no known disparity"
-                         f"{' inside the masks' if regions else ''}")
+    # every refusal comes before the first line of output
+    report = "" if c is None else _confidence_report(confidence_path, c, p, g, regions, tuple(thresholds) or (2.0,))
     from ._common import warn
 
-    for name in empty:
+    for name in [name for name, m in res.items() if not m.get("n")]:
         warn(f"region {name!r} holds no pixel with known ground truth; its metrics are undefined")
     click.echo(metrics_table(res, fmt=fmt), nl=False)
-    if confidence_path is not None:
-        click.echo(_confidence_report(confidence_path, p, g, regions, tuple(thresholds) or (2.0,)), nl=False)
+    click.echo(report, nl=False)
 
 
-def _confidence_report(path, p, g, regions, thresholds) -> str:
-    """Sparsification AUC lines of a confidence map (one per region and threshold)."""
+def _read_confidence(path, shape):
+    """The confidence map ``path`` (as ``stereo match --confidence`` writes it: in [0, 1], NaN / inf where the
+    disparity is invalid), checked against the ground truth's ``shape``."""
     import numpy as np
 
     from stereo.errors import InputError
     from stereo.io.disparity import read_disparity
-    from stereo.refine.confidence import sparsification
 
     c = read_disparity(path, scale=1.0)
-    if c.shape != g.shape:
-        raise InputError(f"--confidence {path!r} is {c.shape[1]}x{c.shape[0]} but GT is {g.shape[1]}x{g.shape[0]}")
+    if c.shape != shape:
+        raise InputError(f"--confidence {path!r} is {c.shape[1]}x{c.shape[0]} but GT is {shape[1]}x{shape[0]}")
+    v = c[np.isfinite(c)]
+    if v.size == 0:
+        raise InputError(f"--confidence {path!r} has no pixel with a confidence (every value is NaN or inf)")
+    if v.min() < 0 or v.max() > 1:
+        raise InputError(f"--confidence {path!r} holds values from {v.min():g} to {v.max():g}; a confidence is in "
+                         f"[0, 1] (as stereo match --confidence writes it)")
+    return c
+
+
+def _confidence_report(path, c, p, g, regions, thresholds) -> str:
+    """Sparsification AUC lines of the confidence map ``c`` (one per region and threshold)."""
+    import numpy as np
+
+    from stereo.errors import InputError
+    from stereo.refine.confidence import sparsification
+
     err = np.abs(p.astype(np.float64) - g)
-    lines = []
+    lines, counted = [], 0
     for name, m in (regions or {"all": None}).items():
         for t in thresholds:
             s = sparsification(c, err, threshold=t, mask=m)
+            counted += s["count"]
             lines.append(f"confidence {name} bad-{t:g}: AUC {s['auc']:.4f} (optimal {s['optimal']:.4f}, random "
                          f"{s['random']:.4f}) over {s['count']} pixels with a disparity and ground truth")
+    if not counted:
+        raise InputError(f"--confidence {path!r}: no pixel has a confidence, a disparity in PRED and known ground "
+                         f"truth{' inside the masks' if regions else ''}; the AUC is undefined")
     return "\n".join(lines) + "\n"
 
 

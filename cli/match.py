@@ -244,12 +244,14 @@ def match(left, right, output, ndisp, min_disp, calib, focal, baseline, preset, 
                                      param_hint="--scale")
     gt_map = None
     if gt is not None:
+        from stereo.evaluate.metrics import check_ground_truth
         from stereo.io.disparity import read_disparity
 
         gt_map = read_disparity(gt, scale=gt_scale)
         if gt_map.shape != left_img.shape[:2]:
             raise InputError(f"ground truth {gt!r} is {gt_map.shape[1]}x{gt_map.shape[0]}, "
                              f"the images are {left_img.shape[1]}x{left_img.shape[0]}")
+        check_ground_truth(gt_map, name=f"--gt {gt!r}")  # before matching: the metrics would all be undefined
 
     import numpy as np
 

@@ -1,6 +1,7 @@
 """stereo.evaluate: Middlebury / KITTI metrics, dataset readers, result tables and error maps.
 
-- :func:`evaluate_disparity`, :func:`evaluate_regions` (``metrics``): bad-t, avg, rms, A50-A99, invalid, D1.
+- :func:`evaluate_disparity`, :func:`evaluate_regions` (``metrics``): bad-t, avg, rms, A50-A99, invalid, D1;
+  :func:`check_ground_truth`: refuse a ground truth with no pixel to evaluate.
 - :func:`find_scenes`, :func:`load_scene`, :class:`Scene`, :func:`read_mask` (``datasets``).
 - :func:`derive_masks` (``regions``): occlusion / discontinuity regions from the ground truth.
 - :func:`evaluate_dataset`, :func:`evaluate_scene` (``run``): methods x scenes x regions rows.
@@ -17,6 +18,7 @@ from .._lazy import lazy_getattr
 _API = {
     "evaluate_disparity": "metrics",
     "evaluate_regions": "metrics",
+    "check_ground_truth": "metrics",
     "BENCHMARK_METRIC": "metrics",
     "DEFAULT_THRESHOLDS": "metrics",
     "find_scenes": "datasets",

@@ -173,6 +173,35 @@ def evaluate_disparity(pred: Any, gt: Any, *, mask: Any = None, thresholds: Iter
     return out
 
 
+def check_ground_truth(gt: Any, *, masks: Mapping[str, Any] | None = None, name: str = "ground truth") -> None:
+    """Refuse a ground truth with no pixel to evaluate (before anything is matched or evaluated).
+
+    Parameters
+    ----------
+    gt : (H, W) array
+        Ground-truth disparity, NaN / inf = unknown.
+    masks : mapping name -> (H, W) bool array, optional
+        The regions to be evaluated (as for :func:`evaluate_regions`); None or empty means every pixel.
+    name : str, default "ground truth"
+        How the message names ``gt`` (e.g. ``"--gt 'gt.npy'"``).
+
+    Returns
+    -------
+    None
+
+    Raises
+    ------
+    InputError
+        When no pixel of ``gt`` is known (inside any of ``masks``): every metric would be undefined.
+    """
+    g = _as_map(gt, "ground-truth disparity")
+    known = np.isfinite(g)
+    if masks:
+        known = np.logical_or.reduce([known & _as_mask(m, g.shape, f"mask {k!r}") for k, m in masks.items()])
+    if not known.any():
+        raise InputError(f"no pixel to evaluate: {name} has no known disparity{' inside the masks' if masks else ''}")
+
+
 def evaluate_regions(pred: Any, gt: Any, masks: Mapping[str, Any] | None = None, **kwargs) -> dict[str, dict]:
     """:func:`evaluate_disparity` for each named region.
 

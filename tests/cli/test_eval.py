@@ -95,6 +95,68 @@ def test_single_map_bad_input(maps, tmp_path, case):
     assert "Traceback" not in r.output
 
 
+def _one_line_error(r, *words):
+    assert r.exit_code == 1, r.output
+    lines = r.output.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("Error: "), r.output  # nothing printed before the refusal
+    for w in words:
+        assert w in lines[0], (w, lines[0])
+    return lines[0]
+
+
+def test_single_map_confidence(maps, tmp_path):
+    pred, gt, _ = maps
+    c = np.full((4, 5), 0.5, np.float32)
+    c[0, 1] = 1.0
+    np.save(tmp_path / "c.npy", c)
+    r = _run(pred, gt, "--confidence", tmp_path / "c.npy")
+    assert r.exit_code == 0, r.output
+    assert r.stdout.splitlines()[-1].startswith("confidence all bad-2: AUC ") and "over 18 pixels" in r.stdout
+
+
+@pytest.mark.parametrize("case, words", [("all_nan", ("no pixel with a confidence",)),
+                                         ("size", ("is 3x2 but GT is 5x4",)),
+                                         ("negative", ("from -0.5 to 0.5", "[0, 1]")),
+                                         ("above_one", ("from 0.5 to 2", "[0, 1]")),
+                                         ("no_prediction", ("no pixel has a confidence, a disparity in PRED",))])
+def test_single_map_confidence_bad_input(maps, tmp_path, case, words):
+    pred, gt, _ = maps
+    c = np.full((4, 5), 0.5, np.float32)
+    if case == "all_nan":
+        c[:] = np.nan
+    elif case == "size":
+        c = np.full((2, 3), 0.5, np.float32)
+    elif case == "negative":
+        c[0, 0] = -0.5
+    elif case == "above_one":
+        c[1, 1] = 2.0
+    elif case == "no_prediction":
+        pred = _pfm(tmp_path / "none.pfm", np.full((4, 5), np.nan))
+    np.save(tmp_path / "c.npy", c)
+    _one_line_error(_run(pred, gt, "--confidence", tmp_path / "c.npy"), "--confidence", *words)
+
+
+def test_single_map_mask_is_checked_against_the_pixel_limit_before_decoding(maps, tmp_path):
+    import struct
+    import zlib
+
+    pred, gt, _ = maps
+
+    def chunk(t, data):
+        return struct.pack(">I", len(data)) + t + data + struct.pack(">I", zlib.crc32(t + data) & 0xFFFFFFFF)
+
+    bomb = tmp_path / "bomb.png"  # declares 20000x20000 8-bit gray pixels (400 MB decoded) in a few bytes
+    bomb.write_bytes(b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", struct.pack(">IIBBBBB", 20000, 20000, 8, 0, 0, 0, 0))
+                     + chunk(b"IDAT", zlib.compress(b"\x00" * 1000)) + chunk(b"IEND", b""))
+    line = _one_line_error(_run(pred, gt, "--mask", bomb), "mask file", "declares 20000x20000", "--max-pixels")
+    assert "scene" not in line
+    # --max-pixels applies to PRED GT too, and to the masks
+    cv2.imwrite(str(tmp_path / "big.png"), np.zeros((10, 10), np.uint8))
+    line = _one_line_error(_run(pred, gt, "--mask", tmp_path / "big.png", "--max-pixels", 50),
+                           "mask file", "declares 10x10 = 100 pixels", "limit of 50")
+    assert _run(pred, gt, "--max-pixels", 50).exit_code == 0
+
+
 def test_usage_errors(maps, tmp_path):
     pred, gt, _ = maps
     assert _run().exit_code == 2
@@ -102,6 +164,9 @@ def test_usage_errors(maps, tmp_path):
     assert _run(pred, gt, "--dataset", tmp_path).exit_code == 2
     assert _run("--dataset", tmp_path, "--only-compare").exit_code == 2
     assert _run("--dataset", tmp_path, "--compare", "opencv-xyz").exit_code == 2
+    for bad in (",,", "", "opencv-bm,", "opencv-bm,,opencv-sgbm"):
+        r = _run("--dataset", tmp_path, "--compare", bad)
+        assert r.exit_code == 2 and "Invalid value for --compare: empty method name" in r.output, r.output
     for bad in ("=m.png", "name="):
         r = _run(pred, gt, "--mask", bad)
         assert r.exit_code == 2 and "Invalid value for --mask: expected NAME=FILE or FILE" in r.output, r.output
@@ -193,6 +258,58 @@ def test_dataset_one_bad_scene_reported(tmp_path):
     bad = [x for x in rows if x["scene"] == "mid/broken"]
     assert len(bad) == 1 and "cannot read scene" in bad[0]["error"]
     assert sum(1 for x in rows if not x["error"]) == 2 * 3  # both good scenes, 3 regions each
+
+
+def test_dataset_incomplete_scene_is_reported(tmp_path):
+    root = _write_dataset(tmp_path / "data")
+    (root / "v2" / "two" / "imR.png").unlink()
+    r = _run("--dataset", root, "--compare", "opencv-bm", "--only-compare", "--format", "json")
+    assert r.exit_code == 1, r.output  # like a corrupt ground truth: an error row, and the run fails
+    err = [ln for ln in r.stderr.splitlines() if ln.startswith("Error:")]
+    assert len(err) == 1 and "1 of 2 scene(s) could not be evaluated" in err[0] and "imR.png" in err[0], r.stderr
+    rows = json.loads(r.stdout)
+    bad = [x for x in rows if x["scene"] == "v2/two"]
+    assert len(bad) == 1 and "cannot read scene" in bad[0]["error"] and "imR.png" in bad[0]["error"]
+    assert sum(1 for x in rows if not x["error"]) == 3
+
+
+def test_dataset_refuses_bad_match_options_before_any_scene(tmp_path):
+    root = _write_dataset(tmp_path / "data")
+    out = tmp_path / "out"
+    for opts, words in ((["--window", 4], ("census window", "odd", "4")),
+                        (["--preset", "fast", "--window", "5x4"], ("census window", "odd")),
+                        (["--cost", "sad", "--window", 53], ("window", "at most 51")),
+                        (["--iterations", 3], ("iterations", "patchmatch"))):
+        _one_line_error(_run("--dataset", root, *opts, "--out", out), *words)
+        assert not out.exists()
+    out.mkdir()
+    (out / "results.csv").write_text("good results")
+    _one_line_error(_run("--dataset", root, "--window", 4, "--out", out, "--overwrite"), "census window")
+    assert [p.name for p in out.iterdir()] == ["results.csv"] and (out / "results.csv").read_text() == "good results"
+
+
+def test_dataset_where_no_scene_can_be_evaluated_writes_nothing(tmp_path):
+    root = _write_dataset(tmp_path / "data", bad=True)
+    out = tmp_path / "out"
+    args = ("--dataset", root, "--compare", "opencv-bm", "--only-compare", "--scene", "mid/*", "--out", out)
+    r = _run(*args)
+    assert r.exit_code == 1 and "no scene could be evaluated" in r.output and "wrote" not in r.output, r.output
+    assert not out.exists()
+    out.mkdir()
+    r = _run(*args)
+    assert r.exit_code == 1 and list(out.iterdir()) == []
+
+
+def test_dataset_dangling_symlink_output_is_refused_up_front(tmp_path):
+    import os
+
+    root = _write_dataset(tmp_path / "data")
+    out = tmp_path / "out"
+    out.mkdir()
+    os.symlink("/nonexistent/results.csv", out / "results.csv")
+    _one_line_error(_run("--dataset", root, "--compare", "opencv-bm", "--only-compare", "--out", out),
+                    "exist already", "results.csv", "--overwrite")
+    assert [p.name for p in out.iterdir()] == ["results.csv"] and (out / "results.csv").is_symlink()
 
 
 def test_dataset_without_scenes(tmp_path):

@@ -74,6 +74,30 @@ def test_bad_parameters_exit_1_with_one_line(tmp_path, pair_files, args, needle)
     assert not (tmp_path / "d.pfm").exists()
 
 
+@pytest.mark.parametrize("kind", ["nan_npy", "zero_png16"])
+def test_gt_without_known_pixel_is_refused_before_matching(tmp_path, pair_files, monkeypatch, kind):
+    import cv2
+
+    import stereo
+
+    lp, rp, _, gt = pair_files
+    g = tmp_path / ("gt.npy" if kind == "nan_npy" else "gt.png")
+    if kind == "nan_npy":
+        np.save(g, np.full(gt.shape, np.nan, np.float32))
+    else:
+        cv2.imwrite(str(g), np.zeros(gt.shape, np.uint16))  # 0 = unknown in a 16-bit PNG
+
+    def boom(*a, **k):
+        raise AssertionError("the computation started")
+
+    monkeypatch.setattr(stereo, "match", boom)
+    r = CliRunner().invoke(main, ["match", str(lp), str(rp), "-o", str(tmp_path / "d.pfm"), "--ndisp", "16",
+                                  "--gt", str(g)])
+    assert r.exit_code == 1 and isinstance(r.exception, SystemExit), (r.output, r.exception)
+    assert r.output.strip().count("\n") == 0 and "no pixel to evaluate" in r.output and g.name in r.output
+    assert not (tmp_path / "d.pfm").exists()
+
+
 def test_png_scale_that_zeroes_the_map_is_refused(tmp_path, pair_files):
     lp, rp, _, _ = pair_files
     out = tmp_path / "d.png"

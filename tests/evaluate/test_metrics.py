@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 
 from stereo.errors import InputError
-from stereo.evaluate.metrics import (evaluate_disparity, evaluate_regions, mask_from_values, masks_from_kitti,
-                                     masks_from_middeval3, masks_from_v2)
+from stereo.evaluate.metrics import (check_ground_truth, evaluate_disparity, evaluate_regions, mask_from_values,
+                                     masks_from_kitti, masks_from_middeval3, masks_from_v2)
 
 NAN = np.nan
 
@@ -152,3 +152,13 @@ def test_mask_readers():
     assert mask_from_values(disc).tolist() == [[True, False], [False, False]]
     assert mask_from_values(np.array([[0, 1]], np.uint8)).tolist() == [[False, True]]
     assert mask_from_values(np.array([[65535, 300]], np.uint16)).tolist() == [[True, False]]
+
+
+def test_check_ground_truth_refuses_nothing_to_evaluate():
+    _, gt = _hand()
+    check_ground_truth(gt)
+    with pytest.raises(InputError, match="^no pixel to evaluate: --gt 'g.npy' has no known disparity$"):
+        check_ground_truth(np.full((2, 3), NAN), name="--gt 'g.npy'")
+    with pytest.raises(InputError, match="no known disparity inside the masks"):
+        check_ground_truth(gt, masks={"a": np.isnan(gt), "b": np.zeros(gt.shape, bool)})
+    check_ground_truth(gt, masks={"a": np.isnan(gt), "b": np.ones(gt.shape, bool)})  # one region is enough
