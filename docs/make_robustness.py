@@ -384,7 +384,43 @@ def cases() -> list[Case]:
         Case("fuse --images folder without the images", ["fuse", "--depths", "depths", "--cameras",
                                                          "depths/cameras.json", "-o", "m.ply", "--images", "noimg"],
              "refused", ["m.ply"], setup=lambda d: (_depths(d), (d / "noimg").mkdir())),
+        # ----- damaged or odd inputs found by a later audit
+        Case("truncated TIFF (decoder messages)", [*M[:2], "cut.tif", "-o", "d.pfm", "--ndisp", 16], "refused",
+             ["d.pfm"], setup=_cut_tiff),
+        Case("-o is a dangling link", [*M, "-o", "dangling.pfm", "--ndisp", 16], "refused",
+             setup=lambda d: os.symlink(d / "nowhere.pfm", d / "dangling.pfm")),
+        Case("match --gt without a known pixel", [*M, "-o", "d.pfm", "--ndisp", 16, "--gt", "nan.npy"], "refused",
+             ["d.pfm"], setup=lambda d: np.save(d / "nan.npy", np.full((60, 96), np.nan, np.float32))),
+        Case("eval --confidence all NaN", ["eval", "gt.pfm", "gt.pfm", "--confidence", "nan.npy"], "refused",
+             setup=lambda d: np.save(d / "nan.npy", np.full((60, 96), np.nan, np.float32))),
+        Case("--rig a ROS camera_info YAML", [*M, "-o", "d.pfm", "--rig", "ros.yaml"], "refused", ["d.pfm"],
+             setup=lambda d: (d / "ros.yaml").write_text("image_width: 96\ncamera_matrix:\n  rows: 3\n  cols: 3\n"
+                                                         "  data: [100, 0, 48, 0, 100, 30, 0, 0, 1]\n")),
+        Case("track -o p.ply (a text trajectory)", ["track", "--rgbd", "rgbd", "-o", "p.ply"], "refused", ["p.ply"],
+             setup=_rgbd),
+        Case("fuse --depths with a folder named x.pfm", ["fuse", "--depths", "depths", "--cameras",
+                                                          "depths/cameras.json", "-o", "m.ply"], "refused", ["m.ply"],
+             setup=lambda d: (_depths(d), (d / "depths" / "x.pfm").mkdir())),
+        Case("fuse --depths with an all-NaN depth map", ["fuse", "--depths", "depths", "--cameras",
+                                                         "depths/cameras.json", "-o", "m.ply"], "refused", ["m.ply"],
+             setup=_nan_depth),
     ]
+
+
+def _cut_tiff(d):
+    import cv2
+
+    ok, buf = cv2.imencode(".tif", cv2.imread(str(d / "right.png"), cv2.IMREAD_UNCHANGED))
+    (d / "cut.tif").write_bytes(buf.tobytes()[: int(len(buf) * 0.7)])
+
+
+def _nan_depth(d):
+    from stereo.io.disparity import write_pfm
+
+    _depths(d)
+    last = sorted((d / "depths").glob("*.pfm"))[-1]
+    last.unlink()
+    write_pfm(last, np.full((72, 96), np.nan, np.float32))
 
 
 def _big_pair(d):
