@@ -70,6 +70,16 @@ def warn(msg: str) -> None:
     click.echo(f"warning: {msg}", err=True)
 
 
+def warn_lost_frames(names, status, into: str) -> None:
+    """One :func:`warn` line for the frames that tracking lost (``status`` entries starting ``"lost"``);
+    unreadable frames are left to the caller's error."""
+    lost = [(nm, s) for nm, s in zip(names, status) if s.startswith("lost") and not s.startswith("lost: unreadable")]
+    if lost:
+        nm, s = lost[0]
+        warn(f"{len(lost)} of {len(status)} frames lost, left out of the {into} (first: {nm}: {s[len('lost: '):]}); "
+             "check the frames, --depth-scale and --voxel-size")
+
+
 def bbox_option(help: str):
     """``--bbox X0 Y0 Z0 X1 Y1 Z1``: a scene box, given to the library as ``((x0, y0, z0), (x1, y1, z1))``."""
     return click.option("--bbox", nargs=6, type=FINITE, default=None, metavar="X0 Y0 Z0 X1 Y1 Z1", help=help,

@@ -8,7 +8,7 @@ import click
 from stereo.fusion.tsdf import WEIGHTINGS
 
 from ._common import (bbox_option, FiniteRange, handle_errors, info, max_pixels_option, output_plan, overwrite_option,
-                      progress_bar, quiet_option, refuse_options)
+                      progress_bar, quiet_option, refuse_options, warn_lost_frames)
 
 MESH_EXTS = (".ply",)
 DEPTH_EXTS = (".pfm", ".png", ".npy")
@@ -198,6 +198,7 @@ def _fuse_tracked(rgbd, voxel_size, trunc, max_frames, step, max_depth, mesh_out
         res = run_track(rgbd, voxel_size=voxel_size, trunc=trunc, max_frames=max_frames, step=step,
                         max_depth=max_depth, progress=bar)
     info(f"tracked {len(res.status) - res.n_lost} of {len(res.status)} frames ({res.n_lost} lost)", quiet)
+    warn_lost_frames(res.names, res.status, "model")
     m = res.mesh()
     info(f"mesh: {m.n_vertices} vertices, {m.n_faces} faces", quiet)
     _refuse_empty(m, res.options.get("voxel_size", voxel_size or 0.0))

@@ -10,7 +10,7 @@ import click
 from stereo.tracking.trajectory import WRITE_FORMATS as TRAJECTORY_FORMATS
 
 from ._common import (FINITE, FiniteRange, handle_errors, info, max_pixels_option, output_plan, overwrite_option,
-                      quiet_option, warn)
+                      quiet_option, warn_lost_frames)
 
 MAP_NAMES = ("tsdf", "surfels")  # checked against stereo.pipelines.track.MAPS by the tests
 
@@ -115,11 +115,7 @@ def track(rgbd, output, mesh, map_name, voxel_size, trunc, photometric, max_fram
         info(f"  {nm}: {s}", quiet)
     if len(lost) > 10:
         info(f"  ... and {len(lost) - 10} more", quiet)
-    untracked = [(nm, s) for nm, s in lost if not s.startswith("lost: unreadable")]  # unreadable: an error below
-    if untracked:
-        nm, s = untracked[0]
-        warn(f"{len(untracked)} of {len(res.status)} frames lost, left out of the trajectory (first: {nm}: "
-             f"{s[len('lost: '):]}); check the frames, --depth-scale and --voxel-size")
+    warn_lost_frames(res.names, res.status, "trajectory")  # unreadable frames: an error below
     m = res.mesh() if mesh and map_name == "tsdf" else None
     if m is not None:
         info(f"mesh: {m.n_vertices} vertices, {m.n_faces} faces", quiet)

@@ -178,3 +178,19 @@ def test_unreadable_frame_fails_the_run_after_the_others_are_written(tmp_path):
     assert last.startswith("Error: 1 of 4 frames could not be read") and "frame-000002" in last, r.output
     t, _ = read_tum_trajectory(out)
     assert list(t) == [0, 1, 3]  # the trajectory of the frames that were read is still written
+
+
+def test_fuse_track_warns_of_lost_frames_even_with_quiet(room_dir, tmp_path):
+    import shutil
+
+    d, _ = room_dir
+    e = tmp_path / "room"
+    shutil.copytree(d, e)
+    depth = cv2.imread(str(e / "frame-000002.depth.png"), cv2.IMREAD_UNCHANGED)
+    cv2.imwrite(str(e / "frame-000002.depth.png"), np.full_like(depth, 60))  # a wall 6 cm away: untrackable
+    r = CliRunner().invoke(main, ["fuse", "--rgbd", str(e), "--track", "-o", str(tmp_path / "m.ply"),
+                                  "--voxel-size", "0.03", "-q"])
+    assert r.exit_code == 0, r.output
+    lines = r.output.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("warning: 1 of 5 frames lost, left out of the model "
+                                                   "(first: frame-000002: "), r.output
