@@ -17,6 +17,7 @@ import contextlib
 import os
 import stat
 import sys
+import threading
 import warnings
 from pathlib import Path, PurePath
 
@@ -156,13 +157,20 @@ def image_header_size(data: bytes) -> tuple[int, int] | None:
     return int(w), int(h)
 
 
+_QUIET_LOCK = threading.RLock()
+
+
 @contextlib.contextmanager
 def quiet_decoding():
     """Run an image decoder without its own messages: the native libraries under OpenCV (libpng, libtiff)
     and OpenCV's log write to the process's standard error (file descriptor 2) directly, and Pillow warns
     about damaged metadata; a reader's error already names the file and the problem, in one line. Standard
-    error is restored afterwards, also when the decoder raises."""
-    with warnings.catch_warnings():
+    error is restored afterwards, also when the decoder raises.
+
+    Decoders run one at a time under it (the descriptor and the warning filters are process-wide; two
+    threads swapping them at once could leave them swapped). Another thread's own writes to standard error
+    during a decode (a few milliseconds) are lost."""
+    with _QUIET_LOCK, warnings.catch_warnings():
         warnings.simplefilter("ignore")
         try:
             sys.stderr.flush()

@@ -476,3 +476,28 @@ def test_rig_with_an_incomplete_opencv_matrix_is_one_line(pair, tmp_path, no_com
     one_line_error(run("match", left, right, "--rig", rig, "-o", tmp_path / "d.pfm"),
                    "ros.yaml", "camera_matrix is not a complete opencv-matrix")
     assert listing(tmp_path) == before
+
+
+def test_quiet_decoding_from_threads_restores_stderr(capfd):
+    """Decoders on several threads at once leave standard error and the warning filters as they were."""
+    import threading
+    import warnings
+
+    from stereo.io._files import quiet_decoding
+
+    filters = list(warnings.filters)
+
+    def work():
+        for _ in range(50):
+            with quiet_decoding():
+                os.write(2, b"hidden\n")
+
+    threads = [threading.Thread(target=work) for _ in range(4)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    os.write(2, b"shown\n")
+    err = capfd.readouterr().err
+    assert "hidden" not in err and "shown" in err
+    assert list(warnings.filters) == filters
