@@ -200,7 +200,7 @@ def get_method(name: str, *, fill: bool = False, **options) -> Callable[..., np.
     InputError
         For an unknown name (listing the valid ones), options given to a baseline, or options
         :func:`stereo.pipelines.match.match` refuses whatever the images (checked here by its
-        :func:`~stereo.pipelines.match.plan_match`, so that a dataset run refuses them before any scene).
+        :func:`~stereo.pipelines.match.plan_options`, so that a dataset run refuses them before any scene).
     """
     if not isinstance(name, str):
         raise InputError(f"method name must be a string, got {name!r}")
@@ -217,15 +217,15 @@ def get_method(name: str, *, fill: bool = False, **options) -> Callable[..., np.
         return run_baseline
     import inspect
 
-    from .match import _EXTRA_DEFAULTS, PRESETS, match, plan_match
+    from .match import _EXTRA_DEFAULTS, PRESETS, match, plan_options
 
     if key not in PRESETS:
         valid = ", ".join(sorted(set(PRESETS) | set(BASELINES)))
         raise InputError(f"unknown method {name!r}; valid names: {valid}")
-    # the settings match refuses whatever the images, before any scene (run options such as tile= are match's)
+    # the settings match refuses whatever the images, before any scene (its run options, such as tile=, are
+    # checked when it runs)
     run_only = set(inspect.signature(match).parameters) - set(PRESETS[key]) - set(_EXTRA_DEFAULTS)
-    tiny = np.zeros((2, 2), np.float32)
-    plan_match(tiny, tiny, preset=key, fill=fill, **{k: v for k, v in options.items() if k not in run_only})
+    plan_options(key, fill=fill, **{k: v for k, v in options.items() if k not in run_only})
 
     def run_preset(left, right, *, ndisp, min_disp=0):
         return match(left, right, ndisp=ndisp, min_disp=min_disp, preset=key, fill=fill, **options).disparity

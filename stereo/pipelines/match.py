@@ -504,29 +504,27 @@ def _load(img):
     return img
 
 
-def plan_match(left, right, *, ndisp: int | None = None, min_disp: int | None = None, preset: str = "default",
-               calib: Any = None, **overrides: Any) -> MatchPlan:
-    """Check every input of :func:`match` once and resolve the preset.
+def plan_options(preset: str = "default", **overrides: Any) -> dict[str, Any]:
+    """The settings of :func:`match` for ``preset`` and ``overrides``, every value checked; what does not depend
+    on the images (:func:`plan_match` adds those), so that a caller can refuse bad options before any image
+    is read (e.g. a dataset run, before its first scene).
 
     Parameters
     ----------
-    left, right, ndisp, min_disp, preset, calib, **overrides
-        As for :func:`match` (without ``progress``). Images may be paths; ``calib`` may be a calib.txt path
-        (its ``ndisp`` is used when ``ndisp`` is None).
+    preset, **overrides
+        As for :func:`match` (the preset keys and ``p1``, ``p2``, ``lr_max_diff``, ``speckle_range``,
+        ``fill``, ``iterations``, ``seed``).
 
     Returns
     -------
-    MatchPlan
-        The checked images and settings; the range is set when given or taken from ``calib`` (else
-        :func:`plan_range` estimates it).
+    dict
+        The resolved options (as ``MatchResult.options`` before the range is set).
 
     Raises
     ------
     InputError
-        Naming the first bad input (unknown keyword, choice, value out of range, image sizes that disagree
-        with each other or with ``calib``).
-    ResourceError
-        When a given range would not fit in memory.
+        Naming the first bad option (unknown keyword, choice, value out of range, options that do not go
+        together).
     """
     base = dict(check_choice(preset, "preset", PRESETS))
     given = {k: v for k, v in overrides.items() if k in PRESETS[preset.lower()] and v is not None}
@@ -583,6 +581,34 @@ def plan_match(left, right, *, ndisp: int | None = None, min_disp: int | None = 
             o["max_cost"] = check_int(o["max_cost"], "max_cost", minimum=1, maximum=255)
     else:
         o["lambda_ad"] = o["max_cost"] = None
+    return o
+
+
+def plan_match(left, right, *, ndisp: int | None = None, min_disp: int | None = None, preset: str = "default",
+               calib: Any = None, **overrides: Any) -> MatchPlan:
+    """Check every input of :func:`match` once and resolve the preset.
+
+    Parameters
+    ----------
+    left, right, ndisp, min_disp, preset, calib, **overrides
+        As for :func:`match` (without ``progress``). Images may be paths; ``calib`` may be a calib.txt path
+        (its ``ndisp`` is used when ``ndisp`` is None).
+
+    Returns
+    -------
+    MatchPlan
+        The checked images and settings; the range is set when given or taken from ``calib`` (else
+        :func:`plan_range` estimates it).
+
+    Raises
+    ------
+    InputError
+        Naming the first bad input (unknown keyword, choice, value out of range, image sizes that disagree
+        with each other or with ``calib``).
+    ResourceError
+        When a given range would not fit in memory.
+    """
+    o = plan_options(preset, **overrides)
 
     if isinstance(calib, (str, Path)):
         from ..io.calib import read_calib
