@@ -347,43 +347,57 @@ def _forward_row_u8(vol, guide, lut, p1, y, yp, P, MP, Q, MQ, A, B, out):
         A, B = B, A
 
 
-@nb.njit(inline="always", **JIT)
-def _left_pick(r, best, kb16, packed, y, x, factor, min_disp, method, out, conf, want, lane):
-    """The left decision of pixel (y, x) from its row ``r`` of S (``packed``: keys ``sum << 7 | d``), its best
-    sum ``best`` and first best index ``kb16``: the confidence measures (``want``), the uniqueness test and the
-    subpixel fit, written into ``out[y, x]`` and ``conf[y, x]`` (see :func:`_left_row`). ``lane``: 0 .. D - 1
-    as uint16 (loaded rather than the loop index truncated, which kept the d-loop from vectorising well)."""
-    D = r.shape[0]
-    kb = np.int64(kb16)
+@nb.njit(**JIT)
+def _left_decisions(R, bk, kbs, packed, y, factor, min_disp, method, out, conf, lane):
+    """The left decisions of row ``y`` from its row ``R`` (W, D) of S (``packed``: keys ``sum << 7 | d``), the
+    best sum ``bk[x]`` and first best index ``kbs[x]`` of every pixel (packed: ``bk`` holds the minimum key
+    and ``kbs`` is not read): the confidence measures (``conf`` not empty), the uniqueness test and the
+    subpixel fit, written into ``out[y]`` and ``conf[y]`` (see :func:`_left_row`). ``lane``: 0 .. D - 1 as
+    uint16 (loaded rather than the loop index truncated, which kept the d-loop from vectorising well).
+
+    One call per row, after the row's sums: written as a helper inlined into the pixel loops, every array it
+    takes was reference-counted once per pixel (an atomic NRT call each), about a third of the time of the
+    second sweep."""
+    W = R.shape[0]
+    D = R.shape[1]
+    want = conf.shape[0] > 0
     sh = _U16(7) if packed else _U16(0)  # R holds sum << sh
-    if want:
-        conf[y, x, 0] = np.float32(best)
-        conf[y, x, 1] = np.float32(np.nan)
-        conf[y, x, 2] = np.float32(np.nan)
-        if kb > 0 and kb < D - 1:
-            conf[y, x, 2] = np.float32(np.float64(r[kb - 1] >> sh) + np.float64(r[kb + 1] >> sh)
-                                       - 2.0 * np.float64(best))
-    if (factor > 0.0 or want) and (kb >= 2 or kb + 2 < D):
-        other = _U16(0xFFFF)
-        k1 = _U16(kb16 - _U16(1))
-        for d in range(D):
-            v = _U16(r[d] >> sh)
-            pen = _U16(_U16(0) - _U16(_U16(lane[d] - k1) <= _U16(2)))  # 0xFFFF where |d - kb| <= 1
-            other = min(other, max(v, pen))
+    for x in range(W):
+        if packed:
+            best = _U16(bk[x] >> _U16(7))
+            kb16 = _U16(bk[x] & _U16(127))
+        else:
+            best = bk[x]
+            kb16 = kbs[x]
+        kb = np.int64(kb16)
         if want:
-            conf[y, x, 1] = np.float32(other)
-        if factor > 0.0 and np.float64(other) <= np.float64(best) * factor:
-            out[y, x] = np.nan
-            return
-    off = 0.0
-    if method >= 0 and kb > 0 and kb < D - 1:
-        off = subpixel_offset(np.float64(r[kb - 1] >> sh), np.float64(r[kb] >> sh), np.float64(r[kb + 1] >> sh),
-                              method)
-    out[y, x] = np.float32(min_disp + kb + off)
+            conf[y, x, 0] = np.float32(best)
+            conf[y, x, 1] = np.float32(np.nan)
+            conf[y, x, 2] = np.float32(np.nan)
+            if kb > 0 and kb < D - 1:
+                conf[y, x, 2] = np.float32(np.float64(R[x, kb - 1] >> sh) + np.float64(R[x, kb + 1] >> sh)
+                                           - 2.0 * np.float64(best))
+        if (factor > 0.0 or want) and (kb >= 2 or kb + 2 < D):
+            other = _U16(0xFFFF)
+            k1 = _U16(kb16 - _U16(1))
+            for d in range(D):
+                v = _U16(R[x, d] >> sh)
+                pen = _U16(_U16(0) - _U16(_U16(lane[d] - k1) <= _U16(2)))  # 0xFFFF where |d - kb| <= 1
+                other = min(other, max(v, pen))
+            if want:
+                conf[y, x, 1] = np.float32(other)
+            if factor > 0.0 and np.float64(other) <= np.float64(best) * factor:
+                out[y, x] = np.nan
+                continue
+        off = 0.0
+        if method >= 0 and kb > 0 and kb < D - 1:
+            off = subpixel_offset(np.float64(R[x, kb - 1] >> sh), np.float64(R[x, kb] >> sh),
+                                  np.float64(R[x, kb + 1] >> sh), method)
+        out[y, x] = np.float32(min_disp + kb + off)
 
 
 @nb.njit(**JIT)
-def _left_row(S0, S1, m, rot, packed, y, R, factor, min_disp, method, out, conf, lane):
+def _left_row(S0, S1, m, rot, packed, y, R, factor, min_disp, method, out, conf, lane, bests, kbs):
     """Sums row y of S = S0 + m * S1 into ``R`` (W, D), with ``S1`` in the frame rotated by 180 degrees
     (the second pass's own frame) when ``rot``, and writes the left disparities of that row (``packed``:
     the halves are uint8, so sums stay below 512, and D <= 128; R then holds ``sum << 7 | d``): WTA
@@ -397,9 +411,9 @@ def _left_row(S0, S1, m, rot, packed, y, R, factor, min_disp, method, out, conf,
     ``conf`` (H, W, 3) float32, or (0, 0, 3) for none, receives the confidence measures of each pixel in
     S's units, before the uniqueness test (one predictable branch per pixel, outside the d-loops): the best
     sum, the runner-up outside ``kb-1 .. kb+1`` (NaN when there is none) and the curvature
-    ``S(kb-1) - 2 S(kb) + S(kb+1)`` (NaN at the ends of the range).
+    ``S(kb-1) - 2 S(kb) + S(kb+1)`` (NaN at the ends of the range). ``bests``, ``kbs``: (W,) uint16 scratch
+    (each pixel's best sum and index, or its minimum key when ``packed``) for :func:`_left_decisions`.
     """
-    want = conf.shape[0] > 0
     W = R.shape[0]
     D = R.shape[1]
     H = S0.shape[0]
@@ -416,8 +430,7 @@ def _left_row(S0, S1, m, rot, packed, y, R, factor, min_disp, method, out, conf,
                 key = _U16(_U16(_U16(s0[d] + _U16(s1[d] * m)) << _U16(7)) | _U16(d))
                 r[d] = key
                 bk = min(bk, key)
-            best = _U16(bk >> _U16(7))
-            kb16 = _U16(bk & _U16(127))
+            bests[x] = bk
         else:
             best = _U16(0xFFFF)
             for d in range(D):
@@ -427,7 +440,9 @@ def _left_row(S0, S1, m, rot, packed, y, R, factor, min_disp, method, out, conf,
             kb16 = Du
             for d in range(D):
                 kb16 = min(kb16, _U16(d) if r[d] == best else Du)
-        _left_pick(r, best, kb16, packed, y, x, factor, min_disp, method, out, conf, want, lane)
+            bests[x] = best
+            kbs[x] = kb16
+    _left_decisions(R, bests, kbs, packed, y, factor, min_disp, method, out, conf, lane)
 
 
 @nb.njit(**JIT)
@@ -542,11 +557,13 @@ def _fused(S0, S1, two, rot, packed, factor, min_disp, method, right, lr_max, ou
     R = np.empty((W, D), np.uint16)
     best = np.empty(W + D + _DIAG_BLOCK, np.uint16)  # the tail: scratch of _diagonal_minima
     lab = np.empty(W, np.uint16)
+    bests = np.empty(W, np.uint16)
+    kbs = np.empty(W, np.uint16)
     lane = np.empty(D, np.uint16)
     for d in range(D):
         lane[d] = d
     for y in range(y0, y1):
-        _left_row(S0, S1, m, rot, packed, y, R, factor, min_disp, method, out_left, conf, lane)
+        _left_row(S0, S1, m, rot, packed, y, R, factor, min_disp, method, out_left, conf, lane, bests, kbs)
         if right:
             if packed:
                 _right_row_packed(R, y, min_disp, method, best, out_right)
@@ -643,8 +660,8 @@ def sgm4_u8_sweep_second(vol, guide, lut, p1, first, count, step, X, P, MP, Q, M
     H = vol.shape[0]
     W = vol.shape[1]
     D = vol.shape[2]
-    want = conf.shape[0] > 0
     p1 = _U8(p1)
+    bks = np.empty(W, np.uint16)
     for i in range(count):
         y = first + i * step
         yp = y - step
@@ -665,8 +682,8 @@ def sgm4_u8_sweep_second(vol, guide, lut, p1, first, count, step, X, P, MP, Q, M
                 r[d] = key
                 bk = min(bk, key)
             MQ[xp] = n2
-            _left_pick(r, _U16(bk >> _U16(7)), _U16(bk & _U16(127)), True, y, x, factor, min_disp, method,
-                       out_left, conf, want, lane)
+            bks[x] = bk
+        _left_decisions(R, bks, bks, True, y, factor, min_disp, method, out_left, conf, lane)
         if right:
             _right_row_packed(R, y, min_disp, method, best, out_right)
             if lr_max >= 0:
