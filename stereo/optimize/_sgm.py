@@ -430,13 +430,13 @@ def _sweep_scratch(W: int, D: int, pad) -> tuple:
     to ``pad``: the zero state of a sweep) and their minima ``MP``, ``MQ`` (zero), the horizontal path vectors
     ``A``, ``B`` (D + 2, ends ``pad``), a uint8 row ``T`` (W, D), a uint16 row ``R`` (W, D), ``lane`` = 0 .. D - 1
     as uint16 (loaded by the kernels: a vector of 64-bit ``d`` truncated in a d-loop is slow) and a uint16
-    ``best`` of ``W + D + _DIAG_BLOCK`` entries for the right view.
+    ``best`` of ``diagonal_scratch(W, D)`` entries for the right view.
 
     With separately allocated buffers their placement was left to the allocator, and at unlucky distances
     (equal low 12 address bits of a load and an earlier store) the d-loops ran 6-20x slower. Carved here
     rather than in the kernels (as before): there, the arrays' ``view`` and ``reshape`` made the optimiser's
     first-run compile take about 12 CPU seconds instead of 7."""
-    from ._sgm_nb import _DIAG_BLOCK
+    from ._sgm_nb import diagonal_scratch
 
     n = (W + 4) * (D + 2)
     page = ((n + 4095) // 4096) * 4096
@@ -455,7 +455,8 @@ def _sweep_scratch(W: int, D: int, pad) -> tuple:
     lane = buf[o:o + 2 * D].view(np.uint16)
     lane[:] = np.arange(D, dtype=np.uint16)
     o += step
-    best = buf[o:o + 2 * (W + D + _DIAG_BLOCK)].view(np.uint16)  # fits: step >= (W + 4) * (D + 2) and >= 4096
+    # fits: 2 * step >= 2 * (W + 4) * (D + 2) >= 2 * diagonal_scratch(W, D) = 2 * (3 W + 2 D) bytes
+    best = buf[o:o + 2 * diagonal_scratch(W, D)].view(np.uint16)
     for b in (P, Q):
         b[:, 0] = pad
         b[:, D + 1] = pad

@@ -486,54 +486,54 @@ def _right_row(R, y, min_disp, method, best, lab, out):
         out[y, x] = np.float32(min_disp + kb + off)
 
 
-#: columns of S whose right-view minima are gathered together by :func:`_diagonal_minima`
-_DIAG_BLOCK = 16
+#: interleaved buffers of :func:`_diagonal_minima` (column c of S goes into buffer c % _RING)
+_RING = 2
+
+
+def diagonal_scratch(W, D):
+    """Entries of the uint16 ``best`` scratch of :func:`_right_row_packed` for a row of W columns and D
+    hypotheses: W minima, then the :data:`_RING` buffers of :func:`_diagonal_minima`."""
+    return W + _RING * (W + D)
 
 
 @nb.njit(**JIT)
 def _diagonal_minima(R, min_disp, best):
     """``best[W - 1 - x] = min_k R[x + min_disp + k, k]`` over the hypotheses inside the row (the right view's
-    minimum key of every right pixel x); ``best`` has ``W + D + _DIAG_BLOCK`` entries, the last
-    ``D + _DIAG_BLOCK`` are scratch.
+    minimum key of every right pixel x); ``best`` has :func:`diagonal_scratch` entries, those past W are
+    scratch.
 
-    Column by column, each column's minima land one entry left of the previous column's, and a vector load
-    of what the previous column stored one entry off cannot take it from the store buffer (it waits for the
-    stores to complete). So the minima of ``_DIAG_BLOCK`` columns are first gathered in a small buffer
-    ``acc``, column ``i`` of the block at offset ``g - 1 - i`` (the buffer's loads and stores of one column
-    meet those of the next at the same addresses, and the loads of R never wait), then merged into ``best``
-    once per block. Keys are distinct (the low bits hold k), so the minima do not depend on the order."""
+    Column c's keys go to right pixels ``W - 1 - c + min_disp + k`` (contiguous in k, one entry lower for
+    each next column). Min-ed into one buffer, each column's vector loads would overlap the stores of the
+    column just before at an offset of one entry, which the store buffer cannot forward (the loads wait
+    for the stores to complete). So the columns alternate between :data:`_RING` buffers (a column's loads
+    meet the stores of the column before the last, long completed), merged at the end; hypotheses outside
+    the image (k > c - min_disp) land past the row in each buffer. Keys are distinct (the low bits hold k),
+    so the minima do not depend on the order."""
     W = R.shape[0]
     D = R.shape[1]
-    acc = best[W:]
-    cb = min_disp
-    while cb < W:
-        g = min(_DIAG_BLOCK, W - cb)
-        n = D + g - 1
-        for p in range(n):
-            acc[p] = _U16(0xFFFF)
-        for i in range(g):
-            c = cb + i
-            kk = min(D, c - min_disp + 1)
-            a = acc[g - 1 - i:g - 1 - i + kk]
-            r = R[c, 0:kk]
-            for k in range(kk):
-                a[k] = min(a[k], r[k])
-        # right pixels whose first hypothesis (k = 0) lies in this block start here, the others continue
-        jb = W - 1 - cb + min_disp - (g - 1)
-        first = best[jb:jb + g]
-        for p in range(g):
-            first[p] = acc[p]
-        rest = best[jb + g:min(jb + n, W)]
-        for p in range(rest.shape[0]):
-            rest[p] = min(rest[p], acc[g + p])
-        cb += g
+    n = W + D
+    for g in range(_RING):
+        b = best[W + g * n:W + g * n + W]
+        for j in range(W):
+            b[j] = _U16(0xFFFF)
+    for c in range(min_disp, W):
+        j0 = W + (c % _RING) * n + W - 1 - c + min_disp
+        a = best[j0:j0 + D]
+        r = R[c]
+        for k in range(D):
+            a[k] = min(a[k], r[k])
+    for j in range(W):
+        m = best[W + j]
+        for g in range(1, _RING):
+            m = min(m, best[W + g * n + j])
+        best[j] = m
 
 
 @nb.njit(**JIT)
 def _right_row_packed(R, y, min_disp, method, best, out):
     """:func:`_right_row` on the packed keys ``sum << 7 | k`` of :func:`_left_row`: the minimum key along
     each diagonal is the best sum and its lowest k at once (one min per hypothesis, no label select;
-    :func:`_diagonal_minima`). ``best``: ``W + D + _DIAG_BLOCK`` uint16 scratch."""
+    :func:`_diagonal_minima`). ``best``: :func:`diagonal_scratch` uint16 scratch."""
     W = R.shape[0]
     D = R.shape[1]
     _diagonal_minima(R, min_disp, best)
@@ -555,7 +555,7 @@ def _fused(S0, S1, two, rot, packed, factor, min_disp, method, right, lr_max, ou
     H, W, D = S0.shape
     m = _U16(1) if two else _U16(0)
     R = np.empty((W, D), np.uint16)
-    best = np.empty(W + D + _DIAG_BLOCK, np.uint16)  # the tail: scratch of _diagonal_minima
+    best = np.empty(W + _RING * (W + D), np.uint16)  # diagonal_scratch(W, D): the tail is scratch of _diagonal_minima
     lab = np.empty(W, np.uint16)
     bests = np.empty(W, np.uint16)
     kbs = np.empty(W, np.uint16)

@@ -108,7 +108,7 @@ def test_sweep_scratch_starts_from_the_kernels_zero_state():
             assert v.shape == (D + 2,) and v[0] == pad and v[-1] == pad
         assert T.shape == (W, D) and T.dtype == np.uint8 and R.shape == (W, D) and R.dtype == np.uint16
         assert np.array_equal(lane, np.arange(D)) and lane.dtype == np.uint16
-        assert best.dtype == np.uint16 and best.shape == (W + D + _sgm_nb._DIAG_BLOCK,)
+        assert best.dtype == np.uint16 and best.shape == (_sgm_nb.diagonal_scratch(W, D),)
         spans = sorted((p.__array_interface__["data"][0], p.nbytes) for p in parts)
         assert all(p.flags.c_contiguous for p in parts)
         assert all(a + n <= b for (a, n), (b, _) in zip(spans, spans[1:]))
