@@ -121,8 +121,8 @@ def _absdiff_u8(a, b):
 
 @nb.njit(**JIT_NOALIAS)
 def _ad_census_kernel(Lp, Rrev, CL, CRrev, md, lut, fill, out, y0, y1):
-    """Mei et al. hybrid through one table: ``out = lut[hamming * 768 + sad_rgb]`` (uint8), ``fill`` where
-    ``c - md - k < 0``.
+    """Mei et al. hybrid through one table: ``out = lut[hamming * 768 + sad_rgb]`` (uint32 table of values
+    <= 255, stored as uint8), ``fill`` where ``c - md - k < 0``.
 
     ``Lp`` is the left image as planar uint8 ``(3, H, W)``; ``Rrev`` the right image planar with its columns
     reversed and ``CRrev`` the right census codes reversed, so that the loop over k reads increasing
@@ -131,7 +131,8 @@ def _ad_census_kernel(Lp, Rrev, CL, CRrev, md, lut, fill, out, y0, y1):
     Codes are uint64, or uint32 for windows of at most 32 neighbours (twice the lanes in the Hamming loop).
     Three loops per pixel, each vectorising on its own: the Hamming distances, the table
     index in 8/16-bit arithmetic (every intermediate cast back, else numba computes it in 64 bits), and the
-    table gather. Column indices are unsigned (no negative-index fix-up). Serial with ``noalias`` (no array
+    table look-up (32-bit entries: a vector gather; from a uint8 table it was byte loads one at a time and
+    60 % of the kernel's time). Column indices are unsigned (no negative-index fix-up). Serial with ``noalias`` (no array
     argument overlaps another): as fast as the same loop under ``prange`` was, whose outlined body numba
     compiles with that flag, and compiled in 0.8 s instead of 2.1 s (run by
     :func:`stereo._parallel.row_threads` on two row ranges)."""
@@ -155,7 +156,7 @@ def _ad_census_kernel(Lp, Rrev, CL, CRrev, md, lut, fill, out, y0, y1):
                          + _U16(_absdiff_u8(l2, Rrev[2, r, j])))
                 idx[k] = _U16(_U16(_U16(ham[k]) * _U16(768)) + s)
             for k in range(kmax):
-                out[r, c, k] = lut[idx[k]]
+                out[r, c, k] = np.uint8(lut[idx[k]])
             for k in range(kmax, D):
                 out[r, c, k] = fill
 
