@@ -95,22 +95,51 @@ def _hamming_kernel(CL, CRrev, md, nbits, out, y0, y1):
                 out[r, c, k] = fill
 
 
+@nb.njit(inline="always", **JIT)
+def _to_u8(v):
+    """``clip(rint(v), 0, 255)`` as uint8 (round half to even, as NumPy)."""
+    return np.uint8(min(max(np.rint(v), np.float32(0.0)), np.float32(255.0)))
+
+
 @nb.njit(**JIT)
 def _planar_u8_kernel(img, reverse, out, y0, y1):
     """(H, W, C) float image -> planar uint8 ``out`` (3, H, W): rounded half to even and clipped to
-    [0, 255]; a single channel is repeated; ``reverse`` reverses the columns."""
+    [0, 255]; channel ``min(ch, C - 1)`` goes to plane ``ch`` (a single channel is repeated); ``reverse``
+    reverses the columns.
+
+    The three channels of a pixel are read in one loop, for three channels with the stride as a constant
+    (interleaved loads then vectorise; a loop per channel with stride-3 loads ran 4x slower). Reversed rows are converted in order into a small buffer and then
+    copied backwards through an unsigned index (a reversed store, or a signed reversed index with its
+    negative-index fix-up, kept the loops from vectorising)."""
     H, W, C = img.shape
+    tmp = np.empty((3, W), np.uint8)
+    last = np.uint64(W - 1)
     for r in range(y0, y1):
-        for ch in range(3):
-            src = min(ch, C - 1)
-            if reverse:  # two loops: a per-pixel select of the column made this kernel 3x slower
+        if reverse:
+            _row_to_u8(img[r], tmp[0], tmp[1], tmp[2])
+            for ch in range(3):
+                t = tmp[ch]
+                o = out[ch, r]
                 for c in range(W):
-                    v = min(max(np.rint(img[r, c, src]), np.float32(0.0)), np.float32(255.0))
-                    out[ch, r, W - 1 - c] = np.uint8(v)
-            else:
-                for c in range(W):
-                    v = min(max(np.rint(img[r, c, src]), np.float32(0.0)), np.float32(255.0))
-                    out[ch, r, c] = np.uint8(v)
+                    o[c] = t[last - np.uint64(c)]
+        else:
+            _row_to_u8(img[r], out[0, r], out[1, r], out[2, r])
+
+
+@nb.njit(**JIT)
+def _row_to_u8(row, t0, t1, t2):
+    """One (W, C) row of :func:`_planar_u8_kernel` into the uint8 rows ``t0``, ``t1``, ``t2``."""
+    W, C = row.shape
+    if C == 3:  # a constant stride (LLVM then vectorises the interleaved loads)
+        for c in range(W):
+            t0[c] = _to_u8(row[c, 0])
+            t1[c] = _to_u8(row[c, 1])
+            t2[c] = _to_u8(row[c, 2])
+    else:
+        for c in range(W):
+            t0[c] = _to_u8(row[c, 0])
+            t1[c] = _to_u8(row[c, min(1, C - 1)])
+            t2[c] = _to_u8(row[c, min(2, C - 1)])
 
 
 @nb.njit(inline="always", **JIT)
