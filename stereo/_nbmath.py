@@ -51,11 +51,14 @@ def hamming(typingctx, a, b):
 def luma(img, out):
     """``out = 0.299 R + 0.587 G + 0.114 B`` of a float32 (H, W, 3) image, evaluated in the order and
     float32 rounding of the NumPy expression in ``stereo._validate.as_gray`` (no fused multiply-add), so
-    both give the same bits; about 4x faster than NumPy's strided passes."""
+    both give the same bits; about 4x faster than NumPy's strided passes. Writes nothing unless the image
+    has 3 channels (the test makes the channel stride a constant, so the interleaved loads vectorise)."""
     H, W = out.shape
     w0 = np.float32(0.299)
     w1 = np.float32(0.587)
     w2 = np.float32(0.114)
+    if img.shape[2] != 3:
+        return
     for y in range(H):
         for x in range(W):
             out[y, x] = (img[y, x, 0] * w0 + img[y, x, 1] * w1) + img[y, x, 2] * w2
