@@ -149,10 +149,9 @@ def _absdiff_u8(a, b):
 
 
 @nb.njit(**JIT_NOALIAS)
-def _ad_census_kernel(Lp, Rrev, CL, CRrev, md, lut, fill, out, lo, hi, y0, y1):
+def _ad_census_kernel(Lp, Rrev, CL, CRrev, md, lut, fill, out, y0, y1):
     """Mei et al. hybrid through one table: ``out = lut[hamming * 768 + sad_rgb]`` (uint32 table of values
-    <= 255, stored as uint8), ``fill`` where ``c - md - k < 0``; ``lo[r]``, ``hi[r]``: the minimum and maximum
-    of row ``r`` of ``out``.
+    <= 255, stored as uint8), ``fill`` where ``c - md - k < 0``.
 
     ``Lp`` is the left image as planar uint8 ``(3, H, W)``; ``Rrev`` the right image planar with its columns
     reversed and ``CRrev`` the right census codes reversed, so that the loop over k reads increasing
@@ -189,16 +188,6 @@ def _ad_census_kernel(Lp, Rrev, CL, CRrev, md, lut, fill, out, lo, hi, y0, y1):
                 out[r, c, k] = np.uint8(lut[idx[k]])
             for k in range(kmax, D):
                 out[r, c, k] = fill
-        # the row's extremes while it is in cache (SGM derives its penalties from the volume's range)
-        a = out[r, 0, 0]
-        b = a
-        for c in range(W):
-            o = out[r, c]
-            for k in range(D):
-                a = min(a, o[k])
-                b = max(b, o[k])
-        lo[r] = a
-        hi[r] = b
 
 
 @nb.njit(**PJIT)

@@ -263,8 +263,7 @@ AD_CENSUS_LAMBDAS = (10.0, 30.0)
 
 def ad_census_volume(left: Any, right: Any, *, min_disp: int = 0, ndisp: int, window: Any = (7, 9),
                      lambda_ad: float = AD_CENSUS_LAMBDAS[0], lambda_census: float = AD_CENSUS_LAMBDAS[1], dtype: str = "uint8",
-                     max_cost: int = 255, out: np.ndarray | None = None,
-                     range_out: np.ndarray | None = None) -> np.ndarray:
+                     max_cost: int = 255, out: np.ndarray | None = None) -> np.ndarray:
     """AD-census hybrid cost of Mei et al. (2011).
 
     ``C = rho(C_census, lambda_census) + rho(C_AD, lambda_ad)`` with ``rho(c, lam) = 1 - exp(-c / lam)``,
@@ -296,9 +295,6 @@ def ad_census_volume(left: Any, right: Any, *, min_disp: int = 0, ndisp: int, wi
     out : (H, W, ndisp) array, optional
         A writeable C-contiguous array of the result's dtype to write into (returned), e.g. a buffer kept
         between calls (its pages are then not faulted in again).
-    range_out : (2,) int64 array, optional
-        uint8 only: receives the volume's minimum and maximum, measured while each row is in cache (for
-        :func:`stereo.optimize.sgm_disparities`'s ``cost_range``, which then needs no pass over the volume).
 
     Returns
     -------
@@ -331,19 +327,11 @@ def ad_census_volume(left: Any, right: Any, *, min_disp: int = 0, ndisp: int, wi
               and out.flags.c_contiguous and out.flags.writeable):
         raise InputError(f"out must be a writeable C-contiguous {np.dtype(out_dtype).name} array of shape "
                          f"{(H, W, nd)}, got {getattr(out, 'dtype', type(out).__name__)} {getattr(out, 'shape', '')}")
-    if range_out is not None and not (out_dtype == np.uint8 and isinstance(range_out, np.ndarray)
-                                      and range_out.shape == (2,) and range_out.dtype == np.int64):
-        raise InputError("range_out must be a (2,) int64 array, and the volume uint8")
     if out_dtype == np.uint8:
         CL, CR, Lp, Rrev = _code_pair(L, R, rows, cols, planar=True)
         lut = _hybrid_lut(lam_c, lam_ad, top)
         CL, CRrev = _kernel_codes(CL, CR, rows * cols - 1)
-        lo = np.empty(H, np.uint8)
-        hi = np.empty(H, np.uint8)
-        row_threads(_ad_census_kernel, H, Lp, Rrev, CL, CRrev, md, lut, np.uint8(top), out, lo, hi)
-        if range_out is not None:
-            range_out[0] = lo.min()
-            range_out[1] = hi.max()
+        row_threads(_ad_census_kernel, H, Lp, Rrev, CL, CRrev, md, lut, np.uint8(top), out)
     else:
         CL, CR = _code_pair(L, R, rows, cols)
         lut_c = (1.0 - np.exp(-np.arange(MAX_BITS + 1, dtype=np.float64) / lam_c)).astype(np.float32)

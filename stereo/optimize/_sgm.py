@@ -234,11 +234,10 @@ class _Plan:
 
 
 def _setup(volume: Any, paths: Any, p1: Any, p2: Any, guide: Any, p2_gamma: Any, cost_scale: Any,
-           locked: bool = False, rotate: bool = True, cost_range: Any = None) -> _Plan:
+           locked: bool = False, rotate: bool = True) -> _Plan:
     """Check the inputs of one SGM call and make its :class:`_Plan` (the rotated copy is made here because
     it yields the cost range on the way; ``rotate=False``: no copy, the cost range always read, so that
-    ``cmax`` is the volume's maximum and the caller can choose the kernel by it, unless ``cost_range``
-    gives the uint8 volume's minimum and maximum)."""
+    ``cmax`` is the volume's maximum and the caller can choose the kernel by it)."""
     paths = check_int(paths, "paths")
     if paths not in (4, 8, 16):
         raise InputError(f"paths must be 4, 8 or 16, got {paths}")
@@ -251,9 +250,7 @@ def _setup(volume: Any, paths: Any, p1: Any, p2: Any, guide: Any, p2_gamma: Any,
                  hint="reduce the number of disparities or the image size", available=available)
     q, _, _ = quantize_volume(v, cost_scale)
     qr = None
-    if cost_range is not None and not rotate and q is v:
-        lo, cmax = _check_range(cost_range)
-    elif rotate and _rotate(n, extra, paths, available):
+    if rotate and _rotate(n, extra, paths, available):
         qr, lo, cmax = _rotated(q, locked)  # the passes' rotated copy, and the cost range on the way
     elif p1 is None or p2 is None or not rotate:
         lo, cmax = _min_max(q)
@@ -279,18 +276,6 @@ def _setup(volume: Any, paths: Any, p1: Any, p2: Any, guide: Any, p2_gamma: Any,
         lut = _p2_lut(p1, p2, gamma)
     return _Plan(q=q, qr=qr, guide=g, lut=lut, p1=p1, p2=p2, paths=paths, pad=np.uint16(65535 - p1), cmax=cmax,
                  extra=extra, available=available)
-
-
-def _check_range(cost_range: Any) -> tuple[int, int]:
-    """``(min, max)`` of a uint8 volume as given by its builder (e.g. ``ad_census_volume(range_out=)``)."""
-    try:
-        lo, hi = (int(c) for c in cost_range)
-    except (TypeError, ValueError):
-        raise InputError(f"cost_range must be the volume's (min, max), got {cost_range!r}") from None
-    if not 0 <= lo <= hi <= 255:
-        raise InputError(f"cost_range must be the uint8 volume's (min, max) with 0 <= min <= max <= 255, "
-                         f"got {cost_range!r}")
-    return lo, hi
 
 
 def _rotate(n: int, extra: int, paths: int, available: int) -> bool:
@@ -521,8 +506,7 @@ def sgm_disparities(volume: Any, *, paths: int = 8, p1: int | None = None, p2: i
                     guide: Any = None, p2_gamma: float = P2_GAMMA, cost_scale: float | None = None,
                     uniqueness: float = 0.0, min_disp: int = 0, subpixel: str | None = "equiangular",
                     right: bool = True, lr_max_diff: float | None = None,
-                    measures_out: np.ndarray | None = None,
-                    cost_range: tuple[int, int] | None = None) -> tuple[np.ndarray, np.ndarray | None]:
+                    measures_out: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray | None]:
     """SGM disparities of the left and right views, without materialising the aggregated volume.
 
     Equal bit for bit to the modular chain::
@@ -560,11 +544,6 @@ def sgm_disparities(volume: Any, *, paths: int = 8, p1: int | None = None, p2: i
         such hypothesis) and the curvature ``S(k*-1) - 2 S(k*) + S(k*+1)`` (NaN at the ends of the range):
         the inputs of :mod:`stereo.refine.confidence`. Written by the fused pass (no aggregated volume is
         kept); without it the pass does no extra work.
-    cost_range : (int, int), optional
-        The minimum and maximum of a uint8 ``volume`` when its builder measured them on the way (e.g.
-        :func:`stereo.costs.ad_census_volume` with ``range_out``): the default penalties are then derived
-        from them without a pass over the volume. They must be the volume's true extremes (other values
-        change the penalties and the result); ignored for other dtypes.
 
     Returns
     -------
@@ -597,7 +576,7 @@ def sgm_disparities(volume: Any, *, paths: int = 8, p1: int | None = None, p2: i
         lr_max = np.float32(check_float(lr_max_diff, "lr_max_diff", minimum=0.0))
     locked = _scratch_lock.acquire(blocking=False)
     try:
-        plan = _setup(volume, paths, p1, p2, guide, p2_gamma, cost_scale, locked, rotate=False, cost_range=cost_range)
+        plan = _setup(volume, paths, p1, p2, guide, p2_gamma, cost_scale, locked, rotate=False)
         q, g, lut, p1, paths, pad = plan.q, plan.guide, plan.lut, plan.p1, plan.paths, plan.pad
         shape = q.shape
         H, W, D = shape

@@ -268,9 +268,6 @@ class MatchPlan:
     #: set by :func:`match` (which gives the volume back after the optimiser): :func:`cost_volume` then
     #: builds the AD-census volume in a buffer of :mod:`stereo._arena`
     volume_buffer: bool = False
-    #: set by :func:`cost_volume` when the builder measured the uint8 volume's ``(min, max)`` on the way:
-    #: SGM then derives its default penalties without a pass over the volume
-    cost_range: tuple[int, int] | None = None
 
     @property
     def shape(self) -> tuple[int, int]:
@@ -378,8 +375,7 @@ def _run_sgm(plan: MatchPlan, volume: np.ndarray):
     disp, disp_r = sgm_disparities(volume, paths=o["paths"], p1=o["p1"], p2=o["p2"], guide=as_gray(plan.left),
                                    uniqueness=o["uniqueness"], min_disp=plan.min_disp,
                                    subpixel=COSTS[o["cost"]].subpixel if o["subpixel"] else None, right=lr,
-                                   lr_max_diff=o["lr_max_diff"] if lr else None, measures_out=plan.measures,
-                                   cost_range=plan.cost_range)
+                                   lr_max_diff=o["lr_max_diff"] if lr else None, measures_out=plan.measures)
     return disp, disp_r, lr
 
 
@@ -738,16 +734,11 @@ def cost_volume(plan: MatchPlan) -> np.ndarray:
 
     o = plan.options
     kw = {k: o[k] for k in ("lambda_ad", "max_cost") if o[k] is not None}
-    plan.cost_range = None
-    extremes = None
     if o["cost"] == "ad-census" and plan.volume_buffer:
         # the arena's buffer of the last call of this size: no page faults on a fresh volume
         kw["out"] = _arena.take(_VOLUME_KEY, plan.shape + (plan.ndisp,), np.uint8)
-        kw["range_out"] = extremes = np.empty(2, np.int64)
     vol = build_volume(plan.left, plan.right, cost=o["cost"], min_disp=plan.min_disp, ndisp=plan.ndisp,
                        window=o["window"], **kw)
-    if extremes is not None and o["cost_filter"] is None:
-        plan.cost_range = (int(extremes[0]), int(extremes[1]))
     if o["cost_filter"] == "guided":
         from ..costs.guided import guided_filter_volume
 

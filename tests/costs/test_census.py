@@ -68,23 +68,6 @@ def test_ad_census_matches_formula(rng, md, colour, window):
     u31 = ad_census_volume(L, R, min_disp=md, ndisp=5, max_cost=31, window=window)
     assert u31.max() <= 31 and np.all(u31[oob] == 31)
     np.testing.assert_array_equal(u31[~oob], np.minimum(np.round(15.5 * ref[~oob]), 31).astype(np.uint8))
-    # the extremes measured on the way
-    ext = np.full(2, -1, np.int64)
-    again = ad_census_volume(L, R, min_disp=md, ndisp=5, max_cost=31, window=window, range_out=ext)
-    np.testing.assert_array_equal(again, u31)
-    assert tuple(ext) == (int(u31.min()), int(u31.max()))
-
-
-def test_ad_census_range_out_of_a_constant_pair_and_bad_range_out():
-    L = np.full((6, 9), 50.0, np.float32)
-    ext = np.zeros(2, np.int64)
-    v = ad_census_volume(L, L, min_disp=1, ndisp=3, max_cost=31, window=(3, 3), range_out=ext)
-    assert tuple(ext) == (0, 31) == (int(v.min()), int(v.max()))  # in-image 0, out-of-image 31
-    for bad in (np.zeros(3, np.int64), np.zeros(2, np.float32), [0, 0]):
-        with pytest.raises(InputError, match="range_out"):
-            ad_census_volume(L, L, ndisp=3, window=(3, 3), range_out=bad)
-    with pytest.raises(InputError, match="range_out"):
-        ad_census_volume(L, L, ndisp=3, window=(3, 3), dtype="float32", range_out=ext)
 
 
 @pytest.mark.parametrize("bad", [0, 256, 2.5, -1])

@@ -282,20 +282,3 @@ def test_split_sweeps_thread_count_independent(rng, monkeypatch):
     assert len(calls) == 2
     assert_same(one[0], two[0])
     assert_same(one[1], two[1])
-
-
-def test_cost_range_given_equals_the_range_read(rng):
-    """The default penalties from a builder's measured extremes are the ones the volume's own pass gives, so
-    the results are the same bit for bit, on both kernels (the sweeps and the two-pass path); a range that
-    is not (min, max) of uint8 costs is refused."""
-    for cmax, paths in ((31, 4), (31, 8), (200, 4)):
-        C = rng.integers(3, cmax + 1, (9, 23, 7)).astype(np.uint8)
-        ext = (int(C.min()), int(C.max()))
-        for kw in (dict(), dict(uniqueness=5.0, lr_max_diff=1.0)):
-            got = sgm_disparities(C, paths=paths, cost_range=ext, **kw)
-            ref = sgm_disparities(C, paths=paths, **kw)
-            assert_same(got[0], ref[0])
-            assert_same(got[1], ref[1])
-    for bad in ((5, 2), (-1, 3), (0, 256), "ab", 3):
-        with pytest.raises(InputError, match="cost_range"):
-            sgm_disparities(C, paths=4, cost_range=bad)
