@@ -427,16 +427,38 @@ def _tile_census(reft, wt, mt, rad, th, tw, cost, ok, mis, nv):
 
 
 @nb.njit(**JIT)
-def _tile_ad_census(reft, wt, mt, rad, th, tw, cost, ok, mis, nv, lam_ad, lam_census):
+def _tile_ad_census(reft, wt, mt, rad, th, tw, cost, ok, mis, nv, lam_ad, lam_census, clut):
     """AD-census (Mei et al. 2011) of one warped view on a tile: ``rho(census, lam_census) + rho(AD, lam_ad)``
     with ``rho(c, lam) = 1 - exp(-c / lam)``, the census distance of :func:`_tile_census` (scaled to a full
-    window) and the absolute difference of the centre samples; in [0, 2)."""
+    window) and the absolute difference of the centre samples; in [0, 2).
+
+    ``clut[b] = rho(b, lam_census)`` for whole distances ``b`` (:func:`census_rho_table`): where every
+    neighbour was seen the distance is a whole number of bits and the table holds the same float64 value
+    the exponential gives, so only the other pixels pay for a call of ``exp`` (scalar, in libm: it was a
+    fifth of the sweep's time)."""
     _tile_census(reft, wt, mt, rad, th, tw, cost, ok, mis, nv)
+    top = clut.shape[0] - 1
     for i in range(th):
         for jo in range(tw):
             if ok[i, jo] != 0:
                 ad = abs(reft[i + rad, jo + rad] - wt[i + rad, jo + rad])
-                cost[i, jo] = np.float32((1.0 - np.exp(-cost[i, jo] / lam_census)) + (1.0 - np.exp(-ad / lam_ad)))
+                c = cost[i, jo]
+                b = np.int64(c)
+                if c == np.float32(b) and b <= top:
+                    rc = clut[b]
+                else:
+                    rc = 1.0 - np.exp(-c / lam_census)
+                cost[i, jo] = np.float32(rc + (1.0 - np.exp(-ad / lam_ad)))
+
+
+@nb.njit(**JIT)
+def census_rho_table(nbits, lam_census):
+    """``1 - exp(-b / lam_census)`` in float64 for ``b = 0 .. nbits`` (the census term of
+    :func:`_tile_ad_census` at whole distances, computed by the same expression)."""
+    t = np.empty(nbits + 1, np.float64)
+    for b in range(nbits + 1):
+        t[b] = 1.0 - np.exp(-np.float32(b) / lam_census)
+    return t
 
 
 @nb.njit(**JIT)
@@ -523,6 +545,7 @@ def _sweep_tiles(ref, srcs, stride, sizes, homs, shift, avec, k0, k1, code, rad,
     nkc = (k1 - k0 + PLANE_CHUNK - 1) // PLANE_CHUNK
     ER = TILE_H + 2 * rad
     EC = TILE_W + 2 * rad
+    clut = census_rho_table((2 * rad + 1) * (2 * rad + 1) - 1, lam_census)
     for t in nb.prange(nty * ntx * nkc):
         kc = t // (nty * ntx)
         ty = (t % (nty * ntx)) // ntx
@@ -580,7 +603,7 @@ def _sweep_tiles(ref, srcs, stride, sizes, homs, shift, avec, k0, k1, code, rad,
                 if code == COST_CENSUS:
                     _tile_census(reft, wt, mt, rad, th, tw, costs[s], oks[s], mis, nv)
                 elif code == COST_AD_CENSUS:
-                    _tile_ad_census(reft, wt, mt, rad, th, tw, costs[s], oks[s], mis, nv, lam_ad, lam_census)
+                    _tile_ad_census(reft, wt, mt, rad, th, tw, costs[s], oks[s], mis, nv, lam_ad, lam_census, clut)
                 else:
                     _tile_cost(reft, wt, mt, rad, code, r0, c0, th, tw, nfull, sr, vr, costs[s], oks[s], cm, f1,
                                c1, c2, c3, rn, g1, r1, r2, r3, rsr, rvr, pf)

@@ -45,7 +45,7 @@ pixel; the slanted families only add evidence from windows aligned with slanted 
 from __future__ import annotations
 
 import math
-from typing import Callable, NamedTuple, Sequence
+from typing import Any, Callable, NamedTuple, Sequence
 
 import numpy as np
 
@@ -182,10 +182,26 @@ def row_shift_flags(homs: np.ndarray, avec: np.ndarray, height: int, width: int,
     return ok.astype(np.uint8)
 
 
+def _check_out(out: Any, shape: tuple) -> tuple[np.ndarray, np.ndarray]:
+    """The ``out`` buffers of :func:`sweep_volume`: float32 and uint8 arrays of ``shape``, writeable and
+    C-contiguous."""
+    try:
+        vol, cnt = out
+    except (TypeError, ValueError):
+        raise InputError("out must be a pair (volume, valid_count) of arrays") from None
+    for a, dt, name in ((vol, np.float32, "volume"), (cnt, np.uint8, "valid_count")):
+        if not (isinstance(a, np.ndarray) and a.dtype == dt and a.shape == shape and a.flags.c_contiguous
+                and a.flags.writeable):
+            raise InputError(f"out's {name} must be a writeable C-contiguous {np.dtype(dt).name} array of shape "
+                             f"{shape}, got {getattr(a, 'dtype', type(a).__name__)} {getattr(a, 'shape', '')}")
+    return vol, cnt
+
+
 def sweep_volume(ref_image, src_images: Sequence, ref_cam: Camera, src_cams: Sequence[Camera], depths, *,
                  cost: str = "zncc", window: int = 5, aggregate: str = "sum", k: int | None = None,
                  min_views: int = 1, normals: Sequence | None = None,
-                 progress: Callable[[int, int, str], None] | None = None) -> tuple[np.ndarray, np.ndarray]:
+                 progress: Callable[[int, int, str], None] | None = None,
+                 out: tuple[np.ndarray, np.ndarray] | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Plane-sweep cost volume of the reference view.
 
     Parameters
@@ -209,6 +225,9 @@ def sweep_volume(ref_image, src_images: Sequence, ref_cam: Camera, src_cams: Seq
     progress
         ``progress(done, total, label)``: called with 0 first, then after each block of planes with the
         planes finished so far of ``total = D * (1 + len(normals))``.
+    out : (volume, valid_count), optional
+        Writeable C-contiguous float32 and uint8 ``(H, W, D)`` arrays to write the result into (returned),
+        e.g. buffers kept between the views of a set (their pages are then not faulted in again).
 
     Returns
     -------
@@ -289,8 +308,11 @@ def sweep_volume(ref_image, src_images: Sequence, ref_cam: Camera, src_cams: Seq
         rsum = np.zeros((1, 1), dtype=np.float64)
         rvar = np.zeros((1, 1), dtype=np.float64)
 
-    vol = np.empty((H, W, D), dtype=np.float32)
-    cnt = np.empty((H, W, D), dtype=np.uint8)
+    if out is None:
+        vol = np.empty((H, W, D), dtype=np.float32)
+        cnt = np.empty((H, W, D), dtype=np.uint8)
+    else:
+        vol, cnt = _check_out(out, (H, W, D))
     done = 0
     # blocks of planes between progress reports: multiples of 8 (half a cache line of the volume)
     block = D if progress is None else 8 * max(1, -(-D // 128))

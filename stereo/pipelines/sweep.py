@@ -19,6 +19,7 @@ from typing import Callable, Mapping, Sequence
 
 import numpy as np
 
+from .. import _arena
 from .._validate import as_gray, as_image, check_choice, check_float, check_int, trusted
 from ..errors import FormatError, InputError
 from ..geometry.camera import Camera
@@ -26,6 +27,9 @@ from ..geometry.camera import Camera
 __all__ = ["sweep", "sweep_all", "SweepResult", "SWEEP_OPTIMIZERS", "PRESETS", "select_sources", "source_scores",
            "SourceScore", "resolve_depth_range", "load_views", "bbox_depth_range", "texture_gate", "MAX_AUTO_SOURCES",
            "geometric_filter"]
+
+#: stereo._arena keys of the sweep volume, its view counts and the SGM sums, kept between the views of a set
+_VOLUME_KEY, _COUNT_KEY, _SGM_KEY = "sweep.volume", "sweep.count", "sweep.sgm"
 
 #: optimiser name -> itself (the one table of the choices; the CLI's --optimizer)
 SWEEP_OPTIMIZERS = {"wta": "wta", "sgm": "sgm", "tv": "tv", "patchmatch": "patchmatch"}
@@ -776,8 +780,12 @@ def _sweep_view(cams, views, ref, *, t0, preset, sources, num_sources, depth_ran
     src_imgs = [views.get(s) for s in src]
     t1 = time.perf_counter()
     with trusted():  # the images were checked on loading (views.get); the inner wrappers skip it
+        shape = (rcam.height, rcam.width, planes)
+        # buffers of the last view of this size (stereo._arena): the views of a set do not fault in fresh pages
         vol, cnt = sweep_volume(ref_img, src_imgs, rcam, [cams[s] for s in src], depths, cost=cost, window=window,
-                                aggregate=aggregate, k=k, min_views=min_views, normals=normals, progress=progress)
+                                aggregate=aggregate, k=k, min_views=min_views, normals=normals, progress=progress,
+                                out=(_arena.take(_VOLUME_KEY, shape, np.float32), _arena.take(_COUNT_KEY, shape, np.uint8)))
+        _arena.give(_COUNT_KEY, cnt)
         del cnt
         t2 = time.perf_counter()
         maxcost = sweep_max_cost(cost, 1 if cost.lower() == "ad" else window)
@@ -788,7 +796,8 @@ def _sweep_view(cams, views, ref, *, t0, preset, sources, num_sources, depth_ran
 
             if p1 is None and p2 is None:
                 p1, p2 = SWEEP_COST_PENALTIES.get(cost.lower(), SWEEP_PENALTIES)
-            agg = sgm(vol, paths=int(opts["paths"]), p1=p1, p2=p2, guide=gray)
+            agg = sgm(vol, paths=int(opts["paths"]), p1=p1, p2=p2, guide=gray,
+                      out=_arena.take(_SGM_KEY, shape, np.uint16))
             p1, p2 = (None if p is None else int(p) for p in (p1, p2))
         elif opt == "tv":
             from ..optimize import tv
@@ -819,6 +828,9 @@ def _sweep_view(cams, views, ref, *, t0, preset, sources, num_sources, depth_ran
                            method=cost_info.subpixel).astype(np.float64)
             else:
                 frac = labels.astype(np.float64)
+        if agg is not vol:
+            _arena.give(_SGM_KEY, agg)
+        _arena.give(_VOLUME_KEY, vol)
         del agg, vol
         frac[bad] = np.nan
         depth = _labels_to_depth(frac, depths)

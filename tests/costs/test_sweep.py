@@ -146,6 +146,25 @@ def test_volume_matches_numpy_reference(rng, cost, window, aggregate):
     np.testing.assert_allclose(vol, rv, rtol=1e-4, atol=2e-5 * scale)
 
 
+def test_out_buffers_are_written_and_checked(rng):
+    """``out=``: the result lands in the given arrays (whatever they held before) with the bits of a fresh call;
+    arrays of the wrong dtype, shape or layout are refused."""
+    ref, srcs, ref_cam, cams = _setup(rng)
+    depths = np.array([0.9, 1.4, 2.5, 6.0])
+    want_v, want_c = sweep_volume(ref, srcs, ref_cam, cams, depths, cost="ad-census", window=3, aggregate="best-k")
+    bufs = (np.full((9, 11, 4), 7.5, np.float32), np.full((9, 11, 4), 9, np.uint8))
+    got_v, got_c = sweep_volume(ref, srcs, ref_cam, cams, depths, cost="ad-census", window=3, aggregate="best-k",
+                                out=bufs)
+    assert got_v is bufs[0] and got_c is bufs[1]
+    np.testing.assert_array_equal(got_v, want_v)
+    np.testing.assert_array_equal(got_c, want_c)
+    bad = [(bufs[0].astype(np.float64), bufs[1]), (bufs[0][:, :, :3], bufs[1]), (bufs[0], bufs[1].astype(np.int8)),
+           (np.asfortranarray(bufs[0]), bufs[1]), bufs[0]]
+    for out in bad:
+        with pytest.raises(InputError, match="out"):
+            sweep_volume(ref, srcs, ref_cam, cams, depths, cost="sad", window=3, out=out)
+
+
 def test_out_of_view_is_masked_not_zero():
     """A source that sees only half the reference: the unseen half gets the maximum, the seen half 0."""
     H, W = 8, 20

@@ -43,6 +43,22 @@ def test_synthetic_scene_recovered(layout, kw, line_scene):
     assert pts.shape[0] == np.isfinite(res.depth).sum() and cols.dtype == np.uint8
 
 
+def test_kept_buffers_do_not_change_the_result(line_scene):
+    """The volume, view-count and SGM buffers are kept between calls (stereo._arena): a call after others of
+    different sizes (the buffers then hold their data) gives the bits of a call with fresh buffers."""
+    from stereo import _arena
+
+    s = line_scene
+    kw = dict(depth_range=_range(s), planes=40, window=3)
+    _arena.release()
+    first = sweep(s.images, s.cameras, s.ref, **kw)  # fresh buffers
+    sweep(s.images, s.cameras, s.ref, **dict(kw, planes=48))  # larger: new buffers, then kept
+    sweep(s.images, s.cameras, "view1.png", **dict(kw, planes=36))  # another view into the kept buffers
+    again = sweep(s.images, s.cameras, s.ref, **kw)
+    np.testing.assert_array_equal(again.depth, first.depth)
+    np.testing.assert_array_equal(again.confidence, first.confidence)
+
+
 def test_more_views_beat_two(line_scene):
     s = line_scene
     rng = _range(s)
