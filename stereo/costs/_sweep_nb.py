@@ -462,12 +462,14 @@ def census_rho_table(nbits, lam_census):
 
 
 @nb.njit(**JIT)
-def _tile_aggregate(costs, oks, th, tw, agg, kbest, min_views, maxcost, pv, pc, buf, acc):
+def _tile_aggregate(costs, oks, th, tw, agg, kbest, min_views, maxcost, pv, pc, vs, acc, a64):
     """Combine the per-view costs of one plane on a tile: mean over the seeing views, or mean of the best ``kbest``.
 
     Unseen views have cost 0 and ``oks`` 0 (:func:`_tile_cost`, :func:`_tile_census`). The plane's costs and
     view counts go to the tile buffers ``pv``, ``pc`` (contiguous rows; :func:`_store_chunk` moves them
-    into the volume).
+    into the volume). Scratch: ``vs`` (S, TILE_W) float32, ``acc`` (TILE_W) float32, ``a64`` (TILE_W) float64.
+    Best-k sorts the views of a whole row at once (a bubble pass is a min and a max of two rows, which
+    vectorise); sorted per pixel with branches, it was about a sixth of the sweep's time.
     """
     S = costs.shape[0]
     for i in range(th):
@@ -488,29 +490,40 @@ def _tile_aggregate(costs, oks, th, tw, agg, kbest, min_views, maxcost, pv, pc, 
                 n = crow[jo]
                 prow[jo] = maxcost if (n < min_views) | (n == 0) else acc[jo] / np.float32(n)
             continue
+        # best-k, vectorised along the row: the seen costs (unseen ones +inf, so they sort last), kbest passes
+        # of a bubble sort over the views (pass p leaves the p-th smallest in row p of vs), then the mean of the
+        # smallest min(kbest, n), summed in ascending order in float64 as the per-pixel sort summed them
         for jo in range(tw):
-            n = 0
-            for s in range(S):
-                if oks[s, i, jo] != 0:
-                    buf[n] = costs[s, i, jo]
-                    n += 1
-            crow[jo] = n
+            crow[jo] = 0
+        for s in range(S):
+            cs = costs[s, i, :tw]
+            os_ = oks[s, i, :tw]
+            v = vs[s, :tw]
+            for jo in range(tw):
+                v[jo] = cs[jo] if os_[jo] != 0 else np.float32(np.inf)
+                crow[jo] = np.uint8(crow[jo] + os_[jo])
+        kk = min(kbest, S)
+        for p in range(kk):
+            for s in range(S - 1, p, -1):
+                lo = vs[s - 1, :tw]
+                hi = vs[s, :tw]
+                for jo in range(tw):
+                    x = lo[jo]
+                    y = hi[jo]
+                    lo[jo] = min(x, y)
+                    hi[jo] = max(x, y)
+        for jo in range(tw):
+            a64[jo] = 0.0
+        for p in range(kk):
+            v = vs[p, :tw]
+            for jo in range(tw):
+                a64[jo] += v[jo] if p < crow[jo] else np.float32(0.0)
+        for jo in range(tw):
+            n = crow[jo]
             if n < min_views or n == 0:
                 prow[jo] = maxcost
-                continue
-            # insertion sort of the n (few) costs, then the mean of the smallest min(kbest, n)
-            for m in range(1, n):
-                x = buf[m]
-                j = m - 1
-                while j >= 0 and buf[j] > x:
-                    buf[j + 1] = buf[j]
-                    j -= 1
-                buf[j + 1] = x
-            mm = kbest if kbest < n else n
-            a = 0.0
-            for m in range(mm):
-                a += buf[m]
-            prow[jo] = np.float32(a / mm)
+            else:
+                prow[jo] = np.float32(a64[jo] / (kbest if kbest < n else n))
 
 
 @nb.njit(**JIT)
@@ -581,8 +594,9 @@ def _sweep_tiles(ref, srcs, stride, sizes, homs, shift, avec, k0, k1, code, rad,
         rsr = np.empty(TILE_W, dtype=np.float64)
         rvr = np.empty(TILE_W, dtype=np.float64)
         pf = np.empty(TILE_W, dtype=np.uint8)
-        buf = np.empty(S, dtype=np.float32)
+        vs = np.empty((S, TILE_W), dtype=np.float32)
         acc = np.empty(TILE_W, dtype=np.float32)
+        a64 = np.empty(TILE_W, dtype=np.float64)
         pl = np.empty((PLANE_CHUNK, TILE_H, TILE_W), dtype=np.float32)
         plc = np.empty((PLANE_CHUNK, TILE_H, TILE_W), dtype=np.uint8)
         xi = np.empty(EC, dtype=np.uint32)
@@ -607,7 +621,7 @@ def _sweep_tiles(ref, srcs, stride, sizes, homs, shift, avec, k0, k1, code, rad,
                 else:
                     _tile_cost(reft, wt, mt, rad, code, r0, c0, th, tw, nfull, sr, vr, costs[s], oks[s], cm, f1,
                                c1, c2, c3, rn, g1, r1, r2, r3, rsr, rvr, pf)
-            _tile_aggregate(costs, oks, th, tw, agg, kbest, min_views, maxcost, pl[k - ka], plc[k - ka], buf, acc)
+            _tile_aggregate(costs, oks, th, tw, agg, kbest, min_views, maxcost, pl[k - ka], plc[k - ka], vs, acc, a64)
         _store_chunk(pl, plc, r0, c0, th, tw, ka, kb, vol, cnt)
 
 
