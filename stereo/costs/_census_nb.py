@@ -9,6 +9,7 @@ from stereo._nbmath import popcount64 as _popcount64
 
 _U64 = np.uint64
 _U16 = np.uint16
+_U8 = np.uint8
 
 
 @nb.njit(**JIT)
@@ -17,32 +18,58 @@ def _census_kernel(P, hr, hc, out, y0, y1):
     per window neighbour in row-major order (first neighbour = most significant bit), bit = 1 when the
     neighbour is darker than the centre.
 
-    The bits are gathered eight at a time in a uint8 row (32 lanes per AVX2 register instead of 4 for
-    uint64) and each full byte is or-ed into the 64-bit codes at its place: neighbour ``n`` (0-based) ends
-    at bit ``nbits - 1 - n``."""
+    Neighbours are taken eight at a time: one loop along the row compares the centre with eight neighbour
+    rows and or-s the eight bits, as a byte, into the 64-bit codes at their place (neighbour ``n``, 0-based,
+    ends at bit ``nbits - 1 - n``); the last ``nbits % 8`` are gathered one at a time in a uint8 row (32
+    lanes per AVX2 register instead of 4 for uint64) and or-ed in once. With one neighbour per pass the byte
+    row was loaded and stored again for every neighbour: 7x9 windows took 1.2x the time (Teddy 1.13 against
+    0.95 ms), 5x5 1.1x."""
     H, W = out.shape
     nbits = (2 * hr + 1) * (2 * hc + 1) - 1
+    # neighbour offsets in row-major order, the centre skipped
+    oy = np.empty(nbits, np.int64)
+    ox = np.empty(nbits, np.int64)
+    n = 0
+    for dy in range(-hr, hr + 1):
+        for dx in range(-hc, hc + 1):
+            if dy == 0 and dx == 0:
+                continue
+            oy[n] = hr + dy
+            ox[n] = hc + dx
+            n += 1
     code = np.zeros(W, dtype=np.uint64)
     byte = np.zeros(W, dtype=np.uint8)
+    groups = nbits // 8
     for r in range(y0, y1):
-        # the constants are literals: a variable shift count has no AVX2 instruction for bytes
         for c in range(W):
             code[c] = 0
         ctr = P[r + hr, hc:hc + W]
-        n = 0
-        for dy in range(-hr, hr + 1):
-            for dx in range(-hc, hc + 1):
-                if dy == 0 and dx == 0:
-                    continue
-                row = P[r + hr + dy, hc + dx:hc + dx + W]
+        for g in range(groups):
+            k = 8 * g
+            r0 = P[r + oy[k], ox[k]:ox[k] + W]
+            r1 = P[r + oy[k + 1], ox[k + 1]:ox[k + 1] + W]
+            r2 = P[r + oy[k + 2], ox[k + 2]:ox[k + 2] + W]
+            r3 = P[r + oy[k + 3], ox[k + 3]:ox[k + 3] + W]
+            r4 = P[r + oy[k + 4], ox[k + 4]:ox[k + 4] + W]
+            r5 = P[r + oy[k + 5], ox[k + 5]:ox[k + 5] + W]
+            r6 = P[r + oy[k + 6], ox[k + 6]:ox[k + 6] + W]
+            r7 = P[r + oy[k + 7], ox[k + 7]:ox[k + 7] + W]
+            shift = _U64(nbits - k - 8)
+            for c in range(W):
+                t = ctr[c]
+                b = ((_U8(r0[c] < t) << _U8(7)) | (_U8(r1[c] < t) << _U8(6)) | (_U8(r2[c] < t) << _U8(5))
+                     | (_U8(r3[c] < t) << _U8(4)) | (_U8(r4[c] < t) << _U8(3)) | (_U8(r5[c] < t) << _U8(2))
+                     | (_U8(r6[c] < t) << _U8(1)) | _U8(r7[c] < t))
+                code[c] |= _U64(b) << shift
+        if nbits > 8 * groups:
+            for c in range(W):
+                byte[c] = 0
+            for k in range(8 * groups, nbits):
+                row = P[r + oy[k], ox[k]:ox[k] + W]
                 for c in range(W):
-                    byte[c] = np.uint8(np.uint8(byte[c] << np.uint8(1)) | (np.uint8(1) if row[c] < ctr[c] else np.uint8(0)))
-                n += 1
-                if n % 8 == 0 or n == nbits:
-                    shift = _U64(nbits - n)
-                    for c in range(W):
-                        code[c] |= _U64(byte[c]) << shift
-                        byte[c] = np.uint8(0)
+                    byte[c] = _U8(_U8(byte[c] << _U8(1)) | _U8(row[c] < ctr[c]))
+            for c in range(W):
+                code[c] |= _U64(byte[c])
         for c in range(W):
             out[r, c] = code[c]
 
