@@ -427,10 +427,12 @@ def _sweep_scratch(W: int, D: int, pad) -> tuple:
     """Scratch of one vertical sweep of :func:`_split_sweeps`, carved from one NumPy allocation at staggered
     offsets (each part starts 576 bytes past a page boundary of its own, apart from the others): the
     previous- and current-row path buffers ``P``, ``Q`` ((W + 4, D + 2) uint8, zero with d = -1 and d = D set
-    to ``pad``: the zero state of a sweep) and their minima ``MP``, ``MQ`` (zero), the horizontal path vectors
-    ``A``, ``B`` (D + 2, ends ``pad``), a uint8 row ``T`` (W, D), a uint16 row ``R`` (W, D), ``lane`` = 0 .. D - 1
-    as uint16 (loaded by the kernels: a vector of 64-bit ``d`` truncated in a d-loop is slow) and a uint16
-    ``best`` of ``diagonal_scratch(W, D)`` entries for the right view.
+    to ``pad``: the zero state of a sweep) and their minima ``MP``, ``MQ`` (zero), the two horizontal paths'
+    vectors ``A``, ``B``, ``A2``, ``B2`` (D + 2, ends ``pad``), uint8 rows ``T``, ``U`` (W, D), ``Z`` (D zeros), a
+    uint16 row ``R`` (W, D), ``lane`` = 0 .. D - 1 as uint16 (loaded by the kernels: a vector of 64-bit ``d``
+    truncated in a d-loop is slow) and a uint16 ``best`` of ``diagonal_scratch(W, D)`` entries for the right
+    view. :func:`_sgm_nb.sgm4_u8_sweep_first` takes the first eleven, :func:`_sgm_nb.sgm4_u8_sweep_second` the
+    first four and the last three.
 
     With separately allocated buffers their placement was left to the allocator, and at unlucky distances
     (equal low 12 address bits of a load and an earlier store) the d-loops ran 6-20x slower. Carved here
@@ -442,28 +444,29 @@ def _sweep_scratch(W: int, D: int, pad) -> tuple:
     page = ((n + 4095) // 4096) * 4096
     rpage = ((2 * W * D + 4095) // 4096) * 4096
     step = page + 576
-    buf = np.zeros(9 * step + rpage + 576 + 64, np.uint8)
+    o = 6 * step + rpage + 576  # lane, then U one part later, then best two parts later
+    buf = np.zeros(o + 4 * step + 64, np.uint8)
     P = buf[0:n].reshape(W + 4, D + 2)
     Q = buf[step:step + n].reshape(W + 4, D + 2)
     T = buf[2 * step:2 * step + W * D].reshape(W, D)
-    A = buf[3 * step:3 * step + D + 2]
-    B = buf[3 * step + 1152:3 * step + 1152 + D + 2]
+    # D <= 128 on this path: the four vectors and Z fit in one part of at least 4672 bytes
+    A, B, A2, B2 = (buf[3 * step + 1152 * i:3 * step + 1152 * i + D + 2] for i in range(4))
+    Z = buf[3 * step + 4608 - D:3 * step + 4608]
     MP = buf[4 * step:4 * step + W + 4]
     MQ = buf[5 * step:5 * step + W + 4]
     R = buf[6 * step:6 * step + 2 * W * D].view(np.uint16).reshape(W, D)
-    o = 6 * step + rpage + 576
     lane = buf[o:o + 2 * D].view(np.uint16)
     lane[:] = np.arange(D, dtype=np.uint16)
-    o += step
+    U = buf[o + step:o + step + W * D].reshape(W, D)
     # fits: 2 * step >= 2 * (W + 4) * (D + 2) >= 2 * diagonal_scratch(W, D) = 2 * (3 W + 2 D) bytes
-    best = buf[o:o + 2 * diagonal_scratch(W, D)].view(np.uint16)
+    best = buf[o + 2 * step:o + 2 * step + 2 * diagonal_scratch(W, D)].view(np.uint16)
     for b in (P, Q):
         b[:, 0] = pad
         b[:, D + 1] = pad
-    for b in (A, B):
+    for b in (A, B, A2, B2):
         b[0] = pad
         b[D + 1] = pad
-    return P, MP, Q, MQ, A, B, T, R, lane, best
+    return P, MP, Q, MQ, A, B, T, A2, B2, U, Z, R, lane, best
 
 
 def _split_sweeps(q, g, lut, p1, X, pad, factor, md, method, right, lr_max, out_l, out_r, conf) -> None:
@@ -484,14 +487,14 @@ def _split_sweeps(q, g, lut, p1, X, pad, factor, md, method, right, lr_max, out_
     h = H // 2
     sa = _sweep_scratch(W, D, pad)
     sb = _sweep_scratch(W, D, pad)
-    run_pair(lambda: k.sgm4_u8_sweep_first(q, g, lut, p1, 0, h, 1, X, *sa[:7]),
-             lambda: k.sgm4_u8_sweep_first(q, g, lut, p1, H - 1, H - h, -1, X, *sb[:7]))
+    run_pair(lambda: k.sgm4_u8_sweep_first(q, g, lut, p1, 0, h, 1, X, *sa[:11]),
+             lambda: k.sgm4_u8_sweep_first(q, g, lut, p1, H - 1, H - h, -1, X, *sb[:11]))
     # each sweep's path costs of its last row are in P after an even number of rows, else in Q
     sa = _continue(sa, h)
     sb = _continue(sb, H - h)
     tail = (factor, md, method, right, lr_max, out_l, out_r, conf)
-    run_pair(lambda: k.sgm4_u8_sweep_second(q, g, lut, p1, h, H - h, 1, X, *sa[:4], *sa[7:], *tail),
-             lambda: k.sgm4_u8_sweep_second(q, g, lut, p1, h - 1, h, -1, X, *sb[:4], *sb[7:], *tail))
+    run_pair(lambda: k.sgm4_u8_sweep_second(q, g, lut, p1, h, H - h, 1, X, *sa[:4], *sa[11:], *tail),
+             lambda: k.sgm4_u8_sweep_second(q, g, lut, p1, h - 1, h, -1, X, *sb[:4], *sb[11:], *tail))
 
 
 def _continue(scratch: tuple, rows: int) -> tuple:

@@ -13,12 +13,122 @@ from __future__ import annotations
 
 import numba as nb
 import numpy as np
+from llvmlite import ir
+from numba.core import cgutils, types
+from numba.extending import intrinsic
 
 from .._config import JIT
 from .._nbmath import lr_consistent, subpixel_offset
 
 _U16 = np.uint16
 _U8 = np.uint8
+
+#: lanes of one :func:`_h_chunk` (uint8): a 256-bit vector
+_LANES = 32
+
+
+def _chunk_ptr(context, builder, aty, val, off):
+    return builder.gep(context.make_array(aty)(context, builder, val).data, [off])
+
+
+def _vec(builder, ptr):
+    return builder.bitcast(ptr, ir.VectorType(ir.IntType(8), _LANES).as_pointer())
+
+
+def _splat(builder, s):
+    vt = ir.VectorType(ir.IntType(8), _LANES)
+    v = builder.insert_element(ir.Constant(vt, None), s, ir.Constant(ir.IntType(32), 0))
+    return builder.shuffle_vector(v, ir.Constant(vt, None), ir.Constant(ir.VectorType(ir.IntType(32), _LANES),
+                                                                          [0] * _LANES))
+
+
+def _umin(builder, a, b):
+    return builder.select(builder.icmp_unsigned("<", a, b), a, b)
+
+
+@intrinsic
+def _h_chunk(typingctx, A, B, c, t, o, j, b0, m0, p1):
+    """Chunk ``j`` (entries ``d = 32 j .. 32 j + 31``) of one step of a horizontal path in uint8 arithmetic:
+    ``v = c[d] + min(A[d + 1], min(A[d], A[d + 2]) + p1, b0) - m0`` (wrapping, exactly as the loop form in
+    :func:`_h_step`), ``B[d + 1] = v``, ``o[d] = t[d] + v``; returns the chunk's minimum of ``v``.
+
+    ``A`` holds the previous pixel's path costs as the previous step stored them into its ``B``: the 32
+    entries ``A[32 j + 1 ..]`` are loaded as one vector, at the address of that store, and the neighbours
+    ``A[d]``, ``A[d + 2]`` are that vector shifted by one lane in registers, the lanes at its ends loaded
+    as single bytes (the last byte of the chunk before, the first of the chunk after, or the pads). The
+    loop form loads ``A[d]`` and ``A[d + 2]`` from memory one byte off the previous store, which the store
+    buffer cannot forward: every pixel waited for the previous pixel's stores to complete. The caller
+    guarantees ``32 (j + 1) <= D`` (``A``, ``B``: D + 2 entries; ``c``, ``t``, ``o``: D; all uint8, C order)."""
+    u8 = types.uint8
+    arr = types.Array(u8, 1, "C")
+    if any(a != arr for a in (A, B, c, t, o)) or j != types.int64 or any(v != u8 for v in (b0, m0, p1)):
+        return None
+    sig = u8(A, B, c, t, o, j, b0, m0, p1)
+
+    def codegen(context, builder, signature, args):
+        a_, b_, c_, t_, o_, j_, b0_, m0_, p1_ = args
+        aty, bty, cty, tty, oty = signature.args[:5]
+        i64 = j_.type
+        base = builder.mul(j_, ir.Constant(i64, _LANES))
+        one = ir.Constant(i64, 1)
+        pa = _chunk_ptr(context, builder, aty, a_, base)
+        cur = builder.load(_vec(builder, builder.gep(pa, [one])), align=1)
+        first = _splat(builder, builder.load(pa))
+        last = _splat(builder, builder.load(builder.gep(pa, [ir.Constant(i64, _LANES + 1)])))
+        ix = ir.VectorType(ir.IntType(32), _LANES)
+        lo = builder.shuffle_vector(first, cur, ir.Constant(ix, [0] + [_LANES + i for i in range(_LANES - 1)]))
+        hi = builder.shuffle_vector(cur, last, ir.Constant(ix, [i + 1 for i in range(_LANES)]))
+        cc = builder.load(_vec(builder, _chunk_ptr(context, builder, cty, c_, base)), align=1)
+        r = _umin(builder, cur, builder.add(_umin(builder, lo, hi), _splat(builder, p1_)))
+        v = builder.add(cc, builder.sub(_umin(builder, r, _splat(builder, b0_)), _splat(builder, m0_)))
+        builder.store(v, _vec(builder, builder.gep(_chunk_ptr(context, builder, bty, b_, base), [one])), align=1)
+        tt = builder.load(_vec(builder, _chunk_ptr(context, builder, tty, t_, base)), align=1)
+        builder.store(builder.add(tt, v), _vec(builder, _chunk_ptr(context, builder, oty, o_, base)), align=1)
+        vt = ir.VectorType(ir.IntType(8), _LANES)
+        fn = cgutils.get_or_insert_function(builder.module, ir.FunctionType(ir.IntType(8), [vt]),
+                                            f"llvm.vector.reduce.umin.v{_LANES}i8")
+        return builder.call(fn, [v])
+
+    return sig, codegen
+
+
+@nb.njit(inline="always", **JIT)
+def _h_step(vol, y, x, A, B, t, o, b0, m0, p1):
+    """One step of a horizontal path (uint8) at pixel ``(y, x)``: ``B[d + 1] = v = c[d] + min(A[d + 1], min(A[d],
+    A[d + 2]) + p1, b0) - m0`` with ``c = vol[y, x]``, and ``o[d] = t[d] + v`` for every d (``o`` may be
+    ``t``); returns the minimum of ``v``. Whole chunks of :data:`_LANES` through :func:`_h_chunk`, the rest of D
+    in the loop form. (The view of ``vol`` is taken here: a view made by the caller and passed in was
+    reference-counted on every call.)"""
+    c = vol[y, x]
+    D = c.shape[0]
+    n = _U8(0xFF)
+    nc = D // _LANES
+    for j in range(nc):
+        n = min(n, _h_chunk(A, B, c, t, o, j, b0, m0, p1))
+    for d in range(nc * _LANES, D):
+        v = _U8(c[d] + _U8(min(min(A[d + 1], _U8(min(A[d], A[d + 2]) + p1)), b0) - m0))
+        B[d + 1] = v
+        o[d] = _U8(t[d] + v)
+        n = min(n, v)
+    return n
+
+
+@nb.njit(inline="always", **JIT)
+def _v_step(vol, y, x, P, Q, b2, m2, p1, o):
+    """One step of the vertical path at pixel ``(y, x)`` (uint8, ``xp = x + 2``): ``Q[xp, d + 1] = v = c[d] +
+    min(P[xp, d + 1], min(P[xp, d], P[xp, d + 2]) + p1, b2) - m2`` with ``c = vol[y, x]``, and ``o[d] = v``;
+    returns the minimum of ``v``. The previous row's costs ``P`` were stored long before, so the shifted loads
+    cost nothing here."""
+    c = vol[y, x]
+    xp = x + 2
+    D = c.shape[0]
+    n = _U8(0xFF)
+    for d in range(D):
+        v = _U8(c[d] + _U8(min(min(P[xp, d + 1], _U8(min(P[xp, d], P[xp, d + 2]) + p1)), b2) - m2))
+        Q[xp, d + 1] = v
+        o[d] = v
+        n = min(n, v)
+    return n
 
 
 @nb.njit(inline="always", **JIT)
@@ -326,24 +436,13 @@ def _forward_row_u8(vol, guide, lut, p1, y, yp, P, MP, Q, MQ, A, B, out):
         A[d] = 0
     m0 = _U8(0)
     for x in range(W):
-        xp = x + 2
-        b0 = _U8(m0 + _U8(_q(guide, lut, y, x, 0, -1, False)))
-        m2 = MP[xp]
+        # the vertical path into out[x], then the left-to-right path added in place (helpers called here,
+        # not from a helper of their own: nested inlined helpers reference-counted their arrays per pixel)
+        m2 = MP[x + 2]
         b2 = _U8(m2 + _U8(_vertical_q(guide, lut, y, yp, x)))
-        n0 = _U8(0xFF)
-        n2 = _U8(0xFF)
-        o = out[x]
-        for d in range(D):
-            c = vol[y, x, d]
-            v0 = _U8(c + _U8(min(min(A[d + 1], _U8(min(A[d], A[d + 2]) + p1)), b0) - m0))
-            v2 = _U8(c + _U8(min(min(P[xp, d + 1], _U8(min(P[xp, d], P[xp, d + 2]) + p1)), b2) - m2))
-            B[d + 1] = v0
-            Q[xp, d + 1] = v2
-            o[d] = _U8(v0 + v2)
-            n0 = min(n0, v0)
-            n2 = min(n2, v2)
-        MQ[xp] = n2
-        m0 = n0
+        b0 = _U8(m0 + _U8(_q(guide, lut, y, x, 0, -1, False)))
+        MQ[x + 2] = _v_step(vol, y, x, P, Q, b2, m2, p1, out[x])
+        m0 = _h_step(vol, y, x, A, B, out[x], out[x], b0, m0, p1)
         A, B = B, A
 
 
@@ -605,7 +704,7 @@ def _vertical_q(guide, lut, y, yp, x):
 
 
 @nb.njit(**JIT)
-def sgm4_u8_sweep_first(vol, guide, lut, p1, first, count, step, X, P, MP, Q, MQ, A, B, T):
+def sgm4_u8_sweep_first(vol, guide, lut, p1, first, count, step, X, P, MP, Q, MQ, A, B, T, A2, B2, U, Z):
     """First half of a vertical sweep of the two-stage 4-path SGM (uint8 arithmetic, see
     :func:`stereo.optimize._sgm._split_sweeps`): rows ``first, first + step, ...`` (``count`` rows, ``step``
     +1 = top to bottom, -1 = bottom to top). For each row the three path costs left-to-right, right-to-left
@@ -614,35 +713,46 @@ def sgm4_u8_sweep_first(vol, guide, lut, p1, first, count, step, X, P, MP, Q, MQ
     :func:`sgm_pass4_u8`). ``P`` (W + 4, D + 2) and ``MP`` (W + 4) hold the sweep's path costs of the previous
     row and their minima (zero state), ``Q``, ``MQ`` the current row's (their roles swap after each row, so
     the last row's state ends in ``P``, ``MP`` after an even ``count``, else in ``Q``, ``MQ``); ``A``, ``B``
-    (D + 2) the horizontal path vectors and ``T`` (W, D) a uint8 row; all from
-    :func:`stereo.optimize._sgm._sweep_scratch`."""
-    H = vol.shape[0]
+    and ``A2``, ``B2`` (D + 2) the vectors of the two horizontal paths, ``T`` and ``U`` (W, D) uint8 rows and
+    ``Z`` D zeros; all from :func:`stereo.optimize._sgm._sweep_scratch`.
+
+    The two horizontal paths walk the row at the same time, pixel ``x`` left to right (with the vertical
+    path, into ``T``) and pixel ``W - 1 - x`` right to left (into ``U``), and ``X = T + U`` after the row: each
+    path's steps form one dependency chain (a step needs the previous step's minimum), and two independent
+    chains in one loop keep the core busy while either waits (the first stage took 2.7 ms per half of
+    Teddy with the paths one after the other, 2.15 ms interleaved)."""
     W = vol.shape[1]
     D = vol.shape[2]
     p1 = _U8(p1)
     for i in range(count):
         y = first + i * step
         yp = y - step
-        _forward_row_u8(vol, guide, lut, p1, y, yp, P, MP, Q, MQ, A, B, T)  # T = L_lr + L_v
-        # right to left: X = T + L_rl
         for d in range(1, D + 1):
             A[d] = 0
+            A2[d] = 0
         m0 = _U8(0)
+        mb = _U8(0)
         for xx in range(W):
+            # pixel xx left to right with the vertical path (as in _forward_row_u8), into T
+            m2 = MP[xx + 2]
+            b2 = _U8(m2 + _U8(_vertical_q(guide, lut, y, yp, xx)))
+            b0 = _U8(m0 + _U8(_q(guide, lut, y, xx, 0, -1, False)))
+            MQ[xx + 2] = _v_step(vol, y, xx, P, Q, b2, m2, p1, T[xx])
+            m0 = _h_step(vol, y, xx, A, B, T[xx], T[xx], b0, m0, p1)
+            A, B = B, A
+            # pixel W - 1 - xx right to left, into U
             x = W - 1 - xx
             q0 = lut[0] if xx == 0 else lut[abs(np.int32(guide[y, x]) - np.int32(guide[y, x + 1]))]
-            b0 = _U8(m0 + _U8(q0))
-            n0 = _U8(0xFF)
+            bb = _U8(mb + _U8(q0))
+            mb = _h_step(vol, y, x, A2, B2, Z, U[x], bb, mb, p1)
+            A2, B2 = B2, A2
+        xr = X[y]
+        for x in range(W):
+            o = xr[x]
             t = T[x]
-            o = X[y, x]
+            u = U[x]
             for d in range(D):
-                c = vol[y, x, d]
-                v0 = _U8(c + _U8(min(min(A[d + 1], _U8(min(A[d], A[d + 2]) + p1)), b0) - m0))
-                B[d + 1] = v0
-                o[d] = _U8(t[d] + v0)
-                n0 = min(n0, v0)
-            m0 = n0
-            A, B = B, A
+                o[d] = _U8(t[d] + u[d])
         P, Q = Q, P
         MP, MQ = MQ, MP
 

@@ -95,18 +95,20 @@ def test_sgm_thread_count_does_not_matter(rng, monkeypatch):
 
 def test_sweep_scratch_starts_from_the_kernels_zero_state():
     """The split sweeps' scratch carved in NumPy: both row buffers equal the kernel module's zeroed path-cost
-    row, the minima are zero, the horizontal vectors' ends hold ``pad``, ``lane`` counts 0 .. D - 1, the
-    parts are C-contiguous and do not overlap."""
+    row, the minima are zero, the horizontal vectors' ends hold ``pad``, ``Z`` is zero, ``lane`` counts 0 .. D - 1,
+    the parts are C-contiguous and do not overlap."""
     from stereo.optimize import _sgm, _sgm_nb
 
     for W, D, pad in ((10, 5, np.uint8(248)), (3, 64, np.uint8(200))):
-        P, MP, Q, MQ, A, B, T, R, lane, best = parts = _sgm._sweep_scratch(W, D, pad)
+        P, MP, Q, MQ, A, B, T, A2, B2, U, Z, R, lane, best = parts = _sgm._sweep_scratch(W, D, pad)
         for b in (P, Q):
             assert b.dtype == np.uint8 and np.array_equal(b, _sgm_nb._row_buffer(W, D, pad))
         assert not MP.any() and not MQ.any() and MP.shape == MQ.shape == (W + 4,)
-        for v in (A, B):
+        for v in (A, B, A2, B2):
             assert v.shape == (D + 2,) and v[0] == pad and v[-1] == pad
-        assert T.shape == (W, D) and T.dtype == np.uint8 and R.shape == (W, D) and R.dtype == np.uint16
+        assert Z.shape == (D,) and not Z.any()
+        assert T.shape == U.shape == (W, D) and T.dtype == U.dtype == np.uint8
+        assert R.shape == (W, D) and R.dtype == np.uint16
         assert np.array_equal(lane, np.arange(D)) and lane.dtype == np.uint16
         assert best.dtype == np.uint16 and best.shape == (_sgm_nb.diagonal_scratch(W, D),)
         spans = sorted((p.__array_interface__["data"][0], p.nbytes) for p in parts)

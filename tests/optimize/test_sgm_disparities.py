@@ -226,11 +226,13 @@ def _spy_split(monkeypatch):
 def test_split_sweeps_equal_the_modular_chain(guided, rng, monkeypatch):
     """4 paths with 3 * (max cost + P2) <= 255 and D <= 128 take the two-stage sweeps (no rotated copy, no
     pass halves); bit for bit the uint16 chain's result, including costs and penalties right at the bound,
-    heights of 1 and 2 (a stage of one thread empty), one column and one hypothesis."""
+    heights of 1 and 2 (a stage of one thread empty), one column and one hypothesis, and hypothesis counts
+    below, at and between multiples of the horizontal step's 32-lane chunks (the rest in the loop form)."""
     calls = _spy_split(monkeypatch)
     cases = [((23, 31, 13), 31, None), ((9, 40, 17), 40, (20, 45)), ((6, 8, 5), 2, None), ((1, 9, 5), 31, None),
              ((2, 7, 3), 31, None), ((8, 1, 4), 31, None), ((4, 6, 1), 31, None), ((7, 130, 128), 31, None),
-             ((11, 17, 6), 60, (25, 25))]
+             ((11, 17, 6), 60, (25, 25)), ((5, 23, 40), 31, None), ((6, 19, 70), 31, (10, 40)),
+             ((3, 12, 32), 31, None)]
     n = 0
     for shape, cmax, p in cases:
         for min_disp in (0, 3):
