@@ -176,9 +176,10 @@ def _absdiff_u8(a, b):
 
 
 @nb.njit(**JIT_NOALIAS)
-def _ad_census_kernel(Lp, Rrev, CL, CRrev, md, lut, fill, out, y0, y1):
-    """Mei et al. hybrid through one table: ``out = lut[hamming * 768 + sad_rgb]`` (uint32 table of values
-    <= 255, stored as uint8), ``fill`` where ``c - md - k < 0``.
+def _ad_census_kernel(Lp, Rrev, CL, CRrev, md, lut, stride, smax, fill, out, y0, y1):
+    """Mei et al. hybrid through one table: ``out = lut[hamming * stride + min(sad_rgb, smax)]`` (uint32 table of
+    values <= 255, stored as uint8; ``stride``, ``smax``: uint16, see :func:`stereo.costs.census._hybrid_lut`),
+    ``fill`` where ``c - md - k < 0``.
 
     ``Lp`` is the left image as planar uint8 ``(3, H, W)``; ``Rrev`` the right image planar with its columns
     reversed and ``CRrev`` the right census codes reversed, so that the loop over k reads increasing
@@ -210,7 +211,7 @@ def _ad_census_kernel(Lp, Rrev, CL, CRrev, md, lut, fill, out, y0, y1):
                 j = base + _U64(k)
                 s = _U16(_U16(_U16(_absdiff_u8(l0, Rrev[0, r, j])) + _U16(_absdiff_u8(l1, Rrev[1, r, j])))
                          + _U16(_absdiff_u8(l2, Rrev[2, r, j])))
-                idx[k] = _U16(_U16(_U16(ham[k]) * _U16(768)) + s)
+                idx[k] = _U16(_U16(_U16(ham[k]) * stride) + min(s, smax))
             for k in range(kmax):
                 out[r, c, k] = np.uint8(lut[idx[k]])
             for k in range(kmax, D):

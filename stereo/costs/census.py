@@ -238,17 +238,27 @@ def _planar_u8(img: np.ndarray, reverse: bool = False, threads: bool = True) -> 
         _planar_u8_kernel(*args, 0, img.shape[0])
     return out
 
+
 @functools.lru_cache(maxsize=8)
-def _hybrid_lut(lam_c: float, lam_ad: float, top: int) -> np.ndarray:
-    """The table of the hybrid cost over (hamming, sum of |dR|+|dG|+|dB| of the images rounded to 8 bits),
-    index ``hamming * 768 + sad``, values 0 .. ``top`` held as uint32: the kernel's look-up loop then
-    vectorises as 32-bit gathers (about 2.5x faster than the byte loads of a uint8 table on the Intel Xeon
-    of the benchmarks; 200 KB, in L2). Kept (50 000 exponentials per call otherwise); the kernels only
-    read it (it is not flagged read-only: numba would compile another specialisation)."""
-    h = np.arange(MAX_BITS + 1, dtype=np.float64)[:, None]
-    sad = np.arange(768, dtype=np.float64)[None, :]
+def _hybrid_lut(lam_c: float, lam_ad: float, top: int, nbits: int) -> tuple[np.ndarray, int]:
+    """``(table, smax)``: the hybrid cost over (hamming 0 .. ``nbits``, sum of |dR|+|dG|+|dB| of the images rounded
+    to 8 bits), index ``hamming * (smax + 1) + min(sad, smax)``, values 0 .. ``top`` held as uint32: the kernel's
+    look-up loop then vectorises as 32-bit gathers (about 2.5x faster than the byte loads of a uint8 table on the
+    Intel Xeon of the benchmarks).
+
+    ``smax`` is the smallest sum from which on every row of the full table (sums 0 .. 765) is constant: the AD
+    term saturates, so larger sums look up the same entry and the table keeps ``smax + 1`` columns (205 of 768
+    for the ``default`` preset's ``top`` 31, with 63 rows for its 7x9 window: 52 KB instead of 200 KB, which
+    the gathers mostly find in L1 rather than L2). The same values as the full table, by construction. Kept
+    per setting (50 000 exponentials per call otherwise); the kernels only read it (it is not flagged
+    read-only: numba would compile another specialisation)."""
+    h = np.arange(nbits + 1, dtype=np.float64)[:, None]
+    sad = np.arange(766, dtype=np.float64)[None, :]
     both = (1.0 - np.exp(-h / lam_c)) + (1.0 - np.exp(-(sad / 3.0) / lam_ad))
-    return np.minimum(np.rint(top / 2.0 * both), top).astype(np.uint32).ravel()
+    full = np.minimum(np.rint(top / 2.0 * both), top).astype(np.uint32)
+    same = np.all(full == full[:, -1:], axis=0)
+    smax = int(same.size - np.argmin(same[::-1])) if not same.all() else 0  # first column of the constant tail
+    return np.ascontiguousarray(full[:, :smax + 1]).ravel(), smax
 
 
 #: the AD term is tabulated at steps of 1/48 intensity: exact for 8-bit gray (multiples of 1) and 8-bit
@@ -329,9 +339,10 @@ def ad_census_volume(left: Any, right: Any, *, min_disp: int = 0, ndisp: int, wi
                          f"{(H, W, nd)}, got {getattr(out, 'dtype', type(out).__name__)} {getattr(out, 'shape', '')}")
     if out_dtype == np.uint8:
         CL, CR, Lp, Rrev = _code_pair(L, R, rows, cols, planar=True)
-        lut = _hybrid_lut(lam_c, lam_ad, top)
+        lut, smax = _hybrid_lut(lam_c, lam_ad, top, rows * cols - 1)
         CL, CRrev = _kernel_codes(CL, CR, rows * cols - 1)
-        row_threads(_ad_census_kernel, H, Lp, Rrev, CL, CRrev, md, lut, np.uint8(top), out)
+        row_threads(_ad_census_kernel, H, Lp, Rrev, CL, CRrev, md, lut, np.uint16(smax + 1), np.uint16(smax),
+                    np.uint8(top), out)
     else:
         CL, CR = _code_pair(L, R, rows, cols)
         lut_c = (1.0 - np.exp(-np.arange(MAX_BITS + 1, dtype=np.float64) / lam_c)).astype(np.float32)
