@@ -97,8 +97,8 @@ def _h_step(vol, y, x, A, B, t, o, b0, m0, p1):
     """One step of a horizontal path (uint8) at pixel ``(y, x)``: ``B[d + 1] = v = c[d] + min(A[d + 1], min(A[d],
     A[d + 2]) + p1, b0) - m0`` with ``c = vol[y, x]``, and ``o[d] = t[d] + v`` for every d (``o`` may be
     ``t``); returns the minimum of ``v``. Whole chunks of :data:`_LANES` through :func:`_h_chunk`, the rest of D
-    in the loop form. (The view of ``vol`` is taken here: a view made by the caller and passed in was
-    reference-counted on every call.)"""
+    in the loop form. Callers pass plain variables: with an inlined helper's call inside the argument list
+    numba reference-counted the arrays on every pixel (docs/conventions.md)."""
     c = vol[y, x]
     D = c.shape[0]
     n = _U8(0xFF)
@@ -436,8 +436,7 @@ def _forward_row_u8(vol, guide, lut, p1, y, yp, P, MP, Q, MQ, A, B, out):
         A[d] = 0
     m0 = _U8(0)
     for x in range(W):
-        # the vertical path into out[x], then the left-to-right path added in place (helpers called here,
-        # not from a helper of their own: nested inlined helpers reference-counted their arrays per pixel)
+        # the vertical path into out[x], then the left-to-right path added in place
         m2 = MP[x + 2]
         b2 = _U8(m2 + _U8(_vertical_q(guide, lut, y, yp, x)))
         b0 = _U8(m0 + _U8(_q(guide, lut, y, x, 0, -1, False)))
