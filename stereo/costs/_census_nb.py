@@ -13,10 +13,11 @@ _U8 = np.uint8
 
 
 @nb.njit(**JIT)
-def _census_kernel(P, hr, hc, out, y0, y1):
+def _census_kernel(P, hr, hc, rev, out, y0, y1):
     """Census codes of the image padded by (hr, hc) pixels of border replication (``P``, float32): one bit
     per window neighbour in row-major order (first neighbour = most significant bit), bit = 1 when the
-    neighbour is darker than the centre.
+    neighbour is darker than the centre; ``rev``: written with the columns reversed (``out[r, W - 1 - c]``,
+    as the volume kernels read the right image's codes).
 
     Neighbours are taken eight at a time: one loop along the row compares the centre with eight neighbour
     rows and or-s the eight bits, as a byte, into the 64-bit codes at their place (neighbour ``n``, 0-based,
@@ -70,8 +71,12 @@ def _census_kernel(P, hr, hc, out, y0, y1):
                     byte[c] = _U8(_U8(byte[c] << _U8(1)) | _U8(row[c] < ctr[c]))
             for c in range(W):
                 code[c] |= _U64(byte[c])
-        for c in range(W):
-            out[r, c] = code[c]
+        if rev:
+            for c in range(W):
+                out[r, _U64(W - 1) - _U64(c)] = code[c]
+        else:
+            for c in range(W):
+                out[r, c] = code[c]
 
 
 @nb.njit(**JIT)

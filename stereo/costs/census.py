@@ -62,7 +62,8 @@ def census_bits(window: Any = (7, 9)) -> int:
     return rows * cols - 1
 
 
-def _codes(gray: np.ndarray, rows: int, cols: int, threads: bool = True) -> np.ndarray:
+def _codes(gray: np.ndarray, rows: int, cols: int, threads: bool = True, reverse: bool = False) -> np.ndarray:
+    """Census codes (uint64) of a gray image; ``reverse``: columns reversed."""
     from ._census_nb import _census_kernel
 
     import cv2
@@ -72,20 +73,26 @@ def _codes(gray: np.ndarray, rows: int, cols: int, threads: bool = True) -> np.n
     padded = cv2.copyMakeBorder(np.ascontiguousarray(gray, dtype=np.float32), hr, hr, hc, hc, cv2.BORDER_REPLICATE)
     out = np.empty(gray.shape, dtype=np.uint64)
     if threads:
-        row_threads(_census_kernel, gray.shape[0], padded, hr, hc, out)
+        row_threads(_census_kernel, gray.shape[0], padded, hr, hc, reverse, out)
     else:
-        _census_kernel(padded, hr, hc, out, 0, gray.shape[0])
+        _census_kernel(padded, hr, hc, reverse, out, 0, gray.shape[0])
     return out
 
 
-def _code_pair(L: np.ndarray, R: np.ndarray, rows: int, cols: int, planar: bool = False):
+def _code_pair(L: np.ndarray, R: np.ndarray, rows: int, cols: int, planar: bool = False, kernel: bool = False):
     """Census codes of the gray versions of the two (H, W, C) images, one image per thread; with
     ``planar`` also the planar uint8 images (the right one with its columns reversed):
-    ``(CL, CR)`` or ``(CL, CR, Lp, Rrev)``."""
+    ``(CL, CR)`` or ``(CL, CR, Lp, Rrev)``. ``kernel``: the codes as the volume kernels read them, the right
+    ones with their columns reversed and both as uint32 when they have at most 32 bits (the Hamming loop then
+    vectorises over twice the lanes: the fast preset's 5x5 window), else uint64 (the reversal written by the
+    census kernel and the narrowing done on each image's thread, not as serial copies afterwards)."""
     res = {}
+    narrow = kernel and rows * cols - 1 <= 32
 
     def one(key, img, reverse):
-        res[key] = _codes(as_gray(img[:, :, 0] if img.shape[2] == 1 else img), rows, cols, threads=False)
+        c = _codes(as_gray(img[:, :, 0] if img.shape[2] == 1 else img), rows, cols, threads=False,
+                   reverse=reverse and kernel)
+        res[key] = c.astype(np.uint32) if narrow else c
         if planar:
             res[key + "p"] = _planar_u8(img, reverse=reverse, threads=False)
 
@@ -206,20 +213,10 @@ def census_volume(left: Any, right: Any, *, window: Any = (7, 9), min_disp: int 
     L, R, md, nd = prepare_pair(left, right, min_disp, ndisp)
     H, W = L.shape[:2]
     check_window_fits(rows, cols, H, W, "census window")
-    CL, CR = _code_pair(L, R, rows, cols)
+    CL, CRrev = _code_pair(L, R, rows, cols, kernel=True)
     out = alloc_volume(H, W, nd, np.uint8, "the census cost volume")
-    CL, CRrev = _kernel_codes(CL, CR, rows * cols - 1)
     row_threads(_hamming_kernel, H, CL, CRrev, md, rows * cols - 1, out)
     return out
-
-
-def _kernel_codes(CL: np.ndarray, CR: np.ndarray, nbits: int) -> tuple[np.ndarray, np.ndarray]:
-    """The codes as the volume kernels read them: the left ones and the right ones with their columns
-    reversed, as uint32 when they have at most 32 bits (the Hamming loop then vectorises over twice the
-    lanes: the fast preset's 5x5 window), else uint64."""
-    if nbits <= 32:
-        return CL.astype(np.uint32), CR[:, ::-1].astype(np.uint32)
-    return CL, np.ascontiguousarray(CR[:, ::-1])
 
 
 _DTYPES = {"uint8": np.uint8, "float32": np.float32}
@@ -338,9 +335,8 @@ def ad_census_volume(left: Any, right: Any, *, min_disp: int = 0, ndisp: int, wi
         raise InputError(f"out must be a writeable C-contiguous {np.dtype(out_dtype).name} array of shape "
                          f"{(H, W, nd)}, got {getattr(out, 'dtype', type(out).__name__)} {getattr(out, 'shape', '')}")
     if out_dtype == np.uint8:
-        CL, CR, Lp, Rrev = _code_pair(L, R, rows, cols, planar=True)
+        CL, CRrev, Lp, Rrev = _code_pair(L, R, rows, cols, planar=True, kernel=True)
         lut, smax = _hybrid_lut(lam_c, lam_ad, top, rows * cols - 1)
-        CL, CRrev = _kernel_codes(CL, CR, rows * cols - 1)
         row_threads(_ad_census_kernel, H, Lp, Rrev, CL, CRrev, md, lut, np.uint16(smax + 1), np.uint16(smax),
                     np.uint8(top), out)
     else:
