@@ -419,30 +419,45 @@ def sgm_pass4_u8(vol, guide, lut, p1, paths, S, pad):
     MP = np.zeros(W + 4, np.uint8)
     MQ = np.zeros(W + 4, np.uint8)
     for y in range(H):
-        _forward_row_u8(vol, guide, lut, p1, y, y - 1, P, MP, Q, MQ, A, B, S[y])
+        _forward_row_u8(vol, guide, lut, p1, y, y - 1, P, MP, Q, MQ, A, B, S[y], False, A, B, S[y], A[1:])
         P, Q = Q, P
         MP, MQ = MQ, MP
 
 
 @nb.njit(**JIT)
-def _forward_row_u8(vol, guide, lut, p1, y, yp, P, MP, Q, MQ, A, B, out):
+def _forward_row_u8(vol, guide, lut, p1, y, yp, P, MP, Q, MQ, A, B, out, back, A2, B2, U, Z):
     """One row ``y`` of the uint8 forward recursion (:func:`sgm_pass4_u8`): the left-to-right path and the
     vertical path from row ``yp`` (its path costs ``P`` and minima ``MP``; this row's go into ``Q``, ``MQ``;
-    ``A``, ``B`` hold the horizontal path's vectors), the sum of the two written into ``out`` (W, D)."""
+    ``A``, ``B`` hold the horizontal path's vectors), the sum of the two written into ``out`` (W, D).
+
+    ``back``: the right-to-left path of the row as well, into ``U`` (W, D) through the vectors ``A2``, ``B2``
+    (``Z``: D zeros), its pixel ``W - 1 - x`` in the same loop iteration as pixel ``x`` of the other two
+    (:func:`sgm4_u8_sweep_first`): each horizontal path's steps form one dependency chain (a step needs the
+    previous step's minimum), and two independent chains in one loop keep the core busy while either
+    waits."""
     W = vol.shape[1]
     D = vol.shape[2]
     p1 = _U8(p1)
     for d in range(1, D + 1):
         A[d] = 0
+        A2[d] = 0
     m0 = _U8(0)
-    for x in range(W):
-        # the vertical path into out[x], then the left-to-right path added in place
-        m2 = MP[x + 2]
-        b2 = _U8(m2 + _U8(_vertical_q(guide, lut, y, yp, x)))
-        b0 = _U8(m0 + _U8(_q(guide, lut, y, x, 0, -1, False)))
-        MQ[x + 2] = _v_step(vol, y, x, P, Q, b2, m2, p1, out[x])
-        m0 = _h_step(vol, y, x, A, B, out[x], out[x], b0, m0, p1)
+    mb = _U8(0)
+    for xx in range(W):
+        # the vertical path into out[xx], then the left-to-right path added in place (the penalties into
+        # locals first: an inlined call inside an inlined helper's arguments reference-counts per pixel)
+        m2 = MP[xx + 2]
+        b2 = _U8(m2 + _U8(_vertical_q(guide, lut, y, yp, xx)))
+        b0 = _U8(m0 + _U8(_q(guide, lut, y, xx, 0, -1, False)))
+        MQ[xx + 2] = _v_step(vol, y, xx, P, Q, b2, m2, p1, out[xx])
+        m0 = _h_step(vol, y, xx, A, B, out[xx], out[xx], b0, m0, p1)
         A, B = B, A
+        if back:
+            x = W - 1 - xx
+            q0 = lut[0] if xx == 0 else lut[abs(np.int32(guide[y, x]) - np.int32(guide[y, x + 1]))]
+            bb = _U8(mb + _U8(q0))
+            mb = _h_step(vol, y, x, A2, B2, Z, U[x], bb, mb, p1)
+            A2, B2 = B2, A2
 
 
 @nb.njit(**JIT)
@@ -715,36 +730,15 @@ def sgm4_u8_sweep_first(vol, guide, lut, p1, first, count, step, X, P, MP, Q, MQ
     and ``A2``, ``B2`` (D + 2) the vectors of the two horizontal paths, ``T`` and ``U`` (W, D) uint8 rows and
     ``Z`` D zeros; all from :func:`stereo.optimize._sgm._sweep_scratch`.
 
-    The two horizontal paths walk the row at the same time, pixel ``x`` left to right (with the vertical
-    path, into ``T``) and pixel ``W - 1 - x`` right to left (into ``U``), and ``X = T + U`` after the row: each
-    path's steps form one dependency chain (a step needs the previous step's minimum), and two independent
-    chains in one loop keep the core busy while either waits (the first stage took 2.7 ms per half of
-    Teddy with the paths one after the other, 2.15 ms interleaved)."""
+    The two horizontal paths walk the row at the same time (:func:`_forward_row_u8` with ``back``), pixel ``x``
+    left to right (with the vertical path, into ``T``) and pixel ``W - 1 - x`` right to left (into ``U``), and
+    ``X = T + U`` after the row (the first stage took 2.7 ms per half of Teddy with the paths one after the
+    other, 2.15 ms interleaved)."""
     W = vol.shape[1]
     D = vol.shape[2]
-    p1 = _U8(p1)
     for i in range(count):
         y = first + i * step
-        yp = y - step
-        for d in range(1, D + 1):
-            A[d] = 0
-            A2[d] = 0
-        m0 = _U8(0)
-        mb = _U8(0)
-        for xx in range(W):
-            # pixel xx left to right with the vertical path (as in _forward_row_u8), into T
-            m2 = MP[xx + 2]
-            b2 = _U8(m2 + _U8(_vertical_q(guide, lut, y, yp, xx)))
-            b0 = _U8(m0 + _U8(_q(guide, lut, y, xx, 0, -1, False)))
-            MQ[xx + 2] = _v_step(vol, y, xx, P, Q, b2, m2, p1, T[xx])
-            m0 = _h_step(vol, y, xx, A, B, T[xx], T[xx], b0, m0, p1)
-            A, B = B, A
-            # pixel W - 1 - xx right to left, into U
-            x = W - 1 - xx
-            q0 = lut[0] if xx == 0 else lut[abs(np.int32(guide[y, x]) - np.int32(guide[y, x + 1]))]
-            bb = _U8(mb + _U8(q0))
-            mb = _h_step(vol, y, x, A2, B2, Z, U[x], bb, mb, p1)
-            A2, B2 = B2, A2
+        _forward_row_u8(vol, guide, lut, p1, y, y - step, P, MP, Q, MQ, A, B, T, True, A2, B2, U, Z)
         xr = X[y]
         for x in range(W):
             o = xr[x]
