@@ -247,9 +247,8 @@ def _hybrid_lut(lam_c: float, lam_ad: float, top: int, nbits: int) -> tuple[np.n
     term saturates, so larger sums look up the same entry and the table keeps ``smax + 1`` columns (205 of 768
     for the ``default`` preset's ``top`` 31, with 63 rows for its 7x9 window: 50 KB instead of 200 KB, and the
     Teddy kernel 3.70 -> 3.44 ms; 20 KB for a 5x5 window, which fits L1). The same values as the full table,
-    by construction. Kept
-    per setting (50 000 exponentials per call otherwise); the kernels only read it (it is not flagged
-    read-only: numba would compile another specialisation)."""
+    by construction. Kept per setting (50 000 exponentials per call otherwise); the kernels only read it (it
+    is not flagged read-only: numba would compile another specialisation)."""
     h = np.arange(nbits + 1, dtype=np.float64)[:, None]
     sad = np.arange(766, dtype=np.float64)[None, :]
     both = (1.0 - np.exp(-h / lam_c)) + (1.0 - np.exp(-(sad / 3.0) / lam_ad))
