@@ -419,6 +419,7 @@ def sgm_pass4_u8(vol, guide, lut, p1, paths, S, pad):
     MP = np.zeros(W + 4, np.uint8)
     MQ = np.zeros(W + 4, np.uint8)
     for y in range(H):
+        # no right-to-left path here: the last four arguments only fill the signature and are not touched
         _forward_row_u8(vol, guide, lut, p1, y, y - 1, P, MP, Q, MQ, A, B, S[y], False, A, B, S[y], A[1:])
         P, Q = Q, P
         MP, MQ = MQ, MP
@@ -440,7 +441,8 @@ def _forward_row_u8(vol, guide, lut, p1, y, yp, P, MP, Q, MQ, A, B, out, back, A
     p1 = _U8(p1)
     for d in range(1, D + 1):
         A[d] = 0
-        A2[d] = 0
+        if back:
+            A2[d] = 0
     m0 = _U8(0)
     mb = _U8(0)
     for xx in range(W):
