@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import click
+from stereo.fusion.points import FUSION_DEFAULTS
 from stereo.fusion.tsdf import WEIGHTINGS
 
 from ._common import (bbox_option, FiniteRange, handle_errors, info, max_pixels_option, output_plan, overwrite_option,
@@ -52,17 +53,17 @@ POINT_FUSION = ":point-fusion:"
                    "1 %; COLMAP stereo_fusion's defaults). With a value PATH: also write the TSDF mesh's "
                    "vertices as a point cloud PLY.")
 @click.option("--min-views", type=click.IntRange(min=1), default=None,
-              help="Point fusion: other depth maps that must confirm a point (default 2).")
+              help=f"Point fusion: other depth maps that must confirm a point (default {FUSION_DEFAULTS['min_views']}).")
 @click.option("--masks", type=click.Path(exists=True, file_okay=False), default=None,
               help="Point fusion: folder of masks named like the depth maps (non-zero = keep; the depth map's size "
                    "or a scaled copy).")
 @click.option("--max-reproj-error", type=FiniteRange(min=0, min_open=True), default=None,
-              help="Point fusion: largest reprojection error in pixels (default 2).")
+              help=f"Point fusion: largest reprojection error in pixels (default {FUSION_DEFAULTS['max_reproj_error']:g}).")
 @click.option("--max-depth-error", type=FiniteRange(min=0, min_open=True), default=None,
-              help="Point fusion: largest relative depth difference (default 0.01).")
+              help=f"Point fusion: largest relative depth difference (default {FUSION_DEFAULTS['max_depth_error']:g}).")
 @click.option("--free-space", type=FiniteRange(min=0), default=None,
               help="Point fusion: keep a point only when the depth maps confirming it are at least RATIO times "
-                   "those that see through it (default 1; 0 = off).", metavar="RATIO")
+                   f"those that see through it (default {FUSION_DEFAULTS['free_space']:g}; 0 = off).", metavar="RATIO")
 @click.option("--black-is-empty/--no-black-is-empty", default=None,
               help="Point fusion with --images: pixels without depth in large black regions of the images (an "
                    "unlit background) saw no surface and contradict the points that project into them "

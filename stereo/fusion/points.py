@@ -46,8 +46,11 @@ from ..geometry.camera import Camera
 __all__ = ["fuse_depth_points", "PointCloud", "FUSION_DEFAULTS"]
 
 #: COLMAP stereo_fusion's defaults (max_reproj_error, max_depth_error, max_normal_error), min_views and the
-#: free-space test's ratio (module docstring)
-FUSION_DEFAULTS = dict(min_views=2, max_reproj_error=2.0, max_depth_error=0.01, max_normal_error=10.0,
+#: free-space test's ratio (module docstring). One confirming view is enough once the free-space test is on:
+#: the default sweep's depth maps of templeSparseRing (16 views) fuse to 98.1 % inside the visual hull and
+#: 70.6 % of its visible surface covered with ``min_views`` 1, against 98.4 % / 68.6 % with 2; templeRing
+#: (47 views) 97.0 % / 79.1 % against 97.1 % / 79.1 % (``bench/bench_mvs.py --part temple``)
+FUSION_DEFAULTS = dict(min_views=1, max_reproj_error=2.0, max_depth_error=0.01, max_normal_error=10.0,
                        free_space=1.0)
 
 
