@@ -48,6 +48,30 @@ def test_outlier_view_rejected_and_points_on_surface(scene):
     assert len(full.points) > len(res.points)
 
 
+def test_defaults_reject_outlier_view(scene):
+    """With the defaults (one confirming view, the free-space test on) the outlier view still emits almost
+    nothing, and the good views' points stay on the surface."""
+    from stereo.fusion.points import FUSION_DEFAULTS
+
+    assert FUSION_DEFAULTS["min_views"] == 1
+    names, depths, cams = _maps(scene)
+    rng = np.random.default_rng(1)
+    bad = depths[0] * (1.0 + rng.uniform(0.05, 0.3, depths[0].shape)).astype(np.float32)
+    res = fuse_depth_points([bad] + depths[1:], cams)
+    assert len(res.points) > 3000
+    assert (res.views == 0).sum() < 0.005 * np.isfinite(depths[0]).sum()
+    # on the surface: within 1 % of the true depth in some good view that sees the point (a point confirmed by
+    # two views may be hidden from the reference, which the reference-ray check above cannot score)
+    err = np.full(len(res.points), np.inf)
+    for n in names[1:]:
+        c = scene.cameras[n]
+        uv, z = c.project(res.points.astype(np.float64))
+        ok = (z > 0) & (uv[:, 0] >= 0) & (uv[:, 0] <= c.width - 1) & (uv[:, 1] >= 0) & (uv[:, 1] <= c.height - 1)
+        e = np.abs(scene.depths[n][np.rint(uv[ok, 1]).astype(int), np.rint(uv[ok, 0]).astype(int)] - z[ok]) / z[ok]
+        err[ok] = np.minimum(err[ok], e)
+    assert np.percentile(err, 99) < 0.01
+
+
 def test_masks_bbox_colours_and_normals(scene):
     names, depths, cams = _maps(scene)
     masks = [np.ones(d.shape, bool) for d in depths]
