@@ -236,7 +236,7 @@ def _point_fusion(depths, cameras, images, rgbd, outputs, bbox, min_views, masks
     o = res.options
     black = "; black image regions as free space" if o["empty"] else ""
     info(f"fused {o['views']} depth maps into {len(res.points)} points (each confirmed by >= {o['min_views']} "
-         f"other maps and >= {o['free_space']:g} x those that see through it{black}; reprojection <= "
+         f"other map{'s' if o['min_views'] != 1 else ''} and >= {o['free_space']:g} x those that see through it{black}; reprojection <= "
          f"{o['max_reproj_error']:g} px, depth within {100 * o['max_depth_error']:g} %) in {res.timings['total']:.1f} s",
          quiet)
     if len(res.points) == 0:
