@@ -53,12 +53,14 @@ POINT_FUSION = ":point-fusion:"
                    "1 %; COLMAP stereo_fusion's defaults). With a value PATH: also write the TSDF mesh's "
                    "vertices as a point cloud PLY.")
 @click.option("--min-views", type=click.IntRange(min=1), default=None,
-              help=f"Point fusion: other depth maps that must confirm a point (default {FUSION_DEFAULTS['min_views']}).")
+              help="Point fusion: other depth maps that must confirm a point "
+                   f"(default {FUSION_DEFAULTS['min_views']}).")
 @click.option("--masks", type=click.Path(exists=True, file_okay=False), default=None,
               help="Point fusion: folder of masks named like the depth maps (non-zero = keep; the depth map's size "
                    "or a scaled copy).")
 @click.option("--max-reproj-error", type=FiniteRange(min=0, min_open=True), default=None,
-              help=f"Point fusion: largest reprojection error in pixels (default {FUSION_DEFAULTS['max_reproj_error']:g}).")
+              help="Point fusion: largest reprojection error in pixels "
+                   f"(default {FUSION_DEFAULTS['max_reproj_error']:g}).")
 @click.option("--max-depth-error", type=FiniteRange(min=0, min_open=True), default=None,
               help=f"Point fusion: largest relative depth difference (default {FUSION_DEFAULTS['max_depth_error']:g}).")
 @click.option("--free-space", type=FiniteRange(min=0), default=None,
@@ -235,10 +237,11 @@ def _point_fusion(depths, cameras, images, rgbd, outputs, bbox, min_views, masks
                           free_space=free_space, black_is_empty=black_is_empty is not False, progress=bar)
     o = res.options
     black = "; black image regions as free space" if o["empty"] else ""
+    maps = "map" if o["min_views"] == 1 else "maps"
     info(f"fused {o['views']} depth maps into {len(res.points)} points (each confirmed by >= {o['min_views']} "
-         f"other map{'s' if o['min_views'] != 1 else ''} and >= {o['free_space']:g} x those that see through it{black}; reprojection <= "
-         f"{o['max_reproj_error']:g} px, depth within {100 * o['max_depth_error']:g} %) in {res.timings['total']:.1f} s",
-         quiet)
+         f"other {maps} and >= {o['free_space']:g} x those that see through it{black}; reprojection <= "
+         f"{o['max_reproj_error']:g} px, depth within {100 * o['max_depth_error']:g} %) in "
+         f"{res.timings['total']:.1f} s", quiet)
     if len(res.points) == 0:
         from stereo.errors import InputError
 
