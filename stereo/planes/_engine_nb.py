@@ -276,15 +276,37 @@ def _rho(s0, s1, s2, s3, q0, q1, q2, q3, alpha, tau_c, tau_g):
     return (np.float32(1.0) - alpha) * min(col, tau_c) + alpha * min(gr, tau_g)
 
 
+#: colour-difference step of :func:`source_weight_table` (RGB L1 units)
+SOURCE_WEIGHT_STEP = 0.5
+
+
+def source_weight_table(gamma_source: float) -> np.ndarray:
+    """float32 ``exp(-k SOURCE_WEIGHT_STEP / gamma_source)`` for k = 0 .. 765 / step + 1 (linearly interpolated
+    by :func:`_cost_shift`: relative error below ``(step / gamma_source) ** 2 / 8``); an empty table when
+    ``gamma_source`` is 0 (off)."""
+    if gamma_source <= 0.0:
+        return np.zeros(0, np.float32)
+    k = np.arange(int(765 / SOURCE_WEIGHT_STEP) + 2, dtype=np.float64)
+    return np.exp(-k * SOURCE_WEIGHT_STEP / gamma_source).astype(np.float32)
+
+
 @nb.njit(**JIT)
 def _cost_shift(src, scodes, wbuf, cbuf, n, wsum, sign, nx, ny, nz, v, x0, y0, alpha, tau_c, tau_g, beta, tau_h,
-                bound):
+                gtab, bound):
     """Window cost of a rectified pair: sample q of the window matches ``(qy, qx + sign d(q))`` in the
     source view, ``d`` the plane's disparity at q, linearly interpolated along the row (border clamped).
     With census codes (``scodes`` (H, W) uint64, ``beta > 0``) each sample adds ``beta min(hamming, tau_h)``
     between its code and the code of the nearest source pixel. Stops early and returns inf once the partial
     sum shows the cost exceeds ``bound`` (every term is non-negative, so the decision is the same as after
     the full sum).
+
+    With a table ``gtab`` (:func:`source_weight_table`; an empty array switches it off) each sample's weight is
+    multiplied by ``exp(-|I'_q' - I'_p'|_1 / gamma_source)``, the colour similarity of its match to the
+    centre's match ``p'`` in the source view (Yoon & Kweon's weights from both views), and the cost is
+    normalised by the sum of the products. The early
+    stop stays exact: the samples not yet summed add at most their reference weights to that sum, so a
+    partial sum above ``bound`` times (the products so far + those weights) already makes the cost exceed
+    ``bound``.
 
     Indices are unsigned (no negative-index wrap-around code per load) and the nearest census column is
     chosen without a branch (a fractional part above or below one half is a coin flip for the branch
@@ -297,6 +319,24 @@ def _cost_shift(src, scodes, wbuf, cbuf, n, wsum, sign, nx, ny, nz, v, x0, y0, a
     lim = bound * wsum
     use_codes = beta > 0.0 and scodes.shape[0] == H
     wmax = np.float32(W - 1)
+    both = gtab.shape[0] > 1
+    last = np.uint64(max(gtab.shape[0] - 2, 0))
+    p0 = np.float32(0.0)
+    p1 = np.float32(0.0)
+    p2 = np.float32(0.0)
+    if both:  # the centre's match in the source view
+        xs = min(max(x0 + sign * v, np.float32(0.0)), wmax)
+        xi = min(int(xs), W - 2)
+        f = xs - xi
+        r = np.uint64(y0)
+        u0 = np.uint64(xi)
+        u1 = u0 + np.uint64(1)
+        g = np.float32(1.0) - f
+        p0 = g * src[r, u0, 0] + f * src[r, u1, 0]
+        p1 = g * src[r, u0, 1] + f * src[r, u1, 1]
+        p2 = g * src[r, u0, 2] + f * src[r, u1, 2]
+    ws = np.float32(0.0)
+    rest = wsum
     for i in range(n):
         qx = wbuf[i, 0]
         qy = wbuf[i, 1]
@@ -317,9 +357,21 @@ def _cost_shift(src, scodes, wbuf, cbuf, n, wsum, sign, nx, ny, nz, v, x0, y0, a
             xn = u0 + np.uint64(f >= 0.5)
             ham = _hamming(cbuf[i, 0] ^ scodes[r, xn], cbuf[i, 1])
             rho += beta * min(ham, tau_h)
-        acc += wbuf[i, 2] * rho
+        w = wbuf[i, 2]
+        if both:
+            # the remaining samples can add at most their reference weights to the sum of products
+            rest -= w
+            e = (abs(s0 - p0) + abs(s1 - p1) + abs(s2 - p2)) * np.float32(1.0 / SOURCE_WEIGHT_STEP)
+            k = min(np.uint64(e), last)
+            t = min(e - np.float32(k), np.float32(1.0))
+            w = w * (gtab[k] + t * (gtab[k + np.uint64(1)] - gtab[k]))
+            ws += w
+            lim = bound * (ws + rest)
+        acc += w * rho
         if acc > lim:
             return np.float32(np.inf)
+    if both:
+        return acc / ws
     return acc / wsum
 
 
@@ -399,20 +451,21 @@ def _cost_homography(src, scodes, g, kinv, wbuf, cbuf, n, wsum, nx, ny, nz, v, x
 
 @nb.njit(**JIT)
 def plane_cost(model, srcs, scodes, geom, kinv, topk, wbuf, cbuf, n, wsum, nx, ny, nz, v, x0, y0, alpha, tau_c,
-               tau_g, beta, tau_h, scratch, bound):
+               tau_g, beta, tau_h, gtab, scratch, bound):
     """Cost of plane (n, v) at reference pixel (x0, y0) whose window is in ``wbuf`` (:func:`window_setup`).
 
     RECTIFIED: one source view ``srcs[0]``, ``geom[0, 0]`` the sign of the shift (-1 when the reference is
     the left view). HOMOGRAPHY: the mean of the ``topk`` lowest costs over the source views ``srcs[s]``
     with ``geom[s]`` their 12 numbers. ``scodes``: (S, H, W) uint64 census codes of the sources ((S, 0, 0)
-    when the census term is off; ``cbuf`` holds the window's codes). ``scratch``: float32 of size >= 2 nsrc.
+    when the census term is off; ``cbuf`` holds the window's codes). ``gtab``: the source-view weights of
+    :func:`_cost_shift` (RECTIFIED only; empty = off). ``scratch``: float32 of size >= 2 nsrc.
     Infinite if the plane is seen edge-on. ``bound``: the caller only needs to know whether the cost is below it (inf may be
     returned for costs above it)."""
     if model == RECTIFIED:
         if nz <= 0.0:
             return np.float32(np.inf)
         return _cost_shift(srcs[0], scodes[0], wbuf, cbuf, n, wsum, np.float32(geom[0, 0]), nx, ny, nz, v, x0, y0, alpha,
-                           tau_c, tau_g, beta, tau_h, bound)
+                           tau_c, tau_g, beta, tau_h, gtab, bound)
     if v <= 0.0 or _dot_ray(model, kinv, nx, ny, nz, x0, y0) >= 0.0:
         return np.float32(np.inf)
     ns = srcs.shape[0]
@@ -466,7 +519,7 @@ def _prior_cost(prior, y, x, v, weight, tau):
 
 @nb.njit(**PJIT)
 def init_kernel(model, ref, srcs, rcodes, scodes, geom, kinv, topk, seed, view, lo, hi, h, step, inv_gamma, min_w,
-                alpha, tau_c, tau_g, beta, tau_h, min_cos, prior, pw, ptau, planes, costs):
+                alpha, tau_c, tau_g, beta, tau_h, gtab, min_cos, prior, pw, ptau, planes, costs):
     """Random planes (value uniform in [lo, hi], normal uniform on the hemisphere facing the camera) and
     their costs, for every pixel; rows in parallel (each writes its own row)."""
     H, W, _ = ref.shape
@@ -483,13 +536,13 @@ def init_kernel(model, ref, srcs, rcodes, scodes, geom, kinv, topk, seed, view, 
             planes[y, x, 3] = v
             n, wsum = window_setup(ref, rcodes, y, x, h, step, inv_gamma, min_w, wbuf, cbuf)
             costs[y, x] = plane_cost(model, srcs, scodes, geom, kinv, topk, wbuf, cbuf, n, wsum, nx, ny, nz, v, np.float32(x),
-                                     np.float32(y), alpha, tau_c, tau_g, beta, tau_h, scratch,
+                                     np.float32(y), alpha, tau_c, tau_g, beta, tau_h, gtab, scratch,
                                      np.float32(np.inf)) + _prior_cost(prior, y, x, v, pw, ptau)
 
 
 @nb.njit(**PJIT)
 def cost_kernel(model, ref, srcs, rcodes, scodes, geom, kinv, topk, h, step, inv_gamma, min_w, alpha, tau_c, tau_g,
-                beta, tau_h, prior, pw, ptau, planes, costs):
+                beta, tau_h, gtab, prior, pw, ptau, planes, costs):
     """``costs[y, x]`` = cost of ``planes[y, x]`` at every pixel (rows in parallel)."""
     H, W, _ = ref.shape
     for y in nb.prange(H):
@@ -499,7 +552,7 @@ def cost_kernel(model, ref, srcs, rcodes, scodes, geom, kinv, topk, h, step, inv
             n, wsum = window_setup(ref, rcodes, y, x, h, step, inv_gamma, min_w, wbuf, cbuf)
             costs[y, x] = plane_cost(model, srcs, scodes, geom, kinv, topk, wbuf, cbuf, n, wsum, planes[y, x, 0],
                                      planes[y, x, 1], planes[y, x, 2], planes[y, x, 3], np.float32(x),
-                                     np.float32(y), alpha, tau_c, tau_g, beta, tau_h, scratch,
+                                     np.float32(y), alpha, tau_c, tau_g, beta, tau_h, gtab, scratch,
                                      np.float32(np.inf)) + _prior_cost(prior, y, x, planes[y, x, 3], pw, ptau)
 
 
@@ -533,7 +586,7 @@ def _view_candidate(other, sign, y, x, v):
 
 @nb.njit(**PJIT)
 def checkerboard_pass(model, colour, ref, srcs, rcodes, scodes, geom, kinv, topk, seed, view, it, lo, hi, h, step,
-                      inv_gamma, min_w, alpha, tau_c, tau_g, beta, tau_h, min_cos, nbrs, other, n_refine, dv0, dn0, levels, prior, pw, ptau, planes, costs):
+                      inv_gamma, min_w, alpha, tau_c, tau_g, beta, tau_h, gtab, min_cos, nbrs, other, n_refine, dv0, dn0, levels, prior, pw, ptau, planes, costs):
     """Update the pixels with ``(x + y) % 2 == colour`` (rows in parallel): each compares its plane with
     the planes of the neighbours at offsets ``nbrs (k, 2)`` (dy, dx; odd Manhattan length, so they have
     the other colour and are not written in this pass; Galliani et al. ICCV 2015), with the view candidate
@@ -574,7 +627,7 @@ def checkerboard_pass(model, colour, ref, srcs, rcodes, scodes, geom, kinv, topk
                     continue  # the same plane: no need to evaluate it again
                 pc = _prior_cost(prior, y, x, cv, pw, ptau)
                 c = plane_cost(model, srcs, scodes, geom, kinv, topk, wbuf, cbuf, n, wsum, cnx, cny, cnz, cv, fx, fy, alpha,
-                               tau_c, tau_g, beta, tau_h, scratch, bc - pc) + pc
+                               tau_c, tau_g, beta, tau_h, gtab, scratch, bc - pc) + pc
                 if c < bc:
                     bc, bnx, bny, bnz, bv = c, cnx, cny, cnz, cv
             # view propagation
@@ -583,7 +636,7 @@ def checkerboard_pass(model, colour, ref, srcs, rcodes, scodes, geom, kinv, topk
                 if ok and cv >= lo and cv <= hi:
                     pc = _prior_cost(prior, y, x, cv, pw, ptau)
                     c = plane_cost(model, srcs, scodes, geom, kinv, topk, wbuf, cbuf, n, wsum, cnx, cny, cnz, cv, fx, fy, alpha,
-                                   tau_c, tau_g, beta, tau_h, scratch, bc - pc) + pc
+                                   tau_c, tau_g, beta, tau_h, gtab, scratch, bc - pc) + pc
                     if c < bc:
                         bc, bnx, bny, bnz, bv = c, cnx, cny, cnz, cv
             # plane refinement
@@ -596,7 +649,7 @@ def checkerboard_pass(model, colour, ref, srcs, rcodes, scodes, geom, kinv, topk
                                             dn0 * scale, lo, hi, min_cos)
                 pc = _prior_cost(prior, y, x, cv, pw, ptau)
                 c = plane_cost(model, srcs, scodes, geom, kinv, topk, wbuf, cbuf, n, wsum, cnx, cny, cnz, cv, fx, fy, alpha,
-                               tau_c, tau_g, beta, tau_h, scratch, bc - pc) + pc
+                               tau_c, tau_g, beta, tau_h, gtab, scratch, bc - pc) + pc
                 if c < bc:
                     bc, bnx, bny, bnz, bv = c, cnx, cny, cnz, cv
             planes[y, x, 0] = bnx

@@ -43,7 +43,11 @@ class Settings:
     neighbours across a colour edge count half in ``hamming`` (0 = every bit counts fully);
     ``prior_weight``, ``prior_tau``: when a front end gives a prior (``prior=``, an (H, W) map of plane values
     from another method, NaN = none) a plane whose value at the pixel is v costs ``prior_weight * min(|v -
-    prior|, prior_tau)`` more (0 = off).
+    prior|, prior_tau)`` more (0 = off); ``gamma_source``: with it above 0 (rectified pairs only) each window
+    sample's weight is multiplied by ``exp(-|I'_q' - I'_p'|_1 / gamma_source)``, the colour similarity of the
+    sample's match ``q'`` to the centre's match ``p'`` in the source view, and the cost is normalised by the
+    sum of those products (the weights of both views, as in Yoon & Kweon, "Adaptive Support-Weight Approach
+    for Correspondence Search", PAMI 2006; 0 = the reference view's weights only, as in Bleyer et al.).
     """
 
     window: int = 35
@@ -61,6 +65,7 @@ class Settings:
     census_edge: float = 0.0
     prior_weight: float = 0.0
     prior_tau: float = 1.0
+    gamma_source: float = 0.0
     neighbours: np.ndarray = field(default_factory=lambda: NEIGHBOURS.copy(), compare=False, repr=False)
 
     def checked(self) -> "Settings":
@@ -76,8 +81,8 @@ class Settings:
         InputError
             Naming the first value out of its range: ``window`` odd in [1, 101], ``step`` in [1, window],
             ``gamma``, ``tau_c``, ``tau_g`` > 0, ``alpha`` in [0, 1], ``n_refine`` in [0, 64], ``levels`` in
-            [0, 40], ``min_cos`` in [0, 0.99], ``min_weight`` in [0, 0.5], ``neighbours`` (k, 2) offsets of
-            odd Manhattan length.
+            [0, 40], ``min_cos`` in [0, 0.99], ``min_weight`` in [0, 0.5], the census, prior and ``gamma_source``
+            values >= 0, ``neighbours`` (k, 2) offsets of odd Manhattan length.
         """
         check_window(self.window, "window", maximum=101)
         check_int(self.step, "step", minimum=1, maximum=max(1, self.window))
@@ -93,6 +98,7 @@ class Settings:
         check_float(self.census_edge, "census_edge", minimum=0.0)
         check_float(self.prior_weight, "prior_weight", minimum=0.0)
         check_float(self.prior_tau, "prior_tau", minimum=0.0)
+        check_float(self.gamma_source, "gamma_source", minimum=0.0)
         nb_ = np.asarray(self.neighbours)
         if nb_.ndim != 2 or nb_.shape[1] != 2 or nb_.shape[0] < 1 or (np.abs(nb_).sum(axis=1) % 2 != 1).any():
             raise InputError(f"neighbours must be (k, 2) offsets (dy, dx) of odd Manhattan length, got {nb_.tolist()}")
@@ -257,11 +263,17 @@ def _sources(srcs) -> np.ndarray:
     return np.ascontiguousarray(s)
 
 
-def _common(settings: Settings):
+def _common(settings: Settings, code: int):
+    """The kernels' window and cost parameters of ``settings`` for a geometry of model ``code``."""
+    from ._engine_nb import source_weight_table
+
     st = settings.checked()
+    if st.gamma_source > 0.0 and code != 0:
+        raise InputError("gamma_source (weights from the source view) is defined for rectified pairs only, got a "
+                         "posed geometry")
     return (st.window // 2, int(st.step), np.float32(1.0 / st.gamma), np.float32(st.min_weight),
             np.float32(st.alpha), np.float32(st.tau_c), np.float32(st.tau_g), np.float32(st.census_weight),
-            np.float32(st.census_tau))
+            np.float32(st.census_tau), source_weight_table(st.gamma_source))
 
 
 def _codes(codes, ref, nsrc):
@@ -320,13 +332,13 @@ def init_planes(ref: np.ndarray, srcs, geometry: Geometry, *, lo: float, hi: flo
 
     s = _sources(srcs)
     code, geom, kinv, topk = geometry.arrays(s.shape[0])
-    h, step, ig, mw, al, tc, tg, cw, ct = _common(settings)
+    h, step, ig, mw, al, tc, tg, cw, ct, gs = _common(settings, code)
     H, W = ref.shape[:2]
     planes = np.empty((H, W, 4), np.float32)
     costs = np.empty((H, W), np.float32)
     rc, sc = _codes(codes, ref, s.shape[0])
     init_kernel(code, np.ascontiguousarray(ref, np.float32), s, rc, sc, geom, kinv, topk, np.uint64(seed),
-                np.uint64(view), np.float32(lo), np.float32(hi), h, step, ig, mw, al, tc, tg, cw, ct,
+                np.uint64(view), np.float32(lo), np.float32(hi), h, step, ig, mw, al, tc, tg, cw, ct, gs,
                 np.float32(settings.min_cos), *_prior(prior, ref, settings), planes, costs)
     return planes, costs
 
@@ -359,11 +371,11 @@ def plane_costs(ref: np.ndarray, srcs, geometry: Geometry, planes: np.ndarray, *
 
     s = _sources(srcs)
     code, geom, kinv, topk = geometry.arrays(s.shape[0])
-    h, step, ig, mw, al, tc, tg, cw, ct = _common(settings)
+    h, step, ig, mw, al, tc, tg, cw, ct, gs = _common(settings, code)
     costs = np.empty(ref.shape[:2], np.float32)
     rc, sc = _codes(codes, ref, s.shape[0])
     cost_kernel(code, np.ascontiguousarray(ref, np.float32), s, rc, sc, geom, kinv, topk, h, step, ig, mw, al, tc, tg,
-                cw, ct, *_prior(prior, ref, settings), np.ascontiguousarray(planes, np.float32), costs)
+                cw, ct, gs, *_prior(prior, ref, settings), np.ascontiguousarray(planes, np.float32), costs)
     return costs
 
 
@@ -404,7 +416,7 @@ def iterate(ref: np.ndarray, srcs, geometry: Geometry, planes: np.ndarray, costs
 
     s = _sources(srcs)
     code, geom, kinv, topk = geometry.arrays(s.shape[0])
-    h, step, ig, mw, al, tc, tg, cw, ct = _common(settings)
+    h, step, ig, mw, al, tc, tg, cw, ct, gs = _common(settings, code)
     ot = _NO_OTHER if other is None else np.ascontiguousarray(other, np.float32)
     if other is not None and (code != 0 or ot.shape != planes.shape):
         raise InputError("other (view propagation) needs a rectified geometry and a plane map of the same shape")
@@ -415,7 +427,7 @@ def iterate(ref: np.ndarray, srcs, geometry: Geometry, planes: np.ndarray, costs
     pr = _prior(prior, ref, settings)
     for colour in (0, 1):
         checkerboard_pass(code, colour, ref, s, rc, sc, geom, kinv, topk, np.uint64(seed), np.uint64(view),
-                          np.uint64(it), np.float32(lo), np.float32(hi), h, step, ig, mw, al, tc, tg, cw, ct,
+                          np.uint64(it), np.float32(lo), np.float32(hi), h, step, ig, mw, al, tc, tg, cw, ct, gs,
                           np.float32(settings.min_cos), nbrs,
                           ot, int(settings.n_refine), dv0, np.float32(1.0), np.float32(settings.levels), *pr, planes, costs)
 
@@ -447,14 +459,14 @@ def window_cost(ref: np.ndarray, srcs, geometry: Geometry, y: int, x: int, plane
 
     s = _sources(srcs)
     code, geom, kinv, topk = geometry.arrays(s.shape[0])
-    h, step, ig, mw, al, tc, tg, cw, ct = _common(settings)
+    h, step, ig, mw, al, tc, tg, cw, ct, gs = _common(settings, code)
     ref = np.ascontiguousarray(ref, np.float32)
     rc, sc = _codes(codes, ref, s.shape[0])
     wbuf, cbuf = window_buffers(h, step)
     n, wsum = window_setup(ref, rc, int(y), int(x), h, step, ig, mw, wbuf, cbuf)
     p = np.asarray(plane, np.float32)
     return float(plane_cost(code, s, sc, geom, kinv, topk, wbuf, cbuf, n, wsum, p[0], p[1], p[2], p[3],
-                            np.float32(x), np.float32(y), al, tc, tg, cw, ct, np.empty(s.shape[0] + 8, np.float32),
+                            np.float32(x), np.float32(y), al, tc, tg, cw, ct, gs, np.empty(s.shape[0] + 8, np.float32),
                             np.float32(np.inf)))
 
 

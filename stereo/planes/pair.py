@@ -24,7 +24,8 @@ from .engine import Geometry, Settings, features, halve, init_planes, iterate, p
 PAIR_DEFAULTS = dict(iterations=3, scales=3, coarse_iterations=3)
 #: matching settings of ``stereo.match(..., optimizer="patchmatch")`` (census codes: 7 x 9 window; the bits from
 #: neighbours more than 3 gamma = 30 away in colour count half: docs/methods.md)
-PAIR_SETTINGS = Settings(window=31, step=3, census_weight=0.1, census_edge=30.0, prior_weight=1.0, prior_tau=1.0)
+PAIR_SETTINGS = Settings(window=31, step=3, census_weight=0.1, census_edge=30.0, prior_weight=1.0, prior_tau=1.0,
+                         gamma_source=33.0)
 #: the preset of ``stereo.match`` whose disparity map is PatchMatch's prior (``Settings.prior_weight``; see
 #: docs/methods.md for the measurements behind the weight and bound)
 PAIR_PRIOR_PRESET = "default"

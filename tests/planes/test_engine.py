@@ -29,13 +29,22 @@ def _unit(a, b):
 def _ref_cost_shift(ref, src, y, x, plane, st, sign, codes=None):
     """Bleyer et al.'s slanted-window cost of one pixel and plane, written directly in NumPy (with census
     codes: plus census_weight * min(hamming to the nearest source pixel, census_tau); with edge masks, the
-    differing bits outside the sample's mask count half)."""
+    differing bits outside the sample's mask count half; with gamma_source, each weight times the colour
+    similarity of the sample's match to the centre's match)."""
     H, W = ref.shape[:2]
     nx, ny, nz, v = (float(t) for t in plane)
     a, b = -nx / nz, -ny / nz
     c = v - a * x - b * y
     h = st.window // 2
     offs = np.arange(-h, h + 1, st.step)
+
+    def match(qy, qx):  # the source features at the match of (qy, qx), linear along the row
+        xs = np.clip(qx + sign * (a * qx + b * qy + c), 0, W - 1)
+        xi = min(int(np.floor(xs)), W - 2)
+        f = xs - xi
+        return (1 - f) * src[qy, xi].astype(np.float64) + f * src[qy, xi + 1], xi, f
+
+    centre = match(y, x)[0]
     num = den = 0.0
     for dy in offs:
         for dx in offs:
@@ -45,10 +54,9 @@ def _ref_cost_shift(ref, src, y, x, plane, st, sign, codes=None):
             w = np.exp(-np.abs(ref[qy, qx, :3].astype(np.float64) - ref[y, x, :3]).sum() / st.gamma)
             if w < st.min_weight:
                 continue
-            xs = np.clip(qx + sign * (a * qx + b * qy + c), 0, W - 1)
-            xi = min(int(np.floor(xs)), W - 2)
-            f = xs - xi
-            s = (1 - f) * src[qy, xi].astype(np.float64) + f * src[qy, xi + 1]
+            s, xi, f = match(qy, qx)
+            if st.gamma_source > 0:  # the source view's weight too (Yoon & Kweon)
+                w *= np.exp(-np.abs(s[:3] - centre[:3]).sum() / st.gamma_source)
             col = min(np.abs(s[:3] - ref[qy, qx, :3]).sum(), st.tau_c)
             gr = min(abs(s[3] - ref[qy, qx, 3]), st.tau_g)
             rho = (1 - st.alpha) * col + st.alpha * gr
@@ -167,6 +175,50 @@ def test_window_cost_matches_numpy_reference(step):
             assert got_r == pytest.approx(_ref_cost_shift(fr, fl, y, x, plane, st, +1), rel=2e-4, abs=1e-4)
 
 
+def test_window_cost_with_source_weights_matches_reference():
+    """gamma_source multiplies each sample's weight by the similarity of its match to the centre's match (both
+    views' weights), with the cost normalised by the products; it changes the cost, and the early stop stays
+    exact."""
+    from stereo.costs.census import census_transform
+
+    left, right, gt, _ = _slanted()
+    fl, fr = features(left), features(right)
+    codes = (census_transform(left, window=(5, 5)), census_transform(right, window=(5, 5)))
+    st = Settings(window=11, step=2, census_weight=0.1, gamma_source=20.0)
+    rng = np.random.default_rng(4)
+    changed = stopped = 0
+    for y, x in [(30, 40), (2, 3), (57, 93), (10, 60)]:
+        for _ in range(3):
+            n = _unit(rng.uniform(-0.3, 0.3), rng.uniform(-0.3, 0.3))
+            plane = np.array([*n, gt[y, x] + rng.uniform(-4, 4)], np.float32)
+            for ref, src, sign, cd in [(fl, fr, -1, codes), (fr, fl, +1, codes[::-1])]:
+                got = window_cost(ref, src, Geometry.rectified(sign), y, x, plane, settings=st, codes=cd)
+                want = _ref_cost_shift(ref, src, y, x, plane, st, sign, codes=cd)
+                assert got == pytest.approx(want, rel=2e-4, abs=1e-4)
+                plain = Settings(window=11, step=2, census_weight=0.1)
+                changed += abs(got - window_cost(ref, src, Geometry.rectified(sign), y, x, plane, settings=plain,
+                                                 codes=cd)) > 1e-3
+                full, _ = _bounded_costs(ref, src, Geometry.rectified(sign), y, x, plane, st, np.inf, codes=cd)
+                assert full == pytest.approx(got, rel=1e-6)
+                for frac in (0.2, 0.5, 0.99, 1.01):
+                    _, b = _bounded_costs(ref, src, Geometry.rectified(sign), y, x, plane, st, full * frac, codes=cd)
+                    assert b == full if frac > 1 else b in (full, np.inf)
+                    stopped += b == np.inf
+    assert changed >= 20 and stopped >= 5
+
+
+def test_source_weights_are_refused_for_posed_views_and_negative_values():
+    left, right, gt, _ = _slanted()
+    fl, fr = features(left), features(right)
+    K = np.array([[80.0, 0, 48.0], [0, 80.0, 30.0], [0, 0, 1]])
+    posed = Geometry.posed(K, K[None], np.eye(3)[None], np.array([[-0.5, 0, 0]]))
+    with pytest.raises(InputError, match="gamma_source.*rectified pairs only"):
+        window_cost(fl, fr[None], posed, 30, 40, np.array([0, 0, -1, 8.0], np.float32),
+                    settings=Settings(window=9, gamma_source=20.0))
+    with pytest.raises(InputError, match="gamma_source"):
+        Settings(gamma_source=-1.0).checked()
+
+
 def _bounded_costs(ref, srcs, geo, y, x, plane, st, bound, codes=None):
     """(full cost, cost with an early-stop bound) of one plane at one pixel, from the kernels."""
     from stereo.planes import _engine_nb as K
@@ -174,7 +226,7 @@ def _bounded_costs(ref, srcs, geo, y, x, plane, st, bound, codes=None):
 
     s = _sources(srcs)
     code, geom, kinv, topk = geo.arrays(s.shape[0])
-    h, step, ig, mw, al, tc, tg, cw, ct = _common(st)
+    h, step, ig, mw, al, tc, tg, cw, ct, gs = _common(st, code)
     rc, sc = _codes(codes, ref, s.shape[0])
     wbuf, cbuf = K.window_buffers(h, step)
     n, wsum = K.window_setup(ref, rc, y, x, h, step, ig, mw, wbuf, cbuf)
@@ -182,7 +234,7 @@ def _bounded_costs(ref, srcs, geo, y, x, plane, st, bound, codes=None):
     out = []
     for b in (np.inf, bound):
         out.append(float(K.plane_cost(code, s, sc, geom, kinv, topk, wbuf, cbuf, n, wsum, p[0], p[1], p[2], p[3],
-                                      np.float32(x), np.float32(y), al, tc, tg, cw, ct,
+                                      np.float32(x), np.float32(y), al, tc, tg, cw, ct, gs,
                                       np.empty(s.shape[0] + 8, np.float32), np.float32(b))))
     return out
 
