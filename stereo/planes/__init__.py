@@ -5,7 +5,8 @@ Method: Bleyer, Rhemann & Rother, "PatchMatch Stereo - Stereo Matching with Slan
 (disparity for a rectified pair, depth for posed views); planes start random and improve by spatial
 propagation (a neighbour's plane is tried at the pixel), view propagation (the other view's plane, for a
 pair) and refinement (random perturbations of value and normal with shrinking ranges). A plane is scored by
-an adaptive-support-weight window (Yoon & Kweon 2006 colour weights ``exp(-|I_p - I_q|_1 / gamma)``) over a
+an adaptive-support-weight window (Yoon & Kweon 2006 colour weights ``exp(-|I_p - I_q|_1 / gamma)``; for a pair
+optionally times the source view's ``exp(-|I'_p' - I'_q'|_1 / gamma_source)``, ``Settings.gamma_source``) over a
 truncated mix of colour and gradient differences, the window pixels mapped into the source view through the
 plane and sampled at sub-pixel positions (linear / bilinear interpolation). The parallel schedule is the
 red-black checkerboard of Galliani, Lasinger & Schindler, "Massively Parallel Multiview Stereopsis by Surface

@@ -23,7 +23,9 @@ from .engine import Geometry, Settings, features, halve, init_planes, iterate, p
 #: defaults of :func:`patchmatch_pair` as ``stereo.match(..., optimizer="patchmatch")`` uses them
 PAIR_DEFAULTS = dict(iterations=3, scales=3, coarse_iterations=3)
 #: matching settings of ``stereo.match(..., optimizer="patchmatch")`` (census codes: 7 x 9 window; the bits from
-#: neighbours more than 3 gamma = 30 away in colour count half: docs/methods.md)
+#: neighbours more than 3 gamma = 30 away in colour count half; support weights from both views with
+#: ``gamma_source`` 33: Middlebury v2 avg9 4.38, MiddEval3 7.70, 2005/2006 3.59, KITTI 4.02 against 4.33, 7.92,
+#: 3.73, 3.80 without: docs/methods.md)
 PAIR_SETTINGS = Settings(window=31, step=3, census_weight=0.1, census_edge=30.0, prior_weight=1.0, prior_tau=1.0,
                          gamma_source=33.0)
 #: the preset of ``stereo.match`` whose disparity map is PatchMatch's prior (``Settings.prior_weight``; see
