@@ -290,6 +290,20 @@ def source_weight_table(gamma_source: float) -> np.ndarray:
     return np.exp(-k * SOURCE_WEIGHT_STEP / gamma_source).astype(np.float32)
 
 
+@nb.njit(inline="always", **JIT)
+def _row_sample(src, r, xs, wmax, W):
+    """The four features of row ``r`` of ``src`` at column ``xs`` clamped to ``[0, wmax = W - 1]``, linear
+    between the two nearest columns: (s0, s1, s2, s3, left column as uint64, fraction)."""
+    xs = min(max(xs, np.float32(0.0)), wmax)
+    xi = min(int(xs), W - 2)
+    f = xs - xi
+    u0 = np.uint64(xi)
+    u1 = u0 + np.uint64(1)
+    g = np.float32(1.0) - f
+    return (g * src[r, u0, 0] + f * src[r, u1, 0], g * src[r, u0, 1] + f * src[r, u1, 1],
+            g * src[r, u0, 2] + f * src[r, u1, 2], g * src[r, u0, 3] + f * src[r, u1, 3], u0, f)
+
+
 @nb.njit(**JIT)
 def _cost_shift(src, scodes, wbuf, cbuf, n, wsum, sign, nx, ny, nz, v, x0, y0, alpha, tau_c, tau_g, beta, tau_h,
                 gtab, bound):
@@ -321,37 +335,16 @@ def _cost_shift(src, scodes, wbuf, cbuf, n, wsum, sign, nx, ny, nz, v, x0, y0, a
     wmax = np.float32(W - 1)
     both = gtab.shape[0] > 1
     last = np.uint64(max(gtab.shape[0] - 2, 0))
-    p0 = np.float32(0.0)
-    p1 = np.float32(0.0)
-    p2 = np.float32(0.0)
+    p0 = p1 = p2 = np.float32(0.0)
     if both:  # the centre's match in the source view
-        xs = min(max(x0 + sign * v, np.float32(0.0)), wmax)
-        xi = min(int(xs), W - 2)
-        f = xs - xi
-        r = np.uint64(y0)
-        u0 = np.uint64(xi)
-        u1 = u0 + np.uint64(1)
-        g = np.float32(1.0) - f
-        p0 = g * src[r, u0, 0] + f * src[r, u1, 0]
-        p1 = g * src[r, u0, 1] + f * src[r, u1, 1]
-        p2 = g * src[r, u0, 2] + f * src[r, u1, 2]
+        p0, p1, p2, _, _, _ = _row_sample(src, np.uint64(y0), x0 + sign * v, wmax, W)
     ws = np.float32(0.0)
     rest = wsum
     for i in range(n):
         qx = wbuf[i, 0]
         qy = wbuf[i, 1]
-        xs = qx + sign * (a * qx + b * qy + c)
-        xs = min(max(xs, np.float32(0.0)), wmax)
-        xi = min(int(xs), W - 2)
-        f = xs - xi
         r = np.uint64(qy)
-        u0 = np.uint64(xi)
-        u1 = u0 + np.uint64(1)
-        g = np.float32(1.0) - f
-        s0 = g * src[r, u0, 0] + f * src[r, u1, 0]
-        s1 = g * src[r, u0, 1] + f * src[r, u1, 1]
-        s2 = g * src[r, u0, 2] + f * src[r, u1, 2]
-        s3 = g * src[r, u0, 3] + f * src[r, u1, 3]
+        s0, s1, s2, s3, u0, f = _row_sample(src, r, qx + sign * (a * qx + b * qy + c), wmax, W)
         rho = _rho(s0, s1, s2, s3, wbuf[i, 3], wbuf[i, 4], wbuf[i, 5], wbuf[i, 6], alpha, tau_c, tau_g)
         if use_codes:
             xn = u0 + np.uint64(f >= 0.5)
