@@ -31,10 +31,13 @@ Prints, in one run on this machine, side by side:
    textured scenes (Tsukuba's five views; Teddy, Venus and eight Middlebury 2005/2006 scenes as posed
    pairs) bad-1 (%) of the non-occluded pixels (2005/2006: pixels whose ground truth passes a left-right
    check), invalid pixels counted as bad.
+7. ``synthetic``: a rendered scene with known geometry (a textured box with a sphere on top, 16 cameras on a
+   ring; no data needed): the default ``sweep_all`` then point fusion, scored against the true surface
+   (distance of the points to it; share of the visible surface with a point within 0.5 / 1 mm).
 
 The machine is shared (up to 8 helpers on 2 cores): absolute times are slow and noisy.
 
-Usage: python bench/bench_mvs.py [--data DIR] [--part all|tsukuba|7scenes|temple|speed|determinism|gate]
+Usage: python bench/bench_mvs.py [--data DIR] [--part all|tsukuba|7scenes|temple|speed|determinism|gate|synthetic]
        [--temple-scale S] [--temple-sets sparse,ring] [--save DIR]
 """
 
@@ -343,10 +346,99 @@ def part_gate(root):
         print(f"   {name:32s} {row[0]:8.2f} {row[1]:7.2f}", flush=True)
 
 
+def _synthetic_scene(seed=1):
+    """A textured box (80 x 60 x 60 mm) with a sphere (radius 25 mm) on top, as a triangle mesh with vertex
+    colours (each vertex the mean colour of its 3 nearest of 60000 random seeds: blobs of about 1.5 mm), and
+    its signed distance function."""
+    from scipy.spatial import cKDTree
+
+    def grid(o, a, b, n):
+        u, v = np.meshgrid(np.linspace(0, 1, n + 1), np.linspace(0, 1, n + 1), indexing="ij")
+        idx = np.arange((n + 1) ** 2).reshape(n + 1, n + 1)
+        f = np.concatenate([np.stack([idx[:-1, :-1], idx[1:, :-1], idx[1:, 1:]], -1).reshape(-1, 3),
+                            np.stack([idx[:-1, :-1], idx[1:, 1:], idx[:-1, 1:]], -1).reshape(-1, 3)])
+        return (o + u[..., None] * a + v[..., None] * b).reshape(-1, 3), f
+
+    bc, bs = np.array([0.0, 0.0, 0.03]), np.array([0.08, 0.06, 0.06])
+    sc, sr = np.array([0.0, 0.0, 0.085]), 0.025
+    x, y, z = np.eye(3)
+    lo = bc - bs / 2
+    parts = [grid(o, a, b, 120) for o, a, b in [
+        (lo, bs[0] * x, bs[1] * y), (lo + bs[2] * z, bs[1] * y, bs[0] * x), (lo, bs[2] * z, bs[0] * x),
+        (lo + bs[1] * y, bs[0] * x, bs[2] * z), (lo, bs[1] * y, bs[2] * z), (lo + bs[0] * x, bs[2] * z, bs[1] * y)]]
+    th, ph = np.meshgrid(np.linspace(0, np.pi, 161), np.linspace(0, 2 * np.pi, 321), indexing="ij")
+    P = sc + sr * np.stack([np.sin(th) * np.cos(ph), np.sin(th) * np.sin(ph), np.cos(th)], -1)
+    idx = np.arange(P.shape[0] * P.shape[1]).reshape(P.shape[:2])
+    parts.append((P.reshape(-1, 3), np.concatenate([
+        np.stack([idx[:-1, :-1], idx[1:, :-1], idx[1:, 1:]], -1).reshape(-1, 3),
+        np.stack([idx[:-1, :-1], idx[1:, 1:], idx[:-1, 1:]], -1).reshape(-1, 3)])))
+    verts, faces, off = [], [], 0
+    for v, f in parts:
+        verts.append(v)
+        faces.append(f + off)
+        off += len(v)
+    V, F = np.concatenate(verts), np.concatenate(faces)
+    rng = np.random.default_rng(seed)
+    seeds, cols = rng.uniform(-0.06, 0.12, (60000, 3)), rng.uniform(20, 235, (60000, 3))
+    C = cols[cKDTree(seeds).query(V, k=3)[1]].mean(axis=1)
+
+    def sdf(X):
+        q = np.abs(X - bc) - bs / 2
+        db = np.linalg.norm(np.maximum(q, 0), axis=1) + np.minimum(q.max(axis=1), 0)
+        return np.minimum(db, np.linalg.norm(X - sc, axis=1) - sr)
+
+    return V, F, C, sdf
+
+
+def part_synthetic(views=16):
+    """Rendered scene with known geometry: the default ``sweep_all`` then ``fuse_points``, scored against the
+    true surface (distance of the fused points to it, and the share of the visible surface, the rendered
+    depth maps back-projected, that has a fused point within 0.5 / 1 mm)."""
+    from scipy.spatial import cKDTree
+
+    from stereo.geometry.camera import Camera
+    from stereo.pipelines.fuse import fuse_points
+    from stereo.pipelines.sweep import sweep_all
+    from stereo.render.raster import render_mesh
+
+    print(f"\n7. Synthetic ring: a textured box with a sphere on top, {views} cameras on a ring (0.6 m, 30 degrees "
+          f"up, 1500 px, 640 x 480), rendered without shading; the default sweep --all then fuse --points")
+    V, F, C, sdf = _synthetic_scene()
+    cams, imgs, truth = {}, {}, {}
+    for i in range(views):
+        a, e = 2 * np.pi * i / views, np.radians(30.0)
+        c = np.array([0.6 * np.cos(e) * np.cos(a), 0.6 * np.cos(e) * np.sin(a), 0.04 + 0.6 * np.sin(e)])
+        zc = (np.array([0, 0, 0.04]) - c) / np.linalg.norm(np.array([0, 0, 0.04]) - c)
+        xc = np.cross(zc, [0, 0, 1.0])
+        xc /= np.linalg.norm(xc)
+        R = np.stack([xc, np.cross(zc, xc), zc])
+        K = np.array([[1500.0, 0, 319.5], [0, 1500.0, 239.5], [0, 0, 1]])
+        n = f"v{i:02d}"
+        cams[n] = Camera(K, R, -R @ c, 640, 480, n)
+        r = render_mesh(V, F, cams[n], colors=C, shading=False, background=0, supersample=2)
+        imgs[n], truth[n] = r.image, r.depth
+    t = time.perf_counter()
+    res = sweep_all(imgs, cams, bbox=((-0.06, -0.05, -0.005), (0.06, 0.05, 0.12)))
+    ts = (time.perf_counter() - t) / views
+    errs = [np.abs(res[n].depth - truth[n])[np.isfinite(res[n].depth) & np.isfinite(truth[n])] for n in cams]
+    cl = fuse_points([res[n].depth for n in cams], list(cams.values()), colors=[imgs[n] for n in cams])
+    P = cl.points.astype(np.float64)
+    e = np.abs(sdf(P))
+    S = np.concatenate([cams[n].backproject(truth[n])[::2, ::2][np.isfinite(truth[n][::2, ::2])] for n in cams])
+    dd = cKDTree(P).query(S, distance_upper_bound=0.01)[0]
+    print(f"   depth maps: median |z - z_true| {1e3 * np.median(np.concatenate(errs)):.3f} mm, "
+          f"{ts:.1f} s per view")
+    print(f"   fused: {len(P)} points; distance to the surface median {1e3 * np.median(e):.3f} mm, "
+          f"90th percentile {1e3 * np.percentile(e, 90):.2f} mm, within 0.5 mm {100 * np.mean(e < 5e-4):.1f} %; "
+          f"visible surface with a point within 0.5 / 1 mm {100 * np.mean(dd < 5e-4):.1f} / "
+          f"{100 * np.mean(dd < 1e-3):.1f} %", flush=True)
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--data", default=None)
-    ap.add_argument("--part", default="all", choices=["all", "tsukuba", "7scenes", "temple", "speed", "determinism", "gate"])
+    ap.add_argument("--part", default="all", choices=["all", "tsukuba", "7scenes", "temple", "speed", "determinism", "gate",
+                                                   "synthetic"])
     ap.add_argument("--temple-scale", type=float, default=1.0)
     ap.add_argument("--temple-sets", default="sparse,ring")
     ap.add_argument("--save", default=None, help="folder receiving the fused temple clouds (<set>.ply)")
@@ -369,6 +461,8 @@ def main():
         part_determinism(root)
     if args.part in ("all", "gate"):
         part_gate(root)
+    if args.part in ("all", "synthetic"):
+        part_synthetic()
 
 
 if __name__ == "__main__":
