@@ -318,11 +318,12 @@ def test_cost_of_true_plane_is_lowest_among_perturbed():
         assert window_cost(fl, fr, Geometry.rectified(-1), y, x, other, settings=st) > c0
 
 
-def test_results_identical_for_one_and_two_threads_and_across_runs():
+@pytest.mark.parametrize("gamma_source", [0.0, 20.0])
+def test_results_identical_for_one_and_two_threads_and_across_runs(gamma_source):
     import numba
 
     left, right, gt, _ = _slanted(h=40, w=64)
-    st = Settings(window=9, step=1)
+    st = Settings(window=9, step=1, gamma_source=gamma_source)
     n0 = numba.get_num_threads()
     out = []
     try:
