@@ -265,10 +265,10 @@ def _sources(srcs) -> np.ndarray:
 
 def _common(settings: Settings, code: int):
     """The kernels' window and cost parameters of ``settings`` for a geometry of model ``code``."""
-    from ._engine_nb import source_weight_table
+    from ._engine_nb import RECTIFIED, source_weight_table
 
     st = settings.checked()
-    if st.gamma_source > 0.0 and code != 0:
+    if st.gamma_source > 0.0 and code != RECTIFIED:
         raise InputError("gamma_source (weights from the source view) is defined for rectified pairs only, got a "
                          "posed geometry")
     return (st.window // 2, int(st.step), np.float32(1.0 / st.gamma), np.float32(st.min_weight),
