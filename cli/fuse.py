@@ -255,7 +255,8 @@ def _point_fusion(depths, cameras, images, rgbd, outputs, bbox, min_views, masks
     with progress_bar(quiet, "fusing points") as bar:
         res = fuse_points(depths, cameras, images=images, masks=masks, bbox=bbox, min_views=min_views,
                           max_reproj_error=max_reproj_error, max_depth_error=max_depth_error,
-                          depth_normals=bool(depth_normals), max_normal_error=max_normal_error, free_space=free_space, black_is_empty=black_is_empty is not False, progress=bar)
+                          depth_normals=bool(depth_normals), max_normal_error=max_normal_error,
+                          free_space=free_space, black_is_empty=black_is_empty is not False, progress=bar)
     o = res.options
     black = "; black image regions as free space" if o["empty"] else ""
     maps = "map" if o["min_views"] == 1 else "maps"

@@ -199,6 +199,8 @@ def fuse_depth_points(depths: Sequence[np.ndarray], cameras: Sequence[Camera], *
     ang = check_float(max_normal_error, "max_normal_error", minimum=0.0, maximum=180.0)
     fsr = check_float(free_space, "free_space", minimum=0.0)
     box = check_bbox(bbox) if bbox is not None else None
+    if not isinstance(depth_normals, (bool, np.bool_)):
+        raise InputError(f"depth_normals must be True or False, got {depth_normals!r}")
     shapes = []
     for i, (d, c) in enumerate(zip(dl, cl)):
         if not isinstance(c, Camera):
@@ -250,8 +252,6 @@ def fuse_depth_points(depths: Sequence[np.ndarray], cameras: Sequence[Camera], *
             nrm[i, :h, :w] = np.nan_to_num(n)
     camr = np.stack([_cam_row(c) for c in cl]).astype(np.float64)
     centres = np.stack([c.center for c in cl]).astype(np.float64)
-    if not isinstance(depth_normals, (bool, np.bool_)):
-        raise InputError(f"depth_normals must be True or False, got {depth_normals!r}")
     estimate = bool(depth_normals) and not has_normals and ang < 180.0  # the normals of the depth maps
     with_normals = has_normals or estimate
     out_xyz = np.empty((Hm, Wm, 3), np.float64)
